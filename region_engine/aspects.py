@@ -1,0 +1,100 @@
+"""Aspects: connected components of inside cells of one sheet and sign.
+
+Cells touching at a corner count as connected: both closed cells are certified, so
+the shared corner is a valid configuration with a valid neighbourhood. Components that
+the boundary band cuts apart at the resolution limit (thin tails) are joined when a
+certified straight segment links them (certify.py): joins are proofs, never guesses.
+
+Sheet = the configurations of one working mode, a graph over the workspace, so each
+component of its inside(+) or inside(-) cells is an aspect (paper, section 4).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .certify import certify_segments
+from .labels import INSIDE_NEG, INSIDE_POS, label_sign
+from .mechanism import Mechanism, WorkingMode
+from .tree import CellTree, connected_components
+
+SMALL = 64  # components of at most this many cells look for a certified join
+REACH = 12  # ... to cells of other components within this many cells
+
+
+@dataclass(frozen=True)
+class Aspect:
+    """One aspect: its id (T1...), working mode, det A sign, sheet, certified area."""
+
+    id: str
+    mode: WorkingMode
+    sign: int
+    sheet: int
+    area_inner: float
+    region: str
+
+
+def _joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarray, comp: np.ndarray) -> np.ndarray:
+    """Pairs of local indices whose components a certified segment links."""
+    sizes = np.bincount(comp, minlength=len(inside))
+    small = np.flatnonzero(sizes[comp] <= SMALL)
+    if len(small) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    local = np.full(len(tree.label), -1, dtype=np.int64)
+    local[inside] = np.arange(len(inside))
+    offs = np.asarray([o for o in itertools.product(range(-REACH, REACH + 1), repeat=tree.dim) if any(o)])
+    cand = []
+    for lev in np.unique(tree.level[inside[small]]):
+        mine = small[tree.level[inside[small]] == lev]
+        nb = (tree.index[inside[mine]][:, None, :] + offs[None]).reshape(-1, tree.dim)
+        src = np.repeat(mine, len(offs))
+        keep = np.all((nb >= 0) & (nb < 2 ** int(lev)), axis=1)
+        leaf = tree.containing(int(lev), nb[keep])
+        other = np.where(leaf >= 0, local[np.maximum(leaf, 0)], -1)
+        src = src[keep]
+        hit = (other >= 0) & (comp[np.maximum(other, 0)] != comp[src])
+        hit &= tree.label[inside[src]] == tree.label[inside[np.maximum(other, 0)]]
+        cand.append(np.stack([src[hit], other[hit]], axis=1))
+    cand = np.concatenate(cand)
+    if len(cand) == 0:
+        return cand
+    lo, hi = tree.bounds(inside)
+    centre = 0.5 * (lo + hi)
+    dist = np.linalg.norm(centre[cand[:, 0]] - centre[cand[:, 1]], axis=1)
+    cand = cand[np.argsort(dist, kind="stable")]
+    # a few closest candidates per pair of components
+    key = np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1)
+    _, first = np.unique(key, axis=0, return_index=True)
+    cand = cand[np.sort(first)]
+    sign = label_sign(tree.label[inside[cand[:, 0]]])
+    ok = certify_segments(mech, mode, sign, centre[cand[:, 0]], centre[cand[:, 1]])
+    return cand[ok]
+
+
+def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list[tuple[int, np.ndarray]]:
+    """(sign, leaf ids) of each aspect of one sheet."""
+    inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
+    if len(inside) == 0:
+        return []
+    pairs = tree.touching(inside, diagonal=True)
+    pairs = pairs[tree.label[pairs[:, 0]] == tree.label[pairs[:, 1]]]
+    local = np.full(len(tree.label), -1, dtype=np.int64)
+    local[inside] = np.arange(len(inside))
+    pairs = local[pairs]
+    comp = connected_components(len(inside), pairs)
+    joins = _joins(mech, mode, tree, inside, comp)
+    if len(joins):
+        comp = connected_components(len(inside), np.concatenate([pairs, joins]))
+    out = []
+    for r in np.unique(comp):
+        ids = inside[comp == r]
+        out.append((1 if tree.label[ids[0]] == INSIDE_POS else -1, ids))
+    return out
+
+
+def order_key(sign: int, sheet: int, area: float, first_leaf_key: int) -> tuple:
+    """det A sign (+ first), working mode order, decreasing area; ties by position."""
+    return (0 if sign > 0 else 1, sheet, -round(area, 9), first_leaf_key)

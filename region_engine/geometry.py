@@ -1,0 +1,179 @@
+"""Planar geometry of the regions as shapely shapes: inner, estimate, outer.
+
+inner: union of an aspect's inside cells (certified). outer: inner plus every
+boundary cell that a path of the aspect could reach through boundary cells whose det A
+sign is not refuted (the true aspect is connected, so it cannot lie elsewhere).
+estimate: inner plus the sub-cells (SUB x SUB per boundary cell next to the aspect)
+whose centre is exactly valid with the aspect's sign; its area is the best estimate.
+
+Unions of non-overlapping cells are built from their boundary: on one integer grid,
+unit edges that two cells share cancel, the rest merge into collinear runs, and
+shapely assembles the polygons (build_area). Much faster than a union of boxes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+from shapely import affinity
+from shapely.geometry.base import BaseGeometry
+
+from .labels import BOUNDARY, OUTSIDE, label_sign
+from .tree import CellTree, connected_components
+
+if TYPE_CHECKING:
+    from .model import RegionModel
+
+SUB = 4  # sub-cells per axis of a boundary cell, for the estimate
+BOUNDS = ("inner", "estimate", "outer")
+
+
+@dataclass(frozen=True)
+class Shape:
+    inner: BaseGeometry
+    estimate: BaseGeometry
+    outer: BaseGeometry
+
+    def get(self, bound: str) -> BaseGeometry:
+        return getattr(self, bound)
+
+    @property
+    def areas(self) -> dict[str, float]:
+        return {b: float(self.get(b).area) for b in BOUNDS}
+
+
+@dataclass(frozen=True)
+class RegionGeometry:
+    workspace: Shape
+    aspects: tuple[Shape, ...]
+    regions: tuple[Shape, ...]
+
+
+def _unit_edges(a0: np.ndarray, a1: np.ndarray, c: np.ndarray, d: int) -> tuple[np.ndarray, ...]:
+    """Unit edges [a, a+1] on line c of every span [a0, a1), with direction d."""
+    n = a1 - a0
+    rep = np.repeat(np.arange(len(a0)), n)
+    off = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    return c[rep], a0[rep] + off, np.full(len(rep), d)
+
+
+def _boundary_runs(c: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Edges met once (unshared), merged into runs of equal line and direction."""
+    key = (c << 32) + a
+    order = np.argsort(key, kind="stable")
+    key, c, a, d = key[order], c[order], a[order], d[order]
+    differs = np.diff(key) != 0
+    once = np.ones(len(key), dtype=bool)
+    once[1:] &= differs
+    once[:-1] &= differs
+    c, a, d = c[once], a[once], d[once]
+    new = np.ones(len(c), dtype=bool)
+    new[1:] = (c[1:] != c[:-1]) | (a[1:] != a[:-1] + 1) | (d[1:] != d[:-1])
+    start = np.flatnonzero(new)
+    stop = np.append(start[1:], len(c)) - 1
+    return np.stack([c[start], a[start], a[stop] + 1], axis=1)
+
+
+def union_of_cells(cells: np.ndarray, origin: np.ndarray, step: np.ndarray) -> BaseGeometry:
+    """Union of non-overlapping integer boxes (x0, y0, x1, y1) on the grid origin + i * step."""
+    if len(cells) == 0:
+        return shapely.Polygon()
+    x0, y0, x1, y1 = (cells[:, i].astype(np.int64) for i in range(4))
+    hor = [np.concatenate(v) for v in zip(_unit_edges(x0, x1, y0, 1), _unit_edges(x0, x1, y1, -1), strict=True)]
+    ver = [np.concatenate(v) for v in zip(_unit_edges(y0, y1, x1, 1), _unit_edges(y0, y1, x0, -1), strict=True)]
+    h = _boundary_runs(*hor)
+    v = _boundary_runs(*ver)
+    segs = np.concatenate([h[:, [1, 0, 2, 0]], v[:, [0, 1, 0, 2]]]).astype(float).reshape(-1, 2, 2)
+    area = shapely.build_area(shapely.GeometryCollection(list(shapely.linestrings(segs))))
+    return affinity.affine_transform(area, [step[0], 0, 0, step[1], origin[0], origin[1]])
+
+
+class _Grid:
+    """Integer boxes of a tree's leaves (and of their sub-cells) on the sub-cell grid."""
+
+    def __init__(self, tree: CellTree) -> None:
+        self.tree = tree
+        self.origin = tree.box_lo
+        self.step = (tree.box_hi - tree.box_lo) / (2**tree.depth * SUB)
+
+    def leaves(self, ids: np.ndarray) -> np.ndarray:
+        scale = SUB * 2 ** (self.tree.depth - self.tree.level[ids].astype(np.int64))
+        lo = self.tree.index[ids] * scale[:, None]
+        return np.concatenate([lo, lo + scale[:, None]], axis=1)
+
+    def subcells(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(row of leaf, integer box) of the SUB x SUB sub-cells of each leaf."""
+        scale = 2 ** (self.tree.depth - self.tree.level[ids].astype(np.int64))
+        lo = self.tree.index[ids] * (scale * SUB)[:, None]
+        g = np.arange(SUB)
+        off = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+        rows = np.repeat(np.arange(len(ids)), len(off))
+        sub = lo[rows] + np.tile(off, (len(ids), 1)) * scale[rows, None]
+        return rows, np.concatenate([sub, sub + scale[rows, None]], axis=1)
+
+    def centres(self, boxes: np.ndarray) -> np.ndarray:
+        return self.origin + 0.5 * (boxes[:, :2] + boxes[:, 2:]) * self.step
+
+    def shape(self, boxes: np.ndarray) -> BaseGeometry:
+        return union_of_cells(boxes, self.origin, self.step)
+
+
+def compute_geometry(model: RegionModel) -> RegionGeometry:
+    mech = model.mechanism
+    k = len(model.aspects)
+    boxes: dict[str, list[list[np.ndarray]]] = {b: [[] for _ in range(k)] for b in BOUNDS}
+    ws: dict[str, list[BaseGeometry]] = {b: [] for b in BOUNDS}
+    for s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
+        grid = _Grid(tree)
+        asp = model.aspect_of[s]
+        live = np.flatnonzero(tree.label != OUTSIDE)
+        bnd = np.flatnonzero(tree.label == BOUNDARY)
+        pairs = tree.touching(live, diagonal=True)
+        pairs = np.concatenate([pairs, pairs[:, ::-1]])
+        det = mech.enclose(*tree.bounds(bnd), mode).det_sign
+        row_of = np.full(len(tree.label), -1, dtype=np.int64)
+        row_of[bnd] = np.arange(len(bnd))
+        rows, sub = grid.subcells(bnd)
+        centre = grid.centres(sub)
+        ik = mech.inverse_kinematics(centre, mode)
+        sub_sign = np.where(ik.valid, np.sign(mech.det_a(centre, np.nan_to_num(ik.joints))), 0)
+        bbox = grid.leaves(bnd)
+        inner_all = grid.leaves(np.flatnonzero(asp >= 0))
+        ws["inner"].append(grid.shape(inner_all))
+        ws["outer"].append(grid.shape(grid.leaves(live)))
+        ws["estimate"].append(grid.shape(np.concatenate([inner_all, sub[sub_sign != 0]])))
+        for a in np.flatnonzero([x.sheet == s for x in model.aspects]):
+            boxes["inner"][a].append(grid.leaves(np.flatnonzero(asp == a)))
+        for sign in (1, -1):
+            maybe = (det == 0) | (det == sign)
+            bb = pairs[(row_of[pairs[:, 0]] >= 0) & (row_of[pairs[:, 1]] >= 0)]
+            bb = bb[maybe[row_of[bb[:, 0]]] & maybe[row_of[bb[:, 1]]]]
+            comp = connected_components(len(bnd), row_of[bb])
+            ab = pairs[(row_of[pairs[:, 0]] >= 0) & (asp[pairs[:, 1]] >= 0)]
+            ab = ab[(label_sign(tree.label[ab[:, 1]]) == sign) & maybe[row_of[ab[:, 0]]]]
+            brow, basp = row_of[ab[:, 0]], asp[ab[:, 1]]
+            owner = np.full(len(bnd), k, dtype=np.int64)
+            np.minimum.at(owner, brow, basp)
+            for a in np.unique(basp):
+                reach = np.isin(comp, np.unique(comp[brow[basp == a]])) & maybe
+                boxes["outer"][a].append(bbox[reach])
+                boxes["estimate"][a].append(sub[(owner[rows] == a) & (sub_sign == sign)])
+    aspects = []
+    for a in range(k):
+        grid = _Grid(model.trees[model.aspects[a].sheet])
+        inner = boxes["inner"][a]
+        aspects.append(
+            Shape(
+                inner=grid.shape(np.concatenate(inner)),
+                estimate=grid.shape(np.concatenate(inner + boxes["estimate"][a])),
+                outer=grid.shape(np.concatenate(inner + boxes["outer"][a])),
+            )
+        )
+    regions = tuple(
+        Shape(*(shapely.union_all([aspects[i].get(b) for i in r.aspects]) for b in BOUNDS)) for r in model.regions
+    )
+    workspace = Shape(*(shapely.union_all(ws[b]) for b in BOUNDS))
+    return RegionGeometry(workspace=workspace, aspects=tuple(aspects), regions=regions)

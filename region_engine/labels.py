@@ -1,0 +1,48 @@
+"""Cell labels and what a cell enclosure proves (generic over mechanisms).
+
+inside(+) / inside(-): every point of the cell has a configuration in this working
+mode, within joint limits, with det A strictly of that sign. outside: no point has
+one. boundary: undecided at this size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure
+
+OUTSIDE, INSIDE_POS, INSIDE_NEG, BOUNDARY = 0, 1, 2, 3
+LABEL_NAMES = {OUTSIDE: "outside", INSIDE_POS: "inside(+)", INSIDE_NEG: "inside(-)", BOUNDARY: "boundary"}
+
+
+def inside_label(sign: int) -> int:
+    return INSIDE_POS if sign > 0 else INSIDE_NEG
+
+
+def label_sign(label: np.ndarray) -> np.ndarray:
+    return np.where(label == INSIDE_POS, 1, np.where(label == INSIDE_NEG, -1, 0))
+
+
+def label_cells(enc: CellEnclosure) -> np.ndarray:
+    full = (enc.reach == ALL).all(axis=1) & (enc.limits == ALL).all(axis=1)
+    empty = (enc.reach == NONE).any(axis=1) | (enc.limits == NONE).any(axis=1)
+    out = np.full(len(enc.det_sign), BOUNDARY, dtype=np.int8)
+    out[full & (enc.det_sign > 0)] = INSIDE_POS
+    out[full & (enc.det_sign < 0)] = INSIDE_NEG
+    out[empty] = OUTSIDE
+    return out
+
+
+def transition_sign(enc_w: CellEnclosure, enc_v: CellEnclosure, leg: int) -> np.ndarray:
+    """Sign of cells that join sheet w to sheet v (v = w with `leg` flipped), else 0.
+
+    Only the leg's reach is undecided (its serial singularity crosses the cell), every
+    other leg reaches, every joint is in its limits over the reachable part, and det A
+    has the same strict sign there in both sheets.
+    """
+    others = np.delete(np.arange(enc_w.reach.shape[1]), leg)
+    ok = (enc_w.reach[:, leg] == PARTIAL) & (enc_w.reach[:, others] == ALL).all(axis=1)
+    for enc in (enc_w, enc_v):
+        ok &= (enc.limits == ALL).all(axis=1)
+    same = (enc_w.det_sign == enc_v.det_sign) & (enc_w.det_sign != 0)
+    return np.where(ok & same, enc_w.det_sign, 0).astype(np.int8)

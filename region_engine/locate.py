@@ -1,0 +1,100 @@
+"""Point location: every configuration of each point, with its aspect and R_j.
+
+A configuration is certified when its point's cell is an inside cell of its sheet.
+Near a boundary it is resolved by a local exact check instead: a certified straight
+segment (certify.py) from the point to a nearby inside cell of the same sheet and sign
+proves that both lie in one aspect. What neither settles is reported unresolved.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .certify import certify_segments
+from .labels import label_sign
+from .model import RegionModel
+
+REACH = 3  # cells around a point searched for an inside cell to link to
+CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
+
+
+@dataclass(frozen=True)
+class Location:
+    """Arrays over (point, working mode): the working modes in the model's order."""
+
+    valid: np.ndarray  # configuration exists, joints in limits, det A != 0
+    joints: np.ndarray  # (k, modes, legs)
+    det_sign: np.ndarray  # (k, modes) +1/-1, 0 where not valid
+    aspect: np.ndarray  # (k, modes) aspect index, -1 where none or unresolved
+    certified: np.ndarray  # (k, modes) the point's own cell proves the aspect
+
+
+def _resolve(model: RegionModel, s: int, points: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """Aspect of each (uncertified, valid) point by a certified segment to an inside cell."""
+    tree = model.trees[s]
+    out = np.full(len(points), -1, dtype=np.int64)
+    if len(points) == 0:
+        return out
+    n = 2**tree.depth
+    rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
+    idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+    offs = sorted(itertools.product(range(-REACH, REACH + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    for off in offs[1:]:
+        todo = np.flatnonzero(out < 0)
+        if len(todo) == 0:
+            break
+        nb = idx[todo] + np.asarray(off)
+        ok = np.all((nb >= 0) & (nb < n), axis=1)
+        todo, nb = todo[ok], nb[ok]
+        leaf = tree.containing(tree.depth, nb)
+        hit = (leaf >= 0) & (label_sign(tree.label[np.maximum(leaf, 0)]) == sign[todo])
+        todo, leaf = todo[hit], leaf[hit]
+        if len(todo) == 0:
+            continue
+        lo, hi = tree.bounds(leaf)
+        good = certify_segments(model.mechanism, model.modes[s], sign[todo], points[todo], 0.5 * (lo + hi))
+        out[todo[good]] = model.aspect_of[s][leaf[good]]
+    return out
+
+
+def locate(model: RegionModel, points: np.ndarray) -> Location:
+    mech = model.mechanism
+    p = np.asarray(points, dtype=float).reshape(-1, mech.dim)
+    k, w = len(p), len(model.modes)
+    valid = np.zeros((k, w), dtype=bool)
+    joints = np.full((k, w, mech.n_legs), np.nan)
+    det_sign = np.zeros((k, w), dtype=np.int8)
+    aspect = np.full((k, w), -1, dtype=np.int64)
+    certified = np.zeros((k, w), dtype=bool)
+    for s, mode in enumerate(model.modes):
+        ik = mech.inverse_kinematics(p, mode)
+        det = mech.det_a(p, np.nan_to_num(ik.joints))
+        ok = ik.valid & (det != 0)
+        sign = np.where(ok, np.sign(det), 0).astype(np.int8)
+        leaf = model.trees[s].locate(p)
+        asp = np.where(leaf >= 0, model.aspect_of[s][np.maximum(leaf, 0)], -1)
+        cert = ok & (asp >= 0)
+        cert &= label_sign(model.trees[s].label[np.maximum(leaf, 0)]) == sign
+        asp = np.where(cert, asp, -1)
+        todo = np.flatnonzero(ok & ~cert)
+        asp[todo] = _resolve(model, s, p[todo], sign[todo])
+        valid[:, s], joints[:, s], det_sign[:, s], aspect[:, s], certified[:, s] = ok, ik.joints, sign, asp, cert
+    joints[~valid] = np.nan
+    return Location(valid=valid, joints=joints, det_sign=det_sign, aspect=aspect, certified=certified)
+
+
+def region_of(model: RegionModel, loc: Location) -> np.ndarray:
+    """(k, modes) N-region index of each configuration, -1 where it has no aspect."""
+    return np.where(loc.aspect >= 0, model.region_of[np.maximum(loc.aspect, 0)], -1)
+
+
+def resolution(loc: Location) -> np.ndarray:
+    """How each valid configuration's aspect was settled: cell, local-check, unresolved."""
+    out = np.full(loc.valid.shape, "", dtype=object)
+    out[loc.valid & loc.certified] = CERTIFIED
+    out[loc.valid & ~loc.certified & (loc.aspect >= 0)] = LOCAL_CHECK
+    out[loc.valid & (loc.aspect < 0)] = UNRESOLVED
+    return out

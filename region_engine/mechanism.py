@@ -1,0 +1,151 @@
+"""The small interface every mechanism implements.
+
+The cell tree, the labelling and the region graph only ever talk to a `Mechanism`:
+inverse kinematics per working mode, the Jacobian terms (det A, the B_jj), joint
+limits, and interval enclosures of the classifying functions over whole cells.
+A working mode is one inverse-kinematic branch per leg, written as a tuple of +1/-1.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+WorkingMode = tuple[int, ...]
+
+# Per-leg status of a condition over a whole cell.
+ALL, PARTIAL, NONE = 2, 1, 0
+
+
+def working_modes(n_legs: int) -> tuple[WorkingMode, ...]:
+    """All working modes in the documented order: ++, +-, -+, -- (leg 1 first)."""
+    return tuple(itertools.product((1, -1), repeat=n_legs))
+
+
+def mode_name(mode: WorkingMode) -> str:
+    return "".join("+" if s > 0 else "-" for s in mode)
+
+
+def parse_mode(name: str) -> WorkingMode:
+    if not name or any(c not in "+-" for c in name):
+        raise ValueError(f"working mode must be a string of '+' and '-', got {name!r}")
+    return tuple(1 if c == "+" else -1 for c in name)
+
+
+def sign_name(sign: int) -> str:
+    return "+" if sign > 0 else "-"
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Exact inverse kinematics of many points in one working mode.
+
+    `reach[i, j]`: leg j reaches point i strictly (not on its serial singularity);
+    `in_limits[i, j]`: the joint lies within its limits; `joints` are normalised
+    into the limit interval (lo <= q < lo + 2 pi) and are NaN where a leg cannot reach.
+    """
+
+    joints: np.ndarray
+    reach: np.ndarray
+    in_limits: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        """A configuration exists in this working mode with every joint in its limits."""
+        return self.reach.all(axis=1) & self.in_limits.all(axis=1)
+
+
+@dataclass(frozen=True)
+class CellEnclosure:
+    """What interval enclosures prove over whole cells (arrays over k cells).
+
+    reach, limits: (k, legs) in {ALL, PARTIAL, NONE}; limits speaks of the
+    reachable part of the cell. det_sign: (k,) +1 or -1 when det A has that strict
+    sign over the reachable part of the cell, 0 when undecided.
+    """
+
+    reach: np.ndarray
+    limits: np.ndarray
+    det_sign: np.ndarray
+
+
+class Mechanism(Protocol):
+    """A fully parallel mechanism: n platform coordinates, n legs, two branches per leg."""
+
+    kind: str
+    dim: int
+    n_legs: int
+    joint_names: tuple[str, ...]
+    joint_limits: np.ndarray  # (legs, 2), closed intervals in radians
+
+    @property
+    def modes(self) -> tuple[WorkingMode, ...]: ...
+
+    def workspace_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """A box that holds every reachable platform configuration."""
+        ...
+
+    def inverse_kinematics(self, points: np.ndarray, mode: WorkingMode, tol: float = 0.0) -> IKResult:
+        """Exact IK; `tol` lets points up to tol beyond a serial singularity snap onto it."""
+        ...
+
+    def det_a(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray: ...
+
+    def b_diag(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray: ...
+
+    def constraints(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """F(X, q), one residual per leg; zero on a true configuration."""
+        ...
+
+    def branch_signs(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """The working mode a configuration is in, as (k, legs) of +1/-1 (0 if singular)."""
+        ...
+
+    def reach_margin(self, points: np.ndarray) -> np.ndarray:
+        """(k, legs): > 0 where leg j reaches strictly, 0 on its serial singularity."""
+        ...
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
+        """Interval enclosures over the boxes [lo, hi] (each (k, dim))."""
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """The design as data (the same shape the design file has)."""
+        ...
+
+    def links(self, points: np.ndarray, joints: np.ndarray) -> list[list[list[float]]]:
+        """Polylines of the links for drawing one configuration per point."""
+        ...
+
+
+def wrap_into(values: np.ndarray, lo: np.ndarray) -> np.ndarray:
+    """Representative of each angle in [lo, lo + 2 pi)."""
+    return lo + np.mod(values - lo, 2.0 * np.pi)
+
+
+def interval_in_limits(t_lo: np.ndarray, t_hi: np.ndarray, lim_lo: float, lim_hi: float) -> np.ndarray:
+    """Status of an angle interval against closed limits, modulo 2 pi: ALL, PARTIAL or NONE."""
+    two_pi = 2.0 * np.pi
+    width = t_hi - t_lo
+    start = wrap_into(t_lo, np.asarray(lim_lo))
+    end = start + width
+    inside = (end <= lim_hi) & (width < two_pi)
+    disjoint = (start > lim_hi) & (end < lim_lo + two_pi)
+    out = np.full(t_lo.shape, PARTIAL, dtype=np.int8)
+    out[inside] = ALL
+    out[disjoint] = NONE
+    return out
+
+
+def sine_sign(d_lo: np.ndarray, d_hi: np.ndarray) -> np.ndarray:
+    """+1 / -1 where sin is strictly of that sign over [d_lo, d_hi], else 0."""
+    two_pi = 2.0 * np.pi
+    start = np.mod(d_lo, two_pi)
+    end = start + (d_hi - d_lo)
+    out = np.zeros(d_lo.shape, dtype=np.int8)
+    out[(start > 0) & (end < np.pi)] = 1
+    out[(start > np.pi) & (end < two_pi)] = -1
+    return out

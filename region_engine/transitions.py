@@ -1,0 +1,117 @@
+"""Transitions between aspects across one leg's serial singularity, and their witnesses.
+
+A transition cell (labels.transition_sign) joins the inside cells of sheets w and v
+(w with one leg flipped) that touch it. Each join keeps one transition configuration,
+found on the singularity inside the cell by bisection of the mechanism's reach margin
+and verified exactly: the other legs reach, joints in limits, det A of the join's sign.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_sign
+from .mechanism import Mechanism, WorkingMode
+from .tree import CellTree
+
+SNAP = 1e-9  # how far past the singularity a bisected point may be snapped onto it
+
+
+@dataclass(frozen=True)
+class Transition:
+    """Edge of the aspect graph: aspects a and b meet across `leg`'s serial singularity."""
+
+    a: int
+    b: int
+    leg: int
+    point: tuple[float, ...]
+    joints: tuple[float, ...]
+
+
+def _singular_points(mech: Mechanism, lo: np.ndarray, hi: np.ndarray, leg: int) -> tuple[np.ndarray, np.ndarray]:
+    """A point on `leg`'s singularity per cell, by bisection between samples of both signs."""
+    n = lo.shape[1]
+    grid = np.asarray(list(itertools.product(np.linspace(0, 1, 5), repeat=n)))
+    pts = lo[:, None, :] + grid[None] * (hi - lo)[:, None, :]
+    margin = mech.reach_margin(pts.reshape(-1, n))[:, leg].reshape(len(lo), -1)
+    has = (margin > 0).any(axis=1) & (margin < 0).any(axis=1)
+    rows = np.arange(len(lo))
+    good = pts[rows, np.argmax(margin, axis=1)]
+    bad = pts[rows, np.argmin(margin, axis=1)]
+    for _ in range(60):
+        mid = 0.5 * (good + bad)
+        pos = mech.reach_margin(mid)[:, leg] > 0
+        good = np.where(pos[:, None], mid, good)
+        bad = np.where(pos[:, None], bad, mid)
+    return good, has
+
+
+def _touching_aspects(tree: CellTree, cells_index: np.ndarray, sign: np.ndarray, aspect_of: np.ndarray) -> np.ndarray:
+    """Unique (row, aspect) for inside(sign[row]) leaves touching transition cell `row`."""
+    near = tree.around(tree.depth, cells_index, diagonal=True)
+    keep = tree.label[near[:, 1]] == np.where(sign[near[:, 0]] > 0, INSIDE_POS, INSIDE_NEG)
+    pairs = np.stack([near[keep, 0], aspect_of[near[keep, 1]]], axis=1)
+    return np.unique(pairs, axis=0) if len(pairs) else pairs
+
+
+def _joins(
+    tw: CellTree, tv: CellTree, cells: np.ndarray, sign: np.ndarray, asp_w: np.ndarray, asp_v: np.ndarray
+) -> np.ndarray:
+    """(row, aspect of w, aspect of v) for every transition cell touching both."""
+    aw = _touching_aspects(tw, tw.index[cells], sign, asp_w)
+    av = _touching_aspects(tv, tw.index[cells], sign, asp_v)
+    if len(aw) == 0 or len(av) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    start = np.searchsorted(av[:, 0], aw[:, 0], side="left")
+    stop = np.searchsorted(av[:, 0], aw[:, 0], side="right")
+    count = stop - start
+    rep = np.repeat(np.arange(len(aw)), count)
+    offs = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    return np.stack([aw[rep, 0], aw[rep, 1], av[start[rep] + offs, 1]], axis=1)
+
+
+def find_transitions(
+    mech: Mechanism, trees: list[CellTree], modes: tuple[WorkingMode, ...], aspect_of: list[np.ndarray]
+) -> list[Transition]:
+    """All aspect pairs joined by some transition cell, each with one verified witness."""
+    best: dict[tuple[int, int], tuple[float, Transition]] = {}
+    for w, mode in enumerate(modes):
+        for leg in range(mech.n_legs):
+            flipped = tuple(-s if i == leg else s for i, s in enumerate(mode))
+            v = modes.index(flipped)
+            if v < w:
+                continue
+            tw, tv = trees[w], trees[v]
+            cells = np.flatnonzero((tw.label == BOUNDARY) & (tw.level == tw.depth))
+            if len(cells) == 0:
+                continue
+            lo, hi = tw.bounds(cells)
+            sign = transition_sign(mech.enclose(lo, hi, mode), mech.enclose(lo, hi, flipped), leg)
+            keep = sign != 0
+            cells, lo, hi, sign = cells[keep], lo[keep], hi[keep], sign[keep]
+            if len(cells) == 0:
+                continue
+            joins = _joins(tw, tv, cells, sign, aspect_of[w], aspect_of[v])
+            if len(joins) == 0:
+                continue
+            rows = np.unique(joins[:, 0])
+            points, found = _singular_points(mech, lo[rows], hi[rows], leg)
+            ik_w = mech.inverse_kinematics(points, mode, tol=SNAP)
+            ik_v = mech.inverse_kinematics(points, flipped, tol=SNAP)
+            others = [i for i in range(mech.n_legs) if i != leg]
+            det = mech.det_a(points, np.nan_to_num(ik_w.joints))
+            ok = found & ik_w.in_limits.all(axis=1) & ik_w.reach[:, others].all(axis=1)
+            ok &= np.all(np.abs(ik_w.joints - ik_v.joints) < 1e-6, axis=1)
+            ok &= np.sign(det) == sign[rows]
+            score = np.where(ok, np.abs(det), -1.0)[np.searchsorted(rows, joins[:, 0])]
+            for i in np.flatnonzero(score > 0):
+                row, a, b = joins[i]
+                key = (int(min(a, b)), int(max(a, b)))
+                if key not in best or score[i] > best[key][0]:
+                    j = int(np.searchsorted(rows, row))
+                    t = Transition(key[0], key[1], leg, tuple(points[j].tolist()), tuple(ik_w.joints[j].tolist()))
+                    best[key] = (float(score[i]), t)
+    return [best[k][1] for k in sorted(best)]

@@ -1,0 +1,184 @@
+"""A dimension-generic adaptive 2^n-tree (quadtree for n = 2, octree for n = 3).
+
+The tree knows nothing of mechanisms: it asks a classifier for a label per cell,
+level by level (one vectorised call over all cells of a level), and splits the cells
+labelled BOUNDARY until the deepest level. Leaves are stored flat: level, integer
+index at that level, label. Lookups are by integer keys per level (searchsorted).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .labels import BOUNDARY
+
+Classifier = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _keys(index: np.ndarray, bits: int) -> np.ndarray:
+    key = np.zeros(len(index), dtype=np.int64)
+    for d in range(index.shape[1]):
+        key |= index[:, d].astype(np.int64) << (bits * d)
+    return key
+
+
+@dataclass(frozen=True, eq=False)
+class CellTree:
+    """Leaves of one adaptive tree over the box [box_lo, box_hi]."""
+
+    box_lo: np.ndarray
+    box_hi: np.ndarray
+    depth: int
+    level: np.ndarray  # (k,) leaf level
+    index: np.ndarray  # (k, n) integer cell index at that level
+    label: np.ndarray  # (k,) int8
+    evaluations: int = 0
+    _lookup: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        bits = self.depth + 1
+        for lev in np.unique(self.level):
+            ids = np.flatnonzero(self.level == lev)
+            keys = _keys(self.index[ids], bits)
+            order = np.argsort(keys)
+            self._lookup[int(lev)] = (keys[order], ids[order])
+
+    @property
+    def dim(self) -> int:
+        return len(self.box_lo)
+
+    def cell_size(self, level: np.ndarray | int) -> np.ndarray:
+        return (self.box_hi - self.box_lo) / np.power(2.0, np.asarray(level))[..., None]
+
+    def bounds(self, ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        ids = np.arange(len(self.level)) if ids is None else np.asarray(ids)
+        size = self.cell_size(self.level[ids])
+        lo = self.box_lo + self.index[ids] * size
+        return lo, lo + size
+
+    def volume(self, ids: np.ndarray) -> np.ndarray:
+        return np.prod(self.cell_size(self.level[np.asarray(ids)]), axis=-1)
+
+    def find(self, level: int, index: np.ndarray) -> np.ndarray:
+        """Leaf ids of cells (level, index) that are leaves themselves, else -1."""
+        out = np.full(len(index), -1, dtype=np.int64)
+        if level not in self._lookup or len(index) == 0:
+            return out
+        keys, ids = self._lookup[level]
+        want = _keys(index, self.depth + 1)
+        pos = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+        hit = keys[pos] == want
+        out[hit] = ids[pos[hit]]
+        return out
+
+    def containing(self, level: int, index: np.ndarray) -> np.ndarray:
+        """The leaf holding each cell (level, index), at that level or coarser, else -1."""
+        out = np.full(len(index), -1, dtype=np.int64)
+        for lev in range(level, -1, -1):
+            todo = out < 0
+            if not todo.any():
+                break
+            out[todo] = self.find(lev, index[todo] >> (level - lev))
+        return out
+
+    def locate(self, points: np.ndarray) -> np.ndarray:
+        """Leaf id holding each point, -1 outside the box."""
+        p = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        out = np.full(len(p), -1, dtype=np.int64)
+        inside = np.all((p >= self.box_lo) & (p <= self.box_hi), axis=1)
+        rel = (p[inside] - self.box_lo) / (self.box_hi - self.box_lo)
+        n = 2**self.depth
+        idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+        out[inside] = self.containing(self.depth, idx)
+        return out
+
+    def around(self, level: int, index: np.ndarray, diagonal: bool = False) -> np.ndarray:
+        """Pairs (row, leaf) of leaves at `level` or coarser touching cell `index[row]`.
+
+        With diagonal=True, cells sharing only an edge or a corner count as touching.
+        """
+        offsets = [o for o in itertools.product((-1, 0, 1), repeat=self.dim) if any(o)]
+        if not diagonal:
+            offsets = [o for o in offsets if sum(map(abs, o)) == 1]
+        off = np.asarray(offsets, dtype=np.int64)
+        nb = (np.asarray(index)[:, None, :] + off[None]).reshape(-1, self.dim)
+        rows = np.repeat(np.arange(len(index)), len(off))
+        ok = np.all((nb >= 0) & (nb < 2**level), axis=1)
+        found = self.containing(level, nb[ok])
+        hit = found >= 0
+        return np.stack([rows[ok][hit], found[hit]], axis=1)
+
+    def touching(self, ids: np.ndarray, diagonal: bool = False) -> np.ndarray:
+        """Pairs (i, j) of touching leaves, i in `ids`, found from i's side.
+
+        A pair is found from its finer (or equal) side, so asking for all leaves of
+        interest finds every touching pair among them.
+        """
+        ids = np.asarray(ids, dtype=np.int64)
+        pairs = [np.zeros((0, 2), dtype=np.int64)]
+        for lev in np.unique(self.level[ids]):
+            mine = ids[self.level[ids] == lev]
+            rp = self.around(int(lev), self.index[mine], diagonal)
+            pairs.append(np.stack([mine[rp[:, 0]], rp[:, 1]], axis=1))
+        return np.concatenate(pairs)
+
+
+def build_tree(classify: Classifier, box_lo: np.ndarray, box_hi: np.ndarray, depth: int) -> CellTree:
+    """Classify level by level; split BOUNDARY cells until `depth`."""
+    box_lo = np.asarray(box_lo, dtype=float)
+    box_hi = np.asarray(box_hi, dtype=float)
+    n = len(box_lo)
+    children = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
+    index = np.zeros((1, n), dtype=np.int64)
+    levels, indices, labels = [], [], []
+    evaluations = 0
+    for lev in range(depth + 1):
+        size = (box_hi - box_lo) / 2**lev
+        lo = box_lo + index * size
+        lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
+        evaluations += len(index)
+        split = (lab == BOUNDARY) if lev < depth else np.zeros(len(lab), dtype=bool)
+        keep = ~split
+        levels.append(np.full(keep.sum(), lev, dtype=np.int8))
+        indices.append(index[keep])
+        labels.append(lab[keep])
+        index = (2 * index[split][:, None, :] + children[None]).reshape(-1, n)
+        if len(index) == 0:
+            break
+    return CellTree(
+        box_lo=box_lo,
+        box_hi=box_hi,
+        depth=depth,
+        level=np.concatenate(levels),
+        index=np.concatenate(indices),
+        label=np.concatenate(labels),
+        evaluations=evaluations,
+    )
+
+
+def connected_components(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Component label (smallest member id) of n nodes joined by `pairs`, vectorised.
+
+    Hook every root onto the smaller root it meets, then jump pointers to the root;
+    repeat until no pair joins two roots.
+    """
+    parent = np.arange(n, dtype=np.int64)
+    if len(pairs) == 0:
+        return parent
+    i, j = pairs[:, 0], pairs[:, 1]
+    while True:
+        pi, pj = parent[i], parent[j]
+        differ = pi != pj
+        if not differ.any():
+            return parent
+        lo, hi = np.minimum(pi[differ], pj[differ]), np.maximum(pi[differ], pj[differ])
+        np.minimum.at(parent, hi, lo)
+        while True:
+            nxt = parent[parent]
+            if np.array_equal(nxt, parent):
+                break
+            parent = nxt

@@ -1,0 +1,28 @@
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from region_engine import build_model, design_from_dict, paper_design  # noqa: E402
+
+SPLIT_DESIGN = {
+    "kind": "five-bar",
+    "bases": [[0, 0], [7, 0]],
+    "proximal": [8, 8],
+    "distal": [2, 2.5],
+    "joint_limits": [[-3, 3], [-3, 3]],
+}
+
+
+@pytest.fixture(scope="session")
+def paper_model():
+    return build_model(paper_design())
+
+
+@pytest.fixture(scope="session")
+def split_model():
+    return build_model(design_from_dict(SPLIT_DESIGN), depth=10)

@@ -1,0 +1,110 @@
+"""Independent reference computations for the five-bar, written for the tests only.
+
+Nothing here uses the engine's formulas: direct kinematics by intersecting the distal
+circles around the elbows (joint-space grid), inverse kinematics by intersecting the
+proximal and distal circles (workspace grid), components by scipy.ndimage.label.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+
+def _circle_meet(c0: np.ndarray, r0: float, c1: np.ndarray, r1: float, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Intersection of circles (c0, r0), (c1, r1) on the `side` (+1 left of c0->c1)."""
+    d_vec = c1 - c0
+    d = np.linalg.norm(d_vec, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = (r0**2 - r1**2 + d**2) / (2 * d)
+        h = np.sqrt(r0**2 - a**2)
+        u = d_vec / d[..., None]
+    n = np.stack([-u[..., 1], u[..., 0]], -1)
+    p = c0 + a[..., None] * u + side * h[..., None] * n
+    ok = (d > abs(r0 - r1)) & (d < r0 + r1)
+    return p, ok
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+@dataclass
+class Design:
+    bases: np.ndarray
+    proximal: np.ndarray
+    distal: np.ndarray
+    limits: np.ndarray
+
+    @classmethod
+    def of(cls, d: dict) -> Design:
+        return cls(*(np.asarray(d[k], float) for k in ("bases", "proximal", "distal", "joint_limits")))
+
+
+def joint_space_classes(design: Design, n: int = 1200) -> dict[tuple[int, tuple[int, int]], int]:
+    """Number of components per (det A sign, working mode) on a joint grid (size >= 30 nodes)."""
+    t1 = np.linspace(*design.limits[0], n)
+    t2 = np.linspace(*design.limits[1], n)
+    q1, q2 = np.meshgrid(t1, t2, indexing="ij")
+    c = design.bases[0] + design.proximal[0] * np.stack([np.cos(q1), np.sin(q1)], -1)
+    d = design.bases[1] + design.proximal[1] * np.stack([np.cos(q2), np.sin(q2)], -1)
+    out = {}
+    for side in (1, -1):
+        p, ok = _circle_meet(c, design.distal[0], d, design.distal[1], side)
+        det = np.sign(_cross(p - c, p - d))
+        s1 = np.sign(_cross(c - design.bases[0], p - c))
+        s2 = np.sign(_cross(d - design.bases[1], p - d))
+        for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            mask = ok & (s1 == w[0]) & (s2 == w[1]) & (det != 0)
+            sign = int(np.median(det[mask])) if mask.any() else side
+            lab, k = ndimage.label(mask)
+            sizes = np.bincount(lab.ravel())[1:]
+            out[(sign, w)] = int((sizes >= 30).sum())
+    return out
+
+
+def workspace_grid(design: Design, box: tuple[np.ndarray, np.ndarray], step: float) -> dict:
+    """Pointwise exact classification on a grid of cell centres, per working mode."""
+    xs = np.arange(box[0][0] + step / 2, box[1][0], step)
+    ys = np.arange(box[0][1] + step / 2, box[1][1], step)
+    px, py = np.meshgrid(xs, ys, indexing="ij")
+    p = np.stack([px, py], -1)
+    result = {}
+    for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        elbows, ok = [], np.ones(px.shape, bool)
+        for j in range(2):
+            # elbow on the right of A->P for branch +, as the documented convention says
+            e, okj = _circle_meet(design.bases[j], design.proximal[j], p, design.distal[j], -w[j])
+            theta = np.arctan2(e[..., 1] - design.bases[j][1], e[..., 0] - design.bases[j][0])
+            lo, hi = design.limits[j]
+            theta = lo + np.mod(theta - lo, 2 * np.pi)
+            ok &= okj & (theta <= hi)
+            elbows.append(e)
+        det = np.sign(_cross(p - elbows[0], p - elbows[1]))
+        result[w] = np.where(ok, det, 0)
+    return {"x": xs, "y": ys, "step": step, "sign": result}
+
+
+def workspace_components(grid: dict, min_pixels: int = 30) -> list[dict]:
+    """Components (8-connected) per (mode, sign) with their area and one pixel in each."""
+    out = []
+    for w, sign_map in grid["sign"].items():
+        for sign in (1, -1):
+            lab, k = ndimage.label(sign_map == sign, structure=np.ones((3, 3)))
+            sizes = np.bincount(lab.ravel())
+            for c in range(1, k + 1):
+                if sizes[c] < min_pixels:
+                    continue
+                ii, jj = np.nonzero(lab == c)
+                pts = np.stack([grid["x"][ii], grid["y"][jj]], -1)
+                out.append({"mode": w, "sign": sign, "area": sizes[c] * grid["step"] ** 2, "points": pts})
+    return out
+
+
+def workspace_area(grid: dict) -> float:
+    any_mode = np.zeros_like(next(iter(grid["sign"].values())), dtype=bool)
+    for m in grid["sign"].values():
+        any_mode |= m != 0
+    return float(any_mode.sum() * grid["step"] ** 2)

@@ -1,0 +1,61 @@
+from __future__ import annotations
+
+import numpy as np
+from reference import Design, workspace_grid
+
+from region_engine import locate, region_of, resolution
+from region_engine.five_bar import PAPER_DESIGN
+
+
+def test_every_configuration_is_found_and_true(paper_model):
+    """Configurations match an independent IK; each has its aspect's working mode and sign."""
+    mech = paper_model.mechanism
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(*paper_model.box, size=(4000, 2))
+    loc = locate(paper_model, pts)
+    step = 1e-3  # reference classification of tiny cells centred on the points
+    for s, mode in enumerate(paper_model.modes):
+        ok = loc.valid[:, s]
+        ref = np.array(
+            [workspace_grid(Design.of(PAPER_DESIGN), (p - step / 2, p + step / 2), step)["sign"][mode][0, 0] for p in pts]
+        )
+        assert np.array_equal(np.where(ok, loc.det_sign[:, s], 0), ref)
+        q = loc.joints[ok, s]
+        assert np.abs(mech.constraints(pts[ok], q)).max() < 1e-9
+        assert (mech.branch_signs(pts[ok], q) == np.asarray(mode)).all()
+        have = ok & (loc.aspect[:, s] >= 0)
+        for a in np.unique(loc.aspect[have, s]):
+            asp = paper_model.aspects[a]
+            assert asp.mode == mode
+            assert (loc.det_sign[have & (loc.aspect[:, s] == a), s] == asp.sign).all()
+    res = resolution(loc)
+    assert (res[loc.valid] != "").all()
+    assert (res == "cell").sum() > 0.98 * loc.valid.sum()
+    reg = region_of(paper_model, loc)
+    assert ((reg >= 0) == (loc.aspect >= 0)).all()
+
+
+def test_points_near_a_boundary_are_resolved_by_a_local_check(paper_model):
+    """Points in boundary cells: the local check assigns the aspect of nearby inside cells."""
+    tree = paper_model.trees[0]
+    ids = np.flatnonzero(tree.label == 3)[::50]
+    lo, hi = tree.bounds(ids)
+    pts = 0.5 * (lo + hi)
+    loc = locate(paper_model, pts)
+    res = resolution(loc)[:, 0]
+    assert (res == "local-check").sum() > 10
+    # a resolved aspect agrees with the one found a hair further inside, when that is certified
+    mech = paper_model.mechanism
+    for i in np.flatnonzero(res == "local-check")[:40]:
+        a = loc.aspect[i, 0]
+        inner = np.flatnonzero(paper_model.aspect_of[0] == a)
+        c_lo, c_hi = tree.bounds(inner)
+        centres = 0.5 * (c_lo + c_hi)
+        nearest = centres[np.argmin(np.linalg.norm(centres - pts[i], axis=1))]
+        assert np.linalg.norm(nearest - pts[i]) < 0.1
+        assert mech.inverse_kinematics(pts[i : i + 1], paper_model.modes[0]).valid[0]
+
+
+def test_outside_points_have_no_configuration(paper_model):
+    loc = locate(paper_model, np.array([[100.0, 100.0], [3.5, -4.9], [-20, 0]]))
+    assert not loc.valid.any() and (loc.aspect == -1).all()

@@ -1,0 +1,49 @@
+"""The tree, labels and components are dimension-generic: an octree on a synthetic classifier."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from region_engine.labels import BOUNDARY, INSIDE_POS, OUTSIDE
+from region_engine.tree import build_tree, connected_components
+
+CENTRES = np.array([[-0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
+R = 0.3
+
+
+def balls(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Two balls: exact interval bounds of the squared distance to each centre."""
+    out = np.full(len(lo), OUTSIDE, dtype=np.int8)
+    for c in CENTRES:
+        near = np.clip(c, lo, hi) - c
+        far = np.maximum(np.abs(lo - c), np.abs(hi - c))
+        d_lo, d_hi = (near**2).sum(1), (far**2).sum(1)
+        out = np.where(d_hi < R * R, INSIDE_POS, np.where((d_lo <= R * R) & (out != INSIDE_POS), BOUNDARY, out))
+    return out
+
+
+def test_octree_volume_bounds_and_components():
+    tree = build_tree(balls, np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]), depth=6)
+    inside = np.flatnonzero(tree.label == INSIDE_POS)
+    boundary = np.flatnonzero(tree.label == BOUNDARY)
+    inner = tree.volume(inside).sum()
+    outer = inner + tree.volume(boundary).sum()
+    true = 2 * 4 / 3 * np.pi * R**3
+    assert inner < true < outer
+    assert outer - inner < 0.5 * true
+    pairs = tree.touching(inside)
+    local = np.full(len(tree.label), -1)
+    local[inside] = np.arange(len(inside))
+    pairs = pairs[tree.label[pairs[:, 1]] == INSIDE_POS]
+    comp = connected_components(len(inside), local[pairs])
+    assert len(np.unique(comp)) == 2
+    assert tree.evaluations < 8**6 / 5
+
+
+def test_octree_locate_matches_cell_bounds():
+    tree = build_tree(balls, np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]), depth=5)
+    pts = np.random.default_rng(0).uniform(-1, 1, size=(2000, 3))
+    leaf = tree.locate(pts)
+    lo, hi = tree.bounds(leaf)
+    assert np.all((pts >= lo) & (pts <= hi))
+    assert (tree.locate(np.array([[2.0, 0, 0]])) == -1).all()
