@@ -2,6 +2,7 @@
 
     python -m region_engine.bench            # build, cells, uniform grid, areas, load
     python -m region_engine.bench --quick    # skip the uniform-grid labelling
+    python -m region_engine.bench --queries  # only the query benchmarks
 
 Ratios are measured within one run; absolute times depend on the machine's load.
 """
@@ -56,7 +57,8 @@ def engine(quick: bool) -> None:
         print(f"  build {build:.3f} s, cells evaluated {model.stats['cells_evaluated']}, leaves: {_fmt(leaves)}")
         print(f"  aspects {len(model.aspects)}, N-regions {len(model.regions)}, transitions {len(model.transitions)}")
         if quick and depth == DEFAULT_DEPTH:
-            print(f"  uniform grid: {uniform_cells} cells evaluated (ratio {uniform_cells / model.stats['cells_evaluated']:.0f}x)")
+            ratio = uniform_cells / model.stats["cells_evaluated"]
+            print(f"  uniform grid: {uniform_cells} cells evaluated (ratio {ratio:.0f}x)")
         else:
             t = time.perf_counter()
             counts = _uniform_counts(mech, depth)
@@ -69,8 +71,10 @@ def engine(quick: bool) -> None:
     print(f"geometry (depth {DEFAULT_DEPTH}): {time.perf_counter() - t:.2f} s")
     print(f"  {'id':4} {'mode':4} {'sign':4} {'inner':>10} {'estimate':>10} {'outer':>10}")
     rows = [("W", "", "", geom.workspace)]
-    rows += [(a.id, "".join("+" if s > 0 else "-" for s in a.mode), "+" if a.sign > 0 else "-", g)
-             for a, g in zip(model.aspects, geom.aspects, strict=True)]
+    rows += [
+        (a.id, "".join("+" if s > 0 else "-" for s in a.mode), "+" if a.sign > 0 else "-", g)
+        for a, g in zip(model.aspects, geom.aspects, strict=True)
+    ]
     rows += [(r.id, "", "+" if r.sign > 0 else "-", g) for r, g in zip(model.regions, geom.regions, strict=True)]
     for name, mode, sign, shape in rows:
         ar = shape.areas
@@ -106,13 +110,72 @@ def _reference(model) -> None:
         ar = model.geometry.aspects[a].areas
         err = 100 * (ar["estimate"] - c["area"]) / c["area"]
         within = ar["inner"] <= c["area"] <= ar["outer"]
-        print(f"  {model.aspects[a].id:4} reference {c['area']:9.4f}  estimate error {err:+.3f}%  inner<=ref<=outer {within}")
+        name = model.aspects[a].id
+        print(f"  {name:4} reference {c['area']:9.4f}  estimate error {err:+.3f}%  inner<=ref<=outer {within}")
+
+
+def _best(fn, repeat: int = 7) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def _ik_floor(model, pts: np.ndarray) -> float:
+    mech = model.mechanism
+    return _best(lambda: [mech.inverse_kinematics(pts, m) for m in model.modes])
+
+
+def queries() -> None:
+    from .continuous import continuous
+    from .curves import make_curve
+    from .locate import locate
+    from .point_to_point import point_to_point
+
+    model = build_model(paper_design())
+    rng = np.random.default_rng(0)
+    print("# queries, paper's five-bar, depth", model.depth, "(median of 7 runs; floor = vectorised IK, all modes)")
+    pts = rng.uniform(*model.box, size=(10_000, 2))
+    t, floor = _best(lambda: locate(model, pts)), _ik_floor(model, pts)
+    print(f"point location, 10000 random points: {t * 1000:.1f} ms  (IK floor {floor * 1000:.1f} ms, x{t / floor:.1f})")
+    loc = locate(model, pts)
+    in_n1 = ((loc.aspect >= 0) & (model.region_of[np.maximum(loc.aspect, 0)] == 0)).any(axis=1)
+    task = pts[in_n1][:1000]
+    t, floor = _best(lambda: point_to_point(model, task)), _ik_floor(model, task)
+    result = point_to_point(model, task)
+    print(
+        f"point-to-point, 1000 points in N1: {t * 1000:.1f} ms  (IK floor {floor * 1000:.2f} ms, x{t / floor:.0f}); "
+        f"feasible {result['feasible']}, {result['total_branch_changes']} branch changes"
+    )
+    walk = [*np.cumsum(rng.normal(0, 0.01, size=(1000, 2)), axis=0), 3.5, 8.0]
+    curve = make_curve({"type": "polyline", "points": walk.tolist()})
+    t = _best(lambda: continuous(model, curve))
+    floor = _ik_floor(model, walk)
+    result = continuous(model, curve)
+    print(
+        f"continuous, 1000-vertex polyline: {t * 1000:.1f} ms  (IK floor at its vertices {floor * 1000:.2f} ms, "
+        f"x{t / floor:.0f}); feasible {result['feasible']} in {result['aspect']}"
+    )
+    sweep = np.stack([np.linspace(-4.0, 11.0, 1000), 6.0 + 4.0 * np.sin(np.linspace(0, 6 * np.pi, 1000))], axis=1)
+    crossing = make_curve({"type": "polyline", "points": sweep.tolist()})
+    t = _best(lambda: continuous(model, crossing))
+    result = continuous(model, crossing)
+    print(
+        f"continuous, 1000-vertex polyline crossing singularities: {t * 1000:.1f} ms; "
+        f"{len(result['pieces'])} piece(s), feasible {result['feasible']}, {result['diagnostics'].get('reason')}"
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--quick", action="store_true")
-    engine(ap.parse_args().quick)
+    ap.add_argument("--quick", action="store_true", help="skip the uniform-grid labelling")
+    ap.add_argument("--queries", action="store_true", help="only the query benchmarks")
+    args = ap.parse_args()
+    if not args.queries:
+        engine(args.quick)
+    queries()
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from .labels import label_sign
 from .model import RegionModel
 
 REACH = 3  # cells around a point searched for an inside cell to link to
+CANDIDATES = 3  # nearest such cells tried
 CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
 
 
@@ -42,21 +43,27 @@ def _resolve(model: RegionModel, s: int, points: np.ndarray, sign: np.ndarray) -
     rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
     idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
     offs = sorted(itertools.product(range(-REACH, REACH + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
-    for off in offs[1:]:
-        todo = np.flatnonzero(out < 0)
-        if len(todo) == 0:
-            break
-        nb = idx[todo] + np.asarray(off)
-        ok = np.all((nb >= 0) & (nb < n), axis=1)
-        todo, nb = todo[ok], nb[ok]
-        leaf = tree.containing(tree.depth, nb)
-        hit = (leaf >= 0) & (label_sign(tree.label[np.maximum(leaf, 0)]) == sign[todo])
-        todo, leaf = todo[hit], leaf[hit]
-        if len(todo) == 0:
-            continue
-        lo, hi = tree.bounds(leaf)
-        good = certify_segments(model.mechanism, model.modes[s], sign[todo], points[todo], 0.5 * (lo + hi))
-        out[todo[good]] = model.aspect_of[s][leaf[good]]
+    offs = np.asarray(offs[1:])
+    nb = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
+    row = np.repeat(np.arange(len(points)), len(offs))
+    ok = np.all((nb >= 0) & (nb < n), axis=1)
+    nb, row = nb[ok], row[ok]
+    leaf = tree.containing(tree.depth, nb)
+    hit = (leaf >= 0) & (label_sign(tree.label[np.maximum(leaf, 0)]) == sign[row])
+    row, leaf = row[hit], leaf[hit]
+    # the CANDIDATES nearest distinct inside leaves of each point, tried in one batch
+    _, first = np.unique(np.stack([row, leaf], 1), axis=0, return_index=True)
+    first = np.sort(first)
+    row, leaf = row[first], leaf[first]
+    rank = np.arange(len(row)) - np.searchsorted(row, row)
+    keep = rank < CANDIDATES
+    row, leaf = row[keep], leaf[keep]
+    if len(row) == 0:
+        return out
+    lo, hi = tree.bounds(leaf)
+    good = certify_segments(model.mechanism, model.modes[s], sign[row], points[row], 0.5 * (lo + hi))
+    for r, lf in zip(row[good][::-1], leaf[good][::-1], strict=True):  # nearest success wins
+        out[r] = model.aspect_of[s][lf]
     return out
 
 
@@ -98,3 +105,25 @@ def resolution(loc: Location) -> np.ndarray:
     out[loc.valid & ~loc.certified & (loc.aspect >= 0)] = LOCAL_CHECK
     out[loc.valid & (loc.aspect < 0)] = UNRESOLVED
     return out
+
+
+def match_start(model: RegionModel, loc: Location, joints: np.ndarray, field: str = "start.joints") -> int:
+    """The working mode (index) whose configuration of point 0 has these joints.
+
+    Joints compare modulo 2 pi. Raises QueryError when the joints are not a valid,
+    non-singular configuration of that point.
+    """
+    from .errors import QueryError
+
+    q = np.asarray(joints, dtype=float).reshape(-1)
+    if len(q) != model.mechanism.n_legs:
+        raise QueryError(field, f"needs {model.mechanism.n_legs} joint values")
+    if not np.isfinite(q).all():
+        raise QueryError(field, "joint values must be finite numbers")
+    diff = np.abs(np.angle(np.exp(1j * (loc.joints[0] - q[None]))))  # (modes, legs)
+    close = loc.valid[0] & np.all(diff < 1e-6, axis=1)
+    if not close.any():
+        raise QueryError(
+            field, "not a regular configuration (within joint limits, off singularities) of the first point"
+        )
+    return int(np.flatnonzero(close)[0])

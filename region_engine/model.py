@@ -117,13 +117,14 @@ class RegionModel:
                 {"id": a.id, "working_mode": mode_name(a.mode), "det_a_sign": a.sign, "region": a.region}
                 for a in self.aspects
             ],
-            "regions": [{"id": r.id, "det_a_sign": r.sign, "aspects": [self.aspects[i].id for i in r.aspects]} for r in self.regions],
+            "regions": [
+                {"id": r.id, "det_a_sign": r.sign, "aspects": [self.aspects[i].id for i in r.aspects]}
+                for r in self.regions
+            ],
         }
 
 
-def assemble(
-    mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str, Any] | None = None
-) -> RegionModel:
+def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str, Any] | None = None) -> RegionModel:
     """Aspects, transitions and regions from the sheets' trees."""
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)

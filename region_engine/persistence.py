@@ -19,7 +19,7 @@ import shapely
 
 from .aspects import Aspect
 from .geometry import BOUNDS, RegionGeometry, Shape
-from .mechanism import Mechanism, parse_mode
+from .mechanism import Mechanism
 from .model import NRegion, RegionModel
 from .transitions import Transition
 from .tree import CellTree
@@ -78,13 +78,23 @@ def save(model: RegionModel, cache_dir: str | Path) -> Path:
         "evaluations": [int(t.evaluations) for t in model.trees],
         "stats": {k: v for k, v in model.stats.items() if isinstance(v, int | float | str)},
         "aspects": [
-            {"id": a.id, "mode": list(a.mode), "sign": a.sign, "sheet": a.sheet, "area": a.area_inner, "region": a.region}
+            {
+                "id": a.id,
+                "mode": list(a.mode),
+                "sign": a.sign,
+                "sheet": a.sheet,
+                "area": a.area_inner,
+                "region": a.region,
+            }
             for a in model.aspects
         ],
         "transitions": [
-            {"a": t.a, "b": t.b, "leg": t.leg, "point": list(t.point), "joints": list(t.joints)} for t in model.transitions
+            {"a": t.a, "b": t.b, "leg": t.leg, "point": list(t.point), "joints": list(t.joints)}
+            for t in model.transitions
         ],
-        "regions": [{"id": r.id, "sign": r.sign, "aspects": list(r.aspects), "area": r.area_inner} for r in model.regions],
+        "regions": [
+            {"id": r.id, "sign": r.sign, "aspects": list(r.aspects), "area": r.area_inner} for r in model.regions
+        ],
         "sha256": hashlib.sha256(data).hexdigest(),
     }
     _atomic_write(npz_path, data)
@@ -155,9 +165,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
     )
 
 
-def load_or_build(
-    mech: Mechanism, depth: int, cache_dir: str | Path | None
-) -> tuple[RegionModel, str, list[str]]:
+def load_or_build(mech: Mechanism, depth: int, cache_dir: str | Path | None) -> tuple[RegionModel, str, list[str]]:
     """The model from cache if trustworthy, else built (and saved if the cache is writable).
 
     Returns (model, "cache" or "built", warnings).

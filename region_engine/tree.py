@@ -17,6 +17,7 @@ import numpy as np
 from .labels import BOUNDARY
 
 Classifier = Callable[[np.ndarray, np.ndarray], np.ndarray]
+RASTER_LEVEL = 9  # level of the dense lookup table for locate (2^(9 n) entries)
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -38,6 +39,7 @@ class CellTree:
     label: np.ndarray  # (k,) int8
     evaluations: int = 0
     _lookup: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
+    _raster: list[np.ndarray] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         bits = self.depth + 1
@@ -46,6 +48,14 @@ class CellTree:
             keys = _keys(self.index[ids], bits)
             order = np.argsort(keys)
             self._lookup[int(lev)] = (keys[order], ids[order])
+        # dense index at a coarse level: cell -> leaf (at that level or coarser), -1 if finer
+        lev0 = min(self.depth, RASTER_LEVEL)
+        raster = np.full((2**lev0,) * self.dim, -1, dtype=np.int64)
+        coarse = np.flatnonzero(self.level <= lev0)
+        for i, lev, idx in zip(coarse, self.level[coarse], self.index[coarse], strict=True):
+            span = 2 ** (lev0 - int(lev))
+            raster[tuple(slice(int(x) * span, (int(x) + 1) * span) for x in idx)] = i
+        self._raster.append(raster)
 
     @property
     def dim(self) -> int:
@@ -93,7 +103,16 @@ class CellTree:
         rel = (p[inside] - self.box_lo) / (self.box_hi - self.box_lo)
         n = 2**self.depth
         idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
-        out[inside] = self.containing(self.depth, idx)
+        raster = self._raster[0]
+        shift = self.depth - (raster.shape[0].bit_length() - 1)
+        found = raster[tuple((idx >> shift).T)]
+        fine = found < 0
+        for lev in range(self.depth, self.depth - shift, -1):
+            todo = np.flatnonzero(fine & (found < 0))
+            if len(todo) == 0:
+                break
+            found[todo] = self.find(lev, idx[todo] >> (self.depth - lev))
+        out[inside] = found
         return out
 
     def around(self, level: int, index: np.ndarray, diagonal: bool = False) -> np.ndarray:

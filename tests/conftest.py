@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from region_engine import build_model, design_from_dict, paper_design  # noqa: E402
+from region_engine import build_model, design_from_dict, paper_design
 
 SPLIT_DESIGN = {
     "kind": "five-bar",

@@ -59,7 +59,7 @@ def joint_space_classes(design: Design, n: int = 1200) -> dict[tuple[int, tuple[
         for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
             mask = ok & (s1 == w[0]) & (s2 == w[1]) & (det != 0)
             sign = int(np.median(det[mask])) if mask.any() else side
-            lab, k = ndimage.label(mask)
+            lab, _k = ndimage.label(mask)
             sizes = np.bincount(lab.ravel())[1:]
             out[(sign, w)] = int((sizes >= 30).sum())
     return out
@@ -108,3 +108,77 @@ def workspace_area(grid: dict) -> float:
     for m in grid["sign"].values():
         any_mode |= m != 0
     return float(any_mode.sum() * grid["step"] ** 2)
+
+
+class JointReference:
+    """R_j, aspects and the aspect graph computed on a joint-space grid.
+
+    For a fixed det A sign, direct kinematics is one continuous solution over the joint
+    domain D (where the distal circles meet), so R_j = (sign, component of D), and
+    aspects = components of one (sign, working mode) class. Two aspects are adjacent
+    when grid neighbours of one sign fall in classes that differ in one leg.
+    """
+
+    def __init__(self, design: Design, n: int = 1500) -> None:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import shortest_path
+
+        self.design, self.n = design, n
+        self.t1 = np.linspace(*design.limits[0], n)
+        self.t2 = np.linspace(*design.limits[1], n)
+        q1, q2 = np.meshgrid(self.t1, self.t2, indexing="ij")
+        c = design.bases[0] + design.proximal[0] * np.stack([np.cos(q1), np.sin(q1)], -1)
+        d = design.bases[1] + design.proximal[1] * np.stack([np.cos(q2), np.sin(q2)], -1)
+        _, ok = _circle_meet(c, design.distal[0], d, design.distal[1], 1)
+        self.domain, _ = ndimage.label(ok)
+        self.aspect = {}
+        next_id = 0
+        modes = {}
+        for side in (1, -1):
+            p, ok = _circle_meet(c, design.distal[0], d, design.distal[1], side)
+            s1 = np.sign(_cross(c - design.bases[0], p - c))
+            s2 = np.sign(_cross(d - design.bases[1], p - d))
+            lab = np.full(ok.shape, -1)
+            for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                comp, k = ndimage.label(ok & (s1 == w[0]) & (s2 == w[1]))
+                for cc in range(1, k + 1):
+                    lab[comp == cc] = next_id
+                    modes[next_id] = w
+                    next_id += 1
+            self.aspect[side] = lab
+        self.modes = modes
+        rows, cols = [], []
+        for lab in self.aspect.values():
+            for a, b in ((lab[:-1], lab[1:]), (lab[:, :-1], lab[:, 1:])):
+                m = (a >= 0) & (b >= 0) & (a != b)
+                for u, v in set(zip(a[m].tolist(), b[m].tolist(), strict=True)):
+                    if sum(x != y for x, y in zip(modes[u], modes[v], strict=True)) == 1:
+                        rows.append(u)
+                        cols.append(v)
+        g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(next_id, next_id))
+        self.distance = shortest_path(g, directed=False, unweighted=True)
+
+    def configurations(self, points: np.ndarray) -> list[list[tuple[int, int, int]]]:
+        """Per point: (R_j key, aspect id, robust) for every configuration, via own IK."""
+        out = [[] for _ in points]
+        des = self.design
+        for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            elbows, ok, qs = [], np.ones(len(points), bool), []
+            for j in range(2):
+                e, okj = _circle_meet(des.bases[j], des.proximal[j], points, des.distal[j], -w[j])
+                th = np.arctan2(e[:, 1] - des.bases[j][1], e[:, 0] - des.bases[j][0])
+                lo, hi = des.limits[j]
+                th = lo + np.mod(th - lo, 2 * np.pi)
+                ok &= okj & (th <= hi)
+                elbows.append(e)
+                qs.append(th)
+            side = np.sign(_cross(points - elbows[0], points - elbows[1]))
+            for i in np.flatnonzero(ok & (side != 0)):
+                ii = int(np.clip(np.searchsorted(self.t1, qs[0][i]), 2, self.n - 3))
+                jj = int(np.clip(np.searchsorted(self.t2, qs[1][i]), 2, self.n - 3))
+                lab = self.aspect[int(side[i])]
+                patch = lab[ii - 2 : ii + 3, jj - 2 : jj + 3]
+                dom = self.domain[ii - 2 : ii + 3, jj - 2 : jj + 3]
+                robust = bool((patch == patch[2, 2]).all() and (dom == dom[2, 2]).all() and patch[2, 2] >= 0)
+                out[i].append(((int(side[i]), int(dom[2, 2])), int(patch[2, 2]), robust))
+        return out

@@ -17,7 +17,10 @@ def test_every_configuration_is_found_and_true(paper_model):
     for s, mode in enumerate(paper_model.modes):
         ok = loc.valid[:, s]
         ref = np.array(
-            [workspace_grid(Design.of(PAPER_DESIGN), (p - step / 2, p + step / 2), step)["sign"][mode][0, 0] for p in pts]
+            [
+                workspace_grid(Design.of(PAPER_DESIGN), (p - step / 2, p + step / 2), step)["sign"][mode][0, 0]
+                for p in pts
+            ]
         )
         assert np.array_equal(np.where(ok, loc.det_sign[:, s], 0), ref)
         q = loc.joints[ok, s]

@@ -50,5 +50,5 @@ def test_corrupt_cache_is_detected_and_rebuilt(split_model, tmp_path, damage):
 def test_unwritable_cache_degrades_to_memory(split_model, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
-    model, source, warnings = load_or_build(split_model.mechanism, split_model.depth, blocker / "cache")
+    _model, source, warnings = load_or_build(split_model.mechanism, split_model.depth, blocker / "cache")
     assert source == "built" and any("in memory" in w for w in warnings)

@@ -1,0 +1,161 @@
+"""Point-to-point tasks (paper, section 3): feasible iff one R_j holds a configuration
+of every point; witnesses chosen so the total number of branch changes is minimal.
+
+The cost between consecutive configurations is the aspect-graph distance (number of
+serial singularities crossed), so the choice is a shortest path through the layered
+graph of candidate configurations: dynamic programming along the sequence, each step a
+vectorised min-plus product over the working modes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .errors import QueryError
+from .locate import Location, locate, match_start
+from .mechanism import mode_name, sign_name
+from .model import RegionModel
+
+MAX_POINTS = 10_000
+
+
+def check_points(points: Any, dim: int, field: str = "points", max_points: int = MAX_POINTS) -> np.ndarray:
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise QueryError(field, "must be a list of numeric points") from None
+    if p.size == 0:
+        raise QueryError(field, "must hold at least one point")
+    if p.ndim != 2 or p.shape[1] != dim:
+        raise QueryError(field, f"must be a list of points with {dim} coordinates each")
+    if len(p) > max_points:
+        raise QueryError(field, f"more than {max_points} points")
+    if not np.isfinite(p).all():
+        raise QueryError(field, "coordinates must be finite numbers (no NaN or infinity)")
+    return p
+
+
+def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[float, np.ndarray]:
+    """asp: (p, W) aspect per candidate (-1: none). Returns (cost, chosen column per point)."""
+    p, w = asp.shape
+    d = np.where(asp >= 0, 0.0, np.inf)[0]
+    safe = np.maximum(asp, 0)
+    valid = asp >= 0
+    # step costs for all consecutive pairs at once: (p-1, W, W)
+    step = dist[safe[:-1, :, None], safe[1:, None, :]]
+    step = np.where(valid[:-1, :, None] & valid[1:, None, :], step, np.inf)
+    back = np.zeros((max(p - 1, 0), w), dtype=np.int64)
+    for i in range(p - 1):
+        total = d[:, None] + step[i]
+        back[i] = np.argmin(total, axis=0)
+        d = total[back[i], np.arange(w)]
+    end = int(np.argmin(d))
+    cost = float(d[end])
+    choice = np.empty(p, dtype=np.int64)
+    choice[-1] = end
+    for i in range(p - 2, -1, -1):
+        choice[i] = back[i, choice[i + 1]]
+    return cost, choice
+
+
+def _witness(model: RegionModel, loc: Location, pts: np.ndarray, i: int, s: int) -> dict[str, Any]:
+    a = int(loc.aspect[i, s])
+    return {
+        "point": pts[i].tolist(),
+        "joints": loc.joints[i, s].tolist(),
+        "working_mode": mode_name(model.modes[s]),
+        "det_a_sign": sign_name(int(loc.det_sign[i, s])),
+        "aspect": model.aspects[a].id,
+        "certified": bool(loc.certified[i, s]),
+    }
+
+
+def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
+    """The serial singularities crossed, in order, from aspect a to aspect b."""
+    out = []
+    for t in model.crossings(a, b):
+        before, after = model.aspects[t.a].mode, model.aspects[t.b].mode
+        out.append(
+            {
+                "leg": t.leg + 1,
+                "from": sign_name(before[t.leg]),
+                "to": sign_name(after[t.leg]),
+                "via": {"point": list(t.point), "joints": list(t.joints)},
+            }
+        )
+    return out
+
+
+def point_to_point(model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS) -> dict[str, Any]:
+    pts = check_points(points, model.mechanism.dim, max_points=max_points)
+    loc = locate(model, pts)
+    asp = loc.aspect.copy()
+    start_mode = None
+    if start is not None:
+        start_mode = match_start(model, loc, start)
+        keep = np.zeros(asp.shape[1], dtype=bool)
+        keep[start_mode] = True
+        asp[0, ~keep] = -1
+        if asp[0, start_mode] < 0:
+            raise QueryError(
+                "start.joints", "the start configuration is too close to a singularity to place in an aspect"
+            )
+    reg = np.where(asp >= 0, model.region_of[np.maximum(asp, 0)], -1)
+    best: tuple[float, int, np.ndarray] | None = None
+    for r in range(len(model.regions)):
+        in_r = reg == r
+        if not in_r.any(axis=1).all():
+            continue
+        cost, choice = _layered_shortest_path(model.distance, np.where(in_r, asp, -1))
+        if best is None or cost < best[0]:
+            best = (cost, r, choice)
+    if best is None:
+        return _infeasible(model, pts, loc, reg)
+    cost, r, choice = best
+    witnesses = [_witness(model, loc, pts, i, int(s)) for i, s in enumerate(choice)]
+    changes = []
+    chosen = asp[np.arange(len(pts)), choice]
+    for i in range(len(pts) - 1):
+        a, b = int(chosen[i]), int(chosen[i + 1])
+        steps = branch_changes(model, a, b) if a != b else []
+        changes.append({"from_index": i, "to_index": i + 1, "count": len(steps), "changes": steps})
+    return {
+        "feasible": True,
+        "region": model.regions[r].id,
+        "witnesses": witnesses,
+        "branch_changes": changes,
+        "total_branch_changes": int(cost),
+        "diagnostics": _diagnostics(model, pts, loc, reg),
+    }
+
+
+def _diagnostics(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndarray) -> dict[str, Any]:
+    unresolved = np.flatnonzero((loc.valid & (loc.aspect < 0)).any(axis=1))
+    return {
+        "outside_workspace": np.flatnonzero(~loc.valid.any(axis=1)).tolist(),
+        "regions_per_point": [sorted({model.regions[r].id for r in row if r >= 0}) for row in reg],
+        "unresolved_configurations": unresolved.tolist(),
+    }
+
+
+def _infeasible(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndarray) -> dict[str, Any]:
+    diag = _diagnostics(model, pts, loc, reg)
+    prefix = 0
+    for r in range(len(model.regions)):
+        has = (reg == r).any(axis=1)
+        prefix = max(prefix, int(np.argmin(has)) if not has.all() else len(pts))
+    diag["longest_feasible_prefix"] = prefix
+    if diag["outside_workspace"]:
+        diag["reason"] = f"{len(diag['outside_workspace'])} point(s) outside the workspace"
+    else:
+        diag["reason"] = "no single N-connected region holds a configuration of every point"
+    return {
+        "feasible": False,
+        "region": None,
+        "witnesses": [],
+        "branch_changes": [],
+        "total_branch_changes": None,
+        "diagnostics": diag,
+    }
