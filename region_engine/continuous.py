@@ -230,7 +230,7 @@ def continuous(model: RegionModel, curve: Curve, samples: int = 11, start: Any =
         "modes": modes,
         "pieces": [{"t_start": p.t0, "t_end": p.t1, "aspect": model.aspects[p.aspect].id} for p in pieces],
         "reconfigurations": reconf,
-        "diagnostics": {"uncovered_at": uncovered},
+        "diagnostics": {"uncovered_at": uncovered, "reason": None},
     }
     if chosen is not None:
         a = model.aspects[chosen.aspect]

@@ -44,6 +44,8 @@ class _Parser:
             if num is not None:
                 self.tokens.append(("num", num))
             elif name is not None:
+                if name not in ("t", "pi", *FUNCTIONS):
+                    raise QueryError(field, f"unknown name {name!r} (allowed: t, pi, {', '.join(FUNCTIONS)})")
                 self.tokens.append(("name", name))
             elif sym is not None and not sym.isspace():
                 if sym not in "+-*/^()":

@@ -128,6 +128,33 @@ class FiveBar:
             in_limits[:, j] = usable & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
         return IKResult(joints=joints, reach=reach, in_limits=in_limits)
 
+    def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
+        """IK of every mode at once: the leg triangles do not depend on the branch signs."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        legs = []
+        for j in range(2):
+            r, phi, cg, ce = self._leg_geometry(p, j)
+            reach = (r > 0) & (np.abs(cg) < 1)
+            gamma = np.arccos(np.clip(cg, -1.0, 1.0))
+            eps = np.arccos(np.clip(ce, -1.0, 1.0))
+            legs.append((reach, phi, gamma, eps))
+        iks, dets = [], []
+        for mode in self.modes:
+            joints = np.empty((len(p), 2))
+            in_limits = np.empty((len(p), 2), dtype=bool)
+            psi = []
+            for j, (reach, phi, gamma, eps) in enumerate(legs):
+                lim_lo, lim_hi = self.joint_limits[j]
+                theta = wrap_into(phi - mode[j] * gamma + LIMIT_TOL, np.asarray(lim_lo)) - LIMIT_TOL
+                joints[:, j] = np.where(reach, theta, np.nan)
+                in_limits[:, j] = reach & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
+                psi.append(phi + mode[j] * eps)
+            reach_all = np.stack([legs[0][0], legs[1][0]], axis=1)
+            det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[1] - psi[0])
+            dets.append(np.where(reach_all.all(axis=1), det, np.nan))
+            iks.append(IKResult(joints=joints, reach=reach_all, in_limits=in_limits))
+        return iks, np.stack(dets)
+
     def elbows(self, joints: np.ndarray) -> np.ndarray:
         """(k, legs, 2) elbow positions E_j."""
         joints = np.asarray(joints, dtype=float).reshape(-1, 2)

@@ -13,6 +13,8 @@ shapely assembles the polygons (build_area). Much faster than a union of boxes.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -27,8 +29,9 @@ from .tree import CellTree, connected_components
 if TYPE_CHECKING:
     from .model import RegionModel
 
-SUB = 4  # sub-cells per axis of a boundary cell, for the estimate
+SUB = 2  # sub-cells per axis of a boundary cell, for the estimate
 BOUNDS = ("inner", "estimate", "outer")
+WORKERS = min(4, os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)
@@ -92,20 +95,22 @@ def union_of_cells(cells: np.ndarray, origin: np.ndarray, step: np.ndarray) -> B
 
 
 class _Grid:
-    """Integer boxes of a tree's leaves (and of their sub-cells) on the sub-cell grid."""
+    """Integer boxes of a tree's leaves (and of their sub-cells) on a grid `sub` times finer
+    than the deepest cells: sub = 1 for unions of leaves, SUB where sub-cells take part."""
 
-    def __init__(self, tree: CellTree) -> None:
+    def __init__(self, tree: CellTree, sub: int) -> None:
         self.tree = tree
+        self.sub = sub
         self.origin = tree.box_lo
-        self.step = (tree.box_hi - tree.box_lo) / (2**tree.depth * SUB)
+        self.step = (tree.box_hi - tree.box_lo) / (2**tree.depth * sub)
 
     def leaves(self, ids: np.ndarray) -> np.ndarray:
-        scale = SUB * 2 ** (self.tree.depth - self.tree.level[ids].astype(np.int64))
+        scale = self.sub * 2 ** (self.tree.depth - self.tree.level[ids].astype(np.int64))
         lo = self.tree.index[ids] * scale[:, None]
         return np.concatenate([lo, lo + scale[:, None]], axis=1)
 
     def subcells(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(row of leaf, integer box) of the SUB x SUB sub-cells of each leaf."""
+        """(row of leaf, integer box) of the SUB x SUB sub-cells of each leaf (sub == SUB)."""
         scale = 2 ** (self.tree.depth - self.tree.level[ids].astype(np.int64))
         lo = self.tree.index[ids] * (scale * SUB)[:, None]
         g = np.arange(SUB)
@@ -125,9 +130,9 @@ def compute_geometry(model: RegionModel) -> RegionGeometry:
     mech = model.mechanism
     k = len(model.aspects)
     boxes: dict[str, list[list[np.ndarray]]] = {b: [[] for _ in range(k)] for b in BOUNDS}
-    ws: dict[str, list[BaseGeometry]] = {b: [] for b in BOUNDS}
+    ws_jobs: list[tuple[str, _Grid, np.ndarray]] = []
     for s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
-        grid = _Grid(tree)
+        fine, coarse = _Grid(tree, SUB), _Grid(tree, 1)
         asp = model.aspect_of[s]
         live = np.flatnonzero(tree.label != OUTSIDE)
         bnd = np.flatnonzero(tree.label == BOUNDARY)
@@ -136,17 +141,14 @@ def compute_geometry(model: RegionModel) -> RegionGeometry:
         det = mech.enclose(*tree.bounds(bnd), mode).det_sign
         row_of = np.full(len(tree.label), -1, dtype=np.int64)
         row_of[bnd] = np.arange(len(bnd))
-        rows, sub = grid.subcells(bnd)
-        centre = grid.centres(sub)
+        rows, sub = fine.subcells(bnd)
+        centre = fine.centres(sub)
         ik = mech.inverse_kinematics(centre, mode)
         sub_sign = np.where(ik.valid, np.sign(mech.det_a(centre, np.nan_to_num(ik.joints))), 0)
-        bbox = grid.leaves(bnd)
-        inner_all = grid.leaves(np.flatnonzero(asp >= 0))
-        ws["inner"].append(grid.shape(inner_all))
-        ws["outer"].append(grid.shape(grid.leaves(live)))
-        ws["estimate"].append(grid.shape(np.concatenate([inner_all, sub[sub_sign != 0]])))
-        for a in np.flatnonzero([x.sheet == s for x in model.aspects]):
-            boxes["inner"][a].append(grid.leaves(np.flatnonzero(asp == a)))
+        in_all = np.flatnonzero(asp >= 0)
+        ws_jobs.append(("inner", coarse, coarse.leaves(in_all)))
+        ws_jobs.append(("outer", coarse, coarse.leaves(live)))
+        ws_jobs.append(("estimate", fine, np.concatenate([fine.leaves(in_all), sub[sub_sign != 0]])))
         for sign in (1, -1):
             maybe = (det == 0) | (det == sign)
             bb = pairs[(row_of[pairs[:, 0]] >= 0) & (row_of[pairs[:, 1]] >= 0)]
@@ -159,21 +161,27 @@ def compute_geometry(model: RegionModel) -> RegionGeometry:
             np.minimum.at(owner, brow, basp)
             for a in np.unique(basp):
                 reach = np.isin(comp, np.unique(comp[brow[basp == a]])) & maybe
-                boxes["outer"][a].append(bbox[reach])
+                boxes["outer"][a].append(bnd[reach])
                 boxes["estimate"][a].append(sub[(owner[rows] == a) & (sub_sign == sign)])
-    aspects = []
-    for a in range(k):
-        grid = _Grid(model.trees[model.aspects[a].sheet])
-        inner = boxes["inner"][a]
-        aspects.append(
-            Shape(
-                inner=grid.shape(np.concatenate(inner)),
-                estimate=grid.shape(np.concatenate(inner + boxes["estimate"][a])),
-                outer=grid.shape(np.concatenate(inner + boxes["outer"][a])),
-            )
+
+    def aspect_shape(a: int) -> Shape:
+        tree = model.trees[model.aspects[a].sheet]
+        fine, coarse = _Grid(tree, SUB), _Grid(tree, 1)
+        inner = np.flatnonzero(model.aspect_of[model.aspects[a].sheet] == a)
+        return Shape(
+            inner=coarse.shape(coarse.leaves(inner)),
+            estimate=fine.shape(np.concatenate([fine.leaves(inner), *boxes["estimate"][a]])),
+            outer=coarse.shape(coarse.leaves(np.concatenate([inner, *boxes["outer"][a]]))),
         )
-    regions = tuple(
-        Shape(*(shapely.union_all([aspects[i].get(b) for i in r.aspects]) for b in BOUNDS)) for r in model.regions
-    )
-    workspace = Shape(*(shapely.union_all(ws[b]) for b in BOUNDS))
+
+    # GEOS releases the GIL: the shapes are independent, build them side by side
+    with ThreadPoolExecutor(max_workers=WORKERS) as pool:
+        sheet_parts = list(pool.map(lambda job: job[1].shape(job[2]), ws_jobs))
+        aspects = list(pool.map(aspect_shape, range(k)))
+        ws = {b: [g for (bound, _, _), g in zip(ws_jobs, sheet_parts, strict=True) if bound == b] for b in BOUNDS}
+        jobs = [[aspects[i].get(b) for i in r.aspects] for r in model.regions for b in BOUNDS]
+        jobs += [ws[b] for b in BOUNDS]
+        unions = list(pool.map(shapely.union_all, jobs))
+    regions = tuple(Shape(*unions[3 * r : 3 * r + 3]) for r in range(len(model.regions)))
+    workspace = Shape(*unions[-3:])
     return RegionGeometry(workspace=workspace, aspects=tuple(aspects), regions=regions)

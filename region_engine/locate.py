@@ -76,9 +76,8 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     det_sign = np.zeros((k, w), dtype=np.int8)
     aspect = np.full((k, w), -1, dtype=np.int64)
     certified = np.zeros((k, w), dtype=bool)
-    for s, mode in enumerate(model.modes):
-        ik = mech.inverse_kinematics(p, mode)
-        det = mech.det_a(p, np.nan_to_num(ik.joints))
+    iks, dets = mech.all_modes(p)
+    for s, (ik, det) in enumerate(zip(iks, dets, strict=True)):
         ok = ik.valid & (det != 0)
         sign = np.where(ok, np.sign(det), 0).astype(np.int8)
         leaf = model.trees[s].locate(p)

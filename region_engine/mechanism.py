@@ -92,6 +92,11 @@ class Mechanism(Protocol):
         """Exact IK; `tol` lets points up to tol beyond a serial singularity snap onto it."""
         ...
 
+    def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
+        """IK in every working mode and det A of each configuration ((modes, k); NaN where
+        no configuration). `ik_all_modes` below is the generic way; a mechanism may share work."""
+        ...
+
     def det_a(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray: ...
 
     def b_diag(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray: ...
@@ -119,6 +124,13 @@ class Mechanism(Protocol):
     def links(self, points: np.ndarray, joints: np.ndarray) -> list[list[list[float]]]:
         """Polylines of the links for drawing one configuration per point."""
         ...
+
+
+def ik_all_modes(mech: Mechanism, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
+    """Generic all-modes IK: one inverse_kinematics call per working mode."""
+    iks = [mech.inverse_kinematics(points, m) for m in mech.modes]
+    det = np.stack([np.where(ik.reach.all(axis=1), mech.det_a(points, np.nan_to_num(ik.joints)), np.nan) for ik in iks])
+    return iks, det
 
 
 def wrap_into(values: np.ndarray, lo: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ import io
 import json
 import os
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -165,10 +166,14 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
     )
 
 
-def load_or_build(mech: Mechanism, depth: int, cache_dir: str | Path | None) -> tuple[RegionModel, str, list[str]]:
-    """The model from cache if trustworthy, else built (and saved if the cache is writable).
+def load_or_build(
+    mech: Mechanism, depth: int, cache_dir: str | Path | None, background: bool = False
+) -> tuple[RegionModel, str, list[str]]:
+    """The model from cache if trustworthy, else built and saved (if the cache is writable).
 
-    Returns (model, "cache" or "built", warnings).
+    With background=True a built model's geometry and its save happen in a thread, so
+    the model answers queries at once. Returns (model, "cache" or "built", warnings);
+    a failed save appends a warning when it happens.
     """
     from .model import build_model
 
@@ -182,8 +187,15 @@ def load_or_build(mech: Mechanism, depth: int, cache_dir: str | Path | None) -> 
             warnings.append(f"{exc}; rebuilding")
     model = build_model(mech, depth)
     if cache_dir is not None:
-        try:
-            save(model, cache_dir)
-        except OSError as exc:
-            warnings.append(f"cache directory {cache_dir} is not writable ({exc.strerror}); model kept in memory only")
+        if background:
+            threading.Thread(target=_save_quietly, args=(model, cache_dir, warnings), daemon=True).start()
+        else:
+            _save_quietly(model, cache_dir, warnings)
     return model, "built", warnings
+
+
+def _save_quietly(model: RegionModel, cache_dir: str | Path, warnings: list[str]) -> None:
+    try:
+        save(model, cache_dir)
+    except OSError as exc:
+        warnings.append(f"cache directory {cache_dir} is not writable ({exc.strerror}); model kept in memory only")

@@ -137,6 +137,8 @@ def _diagnostics(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.nda
         "outside_workspace": np.flatnonzero(~loc.valid.any(axis=1)).tolist(),
         "regions_per_point": [sorted({model.regions[r].id for r in row if r >= 0}) for row in reg],
         "unresolved_configurations": unresolved.tolist(),
+        "longest_feasible_prefix": None,
+        "reason": None,
     }
 
 

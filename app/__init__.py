@@ -1,0 +1,1 @@
+"""HTTP service over the region engine: validates, calls the engine, maps errors to HTTP."""

@@ -1,0 +1,73 @@
+"""Region geometry as GeoJSON (RFC 7946): exterior rings counter-clockwise, holes clockwise.
+
+Coordinates are the design's workspace units, not longitude/latitude (RFC 7946 section 4,
+prior arrangement).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon, mapping
+from shapely.geometry.polygon import orient
+
+from region_engine import RegionModel, mode_name
+
+KINDS = ("workspace", "n-connected", "t-connected")
+
+
+DIGITS = 9  # coordinates rounded to 1e-9 workspace units (cells are over 1e-3 wide)
+
+
+def _oriented(geom: Any) -> Any:
+    if isinstance(geom, Polygon):
+        return orient(geom, 1.0)
+    if isinstance(geom, MultiPolygon):
+        return MultiPolygon([orient(p, 1.0) for p in geom.geoms])
+    polys = [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon | MultiPolygon)]
+    return _oriented(shapely.union_all(polys)) if polys else Polygon()
+
+
+def _sign(s: int) -> str:
+    return "+" if s > 0 else "-"
+
+
+def features(model: RegionModel, kind: str | None, bound: str) -> list[dict[str, Any]]:
+    geom = model.geometry
+    out = []
+
+    def add(fid: str, shape: Any, props: dict[str, Any]) -> None:
+        areas = shape.areas
+        out.append(
+            {
+                "type": "Feature",
+                "id": fid,
+                "geometry": mapping(_oriented(shapely.transform(shape.get(bound), lambda c: np.round(c, DIGITS)))),
+                "properties": {
+                    **props,
+                    "area": areas["estimate"],
+                    "area_inner": areas["inner"],
+                    "area_outer": areas["outer"],
+                    "bound": bound,
+                },
+            }
+        )
+
+    if kind in (None, "workspace"):
+        add("W", geom.workspace, {"kind": "workspace"})
+    if kind in (None, "n-connected"):
+        for r, shape in zip(model.regions, geom.regions, strict=True):
+            aspects = [model.aspects[i].id for i in r.aspects]
+            add(r.id, shape, {"kind": "n-connected", "det_a_sign": _sign(r.sign), "aspects": aspects})
+    if kind in (None, "t-connected"):
+        for a, shape in zip(model.aspects, geom.aspects, strict=True):
+            props = {
+                "kind": "t-connected",
+                "det_a_sign": _sign(a.sign),
+                "working_mode": mode_name(a.mode),
+                "region": a.region,
+            }
+            add(a.id, shape, props)
+    return out

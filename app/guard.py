@@ -1,0 +1,75 @@
+"""ASGI guard in front of the app: bounded request bodies and JSON nesting.
+
+Checked before any JSON parsing, so a 10 MB body or a 100,000-deep array costs nothing
+beyond reading it (and is refused with 413 / 422 problem details).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+MAX_DEPTH = 32
+_OPEN = np.frombuffer(b"[{", dtype=np.uint8)
+_CLOSE = np.frombuffer(b"]}", dtype=np.uint8)
+
+
+def _problem(status: int, title: str, detail: str, field: str) -> tuple[int, bytes]:
+    body = {"type": f"https://trajectory-feasibility.invalid/problems/{title.lower().replace(' ', '-')}",
+            "title": title, "status": status, "detail": detail, "field": field}  # fmt: skip
+    return status, json.dumps(body).encode()
+
+
+def nesting_depth(body: bytes) -> int:
+    data = np.frombuffer(body, dtype=np.uint8)
+    step = np.isin(data, _OPEN).astype(np.int32) - np.isin(data, _CLOSE).astype(np.int32)
+    return int(np.cumsum(step).max(initial=0))
+
+
+class BodyGuard:
+    def __init__(self, app: Any, max_bytes: int) -> None:
+        self.app, self.max_bytes = app, max_bytes
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or scope["method"] not in ("POST", "PUT", "PATCH"):
+            await self.app(scope, receive, send)
+            return
+        length = dict(scope.get("headers", [])).get(b"content-length")
+        if length is not None and length.isdigit() and int(length) > self.max_bytes:
+            await self._reply(send, *_problem(413, "Request too large", f"body over {self.max_bytes} bytes", "body"))
+            return
+        chunks, size, more = [], 0, True
+        while more:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunks.append(message.get("body", b""))
+            size += len(chunks[-1])
+            more = message.get("more_body", False)
+            if size > self.max_bytes:
+                await self._reply(
+                    send, *_problem(413, "Request too large", f"body over {self.max_bytes} bytes", "body")
+                )
+                return
+        body = b"".join(chunks)
+        if nesting_depth(body) > MAX_DEPTH:
+            await self._reply(send, *_problem(422, "Invalid request", f"JSON nested deeper than {MAX_DEPTH}", "body"))
+            return
+        sent = False
+
+        async def replay() -> dict:
+            nonlocal sent
+            if sent:
+                return await receive()
+            sent = True
+            return {"type": "http.request", "body": body, "more_body": False}
+
+        await self.app(scope, replay, send)
+
+    @staticmethod
+    async def _reply(send: Any, status: int, body: bytes) -> None:
+        headers = [(b"content-type", b"application/problem+json"), (b"content-length", str(len(body)).encode())]
+        await send({"type": "http.response.start", "status": status, "headers": headers})
+        await send({"type": "http.response.body", "body": body})

@@ -1,0 +1,95 @@
+"""RFC 9457 problem details for every error the service returns."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from region_engine import DesignError
+from region_engine.curves import CURVE_TYPES
+from region_engine.errors import QueryError
+
+PROBLEM = "application/problem+json"
+TITLES = {
+    400: "Bad request",
+    404: "Not found",
+    405: "Method not allowed",
+    413: "Request too large",
+    415: "Unsupported media type",
+    422: "Invalid request",
+    500: "Internal error",
+    503: "Not ready",
+}
+
+
+class ProblemError(Exception):
+    """Raised by routes for a problem response."""
+
+    def __init__(self, status: int, detail: str, field: str | None = None, kind: str | None = None) -> None:
+        super().__init__(detail)
+        self.status, self.detail, self.field, self.kind = status, detail, field, kind
+
+
+def problem(status: int, detail: str, field: str | None = None, kind: str | None = None, **extra: Any) -> JSONResponse:
+    slug = kind or TITLES.get(status, "error").lower().replace(" ", "-")
+    body = {
+        "type": f"https://trajectory-feasibility.invalid/problems/{slug}",
+        "title": TITLES.get(status, "Error"),
+        "status": status,
+        "detail": detail,
+        "field": field,
+        **extra,
+    }
+    return JSONResponse(body, status_code=status, media_type=PROBLEM)
+
+
+def _field(loc: tuple[Any, ...]) -> str:
+    parts = [str(p) for p in loc if p not in ("body", "query", "path") and p not in CURVE_TYPES]
+    # pydantic names union members by their tag (dropped above) or by a function name: keep the data path only
+    parts = [p for p in parts if not p.startswith(("function-", "tagged-union["))]
+    return ".".join(parts) or "body"
+
+
+def install(app: FastAPI) -> None:
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [{"field": _field(tuple(e.get("loc", ()))), "reason": e.get("msg", "invalid")} for e in exc.errors()]
+        first = errors[0] if errors else {"field": "body", "reason": "invalid"}
+        if first["reason"].startswith("JSON decode error"):
+            return problem(
+                422,
+                f"body is not valid JSON: {exc.errors()[0].get('ctx', {}).get('error', '')}".strip(),
+                "body",
+                "invalid-json",
+            )
+        return problem(422, f"{first['field']}: {first['reason']}", first["field"], "invalid-request", errors=errors)
+
+    @app.exception_handler(QueryError)
+    async def _query(_: Request, exc: QueryError) -> JSONResponse:
+        return problem(
+            422,
+            f"{exc.field}: {exc.reason}",
+            exc.field,
+            "invalid-request",
+            errors=[{"field": exc.field, "reason": exc.reason}],
+        )
+
+    @app.exception_handler(DesignError)
+    async def _design(_: Request, exc: DesignError) -> JSONResponse:
+        return problem(422, f"{exc.field}: {exc.reason}", exc.field, "invalid-design")
+
+    @app.exception_handler(ProblemError)
+    async def _problem(_: Request, exc: ProblemError) -> JSONResponse:
+        return problem(exc.status, exc.detail, exc.field, exc.kind)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        return problem(exc.status_code, str(exc.detail))
+
+    @app.exception_handler(Exception)
+    async def _crash(_: Request, exc: Exception) -> JSONResponse:  # never expected: a bug
+        return problem(500, f"internal error: {type(exc).__name__}")

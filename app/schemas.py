@@ -1,0 +1,201 @@
+"""Request and response bodies: the public contract (field names are the issues')."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Coordinate = Annotated[float, Field(allow_inf_nan=False)]
+Point = Annotated[list[Coordinate], Field(min_length=1, max_length=6, description="platform coordinates [x, y]")]
+Expression = Annotated[str, Field(min_length=1, max_length=1000, description="expression in t: + - * / ^ ( ) sin ...")]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class StartConfiguration(Strict):
+    joints: list[Coordinate] = Field(min_length=1, max_length=12, description="actuated joints (rad), leg 1 first")
+
+
+class PointToPointRequest(Strict):
+    points: list[Point] = Field(min_length=1, description="platform points, visited in order")
+    start: StartConfiguration | None = Field(None, description="configuration the robot is in at the first point")
+
+
+class SegmentCurve(Strict):
+    type: Literal["segment"]
+    start: Point
+    end: Point
+
+
+class PolylineCurve(Strict):
+    type: Literal["polyline"]
+    points: list[Point] = Field(min_length=2)
+
+
+class ArcCurve(Strict):
+    type: Literal["arc"]
+    center: Point
+    radius: Coordinate = Field(gt=0)
+    start_angle: Coordinate = Field(description="radians")
+    end_angle: Coordinate = Field(description="radians")
+
+
+class BezierCurve(Strict):
+    type: Literal["bezier"]
+    control_points: list[Point] = Field(min_length=2, max_length=31)
+
+
+class ParametricCurve(Strict):
+    type: Literal["parametric"]
+    x: Expression
+    y: Expression
+
+
+Curve = Annotated[SegmentCurve | PolylineCurve | ArcCurve | BezierCurve | ParametricCurve, Field(discriminator="type")]
+
+
+class ContinuousRequest(Strict):
+    curve: Curve
+    samples: int = Field(11, ge=2, le=1001, description="witness samples evenly spaced in t")
+    start: StartConfiguration | None = None
+
+
+Sign = Literal["+", "-"]
+
+
+class Configuration(BaseModel):
+    point: list[float]
+    joints: list[float]
+
+
+class Witness(BaseModel):
+    point: list[float]
+    joints: list[float]
+    working_mode: str = Field(description="branch sign per leg, leg 1 first, e.g. '+-'")
+    det_a_sign: Sign
+    aspect: str = Field(description="T-connected region id")
+    certified: bool = Field(description="the point's cell proves the aspect (else: a local exact check did)")
+
+
+class BranchChange(BaseModel):
+    model_config = ConfigDict(populate_by_name=True)
+    leg: int = Field(description="leg number, 1 = first base in the design")
+    from_: Sign = Field(alias="from")
+    to: Sign
+    via: Configuration = Field(description="transition configuration on the leg's serial singularity")
+
+
+class PairChanges(BaseModel):
+    from_index: int
+    to_index: int
+    count: int
+    changes: list[BranchChange]
+
+
+class PointToPointDiagnostics(BaseModel):
+    outside_workspace: list[int]
+    regions_per_point: list[list[str]]
+    unresolved_configurations: list[int] = Field(
+        description="points with a configuration too close to a singularity to place"
+    )
+    longest_feasible_prefix: int | None = None
+    reason: str | None = None
+
+
+class PointToPointResponse(BaseModel):
+    feasible: bool
+    region: str | None
+    witnesses: list[Witness]
+    branch_changes: list[PairChanges]
+    total_branch_changes: int | None
+    diagnostics: PointToPointDiagnostics
+
+
+class SampleWitness(BaseModel):
+    t: float
+    point: list[float]
+    joints: list[float] | None
+
+
+class ModeReport(BaseModel):
+    working_mode: str
+    feasible: bool
+    fails_at: float | None
+    reason: Literal["unreachable", "serial-singularity", "parallel-singularity", "joint-limit"] | None
+    leg: int | None
+
+
+class Piece(BaseModel):
+    t_start: float
+    t_end: float
+    aspect: str
+
+
+class Reconfiguration(BaseModel):
+    t: float
+    point: list[float]
+    from_aspect: str
+    to_aspect: str
+    possible: bool = Field(description="both aspects lie in one R_j")
+    branch_changes: int | None
+
+
+class ContinuousDiagnostics(BaseModel):
+    uncovered_at: float | None
+    reason: str | None = None
+
+
+class ContinuousResponse(BaseModel):
+    feasible: bool
+    aspect: str | None
+    region: str | None
+    working_mode: str | None
+    det_a_sign: Sign | None
+    witnesses: list[SampleWitness]
+    modes: list[ModeReport]
+    pieces: list[Piece]
+    reconfigurations: list[Reconfiguration]
+    diagnostics: ContinuousDiagnostics
+
+
+class Problem(BaseModel):
+    """RFC 9457 problem details."""
+
+    type: str
+    title: str
+    status: int
+    detail: str
+    field: str | None = None
+    errors: list[dict[str, str]] | None = None
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+
+
+class Ready(BaseModel):
+    status: Literal["ready"]
+    source: Literal["cache", "built"]
+    startup_seconds: float
+    build_seconds: float | None
+    cells_evaluated: int
+    leaves: int
+    aspects: int
+    regions: int
+    geometry_ready: bool = Field(description="region shapes computed (GET /regions waits for them otherwise)")
+    warnings: list[str]
+
+
+class Feature(BaseModel):
+    type: Literal["Feature"]
+    id: str
+    geometry: dict
+    properties: dict
+
+
+class FeatureCollection(BaseModel):
+    type: Literal["FeatureCollection"]
+    features: list[Feature]

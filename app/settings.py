@@ -1,0 +1,23 @@
+"""Service settings from the environment (FEASIBILITY_*)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from region_engine import DEFAULT_DEPTH
+
+
+def default_cache_dir() -> Path:
+    return Path.home() / ".cache" / "trajectory-feasibility"
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="FEASIBILITY_", extra="ignore")
+
+    manipulator: Path | None = Field(None, description="design JSON file; default: the paper's five-bar")
+    resolution: int = Field(DEFAULT_DEPTH, ge=4, le=13, description="tree depth: smallest cell = box / 2^resolution")
+    cache_dir: Path | None = Field(default_factory=default_cache_dir, description="where built models are kept")
+    max_points: int = Field(10_000, ge=1, le=100_000, description="most points (or vertices) in one request")

@@ -1,0 +1,133 @@
+"""End to end: the real uvicorn server on a free loopback port, used as a client would."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from shapely.geometry import shape
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start(env_extra: dict[str, str], port: int) -> subprocess.Popen:
+    env = {**os.environ, **env_extra}
+    cmd = [sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port", str(port)]
+    return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_ready(proc: subprocess.Popen, base: str, timeout: float = 60.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise AssertionError(f"server exited: {proc.stderr.read()}")
+        try:
+            r = httpx.get(f"{base}/ready", timeout=2)
+            if r.status_code == 200:
+                return r.json()
+        except httpx.TransportError:
+            pass
+        time.sleep(0.05)
+    raise AssertionError("server not ready in time")
+
+
+def stop(proc: subprocess.Popen) -> bool:
+    """SIGTERM; True when uvicorn shut down gracefully (it re-raises the signal afterwards,
+    so the exit status is -SIGTERM or 0, and its log says it finished)."""
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode in (0, -signal.SIGTERM) and "Finished server process" in err
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("cache")
+    port = free_port()
+    proc = start({"FEASIBILITY_CACHE_DIR": str(cache)}, port)
+    base = f"http://127.0.0.1:{port}"
+    t0 = time.monotonic()
+    ready = wait_ready(proc, base)
+    yield base, ready, time.monotonic() - t0, cache
+    assert stop(proc)
+
+
+def test_every_endpoint_over_http(server):
+    base, ready, _, _ = server
+    assert ready["status"] == "ready" and ready["source"] == "built" and ready["aspects"] == 9
+    with httpx.Client(base_url=base, timeout=30) as c:
+        assert c.get("/health").json() == {"status": "ok"}
+        assert c.get("/manipulator").json()["design"]["kind"] == "five-bar"
+        r = c.post("/feasible/point-to-point", json={"points": [[3.5, 8], [1, 10], [8, 3]]})
+        assert r.status_code == 200 and r.json()["feasible"] and r.json()["total_branch_changes"] == 1
+        r = c.post("/feasible/continuous", json={"curve": {"type": "segment", "start": [3.5, 8], "end": [1, 10]}})
+        assert r.status_code == 200 and r.json()["feasible"] and r.json()["aspect"] == "T1"
+        r = c.get("/regions")
+        assert r.status_code == 200 and r.headers["content-type"] == "application/geo+json"
+        feats = r.json()["features"]
+        assert len(feats) == 12 and all(shape(f["geometry"]).is_valid for f in feats)
+        r = c.get("/regions/N2", params={"bound": "inner"})
+        assert r.status_code == 200 and r.json()["properties"]["det_a_sign"] == "-"
+        r = c.get("/regions/X1")
+        assert r.status_code == 404 and r.headers["content-type"] == "application/problem+json"
+        r = c.post("/feasible/point-to-point", content=b"not json", headers={"content-type": "application/json"})
+        assert r.status_code == 422 and r.json()["field"] == "body"
+        assert c.get("/ready").json()["geometry_ready"]
+
+
+def test_restart_loads_the_cached_model(server):
+    _, _, _, cache = server
+    deadline = time.monotonic() + 60
+    while not list(Path(cache).glob("model-*.json")) and time.monotonic() < deadline:
+        time.sleep(0.1)  # the first server saves in the background
+    port = free_port()
+    proc = start({"FEASIBILITY_CACHE_DIR": str(cache)}, port)
+    try:
+        ready = wait_ready(proc, f"http://127.0.0.1:{port}")
+        assert ready["source"] == "cache" and ready["geometry_ready"]
+        assert ready["startup_seconds"] < 1.0
+    finally:
+        assert stop(proc)
+
+
+def test_bad_design_file_stops_start_up_with_a_message(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"kind": "five-bar", "bases": [[0, 0], [7, 0]], "proximal": [8, 8], "distal": [5, -5],
+                               "joint_limits": [[0, 3], [0, 3]]}))  # fmt: skip
+    proc = start({"FEASIBILITY_MANIPULATOR": str(bad), "FEASIBILITY_CACHE_DIR": str(tmp_path)}, free_port())
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0
+    assert "distal.1" in err and "greater than 0" in err and "Traceback" not in err
+
+
+def test_custom_design_over_http(tmp_path):
+    design = tmp_path / "d.json"
+    d = {"kind": "five-bar", "bases": [[0, 0], [6, 0]], "proximal": [7, 7], "distal": [4, 4],
+         "joint_limits": [[0, 3.141592653589793], [0, 3.141592653589793]]}  # fmt: skip
+    design.write_text(json.dumps(d))
+    port = free_port()
+    proc = start({"FEASIBILITY_MANIPULATOR": str(design), "FEASIBILITY_CACHE_DIR": str(tmp_path),
+                  "FEASIBILITY_RESOLUTION": "9"}, port)  # fmt: skip
+    try:
+        wait_ready(proc, f"http://127.0.0.1:{port}")
+        m = httpx.get(f"http://127.0.0.1:{port}/manipulator").json()
+        assert m["design"]["bases"] == [[0, 0], [6, 0]] and m["resolution"]["depth"] == 9
+    finally:
+        assert stop(proc)
