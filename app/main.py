@@ -134,7 +134,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 )
         curve = make_curve(spec, dim=service.model.mechanism.dim)
         start = body.start.joints if body.start else None
-        return continuous(service.model, curve, samples=body.samples, start=start)
+        return continuous(service.model, curve, samples=body.samples, start=start, seconds=settings.request_seconds)
 
     bound_q = Query("estimate", description="geometry returned: certified inner bound, outer bound, or best estimate")
 

@@ -6,7 +6,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-Coordinate = Annotated[float, Field(allow_inf_nan=False)]
+MAX_COORDINATE = 1e6
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
+Angle = Annotated[float, Field(allow_inf_nan=False, ge=-1000.0, le=1000.0)]
 Point = Annotated[list[Coordinate], Field(min_length=1, max_length=6, description="platform coordinates [x, y]")]
 Expression = Annotated[str, Field(min_length=1, max_length=1000, description="expression in t: + - * / ^ ( ) sin ...")]
 
@@ -16,7 +18,7 @@ class Strict(BaseModel):
 
 
 class StartConfiguration(Strict):
-    joints: list[Coordinate] = Field(min_length=1, max_length=12, description="actuated joints (rad), leg 1 first")
+    joints: list[Angle] = Field(min_length=1, max_length=12, description="actuated joints (rad), leg 1 first")
 
 
 class PointToPointRequest(Strict):
@@ -39,8 +41,8 @@ class ArcCurve(Strict):
     type: Literal["arc"]
     center: Point
     radius: Coordinate = Field(gt=0)
-    start_angle: Coordinate = Field(description="radians")
-    end_angle: Coordinate = Field(description="radians")
+    start_angle: Angle = Field(description="radians")
+    end_angle: Angle = Field(description="radians")
 
 
 class BezierCurve(Strict):

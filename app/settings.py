@@ -21,3 +21,4 @@ class Settings(BaseSettings):
     resolution: int = Field(DEFAULT_DEPTH, ge=4, le=13, description="tree depth: smallest cell = box / 2^resolution")
     cache_dir: Path | None = Field(default_factory=default_cache_dir, description="where built models are kept")
     max_points: int = Field(10_000, ge=1, le=100_000, description="most points (or vertices) in one request")
+    request_seconds: float = Field(10.0, gt=0, le=600, description="bisection budget of one continuous check")

@@ -11,6 +11,7 @@ pieces (greedy interval cover) and the stops between them are reported.
 from __future__ import annotations
 
 import itertools
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +28,7 @@ T_TOL = 1e-9
 GAP = 4 * T_TOL  # pieces closer than this in t touch
 MAX_LIVE = 20_000  # undecided intervals per round (all modes) before giving up on a mode
 MAX_ROUNDS = 80
+BUDGET = 10.0  # seconds of bisection per curve
 UNREACHABLE, SERIAL, PARALLEL, LIMIT = "unreachable", "serial-singularity", "parallel-singularity", "joint-limit"
 
 
@@ -42,58 +44,80 @@ class Tracked:
 
 
 @dataclass(frozen=True)
-class Failure:
-    mode: int
-    t0: float
-    t1: float
-    reason: str
-    leg: int | None
-    exact: bool = False  # the reason comes from exact evaluation, not from an enclosure
+class Failures:
+    """Failed or unproven t-intervals, as arrays; reason indexes REASONS, leg -1 for none."""
+
+    mode: np.ndarray
+    t0: np.ndarray
+    t1: np.ndarray
+    reason: np.ndarray
+    leg: np.ndarray
+    exact: np.ndarray  # the reason comes from exact evaluation, not from an enclosure
+
+    @staticmethod
+    def join(parts: list[tuple[np.ndarray, ...]]) -> Failures:
+        if not parts:
+            empty = np.zeros(0)
+            return Failures(empty.astype(int), empty, empty, empty.astype(int), empty.astype(int), empty.astype(bool))
+        cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
+        return Failures(*cols)
 
 
-def _exact_reason(model: RegionModel, curve: Curve, s: int, ts: np.ndarray) -> tuple[str, int | None] | None:
-    """Why the configuration of mode s fails at some of the times ts, or None if it holds at all."""
+REASONS = (UNREACHABLE, SERIAL, PARALLEL, LIMIT)
+_U, _S, _P, _L = range(4)
+
+
+def _first_leg(mask: np.ndarray) -> np.ndarray:
+    return np.where(mask.any(axis=1), np.argmax(mask, axis=1), -1)
+
+
+def _exact_reasons(model: RegionModel, curve: Curve, s: int, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Why mode s fails somewhere among the times ts (k, q): reason code or -1, and leg."""
     mech = model.mechanism
-    pts = curve.at(ts)
+    k, q = ts.shape
+    pts = curve.at(ts.ravel())
     ik = mech.inverse_kinematics(pts, model.modes[s])
-    margin = mech.reach_margin(pts)
-    out = margin < 0
-    if out.any():
-        return UNREACHABLE, int(np.argmax(out.any(axis=0)))
-    if not ik.reach.all():
-        return SERIAL, int(np.argmax(~ik.reach.all(axis=0)))
-    if not ik.in_limits.all():
-        return LIMIT, int(np.argmax(~ik.in_limits.all(axis=0)))
-    det = mech.det_a(pts, ik.joints)
-    if (det == 0).any() or len(np.unique(np.sign(det))) > 1:
-        return PARALLEL, None
-    return None
+    out = (mech.reach_margin(pts) < 0).reshape(k, q, -1).any(axis=1)
+    serial = (~ik.reach).reshape(k, q, -1).any(axis=1)
+    limit = (~ik.in_limits).reshape(k, q, -1).any(axis=1)
+    det = np.sign(mech.det_a(pts, np.nan_to_num(ik.joints))).reshape(k, q)
+    parallel = (det == 0).any(axis=1) | (det.min(axis=1) != det.max(axis=1))
+    reason = np.full(k, -1)
+    leg = np.full(k, -1)
+    for code, mask in ((_L, limit), (_S, serial), (_U, out)):  # later wins: unreachable first
+        hit = mask.any(axis=1)
+        reason = np.where(hit, code, reason)
+        leg = np.where(hit, _first_leg(mask), leg)
+    free = reason < 0
+    reason = np.where(free & parallel, _P, reason)
+    return reason, leg
 
 
-def _enclosure_reason(reach: np.ndarray, limits: np.ndarray, det_sign: int) -> tuple[str, int | None]:
-    if (reach == NONE).any():
-        return UNREACHABLE, int(np.argmax(reach == NONE))
-    if (limits == NONE).any():
-        return LIMIT, int(np.argmax(limits == NONE))
-    if (reach == PARTIAL).any():
-        return SERIAL, int(np.argmax(reach == PARTIAL))
-    if (limits == PARTIAL).any():
-        return LIMIT, int(np.argmax(limits == PARTIAL))
-    return PARALLEL, None
+def _enclosure_reasons(reach: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    reason = np.full(len(reach), _P)
+    leg = np.full(len(reach), -1)
+    for code, mask in ((_L, limits == PARTIAL), (_S, reach == PARTIAL), (_L, limits == NONE), (_U, reach == NONE)):
+        hit = mask.any(axis=1)
+        reason = np.where(hit, code, reason)
+        leg = np.where(hit, _first_leg(mask), leg)
+    return reason, leg
 
 
-def track(model: RegionModel, curve: Curve) -> tuple[list[Tracked], list[Failure]]:
-    """Tracked intervals and failures of every working mode along the curve."""
+def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[list[Tracked], Failures]:
+    """Tracked intervals and failures of every working mode along the curve.
+
+    Past `seconds` the bisection stops: what is not proven yet is reported as failed."""
+    deadline = time.monotonic() + seconds
     mech = model.mechanism
     w = len(model.modes)
     b = curve.breaks
     mode = np.repeat(np.arange(w), len(b) - 1)
     t0 = np.tile(b[:-1], w)
     t1 = np.tile(b[1:], w)
-    good: list[tuple[int, float, float, int]] = []
-    failures: list[Failure] = []
+    good: list[tuple[np.ndarray, ...]] = []
+    bad: list[tuple[np.ndarray, ...]] = []
     for _ in range(MAX_ROUNDS):
-        if len(mode) == 0:
+        if len(mode) == 0 or time.monotonic() > deadline:
             break
         lo, hi = curve.box(t0, t1)
         split = np.zeros(len(mode), dtype=bool)
@@ -101,63 +125,74 @@ def track(model: RegionModel, curve: Curve) -> tuple[list[Tracked], list[Failure
             g = np.flatnonzero(mode == s)
             enc = mech.enclose(lo[g], hi[g], model.modes[s])
             lab = label_cells(enc)
-            for i in g[(lab == INSIDE_POS) | (lab == INSIDE_NEG)]:
-                good.append((int(s), float(t0[i]), float(t1[i]), 1 if lab[g == i][0] == INSIDE_POS else -1))
-            for k in np.flatnonzero(lab == OUTSIDE):
-                i = g[k]
-                reason, leg = _enclosure_reason(enc.reach[k], enc.limits[k], int(enc.det_sign[k]))
-                failures.append(Failure(int(s), float(t0[i]), float(t1[i]), reason, leg))
-            undecided = np.flatnonzero(lab == 3)
-            tiny = (t1[g[undecided]] - t0[g[undecided]]) <= T_TOL
-            for k in undecided[tiny]:
-                i = g[k]
-                found = _exact_reason(model, curve, int(s), np.array([t0[i], 0.5 * (t0[i] + t1[i]), t1[i]]))
-                reason, leg = found or _enclosure_reason(enc.reach[k], enc.limits[k], int(enc.det_sign[k]))
-                failures.append(Failure(int(s), float(t0[i]), float(t1[i]), reason, leg, found is not None))
-            split[g[undecided[~tiny]]] = True
+            proven = (lab == INSIDE_POS) | (lab == INSIDE_NEG)
+            i = g[proven]
+            good.append((mode[i], t0[i], t1[i], np.where(lab[proven] == INSIDE_POS, 1, -1)))
+            out = lab == OUTSIDE
+            reason, leg = _enclosure_reasons(enc.reach[out], enc.limits[out])
+            i = g[out]
+            bad.append((mode[i], t0[i], t1[i], reason, leg, np.zeros(len(i), dtype=bool)))
+            undecided = lab == 3
+            tiny = undecided & ((t1[g] - t0[g]) <= T_TOL)
+            if tiny.any():
+                i = g[tiny]
+                ts = np.stack([t0[i], 0.5 * (t0[i] + t1[i]), t1[i]], axis=1)
+                reason, leg = _exact_reasons(model, curve, int(s), ts)
+                e_reason, e_leg = _enclosure_reasons(enc.reach[tiny], enc.limits[tiny])
+                exact = reason >= 0
+                reason, leg = np.where(exact, reason, e_reason), np.where(exact, leg, e_leg)
+                bad.append((mode[i], t0[i], t1[i], reason, leg, exact))
+            split[g[undecided & ~tiny]] = True
         mode, t0, t1 = mode[split], t0[split], t1[split]
         if len(mode) > MAX_LIVE:  # a curve that runs along a singular set: stop proving, fail
-            for s in np.unique(mode):
-                g = np.flatnonzero(mode == s)
-                if len(g) > MAX_LIVE // w:
-                    for i in g:
-                        failures.append(
-                            Failure(int(s), float(t0[i]), float(t1[i]), *_give_up(model, curve, int(s), t0[i], t1[i]))
-                        )
-                    keep = mode != s
-                    mode, t0, t1 = mode[keep], t0[keep], t1[keep]
+            counts = np.bincount(mode, minlength=w)
+            over = np.isin(mode, np.flatnonzero(counts > MAX_LIVE // w))
+            bad.append(_give_up(model, curve, mode[over], t0[over], t1[over]))
+            mode, t0, t1 = mode[~over], t0[~over], t1[~over]
         mid = 0.5 * (t0 + t1)
         mode, t0, t1 = np.concatenate([mode, mode]), np.concatenate([t0, mid]), np.concatenate([mid, t1])
-    for s, a, c in zip(mode, t0, t1, strict=True):  # rounds exhausted: undecided is a failure
-        failures.append(Failure(int(s), float(a), float(c), *_give_up(model, curve, int(s), a, c)))
-    return _merge(model, curve, good), sorted(failures, key=lambda f: (f.mode, f.t0))
+    if len(mode):  # rounds or time exhausted: undecided is a failure
+        bad.append(_give_up(model, curve, mode, t0, t1))
+    return _merge(model, curve, good), Failures.join(bad)
 
 
-def _give_up(model: RegionModel, curve: Curve, s: int, a: float, c: float) -> tuple[str, int | None]:
-    found = _exact_reason(model, curve, s, np.linspace(a, c, 5))
-    return found or (PARALLEL, None)
+def _give_up(
+    model: RegionModel, curve: Curve, mode: np.ndarray, t0: np.ndarray, t1: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    reason = np.full(len(mode), _P)
+    leg = np.full(len(mode), -1)
+    exact = np.zeros(len(mode), dtype=bool)
+    for s in np.unique(mode):
+        g = np.flatnonzero(mode == s)
+        r, lg = _exact_reasons(model, curve, int(s), np.linspace(t0[g], t1[g], 5, axis=1))
+        reason[g] = np.where(r >= 0, r, _P)
+        leg[g], exact[g] = lg, r >= 0
+    return mode, t0, t1, reason, leg, exact
 
 
-def _merge(model: RegionModel, curve: Curve, good: list[tuple[int, float, float, int]]) -> list[Tracked]:
+def _merge(model: RegionModel, curve: Curve, good: list[tuple[np.ndarray, ...]]) -> list[Tracked]:
     """Join touching proven intervals of one mode and sign; find each one's aspect."""
-    out: list[Tracked] = []
-    for s in range(len(model.modes)):
-        mine = sorted((g for g in good if g[0] == s), key=lambda g: g[1])
-        runs: list[list[Any]] = []
-        for _, a, c, sign in mine:
-            if runs and runs[-1][3] == sign and a <= runs[-1][2]:
-                runs[-1][2] = max(runs[-1][2], c)
-                if c - a > runs[-1][5] - runs[-1][4]:
-                    runs[-1][4:6] = [a, c]
-            else:
-                runs.append([s, a, c, sign, a, c])
-        if not runs:
-            continue
-        probe = np.array([0.5 * (r[4] + r[5]) for r in runs])
-        loc = locate(model, curve.at(probe))
-        for r, aspect in zip(runs, loc.aspect[:, s], strict=True):
-            out.append(Tracked(s, r[1], r[2], r[3], int(aspect)))
-    return out
+    if not good:
+        return []
+    mode, t0, t1, sign = (np.concatenate(c) for c in zip(*good, strict=True))
+    if len(mode) == 0:
+        return []
+    order = np.lexsort((t0, mode))
+    mode, t0, t1, sign = mode[order], t0[order], t1[order], sign[order]
+    new = np.ones(len(mode), dtype=bool)
+    new[1:] = (mode[1:] != mode[:-1]) | (sign[1:] != sign[:-1]) | (t0[1:] > t1[:-1])
+    run = np.cumsum(new) - 1
+    first = np.flatnonzero(new)
+    last = np.append(first[1:], len(mode)) - 1
+    by_width = np.lexsort((-(t1 - t0), run))  # within each run, widest first
+    widest = by_width[np.searchsorted(run[by_width], np.arange(len(first)))]
+    probe = 0.5 * (t0[widest] + t1[widest])
+    loc = locate(model, curve.at(probe))
+    aspect = loc.aspect[np.arange(len(first)), mode[first]]
+    return [
+        Tracked(int(mode[f]), float(t0[f]), float(t1[e]), int(sign[f]), int(a))
+        for f, e, a in zip(first, last, aspect, strict=True)
+    ]
 
 
 def _cover(tracked: list[Tracked], first: int | None) -> tuple[list[Tracked], float | None]:
@@ -195,7 +230,9 @@ def _fewest_pieces(
     return _cover(tracked, start_aspect)
 
 
-def continuous(model: RegionModel, curve: Curve, samples: int = 11, start: Any = None) -> dict[str, Any]:
+def continuous(
+    model: RegionModel, curve: Curve, samples: int = 11, start: Any = None, seconds: float = BUDGET
+) -> dict[str, Any]:
     if not 2 <= samples <= 1001:
         raise QueryError("samples", "must be between 2 and 1001")
     start_aspect = None
@@ -207,7 +244,7 @@ def continuous(model: RegionModel, curve: Curve, samples: int = 11, start: Any =
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
-    tracked, failures = track(model, curve)
+    tracked, failures = track(model, curve, seconds)
     whole = [t for t in tracked if t.t0 == 0.0 and t.t1 == 1.0 and t.aspect >= 0]
     chosen = None
     if whole:
@@ -244,7 +281,7 @@ def continuous(model: RegionModel, curve: Curve, samples: int = 11, start: Any =
     return result
 
 
-def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: list[Failure]) -> dict[str, Any]:
+def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: Failures) -> dict[str, Any]:
     mine = sorted((t for t in tracked if t.mode == s), key=lambda t: t.t0)
     ok = bool(mine) and mine[0].t0 == 0.0 and mine[0].t1 == 1.0
     report: dict[str, Any] = {
@@ -257,19 +294,21 @@ def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: l
     if ok:
         return report
     at = mine[0].t1 if mine and mine[0].t0 == 0.0 else 0.0
-    fails = [f for f in failures if f.mode == s]
-    if fails:
-        # the failure at `at`; an exactly evaluated one just after it says more than an enclosure
-        def gap(f: Failure) -> float:
-            return f.t0 - at if f.t0 > at else at - f.t1 if f.t1 < at else 0.0
-
-        near = [f for f in fails if gap(f) <= 1e-7]
-        f = min(near or fails, key=lambda f: (not f.exact, gap(f), f.t0))
-        # tracked intervals end at the first t not proven; an exact failure just after is where it fails
-        at = max(at, f.t0) if f.exact else at
-        report.update(fails_at=at, reason=f.reason, leg=None if f.leg is None else f.leg + 1)
-    else:
+    sel = np.flatnonzero(failures.mode == s)
+    if len(sel) == 0:
         report.update(fails_at=at, reason=PARALLEL)
+        return report
+    f0, f1 = failures.t0[sel], failures.t1[sel]
+    gap = np.where(f0 > at, f0 - at, np.where(f1 < at, at - f1, 0.0))
+    near = gap <= 1e-7
+    pool = sel[near] if near.any() else sel
+    pgap = gap[near] if near.any() else gap
+    # the failure at `at`; an exactly evaluated one just after it says more than an enclosure
+    pick = pool[np.lexsort((failures.t0[pool], pgap, ~failures.exact[pool]))[0]]
+    if failures.exact[pick]:
+        at = max(at, float(failures.t0[pick]))  # proven up to `at`; it fails exactly here
+    leg = int(failures.leg[pick])
+    report.update(fails_at=at, reason=REASONS[int(failures.reason[pick])], leg=None if leg < 0 else leg + 1)
     return report
 
 

@@ -20,6 +20,7 @@ from .errors import QueryError
 MAX_VERTICES = 10_000
 MAX_DEGREE = 30
 MAX_TURNS = 20
+MAX_COORDINATE = 1e6  # beyond any workspace in these units; keeps every bound finite
 
 
 def _points(value: Any, field: str, dim: int, at_least: int = 1) -> np.ndarray:
@@ -35,6 +36,8 @@ def _points(value: Any, field: str, dim: int, at_least: int = 1) -> np.ndarray:
         raise QueryError(field, f"needs at least {at_least} point(s)")
     if not np.isfinite(arr).all():
         raise QueryError(field, "coordinates must be finite numbers (no NaN or infinity)")
+    if np.abs(arr).max() > MAX_COORDINATE:
+        raise QueryError(field, f"coordinates beyond +-{MAX_COORDINATE:g}")
     return arr
 
 
@@ -203,8 +206,8 @@ class Parametric(Curve):
             bad = ~np.isfinite(v)
             if bad.any():
                 raise QueryError(name, f"not a finite number at t = {t[np.argmax(bad)]:.6g}")
-            if np.abs(v).max() > 1e12:
-                raise QueryError(name, "values beyond 1e12: not a workspace coordinate")
+            if np.abs(v).max() > MAX_COORDINATE:
+                raise QueryError(name, f"values beyond +-{MAX_COORDINATE:g}: not a workspace coordinate")
         p = curve.at(t)
         if np.all(p == p[0]):
             raise QueryError("curve", "zero-length curve: x(t) and y(t) are constant")

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .curves import MAX_COORDINATE
 from .errors import QueryError
 from .locate import Location, locate, match_start
 from .mechanism import mode_name, sign_name
@@ -34,6 +35,8 @@ def check_points(points: Any, dim: int, field: str = "points", max_points: int =
         raise QueryError(field, f"more than {max_points} points")
     if not np.isfinite(p).all():
         raise QueryError(field, "coordinates must be finite numbers (no NaN or infinity)")
+    if np.abs(p).max() > MAX_COORDINATE:
+        raise QueryError(field, f"coordinates beyond +-{MAX_COORDINATE:g}")
     return p
 
 
