@@ -36,7 +36,15 @@ class BodyGuard:
         if scope["type"] != "http" or scope["method"] not in ("POST", "PUT", "PATCH"):
             await self.app(scope, receive, send)
             return
-        length = dict(scope.get("headers", [])).get(b"content-length")
+        headers = dict(scope.get("headers", []))
+        media = headers.get(b"content-type", b"").split(b";")[0].strip().lower()
+        if media != b"application/json" and not media.endswith(b"+json"):
+            shown = media.decode("latin-1") or "none"
+            await self._reply(
+                send, *_problem(415, "Unsupported media type", f"send application/json, not {shown}", "body")
+            )
+            return
+        length = headers.get(b"content-length")
         if length is not None and length.isdigit() and int(length) > self.max_bytes:
             await self._reply(send, *_problem(413, "Request too large", f"body over {self.max_bytes} bytes", "body"))
             return
@@ -54,6 +62,11 @@ class BodyGuard:
                 )
                 return
         body = b"".join(chunks)
+        try:
+            body.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            await self._reply(send, *_problem(422, "Invalid request", f"body is not UTF-8 text ({exc.reason})", "body"))
+            return
         if nesting_depth(body) > MAX_DEPTH:
             await self._reply(send, *_problem(422, "Invalid request", f"JSON nested deeper than {MAX_DEPTH}", "body"))
             return

@@ -35,8 +35,8 @@ VERSION = "0.1.0"
 def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
     from .schemas import Problem
 
-    text = {404: "unknown id", 413: "more points than the limit, or a body too large", 422: "invalid request",
-            503: "model not loaded yet"}  # fmt: skip
+    text = {404: "unknown id", 413: "more points than the limit, or a body too large", 415: "body is not JSON",
+            422: "invalid request", 503: "model not loaded yet"}  # fmt: skip
     return {c: {"model": Problem, "description": text[c], "content": {problems.PROBLEM: {}}} for c in codes}
 
 
@@ -108,7 +108,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.post(
         "/feasible/point-to-point",
         response_model=PointToPointResponse,
-        responses=_errors(413, 422),
+        responses=_errors(413, 415, 422),
         response_model_by_alias=True,
         tags=["feasibility"],
     )
@@ -122,7 +122,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return call() if len(body.points) <= INLINE_POINTS else await run_in_threadpool(call)
 
     @app.post(
-        "/feasible/continuous", response_model=ContinuousResponse, responses=_errors(413, 422), tags=["feasibility"]
+        "/feasible/continuous",
+        response_model=ContinuousResponse,
+        responses=_errors(413, 415, 422),
+        tags=["feasibility"],
     )
     def feasible_continuous(body: ContinuousRequest, request: Request) -> dict[str, Any]:
         service = _service(request)

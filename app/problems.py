@@ -88,6 +88,8 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        if exc.status_code == 400:  # FastAPI could not parse the body: an invalid request like any other
+            return problem(422, f"body: {exc.detail}", "body", "invalid-json")
         return problem(exc.status_code, str(exc.detail))
 
     @app.exception_handler(Exception)

@@ -131,3 +131,47 @@ def test_custom_design_over_http(tmp_path):
         assert m["design"]["bases"] == [[0, 0], [6, 0]] and m["resolution"]["depth"] == 9
     finally:
         assert stop(proc)
+
+
+def test_sigterm_drains_in_flight_requests(tmp_path):
+    """SIGTERM while a slow request runs: the request completes correctly, then a clean exit."""
+    import threading
+
+    from region_engine import build_model, paper_design
+    from region_engine.point_to_point import point_to_point
+
+    port = free_port()
+    proc = start({"FEASIBILITY_CACHE_DIR": str(tmp_path), "FEASIBILITY_RESOLUTION": "10"}, port)
+    base = f"http://127.0.0.1:{port}"
+    wait_ready(proc, base)
+    rng = __import__("numpy").random.default_rng(1)
+    pts = rng.uniform([-6, -5], [13, 13], size=(10_000, 2)).tolist()
+    answers: list[tuple[float, float, httpx.Response]] = []
+
+    def slow() -> None:
+        with httpx.Client(timeout=60) as client:
+            for _ in range(6):  # back-to-back heavy requests; one is in flight at the signal
+                t0 = time.monotonic()
+                try:
+                    r = client.post(f"{base}/feasible/point-to-point", json={"points": pts})
+                except httpx.TransportError:
+                    return  # after the drain the server accepts nothing more
+                answers.append((t0, time.monotonic(), r))
+
+    t = threading.Thread(target=slow)
+    t.start()
+    time.sleep(0.5)
+    signalled = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    t.join(timeout=60)
+    _, err = proc.communicate(timeout=30)
+    straddling = [r for t0, t1, r in answers if t0 < signalled < t1]
+    assert straddling, (
+        f"no request was in flight at the signal: {[(a - signalled, b - signalled) for a, b, _ in answers]}"
+    )
+    r = straddling[0]
+    assert r.status_code == 200
+    expected = point_to_point(build_model(paper_design(), depth=10), pts)
+    assert r.json()["feasible"] == expected["feasible"]
+    assert r.json()["diagnostics"]["outside_workspace"] == expected["diagnostics"]["outside_workspace"]
+    assert "Finished server process" in err and proc.returncode in (0, -signal.SIGTERM)
