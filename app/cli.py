@@ -4,6 +4,7 @@
     python -m app build                          # precompute and save the model
     python -m app regions [--kind K] [--bound B] --out regions.geojson
     python -m app check task.json                # {"points": [...]} or {"curve": {...}}
+    python -m app render --out docs/regions.png     # the regions as a picture
     python -m app openapi --out openapi/openapi.json
 
 Settings come from the same FEASIBILITY_* variables as the service.
@@ -93,6 +94,13 @@ def cmd_check(args: argparse.Namespace) -> None:
     _write(json.dumps(result, indent=2) + "\n", args.out)
 
 
+def cmd_render(args: argparse.Namespace) -> None:
+    from .render import render_png
+
+    model, _ = _model(_settings())
+    Path(args.out).write_bytes(render_png(model))
+
+
 def cmd_openapi(args: argparse.Namespace) -> None:
     from .main import create_app
 
@@ -130,6 +138,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("task")
     p.add_argument("--out")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("render", help="draw the regions as a PNG (the paper's figures)")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_render)
     p = sub.add_parser("openapi", help="print the OpenAPI document")
     p.add_argument("--out")
     p.set_defaults(func=cmd_openapi)

@@ -8,11 +8,13 @@ from __future__ import annotations
 import sys
 from contextlib import asynccontextmanager
 from functools import partial
+from pathlib import Path
 from typing import Any, Literal
 
 from fastapi import FastAPI, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import Response
+from fastapi.responses import FileResponse, Response
+from fastapi.staticfiles import StaticFiles
 from pydantic import ValidationError
 
 from region_engine import DesignError, load_design, mode_name
@@ -28,6 +30,7 @@ from .service import Service
 from .settings import Settings
 
 GEOJSON = "application/geo+json"
+STATIC = Path(__file__).parent / "static"
 INLINE_POINTS = 64
 VERSION = "0.1.0"
 
@@ -167,6 +170,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             raise ProblemError(404, f"no region {region_id!r} (ids: W, N1.., T1..)", "region_id", "unknown-region")
         return Response(body, media_type=GEOJSON)
 
+    @app.get(
+        "/regions.png",
+        responses={
+            200: {"content": {"image/png": {}}, "description": "workspace, N- and T-regions as a grid of panels"}
+        },
+        response_class=Response,
+        tags=["regions"],
+    )
+    def regions_png(request: Request) -> Response:
+        return Response(_service(request).png(), media_type="image/png")
+
+    @app.get("/", include_in_schema=False)
+    def viewer() -> FileResponse:
+        return FileResponse(STATIC / "index.html", media_type="text/html")
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
     return BodyGuard(app, max_bytes=200 * max_points + 65_536)  # type: ignore[return-value]
 
 

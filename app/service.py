@@ -49,6 +49,15 @@ class Service:
                 self._cache[key] = json.dumps(body, separators=(",", ":")).encode()
             return self._cache[key]
 
+    def png(self) -> bytes:
+        """The picture of the regions (render.py), drawn once."""
+        from .render import render_png
+
+        with self._lock:
+            if ("png", None, "") not in self._cache:
+                self._cache[("png", None, "")] = render_png(self.model)
+            return self._cache[("png", None, "")]
+
     def ready(self) -> dict[str, Any]:
         stats = self.model.stats
         return {

@@ -1,0 +1,145 @@
+"""The viewer page in real headless Chromium (Debian's package, driven by Playwright)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+from server import ROOT, free_port, start, stop, wait_ready
+
+from region_engine import locate
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync"]  # fmt: skip
+ARTIFACTS = ROOT / "artifacts"
+
+if not CHROMIUM and not os.environ.get("CI"):
+    pytest.skip("no chromium here (CI installs Debian's package)", allow_module_level=True)
+sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    port = free_port()
+    proc = start({"FEASIBILITY_CACHE_DIR": str(tmp_path_factory.mktemp("cache"))}, port)
+    url = f"http://127.0.0.1:{port}"
+    wait_ready(proc, url)
+    yield url
+    assert stop(proc)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        yield b
+        b.close()
+
+
+def only_in(model, region: int) -> np.ndarray:
+    """A point whose configurations lie in this N-region only, far from any other."""
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(*model.box, size=(20_000, 2))
+    loc = locate(model, pts)
+    reg = np.where(loc.aspect >= 0, model.region_of[np.maximum(loc.aspect, 0)], -1)
+    mine = ((reg == region) | (reg == -1)).all(axis=1) & (reg == region).any(axis=1) & loc.certified.any(axis=1)
+    # keep points whose neighbourhood (the click rounds to 1e-3) is the same
+    for p in pts[mine]:
+        ring = p + 0.05 * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]])
+        r2 = np.where(locate(model, ring).aspect >= 0, model.region_of[np.maximum(locate(model, ring).aspect, 0)], -1)
+        if ((r2 == region) | (r2 == -1)).all() and (r2 == region).any(axis=1).all():
+            return p
+    raise AssertionError("no such point")
+
+
+def open_page(browser, base):
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(base + "/")
+    page.wait_for_selector("body[data-ready=true]", timeout=60_000)
+    return page, errors
+
+
+def click_at(page, x: float, y: float) -> None:
+    sx, sy = page.evaluate(f"window.viewer.toScreen({x}, {y})")
+    page.mouse.click(sx, sy)
+
+
+def check(page) -> str:
+    page.click("#check")
+    page.wait_for_function("/feasible|not accepted/.test(document.getElementById('result').textContent)")
+    return page.inner_text("#result")
+
+
+def test_page_draws_every_region(browser, base):
+    page, errors = open_page(browser, base)
+    features = httpx.get(base + "/regions").json()["features"]
+    assert page.locator("path.region").count() == len(features) == 12
+    assert page.locator("#layers li").count() == len(features)
+    # toggling a layer shows it
+    t1 = page.locator("path.region[data-id=T1]")
+    assert "hidden" in t1.get_attribute("class")
+    page.check("#layers input[data-id=T1]")
+    assert "hidden" not in t1.get_attribute("class")
+    assert errors == []
+    page.close()
+
+
+def test_point_to_point_in_the_page(browser, base, paper_model):
+    page, errors = open_page(browser, base)
+    click_at(page, 3.5, 8.0)
+    click_at(page, 1.0, 10.0)
+    text = check(page)
+    assert text.startswith("feasible in N")
+    assert page.locator("g.answer polyline.link").count() >= 2  # the mechanism at each witness
+    page.click("#play")
+    page.wait_for_timeout(800)
+    assert page.locator("g.current polyline.link").count() == 1
+    page.click("#clear")
+    a, b = only_in(paper_model, 0), only_in(paper_model, 1)
+    click_at(page, *a)
+    click_at(page, *b)
+    text = check(page)
+    assert text.startswith("not feasible") and "no single N-connected region" in text
+    assert "point 0: in N1" in text and "point 1: in N2" in text
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "viewer-point-to-point.png"))
+    assert errors == []
+    page.close()
+
+
+def test_continuous_in_the_page(browser, base):
+    page, errors = open_page(browser, base)
+    page.check("input[name=mode][value=polyline]")
+    for x, y in [(3.5, 8.0), (8.0, 3.0)]:
+        click_at(page, x, y)
+    text = check(page)
+    assert text.startswith("not feasible") and "fails at t =" in text and "pieces:" in text
+    assert page.locator("circle.fail").count() >= 1
+    page.check("input[name=mode][value=arc]")
+    for x, y in [(3.5, 9.0), (5.5, 9.0), (1.5, 9.0)]:  # centre, start, end: a half circle
+        click_at(page, x, y)
+    text = check(page)
+    assert "mode ++" in text
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "viewer-continuous.png"))
+    assert errors == []
+    page.close()
+
+
+def test_regions_png_is_served(base, paper_model):
+    from app.render import size
+
+    r = httpx.get(base + "/regions.png", timeout=60)
+    assert r.status_code == 200 and r.headers["content-type"] == "image/png"
+    assert r.content[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(r.content[16:20], "big"), int.from_bytes(r.content[20:24], "big")
+    assert (width, height) == size(paper_model) == (1600, 1200)
+    assert Path(ROOT / "docs" / "regions.png").exists()
