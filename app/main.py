@@ -87,7 +87,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def ready(request: Request) -> dict[str, Any]:
         return _service(request).ready()
 
-    @app.get("/manipulator", tags=["service"])
+    @app.get("/manipulator", tags=["service"], responses=_errors(503))
     def manipulator(request: Request) -> dict[str, Any]:
         service = _service(request)
         mech = service.model.mechanism
@@ -111,7 +111,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.post(
         "/feasible/point-to-point",
         response_model=PointToPointResponse,
-        responses=_errors(413, 415, 422),
+        responses=_errors(413, 415, 422, 503),
         response_model_by_alias=True,
         tags=["feasibility"],
     )
@@ -146,7 +146,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.get(
         "/regions",
-        responses={200: {"content": {GEOJSON: {}}, "description": "GeoJSON FeatureCollection"}, **_errors(422)},
+        responses={200: {"content": {GEOJSON: {}}, "description": "GeoJSON FeatureCollection"}, **_errors(422, 503)},
         response_class=Response,
         tags=["regions"],
     )
@@ -160,7 +160,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.get(
         "/regions/{region_id}",
-        responses={200: {"content": {GEOJSON: {}}, "description": "GeoJSON Feature"}, **_errors(404, 422)},
+        responses={200: {"content": {GEOJSON: {}}, "description": "GeoJSON Feature"}, **_errors(404, 422, 503)},
         response_class=Response,
         tags=["regions"],
     )

@@ -23,17 +23,24 @@ MAX_TURNS = 20
 MAX_COORDINATE = 1e6  # beyond any workspace in these units; keeps every bound finite
 
 
-def _points(value: Any, field: str, dim: int, at_least: int = 1) -> np.ndarray:
+def as_points(value: Any, field: str, dim: int, at_least: int = 1, at_most: int | None = None) -> np.ndarray:
+    """A (k, dim) array of finite, bounded coordinates, or QueryError naming `field`."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise QueryError(field, "must be a list of numeric points") from None
+    if arr.size == 0:
+        raise QueryError(
+            field, "must hold at least one point" if at_least == 1 else f"needs at least {at_least} points"
+        )
     if arr.ndim == 1:
         arr = arr[None]
     if arr.ndim != 2 or arr.shape[1] != dim:
-        raise QueryError(field, f"points must have {dim} coordinates")
+        raise QueryError(field, f"must be a list of points with {dim} coordinates each")
     if len(arr) < at_least:
-        raise QueryError(field, f"needs at least {at_least} point(s)")
+        raise QueryError(field, f"needs at least {at_least} points")
+    if at_most is not None and len(arr) > at_most:
+        raise QueryError(field, f"more than {at_most} points")
     if not np.isfinite(arr).all():
         raise QueryError(field, "coordinates must be finite numbers (no NaN or infinity)")
     if np.abs(arr).max() > MAX_COORDINATE:
@@ -75,7 +82,7 @@ class Polyline(Curve):
 
     @classmethod
     def make(cls, points: Any, field: str = "curve.points", dim: int = 2) -> Polyline:
-        v = _points(points, field, dim, at_least=2)
+        v = as_points(points, field, dim, at_least=2)
         if len(v) > MAX_VERTICES:
             raise QueryError(field, f"more than {MAX_VERTICES} vertices")
         keep = np.ones(len(v), dtype=bool)
@@ -103,8 +110,8 @@ class Polyline(Curve):
 
 
 def segment(start: Any, end: Any, dim: int = 2) -> Polyline:
-    a = _points(start, "curve.start", dim)
-    b = _points(end, "curve.end", dim)
+    a = as_points(start, "curve.start", dim)
+    b = as_points(end, "curve.end", dim)
     if np.array_equal(a, b):
         raise QueryError("curve.end", "zero-length segment: end equals start")
     return Polyline(np.concatenate([a, b]))
@@ -120,7 +127,7 @@ class Arc(Curve):
 
     @classmethod
     def make(cls, center: Any, radius: Any, start_angle: Any, end_angle: Any) -> Arc:
-        c = _points(center, "curve.center", 2)[0]
+        c = as_points(center, "curve.center", 2)[0]
         r = _number(radius, "curve.radius")
         if r <= 0:
             raise QueryError("curve.radius", "must be positive")
@@ -157,7 +164,7 @@ class Bezier(Curve):
 
     @classmethod
     def make(cls, control_points: Any, dim: int = 2) -> Bezier:
-        c = _points(control_points, "curve.control_points", dim, at_least=2)
+        c = as_points(control_points, "curve.control_points", dim, at_least=2)
         if len(c) > MAX_DEGREE + 1:
             raise QueryError("curve.control_points", f"degree above {MAX_DEGREE}")
         if np.all(c == c[0]):

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .curves import MAX_COORDINATE
+from .curves import as_points
 from .errors import QueryError
 from .locate import Location, locate, match_start
 from .mechanism import mode_name, sign_name
@@ -23,21 +23,9 @@ MAX_POINTS = 10_000
 
 
 def check_points(points: Any, dim: int, field: str = "points", max_points: int = MAX_POINTS) -> np.ndarray:
-    try:
-        p = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise QueryError(field, "must be a list of numeric points") from None
-    if p.size == 0:
-        raise QueryError(field, "must hold at least one point")
-    if p.ndim != 2 or p.shape[1] != dim:
+    if isinstance(points, list | tuple) and points and not isinstance(points[0], list | tuple | np.ndarray):
         raise QueryError(field, f"must be a list of points with {dim} coordinates each")
-    if len(p) > max_points:
-        raise QueryError(field, f"more than {max_points} points")
-    if not np.isfinite(p).all():
-        raise QueryError(field, "coordinates must be finite numbers (no NaN or infinity)")
-    if np.abs(p).max() > MAX_COORDINATE:
-        raise QueryError(field, f"coordinates beyond +-{MAX_COORDINATE:g}")
-    return p
+    return as_points(points, field, dim, at_most=max_points)
 
 
 def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[float, np.ndarray]:
