@@ -149,7 +149,7 @@ def queries() -> None:
         f"point-to-point, 1000 points in N1: {t * 1000:.1f} ms  (IK floor {floor * 1000:.2f} ms, x{t / floor:.0f}); "
         f"feasible {result['feasible']}, {result['total_branch_changes']} branch changes"
     )
-    walk = [*np.cumsum(rng.normal(0, 0.01, size=(1000, 2)), axis=0), 3.5, 8.0]
+    walk = np.cumsum(rng.normal(0, 0.01, size=(1000, 2)), axis=0) + np.array([3.5, 8.0])
     curve = make_curve({"type": "polyline", "points": walk.tolist()})
     t = _best(lambda: continuous(model, curve))
     floor = _ik_floor(model, walk)

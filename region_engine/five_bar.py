@@ -106,7 +106,7 @@ class FiveBar:
         d = points - self.bases[j]
         r = np.hypot(d[:, 0], d[:, 1])
         phi = np.arctan2(d[:, 1], d[:, 0])
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # r -> 0: unreachable
             cg = (a * a + r * r - b * b) / (2 * a * r)
             ce = (b * b + r * r - a * a) / (2 * b * r)
         return r, phi, cg, ce
@@ -131,29 +131,26 @@ class FiveBar:
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
         """IK of every mode at once: the leg triangles do not depend on the branch signs."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)
-        legs = []
+        signs = np.asarray(self.modes, dtype=float)  # (modes, legs)
+        joints = np.empty((len(signs), len(p), 2))
+        in_limits = np.empty((len(signs), len(p), 2), dtype=bool)
+        reach = np.empty((len(p), 2), dtype=bool)
+        psi = np.empty((len(signs), len(p), 2))
         for j in range(2):
             r, phi, cg, ce = self._leg_geometry(p, j)
-            reach = (r > 0) & (np.abs(cg) < 1)
+            reach[:, j] = (r > 0) & (np.abs(cg) < 1)
             gamma = np.arccos(np.clip(cg, -1.0, 1.0))
             eps = np.arccos(np.clip(ce, -1.0, 1.0))
-            legs.append((reach, phi, gamma, eps))
-        iks, dets = [], []
-        for mode in self.modes:
-            joints = np.empty((len(p), 2))
-            in_limits = np.empty((len(p), 2), dtype=bool)
-            psi = []
-            for j, (reach, phi, gamma, eps) in enumerate(legs):
-                lim_lo, lim_hi = self.joint_limits[j]
-                theta = wrap_into(phi - mode[j] * gamma + LIMIT_TOL, np.asarray(lim_lo)) - LIMIT_TOL
-                joints[:, j] = np.where(reach, theta, np.nan)
-                in_limits[:, j] = reach & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
-                psi.append(phi + mode[j] * eps)
-            reach_all = np.stack([legs[0][0], legs[1][0]], axis=1)
-            det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[1] - psi[0])
-            dets.append(np.where(reach_all.all(axis=1), det, np.nan))
-            iks.append(IKResult(joints=joints, reach=reach_all, in_limits=in_limits))
-        return iks, np.stack(dets)
+            lim_lo, lim_hi = self.joint_limits[j]
+            s = signs[:, j, None]
+            theta = lim_lo + np.mod(phi - s * gamma + LIMIT_TOL - lim_lo, 2 * np.pi) - LIMIT_TOL
+            joints[..., j] = np.where(reach[:, j], theta, np.nan)
+            in_limits[..., j] = reach[:, j] & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
+            psi[..., j] = phi + s * eps
+        det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[..., 1] - psi[..., 0])
+        det = np.where(reach.all(axis=1), det, np.nan)
+        iks = [IKResult(joints=joints[m], reach=reach, in_limits=in_limits[m]) for m in range(len(signs))]
+        return iks, det
 
     def elbows(self, joints: np.ndarray) -> np.ndarray:
         """(k, legs, 2) elbow positions E_j."""

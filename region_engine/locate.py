@@ -77,10 +77,11 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     aspect = np.full((k, w), -1, dtype=np.int64)
     certified = np.zeros((k, w), dtype=bool)
     iks, dets = mech.all_modes(p)
+    index = model.trees[0].cell_index(p)  # every sheet's tree spans the same box and depth
     for s, (ik, det) in enumerate(zip(iks, dets, strict=True)):
         ok = ik.valid & (det != 0)
         sign = np.where(ok, np.sign(det), 0).astype(np.int8)
-        leaf = model.trees[s].locate(p)
+        leaf = model.trees[s].locate(p, index)
         asp = np.where(leaf >= 0, model.aspect_of[s][np.maximum(leaf, 0)], -1)
         cert = ok & (asp >= 0)
         cert &= label_sign(model.trees[s].label[np.maximum(leaf, 0)]) == sign

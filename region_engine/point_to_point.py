@@ -28,26 +28,31 @@ def check_points(points: Any, dim: int, field: str = "points", max_points: int =
     return as_points(points, field, dim, at_most=max_points)
 
 
-def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[float, np.ndarray]:
-    """asp: (p, W) aspect per candidate (-1: none). Returns (cost, chosen column per point)."""
-    p, w = asp.shape
-    d = np.where(asp >= 0, 0.0, np.inf)[0]
-    safe = np.maximum(asp, 0)
+def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """asp: (R, p, W) aspect per candidate, one layer stack per R_j (-1: none).
+
+    Returns (cost per R_j, chosen column per R_j and point): dynamic programming along the
+    sequence, each step a min-plus product over the working modes, for all R_j at once.
+    """
+    n_r, p, w = asp.shape
     valid = asp >= 0
-    # step costs for all consecutive pairs at once: (p-1, W, W)
-    step = dist[safe[:-1, :, None], safe[1:, None, :]]
-    step = np.where(valid[:-1, :, None] & valid[1:, None, :], step, np.inf)
-    back = np.zeros((max(p - 1, 0), w), dtype=np.int64)
+    safe = np.maximum(asp, 0)
+    d = np.where(valid[:, 0], 0.0, np.inf)  # (R, W)
+    step = dist[safe[:, :-1, :, None], safe[:, 1:, None, :]]  # (R, p-1, W, W)
+    step = np.where(valid[:, :-1, :, None] & valid[:, 1:, None, :], step, np.inf)
+    back = np.zeros((n_r, max(p - 1, 0), w), dtype=np.int64)
+    rows = np.arange(n_r)[:, None]
+    cols = np.arange(w)[None, :]
     for i in range(p - 1):
-        total = d[:, None] + step[i]
-        back[i] = np.argmin(total, axis=0)
-        d = total[back[i], np.arange(w)]
-    end = int(np.argmin(d))
-    cost = float(d[end])
-    choice = np.empty(p, dtype=np.int64)
-    choice[-1] = end
+        total = d[:, :, None] + step[:, i]
+        back[:, i] = np.argmin(total, axis=1)
+        d = total[rows, back[:, i], cols]
+    end = np.argmin(d, axis=1)
+    cost = d[np.arange(n_r), end]
+    choice = np.empty((n_r, p), dtype=np.int64)
+    choice[:, -1] = end
     for i in range(p - 2, -1, -1):
-        choice[i] = back[i, choice[i + 1]]
+        choice[:, i] = back[np.arange(n_r), i, choice[:, i + 1]]
     return cost, choice
 
 
@@ -94,17 +99,13 @@ def point_to_point(model: RegionModel, points: Any, start: Any = None, max_point
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
     reg = np.where(asp >= 0, model.region_of[np.maximum(asp, 0)], -1)
-    best: tuple[float, int, np.ndarray] | None = None
-    for r in range(len(model.regions)):
-        in_r = reg == r
-        if not in_r.any(axis=1).all():
-            continue
-        cost, choice = _layered_shortest_path(model.distance, np.where(in_r, asp, -1))
-        if best is None or cost < best[0]:
-            best = (cost, r, choice)
-    if best is None:
+    holding = [r for r in range(len(model.regions)) if (reg == r).any(axis=1).all()]
+    if not holding:
         return _infeasible(model, pts, loc, reg)
-    cost, r, choice = best
+    layers = np.stack([np.where(reg == r, asp, -1) for r in holding])
+    costs, choices = _layered_shortest_path(model.distance, layers)
+    k = int(np.argmin(costs))  # fewest changes; ties: the first R_j
+    cost, r, choice = float(costs[k]), holding[k], choices[k]
     witnesses = [_witness(model, loc, pts, i, int(s)) for i, s in enumerate(choice)]
     changes = []
     chosen = asp[np.arange(len(pts)), choice]

@@ -95,14 +95,18 @@ class CellTree:
             out[todo] = self.find(lev, index[todo] >> (level - lev))
         return out
 
-    def locate(self, points: np.ndarray) -> np.ndarray:
-        """Leaf id holding each point, -1 outside the box."""
+    def cell_index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(inside-the-box mask, deepest-level cell index of the points inside)."""
         p = np.asarray(points, dtype=float).reshape(-1, self.dim)
-        out = np.full(len(p), -1, dtype=np.int64)
         inside = np.all((p >= self.box_lo) & (p <= self.box_hi), axis=1)
         rel = (p[inside] - self.box_lo) / (self.box_hi - self.box_lo)
         n = 2**self.depth
-        idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+        return inside, np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+
+    def locate(self, points: np.ndarray, index: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Leaf id holding each point, -1 outside the box (`index`: a cell_index result to reuse)."""
+        inside, idx = index if index is not None else self.cell_index(points)
+        out = np.full(len(inside), -1, dtype=np.int64)
         raster = self._raster[0]
         shift = self.depth - (raster.shape[0].bit_length() - 1)
         found = raster[tuple((idx >> shift).T)]
