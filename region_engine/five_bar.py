@@ -68,6 +68,8 @@ class FiveBar:
         self.joint_limits = np.asarray(joint_limits, dtype=float).reshape(2, 2)
         for arr in (self.bases, self.proximal, self.distal, self.joint_limits):
             arr.setflags(write=False)
+        # det A = 4 b1 b2 sin(psi2 - psi1): below 1e-9 of its scale it is rounding noise around 0
+        self.det_tolerance = 1e-9 * 4.0 * float(self.distal[0] * self.distal[1])
 
     @property
     def modes(self) -> tuple[WorkingMode, ...]:

@@ -79,7 +79,7 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     iks, dets = mech.all_modes(p)
     index = model.trees[0].cell_index(p)  # every sheet's tree spans the same box and depth
     for s, (ik, det) in enumerate(zip(iks, dets, strict=True)):
-        ok = ik.valid & (det != 0)
+        ok = ik.valid & (np.abs(det) > mech.det_tolerance)  # NaN (no configuration) compares False
         sign = np.where(ok, np.sign(det), 0).astype(np.int8)
         leaf = model.trees[s].locate(p, index)
         asp = np.where(leaf >= 0, model.aspect_of[s][np.maximum(leaf, 0)], -1)

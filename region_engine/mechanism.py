@@ -80,6 +80,7 @@ class Mechanism(Protocol):
     n_legs: int
     joint_names: tuple[str, ...]
     joint_limits: np.ndarray  # (legs, 2), closed intervals in radians
+    det_tolerance: float  # |det A| at or below this is a parallel singularity (rounding noise)
 
     @property
     def modes(self) -> tuple[WorkingMode, ...]: ...

@@ -105,7 +105,7 @@ def find_transitions(
             det = mech.det_a(points, np.nan_to_num(ik_w.joints))
             ok = found & ik_w.in_limits.all(axis=1) & ik_w.reach[:, others].all(axis=1)
             ok &= np.all(np.abs(ik_w.joints - ik_v.joints) < 1e-6, axis=1)
-            ok &= np.sign(det) == sign[rows]
+            ok &= (np.sign(det) == sign[rows]) & (np.abs(det) > mech.det_tolerance)
             score = np.where(ok, np.abs(det), -1.0)[np.searchsorted(rows, joins[:, 0])]
             for i in np.flatnonzero(score > 0):
                 row, a, b = joins[i]

@@ -62,3 +62,23 @@ def test_points_near_a_boundary_are_resolved_by_a_local_check(paper_model):
 def test_outside_points_have_no_configuration(paper_model):
     loc = locate(paper_model, np.array([[100.0, 100.0], [3.5, -4.9], [-20, 0]]))
     assert not loc.valid.any() and (loc.aspect == -1).all()
+
+
+def test_coincident_elbows_are_a_parallel_singularity(paper_model):
+    """L1 = L3 and L2 = L4: with both elbows at the meeting point C of the proximal circles, P
+    can be anywhere on the circle of radius L2 about C and det A = 0 all along it (design notes).
+    No configuration there may be reported valid, whatever sign rounding gives det A."""
+    mech = paper_model.mechanism
+    c = np.array([3.5, np.sqrt(8.0**2 - 3.5**2)])
+    ang = np.linspace(0.2, 2.9, 60)
+    pts = c + 5.0 * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    loc = locate(paper_model, pts)
+    coincide = 0
+    for s, mode in enumerate(paper_model.modes):
+        ik = mech.inverse_kinematics(pts, mode)
+        e = mech.elbows(np.nan_to_num(ik.joints))
+        on = ik.reach.all(axis=1) & (np.linalg.norm(e[:, 0] - e[:, 1], axis=1) < 1e-6)
+        coincide += int(on.sum())
+        assert not loc.valid[on, s].any()
+        assert (loc.aspect[on, s] == -1).all()
+    assert coincide >= 10
