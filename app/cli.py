@@ -18,25 +18,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
-
-from region_engine import DesignError, load_design, load_or_build, paper_design
+from region_engine import load_design, load_or_build, paper_design
 from region_engine.errors import QueryError
 
-from .settings import Settings
-
-
-def _settings() -> Settings:
-    try:
-        settings = Settings()
-        if settings.manipulator is not None:
-            load_design(settings.manipulator)
-        return settings
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        raise SystemExit(f"invalid setting FEASIBILITY_{str(err['loc'][0]).upper()}: {err['msg']}") from None
-    except DesignError as exc:
-        raise SystemExit(f"invalid design file: {exc.field}: {exc.reason}") from None
+from .settings import Settings, load_settings
 
 
 def _model(settings: Settings):
@@ -55,7 +40,7 @@ def _write(text: str, out: str | None) -> None:
 
 
 def cmd_build(args: argparse.Namespace) -> None:
-    model, source = _model(_settings())
+    model, source = _model(load_settings())
     s = model.stats
     print(f"{source}: {len(model.aspects)} aspects, {len(model.regions)} N-regions, "
           f"{sum(len(t.label) for t in model.trees)} leaves, depth {model.depth}")  # fmt: skip
@@ -66,7 +51,7 @@ def cmd_build(args: argparse.Namespace) -> None:
 def cmd_regions(args: argparse.Namespace) -> None:
     from .geojson import features
 
-    model, _ = _model(_settings())
+    model, _ = _model(load_settings())
     body = {"type": "FeatureCollection", "features": features(model, args.kind, args.bound)}
     _write(json.dumps(body), args.out)
 
@@ -82,7 +67,7 @@ def cmd_check(args: argparse.Namespace) -> None:
         raise SystemExit(f"cannot read task {args.task}: {exc}") from None
     if not isinstance(task, dict) or ("points" in task) == ("curve" in task):
         raise SystemExit("a task file holds either {'points': [...]} or {'curve': {...}}")
-    model, _ = _model(_settings())
+    model, _ = _model(load_settings())
     start = (task.get("start") or {}).get("joints")
     try:
         if "points" in task:
@@ -97,7 +82,7 @@ def cmd_check(args: argparse.Namespace) -> None:
 def cmd_render(args: argparse.Namespace) -> None:
     from .render import render_png
 
-    model, _ = _model(_settings())
+    model, _ = _model(load_settings())
     Path(args.out).write_bytes(render_png(model))
 
 
@@ -115,7 +100,7 @@ def openapi_document(app: Any) -> dict[str, Any]:
 def cmd_serve(args: argparse.Namespace) -> None:
     import uvicorn
 
-    _settings()
+    load_settings()
     uvicorn.run("app.main:app", host=args.host, port=args.port)
 
 

@@ -29,6 +29,8 @@ def nesting_depth(body: bytes) -> int:
 
 
 class BodyGuard:
+    """Wraps the FastAPI app (`.app`)."""
+
     def __init__(self, app: Any, max_bytes: int) -> None:
         self.app, self.max_bytes = app, max_bytes
 

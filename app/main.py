@@ -5,7 +5,6 @@ first request; routes only validate, call the engine, and map its errors to HTTP
 
 from __future__ import annotations
 
-import sys
 from contextlib import asynccontextmanager
 from functools import partial
 from pathlib import Path
@@ -15,9 +14,8 @@ from fastapi import FastAPI, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
-from pydantic import ValidationError
 
-from region_engine import DesignError, load_design, mode_name
+from region_engine import mode_name
 from region_engine.continuous import continuous
 from region_engine.curves import make_curve
 from region_engine.point_to_point import point_to_point
@@ -27,7 +25,7 @@ from .guard import BodyGuard
 from .problems import ProblemError
 from .schemas import ContinuousRequest, ContinuousResponse, Health, PointToPointRequest, PointToPointResponse, Ready
 from .service import Service
-from .settings import Settings
+from .settings import Settings, load_settings
 
 GEOJSON = "application/geo+json"
 STATIC = Path(__file__).parent / "static"
@@ -60,7 +58,8 @@ def _service(request: Request) -> Service:
     return service
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None) -> BodyGuard:
+    """The FastAPI app (as `.app`) behind the body guard."""
     settings = settings or Settings()
 
     @asynccontextmanager
@@ -186,23 +185,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return FileResponse(STATIC / "index.html", media_type="text/html")
 
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
-    return BodyGuard(app, max_bytes=200 * max_points + 65_536)  # type: ignore[return-value]
+    return BodyGuard(app, max_bytes=200 * max_points + 65_536)
 
 
-def _app_from_environment() -> Any:
-    """The app for `uvicorn app.main:app`; a bad configuration stops here with a message."""
-    try:
-        settings = Settings()
-        if settings.manipulator is not None:
-            load_design(settings.manipulator)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        sys.stderr.write(f"invalid setting FEASIBILITY_{str(err['loc'][0]).upper()}: {err['msg']}\n")
-        raise SystemExit(2) from None
-    except DesignError as exc:
-        sys.stderr.write(f"invalid design file {settings.manipulator}: {exc.field}: {exc.reason}\n")
-        raise SystemExit(2) from None
-    return create_app(settings)
-
-
-app = _app_from_environment()
+app = create_app(load_settings())  # `uvicorn app.main:app`; a bad configuration exits with a message

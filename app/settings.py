@@ -22,3 +22,23 @@ class Settings(BaseSettings):
     cache_dir: Path | None = Field(default_factory=default_cache_dir, description="where built models are kept")
     max_points: int = Field(10_000, ge=1, le=100_000, description="most points (or vertices) in one request")
     request_seconds: float = Field(10.0, gt=0, le=600, description="bisection budget of one continuous check")
+
+
+def load_settings() -> Settings:
+    """Settings from the environment, the design file checked too; SystemExit with the
+    offending variable or design field (never a traceback) when they are wrong."""
+    from pydantic import ValidationError
+
+    from region_engine import DesignError, load_design
+
+    try:
+        settings = Settings()
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        raise SystemExit(f"invalid setting FEASIBILITY_{str(err['loc'][0]).upper()}: {err['msg']}") from None
+    if settings.manipulator is not None:
+        try:
+            load_design(settings.manipulator)
+        except DesignError as exc:
+            raise SystemExit(f"invalid design file {settings.manipulator}: {exc.field}: {exc.reason}") from None
+    return settings

@@ -191,14 +191,6 @@ class FiveBar:
             out[:, j] = np.minimum(a + b - r, r - abs(a - b))
         return out
 
-    def links(self, points: np.ndarray, joints: np.ndarray) -> list[list[list[float]]]:
-        e = self.elbows(joints)
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        return [
-            [self.bases[0].tolist(), e[i, 0].tolist(), p[i].tolist(), e[i, 1].tolist(), self.bases[1].tolist()]
-            for i in range(len(p))
-        ]
-
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 2)

@@ -15,10 +15,6 @@ OUTSIDE, INSIDE_POS, INSIDE_NEG, BOUNDARY = 0, 1, 2, 3
 LABEL_NAMES = {OUTSIDE: "outside", INSIDE_POS: "inside(+)", INSIDE_NEG: "inside(-)", BOUNDARY: "boundary"}
 
 
-def inside_label(sign: int) -> int:
-    return INSIDE_POS if sign > 0 else INSIDE_NEG
-
-
 def label_sign(label: np.ndarray) -> np.ndarray:
     return np.where(label == INSIDE_POS, 1, np.where(label == INSIDE_NEG, -1, 0))
 

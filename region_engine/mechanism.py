@@ -122,10 +122,6 @@ class Mechanism(Protocol):
         """The design as data (the same shape the design file has)."""
         ...
 
-    def links(self, points: np.ndarray, joints: np.ndarray) -> list[list[list[float]]]:
-        """Polylines of the links for drawing one configuration per point."""
-        ...
-
 
 def ik_all_modes(mech: Mechanism, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
     """Generic all-modes IK: one inverse_kinematics call per working mode."""

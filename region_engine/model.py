@@ -19,11 +19,19 @@ import numpy as np
 from .aspects import Aspect, order_key, sheet_components
 from .geometry import RegionGeometry, compute_geometry
 from .labels import label_cells
-from .mechanism import Mechanism, WorkingMode, mode_name
+from .mechanism import Mechanism, WorkingMode
 from .transitions import Transition, find_transitions
 from .tree import CellTree, build_tree
 
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
+
+
+def aspect_graph(n_aspects: int, transitions: list[Transition] | tuple[Transition, ...]) -> nx.Graph:
+    """Aspects as nodes, one edge per transition (labelled with its leg); components = R_j."""
+    g = nx.Graph()
+    g.add_nodes_from(range(n_aspects))
+    g.add_edges_from((t.a, t.b, {"leg": t.leg}) for t in transitions)
+    return g
 
 
 @dataclass(frozen=True)
@@ -57,10 +65,7 @@ class RegionModel:
     _lock: threading.Lock = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        g = nx.Graph()
-        g.add_nodes_from(range(len(self.aspects)))
-        for t in self.transitions:
-            g.add_edge(t.a, t.b, leg=t.leg)
+        g = aspect_graph(len(self.aspects), self.transitions)
         k = len(self.aspects)
         dist = np.full((k, k), np.inf)
         paths = dict(nx.all_pairs_shortest_path(g))
@@ -111,18 +116,6 @@ class RegionModel:
             out.append(t if t.a == u else Transition(u, v, t.leg, t.point, t.joints))
         return out
 
-    def summary(self) -> dict[str, Any]:
-        return {
-            "aspects": [
-                {"id": a.id, "working_mode": mode_name(a.mode), "det_a_sign": a.sign, "region": a.region}
-                for a in self.aspects
-            ],
-            "regions": [
-                {"id": r.id, "det_a_sign": r.sign, "aspects": [self.aspects[i].id for i in r.aspects]}
-                for r in self.regions
-            ],
-        }
-
 
 def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str, Any] | None = None) -> RegionModel:
     """Aspects, transitions and regions from the sheets' trees."""
@@ -138,9 +131,7 @@ def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str
     for i, (_, s, _, ids, _) in enumerate(found):
         aspect_of[s][ids] = i
     transitions = find_transitions(mech, trees, modes, aspect_of)
-    g = nx.Graph()
-    g.add_nodes_from(range(len(found)))
-    g.add_edges_from((t.a, t.b) for t in transitions)
+    g = aspect_graph(len(found), transitions)
     comps = []
     for comp in nx.connected_components(g):
         members = tuple(sorted(comp))
