@@ -232,6 +232,11 @@ class FiveBar:
                 psi.append((phi_lo - e_hi, phi_hi - e_lo))
             limits[:, j] = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
             limits[reach[:, j] == NONE, j] = NONE
+            # a transition cell needs a connected reachable part: an inner reach circle not much
+            # larger than the cell may cut it in two, so claim nothing over such a cell
+            diag = np.hypot(*(hi - lo).T)
+            cut = (reach[:, j] == PARTIAL) & (r_lo < abs(a - b) + diag) & (abs(a - b) < 4 * diag)
+            limits[cut & (limits[:, j] == ALL), j] = PARTIAL
         det_sign = sine_sign(psi[1][0] - psi[0][1], psi[1][1] - psi[0][0])
         return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
 
