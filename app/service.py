@@ -58,6 +58,23 @@ class Service:
                 self._cache[("png", None, "")] = render_png(self.model)
             return self._cache[("png", None, "")]
 
+    def home(self) -> dict[str, Any]:
+        """A configuration to draw the mechanism in: centre of the largest aspect's largest cell."""
+        import numpy as np
+
+        from region_engine import locate, mode_name
+
+        model = self.model
+        a = max(range(len(model.aspects)), key=lambda i: model.aspects[i].area_inner)
+        sheet = model.aspects[a].sheet
+        tree = model.trees[sheet]
+        cells = np.flatnonzero(model.aspect_of[sheet] == a)
+        lo, hi = tree.bounds(cells[np.argmax(tree.volume(cells))][None])
+        point = 0.5 * (lo + hi)
+        loc = locate(model, point)
+        return {"point": point[0].tolist(), "joints": loc.joints[0, sheet].tolist(), "aspect": model.aspects[a].id,
+                "working_mode": mode_name(model.modes[sheet])}  # fmt: skip
+
     def ready(self) -> dict[str, Any]:
         stats = self.model.stats
         return {

@@ -44,6 +44,12 @@ def test_health_ready_manipulator(client):
     assert m["design"]["proximal"] == [8, 8] and m["working_modes"] == ["++", "+-", "-+", "--"]
     assert "longitude" in m["sign_conventions"]["coordinates"]
     assert m["joints"][0]["name"] == "theta1" and m["limits"]["max_points"] == 10_000
+    home = m["home"]
+    assert home["aspect"] == "T7"  # the largest aspect
+    check = client.post(
+        "/feasible/point-to-point", json={"points": [home["point"]], "start": {"joints": home["joints"]}}
+    )
+    assert check.status_code == 200 and check.json()["witnesses"][0]["aspect"] == "T7"
 
 
 def test_ready_is_503_without_a_model():

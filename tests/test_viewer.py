@@ -83,6 +83,8 @@ def test_page_draws_every_region(browser, base):
     features = httpx.get(base + "/regions").json()["features"]
     assert page.locator("path.region").count() == len(features) == 12
     assert page.locator("#layers li").count() == len(features)
+    assert page.locator("g.home polyline.link").count() == 1  # the mechanism, drawn on load
+    assert page.locator("rect.base").count() == 2
     # toggling a layer shows it
     t1 = page.locator("path.region[data-id=T1]")
     assert "hidden" in t1.get_attribute("class")

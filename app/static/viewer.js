@@ -191,6 +191,7 @@ function framesOf(url, a) {
 }
 
 function drawAnswer(url, a) {
+  state.home.innerHTML = "";
   state.frames = framesOf(url, a);
   const g = el("g", { class: "answer" }, state.answers);
   for (const f of state.frames) drawLinkage(linkage(f.point, f.joints), f.via ? "via" : "ghost", g);
@@ -252,6 +253,8 @@ async function main() {
     `${m.design.kind}: bases ${JSON.stringify(m.design.bases)}, proximal ${m.design.proximal}, distal ${m.design.distal}`;
   drawRegions(regions.features);
   drawBases();
+  state.home = el("g", { class: "home" }, state.layer); // the mechanism at rest, until an answer
+  drawLinkage(linkage(m.home.point, m.home.joints), "", state.home);
   state.answers = el("g", {}, state.layer); // mechanism drawings, beneath the task
   state.overlay = el("g", {}, state.layer);
   state.svg.addEventListener("click", (evt) => {
