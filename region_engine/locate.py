@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .certify import certify_segments
+from .errors import QueryError
 from .labels import label_sign
 from .model import RegionModel
 
@@ -113,8 +114,6 @@ def match_start(model: RegionModel, loc: Location, joints: np.ndarray, field: st
     Joints compare modulo 2 pi. Raises QueryError when the joints are not a valid,
     non-singular configuration of that point.
     """
-    from .errors import QueryError
-
     q = np.asarray(joints, dtype=float).reshape(-1)
     if len(q) != model.mechanism.n_legs:
         raise QueryError(field, f"needs {model.mechanism.n_legs} joint values")
