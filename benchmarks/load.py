@@ -11,9 +11,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import os
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -23,55 +20,20 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from server import free_port, start, stop, wait_ready
+
 MAX_REQUESTS = 20_000  # per scenario, whatever the duration
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def start_server(cache: str) -> tuple[subprocess.Popen, str, float]:
+    """A uvicorn worker on a free loopback port; (process, base URL, seconds to /ready)."""
     port = free_port()
-    env = {**os.environ, "FEASIBILITY_CACHE_DIR": cache}
     t0 = time.perf_counter()
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "app.main:app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
+    proc = start({"FEASIBILITY_CACHE_DIR": cache}, port)
     base = f"http://127.0.0.1:{port}"
-    while time.perf_counter() - t0 < 120:
-        try:
-            if httpx.get(f"{base}/ready", timeout=1).status_code == 200:
-                return proc, base, time.perf_counter() - t0
-        except httpx.TransportError:
-            time.sleep(0.01)
-    proc.kill()
-    raise SystemExit("server did not become ready")
-
-
-def stop(proc: subprocess.Popen) -> None:
-    proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    wait_ready(proc, base, timeout=120)
+    return proc, base, time.perf_counter() - t0
 
 
 def scenarios() -> dict[str, tuple[str, str, dict | None]]:
