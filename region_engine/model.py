@@ -20,6 +20,7 @@ from .aspects import Aspect, order_key, sheet_components
 from .geometry import RegionGeometry, compute_geometry
 from .labels import label_cells
 from .mechanism import Mechanism, WorkingMode
+from .refine import refined_transitions
 from .transitions import Transition, find_transitions
 from .tree import CellTree, build_tree
 
@@ -132,6 +133,15 @@ def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str
         aspect_of[s][ids] = i
     transitions = find_transitions(mech, trees, modes, aspect_of)
     g = aspect_graph(len(found), transitions)
+    sign = np.asarray([f[2] for f in found])
+    joined = np.empty(len(found), dtype=np.int64)
+    for c, comp in enumerate(nx.connected_components(g)):
+        joined[list(comp)] = c
+    if any(len(set(joined[sign == s])) > 1 for s in (1, -1)):  # some same-sign aspects not joined yet
+        have = {(t.a, t.b) for t in transitions}
+        extra = [t for t in refined_transitions(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
+        transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
+        g = aspect_graph(len(found), transitions)
     comps = []
     for comp in nx.connected_components(g):
         members = tuple(sorted(comp))

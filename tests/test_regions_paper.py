@@ -101,3 +101,38 @@ def test_split_joint_space_gives_more_regions_than_signs(split_model):
     for sign in (1, -1):
         ys = [geom.regions[i].inner.centroid.y for i, r in enumerate(split_model.regions) if r.sign == sign]
         assert min(ys) < 0 < max(ys)
+
+
+SMALL_FOLD = {
+    "kind": "five-bar",
+    "bases": [[0, 0], [7, 0]],
+    "proximal": [6, 6],
+    "distal": [5.99, 5.99],
+    "joint_limits": [[0, 3.141592653589793], [0, 3.141592653589793]],
+}
+
+
+def test_joins_across_a_singularity_smaller_than_a_cell():
+    """Leg folded with the platform within 0.01 of its base (|L1 - L2| = 0.01, about one
+    cell): the aspects join only there. Local refinement finds the joins: as many R_j as the
+    joint-space reference, and every transition lies on its leg's singularity."""
+    from reference import JointReference
+
+    from region_engine import build_model, design_from_dict
+
+    model = build_model(design_from_dict(SMALL_FOLD), depth=10)
+    ref = JointReference(Design.of(SMALL_FOLD), n=1200)
+    assert len(model.regions) == 2 * len(np.unique(ref.domain[ref.domain > 0])) == 2
+    mine: dict = {}
+    for a in model.aspects:
+        mine[(a.sign, a.mode)] = mine.get((a.sign, a.mode), 0) + 1
+    assert mine == {k: v for k, v in joint_space_classes(Design.of(SMALL_FOLD)).items() if v}
+    mech = model.mechanism
+    folded = 0
+    for t in model.transitions:
+        p, q = np.asarray([t.point]), np.asarray([t.joints])
+        assert np.abs(mech.constraints(p, q)).max() < 1e-9
+        assert abs(mech.b_diag(p, q)[0, t.leg]) < 1e-6 * 2 * mech.proximal[t.leg] * mech.distal[t.leg]
+        assert np.sign(mech.det_a(p, q)[0]) == model.aspects[t.a].sign == model.aspects[t.b].sign
+        folded += np.linalg.norm(p[0] - mech.bases[t.leg]) < 0.02
+    assert folded >= 2  # the joins near the bases, one per det A sign
