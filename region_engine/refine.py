@@ -11,12 +11,13 @@ aspects' inside cells is a join, as certain as any other (children touch as clos
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
 from .labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
 from .mechanism import PARTIAL, Mechanism, WorkingMode
-from .transitions import SNAP, Transition, _singular_points
+from .transitions import SNAP, Transition, singular_points
 from .tree import CellTree, connected_components
 
 EXTRA = 5  # levels below the deepest cells
@@ -54,13 +55,13 @@ def refined_transitions(
             if v < w:
                 continue
             for sign in (1, -1):
-                inside = INSIDE_POS if sign > 0 else INSIDE_NEG
                 a_set = np.flatnonzero((aspect_sign > 0) == (sign > 0))
                 a_w = [a for a in a_set if np.any(aspect_of[w] == a)]
                 a_v = [a for a in a_set if np.any(aspect_of[v] == a)]
                 if not any(joined[a] != joined[b] for a in a_w for b in a_v):
                     continue
-                found.update(_refine_pair(mech, trees, modes, aspect_of, joined, w, v, leg, sign, inside))
+                pair = _Pair(mech, trees[w], trees[v], modes, aspect_of, joined, w, v, leg, sign)
+                found.update(_refine_pair(pair))
     return [found[k] for k in sorted(found)]
 
 
@@ -76,8 +77,29 @@ def _neighbourhood(tree: CellTree, index: np.ndarray, reach: int, with_self: boo
     return np.unique(np.stack([rows[ok][hit], leaf[hit]], axis=1), axis=0)
 
 
-def _refine_pair(mech, trees, modes, aspect_of, joined, w, v, leg, sign, inside):
-    tw, tv = trees[w], trees[v]
+@dataclass(frozen=True)
+class _Pair:
+    """Sheets w and v (w with `leg` flipped), the sign looked at, and what is joined so far."""
+
+    mech: Mechanism
+    tw: CellTree
+    tv: CellTree
+    modes: tuple[WorkingMode, ...]
+    aspect_of: list[np.ndarray]
+    joined: np.ndarray
+    w: int
+    v: int
+    leg: int
+    sign: int
+
+    @property
+    def inside(self) -> int:
+        return INSIDE_POS if self.sign > 0 else INSIDE_NEG
+
+
+def _refine_pair(pair: _Pair) -> dict[tuple[int, int], Transition]:
+    mech, tw, tv, modes, aspect_of, joined = pair.mech, pair.tw, pair.tv, pair.modes, pair.aspect_of, pair.joined
+    w, v, leg, inside = pair.w, pair.v, pair.leg, pair.inside
     depth = tw.depth
     finest = np.flatnonzero((tw.label == BOUNDARY) & (tw.level == depth))
     if len(finest) == 0:
@@ -109,12 +131,15 @@ def _refine_pair(mech, trees, modes, aspect_of, joined, w, v, leg, sign, inside)
         asp_v = {int(aspect_of[v][lf]) for r, lf in near[v] if r in mset}
         if all(joined[a] == joined[b] for a in asp_w for b in asp_v):
             continue
-        out.update(_refine_cluster(mech, tw, tv, modes, aspect_of, w, v, leg, sign, inside, cells[members],
-                                   near, members))  # fmt: skip
+        out.update(_refine_cluster(pair, cells[members], near, members))
     return out
 
 
-def _refine_cluster(mech, tw, tv, modes, aspect_of, w, v, leg, sign, inside, cells, near, members):
+def _refine_cluster(
+    pair: _Pair, cells: np.ndarray, near: dict[int, np.ndarray], members: np.ndarray
+) -> dict[tuple[int, int], Transition]:
+    mech, tw, tv, modes, aspect_of = pair.mech, pair.tw, pair.tv, pair.modes, pair.aspect_of
+    w, v, leg, sign, inside = pair.w, pair.v, pair.leg, pair.sign, pair.inside
     depth = tw.depth
     kids = _children(tw, cells)
     size = (tw.box_hi - tw.box_lo) / 2 ** (depth + EXTRA)
@@ -185,7 +210,7 @@ def _refine_cluster(mech, tw, tv, modes, aspect_of, w, v, leg, sign, inside, cel
     out = {}
     for key, ts in joins.items():
         ts = np.asarray(ts[:16])
-        points, ok = _singular_points(mech, klo[ts], khi[ts], leg)
+        points, ok = singular_points(mech, klo[ts], khi[ts], leg)
         ik_w = mech.inverse_kinematics(points, modes[w], tol=SNAP)
         ik_v = mech.inverse_kinematics(points, modes[v], tol=SNAP)
         others = [i for i in range(mech.n_legs) if i != leg]

@@ -31,7 +31,7 @@ class Transition:
     joints: tuple[float, ...]
 
 
-def _singular_points(mech: Mechanism, lo: np.ndarray, hi: np.ndarray, leg: int) -> tuple[np.ndarray, np.ndarray]:
+def singular_points(mech: Mechanism, lo: np.ndarray, hi: np.ndarray, leg: int) -> tuple[np.ndarray, np.ndarray]:
     """A point on `leg`'s singularity per cell, by bisection between samples of both signs."""
     n = lo.shape[1]
     grid = np.asarray(list(itertools.product(np.linspace(0, 1, 5), repeat=n)))
@@ -98,7 +98,7 @@ def find_transitions(
             if len(joins) == 0:
                 continue
             rows = np.unique(joins[:, 0])
-            points, found = _singular_points(mech, lo[rows], hi[rows], leg)
+            points, found = singular_points(mech, lo[rows], hi[rows], leg)
             ik_w = mech.inverse_kinematics(points, mode, tol=SNAP)
             ik_v = mech.inverse_kinematics(points, flipped, tol=SNAP)
             others = [i for i in range(mech.n_legs) if i != leg]
