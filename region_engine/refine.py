@@ -17,7 +17,7 @@ import numpy as np
 
 from .labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
 from .mechanism import PARTIAL, Mechanism, WorkingMode
-from .transitions import SNAP, Transition, singular_points
+from .transitions import Transition, transition_configurations
 from .tree import CellTree, connected_components
 
 EXTRA = 5  # levels below the deepest cells
@@ -210,15 +210,8 @@ def _refine_cluster(
     out = {}
     for key, ts in joins.items():
         ts = np.asarray(ts[:16])
-        points, ok = singular_points(mech, klo[ts], khi[ts], leg)
-        ik_w = mech.inverse_kinematics(points, modes[w], tol=SNAP)
-        ik_v = mech.inverse_kinematics(points, modes[v], tol=SNAP)
-        others = [i for i in range(mech.n_legs) if i != leg]
-        det = mech.det_a(points, np.nan_to_num(ik_w.joints))
-        ok &= ik_w.in_limits.all(axis=1) & ik_w.reach[:, others].all(axis=1)
-        ok &= np.all(np.abs(ik_w.joints - ik_v.joints) < 1e-6, axis=1)
-        ok &= (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
-        if ok.any():
-            i = int(np.argmax(np.where(ok, np.abs(det), -1)))
-            out[key] = Transition(key[0], key[1], leg, tuple(points[i].tolist()), tuple(ik_w.joints[i].tolist()))
+        points, joints, score = transition_configurations(mech, klo[ts], khi[ts], modes[w], modes[v], leg, sign)
+        if (score > 0).any():
+            i = int(np.argmax(score))
+            out[key] = Transition(key[0], key[1], leg, tuple(points[i].tolist()), tuple(joints[i].tolist()))
     return out

@@ -49,6 +49,29 @@ def singular_points(mech: Mechanism, lo: np.ndarray, hi: np.ndarray, leg: int) -
     return good, has
 
 
+def transition_configurations(
+    mech: Mechanism,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mode: WorkingMode,
+    flipped: WorkingMode,
+    leg: int,
+    sign: np.ndarray | int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A configuration on `leg`'s singularity in each cell, verified exactly: (points, joints,
+    score). score is |det A| where the configuration is one of both sheets (same joints), the
+    other legs reach, joints are in limits and det A has the strict sign `sign`; else -1."""
+    points, ok = singular_points(mech, lo, hi, leg)
+    ik_w = mech.inverse_kinematics(points, mode, tol=SNAP)
+    ik_v = mech.inverse_kinematics(points, flipped, tol=SNAP)
+    others = [i for i in range(mech.n_legs) if i != leg]
+    det = mech.det_a(points, np.nan_to_num(ik_w.joints))
+    ok &= ik_w.in_limits.all(axis=1) & ik_w.reach[:, others].all(axis=1)
+    ok &= np.all(np.abs(ik_w.joints - ik_v.joints) < 1e-6, axis=1)
+    ok &= (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
+    return points, ik_w.joints, np.where(ok, np.abs(det), -1.0)
+
+
 def _touching_aspects(tree: CellTree, cells_index: np.ndarray, sign: np.ndarray, aspect_of: np.ndarray) -> np.ndarray:
     """Unique (row, aspect) for inside(sign[row]) leaves touching transition cell `row`."""
     near = tree.around(tree.depth, cells_index, diagonal=True)
@@ -98,20 +121,13 @@ def find_transitions(
             if len(joins) == 0:
                 continue
             rows = np.unique(joins[:, 0])
-            points, found = singular_points(mech, lo[rows], hi[rows], leg)
-            ik_w = mech.inverse_kinematics(points, mode, tol=SNAP)
-            ik_v = mech.inverse_kinematics(points, flipped, tol=SNAP)
-            others = [i for i in range(mech.n_legs) if i != leg]
-            det = mech.det_a(points, np.nan_to_num(ik_w.joints))
-            ok = found & ik_w.in_limits.all(axis=1) & ik_w.reach[:, others].all(axis=1)
-            ok &= np.all(np.abs(ik_w.joints - ik_v.joints) < 1e-6, axis=1)
-            ok &= (np.sign(det) == sign[rows]) & (np.abs(det) > mech.det_tolerance)
-            score = np.where(ok, np.abs(det), -1.0)[np.searchsorted(rows, joins[:, 0])]
+            points, joints, score = transition_configurations(mech, lo[rows], hi[rows], mode, flipped, leg, sign[rows])
+            score = score[np.searchsorted(rows, joins[:, 0])]
             for i in np.flatnonzero(score > 0):
                 row, a, b = joins[i]
                 key = (int(min(a, b)), int(max(a, b)))
                 if key not in best or score[i] > best[key][0]:
                     j = int(np.searchsorted(rows, row))
-                    t = Transition(key[0], key[1], leg, tuple(points[j].tolist()), tuple(ik_w.joints[j].tolist()))
+                    t = Transition(key[0], key[1], leg, tuple(points[j].tolist()), tuple(joints[j].tolist()))
                     best[key] = (float(score[i]), t)
     return [best[k][1] for k in sorted(best)]
