@@ -104,7 +104,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
                 "smallest_cell": ((hi - lo) / 2**service.model.depth).tolist(),
             },
             "sign_conventions": SIGN_CONVENTIONS,
-            "home": service.home(),
+            "home": service.home,
             "limits": {"max_points": max_points},
         }
 

@@ -6,6 +6,7 @@ import json
 import threading
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 from region_engine import RegionModel, load_design, load_or_build, paper_design
@@ -58,6 +59,7 @@ class Service:
                 self._cache[("png", None, "")] = render_png(self.model)
             return self._cache[("png", None, "")]
 
+    @cached_property
     def home(self) -> dict[str, Any]:
         """A configuration to draw the mechanism in: centre of the largest aspect's largest cell."""
         import numpy as np
