@@ -57,9 +57,9 @@ def cmd_regions(args: argparse.Namespace) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> None:
-    from region_engine.continuous import continuous
-    from region_engine.curves import make_curve
-    from region_engine.point_to_point import point_to_point
+    from region_engine.tasks.continuous import continuous
+    from region_engine.tasks.curves import make_curve
+    from region_engine.tasks.point_to_point import point_to_point
 
     try:
         task: Any = json.loads(Path(args.task).read_text())

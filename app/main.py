@@ -16,9 +16,9 @@ from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 from region_engine import mode_name
-from region_engine.continuous import continuous
-from region_engine.curves import make_curve
-from region_engine.point_to_point import point_to_point
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+from region_engine.tasks.point_to_point import point_to_point
 
 from . import problems
 from .guard import BodyGuard

@@ -10,8 +10,8 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from region_engine import DesignError
-from region_engine.curves import CURVE_TYPES
 from region_engine.errors import QueryError
+from region_engine.tasks.curves import CURVE_TYPES
 
 PROBLEM = "application/problem+json"
 TITLES = {

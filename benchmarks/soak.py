@@ -26,9 +26,9 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 from load import start_server, stop  # noqa: E402
 
 from region_engine import load_or_build, paper_design  # noqa: E402
-from region_engine.continuous import continuous  # noqa: E402
-from region_engine.curves import make_curve  # noqa: E402
-from region_engine.point_to_point import point_to_point  # noqa: E402
+from region_engine.tasks.continuous import continuous  # noqa: E402
+from region_engine.tasks.curves import make_curve  # noqa: E402
+from region_engine.tasks.point_to_point import point_to_point  # noqa: E402
 
 MAX_REQUESTS = 200_000
 

@@ -7,11 +7,12 @@ A pure library, no web code: build (or load) a RegionModel once, then ask it que
     loc = locate(model, [[3.5, 8.0]])
 """
 
-from .design import DesignError, design_from_dict, load_design, paper_design
-from .locate import Location, locate, region_of, resolution
-from .mechanism import Mechanism, mode_name, parse_mode
-from .model import DEFAULT_DEPTH, RegionModel, build_model
+from .mechanisms.design import DesignError, design_from_dict, load_design, paper_design
+from .mechanisms.mechanism import Mechanism, mode_name, parse_mode
 from .persistence import CacheError, load, load_or_build, save
+from .regions.build import DEFAULT_DEPTH, build_model
+from .regions.model import RegionModel
+from .tasks.locate import Location, locate, region_of, resolution
 
 __all__ = [
     "DEFAULT_DEPTH",

@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .aspects import Aspect
-from .geometry import BOUNDS, RegionGeometry, Shape
-from .mechanism import Mechanism
-from .model import NRegion, RegionModel
-from .transitions import Transition
-from .tree import CellTree
+from .mechanisms.mechanism import Mechanism
+from .paving.tree import CellTree
+from .regions.aspects import Aspect
+from .regions.geometry import BOUNDS, RegionGeometry, Shape, compute_geometry
+from .regions.model import NRegion, RegionModel
+from .regions.transitions import Transition
 
 FORMAT = 1
 
@@ -163,6 +163,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
         regions=regions,
         stats=stats,
         precomputed_geometry=geometry,
+        geometry_fn=compute_geometry,
     )
 
 
@@ -175,7 +176,7 @@ def load_or_build(
     the model answers queries at once. Returns (model, "cache" or "built", warnings);
     a failed save appends a warning when it happens.
     """
-    from .model import build_model
+    from .regions.build import build_model
 
     warnings: list[str] = []
     if cache_dir is not None:

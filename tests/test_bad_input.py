@@ -10,7 +10,7 @@ from fastapi.testclient import TestClient
 
 from app.main import create_app
 from app.settings import Settings
-from region_engine.point_to_point import point_to_point
+from region_engine.tasks.point_to_point import point_to_point
 
 PROBLEM = "application/problem+json"
 VALID = {"points": [[3.5, 8.0], [8.0, 3.0]]}

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from app.settings import Settings
-from region_engine.continuous import continuous
-from region_engine.curves import make_curve
-from region_engine.expression import MAX_NODES
-from region_engine.point_to_point import point_to_point
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+from region_engine.tasks.expression import MAX_NODES
+from region_engine.tasks.point_to_point import point_to_point
 
 BUDGET = Settings().request_seconds
 MEMORY = 256e6  # bytes of Python allocations per request
@@ -53,7 +53,7 @@ def worst_cases():
 
 def test_heavy_expression_is_allowed():
     """Close to the limits, yet accepted: the worst case is a real request."""
-    from region_engine.expression import MAX_LENGTH, _Parser
+    from region_engine.tasks.expression import MAX_LENGTH, _Parser
 
     parser = _Parser(heavy_expression(), "x")
     parser.parse()

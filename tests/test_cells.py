@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from region_engine.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, OUTSIDE
+from region_engine.paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, OUTSIDE
 
 
 def test_inside_and_outside_cells_hold_at_random_points(paper_model):

@@ -9,11 +9,11 @@ import pytest
 from reference import Design, _circle_meet, _cross
 
 from region_engine import parse_mode
-from region_engine.continuous import continuous
-from region_engine.curves import make_curve
 from region_engine.errors import QueryError
-from region_engine.five_bar import PAPER_DESIGN
-from region_engine.point_to_point import point_to_point
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+from region_engine.tasks.point_to_point import point_to_point
 
 DES = Design.of(PAPER_DESIGN)
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from region_engine import DesignError, design_from_dict, load_design, paper_design
-from region_engine.five_bar import PAPER_DESIGN
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
 
 
 def test_paper_design_is_the_papers():

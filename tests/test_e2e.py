@@ -94,7 +94,7 @@ def test_sigterm_drains_in_flight_requests(tmp_path):
     import threading
 
     from region_engine import build_model, paper_design
-    from region_engine.point_to_point import point_to_point
+    from region_engine.tasks.point_to_point import point_to_point
 
     port = free_port()
     proc = start({"FEASIBILITY_CACHE_DIR": str(tmp_path), "FEASIBILITY_RESOLUTION": "10"}, port)

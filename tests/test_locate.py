@@ -4,7 +4,7 @@ import numpy as np
 from reference import Design, workspace_grid
 
 from region_engine import locate, region_of, resolution
-from region_engine.five_bar import PAPER_DESIGN
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
 
 
 def test_every_configuration_is_found_and_true(paper_model):

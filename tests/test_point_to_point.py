@@ -11,8 +11,8 @@ from reference import Design, JointReference
 
 from region_engine import locate, parse_mode
 from region_engine.errors import QueryError
-from region_engine.five_bar import PAPER_DESIGN
-from region_engine.point_to_point import point_to_point
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
+from region_engine.tasks.point_to_point import point_to_point
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from region_engine import load, locate, save
-from region_engine.continuous import continuous
-from region_engine.curves import make_curve
-from region_engine.point_to_point import point_to_point
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+from region_engine.tasks.point_to_point import point_to_point
 
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 BOX = ((-6.0, 13.0), (-5.0, 13.0))  # the paper's workspace box

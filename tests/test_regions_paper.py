@@ -9,7 +9,7 @@ from conftest import SPLIT_DESIGN
 from reference import Design, joint_space_classes, workspace_area, workspace_components, workspace_grid
 
 from region_engine import locate
-from region_engine.five_bar import PAPER_DESIGN
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
 
 
 def test_workspace_path_connected_but_not_n_connected(paper_model):

@@ -15,9 +15,9 @@ from shapely.geometry import shape
 from app.cli import openapi_document
 from app.main import create_app
 from app.settings import Settings
-from region_engine.continuous import continuous
-from region_engine.curves import make_curve
-from region_engine.point_to_point import point_to_point
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+from region_engine.tasks.point_to_point import point_to_point
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = "application/problem+json"

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from region_engine.labels import BOUNDARY, INSIDE_POS, OUTSIDE
-from region_engine.tree import build_tree, connected_components
+from region_engine.paving.labels import BOUNDARY, INSIDE_POS, OUTSIDE
+from region_engine.paving.tree import build_tree, connected_components
 
 CENTRES = np.array([[-0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
 R = 0.3

@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import QueryError
+from ..mechanisms.mechanism import NONE, PARTIAL, mode_name, sign_name
+from ..paving.labels import INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cells
+from ..regions.model import RegionModel
 from .curves import Curve
-from .errors import QueryError
-from .labels import INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cells
 from .locate import locate, match_start
-from .mechanism import NONE, PARTIAL, mode_name, sign_name
-from .model import RegionModel
 
 T_TOL = 1e-9
 GAP = 4 * T_TOL  # pieces closer than this in t touch

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure
+from ..mechanisms.mechanism import ALL, NONE, PARTIAL, CellEnclosure
 
 OUTSIDE, INSIDE_POS, INSIDE_NEG, BOUNDARY = 0, 1, 2, 3
 LABEL_NAMES = {OUTSIDE: "outside", INSIDE_POS: "inside(+)", INSIDE_NEG: "inside(-)", BOUNDARY: "boundary"}

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .certify import certify_segments
-from .labels import INSIDE_NEG, INSIDE_POS, label_sign
-from .mechanism import Mechanism, WorkingMode
-from .tree import CellTree, connected_components
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.certify import certify_segments
+from ..paving.labels import INSIDE_NEG, INSIDE_POS, label_sign
+from ..paving.tree import CellTree, connected_components
 
 SMALL = 64  # components of at most this many cells look for a certified join
 REACH = 12  # ... to cells of other components within this many cells

@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import QueryError
+from ..mechanisms.mechanism import mode_name, sign_name
+from ..regions.model import RegionModel
 from .curves import as_points
-from .errors import QueryError
 from .locate import Location, locate, match_start
-from .mechanism import mode_name, sign_name
-from .model import RegionModel
 
 MAX_POINTS = 10_000
 

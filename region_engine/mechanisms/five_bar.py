@@ -11,22 +11,15 @@ cell enclosures tight (design-notes.md).
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
-from .mechanism import (
-    ALL,
-    NONE,
-    PARTIAL,
-    CellEnclosure,
-    IKResult,
-    WorkingMode,
-    interval_in_limits,
-    sine_sign,
-    working_modes,
-    wrap_into,
-)
+from .fields import Finite, Positive
+from .intervals import interval_in_limits, sine_sign, wrap_into
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
 
 PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
 LIMIT_TOL = 1e-12
@@ -248,3 +241,36 @@ PAPER_DESIGN: dict[str, Any] = {
     "distal": [5.0, 5.0],
     "joint_limits": [[0.0, np.pi], [0.0, np.pi]],
 }
+
+
+class FiveBarDesign(BaseModel):
+    """Two bases, proximal then distal length per leg, closed joint limits in radians."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["five-bar"] = "five-bar"
+    bases: tuple[tuple[Finite, Finite], tuple[Finite, Finite]]
+    proximal: tuple[Positive, Positive]
+    distal: tuple[Positive, Positive]
+    joint_limits: tuple[tuple[Finite, Finite], tuple[Finite, Finite]]
+
+    @field_validator("joint_limits")
+    @classmethod
+    def _limits(cls, v: Any) -> Any:
+        for j, (lo, hi) in enumerate(v):
+            if not lo < hi:
+                raise ValueError(f"leg {j + 1}: empty limits, lower {lo} is not below upper {hi}")
+            if hi - lo > 2 * math.pi + 1e-12:
+                raise ValueError(f"leg {j + 1}: limits span more than a full turn")
+        return v
+
+    @model_validator(mode="after")
+    def _workspace(self) -> FiveBarDesign:
+        if self.bases[0] == self.bases[1]:
+            raise ValueError("the two bases coincide")
+        lo, hi = self.build().workspace_box()
+        if (lo >= hi).any():
+            raise ValueError("the legs' reachable sets do not overlap: the workspace is empty")
+        return self
+
+    def build(self) -> FiveBar:
+        return FiveBar(self.bases, self.proximal, self.distal, self.joint_limits)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import QueryError
+from ..errors import QueryError
 
 MAX_LENGTH = 1000
 MAX_NODES = 400

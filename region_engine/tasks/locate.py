@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .certify import certify_segments
-from .errors import QueryError
-from .labels import label_sign
-from .model import RegionModel
+from ..errors import QueryError
+from ..paving.certify import certify_segments
+from ..paving.labels import label_sign
+from ..regions.model import RegionModel
 
 REACH = 3  # cells around a point searched for an inside cell to link to
 CANDIDATES = 3  # nearest such cells tried

@@ -1,8 +1,8 @@
 """Benchmarks of the region engine; prints its figures (README holds the last run).
 
-    python -m region_engine.bench            # build, cells, uniform grid, areas, load
-    python -m region_engine.bench --quick    # skip the uniform-grid labelling
-    python -m region_engine.bench --queries  # only the query benchmarks
+    python benchmarks/engine.py            # build, cells, uniform grid, areas, load
+    python benchmarks/engine.py --quick    # skip the uniform-grid labelling
+    python benchmarks/engine.py --queries  # only the query benchmarks
 
 Ratios are measured within one run; absolute times depend on the machine's load.
 """
@@ -17,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .design import paper_design
-from .labels import LABEL_NAMES, label_cells
-from .model import DEFAULT_DEPTH, build_model
-from .persistence import load, save
+from region_engine import DEFAULT_DEPTH, build_model, load, paper_design, save
+from region_engine.paving.labels import LABEL_NAMES, label_cells
 
 
 def _uniform_counts(mech, depth: int) -> np.ndarray:
@@ -99,7 +97,7 @@ def _reference(model) -> None:
     sys.path.insert(0, str(tests))
     from reference import Design, workspace_components, workspace_grid  # type: ignore[import-not-found]
 
-    from .locate import locate
+    from region_engine import locate
 
     grid = workspace_grid(Design.of(model.mechanism.describe()), model.box, 0.005)
     print("areas against the independent workspace grid (step 0.005):")
@@ -129,10 +127,10 @@ def _ik_floor(model, pts: np.ndarray) -> float:
 
 
 def queries() -> None:
-    from .continuous import continuous
-    from .curves import make_curve
-    from .locate import locate
-    from .point_to_point import point_to_point
+    from region_engine import locate
+    from region_engine.tasks.continuous import continuous
+    from region_engine.tasks.curves import make_curve
+    from region_engine.tasks.point_to_point import point_to_point
 
     model = build_model(paper_design())
     rng = np.random.default_rng(0)

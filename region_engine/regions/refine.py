@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
-from .mechanism import PARTIAL, Mechanism, WorkingMode
+from ..mechanisms.mechanism import PARTIAL, Mechanism, WorkingMode
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
+from ..paving.tree import CellTree, connected_components
 from .transitions import Transition, transition_configurations
-from .tree import CellTree, connected_components
 
 EXTRA = 5  # levels below the deepest cells
 MAX_CLUSTER = 400  # finest cells refined together at most

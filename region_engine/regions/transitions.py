@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_sign
-from .mechanism import Mechanism, WorkingMode
-from .tree import CellTree
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_sign
+from ..paving.tree import CellTree
 
 SNAP = 1e-9  # how far past the singularity a bisected point may be snapped onto it
 

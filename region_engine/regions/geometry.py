@@ -16,18 +16,15 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
 from shapely import affinity
 from shapely.geometry.base import BaseGeometry
 
-from .labels import BOUNDARY, OUTSIDE, label_sign
-from .tree import CellTree, connected_components
-
-if TYPE_CHECKING:
-    from .model import RegionModel
+from ..paving.labels import BOUNDARY, OUTSIDE, label_sign
+from ..paving.tree import CellTree, connected_components
+from .model import RegionModel
 
 SUB = 2  # sub-cells per axis of a boundary cell, for the estimate
 BOUNDS = ("inner", "estimate", "outer")

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..mechanisms.mechanism import Mechanism, WorkingMode
 from .labels import BOUNDARY, label_cells
-from .mechanism import Mechanism, WorkingMode
 
 MAX_HALVINGS = 24
 MAX_PIECES = 200_000

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import QueryError
 from . import expression
-from .errors import QueryError
 
 MAX_VERTICES = 10_000
 MAX_DEGREE = 30

@@ -1,0 +1,106 @@
+"""Building a region model: mechanism -> one tree per working mode -> aspects ->
+transitions -> aspect graph -> R_j and N-regions -> the immutable `RegionModel`."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.labels import label_cells
+from ..paving.tree import CellTree, build_tree
+from .aspects import Aspect, order_key, sheet_components
+from .geometry import compute_geometry
+from .graph import aspect_graph
+from .model import NRegion, RegionModel
+from .refine import refined_transitions
+from .transitions import find_transitions
+
+__all__ = ["DEFAULT_DEPTH", "assemble", "build_model", "build_sheets"]
+
+DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
+
+
+def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str, Any] | None = None) -> RegionModel:
+    """Aspects, transitions and regions from the sheets' trees."""
+    modes = mech.modes
+    found = []  # (key, sheet, sign, leaf ids)
+    for s, tree in enumerate(trees):
+        for sign, ids in sheet_components(mech, modes[s], tree):
+            area = float(tree.volume(ids).sum())
+            first = int(min(ids))
+            found.append((order_key(sign, s, area, first), s, sign, ids, area))
+    found.sort(key=lambda f: f[0])
+    aspect_of = [np.full(len(t.label), -1, dtype=np.int64) for t in trees]
+    for i, (_, s, _, ids, _) in enumerate(found):
+        aspect_of[s][ids] = i
+    transitions = find_transitions(mech, trees, modes, aspect_of)
+    g = aspect_graph(len(found), transitions)
+    sign = np.asarray([f[2] for f in found])
+    joined = np.empty(len(found), dtype=np.int64)
+    for c, comp in enumerate(nx.connected_components(g)):
+        joined[list(comp)] = c
+    if any(len(set(joined[sign == s])) > 1 for s in (1, -1)):  # some same-sign aspects not joined yet
+        have = {(t.a, t.b) for t in transitions}
+        extra = [t for t in refined_transitions(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
+        transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
+        g = aspect_graph(len(found), transitions)
+    comps = []
+    for comp in nx.connected_components(g):
+        members = tuple(sorted(comp))
+        sign = found[members[0]][2]
+        area = sum(found[i][4] for i in members)
+        comps.append(((0 if sign > 0 else 1, -round(area, 9), members[0]), members, sign, area))
+    comps.sort(key=lambda c: c[0])
+    region_name = {}
+    regions = []
+    for r, (_, members, sign, area) in enumerate(comps):
+        regions.append(NRegion(id=f"N{r + 1}", sign=sign, aspects=members, area_inner=area))
+        for i in members:
+            region_name[i] = f"N{r + 1}"
+    aspects = tuple(
+        Aspect(id=f"T{i + 1}", mode=modes[s], sign=sign, sheet=s, area_inner=area, region=region_name[i])
+        for i, (_, s, sign, _, area) in enumerate(found)
+    )
+    for a in aspect_of:
+        a.setflags(write=False)
+    return RegionModel(
+        mechanism=mech,
+        depth=depth,
+        modes=modes,
+        trees=tuple(trees),
+        aspect_of=tuple(aspect_of),
+        aspects=aspects,
+        transitions=tuple(transitions),
+        regions=tuple(regions),
+        stats=stats or {},
+        geometry_fn=compute_geometry,
+    )
+
+
+def build_sheets(mech: Mechanism, depth: int) -> list[CellTree]:
+    lo, hi = mech.workspace_box()
+
+    def classifier(mode: WorkingMode):
+        return lambda a, b: label_cells(mech.enclose(a, b, mode))
+
+    return [build_tree(classifier(mode), lo, hi, depth) for mode in mech.modes]
+
+
+def build_model(mech: Mechanism, depth: int = DEFAULT_DEPTH) -> RegionModel:
+    """Build the whole region model; stats record build time and cell counts."""
+    t0 = time.perf_counter()
+    trees = build_sheets(mech, depth)
+    t1 = time.perf_counter()
+    stats = {
+        "depth": depth,
+        "cells_evaluated": int(sum(t.evaluations for t in trees)),
+        "leaves": int(sum(len(t.label) for t in trees)),
+        "tree_seconds": t1 - t0,
+    }
+    model = assemble(mech, depth, trees, stats)
+    stats["build_seconds"] = time.perf_counter() - t0
+    return model

@@ -1,0 +1,115 @@
+"""The region model: built once from a mechanism and a resolution, then read-only.
+
+It holds one cell tree per working mode (sheet), the aspects (components of inside
+cells), the verified transitions, the aspect graph and its components, the R_j, whose
+projections are the N-connected regions. Shared read-only by every request; the
+region geometry (shapely) is computed lazily by a function the builder passes in, so
+this module does not depend on geometry (geometry depends on it).
+"""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.tree import CellTree
+from .aspects import Aspect
+from .graph import aspect_graph
+from .transitions import Transition
+
+__all__ = ["NRegion", "RegionModel"]
+
+
+@dataclass(frozen=True)
+class NRegion:
+    """An N-connected region: the projection of one R_j (a component of the aspect graph)."""
+
+    id: str
+    sign: int
+    aspects: tuple[int, ...]
+    area_inner: float
+
+
+@dataclass(frozen=True, eq=False)
+class RegionModel:
+    mechanism: Mechanism
+    depth: int
+    modes: tuple[WorkingMode, ...]
+    trees: tuple[CellTree, ...]
+    aspect_of: tuple[np.ndarray, ...]  # per sheet: leaf -> aspect index, -1 if none
+    aspects: tuple[Aspect, ...]
+    transitions: tuple[Transition, ...]
+    regions: tuple[NRegion, ...]
+    stats: dict[str, Any] = field(default_factory=dict)
+    precomputed_geometry: Any = field(default=None, repr=False)
+    geometry_fn: Callable[[RegionModel], Any] | None = field(default=None, repr=False, compare=False)
+    graph: nx.Graph = field(init=False, repr=False)
+    distance: np.ndarray = field(init=False, repr=False)
+    region_of: np.ndarray = field(init=False, repr=False)
+    _paths: dict[int, dict[int, list[int]]] = field(init=False, repr=False)
+    _edges: dict[tuple[int, int], Transition] = field(init=False, repr=False)
+    _geometry: list[Any] = field(init=False, repr=False)
+    _lock: threading.Lock = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        g = aspect_graph(len(self.aspects), self.transitions)
+        k = len(self.aspects)
+        dist = np.full((k, k), np.inf)
+        paths = dict(nx.all_pairs_shortest_path(g))
+        for a, row in paths.items():
+            for b, p in row.items():
+                dist[a, b] = len(p) - 1
+        dist.setflags(write=False)
+        region_of = np.full(k, -1, dtype=np.int64)
+        for r, reg in enumerate(self.regions):
+            region_of[list(reg.aspects)] = r
+        region_of.setflags(write=False)
+        object.__setattr__(self, "graph", nx.freeze(g))
+        object.__setattr__(self, "distance", dist)
+        object.__setattr__(self, "region_of", region_of)
+        object.__setattr__(self, "_paths", paths)
+        object.__setattr__(self, "_edges", {(t.a, t.b): t for t in self.transitions})
+        object.__setattr__(self, "_geometry", [self.precomputed_geometry] if self.precomputed_geometry else [])
+        object.__setattr__(self, "_lock", threading.Lock())
+
+    @property
+    def geometry(self) -> Any:
+        """Shapes of the workspace, aspects and N-regions (a `RegionGeometry`); computed
+        once, on first use, by the function the builder passed in (`geometry_fn`)."""
+        with self._lock:
+            if not self._geometry:
+                if self.geometry_fn is None:
+                    raise ValueError("this model was built without a geometry function")
+                t0 = time.perf_counter()
+                self._geometry.append(self.geometry_fn(self))
+                self.stats["geometry_seconds"] = time.perf_counter() - t0
+            return self._geometry[0]
+
+    @property
+    def has_geometry(self) -> bool:
+        return bool(self._geometry)
+
+    @property
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.trees[0].box_lo, self.trees[0].box_hi
+
+    def aspect_index(self, aspect_id: str) -> int:
+        return next(i for i, a in enumerate(self.aspects) if a.id == aspect_id)
+
+    def crossings(self, a: int, b: int) -> list[Transition]:
+        """The transitions along one shortest aspect-graph path from aspect a to aspect b,
+        each oriented so that its `a` is the aspect left."""
+        path = self._paths[a][b]
+        out = []
+        for u, v in itertools.pairwise(path):
+            t = self._edges[(min(u, v), max(u, v))]
+            out.append(t if t.a == u else Transition(u, v, t.leg, t.point, t.joints))
+        return out
