@@ -3,6 +3,8 @@
 Nothing here uses the engine's formulas: direct kinematics by intersecting the distal
 circles around the elbows (joint-space grid), inverse kinematics by intersecting the
 proximal and distal circles (workspace grid), components by scipy.ndimage.label.
+A joint whose limits span 2 pi is a circle: its grid has no end point (lo + 2 pi is lo)
+and components are glued across the seam, so the joint grid is a torus (or a cylinder).
 """
 
 from __future__ import annotations
@@ -31,6 +33,43 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
+def full_turn(lo: float, hi: float) -> bool:
+    return bool(hi - lo >= 2 * np.pi - 1e-9)
+
+
+def joint_axis(lo: float, hi: float, n: int) -> tuple[np.ndarray, bool]:
+    """n grid values of one joint, and whether the axis is periodic (a full turn)."""
+    if full_turn(lo, hi):
+        return lo + 2 * np.pi * np.arange(n) / n, True
+    return np.linspace(lo, hi, n), False
+
+
+def label(mask: np.ndarray, periodic: tuple[bool, ...]) -> tuple[np.ndarray, int]:
+    """4-connected components of a 2-D mask, glued across the seam of each periodic axis
+    (labels 1..k, 0 outside), by ndimage.label and a small union-find over the seams."""
+    lab, k = ndimage.label(mask)
+    parent = list(range(k + 1))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for axis, per in enumerate(periodic):
+        if not per:
+            continue
+        a, b = np.take(lab, 0, axis=axis), np.take(lab, -1, axis=axis)
+        m = (a > 0) & (b > 0)
+        for u, v in set(zip(a[m].tolist(), b[m].tolist(), strict=True)):
+            ru, rv = find(u), find(v)
+            if ru != rv:
+                parent[max(ru, rv)] = min(ru, rv)
+    roots = np.asarray([find(x) for x in range(k + 1)])
+    uniq, new = np.unique(roots, return_inverse=True)  # root 0 (outside) stays 0
+    return new[lab], len(uniq) - 1
+
+
 @dataclass
 class Design:
     bases: np.ndarray
@@ -45,8 +84,7 @@ class Design:
 
 def joint_space_classes(design: Design, n: int = 1200) -> dict[tuple[int, tuple[int, int]], int]:
     """Number of components per (det A sign, working mode) on a joint grid (size >= 30 nodes)."""
-    t1 = np.linspace(*design.limits[0], n)
-    t2 = np.linspace(*design.limits[1], n)
+    (t1, per1), (t2, per2) = joint_axis(*design.limits[0], n), joint_axis(*design.limits[1], n)
     q1, q2 = np.meshgrid(t1, t2, indexing="ij")
     c = design.bases[0] + design.proximal[0] * np.stack([np.cos(q1), np.sin(q1)], -1)
     d = design.bases[1] + design.proximal[1] * np.stack([np.cos(q2), np.sin(q2)], -1)
@@ -59,7 +97,7 @@ def joint_space_classes(design: Design, n: int = 1200) -> dict[tuple[int, tuple[
         for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
             mask = ok & (s1 == w[0]) & (s2 == w[1]) & (det != 0)
             sign = int(np.median(det[mask])) if mask.any() else side
-            lab, _k = ndimage.label(mask)
+            lab, _k = label(mask, (per1, per2))
             sizes = np.bincount(lab.ravel())[1:]
             out[(sign, w)] = int((sizes >= 30).sum())
     return out
@@ -80,7 +118,7 @@ def workspace_grid(design: Design, box: tuple[np.ndarray, np.ndarray], step: flo
             theta = np.arctan2(e[..., 1] - design.bases[j][1], e[..., 0] - design.bases[j][0])
             lo, hi = design.limits[j]
             theta = lo + np.mod(theta - lo, 2 * np.pi)
-            ok &= okj & (theta <= hi)
+            ok &= okj & ((theta <= hi) | full_turn(lo, hi))
             elbows.append(e)
         det = np.sign(_cross(p - elbows[0], p - elbows[1]))
         result[w] = np.where(ok, det, 0)
@@ -124,13 +162,13 @@ class JointReference:
         from scipy.sparse.csgraph import shortest_path
 
         self.design, self.n = design, n
-        self.t1 = np.linspace(*design.limits[0], n)
-        self.t2 = np.linspace(*design.limits[1], n)
+        (self.t1, per1), (self.t2, per2) = joint_axis(*design.limits[0], n), joint_axis(*design.limits[1], n)
+        self.periodic = (per1, per2)
         q1, q2 = np.meshgrid(self.t1, self.t2, indexing="ij")
         c = design.bases[0] + design.proximal[0] * np.stack([np.cos(q1), np.sin(q1)], -1)
         d = design.bases[1] + design.proximal[1] * np.stack([np.cos(q2), np.sin(q2)], -1)
         _, ok = _circle_meet(c, design.distal[0], d, design.distal[1], 1)
-        self.domain, _ = ndimage.label(ok)
+        self.domain, _ = label(ok, self.periodic)
         self.aspect = {}
         next_id = 0
         modes = {}
@@ -140,7 +178,7 @@ class JointReference:
             s2 = np.sign(_cross(d - design.bases[1], p - d))
             lab = np.full(ok.shape, -1)
             for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-                comp, k = ndimage.label(ok & (s1 == w[0]) & (s2 == w[1]))
+                comp, k = label(ok & (s1 == w[0]) & (s2 == w[1]), self.periodic)
                 for cc in range(1, k + 1):
                     lab[comp == cc] = next_id
                     modes[next_id] = w
@@ -149,7 +187,10 @@ class JointReference:
         self.modes = modes
         rows, cols = [], []
         for lab in self.aspect.values():
-            for a, b in ((lab[:-1], lab[1:]), (lab[:, :-1], lab[:, 1:])):
+            nbrs = [(lab[:-1], lab[1:]), (lab[:, :-1], lab[:, 1:])]
+            nbrs += [(lab[-1:], lab[:1])] if per1 else []
+            nbrs += [(lab[:, -1:], lab[:, :1])] if per2 else []
+            for a, b in nbrs:
                 m = (a >= 0) & (b >= 0) & (a != b)
                 for u, v in set(zip(a[m].tolist(), b[m].tolist(), strict=True)):
                     if sum(x != y for x, y in zip(modes[u], modes[v], strict=True)) == 1:
@@ -157,6 +198,15 @@ class JointReference:
                         cols.append(v)
         g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(next_id, next_id))
         self.distance = shortest_path(g, directed=False, unweighted=True)
+
+    def _cell(self, axis: int, q: float) -> np.ndarray:
+        """The 5 grid indices around joint value q on one axis (wrapping on a full turn)."""
+        t = (self.t1, self.t2)[axis]
+        if self.periodic[axis]:
+            i = int(np.round((q - t[0]) / (t[1] - t[0])))
+            return np.mod(np.arange(i - 2, i + 3), self.n)
+        i = int(np.clip(np.searchsorted(t, q), 2, self.n - 3))
+        return np.arange(i - 2, i + 3)
 
     def configurations(self, points: np.ndarray) -> list[list[tuple[int, int, int]]]:
         """Per point: (R_j key, aspect id, robust) for every configuration, via own IK."""
@@ -169,16 +219,16 @@ class JointReference:
                 th = np.arctan2(e[:, 1] - des.bases[j][1], e[:, 0] - des.bases[j][0])
                 lo, hi = des.limits[j]
                 th = lo + np.mod(th - lo, 2 * np.pi)
-                ok &= okj & (th <= hi)
+                ok &= okj & ((th <= hi) | full_turn(lo, hi))
                 elbows.append(e)
                 qs.append(th)
             side = np.sign(_cross(points - elbows[0], points - elbows[1]))
             for i in np.flatnonzero(ok & (side != 0)):
-                ii = int(np.clip(np.searchsorted(self.t1, qs[0][i]), 2, self.n - 3))
-                jj = int(np.clip(np.searchsorted(self.t2, qs[1][i]), 2, self.n - 3))
+                at = [self._cell(axis, qs[axis][i]) for axis in (0, 1)]
+                rows, cols = np.ix_(*at)
                 lab = self.aspect[int(side[i])]
-                patch = lab[ii - 2 : ii + 3, jj - 2 : jj + 3]
-                dom = self.domain[ii - 2 : ii + 3, jj - 2 : jj + 3]
+                patch = lab[rows, cols]
+                dom = self.domain[rows, cols]
                 robust = bool((patch == patch[2, 2]).all() and (dom == dom[2, 2]).all() and patch[2, 2] >= 0)
                 out[i].append(((int(side[i]), int(dom[2, 2])), int(patch[2, 2]), robust))
         return out

@@ -18,11 +18,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
 from .fields import Finite, Positive
-from .intervals import interval_in_limits, sine_sign, wrap_into
+from .intervals import FULL_TURN_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
 
 PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
 LIMIT_TOL = 1e-12
+MAX_LIMIT = 1000.0  # rad: joint limits beyond this are refused (an angle that large is a units error)
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -84,7 +85,7 @@ class FiveBar:
         for j in range(2):
             t_lo, t_hi = self.joint_limits[j]
             angles = [t_lo, t_hi]
-            if t_hi - t_lo >= 2 * np.pi:
+            if is_full_turn(t_lo, t_hi):
                 angles += [0.0, np.pi / 2, np.pi, 1.5 * np.pi]
             else:
                 k0 = np.ceil(t_lo / (np.pi / 2))
@@ -117,10 +118,9 @@ class FiveBar:
             reach[:, j] = (r > 0) & (np.abs(cg) < 1)
             usable = (r > 0) & (np.abs(cg) <= 1 + tol)
             gamma = np.arccos(np.clip(cg, -1.0, 1.0))
-            lim_lo, lim_hi = self.joint_limits[j]
-            theta = wrap_into(phi - mode[j] * gamma + LIMIT_TOL, np.asarray(lim_lo)) - LIMIT_TOL
+            theta, within = joint_in_limits(phi - mode[j] * gamma, *self.joint_limits[j], LIMIT_TOL)
             joints[:, j] = np.where(usable, theta, np.nan)
-            in_limits[:, j] = usable & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
+            in_limits[:, j] = usable & within
         return IKResult(joints=joints, reach=reach, in_limits=in_limits)
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
@@ -136,11 +136,10 @@ class FiveBar:
             reach[:, j] = (r > 0) & (np.abs(cg) < 1)
             gamma = np.arccos(np.clip(cg, -1.0, 1.0))
             eps = np.arccos(np.clip(ce, -1.0, 1.0))
-            lim_lo, lim_hi = self.joint_limits[j]
             s = signs[:, j, None]
-            theta = lim_lo + np.mod(phi - s * gamma + LIMIT_TOL - lim_lo, 2 * np.pi) - LIMIT_TOL
+            theta, within = joint_in_limits(phi - s * gamma, *self.joint_limits[j], LIMIT_TOL)
             joints[..., j] = np.where(reach[:, j], theta, np.nan)
-            in_limits[..., j] = reach[:, j] & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
+            in_limits[..., j] = reach[:, j] & within
             psi[..., j] = phi + s * eps
         det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[..., 1] - psi[..., 0])
         det = np.where(reach.all(axis=1), det, np.nan)
@@ -244,7 +243,8 @@ PAPER_DESIGN: dict[str, Any] = {
 
 
 class FiveBarDesign(BaseModel):
-    """Two bases, proximal then distal length per leg, closed joint limits in radians."""
+    """Two bases, proximal then distal length per leg, closed joint limits in radians
+    (|limit| <= 1000; a span of 2 pi, within 1e-9, is a full-turn joint without limits)."""
 
     model_config = ConfigDict(extra="forbid")
     kind: Literal["five-bar"] = "five-bar"
@@ -259,8 +259,10 @@ class FiveBarDesign(BaseModel):
         for j, (lo, hi) in enumerate(v):
             if not lo < hi:
                 raise ValueError(f"leg {j + 1}: empty limits, lower {lo} is not below upper {hi}")
-            if hi - lo > 2 * math.pi + 1e-12:
+            if hi - lo > 2 * math.pi + FULL_TURN_TOL:
                 raise ValueError(f"leg {j + 1}: limits span more than a full turn")
+            if max(abs(lo), abs(hi)) > MAX_LIMIT:
+                raise ValueError(f"leg {j + 1}: limits must lie within [-{MAX_LIMIT:g}, {MAX_LIMIT:g}] rad")
         return v
 
     @model_validator(mode="after")
