@@ -21,7 +21,7 @@ from .fields import Finite, Positive
 from .intervals import FULL_TURN_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
 
-PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
+PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
 LIMIT_TOL = 1e-12
 MAX_LIMIT = 1000.0  # rad: joint limits beyond this are refused (an angle that large is a units error)
 
@@ -31,20 +31,26 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0)."""
-    k = (a * a - b * b) / (2.0 * a)
+    """Range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0), padded
+    relative to the terms' magnitudes: k / r and r / (2 a) each carry a few ulps of rounding,
+    and k = (a - b)(a + b) / (2 a) is computed without the cancellation of a^2 - b^2."""
+    k = (a - b) * (a + b) / (2.0 * a)
 
-    def f(r: np.ndarray) -> np.ndarray:
+    def f(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         with np.errstate(divide="ignore", invalid="ignore"):
             head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.copysign(np.inf, k) if k else 0.0)
-        return head + r / (2.0 * a)
+        tail = r / (2.0 * a)
+        value = head + tail
+        return value, PAD * (1.0 + np.abs(head) + tail)
 
-    f_lo, f_hi = f(r_lo), f(r_hi)
-    lo, hi = np.minimum(f_lo, f_hi), np.maximum(f_lo, f_hi)
+    (f_lo, p_lo), (f_hi, p_hi) = f(r_lo), f(r_hi)
+    with np.errstate(invalid="ignore"):  # inf - inf where r = 0: the bound stays infinite
+        lo = np.minimum(np.where(np.isfinite(f_lo), f_lo - p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi - p_hi, f_hi))
+        hi = np.maximum(np.where(np.isfinite(f_lo), f_lo + p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi + p_hi, f_hi))
     if k > 0:  # one interior minimum at r* = sqrt(a^2 - b^2), value r*/a
-        r_star = np.sqrt(a * a - b * b)
-        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a, lo)
-    return lo - PAD, hi + PAD
+        r_star = np.sqrt((a - b) * (a + b))
+        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a - PAD * (1.0 + r_star / a), lo)
+    return lo, hi
 
 
 class FiveBar:
@@ -196,15 +202,15 @@ class FiveBar:
         for j in range(2):
             a, b, s = self.proximal[j], self.distal[j], mode[j]
             base = self.bases[j]
-            gap = np.maximum(np.maximum(lo - base, base - hi), 0.0)
-            r_lo = np.hypot(gap[:, 0], gap[:, 1])
+            gap = np.maximum(np.maximum(lo - base, base - hi), 0.0)  # differences: correctly rounded
+            r_lo = np.hypot(gap[:, 0], gap[:, 1]) * (1.0 - PAD)  # hypot: within an ulp, so a relative pad
             far = np.maximum(np.abs(lo - base), np.abs(hi - base))
-            r_hi = np.hypot(far[:, 0], far[:, 1])
+            r_hi = np.hypot(far[:, 0], far[:, 1]) * (1.0 + PAD)
             # direction range: attained at the corners when the cell does not hold the base
             phi_c = np.arctan2(center[:, 1] - base[1], center[:, 0] - base[0])
             ang = np.arctan2(corners[..., 1] - base[1], corners[..., 0] - base[0]) - phi_c[:, None]
             ang = np.mod(ang + np.pi, 2 * np.pi) - np.pi
-            holds_base = r_lo <= 1e-12
+            holds_base = r_lo <= PAD
             phi_lo = np.where(holds_base, phi_c - np.pi, phi_c + ang.min(axis=1)) - PAD
             phi_hi = np.where(holds_base, phi_c + np.pi, phi_c + ang.max(axis=1)) + PAD
             cg_lo, cg_hi = _cos_range(r_lo, r_hi, a, b)
