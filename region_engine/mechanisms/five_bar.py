@@ -17,9 +17,10 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
+from . import five_bar_folds
 from .fields import Finite, Positive
 from .intervals import FULL_TURN_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 
 PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
 LIMIT_TOL = 1e-12
@@ -188,6 +189,15 @@ class FiveBar:
             a, b = self.proximal[j], self.distal[j]
             out[:, j] = np.minimum(a + b - r, r - abs(a - b))
         return out
+
+    def forward_kinematics(self, joints: np.ndarray, sign: int) -> np.ndarray:
+        """P of each joint vector with det A of sign `sign` (NaN where the distal circles miss)."""
+        return five_bar_folds.forward_kinematics(self, np.asarray(joints, dtype=float).reshape(-1, 2), sign)
+
+    def fold_bridges(self, max_gap: float) -> list[JointBridge]:
+        """Joins through legs folded on a singular circle of radius <= max_gap about their base,
+        proven in joint space (five_bar_folds.py)."""
+        return five_bar_folds.fold_bridges(self, max_gap)
 
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:

@@ -72,6 +72,23 @@ class CellEnclosure:
     det_sign: np.ndarray
 
 
+@dataclass(frozen=True)
+class JointBridge:
+    """A proven path of configurations through one leg's serial singularity, found in joint space.
+
+    Every configuration on the path has det A of the strict sign `sign` and joints within
+    limits, so both ends lie in one R_j. `via_point`, `via_joints`: a configuration on the path
+    on leg `leg`'s serial singularity; `ends`: (working mode, point, joints) of the two ends,
+    whose modes differ in `leg` only. The region layer places each end in its aspect.
+    """
+
+    leg: int
+    sign: int
+    via_point: tuple[float, ...]
+    via_joints: tuple[float, ...]
+    ends: tuple[tuple[WorkingMode, tuple[float, ...], tuple[float, ...]], ...]
+
+
 class Mechanism(Protocol):
     """A fully parallel mechanism: n platform coordinates, n legs, two branches per leg."""
 
@@ -121,6 +138,9 @@ class Mechanism(Protocol):
     def describe(self) -> dict[str, Any]:
         """The design as data (the same shape the design file has)."""
         ...
+
+    # optional: `fold_bridges(self, max_gap) -> list[JointBridge]`, joins that the workspace cells
+    # cannot see (a leg whose singularity is a point, or a circle at most max_gap across)
 
 
 def ik_all_modes(mech: Mechanism, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:

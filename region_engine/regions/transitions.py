@@ -1,7 +1,8 @@
 """Transitions between aspects across one leg's serial singularity, and their witnesses.
 
 A transition cell (labels.transition_sign) joins the inside cells of sheets w and v
-(w with one leg flipped) that touch it. Each join keeps one transition configuration,
+(w with one leg flipped) that touch it; folds.py adds the joins through a folded leg that
+the mechanism proves in joint space. Each join keeps one transition configuration,
 found on the singularity inside the cell by bisection of the mechanism's reach margin
 and verified exactly: the other legs reach, joints in limits, det A of the join's sign.
 """
@@ -16,6 +17,7 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_sign
 from ..paving.tree import CellTree
+from .folds import fold_transitions
 
 SNAP = 1e-9  # how far past the singularity a bisected point may be snapped onto it
 
@@ -130,4 +132,6 @@ def find_transitions(
                     j = int(np.searchsorted(rows, row))
                     t = Transition(key[0], key[1], leg, tuple(points[j].tolist()), tuple(joints[j].tolist()))
                     best[key] = (float(score[i]), t)
+    for a, b, leg, point, joints in fold_transitions(mech, trees, modes, aspect_of):  # proven in joint space
+        best.setdefault((a, b), (0.0, Transition(a, b, leg, point, joints)))
     return [best[k][1] for k in sorted(best)]

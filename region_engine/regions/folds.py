@@ -1,0 +1,107 @@
+"""Transitions through a folded leg, from the mechanism's joint-space bridges.
+
+A mechanism may offer `fold_bridges()`: proven paths of regular configurations (det A of one
+strict sign, joints in limits) through one leg's serial singularity, whose two ends are in
+working modes that differ in that leg (five_bar_folds.py proves them for the five-bar). Such a
+path joins the aspects holding its ends, wherever the cells are too coarse to see it. An end is
+placed in its aspect only by a proof: its point lies in an inside cell of its sheet with the
+bridge's sign, or a certified segment links it to one nearby; and the sheet's configuration at
+that point is the end's (same joints), so the aspect is the one the path reaches.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.certify import certify_segments
+from ..paving.labels import label_sign
+from ..paving.tree import CellTree
+
+REACH = 3  # cells around an end searched for an inside cell to link to by a certified segment
+MAX_GAP_CELLS = 64  # bridges for singular circles up to this many finest cells across (larger: cells see them)
+
+
+def _place(
+    mech: Mechanism,
+    tree: CellTree,
+    mode: WorkingMode,
+    aspect_of: np.ndarray,
+    p: np.ndarray,
+    q: np.ndarray,
+    sign: np.ndarray,
+) -> np.ndarray:
+    """Aspect of each configuration (p[i], q[i]) of sheet `mode` with det A sign sign[i], proven, else -1."""
+    ik = mech.inverse_kinematics(p, mode)
+    same = np.all(np.abs(np.angle(np.exp(1j * (ik.joints - q)))) < 1e-9, axis=1)
+    out = np.full(len(p), -1, dtype=np.int64)
+    leaf = tree.locate(p)
+    hit = ik.valid & same & (leaf >= 0)
+    hit[hit] &= label_sign(tree.label[leaf[hit]]) == sign[hit]
+    out[hit] = aspect_of[leaf[hit]]
+    todo = np.flatnonzero(ik.valid & same & (out < 0))
+    if len(todo) == 0:
+        return out
+    n = 2**tree.depth
+    idx = np.clip(np.floor((p[todo] - tree.box_lo) / (tree.box_hi - tree.box_lo) * n).astype(np.int64), 0, n - 1)
+    offs = sorted(itertools.product(range(-REACH, REACH + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    off = np.asarray(offs[1:])
+    nb = (idx[:, None, :] + off[None]).reshape(-1, tree.dim)
+    row = np.repeat(np.arange(len(todo)), len(off))
+    ok = np.all((nb >= 0) & (nb < n), axis=1)
+    nb, row = nb[ok], row[ok]
+    lf = tree.containing(tree.depth, nb)
+    good = lf >= 0
+    row, lf = row[good], lf[good]
+    good = (label_sign(tree.label[lf]) == sign[todo][row]) & (aspect_of[lf] >= 0)
+    row, lf = row[good], lf[good]
+    _, first = np.unique(np.stack([row, lf], 1), axis=0, return_index=True)
+    first = np.sort(first)
+    row, lf = row[first], lf[first]
+    keep = (np.arange(len(row)) - np.searchsorted(row, row)) < 4  # the 4 nearest per end
+    row, lf = row[keep], lf[keep]
+    if len(row) == 0:
+        return out
+    lo, hi = tree.bounds(lf)
+    cert = certify_segments(mech, mode, sign[todo][row], p[todo][row], 0.5 * (lo + hi))
+    for r, a in zip(row[cert][::-1], aspect_of[lf[cert]][::-1], strict=True):  # nearest success wins
+        out[todo[r]] = a
+    return out
+
+
+def fold_transitions(
+    mech: Mechanism, trees: list[CellTree], modes: tuple[WorkingMode, ...], aspect_of: list[np.ndarray]
+) -> list[tuple[int, int, int, tuple[float, ...], tuple[float, ...]]]:
+    """(aspect a < b, leg, via point, via joints) per pair of aspects that some bridge joins,
+    with its via farthest from a parallel singularity (largest |det A|)."""
+    bridges_of = getattr(mech, "fold_bridges", None)
+    if bridges_of is None:
+        return []
+    tree = trees[0]
+    cell = float(np.linalg.norm((tree.box_hi - tree.box_lo) / 2**tree.depth))
+    bridges = bridges_of(MAX_GAP_CELLS * cell)
+    if not bridges:
+        return []
+    placed = np.full((len(bridges), 2), -1, dtype=np.int64)
+    for s, mode in enumerate(modes):
+        rows = [(i, e) for i, br in enumerate(bridges) for e in range(2) if br.ends[e][0] == mode]
+        if not rows:
+            continue
+        p = np.asarray([bridges[i].ends[e][1] for i, e in rows])
+        q = np.asarray([bridges[i].ends[e][2] for i, e in rows])
+        sign = np.asarray([bridges[i].sign for i, _ in rows])
+        got = _place(mech, trees[s], mode, aspect_of[s], p, q, sign)
+        for (i, e), a in zip(rows, got, strict=True):
+            placed[i, e] = a
+    via_p = np.asarray([br.via_point for br in bridges])
+    score = np.abs(mech.det_a(via_p, np.asarray([br.via_joints for br in bridges])))
+    found: dict[tuple[int, int], tuple[float, tuple]] = {}
+    for br, (a, b), sc in zip(bridges, placed, score, strict=True):
+        if a < 0 or b < 0 or a == b:
+            continue
+        key = (int(min(a, b)), int(max(a, b)))
+        if key not in found or sc > found[key][0]:  # the via farthest from a parallel singularity
+            found[key] = (float(sc), (key[0], key[1], br.leg, br.via_point, br.via_joints))
+    return [found[k][1] for k in sorted(found)]
