@@ -134,3 +134,23 @@ def test_point_wise_limits_and_intervals_across_the_seam():
     status = interval_in_limits(np.array([PI - 0.1]), np.array([PI + 0.1]), -PI, PI - 1e-3)
     assert (status == PARTIAL).all()
     assert not joint_in_limits(np.array([PI - 1e-4]), -PI, PI - 1e-3, 1e-12)[1].any()
+
+
+def test_thin_tails_join_their_aspect_at_depth_11():
+    """At depth 11 the full-turn design's sheet +- shows 3-cell pieces of a sliver between
+    leg 1's inner reach circle and det A = 0, cut off by boundary cells (14 aspects instead
+    of 10). Refining the boundary cells around them proves them part of their aspect."""
+    from region_engine.paving.labels import label_cells
+    from region_engine.paving.tree import build_tree
+    from region_engine.regions.aspects import sheet_components
+
+    des = full_turn_design(SEAMS["-pi"])
+    mech = design_from_dict(des)
+    mode = (1, -1)
+    lo, hi = mech.workspace_box()
+    tree = build_tree(lambda a, b: label_cells(mech.enclose(a, b, mode)), lo, hi, 11)
+    comps = sheet_components(mech, mode, tree)
+    ref = joint_space_classes(Design.of(des), n=600)
+    mine = {s: sum(1 for sign, _ in comps if sign == s) for s in (1, -1)}
+    assert mine == {1: ref[(1, mode)], -1: ref[(-1, mode)]}
+    assert min(len(ids) for _, ids in comps) > 100

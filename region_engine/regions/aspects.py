@@ -18,11 +18,14 @@ import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
-from ..paving.labels import INSIDE_NEG, INSIDE_POS, label_sign
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, label_sign
 from ..paving.tree import CellTree, connected_components
+from .refine import _neighbourhood
 
 SMALL = 64  # components of at most this many cells look for a certified join
 REACH = 12  # ... to cells of other components within this many cells
+GROWTH = (4, 12, 32)  # ... or, failing that, refine the boundary cells this many cells around them
+EXTRA = 4  # levels of that refinement
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,87 @@ def _joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarra
     return cand[ok]
 
 
+def _grid_pairs(idx: np.ndarray) -> np.ndarray:
+    """Pairs (i, j) of integer cells idx[i], idx[j] that touch (sharing a face, edge or corner)."""
+    n = idx.shape[1]
+    bits = int(idx.max()).bit_length() + 2 if len(idx) else 1
+
+    def keys(a: np.ndarray) -> np.ndarray:
+        k = np.zeros(len(a), dtype=np.int64)
+        for d in range(n):
+            k |= (a[:, d].astype(np.int64) + 1) << (bits * d)
+        return k
+
+    key = keys(idx)
+    order = np.argsort(key)
+    sk = key[order]
+    out = [np.zeros((0, 2), dtype=np.int64)]
+    for off in itertools.product((-1, 0, 1), repeat=n):
+        if not any(off):
+            continue
+        nk = keys(idx + np.asarray(off))
+        pos = np.minimum(np.searchsorted(sk, nk), len(sk) - 1)
+        hit = sk[pos] == nk
+        out.append(np.stack([np.flatnonzero(hit), order[pos[hit]]], axis=1))
+    return np.concatenate(out)
+
+
+def _refined_joins(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarray, comp: np.ndarray
+) -> np.ndarray:
+    """Pairs of local indices joined through refined boundary cells around small components.
+
+    A thin tail of an aspect (a sliver between a reach circle and det A = 0, about a cell
+    wide) leaves a few inside cells cut off by boundary cells. Around each small component the
+    finest boundary cells within `grow` cells (GROWTH, widening while still unjoined) are split
+    EXTRA more levels and labelled in this sheet; inside children of the component's sign that
+    touch each other and the leaves (as closed boxes) prove a connection, as certain as the
+    cells' own labels (a shared point of two certified closed boxes is a valid configuration)."""
+    sizes = np.bincount(comp, minlength=len(inside))
+    roots = np.unique(comp[sizes[comp] <= SMALL])
+    if len(roots) == 0 or len(np.unique(comp)) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    local = np.full(len(tree.label), -1, dtype=np.int64)
+    local[inside] = np.arange(len(inside))
+    depth = tree.depth
+    size = (tree.box_hi - tree.box_lo) / 2 ** (depth + EXTRA)
+    off = np.asarray(list(itertools.product(range(2**EXTRA), repeat=tree.dim)))
+    out = []
+    for root in roots:
+        mine = inside[comp == root]
+        if (tree.level[mine] != depth).any():
+            continue
+        want = tree.label[mine[0]]
+        for grow in GROWTH:
+            near = np.unique(_neighbourhood(tree, tree.index[mine], grow, with_self=False)[:, 1])
+            cells = near[(tree.label[near] == BOUNDARY) & (tree.level[near] == depth)]
+            if len(cells) == 0:
+                break
+            kids = (tree.index[cells][:, None, :] * 2**EXTRA + off[None]).reshape(-1, tree.dim)
+            klo = tree.box_lo + kids * size
+            kids = kids[label_cells(mech.enclose(klo, klo + size, mode)) == want]
+            if len(kids) == 0:
+                continue
+            # kid -> leaf edges: the leaves holding the kids' neighbours (closed boxes touch)
+            steps = np.asarray([o for o in itertools.product((-1, 0, 1), repeat=tree.dim) if any(o)])
+            nb = (kids[:, None, :] + steps[None]).reshape(-1, tree.dim)
+            row = np.repeat(np.arange(len(kids)), len(steps))
+            ok = np.all((nb >= 0) & (nb < 2 ** (depth + EXTRA)), axis=1)
+            lf = tree.containing(depth, nb[ok] >> EXTRA)
+            row = row[ok]
+            good = (lf >= 0) & (tree.label[np.maximum(lf, 0)] == want)
+            row, lf = row[good], lf[good]
+            leaves, inv = np.unique(np.concatenate([mine, lf]), return_inverse=True)
+            edges = [_grid_pairs(kids), np.stack([row, len(kids) + inv[len(mine) :]], axis=1)]
+            lab = connected_components(len(kids) + len(leaves), np.concatenate(edges))
+            of_leaf = lab[len(kids) :]
+            linked = np.isin(of_leaf, of_leaf[np.isin(leaves, mine)]) & (comp[local[leaves]] != root)
+            out.extend((local[mine[0]], local[lf]) for lf in leaves[linked])
+            if linked.any():
+                break
+    return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+
 def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list[tuple[int, np.ndarray]]:
     """(sign, leaf ids) of each aspect of one sheet."""
     inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
@@ -86,6 +170,10 @@ def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list
     pairs = local[pairs]
     comp = connected_components(len(inside), pairs)
     joins = _joins(mech, mode, tree, inside, comp)
+    if len(joins):
+        pairs = np.concatenate([pairs, joins])
+        comp = connected_components(len(inside), pairs)
+    joins = _refined_joins(mech, mode, tree, inside, comp)
     if len(joins):
         comp = connected_components(len(inside), np.concatenate([pairs, joins]))
     out = []
