@@ -196,7 +196,7 @@ class JointReference:
                     if sum(x != y for x, y in zip(modes[u], modes[v], strict=True)) == 1:
                         rows.append(u)
                         cols.append(v)
-        g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(next_id, next_id))
+        g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(next_id, next_id)).tocsr()
         self.distance = shortest_path(g, directed=False, unweighted=True)
 
     def _cell(self, axis: int, q: float) -> np.ndarray:
