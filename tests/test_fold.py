@@ -98,3 +98,27 @@ def test_fold_bridges_hold_against_the_reference_kinematics(equal_model):
             assert tuple(int(x) for x in s) == tuple(mode)
         assert br.ends[0][0][br.leg] != br.ends[1][0][br.leg]
         assert br.ends[0][0][1 - br.leg] == br.ends[1][0][1 - br.leg]
+
+
+def test_a_fold_family_turns_its_leg_through_regular_configurations(equal_model):
+    """a = b: bridges of one family share P = A_j and theta_k; turning theta_j between their
+    vias (reference kinematics) keeps det A's sign and the joints in limits."""
+    mech = equal_model.mechanism
+    des = Design.of(fold_design(6.0))
+    fams: dict = {}
+    for br in mech.fold_bridges(1.0):
+        assert br.family >= 0
+        fams.setdefault(br.family, []).append(br)
+    assert len(fams) >= 4
+    for members in fams.values():
+        j = members[0].leg
+        qs = np.asarray([br.via_joints for br in members])
+        assert np.allclose(qs[:, 1 - j], qs[0, 1 - j]) and len({br.sign for br in members}) == 1
+        p = des.bases[j]
+        assert all(np.allclose(br.via_point, p) for br in members)
+        th = np.linspace(qs[:, j].min(), qs[:, j].max(), 2000)
+        assert np.all((th >= des.limits[j, 0]) & (th <= des.limits[j, 1]))
+        ej = des.bases[j] + des.proximal[j] * np.stack([np.cos(th), np.sin(th)], -1)
+        ek = des.bases[1 - j] + des.proximal[1 - j] * np.array([np.cos(qs[0, 1 - j]), np.sin(qs[0, 1 - j])])
+        c, d = (ej, ek) if j == 0 else (ek, ej)
+        assert np.all(np.sign(_cross(p - c, p - d)) == members[0].sign)

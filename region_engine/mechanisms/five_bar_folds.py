@@ -18,6 +18,13 @@ path. Joints stay within limits: theta_j is fixed strictly inside its limits and
 over a segment whose ends are strictly inside a (convex) limit interval, or a full turn. So
 every configuration of the path is regular, and its two ends, whose working modes are checked
 to differ in leg j only, lie in one R_j, with c* on leg j's singularity between them.
+
+When a_j = b_j exactly, all folded configurations of one branch of the other leg share P* = A_j
+and theta_k: only theta_j turns, and det A = 4 (A_j - E_j) x (A_j - E_k) vanishes only where
+E_j - A_j is parallel to A_j - E_k, i.e. at theta_j = angle(A_j - E_k) mod pi. Folded
+configurations on one arc between these zeros (within the limits, which are an interval or a
+full turn) are joined by turning leg j alone through regular configurations: their bridges get
+one `family`, and every end of a family lies in one R_j.
 """
 
 from __future__ import annotations
@@ -99,11 +106,19 @@ def fold_bridges(mech: FiveBar, max_gap: float, etas: tuple[float, ...] = ETAS) 
             det = mech.det_a(p_star, np.nan_to_num(q))
             ok = ik.reach[:, k] & ik.in_limits[:, k] & (np.abs(det) > 1e3 * mech.det_tolerance)
             ok &= np.abs(mech.constraints(p_star, np.nan_to_num(q))).max(axis=1) < 1e-9 * mech.distal.max() ** 2
+            family = np.full(FOLDS, -1)
+            if mech.proximal[j] == mech.distal[j]:  # P* = A_j for every t: arcs between det A zeros
+                ek = mech.bases[k] + mech.proximal[k] * np.stack([np.cos(q[:, k]), np.sin(q[:, k])], axis=1)
+                zero = np.arctan2(*(mech.bases[j] - ek).T[::-1])
+                arc = np.floor((t - zero) / np.pi).astype(int)
+                arc = np.mod(arc, 2) if is_full_turn(lo, hi) else arc - arc.min()
+                family = 1000 * (2 * j + (s_k > 0)) + arc
             for i in np.flatnonzero(ok):
                 sign = int(np.sign(det[i]))
                 for eta in etas:
                     ends = (_side(mech, j, q[i], sign, eta), _side(mech, j, q[i], sign, -eta))
-                    if None in ends or ends[0][0][j] == ends[1][0][j] or ends[0][0][k] != ends[1][0][k]:
+                    if None in ends or ends[0][0][j] == ends[1][0][j] or not ends[0][0][k] == ends[1][0][k] == s_k:
                         continue
-                    out.append(JointBridge(j, sign, tuple(p_star[i].tolist()), tuple(q[i].tolist()), ends))
+                    via_p, via_q = tuple(p_star[i].tolist()), tuple(q[i].tolist())
+                    out.append(JointBridge(j, sign, via_p, via_q, ends, int(family[i])))
     return out

@@ -80,6 +80,8 @@ class JointBridge:
     limits, so both ends lie in one R_j. `via_point`, `via_joints`: a configuration on the path
     on leg `leg`'s serial singularity; `ends`: (working mode, point, joints) of the two ends,
     whose modes differ in `leg` only. The region layer places each end in its aspect.
+    Bridges of one `family` (>= 0) have via configurations joined by a proven path of regular
+    configurations too, so all their ends lie in one R_j (-1: no such claim).
     """
 
     leg: int
@@ -87,6 +89,7 @@ class JointBridge:
     via_point: tuple[float, ...]
     via_joints: tuple[float, ...]
     ends: tuple[tuple[WorkingMode, tuple[float, ...], tuple[float, ...]], ...]
+    family: int = -1
 
 
 class Mechanism(Protocol):

@@ -3,7 +3,8 @@
 A mechanism may offer `fold_bridges()`: proven paths of regular configurations (det A of one
 strict sign, joints in limits) through one leg's serial singularity, whose two ends are in
 working modes that differ in that leg (five_bar_folds.py proves them for the five-bar). Such a
-path joins the aspects holding its ends, wherever the cells are too coarse to see it. An end is
+path joins the aspects holding its ends, wherever the cells are too coarse to see it; bridges
+of one family join every aspect their ends reach in one sheet to every one in the other. An end is
 placed in its aspect only by a proof: its point lies in an inside cell of its sheet with the
 bridge's sign, or a certified segment links it to one nearby; and the sheet's configuration at
 that point is the end's (same joints), so the aspect is the one the path reaches.
@@ -15,7 +16,7 @@ import itertools
 
 import numpy as np
 
-from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..mechanisms.mechanism import JointBridge, Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import label_sign
 from ..paving.tree import CellTree
@@ -98,10 +99,25 @@ def fold_transitions(
     via_p = np.asarray([br.via_point for br in bridges])
     score = np.abs(mech.det_a(via_p, np.asarray([br.via_joints for br in bridges])))
     found: dict[tuple[int, int], tuple[float, tuple]] = {}
-    for br, (a, b), sc in zip(bridges, placed, score, strict=True):
-        if a < 0 or b < 0 or a == b:
-            continue
+
+    def join(a: int, b: int, br: JointBridge, sc: float) -> None:
         key = (int(min(a, b)), int(max(a, b)))
-        if key not in found or sc > found[key][0]:  # the via farthest from a parallel singularity
-            found[key] = (float(sc), (key[0], key[1], br.leg, br.via_point, br.via_joints))
+        if a != b and (key not in found or sc > found[key][0]):  # the via farthest from det A = 0
+            found[key] = (sc, (key[0], key[1], br.leg, br.via_point, br.via_joints))
+
+    families: dict[int, tuple[set[int], set[int], list[tuple[JointBridge, float]]]] = {}
+    for br, (a, b), sc in zip(bridges, placed, score, strict=True):
+        if a >= 0 and b >= 0:
+            join(int(a), int(b), br, float(sc))
+        if br.family >= 0:  # every end of one family lies in one R_j: join across its two sheets
+            up, down, vias = families.setdefault(br.family, (set(), set(), []))
+            for (mode, _, _), asp in zip(br.ends, (a, b), strict=True):
+                if asp >= 0:
+                    (up if mode[br.leg] > 0 else down).add(int(asp))
+            vias.append((br, float(sc)))
+    for up, down, vias in families.values():
+        br, sc = max(vias, key=lambda v: v[1])
+        for a in up:
+            for b in down:
+                join(a, b, br, sc)
     return [found[k][1] for k in sorted(found)]
