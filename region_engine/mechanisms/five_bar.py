@@ -17,12 +17,14 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
+from . import five_bar_folds
 from .fields import Finite, Positive
-from .intervals import interval_in_limits, sine_sign, wrap_into
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
+from .intervals import FULL_TURN_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 
-PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
+PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
 LIMIT_TOL = 1e-12
+MAX_LIMIT = 1000.0  # rad: joint limits beyond this are refused (an angle that large is a units error)
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -30,20 +32,26 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0)."""
-    k = (a * a - b * b) / (2.0 * a)
+    """Range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0), padded
+    relative to the terms' magnitudes: k / r and r / (2 a) each carry a few ulps of rounding,
+    and k = (a - b)(a + b) / (2 a) is computed without the cancellation of a^2 - b^2."""
+    k = (a - b) * (a + b) / (2.0 * a)
 
-    def f(r: np.ndarray) -> np.ndarray:
+    def f(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         with np.errstate(divide="ignore", invalid="ignore"):
             head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.copysign(np.inf, k) if k else 0.0)
-        return head + r / (2.0 * a)
+        tail = r / (2.0 * a)
+        value = head + tail
+        return value, PAD * (1.0 + np.abs(head) + tail)
 
-    f_lo, f_hi = f(r_lo), f(r_hi)
-    lo, hi = np.minimum(f_lo, f_hi), np.maximum(f_lo, f_hi)
+    (f_lo, p_lo), (f_hi, p_hi) = f(r_lo), f(r_hi)
+    with np.errstate(invalid="ignore"):  # inf - inf where r = 0: the bound stays infinite
+        lo = np.minimum(np.where(np.isfinite(f_lo), f_lo - p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi - p_hi, f_hi))
+        hi = np.maximum(np.where(np.isfinite(f_lo), f_lo + p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi + p_hi, f_hi))
     if k > 0:  # one interior minimum at r* = sqrt(a^2 - b^2), value r*/a
-        r_star = np.sqrt(a * a - b * b)
-        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a, lo)
-    return lo - PAD, hi + PAD
+        r_star = np.sqrt((a - b) * (a + b))
+        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a - PAD * (1.0 + r_star / a), lo)
+    return lo, hi
 
 
 class FiveBar:
@@ -84,7 +92,7 @@ class FiveBar:
         for j in range(2):
             t_lo, t_hi = self.joint_limits[j]
             angles = [t_lo, t_hi]
-            if t_hi - t_lo >= 2 * np.pi:
+            if is_full_turn(t_lo, t_hi):
                 angles += [0.0, np.pi / 2, np.pi, 1.5 * np.pi]
             else:
                 k0 = np.ceil(t_lo / (np.pi / 2))
@@ -117,10 +125,9 @@ class FiveBar:
             reach[:, j] = (r > 0) & (np.abs(cg) < 1)
             usable = (r > 0) & (np.abs(cg) <= 1 + tol)
             gamma = np.arccos(np.clip(cg, -1.0, 1.0))
-            lim_lo, lim_hi = self.joint_limits[j]
-            theta = wrap_into(phi - mode[j] * gamma + LIMIT_TOL, np.asarray(lim_lo)) - LIMIT_TOL
+            theta, within = joint_in_limits(phi - mode[j] * gamma, *self.joint_limits[j], LIMIT_TOL)
             joints[:, j] = np.where(usable, theta, np.nan)
-            in_limits[:, j] = usable & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
+            in_limits[:, j] = usable & within
         return IKResult(joints=joints, reach=reach, in_limits=in_limits)
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
@@ -136,11 +143,10 @@ class FiveBar:
             reach[:, j] = (r > 0) & (np.abs(cg) < 1)
             gamma = np.arccos(np.clip(cg, -1.0, 1.0))
             eps = np.arccos(np.clip(ce, -1.0, 1.0))
-            lim_lo, lim_hi = self.joint_limits[j]
             s = signs[:, j, None]
-            theta = lim_lo + np.mod(phi - s * gamma + LIMIT_TOL - lim_lo, 2 * np.pi) - LIMIT_TOL
+            theta, within = joint_in_limits(phi - s * gamma, *self.joint_limits[j], LIMIT_TOL)
             joints[..., j] = np.where(reach[:, j], theta, np.nan)
-            in_limits[..., j] = reach[:, j] & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
+            in_limits[..., j] = reach[:, j] & within
             psi[..., j] = phi + s * eps
         det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[..., 1] - psi[..., 0])
         det = np.where(reach.all(axis=1), det, np.nan)
@@ -184,6 +190,15 @@ class FiveBar:
             out[:, j] = np.minimum(a + b - r, r - abs(a - b))
         return out
 
+    def forward_kinematics(self, joints: np.ndarray, sign: int) -> np.ndarray:
+        """P of each joint vector with det A of sign `sign` (NaN where the distal circles miss)."""
+        return five_bar_folds.forward_kinematics(self, np.asarray(joints, dtype=float).reshape(-1, 2), sign)
+
+    def fold_bridges(self, max_gap: float) -> list[JointBridge]:
+        """Joins through legs folded on a singular circle of radius <= max_gap about their base,
+        proven in joint space (five_bar_folds.py)."""
+        return five_bar_folds.fold_bridges(self, max_gap)
+
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 2)
@@ -197,15 +212,15 @@ class FiveBar:
         for j in range(2):
             a, b, s = self.proximal[j], self.distal[j], mode[j]
             base = self.bases[j]
-            gap = np.maximum(np.maximum(lo - base, base - hi), 0.0)
-            r_lo = np.hypot(gap[:, 0], gap[:, 1])
+            gap = np.maximum(np.maximum(lo - base, base - hi), 0.0)  # differences: correctly rounded
+            r_lo = np.hypot(gap[:, 0], gap[:, 1]) * (1.0 - PAD)  # hypot: within an ulp, so a relative pad
             far = np.maximum(np.abs(lo - base), np.abs(hi - base))
-            r_hi = np.hypot(far[:, 0], far[:, 1])
+            r_hi = np.hypot(far[:, 0], far[:, 1]) * (1.0 + PAD)
             # direction range: attained at the corners when the cell does not hold the base
             phi_c = np.arctan2(center[:, 1] - base[1], center[:, 0] - base[0])
             ang = np.arctan2(corners[..., 1] - base[1], corners[..., 0] - base[0]) - phi_c[:, None]
             ang = np.mod(ang + np.pi, 2 * np.pi) - np.pi
-            holds_base = r_lo <= 1e-12
+            holds_base = r_lo <= PAD
             phi_lo = np.where(holds_base, phi_c - np.pi, phi_c + ang.min(axis=1)) - PAD
             phi_hi = np.where(holds_base, phi_c + np.pi, phi_c + ang.max(axis=1)) + PAD
             cg_lo, cg_hi = _cos_range(r_lo, r_hi, a, b)
@@ -244,7 +259,8 @@ PAPER_DESIGN: dict[str, Any] = {
 
 
 class FiveBarDesign(BaseModel):
-    """Two bases, proximal then distal length per leg, closed joint limits in radians."""
+    """Two bases, proximal then distal length per leg, closed joint limits in radians
+    (|limit| <= 1000; a span of 2 pi, within 1e-9, is a full-turn joint without limits)."""
 
     model_config = ConfigDict(extra="forbid")
     kind: Literal["five-bar"] = "five-bar"
@@ -259,8 +275,10 @@ class FiveBarDesign(BaseModel):
         for j, (lo, hi) in enumerate(v):
             if not lo < hi:
                 raise ValueError(f"leg {j + 1}: empty limits, lower {lo} is not below upper {hi}")
-            if hi - lo > 2 * math.pi + 1e-12:
+            if hi - lo > 2 * math.pi + FULL_TURN_TOL:
                 raise ValueError(f"leg {j + 1}: limits span more than a full turn")
+            if max(abs(lo), abs(hi)) > MAX_LIMIT:
+                raise ValueError(f"leg {j + 1}: limits must lie within [-{MAX_LIMIT:g}, {MAX_LIMIT:g}] rad")
         return v
 
     @model_validator(mode="after")
