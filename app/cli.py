@@ -6,6 +6,7 @@
     python -m app check task.json                # {"points": [...]} or {"curve": {...}}
     python -m app render --out docs/regions.png     # the regions as a picture
     python -m app openapi --out openapi/openapi.json
+    python -m app study spec.json --out results.parquet [--workers N | --scheduler tcp://h:8786] [--resume]
 
 Settings come from the same FEASIBILITY_* variables as the service.
 """
@@ -104,6 +105,65 @@ def cmd_serve(args: argparse.Namespace) -> None:
     uvicorn.run("app.main:app", host=args.host, port=args.port)
 
 
+def cmd_study(args: argparse.Namespace) -> None:
+    """Run a design study: one row per design, written as it completes."""
+    import time
+
+    from region_engine.studies import Progress, RowWriter, SpecError, StudyIncomplete, StudySpec, plot_study
+    from region_engine.studies import point_key, run_study, study_client
+
+    t0 = time.perf_counter()
+    try:
+        spec = StudySpec.load(args.spec)
+        fmt = args.format or ("csv" if args.out.lower().endswith(".csv") else "parquet")
+        writer = RowWriter(args.out, spec, fmt, resume=args.resume)
+    except SpecError as exc:
+        raise SystemExit(f"invalid study: {exc.field}: {exc.reason}") from None
+    if writer.existing:
+        print(f"resuming: {len(writer.existing)} of {spec.size} designs already in {args.out}", file=sys.stderr)
+    bar = Progress(spec.size, done=sum(point_key(p, spec.paths) in writer.done for p in spec.points()))
+
+    def on_row(row: dict[str, Any]) -> None:
+        writer.add(row)
+        bar.step(error=row["status"] == "error")
+
+    try:
+        if args.workers == 0 and not args.scheduler:
+            run_study(spec, None, skip=writer.done, on_row=on_row, area=args.area)
+        else:
+            with study_client(args.scheduler, args.workers) as client:
+                run_study(spec, client, skip=writer.done, on_row=on_row, area=args.area)
+    except StudyIncomplete as exc:
+        bar.close()
+        writer.close(complete=False)
+        raise SystemExit(f"{exc}\nrun again with --resume to retry them") from None
+    except BaseException:
+        bar.close()
+        writer.close(complete=False)
+        raise
+    bar.close()
+    writer.close()
+    rows = list(writer.rows.values())
+    errors = sum(r["status"] == "error" for r in rows)
+    print(f"{len(rows)} rows ({errors} error rows) in {args.out}, {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    if args.plot:
+        Path(args.plot).write_bytes(plot_study(spec, rows, args.index))
+
+
+def _study_parser(sub: Any) -> None:
+    p = sub.add_parser("study", help="run a design study (many designs, one row each) on Dask")
+    p.add_argument("spec", help="study JSON: base design, vary (path -> values or range), depth, samples")
+    p.add_argument("--out", required=True, help="results file (.parquet, or .csv)")
+    p.add_argument("--format", choices=["parquet", "csv"], help="default: by the suffix of --out")
+    p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core; 0: serial)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--resume", action="store_true", help="skip designs already in --out")
+    p.add_argument("--area", choices=["estimate", "inner"], help="area measure of the indices (see README)")
+    p.add_argument("--plot", help="write a PNG of --index over the varied parameters")
+    p.add_argument("--index", default="n_connectivity", help="index to plot (default n_connectivity)")
+    p.set_defaults(func=cmd_study)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(
         prog="python -m app", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
@@ -129,6 +189,7 @@ def main(argv: list[str] | None = None) -> None:
     p = sub.add_parser("openapi", help="print the OpenAPI document")
     p.add_argument("--out")
     p.set_defaults(func=cmd_openapi)
+    _study_parser(sub)
     args = ap.parse_args(argv)
     args.func(args)
 
