@@ -109,8 +109,17 @@ def cmd_study(args: argparse.Namespace) -> None:
     """Run a design study: one row per design, written as it completes."""
     import time
 
-    from region_engine.studies import Progress, RowWriter, SpecError, StudyIncomplete, StudySpec, plot_study
-    from region_engine.studies import point_key, run_study, study_client
+    from region_engine.studies import (
+        Progress,
+        RowWriter,
+        SpecError,
+        StudyIncomplete,
+        StudySpec,
+        plot_study,
+        point_key,
+        run_study,
+        study_client,
+    )
 
     t0 = time.perf_counter()
     try:

@@ -19,7 +19,7 @@ def local_client(workers: int | None = None) -> Iterator[Any]:
     from distributed import Client, LocalCluster
 
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:  # fmt: skip
         yield client
 

@@ -49,7 +49,8 @@ def _schema(spec: StudySpec) -> Any:
     types = {"number": pa.float64(), "numbers": pa.list_(pa.float64()), "json": pa.string()}
     fields = [pa.field(p.path, types[_kind(p.values)]) for p in spec.parameters]
     for c in ROW_COLUMNS:
-        fields.append(pa.field(c, pa.string() if c in TEXT_COLUMNS else pa.int64() if c in INT_COLUMNS else pa.float64()))
+        kind = pa.string() if c in TEXT_COLUMNS else pa.int64() if c in INT_COLUMNS else pa.float64()
+        fields.append(pa.field(c, kind))
     return pa.schema(fields, metadata={META_KEY: spec.fingerprint().encode()})
 
 

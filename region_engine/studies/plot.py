@@ -90,7 +90,8 @@ def _heat_maps(plt: Any, spec: StudySpec, by_key: dict[str, Any], index: str, no
         raise ValueError(f"{len(panels)} panels: a heat map shows two parameters and at most {MAX_PANELS} panels")
     cols = min(4, len(panels))
     nrows = -(-len(panels) // cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(1.2 + 4.4 * cols, 0.8 + 3.8 * nrows), dpi=100, squeeze=False, layout="constrained")
+    size = (1.2 + 4.4 * cols, 0.8 + 3.8 * nrows)
+    fig, axes = plt.subplots(nrows, cols, figsize=size, dpi=100, squeeze=False, layout="constrained")
     values = []
     for combo in panels:
         grid = np.full((len(py.values), len(px.values)), np.nan)
