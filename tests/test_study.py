@@ -192,6 +192,16 @@ def test_paper_design_in_a_study_matches_engine_and_reference(paper_model) -> No
     assert row["n_connectivity"] < 0.99  # not N-connected: neither N-region covers the workspace
 
 
+def test_mirror_designs_have_the_same_indices() -> None:
+    """Swapping the legs' distal lengths mirrors the design about x = 3.5 (the box and its
+    cells too): every index must agree, which a sum over overlapping sheets would not force."""
+    spec = StudySpec.from_dict({"base": PAPER, "vary": {"distal": {"values": [[3, 6], [6, 3]]}}, "depth": 6})
+    a, b = run_study(spec)
+    for c in INDEX_COLUMNS:
+        assert a[c] == pytest.approx(b[c], rel=1e-9), c
+    assert a["n_connectivity"] < 1.0 and a["t_connectivity"] < a["n_connectivity"]
+
+
 def test_inner_measure_is_the_union_of_inside_cells() -> None:
     model = build_model(design_from_dict(PAPER), 7)
     inner, estimate = design_indices(model, "inner"), design_indices(model, "estimate")

@@ -110,7 +110,7 @@ def _heat_maps(plt: Any, spec: StudySpec, by_key: dict[str, Any], index: str, no
         image = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap, vmin=vmin, vmax=vmax)
         for i, j in itertools.product(range(grid.shape[0]), range(grid.shape[1])):
             v = grid[i, j]
-            text = "x" if not np.isfinite(v) else f"{v:.2f}" if abs(v) < 100 else f"{v:.0f}"
+            text = "x" if not np.isfinite(v) else f"{v:.3f}" if abs(v) < 10 else f"{v:.4g}"
             shade = "white" if np.isfinite(v) and v < vmin + 0.5 * (vmax - vmin) else "black"
             if grid.size <= 150:
                 ax.text(j, i, text, ha="center", va="center", fontsize=7, color=shade)

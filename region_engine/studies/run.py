@@ -17,6 +17,7 @@ from typing import Any
 
 from ..errors import DesignError
 from ..mechanisms.design import design_from_dict
+from ..regions import geometry
 from ..regions.build import build_model
 from .indices import design_indices
 from .spec import StudySpec, point_key
@@ -63,6 +64,13 @@ def _task(point: dict[str, Any], design: dict[str, Any], depth: int, area: str |
     return {**point, **evaluate_design(design, depth, area)}
 
 
+def _worker_task(point: dict[str, Any], design: dict[str, Any], depth: int, area: str | None) -> dict[str, Any]:
+    """On a cluster each worker process is one core: the geometry's thread pool stays at one
+    thread, so workers do not compete for cores and the rate per worker is a rate per core."""
+    geometry.WORKERS = 1
+    return _task(point, design, depth, area)
+
+
 def run_study(
     spec: StudySpec,
     client: Any = None,
@@ -96,7 +104,7 @@ def run_study(
     futures = {}
     for p in todo:
         key = f"design-{tag}-{hashlib.sha256(point_key(p, spec.paths).encode()).hexdigest()[:16]}"
-        fut = client.submit(_task, p, spec.design(p), spec.depth, area, key=key, pure=False, retries=retries)
+        fut = client.submit(_worker_task, p, spec.design(p), spec.depth, area, key=key, pure=False, retries=retries)
         futures[fut] = p
     failed: dict[str, str] = {}
     for fut in as_completed(list(futures)):
