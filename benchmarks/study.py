@@ -54,7 +54,9 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=2, help="alternating 1- and 2-worker runs; the best of each")
     args = ap.parse_args()
     spec = _spec(args.depth, args.designs)
-    print(f"study: {spec.size} designs of the paper's five-bar, depth {spec.depth}; machine: {os.cpu_count()} cores")
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"study: {spec.size} designs of the paper's five-bar, depth {spec.depth}; "
+          f"machine: {os.cpu_count()} cores, load average {load} before")  # fmt: skip
     rates: dict[int, float] = {}
     with local_client(1) as one, local_client(2) as two:
         for client in (one, two):
@@ -71,10 +73,12 @@ def main() -> None:
     print(f"  best: 1 worker {rates[1]:.2f} designs/s, 2 workers {rates[2]:.2f} designs/s")
     speedup = rates[2] / rates[1]
     eff = speedup / 2
+    print(f"  load average after: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     print(f"  speed-up 1 -> 2 workers: x{speedup:.2f} (parallel efficiency {eff:.0%})")
-    per_hour = rates[1] * 64 * min(eff, 1.0)
-    print(f"  10^4 designs on 64 cores: 1e4 / ({rates[1]:.2f}/s x 64 x {min(eff, 1.0):.2f}) = "
-          f"{1e4 / per_hour:.0f} s ({1e4 / per_hour / 60:.1f} min)")  # fmt: skip
+    for e, why in ((min(eff, 1.0), "the efficiency measured here"), (1.0, "independent tasks on unshared cores")):
+        total = 1e4 / (rates[1] * 64 * e)
+        print(f"  10^4 designs on 64 cores, {why}: 1e4 / ({rates[1]:.2f}/s x 64 x {e:.2f}) = "
+              f"{total:.0f} s ({total / 60:.1f} min)")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -104,6 +104,7 @@ def test_issue_spec_shape_grid_and_paths() -> None:
         ({"distl": {"values": [[5, 5]]}}, "vary.distl"),
         ({"bases[2][0]": {"values": [1]}}, "vary.bases[2][0]"),
         ({"bases[1": {"values": [1]}}, "vary.bases[1"),
+        ({"bases[0]x": {"values": [1]}}, "vary.bases[0]x"),
         ({"proximal[0]": {"from": 6, "to": 9}}, "vary.proximal[0]"),
         ({"proximal[0]": {"from": 6, "to": 9, "steps": 0}}, "vary.proximal[0].steps"),
         ({"proximal[0]": {"values": []}}, "vary.proximal[0].values"),
@@ -194,7 +195,7 @@ def test_paper_design_in_a_study_matches_engine_and_reference(paper_model) -> No
 
 def test_mirror_designs_have_the_same_indices() -> None:
     """Swapping the legs' distal lengths mirrors the design about x = 3.5 (the box and its
-    cells too): every index must agree, which a sum over overlapping sheets would not force."""
+    cells too): every index must agree, whichever leg is which."""
     spec = StudySpec.from_dict({"base": PAPER, "vary": {"distal": {"values": [[3, 6], [6, 3]]}}, "depth": 6})
     a, b = run_study(spec)
     for c in INDEX_COLUMNS:

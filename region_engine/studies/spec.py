@@ -49,7 +49,7 @@ def parse_path(path: str) -> tuple[str | int, ...]:
     pos = 0
     while pos < len(path):
         m = _STEP.match(path, pos)
-        if not m or (pos == 0 and m.group(0).startswith(".")):
+        if not m or ((pos == 0) == m.group(0).startswith(".") and m.group(1) is not None):
             raise SpecError(f"vary.{path}", f"not a path at character {pos + 1} (use name, name[i], name.key)")
         steps.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
         pos = m.end()
