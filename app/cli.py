@@ -128,6 +128,8 @@ def cmd_study(args: argparse.Namespace) -> None:
         writer = RowWriter(args.out, spec, fmt, resume=args.resume)
     except SpecError as exc:
         raise SystemExit(f"invalid study: {exc.field}: {exc.reason}") from None
+    if args.workers is not None and args.workers < 0:
+        raise SystemExit("invalid option: --workers must be >= 0")
     if writer.existing:
         print(f"resuming: {len(writer.existing)} of {spec.size} designs already in {args.out}", file=sys.stderr)
     bar = Progress(spec.size, done=sum(point_key(p, spec.paths) in writer.done for p in spec.points()))
@@ -146,6 +148,10 @@ def cmd_study(args: argparse.Namespace) -> None:
         bar.close()
         writer.close(complete=False)
         raise SystemExit(f"{exc}\nrun again with --resume to retry them") from None
+    except OSError as exc:  # includes timeouts: no scheduler at that address
+        bar.close()
+        writer.close(complete=False)
+        raise SystemExit(f"cannot reach the Dask scheduler {args.scheduler}: {exc}") from None
     except BaseException:
         bar.close()
         writer.close(complete=False)
@@ -156,7 +162,10 @@ def cmd_study(args: argparse.Namespace) -> None:
     errors = sum(r["status"] == "error" for r in rows)
     print(f"{len(rows)} rows ({errors} error rows) in {args.out}, {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     if args.plot:
-        Path(args.plot).write_bytes(plot_study(spec, rows, args.index))
+        try:
+            Path(args.plot).write_bytes(plot_study(spec, rows, args.index))
+        except ValueError as exc:
+            raise SystemExit(f"cannot plot: {exc} (the rows are in {args.out})") from None
 
 
 def _study_parser(sub: Any) -> None:
@@ -169,7 +178,8 @@ def _study_parser(sub: Any) -> None:
     p.add_argument("--resume", action="store_true", help="skip designs already in --out")
     p.add_argument("--area", choices=["estimate", "inner"], help="area measure of the indices (see README)")
     p.add_argument("--plot", help="write a PNG of --index over the varied parameters")
-    p.add_argument("--index", default="n_connectivity", help="index to plot (default n_connectivity)")
+    p.add_argument("--index", default="n_connectivity", help="index to plot (default n_connectivity)",
+                   choices=["aspects", "n_regions", "workspace_area", "n_connectivity", "t_connectivity"])  # fmt: skip
     p.set_defaults(func=cmd_study)
 
 

@@ -328,6 +328,18 @@ def test_resume_drops_a_torn_csv_line_and_refuses_another_study(tmp_path, grid_s
         RowWriter(tmp_path / "p.parquet", grid_spec).close() or RowWriter(tmp_path / "p.parquet", other, resume=True)
 
 
+def test_plots_line_heat_map_and_scatter(grid_spec, serial_rows) -> None:
+    from region_engine.studies import plot_study
+
+    line = StudySpec.from_dict({"base": PAPER, "vary": {"bases[1][0]": {"from": 5, "to": 9, "steps": 3}}, "depth": 5})
+    sampled = StudySpec.from_dict({**GRID, "vary": {"bases[1][0]": {"from": 5, "to": 9, "steps": 2}}, "samples": 4})
+    for spec, rows in ((grid_spec, serial_rows), (line, run_study(line)), (sampled, run_study(sampled))):
+        png = plot_study(spec, rows, "t_connectivity")
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5_000
+    with pytest.raises(ValueError, match="index must be one of"):
+        plot_study(grid_spec, serial_rows, "volume")
+
+
 def _journal_rows(path: Path) -> list[dict]:
     lines = path.read_text().splitlines()[1:]
     rows = []

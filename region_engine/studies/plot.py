@@ -102,8 +102,7 @@ def _heat_maps(plt: Any, spec: StudySpec, by_key: dict[str, Any], index: str, no
     finite = np.concatenate([g[np.isfinite(g)] for g in values]) if values else np.array([])
     vmin = norm.get("vmin", float(finite.min()) if len(finite) else 0.0)
     vmax = norm.get("vmax", float(finite.max()) if len(finite) else 1.0)
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("0.85")
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")
     image = None
     for k, (combo, grid) in enumerate(zip(panels, values, strict=True)):
         ax = axes[k // cols][k % cols]
