@@ -212,6 +212,44 @@ def test_inner_measure_is_the_union_of_inside_cells() -> None:
     assert inner["workspace_area"] < estimate["workspace_area"] < g.workspace.outer.area
 
 
+def test_union_volume_is_dimension_generic() -> None:
+    """Two octrees over one box (two 'sheets' whose balls overlap): the dyadic union equals
+    a brute-force count of the finest voxels painted by their inside leaves."""
+    from types import SimpleNamespace
+
+    from region_engine.paving.labels import INSIDE_POS, OUTSIDE
+    from region_engine.paving.tree import build_tree
+    from region_engine.studies.indices import union_volume
+
+    def balls(centres: np.ndarray, r: float):
+        def classify(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+            out = np.full(len(lo), OUTSIDE, dtype=np.int8)
+            for c in centres:
+                near, far = np.clip(c, lo, hi) - c, np.maximum(np.abs(lo - c), np.abs(hi - c))
+                out = np.where(
+                    (far**2).sum(1) < r * r, INSIDE_POS, np.where(((near**2).sum(1) <= r * r) & (out == 0), 3, out)
+                )
+            return out
+
+        return classify
+
+    lo, hi, depth = np.full(3, -1.0), np.full(3, 1.0), 5
+    trees = (
+        build_tree(balls(np.array([[-0.5, 0, 0], [0.5, 0, 0]]), 0.35), lo, hi, depth),
+        build_tree(balls(np.array([[0.0, 0, 0]]), 0.45), lo, hi, depth),
+    )
+    members = [(s, np.flatnonzero(t.label == INSIDE_POS)) for s, t in enumerate(trees)]
+    voxels = np.zeros((2**depth,) * 3, dtype=bool)
+    for s, ids in members:
+        for i in ids:
+            span = 2 ** (depth - int(trees[s].level[i]))
+            voxels[tuple(slice(int(x) * span, (int(x) + 1) * span) for x in trees[s].index[i])] = True
+    expected = voxels.sum() * (2 / 2**depth) ** 3
+    assert union_volume(SimpleNamespace(trees=trees), members) == pytest.approx(expected, rel=1e-12)
+    separate = sum(t.volume(ids).sum() for (_, ids), t in zip(members, trees, strict=True))
+    assert expected < separate  # they overlap: a sum would count the overlap twice
+
+
 def test_killed_worker_still_gives_every_row() -> None:
     spec = StudySpec.from_dict({"base": PAPER, "vary": {"proximal[0]": {"from": 6, "to": 9, "steps": 8}}, "depth": 7})
     rows: list[dict] = []
