@@ -3,12 +3,14 @@
     python benchmarks/study.py [--depth 8] [--designs 16]
 
 The same study (the paper's five-bar over distal lengths and the base distance) runs on
-each cluster in this one run, after a warm-up task per worker (imports). It prints the
-rates, the speed-up and a 64-core extrapolation for a 10^4-design study: a 64-core
-cluster runs 64 such workers, each at the 1-worker rate, times the parallel efficiency
-measured from 1 to 2 workers (rate_2 / (2 rate_1)); tasks are independent builds of a
-few tenths of a second with rows of a few hundred bytes, so the scheduler (about 1 ms
-per task) is not the limit at that scale.
+each cluster in this one run, after a warm-up task per worker (imports), in rounds of a
+1-worker run then a 2-worker run. It prints the rates, the speed-up, the workers' CPU
+seconds per design, and two 64-core extrapolations for a 10^4-design study: 64 workers
+each at the median 1-worker rate times the parallel efficiency measured from 1 to 2
+workers (rate_2 / (2 rate_1), at most 1); and 10^4 x CPU per design / 64 cores, which does
+not depend on what else the machine runs. Tasks are independent builds of a few tenths
+of a second with rows of a few hundred bytes, so the scheduler (about 1 ms per task) is
+not the limit at that scale.
 """
 
 from __future__ import annotations
@@ -47,38 +49,53 @@ def _warm() -> int:
     return os.getpid()
 
 
+def _cpu() -> float:
+    return time.process_time()  # this worker process's CPU seconds (all its threads)
+
+
+def _round(client, spec: StudySpec) -> tuple[float, float, float]:
+    """(designs/s wall clock, CPU seconds per design over the workers, mean task seconds)."""
+    cpu0 = sum(client.run(_cpu).values())
+    t0 = time.perf_counter()
+    rows = run_study(spec, client)
+    elapsed = time.perf_counter() - t0
+    cpu = sum(client.run(_cpu).values()) - cpu0
+    task = statistics.mean(r["build_seconds"] for r in rows if r["status"] == "ok")
+    return len(rows) / elapsed, cpu / len(rows), task
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--depth", type=int, default=8)
-    ap.add_argument("--designs", type=int, default=16)
-    ap.add_argument("--rounds", type=int, default=2, help="alternating 1- and 2-worker runs; the best of each")
+    ap.add_argument("--designs", type=int, default=12)
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of a 1-worker run then a 2-worker run")
     args = ap.parse_args()
     spec = _spec(args.depth, args.designs)
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"study: {spec.size} designs of the paper's five-bar, depth {spec.depth}; "
           f"machine: {os.cpu_count()} cores, load average {load} before")  # fmt: skip
-    rates: dict[int, float] = {}
+    rate1, ratios, cpus = [], [], []
     with local_client(1) as one, local_client(2) as two:
         for client in (one, two):
             client.run(_warm)
-        for r in range(args.rounds):  # alternate, so a change in the machine's load hits both
-            for n, client in ((1, one), (2, two)):
-                t0 = time.perf_counter()
-                rows = run_study(spec, client)
-                elapsed = time.perf_counter() - t0
-                rates[n] = max(rates.get(n, 0.0), len(rows) / elapsed)
-                task = statistics.mean(r["build_seconds"] for r in rows if r["status"] == "ok")
-                print(f"  round {r + 1}, {n} worker(s): {len(rows)} designs in {elapsed:.2f} s = "
-                      f"{len(rows) / elapsed:.2f} designs/s (mean task {task:.3f} s: build and measure)")  # fmt: skip
-    print(f"  best: 1 worker {rates[1]:.2f} designs/s, 2 workers {rates[2]:.2f} designs/s")
-    speedup = rates[2] / rates[1]
-    eff = speedup / 2
+        for r in range(args.rounds):  # a pair per round, back to back: the load moves less within a pair
+            (a, cpu_a, task_a), (b, cpu_b, task_b) = _round(one, spec), _round(two, spec)
+            rate1.append(a)
+            ratios.append(b / a)
+            cpus += [cpu_a, cpu_b]
+            print(f"  round {r + 1}: 1 worker {a:.2f} designs/s (task {task_a:.3f} s), "
+                  f"2 workers {b:.2f} designs/s (task {task_b:.3f} s): x{b / a:.2f}")  # fmt: skip
     print(f"  load average after: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
-    print(f"  speed-up 1 -> 2 workers: x{speedup:.2f} (parallel efficiency {eff:.0%})")
-    for e, why in ((min(eff, 1.0), "the efficiency measured here"), (1.0, "independent tasks on unshared cores")):
-        total = 1e4 / (rates[1] * 64 * e)
-        print(f"  10^4 designs on 64 cores, {why}: 1e4 / ({rates[1]:.2f}/s x 64 x {e:.2f}) = "
-              f"{total:.0f} s ({total / 60:.1f} min)")  # fmt: skip
+    r1, speedup, cpu = statistics.median(rate1), statistics.median(ratios), statistics.median(cpus)
+    eff = min(speedup / 2, 1.0)
+    print(f"  median: 1 worker {r1:.2f} designs/s, speed-up 1 -> 2 workers x{speedup:.2f} (efficiency {eff:.0%}); "
+          f"CPU per design {cpu:.3f} s")  # fmt: skip
+    wall = 1e4 / (r1 * 64 * eff)
+    print(f"  10^4 designs on 64 cores from the wall-clock rate: 1e4 / ({r1:.2f}/s x 64 x {eff:.2f}) = "
+          f"{wall:.0f} s ({wall / 60:.1f} min)")  # fmt: skip
+    by_cpu = 1e4 * cpu / 64
+    print(f"  10^4 designs on 64 cores from the CPU per design: 1e4 x {cpu:.3f} s / 64 = "
+          f"{by_cpu:.0f} s ({by_cpu / 60:.1f} min), if each core runs one worker unshared")  # fmt: skip
 
 
 if __name__ == "__main__":
