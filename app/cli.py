@@ -122,41 +122,51 @@ def cmd_study(args: argparse.Namespace) -> None:
     )
 
     t0 = time.perf_counter()
+    if args.workers is not None and args.workers < 0:
+        raise SystemExit("invalid option: --workers must be >= 0")
     try:
         spec = StudySpec.load(args.spec)
         fmt = args.format or ("csv" if args.out.lower().endswith(".csv") else "parquet")
         writer = RowWriter(args.out, spec, fmt, resume=args.resume)
     except SpecError as exc:
         raise SystemExit(f"invalid study: {exc.field}: {exc.reason}") from None
-    if args.workers is not None and args.workers < 0:
-        raise SystemExit("invalid option: --workers must be >= 0")
-    if writer.existing:
-        print(f"resuming: {len(writer.existing)} of {spec.size} designs already in {args.out}", file=sys.stderr)
-    bar = Progress(spec.size, done=sum(point_key(p, spec.paths) in writer.done for p in spec.points()))
+    done = sum(point_key(p, spec.paths) in writer.done for p in spec.points())
+    if done:
+        print(f"resuming: {done} of {spec.size} designs already in {args.out}", file=sys.stderr)
+    bar: list[Progress] = []
 
-    def on_row(row: dict[str, Any]) -> None:
-        writer.add(row)
-        bar.step(error=row["status"] == "error")
+    def run(client: Any) -> None:
+        bar.append(Progress(spec.size, done=done))
+
+        def on_row(row: dict[str, Any]) -> None:
+            writer.add(row)
+            bar[0].step(error=row["status"] == "error")
+
+        run_study(spec, client, skip=writer.done, on_row=on_row, area=args.area)
+
+    def stop() -> None:
+        if bar:
+            bar[0].close()
+        writer.close(complete=False)
 
     try:
         if args.workers == 0 and not args.scheduler:
-            run_study(spec, None, skip=writer.done, on_row=on_row, area=args.area)
+            run(None)
         else:
             with study_client(args.scheduler, args.workers) as client:
-                run_study(spec, client, skip=writer.done, on_row=on_row, area=args.area)
+                workers = len(client.scheduler_info()["workers"])
+                print(f"dask: {workers} workers, scheduler {client.scheduler.address}", file=sys.stderr)
+                run(client)
     except StudyIncomplete as exc:
-        bar.close()
-        writer.close(complete=False)
+        stop()
         raise SystemExit(f"{exc}\nrun again with --resume to retry them") from None
     except OSError as exc:  # includes timeouts: no scheduler at that address
-        bar.close()
-        writer.close(complete=False)
+        stop()
         raise SystemExit(f"cannot reach the Dask scheduler {args.scheduler}: {exc}") from None
     except BaseException:
-        bar.close()
-        writer.close(complete=False)
+        stop()
         raise
-    bar.close()
+    bar[0].close()
     writer.close()
     rows = list(writer.rows.values())
     errors = sum(r["status"] == "error" for r in rows)

@@ -291,6 +291,7 @@ def test_cli_local_cluster_parquet_progress_and_plot(tmp_path, grid_spec, serial
     out, png = tmp_path / "results.parquet", tmp_path / "study.png"
     done = _cli(str(spec_file), "--out", str(out), "--workers", "2", "--plot", str(png))
     assert done.returncode == 0, done.stderr
+    assert "dask: 2 workers, scheduler tcp://" in done.stderr  # its own LocalCluster of 2 processes
     assert "9/9 designs" in done.stderr and "[#" in done.stderr and "(3 error rows)" in done.stderr
     rows = read_rows(out)
     _same_indices(grid_spec, rows, serial_rows)
