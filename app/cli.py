@@ -142,7 +142,7 @@ def cmd_study(args: argparse.Namespace) -> None:
             writer.add(row)
             bar[0].step(error=row["status"] == "error")
 
-        run_study(spec, client, skip=writer.done, on_row=on_row, area=args.area)
+        run_study(spec, client, skip=writer.done, on_row=on_row, area=args.area, cache_dir=args.cache)
 
     def stop() -> None:
         if bar:
@@ -187,6 +187,7 @@ def _study_parser(sub: Any) -> None:
     p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--resume", action="store_true", help="skip designs already in --out")
     p.add_argument("--area", choices=["estimate", "inner"], help="area measure of the indices (see README)")
+    p.add_argument("--cache", help="model cache directory the workers load from and save to (default: none)")
     p.add_argument("--plot", help="write a PNG of --index over the varied parameters")
     p.add_argument("--index", default="n_connectivity", help="index to plot (default n_connectivity)",
                    choices=["aspects", "n_regions", "workspace_area", "n_connectivity", "t_connectivity"])  # fmt: skip

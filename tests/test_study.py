@@ -367,6 +367,19 @@ def test_resume_drops_a_torn_csv_line_and_refuses_another_study(tmp_path, grid_s
         RowWriter(tmp_path / "p.parquet", grid_spec).close() or RowWriter(tmp_path / "p.parquet", other, resume=True)
 
 
+def test_cache_only_when_asked(tmp_path, client) -> None:
+    spec = StudySpec.from_dict({"base": PAPER, "vary": {"bases[1][0]": {"values": [6, 7]}}, "depth": 5})
+    plain = run_study(spec, client)
+    cache = tmp_path / "cache"
+    first = run_study(spec, client, cache_dir=str(cache))
+    files = sorted(p.name for p in cache.iterdir())
+    assert len([f for f in files if f.endswith(".npz")]) == 2  # one model per design
+    again = run_study(spec, client, cache_dir=str(cache))  # now loaded from the cache
+    _same_indices(spec, first, plain)
+    _same_indices(spec, again, plain)
+    assert sorted(p.name for p in cache.iterdir()) == files
+
+
 def test_plots_line_heat_map_and_scatter(grid_spec, serial_rows) -> None:
     from region_engine.studies import plot_study
 

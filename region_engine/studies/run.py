@@ -1,8 +1,9 @@
 """Running a study: one task per design, serially or on a Dask cluster, one plain row each.
 
 A task gets the design as JSON data and returns a dict of numbers and strings (no model
-crosses the wire); it builds in memory and writes no cache. An invalid design, or one whose
-build fails, is an `error` row naming the field and the reason, never a crash of the study.
+crosses the wire); it builds in memory and writes no cache unless given a cache
+directory (`--cache`). An invalid design, or one whose build fails, is an `error` row
+naming the field and the reason, never a crash of the study.
 On Dask, a task whose worker dies is run again elsewhere (the scheduler reschedules it;
 `retries` covers exceptions); a design that keeps killing workers is left out of the rows
 and reported, so `--resume` can try it again.
@@ -17,6 +18,7 @@ from typing import Any
 
 from ..errors import DesignError
 from ..mechanisms.design import design_from_dict
+from ..persistence import load_or_build
 from ..regions import geometry
 from ..regions.build import build_model
 from .indices import design_indices
@@ -42,33 +44,37 @@ def _empty(status: str, error: str | None) -> dict[str, Any]:
     return row
 
 
-def evaluate_design(design: dict[str, Any], depth: int, area: str | None = None) -> dict[str, Any]:
-    """Build one design and measure it: the row fields after the varied columns."""
+def evaluate_design(
+    design: dict[str, Any], depth: int, area: str | None = None, cache_dir: str | None = None
+) -> dict[str, Any]:
+    """Build one design and measure it: the row fields after the varied columns. With
+    `cache_dir` (asked for), the model is loaded from or saved to that model cache."""
     try:
         mech = design_from_dict(design)
     except DesignError as exc:
         return _empty("error", f"{exc.field}: {exc.reason}")
     t0 = time.perf_counter()
     try:
-        model = build_model(mech, depth)
+        model = build_model(mech, depth) if cache_dir is None else load_or_build(mech, depth, cache_dir)[0]
         row = _empty("ok", None)
         row.update(design_indices(model, area))
     except Exception as exc:  # a failed build is this design's answer, not the study's end
         return _empty("error", f"build: {type(exc).__name__}: {exc}")
     row["build_seconds"] = time.perf_counter() - t0  # build and measure: the task's cost
-    row["cells_evaluated"] = int(model.stats["cells_evaluated"])
+    row["cells_evaluated"] = int(model.stats.get("cells_evaluated", 0))
     return row
 
 
-def _task(point: dict[str, Any], design: dict[str, Any], depth: int, area: str | None) -> dict[str, Any]:
-    return {**point, **evaluate_design(design, depth, area)}
+def _task(point: dict[str, Any], design: dict[str, Any], *args: Any) -> dict[str, Any]:
+    """(point, design, depth, area, cache_dir) -> the design's row."""
+    return {**point, **evaluate_design(design, *args)}
 
 
-def _worker_task(point: dict[str, Any], design: dict[str, Any], depth: int, area: str | None) -> dict[str, Any]:
+def _worker_task(point: dict[str, Any], design: dict[str, Any], *args: Any) -> dict[str, Any]:
     """On a cluster each worker process is one core: the geometry's thread pool stays at one
     thread, so workers do not compete for cores and the rate per worker is a rate per core."""
     geometry.WORKERS = 1
-    return _task(point, design, depth, area)
+    return _task(point, design, *args)
 
 
 def run_study(
@@ -79,6 +85,7 @@ def run_study(
     on_row: Callable[[dict[str, Any]], None] | None = None,
     area: str | None = None,
     retries: int = 2,
+    cache_dir: str | None = None,
 ) -> list[dict[str, Any]]:
     """Rows of the designs not in `skip` (keys of `point_key`), in completion order.
 
@@ -96,15 +103,16 @@ def run_study(
 
     if client is None:
         for p in todo:
-            emit(_task(p, spec.design(p), spec.depth, area))
+            emit(_task(p, spec.design(p), spec.depth, area, cache_dir))
         return rows
     from distributed import as_completed
 
-    tag = spec.fingerprint()
+    tag = f"{spec.fingerprint()}-{area}-{cache_dir}"  # a key names everything the task is given
     futures = {}
     for p in todo:
-        key = f"design-{tag}-{hashlib.sha256(point_key(p, spec.paths).encode()).hexdigest()[:16]}"
-        fut = client.submit(_worker_task, p, spec.design(p), spec.depth, area, key=key, pure=False, retries=retries)
+        key = f"design-{hashlib.sha256((tag + point_key(p, spec.paths)).encode()).hexdigest()[:24]}"
+        args = (p, spec.design(p), spec.depth, area, cache_dir)
+        fut = client.submit(_worker_task, *args, key=key, pure=False, retries=retries)
         futures[fut] = p
     failed: dict[str, str] = {}
     for fut in as_completed(list(futures)):
