@@ -9,8 +9,8 @@ seconds per design, and two 64-core extrapolations for a 10^4-design study: 64 w
 each at the median 1-worker rate times the parallel efficiency measured from 1 to 2
 workers (rate_2 / (2 rate_1), at most 1); and 10^4 x CPU per design / 64 cores, which does
 not depend on what else the machine runs. Tasks are independent builds of a few tenths
-of a second with rows of a few hundred bytes, so the scheduler (about 1 ms per task) is
-not the limit at that scale.
+of a second with rows of a few hundred bytes, so the scheduler (Dask documents about 1 ms
+of overhead per task) is not the limit at that scale.
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ def main() -> None:
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"study: {spec.size} designs of the paper's five-bar, depth {spec.depth}; "
           f"machine: {os.cpu_count()} cores, load average {load} before")  # fmt: skip
-    rate1, ratios, cpus = [], [], []
+    rate1, ratios, cpu1, cpu2 = [], [], [], []
     with local_client(1) as one, local_client(2) as two:
         for client in (one, two):
             client.run(_warm)
@@ -82,14 +82,16 @@ def main() -> None:
             (a, cpu_a, task_a), (b, cpu_b, task_b) = _round(one, spec), _round(two, spec)
             rate1.append(a)
             ratios.append(b / a)
-            cpus += [cpu_a, cpu_b]
-            print(f"  round {r + 1}: 1 worker {a:.2f} designs/s (task {task_a:.3f} s), "
-                  f"2 workers {b:.2f} designs/s (task {task_b:.3f} s): x{b / a:.2f}")  # fmt: skip
+            cpu1.append(cpu_a)
+            cpu2.append(cpu_b)
+            print(f"  round {r + 1}: 1 worker {a:.2f} designs/s (task {task_a:.3f} s, CPU {cpu_a:.3f} s), "
+                  f"2 workers {b:.2f} designs/s (task {task_b:.3f} s, CPU {cpu_b:.3f} s): x{b / a:.2f}")  # fmt: skip
     print(f"  load average after: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
-    r1, speedup, cpu = statistics.median(rate1), statistics.median(ratios), statistics.median(cpus)
+    r1, speedup, cpu = statistics.median(rate1), statistics.median(ratios), statistics.median(cpu1 + cpu2)
     eff = min(speedup / 2, 1.0)
     print(f"  median: 1 worker {r1:.2f} designs/s, speed-up 1 -> 2 workers x{speedup:.2f} (efficiency {eff:.0%}); "
-          f"CPU per design {cpu:.3f} s")  # fmt: skip
+          f"CPU per design {cpu:.3f} s (1 worker {statistics.median(cpu1):.3f} s, "
+          f"2 workers {statistics.median(cpu2):.3f} s)")  # fmt: skip
     wall = 1e4 / (r1 * 64 * eff)
     print(f"  10^4 designs on 64 cores from the wall-clock rate: 1e4 / ({r1:.2f}/s x 64 x {eff:.2f}) = "
           f"{wall:.0f} s ({wall / 60:.1f} min)")  # fmt: skip
