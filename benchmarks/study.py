@@ -9,7 +9,7 @@ seconds per design, and two 64-core extrapolations for a 10^4-design study: 64 w
 each at the median 1-worker rate times the parallel efficiency measured from 1 to 2
 workers (rate_2 / (2 rate_1), at most 1); and 10^4 x CPU per design / 64 cores, which does
 not depend on what else the machine runs. Tasks are independent builds of a few tenths
-of a second with rows of a few hundred bytes, so the scheduler (Dask documents about 1 ms
+of a second with rows of a few hundred bytes, so the scheduler (Dask documents up to about 1 ms
 of overhead per task) is not the limit at that scale.
 """
 
