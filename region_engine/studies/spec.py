@@ -30,7 +30,7 @@ __all__ = ["DEFAULT_STUDY_DEPTH", "Parameter", "SpecError", "StudySpec", "apply_
 
 DEFAULT_STUDY_DEPTH = 8  # coarse: smallest cell 1/256 of the workspace box per axis
 MAX_DEPTH = 14
-MAX_DESIGNS = 10_000_000
+MAX_DESIGNS = 1_000_000
 _STEP = re.compile(r"\.?([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 
 
@@ -172,6 +172,8 @@ class StudySpec:
         samples = data.get("samples")
         if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
             raise SpecError("samples", "must be an integer >= 1")
+        if samples is not None and samples > MAX_DESIGNS:
+            raise SpecError("samples", f"at most {MAX_DESIGNS} designs per study")
         seed = data.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise SpecError("seed", "must be an integer >= 0")
@@ -196,7 +198,9 @@ class StudySpec:
 
     @property
     def size(self) -> int:
-        return self.samples if self.samples is not None else math.prod(len(p.values) for p in self.parameters)
+        if self.samples is None:
+            return math.prod(len(p.values) for p in self.parameters)
+        return len(self.points())  # a sample drawn twice from values lists is one design
 
     def points(self) -> list[dict[str, Any]]:
         """The varied values of every design, in study order."""
@@ -206,7 +210,8 @@ class StudySpec:
         rng = np.random.default_rng(self.seed)
         n = self.samples
         cols = [p.sample((rng.permutation(n) + rng.random(n)) / n) for p in self.parameters]
-        return [dict(zip(self.paths, c, strict=True)) for c in zip(*cols, strict=True)]
+        unique = {point_key(dict(zip(self.paths, c, strict=True)), self.paths): c for c in zip(*cols, strict=True)}
+        return [dict(zip(self.paths, c, strict=True)) for c in unique.values()]
 
     def design(self, point: dict[str, Any]) -> dict[str, Any]:
         """The base design with the point's values written in."""
