@@ -126,8 +126,23 @@ class ModeReport(BaseModel):
     working_mode: str
     feasible: bool
     fails_at: float | None
-    reason: Literal["unreachable", "serial-singularity", "parallel-singularity", "joint-limit"] | None
+    reason: (
+        Literal[
+            "unreachable",
+            "serial-singularity",
+            "parallel-singularity",
+            "joint-limit",
+            "obstacle",
+            "link-collision",
+            "passive-limit",
+        ]
+        | None
+    )
     leg: int | None
+    obstacle: int | None = Field(None, description="reason obstacle: index of the obstacle in the design")
+    link: str | None = Field(None, description="reason obstacle: the link that meets it, e.g. 'leg 1 distal'")
+    links: list[str] | None = Field(None, description="reason link-collision: the two links that meet")
+    passive: str | None = Field(None, description="reason passive-limit: the passive angle, e.g. 'angle at P'")
 
 
 class Piece(BaseModel):

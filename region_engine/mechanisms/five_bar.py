@@ -12,11 +12,13 @@ cell enclosures tight (design-notes.md).
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, field_validator, model_validator
+import shapely
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
+from . import constraints as free
 from .fields import Finite, Positive
 from .intervals import interval_in_limits, sine_sign, wrap_into
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
@@ -54,7 +56,28 @@ class FiveBar:
     n_legs = 2
     joint_names = ("theta1", "theta2")
 
-    def __init__(self, bases: Any, proximal: Any, distal: Any, joint_limits: Any) -> None:
+    # joint points: A_1, E_1, A_2, E_2, P; links between them (constraints.py)
+    link_layout = free.LinkLayout(
+        names=("leg 1 proximal", "leg 1 distal", "leg 2 proximal", "leg 2 distal"),
+        ends=((0, 1), (1, 4), (2, 3), (3, 4)),
+        legs=(0, 0, 1, 1),
+        passive=("angle at P",),
+    )
+
+    def __init__(
+        self, bases: Any, proximal: Any, distal: Any, joint_limits: Any, constraints: dict[str, Any] | None = None
+    ) -> None:
+        """`constraints`: the design's optional obstacles, link_radius, link_collisions, passive_limits."""
+        c = constraints or {}
+        self.free_constraints: free.Constraints | None = free.Constraints(
+            self.link_layout,
+            tuple(free.obstacle_from_field(o) for o in c.get("obstacles", ())),
+            c.get("link_radius", 0.0),
+            c.get("link_collisions", False),
+            None if c.get("passive_limits") is None else np.asarray([c["passive_limits"]], dtype=float),
+        )
+        if not self.free_constraints.active:
+            self.free_constraints = None
         self.bases = np.asarray(bases, dtype=float).reshape(2, 2)
         self.proximal = np.asarray(proximal, dtype=float).reshape(2)
         self.distal = np.asarray(distal, dtype=float).reshape(2)
@@ -75,6 +98,7 @@ class FiveBar:
             "proximal": self.proximal.tolist(),
             "distal": self.distal.tolist(),
             "joint_limits": self.joint_limits.tolist(),
+            **(self.free_constraints.describe() if self.free_constraints is not None else {}),
         }
 
     # ---------------------------------------------------------------- workspace
@@ -121,7 +145,7 @@ class FiveBar:
             theta = wrap_into(phi - mode[j] * gamma + LIMIT_TOL, np.asarray(lim_lo)) - LIMIT_TOL
             joints[:, j] = np.where(usable, theta, np.nan)
             in_limits[:, j] = usable & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
-        return IKResult(joints=joints, reach=reach, in_limits=in_limits)
+        return IKResult(joints=joints, reach=reach, in_limits=in_limits, violated=self._violated(points, joints))
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
         """IK of every mode at once: the leg triangles do not depend on the branch signs."""
@@ -144,8 +168,82 @@ class FiveBar:
             psi[..., j] = phi + s * eps
         det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[..., 1] - psi[..., 0])
         det = np.where(reach.all(axis=1), det, np.nan)
-        iks = [IKResult(joints=joints[m], reach=reach, in_limits=in_limits[m]) for m in range(len(signs))]
+        iks = [
+            IKResult(joints=joints[m], reach=reach, in_limits=in_limits[m], violated=self._violated(p, joints[m]))
+            for m in range(len(signs))
+        ]
         return iks, det
+
+    # ------------------------------------------------------- free configurations
+    def _violated(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray | None:
+        """Exact constraint check of each configuration (NaN joints: none, -1)."""
+        if self.free_constraints is None:
+            return None
+        out = np.full(len(points), -1, dtype=np.int64)
+        rows = np.flatnonzero(np.isfinite(joints).all(axis=1))
+        if len(rows):
+            p, e = points[rows], self.elbows(joints[rows])
+            pts = np.stack([self.bases[0] + 0 * p, e[:, 0], self.bases[1] + 0 * p, e[:, 1], p], axis=1)
+            u, v = p - e[:, 0], p - e[:, 1]
+            ang = np.arctan2(_cross(u, v), (u * v).sum(axis=1))[:, None]
+            out[rows] = self.free_constraints.violated(free.LinkBoxes(pts, pts, ang, ang))
+        return out
+
+    def link_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> free.LinkBoxes:
+        """Boxes of A_j, E_j, P over each cell; E_j from theta_j's interval, intersected with
+        P - b_j (cos psi_j, sin psi_j); the passive angle at P is psi_2 - psi_1."""
+        lo, hi = np.asarray(lo, dtype=float).reshape(-1, 2), np.asarray(hi, dtype=float).reshape(-1, 2)
+        return self._boxes(lo, hi, [self._angle_intervals(lo, hi, j, mode[j]) for j in range(2)])
+
+    def _boxes(self, lo: np.ndarray, hi: np.ndarray, angles: list[tuple[np.ndarray, ...]], rows: Any = None) -> Any:
+        """LinkBoxes from the (theta_lo, theta_hi, psi_lo, psi_hi) of each leg (over `rows` of them)."""
+        pts_lo = np.empty((len(lo), 5, 2))
+        pts_hi = np.empty((len(lo), 5, 2))
+        psi = []
+        for j in range(2):
+            t_lo, t_hi, p_lo, p_hi = angles[j] if rows is None else (x[rows] for x in angles[j])
+            c_lo, c_hi, s_lo, s_hi = free.cos_sin_ranges(t_lo, t_hi)
+            a, b = self.proximal[j], self.distal[j]
+            e_lo = self.bases[j] + a * np.stack([c_lo, s_lo], axis=1) - PAD
+            e_hi = self.bases[j] + a * np.stack([c_hi, s_hi], axis=1) + PAD
+            d_lo, d_hi, q_lo, q_hi = free.cos_sin_ranges(p_lo, p_hi)
+            f_lo = lo - b * np.stack([d_hi, q_hi], axis=1) - PAD
+            f_hi = hi - b * np.stack([d_lo, q_lo], axis=1) + PAD
+            g_lo, g_hi = np.maximum(e_lo, f_lo), np.minimum(e_hi, f_hi)
+            ok = (g_lo <= g_hi).all(axis=1, keepdims=True)  # empty only where no configuration
+            pts_lo[:, 2 * j], pts_hi[:, 2 * j] = self.bases[j], self.bases[j]
+            pts_lo[:, 2 * j + 1] = np.where(ok, g_lo, e_lo)
+            pts_hi[:, 2 * j + 1] = np.where(ok, g_hi, e_hi)
+            psi.append((p_lo, p_hi))
+        pts_lo[:, 4], pts_hi[:, 4] = lo, hi
+        passive_lo = (psi[1][0] - psi[0][1])[:, None]
+        passive_hi = (psi[1][1] - psi[0][0])[:, None]
+        return free.LinkBoxes(pts_lo, pts_hi, passive_lo, passive_hi)
+
+    def _angle_intervals(
+        self, lo: np.ndarray, hi: np.ndarray, j: int, s: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """theta_j and psi_j intervals over the reachable part of each cell (as in `enclose`)."""
+        a, b, base = self.proximal[j], self.distal[j], self.bases[j]
+        gap = np.maximum(np.maximum(lo - base, base - hi), 0.0)
+        r_lo = np.hypot(gap[:, 0], gap[:, 1])
+        far = np.maximum(np.abs(lo - base), np.abs(hi - base))
+        r_hi = np.hypot(far[:, 0], far[:, 1])
+        centre = 0.5 * (lo + hi)
+        corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
+        phi_c = np.arctan2(centre[:, 1] - base[1], centre[:, 0] - base[0])
+        ang = np.arctan2(corners[..., 1] - base[1], corners[..., 0] - base[0]) - phi_c[:, None]
+        ang = np.mod(ang + np.pi, 2 * np.pi) - np.pi
+        holds_base = r_lo <= 1e-12
+        phi_lo = np.where(holds_base, phi_c - np.pi, phi_c + ang.min(axis=1)) - PAD
+        phi_hi = np.where(holds_base, phi_c + np.pi, phi_c + ang.max(axis=1)) + PAD
+        cg_lo, cg_hi = _cos_range(r_lo, r_hi, a, b)
+        ce_lo, ce_hi = _cos_range(r_lo, r_hi, b, a)
+        g_lo, g_hi = np.arccos(np.clip(cg_hi, -1, 1)) - PAD, np.arccos(np.clip(cg_lo, -1, 1)) + PAD
+        e_lo, e_hi = np.arccos(np.clip(ce_hi, -1, 1)) - PAD, np.arccos(np.clip(ce_lo, -1, 1)) + PAD
+        if s > 0:
+            return phi_lo - g_hi, phi_hi - g_lo, phi_lo + e_lo, phi_hi + e_hi
+        return phi_lo + g_lo, phi_hi + g_hi, phi_lo - e_hi, phi_hi - e_lo
 
     def elbows(self, joints: np.ndarray) -> np.ndarray:
         """(k, legs, 2) elbow positions E_j."""
@@ -191,7 +289,7 @@ class FiveBar:
         k = len(lo)
         reach = np.empty((k, 2), dtype=np.int8)
         limits = np.empty((k, 2), dtype=np.int8)
-        psi = []
+        psi, theta = [], []
         center = 0.5 * (lo + hi)
         corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
         for j in range(2):
@@ -223,6 +321,7 @@ class FiveBar:
             else:
                 t_lo, t_hi = phi_lo + g_lo, phi_hi + g_hi
                 psi.append((phi_lo - e_hi, phi_hi - e_lo))
+            theta.append((t_lo, t_hi))
             limits[:, j] = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
             limits[reach[:, j] == NONE, j] = NONE
             # a transition cell needs a connected reachable part: an inner reach circle not much
@@ -231,7 +330,12 @@ class FiveBar:
             cut = (reach[:, j] == PARTIAL) & (r_lo < abs(a - b) + diag) & (abs(a - b) < 4 * diag)
             limits[cut & (limits[:, j] == ALL), j] = PARTIAL
         det_sign = sine_sign(psi[1][0] - psi[0][1], psi[1][1] - psi[0][0])
-        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+        enc = CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+        if self.free_constraints is None:
+            return enc
+        rows = np.flatnonzero(~((reach == NONE).any(axis=1) | (limits == NONE).any(axis=1)))
+        boxes = self._boxes(lo[rows], hi[rows], [(*t, *p) for t, p in zip(theta, psi, strict=True)], rows)
+        return self.free_constraints.enclose(enc, boxes, rows)
 
 
 PAPER_DESIGN: dict[str, Any] = {
@@ -243,8 +347,41 @@ PAPER_DESIGN: dict[str, Any] = {
 }
 
 
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class CircleObstacle(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    type: Literal["circle"]
+    center: tuple[Finite, Finite]
+    radius: NonNegative
+
+
+class PolygonObstacle(BaseModel):
+    """A simple polygon (either orientation), at least 3 points, no self-intersection."""
+
+    model_config = ConfigDict(extra="forbid")
+    type: Literal["polygon"]
+    points: list[tuple[Finite, Finite]]
+
+    @field_validator("points")
+    @classmethod
+    def _simple(cls, v: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        if len(v) < 3:
+            raise ValueError(f"a polygon needs at least 3 points, got {len(v)}")
+        ring = shapely.LinearRing(v)
+        if not ring.is_simple or not shapely.Polygon(v).is_valid or shapely.Polygon(v).area <= 0:
+            raise ValueError("the polygon is not simple (its edges cross or it has no area)")
+        return v
+
+
+ObstacleField = Annotated[CircleObstacle | PolygonObstacle, Field(discriminator="type")]
+
+
 class FiveBarDesign(BaseModel):
-    """Two bases, proximal then distal length per leg, closed joint limits in radians."""
+    """Two bases, proximal then distal length per leg, closed joint limits in radians;
+    optional free-configuration constraints (obstacles, link_radius, link_collisions,
+    passive_limits: the signed angle at P from P - E_1 to P - E_2, within (-pi, pi])."""
 
     model_config = ConfigDict(extra="forbid")
     kind: Literal["five-bar"] = "five-bar"
@@ -252,6 +389,30 @@ class FiveBarDesign(BaseModel):
     proximal: tuple[Positive, Positive]
     distal: tuple[Positive, Positive]
     joint_limits: tuple[tuple[Finite, Finite], tuple[Finite, Finite]]
+    link_radius: NonNegative = 0.0
+    link_collisions: bool = False
+    passive_limits: tuple[Finite, Finite] | None = None
+    obstacles: list[ObstacleField] = []
+
+    @field_validator("passive_limits")
+    @classmethod
+    def _passive(cls, v: Any) -> Any:
+        if v is not None:
+            lo, hi = v
+            if not (-math.pi < lo < hi <= math.pi + 1e-12):
+                raise ValueError(f"needs -pi < lower < upper <= pi, got [{lo}, {hi}]")
+        return v
+
+    @field_validator("obstacles")
+    @classmethod
+    def _clear_of_bases(cls, v: list[Any], info: ValidationInfo) -> list[Any]:
+        bases, radius = info.data.get("bases"), info.data.get("link_radius", 0.0)
+        for i, o in enumerate(v):
+            obstacle = free.obstacle_from_field(o.model_dump())
+            for j, b in enumerate(bases or ()):
+                if free.distance_to(obstacle, b) <= (radius or 0.0):
+                    raise ValueError(f"obstacle {i} covers the base of leg {j + 1} at {list(b)}")
+        return v
 
     @field_validator("joint_limits")
     @classmethod
@@ -273,4 +434,5 @@ class FiveBarDesign(BaseModel):
         return self
 
     def build(self) -> FiveBar:
-        return FiveBar(self.bases, self.proximal, self.distal, self.joint_limits)
+        extra = self.model_dump(include={"obstacles", "link_radius", "link_collisions", "passive_limits"})
+        return FiveBar(self.bases, self.proximal, self.distal, self.joint_limits, extra)

@@ -51,11 +51,13 @@ class IKResult:
     joints: np.ndarray
     reach: np.ndarray
     in_limits: np.ndarray
+    violated: np.ndarray | None = None  # (k,) first violated free-configuration constraint, -1: free
 
     @property
     def valid(self) -> np.ndarray:
-        """A configuration exists in this working mode with every joint in its limits."""
-        return self.reach.all(axis=1) & self.in_limits.all(axis=1)
+        """A configuration exists in this working mode with every joint in its limits (and is free)."""
+        ok = self.reach.all(axis=1) & self.in_limits.all(axis=1)
+        return ok if self.violated is None else ok & (self.violated < 0)
 
 
 @dataclass(frozen=True)
@@ -64,12 +66,17 @@ class CellEnclosure:
 
     reach, limits: (k, legs) in {ALL, PARTIAL, NONE}; limits speaks of the
     reachable part of the cell. det_sign: (k,) +1 or -1 when det A has that strict
-    sign over the reachable part of the cell, 0 when undecided.
+    sign over the reachable part of the cell, 0 when undecided. free (k,), when the
+    mechanism has free-configuration constraints (constraints.py): ALL when every
+    configuration of the cell within limits is free, NONE when none is; culprit (k,) the
+    first constraint proven violated (or undecided), -1 when free.
     """
 
     reach: np.ndarray
     limits: np.ndarray
     det_sign: np.ndarray
+    free: np.ndarray | None = None
+    culprit: np.ndarray | None = None
 
 
 class Mechanism(Protocol):
@@ -120,6 +127,20 @@ class Mechanism(Protocol):
 
     def describe(self) -> dict[str, Any]:
         """The design as data (the same shape the design file has)."""
+        ...
+
+
+class ConstrainedMechanism(Mechanism, Protocol):
+    """Optional: a mechanism with free-configuration constraints (obstacles, link collisions,
+    passive limits; constraints.py). Its `enclose` ends with `free_constraints.enclose(...)` over
+    `link_boxes`, and its IK fills `IKResult.violated` from `free_constraints.violated` over the
+    point boxes of each configuration; the tree, labels and regions then need nothing else."""
+
+    free_constraints: Any  # constraints.Constraints, or None when the design has none
+
+    def link_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> Any:
+        """constraints.LinkBoxes: the joint points and passive angles of every configuration
+        over the cells [lo, hi] in this mode; exact (point boxes) when lo == hi."""
         ...
 
 

@@ -1,7 +1,8 @@
 """Cell labels and what a cell enclosure proves (generic over mechanisms).
 
 inside(+) / inside(-): every point of the cell has a configuration in this working
-mode, within joint limits, with det A strictly of that sign. outside: no point has
+mode, within joint limits, free (when the mechanism has obstacles, link collisions or
+passive limits), with det A strictly of that sign. outside: no point has
 one. boundary: undecided at this size.
 """
 
@@ -22,6 +23,9 @@ def label_sign(label: np.ndarray) -> np.ndarray:
 def label_cells(enc: CellEnclosure) -> np.ndarray:
     full = (enc.reach == ALL).all(axis=1) & (enc.limits == ALL).all(axis=1)
     empty = (enc.reach == NONE).any(axis=1) | (enc.limits == NONE).any(axis=1)
+    if enc.free is not None:  # free configurations: every one of the cell free / none
+        full &= enc.free == ALL
+        empty |= enc.free == NONE
     out = np.full(len(enc.det_sign), BOUNDARY, dtype=np.int8)
     out[full & (enc.det_sign > 0)] = INSIDE_POS
     out[full & (enc.det_sign < 0)] = INSIDE_NEG
@@ -40,5 +44,7 @@ def transition_sign(enc_w: CellEnclosure, enc_v: CellEnclosure, leg: int) -> np.
     ok = (enc_w.reach[:, leg] == PARTIAL) & (enc_w.reach[:, others] == ALL).all(axis=1)
     for enc in (enc_w, enc_v):
         ok &= (enc.limits == ALL).all(axis=1)
+        if enc.free is not None:
+            ok &= enc.free == ALL
     same = (enc_w.det_sign == enc_v.det_sign) & (enc_w.det_sign != 0)
     return np.where(ok & same, enc_w.det_sign, 0).astype(np.int8)

@@ -123,6 +123,9 @@ class _Grid:
         return union_of_cells(boxes, self.origin, self.step)
 
 
+OWNER_STEPS = 8  # boundary cells this many cells from an aspect's inside cells count in its estimate
+
+
 def compute_geometry(model: RegionModel) -> RegionGeometry:
     mech = model.mechanism
     k = len(model.aspects)
@@ -156,6 +159,12 @@ def compute_geometry(model: RegionModel) -> RegionGeometry:
             brow, basp = row_of[ab[:, 0]], asp[ab[:, 1]]
             owner = np.full(len(bnd), k, dtype=np.int64)
             np.minimum.at(owner, brow, basp)
+            # boundary cells a few cells deep (free-configuration bands): nearest aspect's
+            for _ in range(OWNER_STEPS):
+                todo = bb[(owner[row_of[bb[:, 0]]] == k) & (owner[row_of[bb[:, 1]]] < k)]
+                if len(todo) == 0:
+                    break
+                np.minimum.at(owner, row_of[todo[:, 0]], owner[row_of[todo[:, 1]]])
             for a in np.unique(basp):
                 reach = np.isin(comp, np.unique(comp[brow[basp == a]])) & maybe
                 boxes["outer"][a].append(bnd[reach])

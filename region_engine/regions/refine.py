@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mechanisms.mechanism import PARTIAL, Mechanism, WorkingMode
+from ..mechanisms.mechanism import NONE, PARTIAL, Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
 from ..paving.tree import CellTree, connected_components
 from .transitions import Transition, transition_configurations
@@ -107,6 +107,8 @@ def _refine_pair(pair: _Pair) -> dict[tuple[int, int], Transition]:
     lo, hi = tw.bounds(finest)
     enc_w, enc_v = mech.enclose(lo, hi, modes[w]), mech.enclose(lo, hi, modes[v])
     seeds = finest[(enc_w.reach[:, leg] == PARTIAL) & (transition_sign(enc_w, enc_v, leg) == 0)]
+    if enc_w.free is not None:  # no child of a cell with no free configuration in a sheet is a transition
+        seeds = np.setdiff1d(seeds, finest[(enc_w.free == NONE) | (enc_v.free == NONE)])
     if len(seeds) == 0:
         return {}
     # the seeds and the boundary cells around them (other conditions undecided there too)

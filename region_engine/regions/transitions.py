@@ -69,6 +69,8 @@ def transition_configurations(
     ok &= ik_w.in_limits.all(axis=1) & ik_w.reach[:, others].all(axis=1)
     ok &= np.all(np.abs(ik_w.joints - ik_v.joints) < 1e-6, axis=1)
     ok &= (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
+    if ik_w.violated is not None:  # a transition configuration must itself be free
+        ok &= ik_w.violated < 0
     return points, ik_w.joints, np.where(ok, np.abs(det), -1.0)
 
 

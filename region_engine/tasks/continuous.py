@@ -30,6 +30,7 @@ MAX_LIVE = 20_000  # undecided intervals per round (all modes) before giving up 
 MAX_ROUNDS = 80
 BUDGET = 10.0  # seconds of bisection per curve
 UNREACHABLE, SERIAL, PARALLEL, LIMIT = "unreachable", "serial-singularity", "parallel-singularity", "joint-limit"
+OBSTACLE, COLLISION, PASSIVE = "obstacle", "link-collision", "passive-limit"  # free configurations (issue 12)
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class Failures:
     t0: np.ndarray
     t1: np.ndarray
     reason: np.ndarray
-    leg: np.ndarray
+    leg: np.ndarray  # for OBSTACLE, COLLISION, PASSIVE: the violated constraint's index instead
     exact: np.ndarray  # the reason comes from exact evaluation, not from an enclosure
 
     @staticmethod
@@ -63,8 +64,30 @@ class Failures:
         return Failures(*cols)
 
 
-REASONS = (UNREACHABLE, SERIAL, PARALLEL, LIMIT)
+REASONS = (UNREACHABLE, SERIAL, PARALLEL, LIMIT, OBSTACLE, COLLISION, PASSIVE)
 _U, _S, _P, _L = range(4)
+_FREE = {OBSTACLE: 4, COLLISION: 5, PASSIVE: 6}
+
+
+def _free_codes(mech: Any, culprit: np.ndarray) -> np.ndarray:
+    """Reason code of each violated constraint index (-1: none)."""
+    out = np.full(culprit.shape, -1)
+    for c in np.unique(culprit[culprit >= 0]):
+        out[culprit == c] = _FREE[mech.free_constraints.explain(int(c))["reason"]]
+    return out
+
+
+def _with_free(mech: Any, enc: Any, sel: np.ndarray, reason: np.ndarray, leg: np.ndarray, proven: bool) -> tuple:
+    """Enclosure reasons of the cells `sel`, with a violated (proven) or undecided constraint
+    where nothing else is outside (proven) or undecided (not proven)."""
+    if enc.free is None:
+        return reason, leg
+    if proven:
+        hit = (enc.free[sel] == NONE) & ~((enc.reach[sel] == NONE) | (enc.limits[sel] == NONE)).any(axis=1)
+    else:
+        hit = (enc.free[sel] == PARTIAL) & (reason == _P)
+    culprit = enc.culprit[sel]
+    return np.where(hit, _free_codes(mech, culprit), reason), np.where(hit, culprit, leg)
 
 
 def _first_leg(mask: np.ndarray) -> np.ndarray:
@@ -85,6 +108,12 @@ def _exact_reasons(model: RegionModel, curve: Curve, s: int, ts: np.ndarray) -> 
     parallel = (det == 0).any(axis=1) | (det.min(axis=1) != det.max(axis=1))
     reason = np.full(k, -1)
     leg = np.full(k, -1)
+    if ik.violated is not None:  # the first sample whose configuration is not free
+        bad = (ik.violated >= 0).reshape(k, q)
+        first = ik.violated.reshape(k, q)[np.arange(k), np.argmax(bad, axis=1)]
+        hit = bad.any(axis=1)
+        reason = np.where(hit, _free_codes(mech, np.where(hit, first, -1)), reason)
+        leg = np.where(hit, first, leg)
     for code, mask in ((_L, limit), (_S, serial), (_U, out)):  # later wins: unreachable first
         hit = mask.any(axis=1)
         reason = np.where(hit, code, reason)
@@ -130,7 +159,7 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
             i = g[proven]
             good.append((mode[i], t0[i], t1[i], np.where(lab[proven] == INSIDE_POS, 1, -1)))
             out = lab == OUTSIDE
-            reason, leg = _enclosure_reasons(enc.reach[out], enc.limits[out])
+            reason, leg = _with_free(mech, enc, out, *_enclosure_reasons(enc.reach[out], enc.limits[out]), True)
             i = g[out]
             bad.append((mode[i], t0[i], t1[i], reason, leg, np.zeros(len(i), dtype=bool)))
             undecided = lab == 3
@@ -140,6 +169,7 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
                 ts = np.stack([t0[i], 0.5 * (t0[i] + t1[i]), t1[i]], axis=1)
                 reason, leg = _exact_reasons(model, curve, int(s), ts)
                 e_reason, e_leg = _enclosure_reasons(enc.reach[tiny], enc.limits[tiny])
+                e_reason, e_leg = _with_free(mech, enc, tiny, e_reason, e_leg, False)
                 exact = reason >= 0
                 reason, leg = np.where(exact, reason, e_reason), np.where(exact, leg, e_leg)
                 bad.append((mode[i], t0[i], t1[i], reason, leg, exact))
@@ -308,8 +338,11 @@ def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: F
     pick = pool[np.lexsort((failures.t0[pool], pgap, ~failures.exact[pool]))[0]]
     if failures.exact[pick]:
         at = max(at, float(failures.t0[pick]))  # proven up to `at`; it fails exactly here
-    leg = int(failures.leg[pick])
-    report.update(fails_at=at, reason=REASONS[int(failures.reason[pick])], leg=None if leg < 0 else leg + 1)
+    leg, reason = int(failures.leg[pick]), REASONS[int(failures.reason[pick])]
+    if reason in _FREE:  # which obstacle and link, which pair of links, which passive angle
+        report.update(model.mechanism.free_constraints.explain(leg), fails_at=at)
+        return report
+    report.update(fails_at=at, reason=reason, leg=None if leg < 0 else leg + 1)
     return report
 
 

@@ -1,0 +1,365 @@
+"""Free configurations (issue 12): obstacles, link-link collisions and passive joint limits.
+
+Generic over mechanisms. A mechanism names its links once (`LinkLayout`: each link a
+segment between two of its joint points) and supplies, per cell and working mode,
+boxes enclosing those joint points and intervals enclosing its passive angles over
+every configuration of the cell (`LinkBoxes`, from the optional interface method
+`link_boxes`). From them each constraint gets a certified status over the cell:
+
+- free (ALL): the convex hull of a link's endpoint boxes lies in a capsule around the
+  segment of the box centres (radius: the larger half-diagonal); that capsule, grown by
+  the link radius, keeps a positive distance from the obstacle / the other link;
+- violated (NONE): a box of the link's points at one parameter t, (1 - t) B_0 + t B_1,
+  lies within the link radius of the obstacle; or two links cross for every
+  configuration (interval orientation determinants of strict, opposite signs);
+- a passive angle interval inside its limits (ALL), outside them (NONE), modulo 2 pi.
+
+Configurations are exact when the boxes are points: the same tests then decide one
+configuration, and "not proven free" counts as a collision (touching counts).
+Constraint indices: obstacle o and link l -> o * n_links + l, then link pairs, then
+passive angles; `explain` turns one into the answer's reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import shapely
+
+from .intervals import interval_in_limits
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure
+
+OBSTACLE, LINK_COLLISION, PASSIVE_LIMIT = "obstacle", "link-collision", "passive-limit"
+GAP = 1e-10  # a distance below this (workspace units) is not proven positive: rounding margin
+T_SAMPLES = np.linspace(0.0, 1.0, 9)  # parameters tried for a polygon's "violated" test
+
+
+@dataclass(frozen=True)
+class LinkLayout:
+    """The links of a mechanism: link i joins joint points ends[i]; legs[i] is its leg."""
+
+    names: tuple[str, ...]
+    ends: tuple[tuple[int, int], ...]
+    legs: tuple[int, ...]
+    passive: tuple[str, ...] = ()  # names of the passive angles limited by `passive_limits`
+
+
+@dataclass(frozen=True)
+class LinkBoxes:
+    """Enclosures over k cells: joint points in [lo, hi] ((k, points, 2)), passive angles
+    in [passive_lo, passive_hi] ((k, angles), radians, unwrapped)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    passive_lo: np.ndarray
+    passive_hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class Circle:
+    center: tuple[float, float]
+    radius: float
+
+    def shape(self) -> Any:
+        return shapely.Point(self.center).buffer(self.radius, quad_segs=64)
+
+
+@dataclass(frozen=True)
+class Polygon:
+    points: tuple[tuple[float, float], ...]
+
+    def shape(self) -> Any:
+        return shapely.Polygon(self.points)
+
+
+Obstacle = Circle | Polygon
+
+
+def _interval_mul(a_lo, a_hi, b_lo, b_hi):  # arrays
+    p = np.stack([a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi])
+    return p.min(axis=0), p.max(axis=0)
+
+
+def _orientation(p_lo, p_hi, q_lo, q_hi, x_lo, x_hi):  # arrays (k, 2)
+    """Interval of (q - p) x (x - p) over the boxes, padded."""
+    u_lo, u_hi = q_lo - p_hi, q_hi - p_lo
+    v_lo, v_hi = x_lo - p_hi, x_hi - p_lo
+    a = _interval_mul(u_lo[:, 0], u_hi[:, 0], v_lo[:, 1], v_hi[:, 1])
+    b = _interval_mul(u_lo[:, 1], u_hi[:, 1], v_lo[:, 0], v_hi[:, 0])
+    lo, hi = a[0] - b[1], a[1] - b[0]
+    pad = 1e-12 * (1.0 + np.abs(lo) + np.abs(hi))
+    return lo - pad, hi + pad
+
+
+def _point_segment(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from q to segment ab, and the parameter t of the closest point (arrays (k, 2))."""
+    d = b - a
+    dd = (d * d).sum(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(dd > 0, ((q - a) * d).sum(axis=-1) / np.where(dd > 0, dd, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    e = a + t[..., None] * d - q
+    return np.hypot(e[..., 0], e[..., 1]), t
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _segment_segment(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Distance between segments a0a1 and b0b1 (0 when they cross)."""
+    d = np.minimum.reduce(
+        [_point_segment(a0, b0, b1)[0], _point_segment(a1, b0, b1)[0],
+         _point_segment(b0, a0, a1)[0], _point_segment(b1, a0, a1)[0]]
+    )  # fmt: skip
+    o1, o2 = _cross(a1 - a0, b0 - a0), _cross(a1 - a0, b1 - a0)
+    o3, o4 = _cross(b1 - b0, a0 - b0), _cross(b1 - b0, a1 - b0)
+    cross = (o1 * o2 < 0) & (o3 * o4 < 0)
+    return np.where(cross, 0.0, d)
+
+
+class _Links:
+    """The links' endpoint boxes over k cells: bounding boxes of all links, and on demand the
+    centre segment, the half sizes and the capsule radius (larger half-diagonal) of some."""
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> None:
+        self.lo, self.hi, self.e0, self.e1 = lo, hi, e0, e1
+        self.b_lo = np.minimum(lo[:, e0], lo[:, e1])
+        self.b_hi = np.maximum(hi[:, e0], hi[:, e1])
+
+    def at(self, rows: np.ndarray, links: np.ndarray) -> tuple[np.ndarray, ...]:
+        p, q = self.e0[links], self.e1[links]
+        lo0, hi0, lo1, hi1 = self.lo[rows, p], self.hi[rows, p], self.lo[rows, q], self.hi[rows, q]
+        h0, h1 = 0.5 * (hi0 - lo0), 0.5 * (hi1 - lo1)
+        rho = np.maximum(np.hypot(h0[:, 0], h0[:, 1]), np.hypot(h1[:, 0], h1[:, 1])) + GAP
+        return 0.5 * (lo0 + hi0), 0.5 * (lo1 + hi1), h0, h1, rho
+
+
+class Constraints:
+    """The constraints of one design over one mechanism's links (immutable)."""
+
+    def __init__(
+        self,
+        layout: LinkLayout,
+        obstacles: tuple[Obstacle, ...] = (),
+        link_radius: float = 0.0,
+        link_collisions: bool = False,
+        passive_limits: np.ndarray | None = None,
+    ) -> None:
+        self.layout = layout
+        self.obstacles = tuple(obstacles)
+        self.link_radius = float(link_radius)
+        self.link_collisions = bool(link_collisions)
+        self.passive_limits = None if passive_limits is None else np.asarray(passive_limits, float).reshape(-1, 2)
+        n = len(layout.names)
+        self.pairs: tuple[tuple[int, int], ...] = ()
+        if link_collisions:  # links of different legs that share no joint point
+            self.pairs = tuple(
+                (a, b)
+                for a in range(n)
+                for b in range(a + 1, n)
+                if layout.legs[a] != layout.legs[b] and not set(layout.ends[a]) & set(layout.ends[b])
+            )
+        self._shapes = [o.shape() if isinstance(o, Polygon) else None for o in self.obstacles]
+        # polygons grown by the link radius, from inside (buffer vertices lie on the true offset)
+        self._grown = [
+            None if s is None else (s if self.link_radius == 0 else s.buffer(self.link_radius * (1 - 1e-9)))
+            for s in self._shapes
+        ]
+        for s in [*self._shapes, *self._grown]:
+            if s is not None:
+                shapely.prepare(s)
+        n_passive = 0 if self.passive_limits is None else len(self.passive_limits)
+        self.count = len(self.obstacles) * n + len(self.pairs) + n_passive
+
+    @property
+    def active(self) -> bool:
+        return self.count > 0
+
+    # ------------------------------------------------------------------ statuses
+    def status(self, boxes: LinkBoxes) -> np.ndarray:
+        """(k, constraints) ALL (proven satisfied), NONE (proven violated) or PARTIAL."""
+        lo, hi = boxes.lo, boxes.hi
+        k = len(lo)
+        ends = np.asarray(self.layout.ends)
+        e0, e1 = ends[:, 0], ends[:, 1]
+        geo = _Links(lo, hi, e0, e1)
+        cols = []
+        r = self.link_radius
+        for o, obst in enumerate(self.obstacles):
+            st = np.full((k, len(ends)), ALL, dtype=np.int8)
+            if isinstance(obst, Circle):
+                q = np.asarray(obst.center, float)
+                g = np.maximum(np.maximum(geo.b_lo - q, q - geo.b_hi), 0.0)
+                rows, links = np.nonzero(np.hypot(g[..., 0], g[..., 1]) <= obst.radius + r + GAP)
+                a0, a1, g0, g1, rho = geo.at(rows, links)
+                d, t = _point_segment(q, a0, a1)
+                near = d <= obst.radius + r + rho + GAP
+                t, a0, a1, g0, g1 = t[near], a0[near], a1[near], g0[near], g1[near]
+                e = np.abs(a0 + t[:, None] * (a1 - a0) - q) + g0 + t[:, None] * (g1 - g0)
+                inside = np.hypot(e[:, 0], e[:, 1]) < obst.radius + r - GAP  # the box at t lies in the disk
+                st[rows[near], links[near]] = np.where(inside, NONE, PARTIAL)
+            else:
+                self._polygon_status(o, geo, st)
+            cols.append(st)
+        if self.pairs:
+            cols.append(self._pair_status(geo))
+        if self.passive_limits is not None:
+            cols.append(
+                np.stack(
+                    [
+                        interval_in_limits(boxes.passive_lo[:, m], boxes.passive_hi[:, m], *self.passive_limits[m])
+                        for m in range(len(self.passive_limits))
+                    ],
+                    axis=1,
+                )
+            )
+        return np.concatenate(cols, axis=1) if cols else np.zeros((k, 0), dtype=np.int8)
+
+    def _polygon_status(self, o: int, geo: _Links, st: np.ndarray) -> None:
+        shape, grown = self._shapes[o], self._grown[o]
+        p_lo, p_hi = np.asarray(shape.bounds[:2]), np.asarray(shape.bounds[2:])
+        g = np.maximum(np.maximum(geo.b_lo - p_hi, p_lo - geo.b_hi), 0.0)
+        rows, links = np.nonzero(np.hypot(g[..., 0], g[..., 1]) <= self.link_radius + GAP)
+        a0, a1, g0, g1, rho = geo.at(rows, links)
+        d = shapely.distance(shapely.linestrings(np.stack([a0, a1], axis=1)), shape) if len(rows) else rho
+        near = d <= self.link_radius + rho + GAP
+        rows, links, a0, a1, g0, g1 = rows[near], links[near], a0[near], a1[near], g0[near], g1[near]
+        hit = np.zeros(len(rows), dtype=bool)
+        for t in T_SAMPLES if len(rows) else ():
+            c, h = a0 + t * (a1 - a0), g0 + t * (g1 - g0)
+            hit |= shapely.covers(grown, shapely.box(*(c - h).T, *(c + h).T))
+        st[rows, links] = np.where(hit, NONE, PARTIAL)
+
+    def _pair_status(self, geo: _Links) -> np.ndarray:
+        ends = self.layout.ends
+        k = len(geo.lo)
+        st = np.full((k, len(self.pairs)), ALL, dtype=np.int8)
+        for i, (a, b) in enumerate(self.pairs):
+            g = np.maximum(np.maximum(geo.b_lo[:, a] - geo.b_hi[:, b], geo.b_lo[:, b] - geo.b_hi[:, a]), 0.0)
+            rows = np.flatnonzero(np.hypot(g[:, 0], g[:, 1]) <= 2 * self.link_radius + GAP)
+            a0, a1, _, _, rho_a = geo.at(rows, np.full(len(rows), a))
+            b0, b1, _, _, rho_b = geo.at(rows, np.full(len(rows), b))
+            near = rows[_segment_segment(a0, a1, b0, b1) <= 2 * self.link_radius + rho_a + rho_b + GAP]
+            st[near, i] = PARTIAL
+            (p0, p1), (q0, q1) = ends[a], ends[b]
+            box = [(geo.lo[near, e], geo.hi[near, e]) for e in (p0, p1, q0, q1)]
+            o = [
+                _orientation(*box[0], *box[1], *box[2]),
+                _orientation(*box[0], *box[1], *box[3]),
+                _orientation(*box[2], *box[3], *box[0]),
+                _orientation(*box[2], *box[3], *box[1]),
+            ]
+
+            def opposite(u, v):
+                return ((u[0] > 0) & (v[1] < 0)) | ((u[1] < 0) & (v[0] > 0))
+
+            st[near[opposite(o[0], o[1]) & opposite(o[2], o[3])], i] = NONE
+        return st
+
+    # ------------------------------------------------------------------ results
+    def enclose(self, enc: CellEnclosure, boxes: LinkBoxes, rows: np.ndarray) -> CellEnclosure:
+        """`enc` with `free` and `culprit` for the cells `rows` (enclosed by `boxes`); the
+        other cells are outside already and count as free (their label does not depend on it)."""
+        k = len(enc.det_sign)
+        free = np.full(k, ALL, dtype=np.int8)
+        culprit = np.full(k, -1, dtype=np.int64)
+        if len(rows):
+            st = self.status(boxes)
+            none, part = st == NONE, st == PARTIAL
+            free[rows] = np.where(none.any(axis=1), NONE, np.where(part.any(axis=1), PARTIAL, ALL))
+            first = np.where(none.any(axis=1), np.argmax(none, axis=1), np.argmax(part, axis=1))
+            culprit[rows] = np.where(free[rows] == ALL, -1, first)
+        return replace(enc, free=free, culprit=culprit)
+
+    def violated(self, boxes: LinkBoxes) -> np.ndarray:
+        """Exact configurations (point boxes): the first constraint not proven satisfied, or -1."""
+        bad = self.status(boxes) != ALL
+        return np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
+
+    def explain(self, index: int) -> dict[str, Any]:
+        """The reason of a violated constraint, with the obstacle and link, the link pair, or the angle."""
+        n = len(self.layout.names)
+        names = self.layout.names
+        if index < len(self.obstacles) * n:
+            return {"reason": OBSTACLE, "obstacle": index // n, "link": names[index % n]}
+        index -= len(self.obstacles) * n
+        if index < len(self.pairs):
+            a, b = self.pairs[index]
+            return {"reason": LINK_COLLISION, "links": [names[a], names[b]]}
+        index -= len(self.pairs)
+        return {"reason": PASSIVE_LIMIT, "passive": self.layout.passive[index]}
+
+    def describe(self) -> dict[str, Any]:
+        """The design-file fields of these constraints (only those set)."""
+        out: dict[str, Any] = {}
+        if self.obstacles:
+            out["obstacles"] = [
+                {"type": "circle", "center": list(o.center), "radius": o.radius}
+                if isinstance(o, Circle)
+                else {"type": "polygon", "points": [list(p) for p in o.points]}
+                for o in self.obstacles
+            ]
+        if self.link_radius:
+            out["link_radius"] = self.link_radius
+        if self.link_collisions:
+            out["link_collisions"] = True
+        if self.passive_limits is not None:
+            out["passive_limits"] = (
+                self.passive_limits.tolist() if len(self.passive_limits) > 1 else (self.passive_limits[0].tolist())
+            )
+        return out
+
+    def obstacle_shapes(self) -> list[Any]:
+        """Shapely shapes of the obstacles (circles as 256-gons), for pictures and GeoJSON."""
+        return [o.shape() for o in self.obstacles]
+
+
+def cos_sin_ranges(t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Exact ranges (padded) of cos and sin over the angle intervals [t_lo, t_hi]."""
+    two_pi = 2 * np.pi
+    start = np.mod(t_lo, two_pi)
+    width = t_hi - t_lo
+
+    def holds(x: float) -> np.ndarray:  # the interval holds x + 2 pi n for some n
+        d = x - start
+        return np.where(d < 0, d + two_pi, d) <= width
+
+    ends_c = np.stack([np.cos(t_lo), np.cos(t_hi)])
+    ends_s = np.stack([np.sin(t_lo), np.sin(t_hi)])
+    pad = 1e-12
+    c_lo = np.where(holds(np.pi), -1.0, ends_c.min(axis=0) - pad)
+    c_hi = np.where(holds(0.0), 1.0, ends_c.max(axis=0) + pad)
+    s_lo = np.where(holds(-np.pi / 2), -1.0, ends_s.min(axis=0) - pad)
+    s_hi = np.where(holds(np.pi / 2), 1.0, ends_s.max(axis=0) + pad)
+    return c_lo, c_hi, s_lo, s_hi
+
+
+def distance_to(obstacle: Obstacle, point: Any) -> float:
+    """Exact distance from a point to an obstacle (0 inside)."""
+    if isinstance(obstacle, Circle):
+        return max(0.0, float(np.hypot(*(np.asarray(point, float) - obstacle.center))) - obstacle.radius)
+    return float(obstacle.shape().distance(shapely.Point(point)))
+
+
+def obstacle_from_field(data: dict[str, Any]) -> Obstacle:
+    if data["type"] == "circle":
+        return Circle(tuple(map(float, data["center"])), float(data["radius"]))  # type: ignore[arg-type]
+    return Polygon(tuple(tuple(map(float, p)) for p in data["points"]))  # type: ignore[misc]
+
+
+__all__ = [
+    "LINK_COLLISION",
+    "OBSTACLE",
+    "PASSIVE_LIMIT",
+    "Circle",
+    "Constraints",
+    "LinkBoxes",
+    "LinkLayout",
+    "Polygon",
+    "cos_sin_ranges",
+    "distance_to",
+    "obstacle_from_field",
+]
