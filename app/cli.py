@@ -1,7 +1,7 @@
 """Command line: the engine without HTTP.
 
     python -m app serve [--host H] [--port P]
-    python -m app build                          # precompute and save the model
+    python -m app build [--design d.json]        # precompute and save the model (of d.json)
     python -m app regions [--kind K] [--bound B] --out regions.geojson
     python -m app check task.json                # {"points": [...]} or {"curve": {...}}
     python -m app render --out docs/regions.png     # the regions as a picture
@@ -40,7 +40,16 @@ def _write(text: str, out: str | None) -> None:
 
 
 def cmd_build(args: argparse.Namespace) -> None:
-    model, source = _model(load_settings())
+    settings = load_settings()
+    if args.design:  # build (and cache) another design; serve it with FEASIBILITY_MANIPULATOR=<file>
+        from region_engine import DesignError
+
+        try:
+            load_design(args.design)
+        except DesignError as exc:
+            raise SystemExit(f"invalid design file {args.design}: {exc.field}: {exc.reason}") from None
+        settings = settings.model_copy(update={"manipulator": Path(args.design)})
+    model, source = _model(settings)
     s = model.stats
     print(f"{source}: {len(model.aspects)} aspects, {len(model.regions)} N-regions, "
           f"{sum(len(t.label) for t in model.trees)} leaves, depth {model.depth}")  # fmt: skip
@@ -113,7 +122,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
     p.set_defaults(func=cmd_serve)
-    sub.add_parser("build", help="precompute and save the region model").set_defaults(func=cmd_build)
+    p = sub.add_parser("build", help="precompute and save the region model")
+    p.add_argument("--design", help="design JSON file (default: FEASIBILITY_MANIPULATOR or the paper's)")
+    p.set_defaults(func=cmd_build)
     p = sub.add_parser("regions", help="write region geometry as GeoJSON")
     p.add_argument("--kind", choices=["workspace", "n-connected", "t-connected"])
     p.add_argument("--bound", choices=["inner", "estimate", "outer"], default="estimate")

@@ -15,7 +15,7 @@ from shapely.geometry.polygon import orient
 
 from region_engine import RegionModel, mode_name
 
-KINDS = ("workspace", "n-connected", "t-connected")
+KINDS = ("workspace", "n-connected", "t-connected", "obstacle")
 
 
 DIGITS = 9  # coordinates rounded to 1e-9 workspace units (cells are over 1e-3 wide)
@@ -70,4 +70,21 @@ def features(model: RegionModel, kind: str | None, bound: str) -> list[dict[str,
                 "region": a.region,
             }
             add(a.id, shape, props)
+    if kind in (None, "obstacle"):
+        out += obstacle_features(model)
+    return out
+
+
+def obstacle_features(model: RegionModel) -> list[dict[str, Any]]:
+    """The design's obstacles (ids O1..): circles as 256-gons with their centre and radius."""
+    free = getattr(model.mechanism, "free_constraints", None)
+    if free is None:
+        return []
+    out = []
+    for i, (spec, shape) in enumerate(zip(free.describe().get("obstacles", []), free.obstacle_shapes(), strict=True)):
+        geometry = mapping(_oriented(shapely.transform(shape, lambda c: np.round(c, DIGITS))))
+        props = {"kind": "obstacle", "index": i, "shape": spec["type"], "area": float(shape.area)}
+        if spec["type"] == "circle":
+            props.update(center=spec["center"], radius=spec["radius"])
+        out.append({"type": "Feature", "id": f"O{i + 1}", "geometry": geometry, "properties": props})
     return out

@@ -152,7 +152,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     )
     def regions(
         request: Request,
-        kind: Literal["workspace", "n-connected", "t-connected"] | None = Query(None),
+        kind: Literal["workspace", "n-connected", "t-connected", "obstacle"] | None = Query(None),
         bound: Literal["inner", "estimate", "outer"] = bound_q,
     ) -> Response:
         body = _service(request).geojson(kind, bound)

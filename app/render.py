@@ -1,7 +1,7 @@
 """Static pictures of the regions (matplotlib, headless): the paper's figures as a grid.
 
 Panel order: the workspace, each N-connected region, each T-connected region; each titled
-with its id, det A sign, working mode and area. Size: COLUMNS panels of PANEL_PX square per row.
+with its id, det A sign, working mode and area; the design's obstacles drawn hatched on each. Size: COLUMNS panels of PANEL_PX square per row.
 """
 
 from __future__ import annotations
@@ -56,6 +56,8 @@ def render_png(model: RegionModel) -> bytes:
     fig, axes = plt.subplots(rows, COLUMNS, figsize=(width / DPI, height / DPI), dpi=DPI, squeeze=False)
     lo, hi = model.box
     bases = model.mechanism.describe().get("bases", [])
+    free = getattr(model.mechanism, "free_constraints", None)
+    obstacles = free.obstacle_shapes() if free is not None else []
     for ax, panel in zip(axes.ravel(), panels + [None] * (rows * COLUMNS - len(panels)), strict=True):
         ax.set_axis_off()
         if panel is None:
@@ -63,6 +65,8 @@ def render_png(model: RegionModel) -> bytes:
         title, shape, sign, area = panel
         ax.add_patch(_patch(geom.workspace.outer, facecolor="#edf2f7", edgecolor="#a0aec0", linewidth=0.5))
         ax.add_patch(_patch(shape, facecolor=COLOURS[sign], edgecolor="black", linewidth=0.4, alpha=0.8))
+        for o in obstacles:
+            ax.add_patch(_patch(o, facecolor="#2d3748", edgecolor="black", linewidth=0.4, hatch="////", alpha=0.9))
         for b in bases:
             ax.plot(*b, marker="^", color="black", markersize=6)
         ax.set_xlim(lo[0], hi[0])

@@ -63,12 +63,14 @@ def free_grid(design: dict, box: tuple, step: float) -> dict:
 
 def free_sign(design: dict, p: np.ndarray, w: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """At points p (..., 2) in mode w: det A sign of the configuration if it exists within
-    joint limits and is free (else 0), and which obstacle it meets (-1 none)."""
+    joint limits and is free (else 0), and which obstacle it meets first (-1 none)."""
     bases = np.asarray(design["bases"], float)
     prox, dist = np.asarray(design["proximal"], float), np.asarray(design["distal"], float)
     limits = np.asarray(design["joint_limits"], float)
     r = float(design.get("link_radius", 0.0))
-    ok = np.ones(p.shape[:-1], bool)
+    shape = p.shape[:-1]
+    p = p.reshape(-1, 2)
+    ok = np.ones(len(p), bool)
     elbows = []
     for j in range(2):
         e, okj = _meet(bases[j], prox[j], p, dist[j], -w[j])
@@ -76,24 +78,30 @@ def free_sign(design: dict, p: np.ndarray, w: tuple[int, int]) -> tuple[np.ndarr
         theta = limits[j][0] + np.mod(theta - limits[j][0], 2 * np.pi)
         ok &= okj & (theta <= limits[j][1])
         elbows.append(e)
-    links = [(bases[0] + 0 * p, elbows[0]), (elbows[0], p), (bases[1] + 0 * p, elbows[1]), (elbows[1], p)]
-    hit = np.full(p.shape[:-1], -1)
-    for o, ob in enumerate(design.get("obstacles", [])):
-        if ob["type"] != "circle":
-            raise NotImplementedError("the reference handles circle obstacles")
-        for a, b in links:
-            meets = _seg_point_dist(a, b, np.asarray(ob["center"], float)) <= ob["radius"] + r
-            hit = np.where(ok & meets & (hit < 0), o, hit)
-            ok &= ~meets
-    if design.get("link_collisions"):
-        for i, k in ((0, 2), (0, 3), (1, 2)):  # different legs, no shared joint
-            ok &= ~_segments_meet(*links[i], *links[k], 2 * r)
+    hit = np.full(len(p), -1)
     u, v = p - elbows[0], p - elbows[1]
     if design.get("passive_limits") is not None:
         lo, hi = design["passive_limits"]
         ang = np.arctan2(_cross(u, v), (u * v).sum(-1))
         ok &= (ang >= lo) & (ang <= hi)
-    return np.where(ok, np.sign(_cross(u, v)), 0).astype(np.int8), hit
+    # the link tests only where a configuration is still free
+    for o, ob in enumerate(design.get("obstacles", [])):
+        if ob["type"] != "circle":
+            raise NotImplementedError("the reference handles circle obstacles")
+        i = np.flatnonzero(ok)
+        q, c, d = p[i], elbows[0][i], elbows[1][i]
+        for a, b in ((bases[0] + 0 * q, c), (c, q), (bases[1] + 0 * q, d), (d, q)):
+            meets = _seg_point_dist(a, b, np.asarray(ob["center"], float)) <= ob["radius"] + r
+            hit[i[meets & (hit[i] < 0)]] = o
+            ok[i[meets]] = False
+    if design.get("link_collisions"):
+        i = np.flatnonzero(ok)
+        q, c, d = p[i], elbows[0][i], elbows[1][i]
+        links = [(bases[0] + 0 * q, c), (c, q), (bases[1] + 0 * q, d), (d, q)]
+        for m, k in ((0, 2), (0, 3), (1, 2)):  # different legs, no shared joint
+            ok[i[_segments_meet(*links[m], *links[k], 2 * r)]] = False
+    sign = np.where(ok, np.sign(_cross(u, v)), 0).astype(np.int8)
+    return sign.reshape(shape), hit.reshape(shape)
 
 
 def free_aspects(grid: dict, min_area: float = 0.01) -> list[dict]:
@@ -131,3 +139,32 @@ def n_regions(grid: dict, aspects: list[dict], band: float = 3.0) -> list[set[in
             if (grown[i] & b["mask"] & near).any():
                 g.add_edge(i, k)
     return [set(c) for c in nx.connected_components(g)]
+
+
+def config_free(design: dict, point: np.ndarray, joints: np.ndarray) -> bool:
+    """One configuration (platform point, actuated joints) meets no obstacle, no other leg's
+    link, and its angle at P is within the passive limits."""
+    bases = np.asarray(design["bases"], float)
+    prox = np.asarray(design["proximal"], float)
+    p = np.asarray(point, float)
+    e = [bases[j] + prox[j] * np.array([np.cos(joints[j]), np.sin(joints[j])]) for j in range(2)]
+    return bool(free_links(design, p[None], e[0][None], e[1][None])[0])
+
+
+def free_links(design: dict, p: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Platform points p with elbows c, d (k, 2): free of obstacles, collisions, passive limits."""
+    bases = np.asarray(design["bases"], float)
+    r = float(design.get("link_radius", 0.0))
+    links = [(bases[0] + 0 * p, c), (c, p), (bases[1] + 0 * p, d), (d, p)]
+    ok = np.ones(len(p), bool)
+    for ob in design.get("obstacles", []):
+        for a, b in links:
+            ok &= _seg_point_dist(a, b, np.asarray(ob["center"], float)) > ob["radius"] + r
+    if design.get("link_collisions"):
+        for m, k in ((0, 2), (0, 3), (1, 2)):
+            ok &= ~_segments_meet(*links[m], *links[k], 2 * r)
+    if design.get("passive_limits") is not None:
+        u, v = p - c, p - d
+        ang = np.arctan2(_cross(u, v), (u * v).sum(-1))
+        ok &= (ang >= design["passive_limits"][0]) & (ang <= design["passive_limits"][1])
+    return ok

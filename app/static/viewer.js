@@ -2,7 +2,7 @@
 "use strict";
 
 const SVG = "http://www.w3.org/2000/svg";
-const COLOURS = { workspace: "#a0aec0", "n+": "#2b6cb0", "n-": "#c53030" };
+const COLOURS = { workspace: "#a0aec0", "n+": "#2b6cb0", "n-": "#c53030", obstacle: "#1a202c" };
 const T_COLOURS = ["#3182ce", "#38a169", "#805ad5", "#d53f8c", "#dd6b20", "#319795", "#b7791f", "#5a67d8", "#e53e3e"];
 const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null };
 
@@ -26,6 +26,7 @@ function colour(f, i) {
   const p = f.properties;
   if (p.kind === "workspace") return COLOURS.workspace;
   if (p.kind === "n-connected") return COLOURS["n" + p.det_a_sign];
+  if (p.kind === "obstacle") return COLOURS.obstacle;
   return T_COLOURS[i % T_COLOURS.length];
 }
 
@@ -34,6 +35,7 @@ function label(f) {
   const area = p.area.toFixed(3);
   if (p.kind === "workspace") return `W workspace, area ${area}`;
   if (p.kind === "n-connected") return `${f.id} N-region, det A ${p.det_a_sign}, area ${area}`;
+  if (p.kind === "obstacle") return `${f.id} obstacle ${p.index} (${p.shape}), area ${area}`;
   return `${f.id} mode ${p.working_mode}, det A ${p.det_a_sign} (${p.region}), area ${area}`;
 }
 
@@ -43,7 +45,7 @@ function drawRegions(features) {
     const visible = f.properties.kind !== "t-connected";
     const path = el("path", {
       d: geometryPath(f.geometry), class: "region" + (visible ? "" : " hidden"), fill: colour(f, i),
-      "fill-opacity": f.properties.kind === "workspace" ? 0.25 : 0.35, "data-id": f.id,
+      "fill-opacity": { workspace: 0.25, obstacle: 0.8 }[f.properties.kind] || 0.35, "data-id": f.id,
     }, state.layer);
     const li = document.createElement("li");
     const box = document.createElement("input");
@@ -124,10 +126,45 @@ function drawTask() {
     }
     el("polyline", { points: pts.map((p) => p.join(",")).join(" "), class: "task-line" }, state.overlay);
   }
+  if (m === "obstacle" && state.task.length === 2) {
+    const o = obstacleSpec();
+    el("circle", { cx: o.center[0], cy: o.center[1], r: o.radius, class: "new-obstacle" }, state.overlay);
+  }
   state.task.forEach((p) => el("circle", { cx: p[0], cy: p[1], r: 0.15, class: "task-point" }, state.overlay));
   const info = document.getElementById("task-info");
+  document.getElementById("export").disabled = !(m === "obstacle" && state.task.length === 2);
+  if (m === "obstacle") {
+    info.textContent = state.task.length === 2 ? REBUILD : "Click the obstacle's centre, then a point on its circle.";
+    return;
+  }
   const need = m === "points" ? "at least 1 point" : m === "polyline" ? "at least 2 vertices" : "3 clicks: centre, start, end";
   info.textContent = `${state.task.length} point(s) placed (${need}).`;
+}
+
+// --- a drawn circle obstacle: the design with it, to rebuild the model from (CLI step) -------
+const REBUILD = "Export the design, then rebuild and restart the service with it: " +
+  "python -m app build --design design.json; FEASIBILITY_MANIPULATOR=design.json python -m app serve";
+
+function obstacleSpec() {
+  const [c, p] = state.task;
+  return { type: "circle", center: c, radius: Math.round(Math.hypot(p[0] - c[0], p[1] - c[1]) * 1000) / 1000 };
+}
+
+function designWithObstacle() {
+  const d = JSON.parse(JSON.stringify(state.design));
+  d.obstacles = [...(d.obstacles || []), obstacleSpec()];
+  return d;
+}
+
+function exportDesign() {
+  const text = JSON.stringify(designWithObstacle(), null, 2) + "\n";
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(new Blob([text], { type: "application/json" }));
+  a.download = "design.json";
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  state.exported = text;
 }
 
 function request() {
@@ -165,8 +202,10 @@ function explainContinuous(a) {
   if (a.feasible) lines.push(`feasible in aspect ${a.aspect} (${a.region}, mode ${a.working_mode}, det A ${a.det_a_sign})`);
   else lines.push(`not feasible: ${a.diagnostics.reason}`);
   for (const m of a.modes) {
+    const why = m.reason + (m.leg ? ", leg " + m.leg : "") + (m.obstacle !== undefined && m.obstacle !== null
+      ? `, obstacle ${m.obstacle}, ${m.link}` : "") + (m.links ? `, ${m.links.join(" and ")}` : "");
     lines.push(m.feasible ? `mode ${m.working_mode}: tracks the whole curve`
-      : `mode ${m.working_mode}: fails at t = ${m.fails_at.toFixed(6)} (${m.reason}${m.leg ? ", leg " + m.leg : ""})`);
+      : `mode ${m.working_mode}: fails at t = ${m.fails_at.toFixed(6)} (${why})`);
   }
   if (!a.feasible && a.pieces.length) {
     lines.push("pieces: " + a.pieces.map((p) => `${p.aspect} [${p.t_start.toFixed(3)}, ${p.t_end.toFixed(3)}]`).join(", "));
@@ -206,6 +245,7 @@ function drawAnswer(url, a) {
 }
 
 async function check() {
+  if (mode() === "obstacle") return show(REBUILD, true);
   if (!state.task.length) return show("place some points first", false);
   if (mode() === "arc" && state.task.length !== 3) return show("an arc needs 3 clicks: centre, start, end", false);
   const [url, body] = request();
@@ -259,6 +299,7 @@ async function main() {
   state.overlay = el("g", {}, state.layer);
   state.svg.addEventListener("click", (evt) => {
     if (mode() === "arc" && state.task.length >= 3) state.task = [];
+    if (mode() === "obstacle" && state.task.length >= 2) state.task = [];
     state.task.push(toWorld(evt));
     drawTask();
   });
@@ -266,7 +307,8 @@ async function main() {
   document.getElementById("check").addEventListener("click", check);
   document.getElementById("play").addEventListener("click", play);
   document.getElementById("clear").addEventListener("click", clearTask);
-  window.viewer = { toScreen, state };
+  document.getElementById("export").addEventListener("click", exportDesign);
+  window.viewer = { toScreen, state, designWithObstacle };
   document.body.dataset.ready = "true";
 }
 

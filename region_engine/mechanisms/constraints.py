@@ -262,9 +262,9 @@ class Constraints:
     # ------------------------------------------------------------------ results
     def enclose(self, enc: CellEnclosure, boxes: LinkBoxes, rows: np.ndarray) -> CellEnclosure:
         """`enc` with `free` and `culprit` for the cells `rows` (enclosed by `boxes`); the
-        other cells are outside already and count as free (their label does not depend on it)."""
+        other cells are outside already and stay undecided (PARTIAL: not evaluated)."""
         k = len(enc.det_sign)
-        free = np.full(k, ALL, dtype=np.int8)
+        free = np.full(k, PARTIAL, dtype=np.int8)
         culprit = np.full(k, -1, dtype=np.int64)
         if len(rows):
             st = self.status(boxes)
