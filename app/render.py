@@ -1,7 +1,8 @@
 """Static pictures of the regions (matplotlib, headless): the paper's figures as a grid.
 
 Panel order: the workspace, each N-connected region, each T-connected region; each titled
-with its id, det A sign, working mode and area; the design's obstacles drawn hatched on each. Size: COLUMNS panels of PANEL_PX square per row.
+with its id, det A sign, working mode and area; the design's obstacles drawn hatched on each.
+Size: COLUMNS panels of PANEL_PX square per row.
 """
 
 from __future__ import annotations
