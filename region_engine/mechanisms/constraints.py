@@ -78,8 +78,8 @@ Obstacle = Circle | Polygon
 
 
 def _interval_mul(a_lo, a_hi, b_lo, b_hi):  # arrays
-    p = np.stack([a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi])
-    return p.min(axis=0), p.max(axis=0)
+    p, q, r, s = a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi
+    return np.minimum(np.minimum(p, q), np.minimum(r, s)), np.maximum(np.maximum(p, q), np.maximum(r, s))
 
 
 def _orientation(p_lo, p_hi, q_lo, q_hi, x_lo, x_hi):  # arrays (k, 2)
@@ -239,11 +239,11 @@ class Constraints:
         st = np.full((k, len(self.pairs)), ALL, dtype=np.int8)
         for i, (a, b) in enumerate(self.pairs):
             g = np.maximum(np.maximum(geo.b_lo[:, a] - geo.b_hi[:, b], geo.b_lo[:, b] - geo.b_hi[:, a]), 0.0)
-            rows = np.flatnonzero(np.hypot(g[:, 0], g[:, 1]) <= 2 * self.link_radius + GAP)
-            a0, a1, _, _, rho_a = geo.at(rows, np.full(len(rows), a))
-            b0, b1, _, _, rho_b = geo.at(rows, np.full(len(rows), b))
-            near = rows[_segment_segment(a0, a1, b0, b1) <= 2 * self.link_radius + rho_a + rho_b + GAP]
-            st[near, i] = PARTIAL
+            near = np.flatnonzero(np.hypot(g[:, 0], g[:, 1]) <= 2 * self.link_radius + GAP)
+            if self.link_radius > 0:  # capsules: the centre segments' distance
+                a0, a1, _, _, rho_a = geo.at(near, np.full(len(near), a))
+                b0, b1, _, _, rho_b = geo.at(near, np.full(len(near), b))
+                near = near[_segment_segment(a0, a1, b0, b1) <= 2 * self.link_radius + rho_a + rho_b + GAP]
             (p0, p1), (q0, q1) = ends[a], ends[b]
             box = [(geo.lo[near, e], geo.hi[near, e]) for e in (p0, p1, q0, q1)]
             o = [
@@ -256,7 +256,13 @@ class Constraints:
             def opposite(u, v):
                 return ((u[0] > 0) & (v[1] < 0)) | ((u[1] < 0) & (v[0] > 0))
 
-            st[near[opposite(o[0], o[1]) & opposite(o[2], o[3])], i] = NONE
+            def same(u, v):
+                return ((u[0] > 0) & (v[0] > 0)) | ((u[1] < 0) & (v[1] < 0))
+
+            crossing = opposite(o[0], o[1]) & opposite(o[2], o[3])
+            # segments (radius 0): apart for every configuration when one lies strictly on one side of the other
+            apart = (same(o[0], o[1]) | same(o[2], o[3])) if self.link_radius == 0 else np.zeros(len(near), bool)
+            st[near, i] = np.where(crossing, NONE, np.where(apart, ALL, PARTIAL))
         return st
 
     # ------------------------------------------------------------------ results
