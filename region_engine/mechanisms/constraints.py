@@ -108,6 +108,34 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
+def _polygon_distance(a0: np.ndarray, a1: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """Distance from segments a0a1 (k, 2) to a closed simple polygon (0 when they meet)."""
+    d = np.full(len(a0), np.inf)
+    inside = np.zeros(len(a0), dtype=bool)
+    for e0, e1 in zip(verts, np.roll(verts, -1, axis=0), strict=True):
+        d = np.minimum(d, _segment_segment(a0, a1, e0, e1))
+        # even-odd rule for a0: does the edge cross the horizontal ray to its right?
+        up = (e0[1] > a0[:, 1]) != (e1[1] > a0[:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = e0[0] + (a0[:, 1] - e0[1]) * (e1[0] - e0[0]) / (e1[1] - e0[1])
+        inside ^= up & (a0[:, 0] < x)
+    return np.where(inside, 0.0, d)
+
+
+def _box_in_triangles(c: np.ndarray, h: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Boxes (centre c, half sizes h; (k, 2)) lying strictly inside one of the triangles."""
+    out = np.zeros(len(c), dtype=bool)
+    signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float)
+    corners = c[:, None, :] + signs[None] * h[:, None, :]  # (k, 4, 2)
+    for tri in tris:
+        ok = np.ones(len(c), dtype=bool)
+        for p, q in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            side = _cross(q - p, corners - p)
+            ok &= (side > GAP * (1.0 + np.abs(q - p).sum())).all(axis=1)
+        out |= ok
+    return out
+
+
 def _segment_segment(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
     """Distance between segments a0a1 and b0b1 (0 when they cross)."""
     d = np.minimum.reduce(
@@ -162,15 +190,18 @@ class Constraints:
                 for b in range(a + 1, n)
                 if layout.legs[a] != layout.legs[b] and not set(layout.ends[a]) & set(layout.ends[b])
             )
-        self._shapes = [o.shape() if isinstance(o, Polygon) else None for o in self.obstacles]
-        # polygons grown by the link radius, from inside (buffer vertices lie on the true offset)
-        self._grown = [
-            None if s is None else (s if self.link_radius == 0 else s.buffer(self.link_radius * (1 - 1e-9)))
-            for s in self._shapes
-        ]
-        for s in [*self._shapes, *self._grown]:
-            if s is not None:
-                shapely.prepare(s)
+        # polygons: vertices, and triangles (counter-clockwise) of the polygon grown by the link
+        # radius from inside (buffer vertices lie on the true offset, its edges inside it)
+        self._polygons: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for o, obst in enumerate(self.obstacles):
+            if isinstance(obst, Polygon):
+                shape = obst.shape()
+                grown = shape if self.link_radius == 0 else shape.buffer(self.link_radius * (1 - 1e-9))
+                tris = np.asarray(
+                    [np.asarray(shapely.geometry.polygon.orient(t, 1.0).exterior.coords)[:3]
+                     for t in shapely.constrained_delaunay_triangles(grown).geoms]
+                )  # fmt: skip
+                self._polygons[o] = (np.asarray(obst.points, float), tris)
         n_passive = 0 if self.passive_limits is None else len(self.passive_limits)
         self.count = len(self.obstacles) * n + len(self.pairs) + n_passive
 
@@ -219,18 +250,16 @@ class Constraints:
         return np.concatenate(cols, axis=1) if cols else np.zeros((k, 0), dtype=np.int8)
 
     def _polygon_status(self, o: int, geo: _Links, st: np.ndarray) -> None:
-        shape, grown = self._shapes[o], self._grown[o]
-        p_lo, p_hi = np.asarray(shape.bounds[:2]), np.asarray(shape.bounds[2:])
+        verts, tris = self._polygons[o]
+        p_lo, p_hi = verts.min(axis=0), verts.max(axis=0)
         g = np.maximum(np.maximum(geo.b_lo - p_hi, p_lo - geo.b_hi), 0.0)
         rows, links = np.nonzero(np.hypot(g[..., 0], g[..., 1]) <= self.link_radius + GAP)
         a0, a1, g0, g1, rho = geo.at(rows, links)
-        d = shapely.distance(shapely.linestrings(np.stack([a0, a1], axis=1)), shape) if len(rows) else rho
-        near = d <= self.link_radius + rho + GAP
+        near = _polygon_distance(a0, a1, verts) <= self.link_radius + rho + GAP
         rows, links, a0, a1, g0, g1 = rows[near], links[near], a0[near], a1[near], g0[near], g1[near]
         hit = np.zeros(len(rows), dtype=bool)
         for t in T_SAMPLES if len(rows) else ():
-            c, h = a0 + t * (a1 - a0), g0 + t * (g1 - g0)
-            hit |= shapely.covers(grown, shapely.box(*(c - h).T, *(c + h).T))
+            hit |= _box_in_triangles(a0 + t * (a1 - a0), g0 + t * (g1 - g0), tris)
         st[rows, links] = np.where(hit, NONE, PARTIAL)
 
     def _pair_status(self, geo: _Links) -> np.ndarray:
