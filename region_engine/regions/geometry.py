@@ -123,7 +123,7 @@ class _Grid:
         return union_of_cells(boxes, self.origin, self.step)
 
 
-OWNER_STEPS = 8  # boundary cells this many cells from an aspect's inside cells count in its estimate
+OWNER_STEPS = 64  # boundary cells this many cells from an aspect's inside cells count in its estimate
 
 
 def compute_geometry(model: RegionModel) -> RegionGeometry:
