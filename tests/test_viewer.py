@@ -145,3 +145,48 @@ def test_regions_png_is_served(base, paper_model):
     width, height = int.from_bytes(r.content[16:20], "big"), int.from_bytes(r.content[20:24], "big")
     assert (width, height) == size(paper_model) == (1600, 1200)
     assert Path(ROOT / "docs" / "regions.png").exists()
+
+
+def test_obstacles_drawn_and_a_drawn_circle_exported(browser, tmp_path_factory):
+    """Free-aspects (issue 12): the design's obstacle is drawn; a circle drawn in the page is
+    exported as the design with it added (the CLI step rebuilds from that file)."""
+    import json
+
+    from region_engine.mechanisms.five_bar import PAPER_DESIGN
+
+    tmp = tmp_path_factory.mktemp("free")
+    design = {**PAPER_DESIGN, "obstacles": [{"type": "circle", "center": [2.3, 9.5], "radius": 0.4}]}
+    (tmp / "d.json").write_text(json.dumps(design))
+    port = free_port()
+    env = {"FEASIBILITY_CACHE_DIR": str(tmp / "cache"), "FEASIBILITY_MANIPULATOR": str(tmp / "d.json"),
+           "FEASIBILITY_RESOLUTION": "8"}  # fmt: skip
+    proc = start(env, port)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_ready(proc, url)
+        page, errors = open_page(browser, url)
+        assert page.locator("path.region[data-id=O1]").count() == 1
+        assert "hidden" not in page.locator("path.region[data-id=O1]").get_attribute("class")
+        page.check("input[name=mode][value=polyline]")
+        for x, y in [(3.0, 7.5), (3.0, 10.5)]:  # clips the obstacle in mode +-
+            click_at(page, x, y)
+        assert "obstacle 0, leg 2 distal" in check(page)
+        page.check("input[name=mode][value=obstacle]")
+        assert page.locator("#export").is_disabled()
+        click_at(page, 10.0, 8.0)
+        click_at(page, 10.5, 8.0)
+        assert page.locator("circle.new-obstacle").count() == 1 and not page.locator("#export").is_disabled()
+        with page.expect_download() as dl:
+            page.click("#export")
+        exported = json.loads(Path(dl.value.path()).read_text())
+        assert exported["obstacles"][0] == design["obstacles"][0]
+        new = exported["obstacles"][1]
+        assert new["type"] == "circle" and np.allclose(new["center"], [10, 8], atol=0.05)  # a pixel
+        assert abs(new["radius"] - 0.5) < 0.05
+        assert "python -m app build --design" in page.inner_text("#task-info")
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "viewer-obstacle.png"))
+        assert errors == []
+        page.close()
+    finally:
+        assert stop(proc)
