@@ -321,3 +321,21 @@ def test_cli_builds_a_design_file(tmp_path: Path):
         cwd=root,
     )
     assert run.returncode != 0 and "obstacles" in run.stderr
+
+
+def test_a_short_collision_between_samples_is_not_stepped_over():
+    """A 0.005 obstacle on leg 2's proximal link at t = 0.5: two contacts, each under 0.01 in t,
+    far from the two samples (t = 0, 1); the certified bisection still finds the first."""
+    bases, prox, dist = (np.asarray(PAPER_DESIGN[k], float) for k in ("bases", "proximal", "distal"))
+    e2 = _meet(bases[1], prox[1], np.array([3.5, 9.0]), dist[1], 1)[0]  # mode +-, at t = 0.5
+    centre = np.round(0.5 * (bases[1] + e2), 3).tolist()
+    design = {**PAPER_DESIGN, "obstacles": [{"type": "circle", "center": centre, "radius": 0.005}]}
+    t = np.linspace(0, 1, 100_001)
+    sign, _ = free_sign(design, np.stack([np.full_like(t, 3.5), 7.5 + 3 * t], -1), (1, -1))
+    edges = t[np.flatnonzero(np.diff((sign == 0).astype(int))) + 1]
+    assert len(edges) == 4 and edges[1] - edges[0] < 0.01 and edges[3] - edges[2] < 0.01
+    model = build_model(design_from_dict(design), DEPTH)
+    r = continuous(model, make_curve({"type": "segment", "start": [3.5, 7.5], "end": [3.5, 10.5]}), samples=2)
+    mode = next(m for m in r["modes"] if m["working_mode"] == "+-")
+    assert not mode["feasible"] and mode["reason"] == "obstacle" and mode["obstacle"] == 0
+    assert abs(mode["fails_at"] - edges[0]) < 2e-5  # the reference's grid step in t
