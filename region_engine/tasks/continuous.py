@@ -321,6 +321,7 @@ def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: F
         "fails_at": None,
         "reason": None,
         "leg": None,
+        **dict.fromkeys(("obstacle", "link", "links", "passive")),  # set for the free-configuration reasons
     }
     if ok:
         return report
