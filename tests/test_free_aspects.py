@@ -339,3 +339,29 @@ def test_a_short_collision_between_samples_is_not_stepped_over():
     mode = next(m for m in r["modes"] if m["working_mode"] == "+-")
     assert not mode["feasible"] and mode["reason"] == "obstacle" and mode["obstacle"] == 0
     assert abs(mode["fails_at"] - edges[0]) < 2e-5  # the reference's grid step in t
+
+
+def test_link_boxes_enclose_every_configuration_of_the_cell():
+    """The interface method: joint points and the angle at P of sampled configurations lie in
+    the boxes (elbows by the tests' own circle intersection)."""
+    mech = design_from_dict({**PAPER_DESIGN, **CIRCLE})
+    bases, prox, dist = (np.asarray(PAPER_DESIGN[k], float) for k in ("bases", "proximal", "distal"))
+    rng = np.random.default_rng(2)
+    lo_b, hi_b = mech.workspace_box()
+    for size in (1.0, 0.05, 0.002):
+        lo = lo_b + rng.random((2000, 2)) * (hi_b - lo_b)
+        hi = lo + size
+        pts = lo[:, None] + rng.random((2000, 20, 2)) * size
+        for w in MODES:
+            b = mech.link_boxes(lo, hi, w)
+            e = [_meet(bases[j], prox[j], pts, dist[j], -w[j]) for j in range(2)]
+            have = e[0][1] & e[1][1]
+            for idx, pt in ((1, e[0][0]), (3, e[1][0]), (4, pts)):
+                inside = (pt >= b.lo[:, None, idx] - 1e-9) & (pt <= b.hi[:, None, idx] + 1e-9)
+                assert inside.all(axis=-1)[have].all(), (w, size, idx)
+            u, v = pts - e[0][0], pts - e[1][0]
+            ang = np.arctan2(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0], (u * v).sum(-1))
+            k = np.round((ang - b.passive_lo) / (2 * np.pi) - 0.5)  # the representative in the interval
+            ang = ang - 2 * np.pi * k
+            ok = (ang >= b.passive_lo - 1e-9) & (ang <= b.passive_hi + 1e-9)
+            assert ok[have].all(), (w, size)
