@@ -126,8 +126,12 @@ class ModeReport(BaseModel):
     working_mode: str
     feasible: bool
     fails_at: float | None
-    reason: Literal["unreachable", "serial-singularity", "parallel-singularity", "joint-limit"] | None
+    reason: Literal["unreachable", "serial-singularity", "parallel-singularity", "joint-limit", "undefined"] | None
     leg: int | None
+    proven: bool | None = Field(
+        description="true: a violating point of the curve was found (the failure is certain); false: only not "
+        "proven feasible within the budget and resolution; null when the mode is feasible"
+    )
 
 
 class Piece(BaseModel):
@@ -148,6 +152,11 @@ class Reconfiguration(BaseModel):
 class ContinuousDiagnostics(BaseModel):
     uncovered_at: float | None
     reason: str | None = None
+    proven: bool | None = Field(
+        default=None,
+        description="true: infeasibility is proven (every working mode has a proven failure, or the curve is "
+        "undefined somewhere); false: not proven feasible; null when feasible",
+    )
 
 
 class ContinuousResponse(BaseModel):

@@ -1,11 +1,14 @@
 """Continuous tasks (paper, section 4): is a curve tracked inside one aspect?
 
 Per working mode, [0, 1] is cut at the curve's breaks and bisected: a t-interval whose
-curve box the cell enclosure proves inside(+) or inside(-) is tracked; one it proves
-outside fails; an undecided one is halved until 1e-9 wide, then judged by exact
-evaluation. Nothing is stepped over: every part of the curve is covered by a proof or
-by a failure located to 1e-9 in t. When no aspect tracks the whole curve, the fewest
-pieces (greedy interval cover) and the stops between them are reported.
+curve box the cell enclosure proves inside(+) or inside(-) is tracked (never one where
+the curve may be undefined, nor an ill-formed box); one it proves outside fails; an
+undecided one is halved until 1e-9 wide, then judged by exact evaluation. Nothing is
+stepped over: every part of the curve is covered by a proof or by a failure located to
+1e-9 in t. A failure is `proven` when a violating point was found (exact IK, limits or
+a det A sign change at points of the curve, or an enclosure proving the curve undefined);
+otherwise it only says "not proven feasible here". When no aspect tracks the whole curve,
+the fewest pieces (greedy interval cover) and the stops between them are reported.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import NONE, PARTIAL, mode_name, sign_name
-from ..paving.labels import INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cells
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cells
 from ..regions.model import RegionModel
 from .curves import Curve
 from .locate import locate, match_start
@@ -30,11 +33,13 @@ MAX_LIVE = 20_000  # undecided intervals per round (all modes) before giving up 
 MAX_ROUNDS = 80
 BUDGET = 10.0  # seconds of bisection per curve
 UNREACHABLE, SERIAL, PARALLEL, LIMIT = "unreachable", "serial-singularity", "parallel-singularity", "joint-limit"
+UNDEFINED = "undefined"  # the curve itself has no value there
 
 
 @dataclass(frozen=True)
 class Tracked:
-    """A maximal t-interval tracked by one working mode, in one aspect (-1 if unresolved)."""
+    """A maximal t-interval tracked by one working mode with det A of one proven sign, in one
+    aspect of that mode and sign (-1 if unresolved)."""
 
     mode: int
     t0: float
@@ -53,34 +58,44 @@ class Failures:
     reason: np.ndarray
     leg: np.ndarray
     exact: np.ndarray  # the reason comes from exact evaluation, not from an enclosure
+    proven: np.ndarray  # a violating point was found: this mode surely fails there
 
     @staticmethod
     def join(parts: list[tuple[np.ndarray, ...]]) -> Failures:
         if not parts:
             empty = np.zeros(0)
-            return Failures(empty.astype(int), empty, empty, empty.astype(int), empty.astype(int), empty.astype(bool))
+            flag = empty.astype(bool)
+            return Failures(empty.astype(int), empty, empty, empty.astype(int), empty.astype(int), flag, flag)
         cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
         return Failures(*cols)
 
 
-REASONS = (UNREACHABLE, SERIAL, PARALLEL, LIMIT)
-_U, _S, _P, _L = range(4)
+REASONS = (UNREACHABLE, SERIAL, PARALLEL, LIMIT, UNDEFINED)
+_U, _S, _P, _L, _D = range(5)
 
 
 def _first_leg(mask: np.ndarray) -> np.ndarray:
     return np.where(mask.any(axis=1), np.argmax(mask, axis=1), -1)
 
 
-def _exact_reasons(model: RegionModel, curve: Curve, s: int, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Why mode s fails somewhere among the times ts (k, q): reason code or -1, and leg."""
+def _exact_reasons(
+    model: RegionModel, curve: Curve, s: int, ts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Why mode s fails somewhere among the times ts (k, q): reason code or -1, leg, proven.
+
+    The reason comes from exact evaluation at the points. It is proven when the enclosure
+    of the curve's point at one of the times proves the failure: the curve undefined there,
+    no configuration of this mode there (outside), or det A of opposite strict signs at two
+    of the times (then it vanishes between them, or the mode fails otherwise on the way)."""
     mech = model.mechanism
     k, q = ts.shape
     pts = curve.at(ts.ravel())
-    ik = mech.inverse_kinematics(pts, model.modes[s])
-    out = (mech.reach_margin(pts) < 0).reshape(k, q, -1).any(axis=1)
+    with np.errstate(invalid="ignore"):
+        ik = mech.inverse_kinematics(pts, model.modes[s])
+        out = (mech.reach_margin(pts) < 0).reshape(k, q, -1).any(axis=1)
+        det_a = mech.det_a(pts, np.nan_to_num(ik.joints))
     serial = (~ik.reach).reshape(k, q, -1).any(axis=1)
     limit = (~ik.in_limits).reshape(k, q, -1).any(axis=1)
-    det_a = mech.det_a(pts, np.nan_to_num(ik.joints))
     det = np.where(np.abs(det_a) > mech.det_tolerance, np.sign(det_a), 0).reshape(k, q)
     parallel = (det == 0).any(axis=1) | (det.min(axis=1) != det.max(axis=1))
     reason = np.full(k, -1)
@@ -91,7 +106,21 @@ def _exact_reasons(model: RegionModel, curve: Curve, s: int, ts: np.ndarray) -> 
         leg = np.where(hit, _first_leg(mask), leg)
     free = reason < 0
     reason = np.where(free & parallel, _P, reason)
-    return reason, leg
+    # proofs, from enclosures of the (real) curve points at these times
+    box = curve.enclose(ts.ravel(), ts.ravel())
+    ok = np.all(box.lo <= box.hi, axis=1) & np.isfinite(box.lo).all(axis=1) & np.isfinite(box.hi).all(axis=1)
+    enc = mech.enclose(np.where(ok[:, None], box.lo, 0.0), np.where(ok[:, None], box.hi, 0.0), model.modes[s])
+    lab = np.where(ok & ~box.maybe_undefined, label_cells(enc), BOUNDARY).reshape(k, q)
+    undefined = box.undefined.reshape(k, q).any(axis=1)
+    proven = undefined | (lab == OUTSIDE).any(axis=1)
+    proven |= (lab == INSIDE_POS).any(axis=1) & (lab == INSIDE_NEG).any(axis=1)
+    unexplained = proven & (reason < 0)  # the enclosure proves what rounding hid from the points
+    e_reason, e_leg = _enclosure_reasons(
+        enc.reach.reshape(k, q, -1).min(axis=1), enc.limits.reshape(k, q, -1).min(axis=1)
+    )
+    reason, leg = np.where(unexplained, e_reason, reason), np.where(unexplained, e_leg, leg)
+    reason, leg = np.where(undefined, _D, reason), np.where(undefined, -1, leg)
+    return reason, leg, proven
 
 
 def _enclosure_reasons(reach: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,29 +149,42 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
     for _ in range(MAX_ROUNDS):
         if len(mode) == 0 or time.monotonic() > deadline:
             break
-        lo, hi = curve.box(t0, t1)
+        boxes = curve.enclose(t0, t1)
+        # a box proves nothing where the curve may be undefined, nor when it is ill-formed
+        formed = np.all(boxes.lo <= boxes.hi, axis=1)  # False for NaN too
+        lo, hi = np.where(formed[:, None], boxes.lo, 0.0), np.where(formed[:, None], boxes.hi, 0.0)
+        no_proof = boxes.maybe_undefined | ~formed
         split = np.zeros(len(mode), dtype=bool)
         for s in np.unique(mode):
             g = np.flatnonzero(mode == s)
             enc = mech.enclose(lo[g], hi[g], model.modes[s])
             lab = label_cells(enc)
+            lab[no_proof[g] & (lab != OUTSIDE)] = BOUNDARY
+            lab[~formed[g] | boxes.undefined[g]] = BOUNDARY
             proven = (lab == INSIDE_POS) | (lab == INSIDE_NEG)
             i = g[proven]
             good.append((mode[i], t0[i], t1[i], np.where(lab[proven] == INSIDE_POS, 1, -1)))
             out = lab == OUTSIDE
             reason, leg = _enclosure_reasons(enc.reach[out], enc.limits[out])
             i = g[out]
-            bad.append((mode[i], t0[i], t1[i], reason, leg, np.zeros(len(i), dtype=bool)))
-            undecided = lab == 3
+            flags = np.zeros(len(i), dtype=bool)
+            bad.append((mode[i], t0[i], t1[i], reason, leg, flags, ~flags))  # no configuration in the box
+            nowhere = boxes.undefined[g]  # undefined at every t of the interval: a proof
+            i = g[nowhere]
+            flags = np.zeros(len(i), dtype=bool)
+            bad.append((mode[i], t0[i], t1[i], np.full(len(i), _D), np.full(len(i), -1), flags, ~flags))
+            undecided = (lab == BOUNDARY) & ~nowhere
             tiny = undecided & ((t1[g] - t0[g]) <= T_TOL)
             if tiny.any():
                 i = g[tiny]
                 ts = np.stack([t0[i], 0.5 * (t0[i] + t1[i]), t1[i]], axis=1)
-                reason, leg = _exact_reasons(model, curve, int(s), ts)
+                reason, leg, sure = _exact_reasons(model, curve, int(s), ts)
                 e_reason, e_leg = _enclosure_reasons(enc.reach[tiny], enc.limits[tiny])
+                e_reason = np.where(boxes.maybe_undefined[i], _D, e_reason)
+                e_leg = np.where(boxes.maybe_undefined[i], -1, e_leg)
                 exact = reason >= 0
                 reason, leg = np.where(exact, reason, e_reason), np.where(exact, leg, e_leg)
-                bad.append((mode[i], t0[i], t1[i], reason, leg, exact))
+                bad.append((mode[i], t0[i], t1[i], reason, leg, exact, sure))
             split[g[undecided & ~tiny]] = True
         mode, t0, t1 = mode[split], t0[split], t1[split]
         if len(mode) > MAX_LIVE:  # a curve that runs along a singular set: stop proving, fail
@@ -160,15 +202,17 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
 def _give_up(
     model: RegionModel, curve: Curve, mode: np.ndarray, t0: np.ndarray, t1: np.ndarray
 ) -> tuple[np.ndarray, ...]:
+    """Failures for intervals left unproven: a reason and a proof where 5 points show one."""
     reason = np.full(len(mode), _P)
     leg = np.full(len(mode), -1)
     exact = np.zeros(len(mode), dtype=bool)
+    proven = np.zeros(len(mode), dtype=bool)
     for s in np.unique(mode):
         g = np.flatnonzero(mode == s)
-        r, lg = _exact_reasons(model, curve, int(s), np.linspace(t0[g], t1[g], 5, axis=1))
+        r, lg, sure = _exact_reasons(model, curve, int(s), np.linspace(t0[g], t1[g], 5, axis=1))
         reason[g] = np.where(r >= 0, r, _P)
-        leg[g], exact[g] = lg, r >= 0
-    return mode, t0, t1, reason, leg, exact
+        leg[g], exact[g], proven[g] = lg, r >= 0, sure
+    return mode, t0, t1, reason, leg, exact, proven
 
 
 def _merge(model: RegionModel, curve: Curve, good: list[tuple[np.ndarray, ...]]) -> list[Tracked]:
@@ -190,6 +234,12 @@ def _merge(model: RegionModel, curve: Curve, good: list[tuple[np.ndarray, ...]])
     probe = 0.5 * (t0[widest] + t1[widest])
     loc = locate(model, curve.at(probe))
     aspect = loc.aspect[np.arange(len(first)), mode[first]]
+    # the run is proven in mode m with det A of one sign: only an aspect of that mode and sign
+    # can be the one it tracks (a probe that rounding put elsewhere proves nothing)
+    aspect = [
+        int(a) if a >= 0 and model.aspects[a].mode == model.modes[m] and model.aspects[a].sign == sg else -1
+        for a, m, sg in zip(aspect, mode[first], sign[first], strict=True)
+    ]
     return [
         Tracked(int(mode[f]), float(t0[f]), float(t1[e]), int(sign[f]), int(a))
         for f, e, a in zip(first, last, aspect, strict=True)
@@ -268,21 +318,28 @@ def continuous(
         "modes": modes,
         "pieces": [{"t_start": p.t0, "t_end": p.t1, "aspect": model.aspects[p.aspect].id} for p in pieces],
         "reconfigurations": reconf,
-        "diagnostics": {"uncovered_at": uncovered, "reason": None},
+        "diagnostics": {"uncovered_at": uncovered, "reason": None, "proven": None},
     }
     if chosen is not None:
         a = model.aspects[chosen.aspect]
         result.update(aspect=a.id, region=a.region, working_mode=mode_name(a.mode), det_a_sign=sign_name(a.sign))
+        return result
+    undefined = [m for m in modes if m["reason"] == UNDEFINED and m["proven"]]
+    if undefined:
+        reason = f"the curve is undefined at t = {undefined[0]['fails_at']:.9f}"
+    elif uncovered is None:
+        reason = "no single aspect tracks the whole curve"
     else:
-        result["diagnostics"]["reason"] = (
-            "no single aspect tracks the whole curve"
-            if uncovered is None
-            else f"no configuration tracks the curve near t = {uncovered:.9f}"
-        )
+        reason = f"no configuration tracks the curve near t = {uncovered:.9f}"
+    # infeasibility is proven when every working mode (so every aspect) is proven to fail
+    proven = bool(undefined) or all(m["proven"] is True for m in modes)
+    result["diagnostics"].update(reason=reason, proven=proven)
     return result
 
 
 def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: Failures) -> dict[str, Any]:
+    """First failure of mode s along the curve (where its proof of feasibility stops); `proven`
+    when a violating point was found anywhere on the curve in this mode (it surely fails)."""
     mine = sorted((t for t in tracked if t.mode == s), key=lambda t: t.t0)
     ok = bool(mine) and mine[0].t0 == 0.0 and mine[0].t1 == 1.0
     report: dict[str, Any] = {
@@ -291,25 +348,31 @@ def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: F
         "fails_at": None,
         "reason": None,
         "leg": None,
+        "proven": None,
     }
     if ok:
         return report
     at = mine[0].t1 if mine and mine[0].t0 == 0.0 else 0.0
     sel = np.flatnonzero(failures.mode == s)
-    if len(sel) == 0:
-        report.update(fails_at=at, reason=PARALLEL)
+    if len(sel) == 0:  # tracked in pieces whose sign or aspect changes: nothing found to prove it
+        report.update(fails_at=at, reason=PARALLEL, proven=False)
         return report
     f0, f1 = failures.t0[sel], failures.t1[sel]
     gap = np.where(f0 > at, f0 - at, np.where(f1 < at, at - f1, 0.0))
     near = gap <= 1e-7
     pool = sel[near] if near.any() else sel
     pgap = gap[near] if near.any() else gap
-    # the failure at `at`; an exactly evaluated one just after it says more than an enclosure
-    pick = pool[np.lexsort((failures.t0[pool], pgap, ~failures.exact[pool]))[0]]
-    if failures.exact[pick]:
+    # the failure at `at`; a proven one, then an exactly evaluated one, just after it says more
+    pick = pool[np.lexsort((failures.t0[pool], pgap, ~failures.exact[pool], ~failures.proven[pool]))[0]]
+    if failures.exact[pick] or failures.proven[pick]:
         at = max(at, float(failures.t0[pick]))  # proven up to `at`; it fails exactly here
     leg = int(failures.leg[pick])
-    report.update(fails_at=at, reason=REASONS[int(failures.reason[pick])], leg=None if leg < 0 else leg + 1)
+    report.update(
+        fails_at=at,
+        reason=REASONS[int(failures.reason[pick])],
+        leg=None if leg < 0 else leg + 1,
+        proven=bool(failures.proven[sel].any()),  # a violating point anywhere: the mode surely fails
+    )
     return report
 
 

@@ -2,7 +2,9 @@
 
 `box(t0, t1)` must hold every point of the curve for t in [t0, t1] provided the
 interval lies inside one piece between consecutive `breaks`; the continuous check only
-ever asks for such intervals. Constructors validate and raise QueryError(field, ...).
+ever asks for such intervals. `enclose` adds where the curve may be undefined (and
+where it surely is): only parametric curves can be. Constructors validate and raise
+QueryError(field, ...).
 """
 
 from __future__ import annotations
@@ -10,12 +12,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..errors import QueryError
 from . import expression
+from . import rounded as R
 
 MAX_VERTICES = 10_000
 MAX_DEGREE = 30
@@ -58,6 +61,16 @@ def _number(value: Any, field: str) -> float:
     return v
 
 
+class CurveBoxes(NamedTuple):
+    """Boxes (k, dim) holding the curve's defined points over each t-interval; where it may
+    be undefined somewhere in the interval, and where it is undefined everywhere in it."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    maybe_undefined: np.ndarray
+    undefined: np.ndarray
+
+
 class Curve:
     breaks: np.ndarray
 
@@ -66,6 +79,11 @@ class Curve:
 
     def box(self, t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
+
+    def enclose(self, t0: np.ndarray, t1: np.ndarray) -> CurveBoxes:
+        lo, hi = self.box(t0, t1)
+        none = np.zeros(len(lo), dtype=bool)
+        return CurveBoxes(lo, hi, none, none)
 
 
 def _chord_box(curve: Curve, t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,8 +167,8 @@ class Arc(Curve):
     def box(self, t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, b = self._angle(t0), self._angle(t1)
         lo_a, hi_a = np.minimum(a, b), np.maximum(a, b)
-        cx = expression._periodic(lo_a, hi_a, 0.0)
-        sy = expression._periodic(lo_a, hi_a, np.pi / 2)
+        cx = R.i_cos((lo_a, hi_a))
+        sy = R.i_sin((lo_a, hi_a))
         lo = self.center + self.radius * np.stack([cx[0], sy[0]], axis=-1)
         hi = self.center + self.radius * np.stack([cx[1], sy[1]], axis=-1)
         pad = 1e-12 * (1 + np.abs(self.center).max() + self.radius)
@@ -210,13 +228,14 @@ class Parametric(Curve):
         t = np.linspace(0, 1, 1025)
         for name, node in (("curve.x", curve.x), ("curve.y", curve.y)):
             v = expression.value(node, t)
-            bad = ~np.isfinite(v)
+            bad = ~np.isfinite(v) | expression.bounds(node, t, t).undefined
             if bad.any():
                 raise QueryError(name, f"not a finite number at t = {t[np.argmax(bad)]:.6g}")
             if np.abs(v).max() > MAX_COORDINATE:
                 raise QueryError(name, f"values beyond +-{MAX_COORDINATE:g}: not a workspace coordinate")
-        p = curve.at(t)
-        if np.all(p == p[0]):
+        # degenerate only if the enclosure over all of [0, 1] is one point: samples miss narrow spikes
+        whole = [expression.bounds(node, np.zeros(1), np.ones(1)) for node in (curve.x, curve.y)]
+        if all(b.lo[0] == b.hi[0] and not b.maybe_undefined[0] for b in whole):
             raise QueryError("curve", "zero-length curve: x(t) and y(t) are constant")
         return curve
 
@@ -225,9 +244,18 @@ class Parametric(Curve):
         return np.stack([expression.value(self.x, t), expression.value(self.y, t)], axis=-1)
 
     def box(self, t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        xl, xh = expression.bounds(self.x, t0, t1)
-        yl, yh = expression.bounds(self.y, t0, t1)
-        return np.stack([xl, yl], axis=-1), np.stack([xh, yh], axis=-1)
+        b = self.enclose(t0, t1)
+        return b.lo, b.hi
+
+    def enclose(self, t0: np.ndarray, t1: np.ndarray) -> CurveBoxes:
+        bx = expression.bounds(self.x, t0, t1)
+        by = expression.bounds(self.y, t0, t1)
+        return CurveBoxes(
+            np.stack([bx.lo, by.lo], axis=-1),
+            np.stack([bx.hi, by.hi], axis=-1),
+            bx.maybe_undefined | by.maybe_undefined,
+            bx.undefined | by.undefined,
+        )
 
 
 CURVE_TYPES = ("segment", "polyline", "arc", "bezier", "parametric")

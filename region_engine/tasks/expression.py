@@ -2,19 +2,28 @@
 
 Grammar: numbers, t, pi, + - * / ^ (right-associative), unary minus, parentheses and
 the functions sin cos tan asin acos atan sqrt exp log abs. The tree is evaluated
-vectorised at many t (`value`) and over t-intervals with interval arithmetic
-(`bounds`), which is what lets the continuous check bound a whole stretch of curve.
+vectorised at many t (`value`) and over t-intervals with outward-rounded interval
+arithmetic (`bounds`), which is what lets the continuous check prove a whole stretch.
+
+Meaning: the expression over the reals, its constants being the doubles they parse to
+(`pi` is the double nearest pi). It is undefined where a square root, log, asin or
+acos leaves its domain, a divisor is 0, tan meets a pole, or x^y has x < 0 with y not
+an integer (or x = 0 with y < 0); an exponent without t whose value is an integer
+(2, -1, -(3), 6/2) makes x^y a plain integer power. 0 * (undefined) is undefined.
+`bounds` says where the expression may be undefined and where it surely is.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import QueryError
+from . import rounded as R
 
 MAX_LENGTH = 1000
 MAX_NODES = 400
@@ -28,6 +37,10 @@ class Node:
     op: str  # "num", "t", "neg", "+", "-", "*", "/", "^", or a function name
     args: tuple[Node, ...] = ()
     value: float = 0.0
+    has_t: bool = field(init=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "has_t", self.op == "t" or any(a.has_t for a in self.args))
 
 
 class _Parser:
@@ -179,112 +192,131 @@ def _value(n: Node, t: np.ndarray) -> np.ndarray:
     return np.power(a, b)
 
 
-Interval = tuple[np.ndarray, np.ndarray]
-_ALL = (-np.inf, np.inf)
+class Bounds(NamedTuple):
+    """Enclosure over each t-interval: every defined value lies in [lo, hi]; `maybe_undefined`
+    where the expression may be undefined somewhere in the interval, `undefined` where it is
+    undefined at every t of it (a proof)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    maybe_undefined: np.ndarray
+    undefined: np.ndarray
 
 
-def bounds(node: Node, t_lo: np.ndarray, t_hi: np.ndarray) -> Interval:
-    """Enclosure of the expression over each [t_lo, t_hi]; (-inf, inf) where unbounded
-    or undefined somewhere in the interval (the caller then splits, or fails)."""
+def bounds(node: Node, t_lo: np.ndarray, t_hi: np.ndarray) -> Bounds:
+    """Outward-rounded enclosure of the expression over each [t_lo, t_hi]."""
+    tl, th = np.asarray(t_lo, float), np.asarray(t_hi, float)
+    if tl.shape != th.shape or not (tl <= th).all():
+        raise ValueError("t-intervals must be ordered pairs (t_lo <= t_hi)")
     with np.errstate(all="ignore"):
-        lo, hi = _bounds(node, np.asarray(t_lo, float), np.asarray(t_hi, float))
-    bad = np.isnan(lo) | np.isnan(hi)
-    pad = 1e-12 * (1 + np.maximum(np.abs(lo), np.abs(hi)))
-    lo, hi = np.where(bad, -np.inf, lo - pad), np.where(bad, np.inf, hi + pad)
-    return lo, hi
+        return _bounds(node, tl, th)
 
 
-def _mul(a: Interval, b: Interval) -> Interval:
-    p = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
-    p = np.where(np.isnan(p), 0.0, p)  # 0 * inf inside a product bound
-    return p.min(0), p.max(0)
+def _const(shape: tuple[int, ...], lo: float, hi: float | None = None) -> R.Interval:
+    return np.full(shape, lo), np.full(shape, lo if hi is None else hi)
 
 
-def _periodic(lo: np.ndarray, hi: np.ndarray, phase: float) -> Interval:
-    """Range of cos(x - phase) over [lo, hi]."""
-    a, b = lo - phase, hi - phase
-    k_max = np.floor(b / (2 * np.pi))  # a maximum at 2 pi k inside?
-    has_max = k_max * 2 * np.pi >= a
-    k_min = np.floor((b - np.pi) / (2 * np.pi))
-    has_min = k_min * 2 * np.pi + np.pi >= a
-    ends = np.stack([np.cos(a), np.cos(b)])
-    out_lo = np.where(has_min, -1.0, ends.min(0))
-    out_hi = np.where(has_max, 1.0, ends.max(0))
-    wide = ~np.isfinite(b - a) | (b - a >= 2 * np.pi)
-    return np.where(wide, -1.0, out_lo), np.where(wide, 1.0, out_hi)
-
-
-def _monotone(f, lo: np.ndarray, hi: np.ndarray, d_lo: float, d_hi: float) -> Interval:
-    """Increasing f with domain [d_lo, d_hi]: undefined parts make the bound (-inf, inf)."""
-    outside = (lo < d_lo) | (hi > d_hi)
-    return np.where(outside, -np.inf, f(lo)), np.where(outside, np.inf, f(hi))
-
-
-def _bounds(n: Node, tl: np.ndarray, th: np.ndarray) -> Interval:
+def _bounds(n: Node, tl: np.ndarray, th: np.ndarray) -> Bounds:
+    none = np.zeros(tl.shape, dtype=bool)
     if n.op == "num":
-        return np.full(tl.shape, n.value), np.full(tl.shape, n.value)
+        return Bounds(*_const(tl.shape, n.value), none, none)
     if n.op == "t":
-        return tl, th
+        return Bounds(tl, th, none, none)
+    args = [_bounds(a, tl, th) for a in n.args]
+    maybe = np.logical_or.reduce([a.maybe_undefined for a in args])
+    must = np.logical_or.reduce([a.undefined for a in args])
+    a = (args[0].lo, args[0].hi)
     if n.op == "neg":
-        lo, hi = _bounds(n.args[0], tl, th)
-        return -hi, -lo
-    if len(n.args) == 1:
-        lo, hi = _bounds(n.args[0], tl, th)
-        op = n.op
-        if op == "cos":
-            return _periodic(lo, hi, 0.0)
-        if op == "sin":
-            return _periodic(lo, hi, np.pi / 2)
-        if op == "tan":
-            k = np.floor((lo + np.pi / 2) / np.pi)
-            pole = k * np.pi + np.pi / 2 <= hi
-            return np.where(pole, -np.inf, np.tan(lo)), np.where(pole, np.inf, np.tan(hi))
-        if op == "atan":
-            return np.arctan(lo), np.arctan(hi)
-        if op == "asin":
-            return _monotone(np.arcsin, lo, hi, -1.0, 1.0)
-        if op == "acos":
-            a, b = _monotone(np.arccos, lo, hi, -1.0, 1.0)
-            return np.where(np.isinf(a), -np.inf, b), np.where(np.isinf(b), np.inf, a)
-        if op == "sqrt":
-            return _monotone(np.sqrt, lo, hi, 0.0, np.inf)
-        if op == "exp":
-            return np.exp(lo), np.exp(hi)
-        if op == "log":
-            return _monotone(np.log, lo, hi, np.nextafter(0, 1), np.inf)
-        # abs
+        return Bounds(-a[1], -a[0], maybe, must)
+    if len(args) == 1:
+        (lo, hi), m_here, all_here = _function(n.op, a)
+    else:
+        (lo, hi), m_here, all_here = _binary(n, a, args[1])
+    return Bounds(lo, hi, maybe | m_here, must | all_here)
+
+
+def _function(op: str, a: R.Interval) -> tuple[R.Interval, np.ndarray, np.ndarray]:
+    lo, hi = a
+    none = np.zeros(lo.shape, dtype=bool)
+    if op == "cos":
+        return R.i_cos(a), none, none
+    if op == "sin":
+        return R.i_sin(a), none, none
+    if op == "tan":
+        t_lo, t_hi, pole = R.i_tan(a)
+        return (t_lo, t_hi), pole, none
+    if op == "atan":
+        v_lo = np.maximum(R.widen_lib(np.arctan(lo), lo == 0)[0], -R.HALF_PI[1])
+        v_hi = np.minimum(R.widen_lib(np.arctan(hi), hi == 0)[1], R.HALF_PI[1])
+        return R.clean(v_lo, v_hi), none, none
+    if op == "exp":
+        v_lo = np.maximum(R.widen_lib(np.exp(lo), lo == 0)[0], 0.0)
+        return R.clean(v_lo, R.widen_lib(np.exp(hi), hi == 0)[1]), none, none
+    if op == "abs":
         straddle = (lo < 0) & (hi > 0)
         m = np.maximum(np.abs(lo), np.abs(hi))
-        return np.where(straddle, 0.0, np.minimum(np.abs(lo), np.abs(hi))), m
-    a = _bounds(n.args[0], tl, th)
-    b = _bounds(n.args[1], tl, th)
+        return (np.where(straddle, 0.0, np.minimum(np.abs(lo), np.abs(hi))), m), none, none
+    if op == "sqrt":
+        maybe, every = lo < 0, hi < 0
+        return R.clean(R.sqrt(np.maximum(lo, 0.0))[0], R.sqrt(np.maximum(hi, 0.0))[1]), maybe, every
+    if op == "log":
+        maybe, every = lo <= 0, hi <= 0
+        v_lo = np.where(lo > 0, R.widen_lib(np.log(np.where(lo > 0, lo, 1.0)), lo == 1)[0], -np.inf)
+        v_hi = R.widen_lib(np.log(np.where(hi > 0, hi, 1.0)), hi == 1)[1]
+        return R.clean(v_lo, v_hi), maybe, every
+    # asin, acos: domain [-1, 1]
+    maybe, every = (lo < -1) | (hi > 1), (lo > 1) | (hi < -1)
+    c_lo, c_hi = np.clip(lo, -1.0, 1.0), np.clip(hi, -1.0, 1.0)
+    if op == "asin":
+        v_lo = np.maximum(R.widen_lib(np.arcsin(c_lo), c_lo == 0)[0], -R.HALF_PI[1])
+        v_hi = np.minimum(R.widen_lib(np.arcsin(c_hi), c_hi == 0)[1], R.HALF_PI[1])
+    else:  # decreasing
+        v_lo = np.maximum(R.widen_lib(np.arccos(c_hi), c_hi == 1)[0], 0.0)
+        v_hi = np.minimum(R.widen_lib(np.arccos(c_lo), c_lo == 1)[1], R.PI[1])
+    return R.clean(v_lo, v_hi), maybe, every
+
+
+def _binary(n: Node, a: R.Interval, bb: Bounds) -> tuple[R.Interval, np.ndarray, np.ndarray]:
+    b = (bb.lo, bb.hi)
+    none = np.zeros(a[0].shape, dtype=bool)
     if n.op == "+":
-        return a[0] + b[0], a[1] + b[1]
+        return R.i_add(a, b), none, none
     if n.op == "-":
-        return a[0] - b[1], a[1] - b[0]
+        return R.i_sub(a, b), none, none
     if n.op == "*":
-        return _mul(a, b)
+        return R.i_mul(a, b), none, none
     if n.op == "/":
-        zero = (b[0] <= 0) & (b[1] >= 0)
-        lo, hi = _mul(a, (1.0 / b[1], 1.0 / b[0]))
-        return np.where(zero, -np.inf, lo), np.where(zero, np.inf, hi)
-    return _power(n, a, b)
-
-
-def _power(n: Node, a: Interval, b: Interval) -> Interval:
+        lo, hi, maybe, every = R.i_div(a, b)
+        return (lo, hi), maybe, every
     exponent = n.args[1]
-    if exponent.op == "num" and float(exponent.value).is_integer():
-        k = int(exponent.value)
-        ends = np.stack([np.power(a[0], float(k)), np.power(a[1], float(k))])
-        lo, hi = ends.min(0), ends.max(0)
-        if k % 2 == 0 and k > 0:
-            straddle = (a[0] < 0) & (a[1] > 0)
-            lo = np.where(straddle, 0.0, lo)
-        if k < 0:
-            zero = (a[0] <= 0) & (a[1] >= 0)
-            lo, hi = np.where(zero, -np.inf, lo), np.where(zero, np.inf, hi)
-        return lo, hi
-    # general power: exp(b * log(a)), defined for a > 0
-    la = _monotone(np.log, a[0], a[1], np.nextafter(0, 1), np.inf)
-    lo, hi = _mul(b, la)
-    return np.exp(lo), np.exp(hi)
+    if not exponent.has_t and b[0].size and b[0].flat[0] == b[1].flat[0] and not bb.undefined.any():
+        k = float(b[0].flat[0])
+        if k.is_integer():
+            lo, hi, maybe, every = R.i_ipow(a, int(k))
+            return (lo, hi), maybe, every
+    return _real_power(a, b)
+
+
+def _real_power(a: R.Interval, b: R.Interval) -> tuple[R.Interval, np.ndarray, np.ndarray]:
+    """x^y with y possibly not an integer: exp(y log x) for x > 0; 0^y = 0 for y > 0; for
+    x < 0 only integer y are defined, with |x^y| = |x|^y."""
+    (x_lo, x_hi), (y_lo, y_hi) = a, b
+    has_int = np.ceil(y_lo) <= y_hi  # an integer exponent is possible
+    # |x|^y over the magnitudes |x| can take (all of x if it straddles 0)
+    m_lo = np.where((x_lo < 0) & (x_hi > 0), 0.0, np.minimum(np.abs(x_lo), np.abs(x_hi)))
+    m_hi = np.maximum(np.abs(x_lo), np.abs(x_hi))
+    log_lo = np.where(m_lo > 0, R.widen_lib(np.log(np.where(m_lo > 0, m_lo, 1.0)), m_lo == 1)[0], -np.inf)
+    log_hi = np.where(m_hi > 0, R.widen_lib(np.log(np.where(m_hi > 0, m_hi, 1.0)), m_hi == 1)[1], -np.inf)
+    e_lo, e_hi = R.i_mul((y_lo, y_hi), (log_lo, log_hi))
+    p_lo = np.maximum(R.widen_lib(np.exp(e_lo), e_lo == 0)[0], 0.0)
+    p_hi = R.widen_lib(np.exp(e_hi), e_hi == 0)[1]
+    # 0 ^ y: 0 for y > 0, 1 for y = 0, undefined for y < 0 (the bound is then unbounded anyway)
+    zero_in = (x_lo <= 0) & (x_hi >= 0)
+    p_lo = np.where(zero_in, 0.0, p_lo)
+    p_hi = np.where(zero_in & (y_lo <= 0), np.inf, p_hi)
+    negative = x_lo < 0
+    lo = np.where(negative & has_int, -p_hi, p_lo)
+    maybe = negative | (zero_in & (y_lo <= 0))
+    every = (x_hi < 0) & ~has_int
+    every |= (x_lo == 0) & (x_hi == 0) & (y_hi < 0)
+    return R.clean(lo, p_hi), maybe, every
