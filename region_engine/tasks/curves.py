@@ -233,9 +233,13 @@ class Parametric(Curve):
                 raise QueryError(name, f"not a finite number at t = {t[np.argmax(bad)]:.6g}")
             if np.abs(v).max() > MAX_COORDINATE:
                 raise QueryError(name, f"values beyond +-{MAX_COORDINATE:g}: not a workspace coordinate")
-        # degenerate only if the enclosure over all of [0, 1] is one point: samples miss narrow spikes
-        whole = [expression.bounds(node, np.zeros(1), np.ones(1)) for node in (curve.x, curve.y)]
-        if all(b.lo[0] == b.hi[0] and not b.maybe_undefined[0] for b in whole):
+        # degenerate only if both are constant: no t in them, or an enclosure over all of [0, 1]
+        # that is one point (samples would miss a narrow spike)
+        def constant(node: expression.Node) -> bool:
+            b = expression.bounds(node, np.zeros(1), np.ones(1))
+            return not node.has_t or bool(b.lo[0] == b.hi[0] and not b.maybe_undefined[0])
+
+        if constant(curve.x) and constant(curve.y):
             raise QueryError("curve", "zero-length curve: x(t) and y(t) are constant")
         return curve
 

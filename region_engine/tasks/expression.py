@@ -212,14 +212,16 @@ def bounds(node: Node, t_lo: np.ndarray, t_hi: np.ndarray) -> Bounds:
         return _bounds(node, tl, th)
 
 
-def _const(shape: tuple[int, ...], lo: float, hi: float | None = None) -> R.Interval:
-    return np.full(shape, lo), np.full(shape, lo if hi is None else hi)
+def _point(shape: tuple[int, ...], v: float) -> R.Interval:
+    """A constant: one array as both bounds (which lets products take a shortcut)."""
+    p = np.full(shape, v)
+    return p, p
 
 
 def _bounds(n: Node, tl: np.ndarray, th: np.ndarray) -> Bounds:
     none = np.zeros(tl.shape, dtype=bool)
     if n.op == "num":
-        return Bounds(*_const(tl.shape, n.value), none, none)
+        return Bounds(*_point(tl.shape, n.value), none, none)
     if n.op == "t":
         return Bounds(tl, th, none, none)
     args = [_bounds(a, tl, th) for a in n.args]

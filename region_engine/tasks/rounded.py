@@ -24,6 +24,7 @@ LIB_ULPS = 8.0
 _SPLIT = 134217729.0  # 2^27 + 1, Dekker's splitting constant
 _HUGE = 2.0**995  # beyond, the split overflows
 _TINY = 2.0**-960  # below, the error of a product may not be representable
+_NORMAL = 2.0**-1022  # smallest normal double
 # the real pi lies strictly between these two doubles (math.pi is below it)
 PI = (math.pi, float(np.nextafter(math.pi, np.inf)))
 HALF_PI = (0.5 * PI[0], 0.5 * PI[1])
@@ -56,20 +57,19 @@ def add(a: np.ndarray, b: np.ndarray) -> Interval:
 
 
 def mul(a: np.ndarray, b: np.ndarray) -> Interval:
-    """Rounded-down and rounded-up a * b; 0 * inf is 0 (a bound times zero)."""
+    """Rounded-down and rounded-up a * b; 0 * inf is 0 (a bound times zero).
+
+    The float product is kept (not widened) where it is surely exact: a factor is a power
+    of two, or both are integers with a product below 2^53 (no underflow, no overflow)."""
     p = a * b
-    c = _SPLIT * a
-    ah = c - (c - a)
-    al = a - ah
-    c = _SPLIT * b
-    bh = c - (c - b)
-    bl = b - bh
-    err = ((ah * bh - p) + ah * bl + al * bh) + al * bl
     ap = np.abs(p)
-    known = (np.abs(a) < _HUGE) & (np.abs(b) < _HUGE) & (ap > _TINY) & (ap < _HUGE) & np.isfinite(err)
+    normal = (ap >= _NORMAL) & (ap <= MAX)
+    m_a, m_b = np.frexp(a)[0], np.frexp(b)[0]
+    exact = normal & ((np.abs(m_a) == 0.5) | (np.abs(m_b) == 0.5))
+    exact |= (ap < 2.0**53) & (a == np.round(a)) & (b == np.round(b))
     zero = (a == 0) | (b == 0)
-    lo = np.where(zero, 0.0, np.where(known & (err >= 0), p, _down(p)))
-    hi = np.where(zero, 0.0, np.where(known & (err <= 0), p, _up(p)))
+    lo = np.where(zero, 0.0, np.where(exact, p, _down(p)))
+    hi = np.where(zero, 0.0, np.where(exact, p, _up(p)))
     return lo, hi
 
 
@@ -129,6 +129,11 @@ def i_sub(a: Interval, b: Interval) -> Interval:
 
 
 def i_mul(a: Interval, b: Interval) -> Interval:
+    if b[0] is b[1]:  # a point (a constant): two products are enough
+        a, b = b, a
+    if a[0] is a[1]:
+        p, q = mul(a[0], b[0]), mul(a[0], b[1])
+        return clean(np.minimum(p[0], q[0]), np.maximum(p[1], q[1]))
     cands = [mul(x, y) for x in a for y in b]
     lo = np.minimum.reduce([c[0] for c in cands])
     hi = np.maximum.reduce([c[1] for c in cands])
@@ -187,39 +192,51 @@ def i_ipow(a: Interval, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 
 
 def _times_pi(m: np.ndarray, pi: tuple[float, float]) -> Interval:
-    """m * (a real multiple of pi given by its enclosure), m integral floats."""
-    lo = np.where(m >= 0, mul(m, np.full(m.shape, pi[0]))[0], mul(m, np.full(m.shape, pi[1]))[0])
-    hi = np.where(m >= 0, mul(m, np.full(m.shape, pi[1]))[1], mul(m, np.full(m.shape, pi[0]))[1])
-    return lo, hi
+    """m * (a real multiple of pi given by its enclosure [pi[0], pi[1]])."""
+    with_lo, with_hi = mul(m, np.full(m.shape, pi[0])), mul(m, np.full(m.shape, pi[1]))
+    return np.where(m >= 0, with_lo[0], with_hi[0]), np.where(m >= 0, with_hi[1], with_lo[1])
 
 
 def _reduce(lo: np.ndarray, hi: np.ndarray, period: tuple[float, float]) -> tuple[Interval, np.ndarray]:
     """[lo, hi] shifted by k periods towards 0, as an enclosure of the real shifted values.
 
-    The reduction error (k times the error of the period, plus each rounding) is in the
-    bounds. Also returns where the reduction is hopeless (|k| too large, or not finite)."""
+    The shift k * period is the float s = k * period[0] within |k| (period[1] - period[0])
+    (the period's error) plus one ulp of s (its rounding); each subtraction adds one ulp
+    and the result is rounded outward. Also returns where the reduction is hopeless (|k|
+    too large, or not finite)."""
     with np.errstate(invalid="ignore", over="ignore"):
         k = np.round(0.5 * (lo + hi) / period[0])
     hopeless = ~np.isfinite(k) | (np.abs(k) > 2.0**50)
     k = np.where(hopeless, 0.0, k)
-    s_lo, s_hi = _times_pi(k, period)
-    a = add(np.where(hopeless, 0.0, lo), -s_hi)[0]
-    b = add(np.where(hopeless, 0.0, hi), -s_lo)[1]
+    s = k * period[0]
+    err = np.abs(k) * (period[1] - period[0]) + np.abs(np.spacing(s))
+    r_lo = np.where(hopeless, 0.0, lo) - s
+    r_hi = np.where(hopeless, 0.0, hi) - s
+    a = _down(r_lo - 2.0 * (err + np.abs(np.spacing(r_lo))))
+    b = _up(r_hi + 2.0 * (err + np.abs(np.spacing(r_hi))))
     return (a, b), hopeless
 
 
+def _multiples(offset: float) -> list[tuple[float, float, int]]:
+    """Enclosures of (m + offset) pi for |m| <= 4, with the parity of m."""
+    out = []
+    for m in range(-4, 5):
+        lo, hi = _times_pi(np.array([m + offset]), PI)
+        out.append((float(lo[0]), float(hi[0]), m % 2))
+    return out
+
+
+_MULTIPLES = {offset: _multiples(offset) for offset in (0.0, 0.5)}
+_REDUCED = 3.5 * PI[0]  # reduced bounds stay within +-(pi + 3); beyond, claim nothing
+
+
 def _contains_multiple(a: np.ndarray, b: np.ndarray, offset: float, parity: int | None) -> np.ndarray:
-    """Whether [a, b] (|a|, |b| small, b - a < 2 pi + a little) may hold (m + offset) pi
-    for an integer m (of the given parity, if any). Conservative: a maybe counts as yes."""
-    m0 = np.floor(a / PI[0]) - 2.0
-    hit = np.zeros(a.shape, dtype=bool)
-    for j in range(6):
-        m = m0 + j
-        c_lo, c_hi = _times_pi(m + offset, PI)
-        ok = (a <= c_hi) & (c_lo <= b)
-        if parity is not None:
-            ok &= np.mod(m, 2) == parity
-        hit |= ok
+    """Whether [a, b] (reduced: |a|, |b| < 3.5 pi) may hold (m + offset) pi for an integer m
+    (of the given parity, if any). Conservative: a maybe counts as yes."""
+    hit = (a < -_REDUCED) | (b > _REDUCED)
+    for c_lo, c_hi, m_parity in _MULTIPLES[offset]:
+        if parity is None or m_parity == parity:
+            hit |= (a <= c_hi) & (c_lo <= b)
     return hit
 
 
