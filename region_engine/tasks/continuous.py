@@ -180,8 +180,8 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
                 ts = np.stack([t0[i], 0.5 * (t0[i] + t1[i]), t1[i]], axis=1)
                 reason, leg, sure = _exact_reasons(model, curve, int(s), ts)
                 e_reason, e_leg = _enclosure_reasons(enc.reach[tiny], enc.limits[tiny])
-                e_reason = np.where(boxes.maybe_undefined[i], _D, e_reason)
-                e_leg = np.where(boxes.maybe_undefined[i], -1, e_leg)
+                e_reason = np.where(boxes.maybe_undefined[i], _D, np.where(formed[i], e_reason, _P))
+                e_leg = np.where(boxes.maybe_undefined[i] | ~formed[i], -1, e_leg)
                 exact = reason >= 0
                 reason, leg = np.where(exact, reason, e_reason), np.where(exact, leg, e_leg)
                 bad.append((mode[i], t0[i], t1[i], reason, leg, exact, sure))

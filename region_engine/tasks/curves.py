@@ -87,8 +87,10 @@ class Curve:
 
 
 def _chord_box(curve: Curve, t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Box of a straight piece from its computed end points, padded for their rounding."""
     a, b = curve.at(t0), curve.at(t1)
-    return np.minimum(a, b), np.maximum(a, b)
+    pad = 1e-12 * (1 + np.maximum(np.abs(a), np.abs(b)))
+    return np.minimum(a, b) - pad, np.maximum(a, b) + pad
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,7 +232,7 @@ class Parametric(Curve):
             v = expression.value(node, t)
             bad = ~np.isfinite(v) | expression.bounds(node, t, t).undefined
             if bad.any():
-                raise QueryError(name, f"not a finite number at t = {t[np.argmax(bad)]:.6g}")
+                raise QueryError(name, f"undefined or not a finite number at t = {t[np.argmax(bad)]:.6g}")
             if np.abs(v).max() > MAX_COORDINATE:
                 raise QueryError(name, f"values beyond +-{MAX_COORDINATE:g}: not a workspace coordinate")
         # degenerate only if both are constant: no t in them, or an enclosure over all of [0, 1]
