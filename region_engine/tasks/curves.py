@@ -235,6 +235,7 @@ class Parametric(Curve):
                 raise QueryError(name, f"undefined or not a finite number at t = {t[np.argmax(bad)]:.6g}")
             if np.abs(v).max() > MAX_COORDINATE:
                 raise QueryError(name, f"values beyond +-{MAX_COORDINATE:g}: not a workspace coordinate")
+
         # degenerate only if both are constant: no t in them, or an enclosure over all of [0, 1]
         # that is one point (samples would miss a narrow spike)
         def constant(node: expression.Node) -> bool:
