@@ -68,6 +68,8 @@ def main() -> None:
     @given(expressions, st.lists(t_intervals(), min_size=1, max_size=4), st.integers(0, 2**32 - 1))
     def run(expr, intervals, s):
         counts["examples"] += 1
+        if counts["examples"] % 10_000 == 0:
+            print(f"  {counts['examples']} examples, {len(failures)} failures", flush=True)
         try:
             expression.parse(expr.text)
         except QueryError:

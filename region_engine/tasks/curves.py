@@ -239,7 +239,7 @@ class Parametric(Curve):
         # degenerate only if both are constant: no t in them, or an enclosure over all of [0, 1]
         # that is one point (samples would miss a narrow spike)
         def constant(node: expression.Node) -> bool:
-            b = expression.bounds(node, np.zeros(1), np.ones(1))
+            b = expression.bounds(node, np.zeros(1), np.ones(1), precise=True)
             return not node.has_t or bool(b.lo[0] == b.hi[0] and not b.maybe_undefined[0])
 
         if constant(curve.x) and constant(curve.y):

@@ -203,13 +203,18 @@ class Bounds(NamedTuple):
     undefined: np.ndarray
 
 
-def bounds(node: Node, t_lo: np.ndarray, t_hi: np.ndarray) -> Bounds:
-    """Outward-rounded enclosure of the expression over each [t_lo, t_hi]."""
+def bounds(node: Node, t_lo: np.ndarray, t_hi: np.ndarray, precise: bool = False) -> Bounds:
+    """Outward-rounded enclosure of the expression over each [t_lo, t_hi].
+
+    Sums and products keep exact results exact (no widening) inside the arguments of
+    sqrt, log, asin, acos, divisors and powers, where a bound just past 0 or 1 would make
+    the expression look undefined; elsewhere they always widen by one step, which is
+    cheaper. precise=True keeps exact results exact everywhere."""
     tl, th = np.asarray(t_lo, float), np.asarray(t_hi, float)
     if tl.shape != th.shape or not (tl <= th).all():
         raise ValueError("t-intervals must be ordered pairs (t_lo <= t_hi)")
     with np.errstate(all="ignore"):
-        return _bounds(node, tl, th)
+        return _bounds(node, tl, th, precise)
 
 
 def _point(shape: tuple[int, ...], v: float) -> R.Interval:
@@ -218,32 +223,36 @@ def _point(shape: tuple[int, ...], v: float) -> R.Interval:
     return p, p
 
 
-def _bounds(n: Node, tl: np.ndarray, th: np.ndarray) -> Bounds:
+_DOMAIN = ("sqrt", "log", "asin", "acos", "^")  # ops whose arguments' exact values matter
+
+
+def _bounds(n: Node, tl: np.ndarray, th: np.ndarray, precise: bool) -> Bounds:
     none = np.zeros(tl.shape, dtype=bool)
     if n.op == "num":
         return Bounds(*_point(tl.shape, n.value), none, none)
     if n.op == "t":
         return Bounds(tl, th, none, none)
-    args = [_bounds(a, tl, th) for a in n.args]
+    inner = precise or n.op in _DOMAIN
+    args = [_bounds(a, tl, th, inner or (n.op == "/" and i == 1)) for i, a in enumerate(n.args)]
     maybe = np.logical_or.reduce([a.maybe_undefined for a in args])
     must = np.logical_or.reduce([a.undefined for a in args])
     a = (args[0].lo, args[0].hi)
     if n.op == "neg":
         return Bounds(-a[1], -a[0], maybe, must)
     if len(args) == 1:
-        (lo, hi), m_here, all_here = _function(n.op, a)
+        (lo, hi), m_here, all_here = _function(n.op, a, precise)
     else:
-        (lo, hi), m_here, all_here = _binary(n, a, args[1])
+        (lo, hi), m_here, all_here = _binary(n, a, args[1], precise)
     return Bounds(lo, hi, maybe | m_here, must | all_here)
 
 
-def _function(op: str, a: R.Interval) -> tuple[R.Interval, np.ndarray, np.ndarray]:
+def _function(op: str, a: R.Interval, precise: bool) -> tuple[R.Interval, np.ndarray, np.ndarray]:
     lo, hi = a
     none = np.zeros(lo.shape, dtype=bool)
     if op == "cos":
-        return R.i_cos(a), none, none
+        return R.i_cos(a, precise), none, none
     if op == "sin":
-        return R.i_sin(a), none, none
+        return R.i_sin(a, precise), none, none
     if op == "tan":
         t_lo, t_hi, pole = R.i_tan(a)
         return (t_lo, t_hi), pole, none
@@ -278,15 +287,15 @@ def _function(op: str, a: R.Interval) -> tuple[R.Interval, np.ndarray, np.ndarra
     return R.clean(v_lo, v_hi), maybe, every
 
 
-def _binary(n: Node, a: R.Interval, bb: Bounds) -> tuple[R.Interval, np.ndarray, np.ndarray]:
+def _binary(n: Node, a: R.Interval, bb: Bounds, precise: bool) -> tuple[R.Interval, np.ndarray, np.ndarray]:
     b = (bb.lo, bb.hi)
     none = np.zeros(a[0].shape, dtype=bool)
     if n.op == "+":
-        return R.i_add(a, b), none, none
+        return R.i_add(a, b, precise), none, none
     if n.op == "-":
-        return R.i_sub(a, b), none, none
+        return R.i_sub(a, b, precise), none, none
     if n.op == "*":
-        return R.i_mul(a, b), none, none
+        return R.i_mul(a, b, precise), none, none
     if n.op == "/":
         lo, hi, maybe, every = R.i_div(a, b)
         return (lo, hi), maybe, every

@@ -3,12 +3,13 @@
 An interval is a pair of float arrays (lo, hi) holding every real value of a quantity.
 Bounds always stand for real numbers: lo is never +inf and hi never -inf (an overflow
 is "at least the largest double", not infinity), and NaN never appears (`clean`).
-+ - * / and sqrt are IEEE correctly rounded, so each result is rounded outward by one
-step (np.nextafter) unless an error-free transformation (Knuth's two-sum, Dekker's
-product) shows the float result is exact; keeping exact results exact is what keeps
-sqrt(1 - t^2) defined at t = 1. Library functions (exp, log, sin, ...) are widened by
-LIB_ULPS units in the last place: numpy's are within 1 ulp on this machine
-(benchmarks/fuzz_bounds.py checks them against mpmath), vendor libraries within 4.
++ - * / and sqrt are IEEE correctly rounded, so each result is rounded outward by at
+least one step unless it is known exact: a sum by Knuth's two-sum, a quotient or square
+root by Dekker's product, a product when a factor is a power of two or both are small
+integers. Keeping exact results exact is what keeps sqrt(1 - t^2) defined at t = 1.
+Library functions (exp, log, sin, ...) are widened by LIB_ULPS units in the last place:
+numpy's are within 1 ulp on this machine (benchmarks/fuzz_bounds.py measures them
+against mpmath), vendor libraries such as SVML claim 4.
 """
 
 from __future__ import annotations
@@ -31,12 +32,20 @@ HALF_PI = (0.5 * PI[0], 0.5 * PI[1])
 TWO_PI = (2.0 * PI[0], 2.0 * PI[1])
 
 
+def _step(x: np.ndarray) -> np.ndarray:
+    """At least one ulp of x (|x| 2^-52, plus the smallest subnormal); finite even for inf.
+
+    x -+ _step(x) rounds to at least one representable step beyond x, which is where the
+    real result of a correctly rounded operation can be; cheaper than np.nextafter."""
+    return np.minimum(np.abs(x), MAX) * 2.0**-52 + 5e-324
+
+
 def _down(x: np.ndarray) -> np.ndarray:
-    return np.nextafter(x, -np.inf)
+    return x - _step(x)
 
 
 def _up(x: np.ndarray) -> np.ndarray:
-    return np.nextafter(x, np.inf)
+    return x + _step(x)
 
 
 def clean(lo: np.ndarray, hi: np.ndarray) -> Interval:
@@ -47,21 +56,30 @@ def clean(lo: np.ndarray, hi: np.ndarray) -> Interval:
     return np.where(inverted, -np.inf, lo), np.where(inverted, np.inf, hi)
 
 
-def add(a: np.ndarray, b: np.ndarray) -> Interval:
-    """Rounded-down and rounded-up a + b (two-sum: the float sum plus its exact error)."""
+def add(a: np.ndarray, b: np.ndarray, exact: bool = True) -> Interval:
+    """Rounded-down and rounded-up a + b (two-sum: the float sum plus its exact error).
+
+    exact=False skips the exactness test and always widens by one step (cheaper)."""
     s = a + b
+    if not exact:
+        d = _step(s)
+        return s - d, s + d
     bb = s - a
     err = (a - (s - bb)) + (b - bb)
     known = np.isfinite(s) & np.isfinite(err)
     return np.where(known & (err >= 0), s, _down(s)), np.where(known & (err <= 0), s, _up(s))
 
 
-def mul(a: np.ndarray, b: np.ndarray) -> Interval:
+def mul(a: np.ndarray, b: np.ndarray, exact: bool = True) -> Interval:
     """Rounded-down and rounded-up a * b; 0 * inf is 0 (a bound times zero).
 
     The float product is kept (not widened) where it is surely exact: a factor is a power
-    of two, or both are integers with a product below 2^53 (no underflow, no overflow)."""
+    of two, or both are integers with a product below 2^53 (no underflow, no overflow).
+    exact=False skips that test and always widens by one step (cheaper)."""
     p = a * b
+    if not exact:  # 0 * inf gives NaN here, which `clean` widens to all reals
+        d = _step(p)
+        return p - d, p + d
     ap = np.abs(p)
     normal = (ap >= _NORMAL) & (ap <= MAX)
     m_a, m_b = np.frexp(a)[0], np.frexp(b)[0]
@@ -120,21 +138,21 @@ def widen_lib(r: np.ndarray, exact: np.ndarray | bool = False) -> Interval:
 # ---------------------------------------------------------------- interval operations
 
 
-def i_add(a: Interval, b: Interval) -> Interval:
-    return clean(add(a[0], b[0])[0], add(a[1], b[1])[1])
+def i_add(a: Interval, b: Interval, exact: bool = True) -> Interval:
+    return clean(add(a[0], b[0], exact)[0], add(a[1], b[1], exact)[1])
 
 
-def i_sub(a: Interval, b: Interval) -> Interval:
-    return clean(add(a[0], -b[1])[0], add(a[1], -b[0])[1])
+def i_sub(a: Interval, b: Interval, exact: bool = True) -> Interval:
+    return clean(add(a[0], -b[1], exact)[0], add(a[1], -b[0], exact)[1])
 
 
-def i_mul(a: Interval, b: Interval) -> Interval:
+def i_mul(a: Interval, b: Interval, exact: bool = True) -> Interval:
     if b[0] is b[1]:  # a point (a constant): two products are enough
         a, b = b, a
     if a[0] is a[1]:
-        p, q = mul(a[0], b[0]), mul(a[0], b[1])
+        p, q = mul(a[0], b[0], exact), mul(a[0], b[1], exact)
         return clean(np.minimum(p[0], q[0]), np.maximum(p[1], q[1]))
-    cands = [mul(x, y) for x in a for y in b]
+    cands = [mul(x, y, exact) for x in a for y in b]
     lo = np.minimum.reduce([c[0] for c in cands])
     hi = np.maximum.reduce([c[1] for c in cands])
     return clean(lo, hi)
@@ -191,87 +209,79 @@ def i_ipow(a: Interval, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     return i_div((np.ones(lo.shape), np.ones(lo.shape)), (r_lo, r_hi))
 
 
-def _times_pi(m: np.ndarray, pi: tuple[float, float]) -> Interval:
-    """m * (a real multiple of pi given by its enclosure [pi[0], pi[1]])."""
-    with_lo, with_hi = mul(m, np.full(m.shape, pi[0])), mul(m, np.full(m.shape, pi[1]))
-    return np.where(m >= 0, with_lo[0], with_hi[0]), np.where(m >= 0, with_hi[1], with_lo[1])
-
-
 def _reduce(lo: np.ndarray, hi: np.ndarray, period: tuple[float, float]) -> tuple[Interval, np.ndarray]:
     """[lo, hi] shifted by k periods towards 0, as an enclosure of the real shifted values.
 
-    The shift k * period is the float s = k * period[0] within |k| (period[1] - period[0])
-    (the period's error) plus one ulp of s (its rounding); each subtraction adds one ulp
-    and the result is rounded outward. Also returns where the reduction is hopeless (|k|
-    too large, or not finite)."""
+    The real shift k * period differs from the float s = k * period[0] by at most
+    err = |k| (period[1] - period[0]) (the period's error) + one ulp of s (its rounding);
+    each bound is then moved out by 2 err + 2 ulps of itself, which also covers the
+    rounding of both subtractions. Also returns where the reduction is hopeless (|k| too
+    large, or not finite): there the bounds are meaningless."""
     with np.errstate(invalid="ignore", over="ignore"):
-        k = np.round(0.5 * (lo + hi) / period[0])
-    hopeless = ~np.isfinite(k) | (np.abs(k) > 2.0**50)
-    k = np.where(hopeless, 0.0, k)
-    s = k * period[0]
-    err = np.abs(k) * (period[1] - period[0]) + np.abs(np.spacing(s))
-    r_lo = np.where(hopeless, 0.0, lo) - s
-    r_hi = np.where(hopeless, 0.0, hi) - s
-    a = _down(r_lo - 2.0 * (err + np.abs(np.spacing(r_lo))))
-    b = _up(r_hi + 2.0 * (err + np.abs(np.spacing(r_hi))))
+        k = np.round((lo + hi) * (0.5 / period[0]))
+        hopeless = ~(np.abs(k) <= 2.0**50)  # NaN and inf too
+        s = k * period[0]
+        err2 = np.abs(k) * (2.0 * ((period[1] - period[0]) + period[0] * 2.0**-52))
+        r_lo, r_hi = lo - s, hi - s
+        a = r_lo - (err2 + (np.abs(r_lo) * 2.0**-51 + 1e-322))
+        b = r_hi + (err2 + (np.abs(r_hi) * 2.0**-51 + 1e-322))
     return (a, b), hopeless
 
 
-def _multiples(offset: float) -> list[tuple[float, float, int]]:
-    """Enclosures of (m + offset) pi for |m| <= 4, with the parity of m."""
-    out = []
-    for m in range(-4, 5):
-        lo, hi = _times_pi(np.array([m + offset]), PI)
-        out.append((float(lo[0]), float(hi[0]), m % 2))
-    return out
+_SLACK = 1e-12  # far above the errors of pi's enclosure and of the division below, for |x| < 4 pi
 
 
-_MULTIPLES = {offset: _multiples(offset) for offset in (0.0, 0.5)}
-_REDUCED = 3.5 * PI[0]  # reduced bounds stay within +-(pi + 3); beyond, claim nothing
+def _multiples(a: np.ndarray, b: np.ndarray, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Integers m with (m + offset) pi possibly in [a, b], as a range [m_lo, m_hi] (empty if
+    m_lo > m_hi); conservative. Only for reduced bounds (|a|, |b| below about 4 pi)."""
+    with np.errstate(invalid="ignore"):
+        m_lo = np.ceil(a * (1.0 / PI[0]) - (offset + _SLACK))
+        m_hi = np.floor(b * (1.0 / PI[0]) - (offset - _SLACK))
+    return m_lo, m_hi
 
 
-def _contains_multiple(a: np.ndarray, b: np.ndarray, offset: float, parity: int | None) -> np.ndarray:
-    """Whether [a, b] (reduced: |a|, |b| < 3.5 pi) may hold (m + offset) pi for an integer m
-    (of the given parity, if any). Conservative: a maybe counts as yes."""
-    hit = (a < -_REDUCED) | (b > _REDUCED)
-    for c_lo, c_hi, m_parity in _MULTIPLES[offset]:
-        if parity is None or m_parity == parity:
-            hit |= (a <= c_hi) & (c_lo <= b)
-    return hit
+def i_cos(a: Interval, precise: bool = True) -> Interval:
+    return _trig(a, np.cos, 0.0, precise)
 
 
-def i_cos(a: Interval) -> Interval:
-    return _trig(a, np.cos, 0.0)
+def i_sin(a: Interval, precise: bool = True) -> Interval:
+    return _trig(a, np.sin, 0.5, precise)
 
 
-def i_sin(a: Interval) -> Interval:
-    return _trig(a, np.sin, 0.5)
+_LIB = LIB_ULPS * 2.0**-52  # relative widening of library results: at least LIB_ULPS ulps
 
 
-def _trig(a: Interval, f, offset: float) -> Interval:
-    """Range of sin / cos: maxima at (2m + offset) pi, minima at (2m + 1 + offset) pi."""
+def _trig(a: Interval, f, offset: float, precise: bool) -> Interval:
+    """Range of sin / cos: maxima at (2m + offset) pi, minima at (2m + 1 + offset) pi.
+
+    End values come from the library on the original bounds (accurate for any argument);
+    only the search for extrema uses the reduced bounds, with its error included. With
+    `precise`, sin(0) = 0 and cos(0) = 1 stay exact."""
     lo, hi = a
     (r_lo, r_hi), hopeless = _reduce(lo, hi, TWO_PI)
-    wide = hopeless | ~(r_hi - r_lo < 6.0)
+    wide = hopeless | ~(r_hi - r_lo < 6.0)  # then |r_lo|, |r_hi| < pi + 3 + a little
     with np.errstate(invalid="ignore"):
-        f_lo, f_hi = f(np.where(wide, 0.0, lo)), f(np.where(wide, 0.0, hi))
-    e1, e2 = widen_lib(f_lo, (lo == 0) & ~wide), widen_lib(f_hi, (hi == 0) & ~wide)
-    out_lo, out_hi = np.minimum(e1[0], e2[0]), np.maximum(e1[1], e2[1])
-    r_lo, r_hi = np.where(wide, 0.0, r_lo), np.where(wide, 0.0, r_hi)
-    has_max = _contains_multiple(r_lo, r_hi, offset, 0)
-    has_min = _contains_multiple(r_lo, r_hi, offset, 1)
-    out_lo = np.where(wide | has_min, -1.0, np.maximum(out_lo, -1.0))
-    out_hi = np.where(wide | has_max, 1.0, np.minimum(out_hi, 1.0))
-    return clean(out_lo, out_hi)
+        f_lo, f_hi = f(lo), f(hi)  # NaN for infinite bounds: those rows are wide
+    w_lo = np.abs(f_lo) * _LIB + 5e-323  # sin of a subnormal is subnormal: the absolute part
+    w_hi = np.abs(f_hi) * _LIB + 5e-323
+    if precise:
+        w_lo, w_hi = np.where(lo == 0, 0.0, w_lo), np.where(hi == 0, 0.0, w_hi)
+    out_lo, out_hi = np.minimum(f_lo - w_lo, f_hi - w_hi), np.maximum(f_lo + w_lo, f_hi + w_hi)
+    m_lo, m_hi = _multiples(r_lo, r_hi, offset)
+    some, both = m_lo <= m_hi, m_hi > m_lo  # two or more integers hold both parities
+    even = np.mod(m_lo, 2) == 0
+    out_lo = np.where(wide | (some & (both | ~even)), -1.0, np.maximum(out_lo, -1.0))  # a minimum inside
+    out_hi = np.where(wide | (some & (both | even)), 1.0, np.minimum(out_hi, 1.0))  # a maximum inside
+    return out_lo, out_hi
 
 
 def i_tan(a: Interval) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """tan, and where a pole may lie in the interval (undefined there: the bound is all reals)."""
     lo, hi = a
     (r_lo, r_hi), hopeless = _reduce(lo, hi, PI)
-    wide = hopeless | ~(r_hi - r_lo < 3.0)
-    r_lo, r_hi = np.where(wide, 0.0, r_lo), np.where(wide, 0.0, r_hi)
-    pole = wide | _contains_multiple(r_lo, r_hi, 0.5, None)
+    wide = hopeless | ~(r_hi - r_lo < 3.0)  # then |r_lo|, |r_hi| < pi / 2 + 1.5 + a little
+    m_lo, m_hi = _multiples(np.where(wide, 0.0, r_lo), np.where(wide, 0.0, r_hi), 0.5)
+    pole = wide | (m_lo <= m_hi)
     with np.errstate(invalid="ignore"):
         t_lo = widen_lib(np.tan(np.where(pole, 0.0, lo)), lo == 0)[0]
         t_hi = widen_lib(np.tan(np.where(pole, 0.0, hi)), hi == 0)[1]
