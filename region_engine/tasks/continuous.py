@@ -151,7 +151,8 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
             break
         boxes = curve.enclose(t0, t1)
         # a box proves nothing where the curve may be undefined, nor when it is ill-formed
-        formed = np.all(boxes.lo <= boxes.hi, axis=1)  # False for NaN too
+        # (inverted, NaN or unbounded: never handed to the cell enclosure)
+        formed = np.all((boxes.lo <= boxes.hi) & np.isfinite(boxes.lo) & np.isfinite(boxes.hi), axis=1)
         lo, hi = np.where(formed[:, None], boxes.lo, 0.0), np.where(formed[:, None], boxes.hi, 0.0)
         no_proof = boxes.maybe_undefined | ~formed
         split = np.zeros(len(mode), dtype=bool)
