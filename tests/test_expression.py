@@ -104,3 +104,12 @@ def test_constant_curves_are_rejected(x, y):
     with pytest.raises(QueryError) as exc:
         make_curve({"type": "parametric", "x": x, "y": y})
     assert exc.value.field == "curve"
+
+
+def test_guard_widens_inverted_and_nan_bounds():
+    from region_engine.tasks import rounded
+
+    lo, hi = rounded.clean(np.array([2.0, np.nan, np.inf]), np.array([1.0, 3.0, -np.inf]))
+    assert lo[0] == -np.inf and hi[0] == np.inf  # inverted: all reals
+    assert lo[1] == -np.inf and hi[1] == 3.0  # NaN bound: unbounded on that side
+    assert lo[2] == -np.inf and hi[2] == np.inf  # [inf, -inf] stands for no real number: all reals
