@@ -135,6 +135,7 @@ class ModeReport(BaseModel):
             "obstacle",
             "link-collision",
             "passive-limit",
+            "undefined",
         ]
         | None
     )
@@ -143,6 +144,10 @@ class ModeReport(BaseModel):
     link: str | None = Field(None, description="reason obstacle: the link that meets it, e.g. 'leg 1 distal'")
     links: list[str] | None = Field(None, description="reason link-collision: the two links that meet")
     passive: str | None = Field(None, description="reason passive-limit: the passive angle, e.g. 'angle at P'")
+    proven: bool | None = Field(
+        description="true: a violating point of the curve was found (the failure is certain); false: only not "
+        "proven feasible within the budget and resolution; null when the mode is feasible"
+    )
 
 
 class Piece(BaseModel):
@@ -163,6 +168,11 @@ class Reconfiguration(BaseModel):
 class ContinuousDiagnostics(BaseModel):
     uncovered_at: float | None
     reason: str | None = None
+    proven: bool | None = Field(
+        default=None,
+        description="true: infeasibility is proven (every working mode has a proven failure, or the curve is "
+        "undefined somewhere); false: not proven feasible; null when feasible",
+    )
 
 
 class ContinuousResponse(BaseModel):
