@@ -1,0 +1,430 @@
+"""Independent reference for the planar 3-DOF manipulators (3-RPR, 3-RRR), written for the tests only.
+
+Nothing here comes from `region_engine`: own inverse kinematics (circle intersections in plain
+numpy), own det A, a uniform grid of cell centres over (x, y, phi) per working mode, and
+components with `scipy.ndimage.label` using FACE connectivity (6 neighbours: cells that share a
+face, as the engine's tree does), merged across the phi seam with a union-find when the
+orientation is periodic. Conventions are those of issue 11:
+
+- B_i = O + R(phi) c_i with O = (x, y); cross product u x v = u_x v_y - u_y v_x.
+- 3-RRR branch sign of leg i = sign((E_i - A_i) x (B_i - E_i)); working mode = three signs, leg 1
+  first, ordered `+++, ++-, +-+, +--, -++, -+-, --+, ---`; the 3-RPR has one mode, `""`.
+- det A rows [u_ix, u_iy, (B_i - O) x u_i], u_i = B_i - E_i (3-RRR) or B_i - A_i (3-RPR).
+- A joint (or orientation) interval of width 2 pi is no limit; angles are compared modulo 2 pi.
+
+Run `python tests/reference3.py` for the figures the engine is compared against (see `main`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+TWO_PI = 2 * np.pi
+FULL_TURN_TOL = 1e-9
+MODES_3RRR = ("+++", "++-", "+-+", "+--", "-++", "-+-", "--+", "---")
+# 6-connectivity: two cells are neighbours when they share a face (not an edge or a corner).
+FACE = ndimage.generate_binary_structure(3, 1)
+# |det A| with unit u_i (same sign as det A) must exceed this times the platform size.
+DET_TOL = 1e-9
+
+INNOCENTI_3RPR = {
+    "kind": "3-RPR",
+    "bases": [[0.0, 0.0], [15.91, 0.0], [0.0, 10.0]],
+    "platform": [[0.0, 0.0], [17.04, 0.0], [13.2364, 16.0967]],
+    "leg_limits": [[10.0, 32.0], [10.0, 32.0], [10.0, 32.0]],
+}
+
+
+def _ring(radius: float, angles_deg: tuple[float, ...]) -> list[list[float]]:
+    return [[radius * np.cos(np.radians(a)), radius * np.sin(np.radians(a))] for a in angles_deg]
+
+
+# A symmetric 3-RRR (bases on a circle of radius 10, platform triangle of circumradius 3, a = 7,
+# b = 5, full-turn actuated joints). Rationale: with a != b each leg has both serial singularities
+# (stretched r = 12 and folded r = 2) inside its reach annulus, with no joint limit to exclude
+# them, so all eight working modes meet along real serial singularities; the platform is small
+# against the base, so every mode has a large workspace and det A changes sign inside it (the
+# platform's lines u_i become concurrent), giving several aspects per mode.
+RRR_SYMMETRIC = {
+    "kind": "3-RRR",
+    "bases": _ring(10.0, (90.0, 210.0, 330.0)),
+    "platform": _ring(3.0, (90.0, 210.0, 330.0)),
+    "proximal": [7.0, 7.0, 7.0],
+    "distal": [5.0, 5.0, 5.0],
+    "joint_limits": [[-np.pi, np.pi]] * 3,
+}
+
+# An asymmetric 3-RRR with joint limits and a limited orientation. Rationale: unequal legs
+# (leg 3 has a = b, so it folds through B_3 = A_3 where it turns freely: the soundness case of
+# issue 11), actuated joints limited to a half turn around the inward direction (so limits cut
+# the sheets and some serial singularities fall outside them, others inside), and
+# orientation in [-1.5, 1.5] rad (a non-periodic phi axis, the other branch of the seam logic).
+RRR_LIMITED = {
+    "kind": "3-RRR",
+    "bases": [[0.0, 0.0], [12.0, 0.0], [5.0, 10.0]],
+    "platform": [[-2.0, -1.0], [2.5, -1.0], [0.0, 2.5]],
+    "proximal": [6.0, 5.5, 5.0],
+    "distal": [4.5, 5.0, 5.0],
+    "joint_limits": [[-1.2, 1.2 + np.pi], [np.pi / 2 - 0.3, 3 * np.pi / 2 + 0.3], [-np.pi, 0.2]],
+    "orientation_limits": [-1.5, 1.5],
+}
+
+
+# ---------------------------------------------------------------- kinematics
+
+
+def modes(design: dict) -> tuple[str, ...]:
+    """Working modes of a design, in the contract's order."""
+    return ("",) if design["kind"] == "3-RPR" else MODES_3RRR
+
+
+def _full_turn(lo: float, hi: float) -> bool:
+    return hi - lo >= TWO_PI - FULL_TURN_TOL
+
+
+def in_angle_interval(angle: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """angle in [lo, hi] modulo 2 pi; an interval of width 2 pi (or more) holds every angle."""
+    if _full_turn(lo, hi):
+        return np.ones(np.shape(angle), bool)
+    return lo + np.mod(angle - lo, TWO_PI) <= hi
+
+
+def orientation_interval(design: dict) -> tuple[float, float]:
+    lim = design.get("orientation_limits")
+    return (-np.pi, np.pi) if lim is None else (float(lim[0]), float(lim[1]))
+
+
+def orientation_periodic(design: dict) -> bool:
+    return _full_turn(*orientation_interval(design))
+
+
+def platform_points(design: dict, poses: np.ndarray) -> np.ndarray:
+    """B_i = O + R(phi) c_i, shape (N, 3, 2)."""
+    poses = np.asarray(poses, float).reshape(-1, 3)
+    c = np.asarray(design["platform"], float)
+    cos, sin = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    bx = poses[:, 0, None] + cos * c[:, 0] - sin * c[:, 1]
+    by = poses[:, 1, None] + sin * c[:, 0] + cos * c[:, 1]
+    return np.stack([bx, by], -1)
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def elbow(base: np.ndarray, a: float, b_pt: np.ndarray, b: float, s: int) -> tuple[np.ndarray, np.ndarray]:
+    """Elbow E with |E - A| = a, |B - E| = b and sign((E - A) x (B - E)) = s.
+
+    Writing E = A + m u + t n (u = (B - A)/d, n its left normal), (E - A) x (B - E) = -t d, so the
+    branch sign s takes t = -s h. `ok` says the leg reaches strictly (|a - b| < d < a + b).
+    """
+    d_vec = b_pt - base
+    d = np.hypot(d_vec[..., 0], d_vec[..., 1])
+    ok = (d > abs(a - b)) & (d < a + b)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m = (a * a - b * b + d * d) / (2 * d)
+        h = np.sqrt(np.maximum(a * a - m * m, 0.0))
+        u = d_vec / d[..., None]
+    n = np.stack([-u[..., 1], u[..., 0]], -1)
+    e = base + m[..., None] * u - s * h[..., None] * n
+    return e, ok
+
+
+def _mode_signs(mode: str) -> list[int]:
+    return [1 if ch == "+" else -1 for ch in mode]
+
+
+def inverse_kinematics(design: dict, poses: np.ndarray, mode: str) -> dict:
+    """Per pose and leg: joints, reach, joint limits, B_i, elbows (3-RRR), u_i.
+
+    Joints: rho_i (3-RPR) or theta_i = angle of E_i - A_i (3-RRR), in (-pi, pi].
+    """
+    b_pts = platform_points(design, poses)
+    bases = np.asarray(design["bases"], float)
+    n = len(b_pts)
+    joints = np.zeros((n, 3))
+    reach = np.zeros((n, 3), bool)
+    limits = np.zeros((n, 3), bool)
+    u = np.zeros((n, 3, 2))
+    elbows = None
+    if design["kind"] == "3-RPR":
+        for i, (lo, hi) in enumerate(design["leg_limits"]):
+            u[:, i] = b_pts[:, i] - bases[i]
+            joints[:, i] = np.hypot(u[:, i, 0], u[:, i, 1])
+            reach[:, i] = joints[:, i] > 0
+            limits[:, i] = (joints[:, i] >= lo) & (joints[:, i] <= hi)
+    else:
+        elbows = np.zeros((n, 3, 2))
+        for i, s in enumerate(_mode_signs(mode)):
+            e, ok = elbow(bases[i], design["proximal"][i], b_pts[:, i], design["distal"][i], s)
+            elbows[:, i] = e
+            u[:, i] = b_pts[:, i] - e
+            joints[:, i] = np.arctan2(e[:, 1] - bases[i][1], e[:, 0] - bases[i][0])
+            reach[:, i] = ok
+            limits[:, i] = ok & in_angle_interval(joints[:, i], *design["joint_limits"][i])
+    return {"joints": joints, "reach": reach, "in_limits": limits, "platform": b_pts, "elbows": elbows, "u": u}
+
+
+def _det_rows(b_pts: np.ndarray, origin: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """det of the 3x3 matrix with rows [u_ix, u_iy, (B_i - O) x u_i]."""
+    w = _cross(b_pts - origin[:, None, :], u)
+    r = np.concatenate([u, w[..., None]], -1)  # (N, 3, 3)
+    return np.einsum("ni,ni->n", r[:, 0], np.cross(r[:, 1], r[:, 2]))
+
+
+def det_a(design: dict, poses: np.ndarray, mode: str, unit: bool = False) -> np.ndarray:
+    """det A as the contract defines it; `unit=True` uses u_i / |u_i| (same sign, scale-free)."""
+    poses = np.asarray(poses, float).reshape(-1, 3)
+    ik = inverse_kinematics(design, poses, mode)
+    u = ik["u"]
+    if unit:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    return _det_rows(ik["platform"], poses[:, :2], u)
+
+
+def _det_tol(design: dict) -> float:
+    return DET_TOL * max(1.0, float(np.abs(np.asarray(design["platform"], float)).max()))
+
+
+def exact_sign(design: dict, poses: np.ndarray, mode: str) -> np.ndarray:
+    """Per pose: +1 / -1 (det A sign) where the pose is valid in `mode`, 0 where it is not.
+
+    Valid: every leg reaches strictly, joints within limits, phi within the orientation limits,
+    |det A| (unit u_i) above a tiny tolerance.
+    """
+    poses = np.asarray(poses, float).reshape(-1, 3)
+    ik = inverse_kinematics(design, poses, mode)
+    ok = (ik["reach"] & ik["in_limits"]).all(1) & in_angle_interval(poses[:, 2], *orientation_interval(design))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = ik["u"] / np.linalg.norm(ik["u"], axis=-1, keepdims=True)
+        det = _det_rows(ik["platform"], poses[:, :2], u)
+    ok &= np.abs(det) > _det_tol(design)
+    return np.where(ok, np.sign(det), 0).astype(np.int8)
+
+
+def exact_valid(design: dict, poses: np.ndarray, mode: str, sign: int | str | None = None) -> np.ndarray:
+    """Is each pose valid in `mode` (and, if `sign` is given, of that det A sign)?"""
+    s = exact_sign(design, poses, mode)
+    if sign is None:
+        return s != 0
+    want = {"+": 1, "-": -1}.get(sign, sign) if isinstance(sign, str) else int(sign)
+    return s == want
+
+
+# ---------------------------------------------------------------- grid
+
+
+def default_box(design: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A box (x, y, phi) holding the workspace: O lies within R_i of A_i for every leg."""
+    bases = np.asarray(design["bases"], float)
+    c = np.hypot(*np.asarray(design["platform"], float).T)
+    if design["kind"] == "3-RPR":
+        reach = np.array([hi for _, hi in design["leg_limits"]], float)
+    else:
+        reach = np.asarray(design["proximal"], float) + np.asarray(design["distal"], float)
+    r = reach + c
+    lo_xy = (bases - r[:, None]).max(0)
+    hi_xy = (bases + r[:, None]).min(0)
+    lo_phi, hi_phi = orientation_interval(design)
+    return np.array([*lo_xy, lo_phi]), np.array([*hi_xy, hi_phi])
+
+
+@dataclass
+class PoseGrid:
+    """Sign maps (int8, shape (nx, ny, nphi): +1, -1, 0 = invalid) of cell centres, per mode."""
+
+    design: dict
+    lo: np.ndarray
+    hi: np.ndarray
+    steps: np.ndarray
+    periodic: bool
+    sign: dict[str, np.ndarray]
+    seconds: float
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return next(iter(self.sign.values())).shape
+
+    @property
+    def cell_volume(self) -> float:
+        return float(np.prod(self.steps))
+
+    def centres(self, axis: int) -> np.ndarray:
+        return self.lo[axis] + (np.arange(self.shape[axis]) + 0.5) * self.steps[axis]
+
+    def pose(self, index: tuple[int, int, int]) -> list[float]:
+        return [float(self.centres(k)[index[k]]) for k in range(3)]
+
+
+def pose_grid(
+    design: dict,
+    steps: tuple[float, float, float],
+    box: tuple[np.ndarray, np.ndarray] | None = None,
+    chunk: int = 1_000_000,
+) -> PoseGrid:
+    """Classify the cell centres of a uniform grid over `box` (default: `default_box`).
+
+    Each axis gets round(width / step) cells, so the cells tile the box exactly (the actual steps
+    are in the result). The phi seam is periodic when the design's orientation is and the box
+    spans a full turn. Work is chunked over phi slices (about `chunk` poses at a time), so
+    10^7 poses fit in memory.
+    """
+    t0 = time.perf_counter()
+    lo, hi = (np.asarray(b, float) for b in (box or default_box(design)))
+    n = np.maximum(1, np.round((hi - lo) / np.asarray(steps, float))).astype(int)
+    step = (hi - lo) / n
+    periodic = orientation_periodic(design) and _full_turn(lo[2], hi[2])
+    xs, ys, ps = (lo[k] + (np.arange(n[k]) + 0.5) * step[k] for k in range(3))
+    out = {m: np.zeros(tuple(n), np.int8) for m in modes(design)}
+    per = max(1, chunk // (n[0] * n[1]))
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    for k0 in range(0, n[2], per):
+        ph = ps[k0 : k0 + per]
+        poses = np.stack(
+            [
+                np.repeat(gx[..., None], len(ph), -1),
+                np.repeat(gy[..., None], len(ph), -1),
+                np.broadcast_to(ph, gx.shape + ph.shape),
+            ],
+            -1,
+        ).reshape(-1, 3)
+        for m in out:
+            out[m][:, :, k0 : k0 + per] = exact_sign(design, poses, m).reshape(n[0], n[1], len(ph))
+    return PoseGrid(design, lo, hi, step, periodic, out, time.perf_counter() - t0)
+
+
+def _union_find(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Root of each of n labels after joining the given pairs (the smallest label is the root)."""
+    parent = np.arange(n)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in pairs.tolist():
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    return np.array([find(i) for i in range(n)])
+
+
+def components(grid: PoseGrid, samples: bool = True) -> list[dict]:
+    """Components per (mode, det A sign), face-connected, merged across a periodic phi seam.
+
+    Each: mode, sign ("+"/"-"), cells, volume (cells x cell volume, units^2 x rad), seam (does it
+    cross the phi seam), pose (a cell centre deep inside it, by the Euclidean distance transform in
+    grid units, or None when samples=False). Largest first within a (mode, sign).
+    """
+    out = []
+    for mode, smap in grid.sign.items():
+        for sign in (1, -1):
+            mask = smap == sign
+            lab, k = ndimage.label(mask, structure=FACE)
+            if k == 0:
+                continue
+            seam_roots: set[int] = set()
+            if grid.periodic and smap.shape[2] > 1:
+                a, b = lab[:, :, 0], lab[:, :, -1]
+                touch = (a > 0) & (b > 0)
+                pairs = np.unique(np.stack([a[touch], b[touch]], -1), axis=0)
+                root = _union_find(k + 1, pairs)
+                seam_roots = set(root[pairs[:, 0]].tolist())
+            else:
+                root = np.arange(k + 1)
+            counts = np.bincount(lab.ravel(), minlength=k + 1)
+            roots = np.unique(root[1:])
+            cells = np.bincount(root, weights=counts, minlength=k + 1)
+            deep = None
+            if samples:
+                depth = ndimage.distance_transform_edt(mask)
+                idx = np.arange(1, k + 1)
+                deep = dict(zip(idx.tolist(), ndimage.maximum_position(depth, lab, idx), strict=True))
+                dval = dict(zip(idx.tolist(), ndimage.maximum(depth, lab, idx), strict=True))
+            comps = []
+            for r in roots.tolist():
+                members = np.flatnonzero(root == r)
+                members = members[members > 0]
+                pose = None
+                if samples:
+                    best = max(members.tolist(), key=lambda m: dval[m])
+                    pose = grid.pose(deep[best])
+                comps.append(
+                    {
+                        "mode": mode,
+                        "sign": "+" if sign > 0 else "-",
+                        "cells": int(cells[r]),
+                        "volume": float(cells[r] * grid.cell_volume),
+                        "seam": r in seam_roots,
+                        "pose": pose,
+                    }
+                )
+            out.extend(sorted(comps, key=lambda c: -c["cells"]))
+    return out
+
+
+def workspace_volume(grid: PoseGrid) -> float:
+    """Volume (units^2 x rad) of the poses valid in some working mode."""
+    any_mode = np.zeros(grid.shape, bool)
+    for m in grid.sign.values():
+        any_mode |= m != 0
+    return float(any_mode.sum() * grid.cell_volume)
+
+
+def significant(comps: list[dict], total: float, fraction: float = 0.01) -> list[dict]:
+    """The components whose volume is at least `fraction` of `total` (the workspace volume)."""
+    return [c for c in comps if c["volume"] >= fraction * total]
+
+
+def count_by_class(comps: list[dict]) -> dict[tuple[str, str], int]:
+    out: dict[tuple[str, str], int] = {}
+    for c in comps:
+        out[c["mode"], c["sign"]] = out.get((c["mode"], c["sign"]), 0) + 1
+    return out
+
+
+# ---------------------------------------------------------------- figures for the report
+
+
+def report(name: str, design: dict, n: int, fraction: float = 0.01) -> None:
+    """Print counts and volumes of a grid with n cells per axis."""
+    lo, hi = default_box(design)
+    g = pose_grid(design, tuple((hi - lo) / n))
+    t0 = time.perf_counter()
+    comps = components(g)
+    t_lab = time.perf_counter() - t0
+    total = workspace_volume(g)
+    big = significant(comps, total, fraction)
+    print(
+        f"{name}: grid {g.shape} = {np.prod(g.shape):.3g} poses, steps {np.round(g.steps, 5).tolist()}, "
+        f"periodic {g.periodic}; classify {g.seconds:.1f} s, label {t_lab:.1f} s"
+    )
+    print(f"  workspace volume {total:.4g}; components {len(comps)}, of them {len(big)} over {fraction:.0%}")
+    for c in big:
+        print(
+            f"  mode {c['mode'] or '-'!s:>4} sign {c['sign']} cells {c['cells']:>9} volume {c['volume']:10.4g} "
+            f"({c['volume'] / total:6.2%}) seam {c['seam']!s:5} pose {np.round(c['pose'], 3).tolist()}"
+        )
+
+
+def main() -> None:
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("design", choices=["innocenti", "rrr-symmetric", "rrr-limited"])
+    p.add_argument("--n", type=int, nargs="+", default=[128, 256], help="cells per axis (one grid each)")
+    p.add_argument("--fraction", type=float, default=0.01)
+    a = p.parse_args()
+    design = {"innocenti": INNOCENTI_3RPR, "rrr-symmetric": RRR_SYMMETRIC, "rrr-limited": RRR_LIMITED}[a.design]
+    for n in a.n:
+        report(a.design, design, n, a.fraction)
+
+
+if __name__ == "__main__":
+    main()
