@@ -128,7 +128,16 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
     trees, aspect_of = [], []
     for s in range(len(mech.modes)):
         trees.append(
-            CellTree(lo, hi, depth, z[f"s{s}_level"], z[f"s{s}_index"], z[f"s{s}_label"], meta["evaluations"][s])
+            CellTree(
+                lo,
+                hi,
+                depth,
+                z[f"s{s}_level"],
+                z[f"s{s}_index"],
+                z[f"s{s}_label"],
+                meta["evaluations"][s],
+                tuple(getattr(mech, "periodic", ())),
+            )
         )
         a = z[f"s{s}_aspect"]
         a.setflags(write=False)

@@ -17,9 +17,13 @@ from pydantic import BaseModel, ValidationError
 from ..errors import DesignError
 from .five_bar import PAPER_DESIGN, FiveBarDesign
 from .mechanism import Mechanism
+from .three_rpr import ThreeRPRDesign
+from .three_rrr import ThreeRRRDesign
 
 DESIGNS: dict[str, type[BaseModel]] = {
     "five-bar": FiveBarDesign,
+    "3-RPR": ThreeRPRDesign,
+    "3-RRR": ThreeRRRDesign,
 }
 
 __all__ = ["DESIGNS", "DesignError", "design_from_dict", "load_design", "paper_design"]
@@ -37,6 +41,9 @@ def design_from_dict(data: Any) -> Mechanism:
         return schema.model_validate(data).build()  # type: ignore[attr-defined]
     except ValidationError as exc:
         err = exc.errors()[0]
+        cause = err.get("ctx", {}).get("error")
+        if isinstance(cause, DesignError):  # a validator that knows which field is at fault
+            raise DesignError(cause.field, cause.reason) from None
         field = ".".join(str(p) for p in err["loc"]) or "design"
         raise DesignError(field, err["msg"]) from None
 

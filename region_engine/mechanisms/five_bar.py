@@ -53,6 +53,7 @@ class FiveBar:
     dim = 2
     n_legs = 2
     joint_names = ("theta1", "theta2")
+    periodic = (False, False)
 
     def __init__(self, bases: Any, proximal: Any, distal: Any, joint_limits: Any) -> None:
         self.bases = np.asarray(bases, dtype=float).reshape(2, 2)

@@ -81,6 +81,7 @@ class Mechanism(Protocol):
     joint_names: tuple[str, ...]
     joint_limits: np.ndarray  # (legs, 2), closed intervals in radians
     det_tolerance: float  # |det A| at or below this is a parallel singularity (rounding noise)
+    periodic: tuple[bool, ...]  # per pose axis: a full-turn angle (the tree joins its two ends)
 
     @property
     def modes(self) -> tuple[WorkingMode, ...]: ...

@@ -2,8 +2,12 @@
 
 The tree knows nothing of mechanisms: it asks a classifier for a label per cell,
 level by level (one vectorised call over all cells of a level), and splits the cells
-labelled BOUNDARY until the deepest level. Leaves are stored flat: level, integer
-index at that level, label. Lookups are by integer keys per level (searchsorted).
+labelled BOUNDARY until the deepest level. Leaves are stored flat and compact: level
+(int8), integer index at that level (int32 per axis), label (int8); lookups are by integer
+keys per level (searchsorted), so millions of leaves fit in tens of megabytes.
+
+Axes may be periodic (a platform angle over a full turn): the first and the last cell
+along such an axis touch, and points are taken modulo the period (the box's width).
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ import numpy as np
 from .labels import BOUNDARY
 
 Classifier = Callable[[np.ndarray, np.ndarray], np.ndarray]
-RASTER_LEVEL = 9  # level of the dense lookup table for locate (2^(9 n) entries)
+RASTER_LEVEL = 9  # level of the dense lookup table for locate (2^(9 n) entries) ...
+RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
+INDEX = np.int32  # per-axis cell index: enough for any depth below 31
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -38,10 +44,17 @@ class CellTree:
     index: np.ndarray  # (k, n) integer cell index at that level
     label: np.ndarray  # (k,) int8
     evaluations: int = 0
+    periodic: tuple[bool, ...] = ()  # per axis; empty: none periodic
     _lookup: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
     _raster: list[np.ndarray] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
+        if not self.periodic:
+            object.__setattr__(self, "periodic", (False,) * self.dim)
+        if len(self.periodic) != self.dim:
+            raise ValueError("periodic needs one flag per axis")
+        object.__setattr__(self, "index", np.asarray(self.index, dtype=INDEX))
+        object.__setattr__(self, "level", np.asarray(self.level, dtype=np.int8))
         bits = self.depth + 1
         for lev in np.unique(self.level):
             ids = np.flatnonzero(self.level == lev)
@@ -49,12 +62,16 @@ class CellTree:
             order = np.argsort(keys)
             self._lookup[int(lev)] = (keys[order], ids[order])
         # dense index at a coarse level: cell -> leaf (at that level or coarser), -1 if finer
-        lev0 = min(self.depth, RASTER_LEVEL)
+        lev0 = min(self.depth, RASTER_LEVEL, RASTER_BITS // self.dim)
         raster = np.full((2**lev0,) * self.dim, -1, dtype=np.int64)
-        coarse = np.flatnonzero(self.level <= lev0)
-        for i, lev, idx in zip(coarse, self.level[coarse], self.index[coarse], strict=True):
-            span = 2 ** (lev0 - int(lev))
-            raster[tuple(slice(int(x) * span, (int(x) + 1) * span) for x in idx)] = i
+        for lev in range(lev0 + 1):
+            ids = np.flatnonzero(self.level == lev)
+            if len(ids) == 0:
+                continue
+            span = 2 ** (lev0 - lev)
+            off = np.asarray(list(itertools.product(range(span), repeat=self.dim)), dtype=np.int64)
+            cells = (self.index[ids].astype(np.int64)[:, None, :] * span + off[None]).reshape(-1, self.dim)
+            raster[tuple(cells.T)] = np.repeat(ids, len(off))
         self._raster.append(raster)
 
     @property
@@ -95,9 +112,17 @@ class CellTree:
             out[todo] = self.find(lev, index[todo] >> (level - lev))
         return out
 
+    def wrap(self, points: np.ndarray) -> np.ndarray:
+        """Points with their periodic coordinates taken into [box_lo, box_hi)."""
+        p = np.array(points, dtype=float).reshape(-1, self.dim)
+        for d in np.flatnonzero(self.periodic):
+            width = self.box_hi[d] - self.box_lo[d]
+            p[:, d] = self.box_lo[d] + np.mod(p[:, d] - self.box_lo[d], width)
+        return p
+
     def cell_index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(inside-the-box mask, deepest-level cell index of the points inside)."""
-        p = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        p = self.wrap(points) if any(self.periodic) else np.asarray(points, dtype=float).reshape(-1, self.dim)
         inside = np.all((p >= self.box_lo) & (p <= self.box_hi), axis=1)
         rel = (p[inside] - self.box_lo) / (self.box_hi - self.box_lo)
         n = 2**self.depth
@@ -128,8 +153,10 @@ class CellTree:
         if not diagonal:
             offsets = [o for o in offsets if sum(map(abs, o)) == 1]
         off = np.asarray(offsets, dtype=np.int64)
-        nb = (np.asarray(index)[:, None, :] + off[None]).reshape(-1, self.dim)
+        nb = (np.asarray(index, dtype=np.int64)[:, None, :] + off[None]).reshape(-1, self.dim)
         rows = np.repeat(np.arange(len(index)), len(off))
+        for d in np.flatnonzero(self.periodic):  # the first and last cells of a periodic axis touch
+            nb[:, d] %= 2**level
         ok = np.all((nb >= 0) & (nb < 2**level), axis=1)
         found = self.containing(level, nb[ok])
         hit = found >= 0
@@ -150,8 +177,17 @@ class CellTree:
         return np.concatenate(pairs)
 
 
-def build_tree(classify: Classifier, box_lo: np.ndarray, box_hi: np.ndarray, depth: int) -> CellTree:
-    """Classify level by level; split BOUNDARY cells until `depth`."""
+def build_tree(
+    classify: Classifier,
+    box_lo: np.ndarray,
+    box_hi: np.ndarray,
+    depth: int,
+    periodic: tuple[bool, ...] = (),
+    progress: Callable[[int, int], None] | None = None,
+) -> CellTree:
+    """Classify level by level; split BOUNDARY cells until `depth`.
+
+    `progress(level, depth)` is called after each level (for progress reporting)."""
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     n = len(box_lo)
@@ -170,6 +206,8 @@ def build_tree(classify: Classifier, box_lo: np.ndarray, box_hi: np.ndarray, dep
         indices.append(index[keep])
         labels.append(lab[keep])
         index = (2 * index[split][:, None, :] + children[None]).reshape(-1, n)
+        if progress is not None:
+            progress(lev, depth)
         if len(index) == 0:
             break
     return CellTree(
@@ -180,6 +218,7 @@ def build_tree(classify: Classifier, box_lo: np.ndarray, box_hi: np.ndarray, dep
         index=np.concatenate(indices),
         label=np.concatenate(labels),
         evaluations=evaluations,
+        periodic=tuple(periodic),
     )
 
 

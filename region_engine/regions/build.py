@@ -87,7 +87,8 @@ def build_sheets(mech: Mechanism, depth: int) -> list[CellTree]:
     def classifier(mode: WorkingMode):
         return lambda a, b: label_cells(mech.enclose(a, b, mode))
 
-    return [build_tree(classifier(mode), lo, hi, depth) for mode in mech.modes]
+    periodic = tuple(getattr(mech, "periodic", ()))
+    return [build_tree(classifier(mode), lo, hi, depth, periodic) for mode in mech.modes]
 
 
 def build_model(mech: Mechanism, depth: int = DEFAULT_DEPTH) -> RegionModel:

@@ -52,7 +52,7 @@ def refined_transitions(
         for leg in range(mech.n_legs):
             flipped = tuple(-s if i == leg else s for i, s in enumerate(mode))
             v = modes.index(flipped)
-            if v < w:
+            if v <= w:  # v == w: a leg with one branch only (no serial singularity to cross)
                 continue
             for sign in (1, -1):
                 a_set = np.flatnonzero((aspect_sign > 0) == (sign > 0))

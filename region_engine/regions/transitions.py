@@ -105,7 +105,7 @@ def find_transitions(
         for leg in range(mech.n_legs):
             flipped = tuple(-s if i == leg else s for i, s in enumerate(mode))
             v = modes.index(flipped)
-            if v < w:
+            if v <= w:  # v == w: a leg with one branch only (no serial singularity to cross)
                 continue
             tw, tv = trees[w], trees[v]
             cells = np.flatnonzero((tw.label == BOUNDARY) & (tw.level == tw.depth))

@@ -1,0 +1,271 @@
+"""Shared kinematics of planar 3-DOF parallel manipulators (3-RPR, 3-RRR).
+
+Pose X = (x, y, phi); platform points B_i = (x, y) + R(phi) c_i; bases A_i. With u_i the
+direction vector of leg i at the platform (B_i - A_i for the 3-RPR, B_i - E_i for the
+3-RRR) and r_i = R(phi) c_i, det A has rows [u_ix, u_iy, r_i x u_i] (issue 11), so
+
+    det A = sum over cyclic (i, j, k) of (r_i x u_i)(u_j x u_k).
+
+Writing u_i = l_i (cos psi_i, sin psi_i) (l_i > 0 the leg's length factor) and
+c_i = |c_i| (cos alpha_i, sin alpha_i):
+
+    det A = l_1 l_2 l_3 g,  g = sum |c_i| sin(psi_i - phi - alpha_i) sin(psi_k - psi_j).
+
+So sign(det A) = sign(g), a trigonometric function of the three leg directions and the
+platform angle alone. Cell enclosures bound psi_i (from the leg's triangle, as for the
+five-bar) and enclose g by a centred (mean-value) form with interval enclosures of its
+partial derivatives, intersected with g's natural interval extension: the centred form's
+overestimate shrinks with the square of the cell, the naive 3x3 determinant's only linearly.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
+TWO_PI = 2.0 * np.pi
+CYCLIC = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
+
+
+def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Representative in [-pi, pi)."""
+    return np.mod(np.asarray(a) + np.pi, TWO_PI) - np.pi
+
+
+# ----------------------------------------------------------------------- intervals
+def cos_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact range of cos over [lo, hi] (padded)."""
+    a = np.mod(lo, TWO_PI)
+    b = a + (hi - lo)
+    ca, cb = np.cos(a), np.cos(b)
+    out_lo, out_hi = np.minimum(ca, cb), np.maximum(ca, cb)
+    out_hi = np.where(b >= TWO_PI, 1.0, out_hi)
+    out_lo = np.where(((a <= np.pi) & (b >= np.pi)) | (b >= 3 * np.pi), -1.0, out_lo)
+    full = (hi - lo) >= TWO_PI
+    out_lo = np.where(full, -1.0, out_lo)
+    out_hi = np.where(full, 1.0, out_hi)
+    return np.maximum(out_lo - PAD, -1.0), np.minimum(out_hi + PAD, 1.0)
+
+
+def sin_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return cos_range(lo - np.pi / 2, hi - np.pi / 2)
+
+
+def imul(a_lo: Any, a_hi: Any, b_lo: Any, b_hi: Any) -> tuple[np.ndarray, np.ndarray]:
+    p = np.stack(np.broadcast_arrays(a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi))
+    return p.min(axis=0), p.max(axis=0)
+
+
+def direction_range(lo: np.ndarray, hi: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Range of the direction of (p - base) over boxes [lo, hi] (k, 2), and whether a box
+    holds the base (then the range is a full turn). Attained at the corners otherwise."""
+    centre = 0.5 * (lo + hi)
+    corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
+    phi_c = np.arctan2(centre[:, 1] - base[1], centre[:, 0] - base[0])
+    ang = np.arctan2(corners[..., 1] - base[1], corners[..., 0] - base[0]) - phi_c[:, None]
+    ang = np.mod(ang + np.pi, TWO_PI) - np.pi
+    holds = np.all((lo <= base + 1e-12) & (hi >= base - 1e-12), axis=1)
+    d_lo = np.where(holds, phi_c - np.pi, phi_c + ang.min(axis=1)) - PAD
+    d_hi = np.where(holds, phi_c + np.pi, phi_c + ang.max(axis=1)) + PAD
+    return d_lo, d_hi, holds
+
+
+def distance_range(lo: np.ndarray, hi: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest and farthest distance from `base` to boxes [lo, hi] (k, 2)."""
+    gap = np.maximum(np.maximum(lo - base, base - hi), 0.0)
+    far = np.maximum(np.abs(lo - base), np.abs(hi - base))
+    return np.hypot(gap[:, 0], gap[:, 1]) - PAD, np.hypot(far[:, 0], far[:, 1]) + PAD
+
+
+# ----------------------------------------------------------------------- platform
+class Platform:
+    """Bases, platform attachment points and the orientation range of a planar 3-DOF design."""
+
+    def __init__(self, bases: Any, platform: Any, orientation_limits: Any = None) -> None:
+        self.bases = np.asarray(bases, dtype=float).reshape(3, 2)
+        self.platform = np.asarray(platform, dtype=float).reshape(3, 2)
+        self.c_norm = np.hypot(self.platform[:, 0], self.platform[:, 1])
+        self.c_angle = np.arctan2(self.platform[:, 1], self.platform[:, 0])
+        if orientation_limits is None:
+            self.orientation = np.array([-np.pi, np.pi])
+        else:
+            self.orientation = np.asarray(orientation_limits, dtype=float).reshape(2)
+        self.orientation_periodic = bool(self.orientation[1] - self.orientation[0] >= TWO_PI - 1e-12)
+        if self.orientation_periodic:
+            self.orientation = np.array([self.orientation[0], self.orientation[0] + TWO_PI])
+        self.periodic = (False, False, self.orientation_periodic)
+        for arr in (self.bases, self.platform, self.orientation, self.c_norm, self.c_angle):
+            arr.setflags(write=False)
+
+    def describe_orientation(self) -> dict[str, Any]:
+        return {} if self.orientation_periodic else {"orientation_limits": self.orientation.tolist()}
+
+    def attachment(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B, r): platform points B_i and r_i = R(phi) c_i, each (k, 3, 2)."""
+        p = np.asarray(poses, dtype=float).reshape(-1, 3)
+        ang = p[:, 2:3] + self.c_angle[None]
+        r = self.c_norm[None, :, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        return p[:, None, :2] + r, r
+
+    def orientation_ok(self, phi: np.ndarray) -> np.ndarray:
+        if self.orientation_periodic:
+            return np.ones(np.shape(phi), dtype=bool)
+        return (phi >= self.orientation[0] - 1e-12) & (phi <= self.orientation[1] + 1e-12)
+
+    def orientation_status(self, phi_lo: np.ndarray, phi_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(all, none): the cell's phi range lies within / outside the orientation limits."""
+        if self.orientation_periodic:
+            return np.ones(phi_lo.shape, dtype=bool), np.zeros(phi_lo.shape, dtype=bool)
+        lo, hi = self.orientation
+        return (phi_lo >= lo) & (phi_hi <= hi), (phi_hi < lo) | (phi_lo > hi)
+
+    def attachment_boxes(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per leg, a box (k, 2) holding B_i over each pose box: the Minkowski sum of the
+        (x, y) rectangle and the arc of r_i, bounded by its exact coordinate ranges."""
+        out = []
+        for i in range(3):
+            a_lo, a_hi = lo[:, 2] + self.c_angle[i], hi[:, 2] + self.c_angle[i]
+            cx = cos_range(a_lo, a_hi)
+            sy = sin_range(a_lo, a_hi)
+            n = self.c_norm[i]
+            b_lo = np.stack([lo[:, 0] + n * cx[0], lo[:, 1] + n * sy[0]], axis=1) - PAD
+            b_hi = np.stack([hi[:, 0] + n * cx[1], hi[:, 1] + n * sy[1]], axis=1) + PAD
+            out.append((b_lo, b_hi))
+        return out
+
+    def box_xy(self, leg_boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+        """Pose box from boxes that hold each B_i: (x, y) = B_i - r_i, intersected over legs."""
+        lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
+        for i, (b_lo, b_hi) in enumerate(leg_boxes):
+            n = self.c_norm[i]
+            lo = np.maximum(lo, b_lo - n)
+            hi = np.minimum(hi, b_hi + n)
+        return lo, np.maximum(hi, lo)
+
+    def pose_box(self, leg_boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self.box_xy(leg_boxes)
+        return np.append(lo, self.orientation[0]), np.append(hi, self.orientation[1])
+
+
+def check_bases(bases: Any) -> Any:
+    """Three distinct base points (ValueError otherwise)."""
+    b = np.asarray(bases, dtype=float)
+    scale = max(float(np.abs(b).max()), 1.0)
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        if np.hypot(*(b[i] - b[j])) <= 1e-9 * scale:
+            raise ValueError(f"bases {i + 1} and {j + 1} coincide")
+    return bases
+
+
+def check_platform(platform: Any) -> Any:
+    """Three attachment points spanning a triangle (ValueError otherwise)."""
+    c = np.asarray(platform, dtype=float)
+    scale = max(float(np.abs(c - c.mean(axis=0)).max()), 1e-300)
+    if abs(float(cross(c[1] - c[0], c[2] - c[0]))) <= 1e-9 * scale * scale:
+        raise ValueError("the attachment points are collinear (degenerate platform)")
+    return platform
+
+
+def check_orientation(v: Any) -> Any:
+    if v is None:
+        return v
+    lo, hi = v
+    if not lo < hi:
+        raise ValueError(f"empty orientation limits: lower {lo} is not below upper {hi}")
+    if hi - lo > TWO_PI + 1e-12:
+        raise ValueError("orientation limits span more than a full turn")
+    return v
+
+
+# ----------------------------------------------------------------------- det A
+def det_rows(u: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """det of the rows [u_i, r_i x u_i] (u, r: (k, 3, 2))."""
+    m = cross(r, u)
+    return sum(m[:, i] * cross(u[:, j], u[:, k]) for i, j, k in CYCLIC)
+
+
+def g_enclosure(
+    psi: list[tuple[np.ndarray, np.ndarray]], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform
+) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosure of g(psi_1, psi_2, psi_3, phi) (module docstring) over the boxes of the
+    leg directions psi_i and the platform angle: centred form intersected with the natural one."""
+    n, al = plat.c_norm, plat.c_angle
+    vlo = [p[0] for p in psi] + [phi_lo]
+    vhi = [p[1] for p in psi] + [phi_hi]
+    mid = [0.5 * (a + b) for a, b in zip(vlo, vhi, strict=True)]
+    half = [0.5 * (b - a) for a, b in zip(vlo, vhi, strict=True)]
+
+    def d_range(i: int, j: int, off: float) -> tuple[np.ndarray, np.ndarray]:
+        """Range of v_i - v_j - off."""
+        return vlo[i] - vhi[j] - off, vhi[i] - vlo[j] - off
+
+    # s_i = sin(psi_i - phi - alpha_i) and t_i = sin(psi_k - psi_j), with their cosines
+    s, cs, t, ct = [], [], [], []
+    for i, j, k in CYCLIC:
+        lo_i, hi_i = d_range(i, 3, al[i])
+        s.append(sin_range(lo_i, hi_i))
+        cs.append(cos_range(lo_i, hi_i))
+        lo_t, hi_t = d_range(k, j, 0.0)
+        t.append(sin_range(lo_t, hi_t))
+        ct.append(cos_range(lo_t, hi_t))
+    # natural extension
+    nat_lo = np.zeros_like(phi_lo)
+    nat_hi = np.zeros_like(phi_lo)
+    for i in range(3):
+        a, b = imul(n[i] * s[i][0], n[i] * s[i][1], *t[i])
+        nat_lo, nat_hi = nat_lo + a, nat_hi + b
+    # value at the centre
+    centre = sum(n[i] * np.sin(mid[i] - mid[3] - al[i]) * np.sin(mid[k] - mid[j]) for i, (_, j, k) in enumerate(CYCLIC))
+    # partial derivatives, as intervals: dg/dpsi_m and dg/dphi
+    grads = [[np.zeros_like(phi_lo), np.zeros_like(phi_lo)] for _ in range(4)]
+
+    def add(v: int, lo: np.ndarray, hi: np.ndarray, sign: float) -> None:
+        if sign > 0:
+            grads[v][0] += lo
+            grads[v][1] += hi
+        else:
+            grads[v][0] -= hi
+            grads[v][1] -= lo
+
+    for i, (_, j, k) in enumerate(CYCLIC):
+        # term n_i s_i t_i: d s_i / d psi_i = cs_i, d s_i / d phi = -cs_i
+        a = imul(n[i] * cs[i][0], n[i] * cs[i][1], *t[i])
+        add(i, *a, 1.0)
+        add(3, *a, -1.0)
+        # d t_i / d psi_k = ct_i, d t_i / d psi_j = -ct_i
+        b = imul(n[i] * s[i][0], n[i] * s[i][1], *ct[i])
+        add(k, *b, 1.0)
+        add(j, *b, -1.0)
+    spread = sum(np.maximum(np.abs(g[0]), np.abs(g[1])) * h for g, h in zip(grads, half, strict=True))
+    scale = n.sum()
+    c_lo = centre - spread - PAD * scale
+    c_hi = centre + spread + PAD * scale
+    return np.maximum(c_lo, nat_lo - PAD * scale), np.minimum(c_hi, nat_hi + PAD * scale)
+
+
+def g_sign(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return np.where(lo > 0, 1, np.where(hi < 0, -1, 0)).astype(np.int8)
+
+
+def full_turn(lo: float, hi: float) -> bool:
+    return hi - lo >= 2 * math.pi - 1e-12
+
+
+NOTHING_REACHABLE = "no pose is reachable within these limits (none of 50000 sampled poses of the workspace box)"
+
+
+def sampled_reachable(mech: Any, samples: int = 50_000) -> bool:
+    """Some pose of a pseudo-random sample of the workspace box is reachable within limits."""
+    lo, hi = mech.workspace_box()
+    if (lo >= hi).any():
+        return False
+    pts = lo + np.random.default_rng(0).random((samples, len(lo))) * (hi - lo)
+    iks, _ = mech.all_modes(pts)
+    return any(ik.valid.any() for ik in iks)

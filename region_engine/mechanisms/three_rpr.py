@@ -1,0 +1,180 @@
+"""The planar 3-RPR: three legs, each a revolute at A_i, an actuated prismatic joint
+rho_i = |B_i - A_i| and a revolute at B_i. One inverse-kinematic solution per leg, so one
+working mode, named "" (issue 11). rho_i > 0 within limits: no serial singularity there.
+
+Enclosures over a pose box: B_i lies in a box (planar3.Platform.attachment_boxes), so rho_i
+lies between that box's nearest and farthest distance to A_i, and the leg direction psi_i
+between the directions of its corners; det A = rho_1 rho_2 rho_3 g (planar3), so its sign is
+g's, enclosed by a centred form.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, field_validator, model_validator
+
+from ..errors import DesignError
+from .fields import Finite
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, ik_all_modes
+from .planar3 import (
+    NOTHING_REACHABLE,
+    Platform,
+    check_bases,
+    check_orientation,
+    check_platform,
+    det_rows,
+    direction_range,
+    distance_range,
+    g_enclosure,
+    g_sign,
+    sampled_reachable,
+)
+
+LIMIT_TOL = 1e-12
+Point = tuple[Finite, Finite]
+
+
+class ThreeRPR:
+    """A 3-RPR design given by data: bases, platform points, leg length limits."""
+
+    kind = "3-RPR"
+    dim = 3
+    n_legs = 3
+    joint_names = ("rho1", "rho2", "rho3")
+
+    def __init__(self, bases: Any, platform: Any, leg_limits: Any, orientation_limits: Any = None) -> None:
+        self.plat = Platform(bases, platform, orientation_limits)
+        self.bases, self.platform = self.plat.bases, self.plat.platform
+        self.periodic = self.plat.periodic
+        self.joint_limits = np.asarray(leg_limits, dtype=float).reshape(3, 2)
+        self.joint_limits.setflags(write=False)
+        # det A = rho1 rho2 rho3 g with |g| <= sum |c_i|: below 1e-9 of that scale is rounding noise
+        self.det_tolerance = 1e-9 * float(np.prod(self.joint_limits[:, 1]) * self.plat.c_norm.sum())
+
+    @property
+    def modes(self) -> tuple[WorkingMode, ...]:
+        return ((),)
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "bases": self.bases.tolist(),
+            "platform": self.platform.tolist(),
+            "leg_limits": self.joint_limits.tolist(),
+            **self.plat.describe_orientation(),
+        }
+
+    def workspace_box(self) -> tuple[np.ndarray, np.ndarray]:
+        boxes = [(self.bases[i] - self.joint_limits[i, 1], self.bases[i] + self.joint_limits[i, 1]) for i in range(3)]
+        return self.plat.pose_box(boxes)
+
+    # ------------------------------------------------------------- point-wise
+    def _legs(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        b, r = self.plat.attachment(p)
+        return p, b - self.bases[None], r
+
+    def inverse_kinematics(self, points: np.ndarray, mode: WorkingMode = (), tol: float = 0.0) -> IKResult:
+        p, u, _ = self._legs(points)
+        rho = np.hypot(u[..., 0], u[..., 1])
+        reach = rho > 0
+        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        in_limits = (rho >= lo - LIMIT_TOL) & (rho <= hi + LIMIT_TOL) & self.plat.orientation_ok(p[:, 2])[:, None]
+        return IKResult(joints=np.where(reach, rho, np.nan), reach=reach, in_limits=in_limits & reach)
+
+    def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
+        return ik_all_modes(self, points)
+
+    def det_a(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        _, u, r = self._legs(points)
+        return det_rows(u, r)
+
+    def b_diag(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """F_i = |B_i - A_i|^2 - rho_i^2, so B_ii = dF_i / d rho_i = -2 rho_i."""
+        return -2.0 * np.asarray(joints, dtype=float).reshape(-1, 3)
+
+    def constraints(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        _, u, _ = self._legs(points)
+        return (u**2).sum(axis=-1) - np.asarray(joints, dtype=float).reshape(-1, 3) ** 2
+
+    def branch_signs(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """One branch per leg: the working mode has no signs."""
+        return np.zeros((len(np.asarray(points).reshape(-1, 3)), 0), dtype=int)
+
+    def reach_margin(self, points: np.ndarray) -> np.ndarray:
+        _, u, _ = self._legs(points)
+        return np.hypot(u[..., 0], u[..., 1])
+
+    # ------------------------------------------------------------- enclosures
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = ()) -> CellEnclosure:
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        hi = np.asarray(hi, dtype=float).reshape(-1, 3)
+        k = len(lo)
+        reach = np.empty((k, 3), dtype=np.int8)
+        limits = np.empty((k, 3), dtype=np.int8)
+        psi = []
+        o_all, o_none = self.plat.orientation_status(lo[:, 2], hi[:, 2])
+        for i, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo, hi)):
+            r_lo, r_hi = distance_range(b_lo, b_hi, self.bases[i])
+            d_lo, d_hi, holds = direction_range(b_lo, b_hi, self.bases[i])
+            psi.append((d_lo, d_hi))
+            reach[:, i] = np.where(holds | (r_lo <= 0), PARTIAL, ALL)
+            l_lo, l_hi = self.joint_limits[i]
+            st = np.where((r_lo >= l_lo) & (r_hi <= l_hi), ALL, np.where((r_hi < l_lo) | (r_lo > l_hi), NONE, PARTIAL))
+            st = np.where(o_none, NONE, np.where(o_all, st, np.minimum(st, PARTIAL)))
+            limits[:, i] = st
+        det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
+        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+
+
+INNOCENTI_DESIGN: dict[str, Any] = {
+    "kind": "3-RPR",
+    "bases": [[0.0, 0.0], [15.91, 0.0], [0.0, 10.0]],
+    "platform": [[0.0, 0.0], [17.04, 0.0], [13.2364, 16.0967]],
+    "leg_limits": [[10.0, 32.0], [10.0, 32.0], [10.0, 32.0]],
+}
+
+
+class ThreeRPRDesign(BaseModel):
+    """Three bases, three platform points (platform frame), leg length limits [lo, hi], lo > 0."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["3-RPR"] = "3-RPR"
+    bases: tuple[Point, Point, Point]
+    platform: tuple[Point, Point, Point]
+    leg_limits: tuple[Point, Point, Point]
+    orientation_limits: Point | None = None
+
+    @field_validator("leg_limits")
+    @classmethod
+    def _limits(cls, v: Any) -> Any:
+        for j, (lo, hi) in enumerate(v):
+            if not 0 < lo < hi:
+                raise ValueError(f"leg {j + 1}: need 0 < lower < upper, got [{lo}, {hi}]")
+        return v
+
+    @field_validator("orientation_limits")
+    @classmethod
+    def _orientation(cls, v: Any) -> Any:
+        return check_orientation(v)
+
+    @field_validator("bases")
+    @classmethod
+    def _bases(cls, v: Any) -> Any:
+        return check_bases(v)
+
+    @field_validator("platform")
+    @classmethod
+    def _platform(cls, v: Any) -> Any:
+        return check_platform(v)
+
+    @model_validator(mode="after")
+    def _reachable(self) -> ThreeRPRDesign:
+        if not sampled_reachable(self.build()):
+            raise DesignError("leg_limits", NOTHING_REACHABLE)
+        return self
+
+    def build(self) -> ThreeRPR:
+        return ThreeRPR(self.bases, self.platform, self.leg_limits, self.orientation_limits)

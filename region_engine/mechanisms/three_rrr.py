@@ -1,0 +1,280 @@
+"""The planar 3-RRR: leg i is an actuated revolute at A_i (theta_i), a proximal link a_i
+to the elbow E_i and a distal link b_i to the platform point B_i.
+
+Leg i is the five-bar's leg with the platform point P replaced by B_i: in the triangle
+(A_i, E_i, B_i), with r = |B_i - A_i| and delta the direction of B_i - A_i,
+cos gamma = (a^2 + r^2 - b^2) / (2 a r), cos eps = (b^2 + r^2 - a^2) / (2 b r); with branch
+sign s = sign((E_i - A_i) x (B_i - E_i)), theta_i = delta - s gamma and the distal link
+points along psi_i = delta + s eps. det A = b_1 b_2 b_3 g(psi, phi) (planar3): its sign
+needs only the distal directions, which stay bounded through the serial singularities
+(where transitions are found). Working modes: three signs, leg 1 first, `+++` ... `---`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, field_validator, model_validator
+
+from ..errors import DesignError
+from .fields import Finite, Positive
+from .intervals import interval_in_limits, wrap_into
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
+from .planar3 import (
+    NOTHING_REACHABLE,
+    PAD,
+    Platform,
+    check_bases,
+    check_orientation,
+    check_platform,
+    cross,
+    det_rows,
+    direction_range,
+    distance_range,
+    g_enclosure,
+    g_sign,
+    sampled_reachable,
+)
+
+LIMIT_TOL = 1e-12
+Point = tuple[Finite, Finite]
+
+
+def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0)."""
+    k = (a * a - b * b) / (2.0 * a)
+
+    def f(r: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.copysign(np.inf, k) if k else 0.0)
+        return head + r / (2.0 * a)
+
+    r_lo = np.maximum(r_lo, 0.0)
+    f_lo, f_hi = f(r_lo), f(r_hi)
+    lo, hi = np.minimum(f_lo, f_hi), np.maximum(f_lo, f_hi)
+    if k > 0:  # one interior minimum at r* = sqrt(a^2 - b^2), value r*/a
+        r_star = np.sqrt(a * a - b * b)
+        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a, lo)
+    return lo - PAD, hi + PAD
+
+
+class ThreeRRR:
+    """A 3-RRR design given by data: bases, platform points, link lengths, joint limits."""
+
+    kind = "3-RRR"
+    dim = 3
+    n_legs = 3
+    joint_names = ("theta1", "theta2", "theta3")
+
+    def __init__(
+        self, bases: Any, platform: Any, proximal: Any, distal: Any, joint_limits: Any, orientation_limits: Any = None
+    ) -> None:
+        self.plat = Platform(bases, platform, orientation_limits)
+        self.bases, self.platform = self.plat.bases, self.plat.platform
+        self.periodic = self.plat.periodic
+        self.proximal = np.asarray(proximal, dtype=float).reshape(3)
+        self.distal = np.asarray(distal, dtype=float).reshape(3)
+        self.joint_limits = np.asarray(joint_limits, dtype=float).reshape(3, 2)
+        for arr in (self.proximal, self.distal, self.joint_limits):
+            arr.setflags(write=False)
+        self.det_tolerance = 1e-9 * float(np.prod(self.distal) * self.plat.c_norm.sum())
+
+    @property
+    def modes(self) -> tuple[WorkingMode, ...]:
+        return working_modes(self.n_legs)
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "bases": self.bases.tolist(),
+            "platform": self.platform.tolist(),
+            "proximal": self.proximal.tolist(),
+            "distal": self.distal.tolist(),
+            "joint_limits": self.joint_limits.tolist(),
+            **self.plat.describe_orientation(),
+        }
+
+    def workspace_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per leg: bounding box of the elbow arc grown by the distal length holds B_i."""
+        boxes = []
+        for j in range(3):
+            t_lo, t_hi = self.joint_limits[j]
+            angles = [t_lo, t_hi]
+            if t_hi - t_lo >= 2 * np.pi - 1e-12:
+                angles += [0.0, np.pi / 2, np.pi, 1.5 * np.pi]
+            else:
+                k0 = np.ceil(t_lo / (np.pi / 2))
+                angles += [k * np.pi / 2 for k in np.arange(k0, np.floor(t_hi / (np.pi / 2)) + 1)]
+            ang = np.asarray(angles)
+            elbows = self.bases[j] + self.proximal[j] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+            boxes.append((elbows.min(axis=0) - self.distal[j], elbows.max(axis=0) + self.distal[j]))
+        return self.plat.pose_box(boxes)
+
+    # ------------------------------------------------------------- point-wise
+    def _triangles(self, points: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(poses, B - A, r_i, |B - A|, direction, cos gamma, cos eps), per leg on the last axis."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        b, r = self.plat.attachment(p)
+        d = b - self.bases[None]
+        dist = np.hypot(d[..., 0], d[..., 1])
+        delta = np.arctan2(d[..., 1], d[..., 0])
+        a, bb = self.proximal[None], self.distal[None]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            cg = (a * a + dist * dist - bb * bb) / (2 * a * dist)
+            ce = (bb * bb + dist * dist - a * a) / (2 * bb * dist)
+        return p, d, r, dist, delta, cg, ce
+
+    def _theta(self, delta: np.ndarray, gamma: np.ndarray, signs: np.ndarray) -> np.ndarray:
+        lim_lo = self.joint_limits[:, 0]
+        return wrap_into(delta - signs * gamma + LIMIT_TOL, lim_lo) - LIMIT_TOL
+
+    def _in_limits(self, theta: np.ndarray) -> np.ndarray:
+        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        return (theta >= lo - LIMIT_TOL) & (theta <= hi + LIMIT_TOL)
+
+    def inverse_kinematics(self, points: np.ndarray, mode: WorkingMode, tol: float = 0.0) -> IKResult:
+        p, _, _, dist, delta, cg, _ = self._triangles(points)
+        reach = (dist > 0) & (np.abs(cg) < 1)
+        usable = (dist > 0) & (np.abs(cg) <= 1 + tol)
+        gamma = np.arccos(np.clip(cg, -1.0, 1.0))
+        theta = self._theta(delta, gamma, np.asarray(mode, dtype=float)[None])
+        in_limits = usable & self._in_limits(theta) & self.plat.orientation_ok(p[:, 2])[:, None]
+        return IKResult(joints=np.where(usable, theta, np.nan), reach=reach, in_limits=in_limits)
+
+    def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
+        """IK of every mode at once: the leg triangles do not depend on the branch signs."""
+        p, _, r, dist, delta, cg, ce = self._triangles(points)
+        reach = (dist > 0) & (np.abs(cg) < 1)
+        gamma = np.arccos(np.clip(cg, -1.0, 1.0))
+        eps = np.arccos(np.clip(ce, -1.0, 1.0))
+        o_ok = self.plat.orientation_ok(p[:, 2])[:, None]
+        iks, dets = [], []
+        for mode in self.modes:
+            s = np.asarray(mode, dtype=float)[None]
+            theta = self._theta(delta, gamma, s)
+            psi = delta + s * eps
+            u = self.distal[None, :, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+            iks.append(IKResult(np.where(reach, theta, np.nan), reach, reach & self._in_limits(theta) & o_ok))
+            dets.append(np.where(reach.all(axis=1), det_rows(u, r), np.nan))
+        return iks, np.stack(dets)
+
+    def elbows(self, joints: np.ndarray) -> np.ndarray:
+        q = np.asarray(joints, dtype=float).reshape(-1, 3)
+        return self.bases[None] + self.proximal[None, :, None] * np.stack([np.cos(q), np.sin(q)], axis=-1)
+
+    def det_a(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        b, r = self.plat.attachment(points)
+        return det_rows(b - self.elbows(joints), r)
+
+    def b_diag(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """F_i = |B_i - E_i|^2 - b_i^2: dF_i / d theta_i = -2 (E_i - A_i) x (B_i - E_i)."""
+        b, _ = self.plat.attachment(points)
+        e = self.elbows(joints)
+        return -2.0 * cross(e - self.bases[None], b - e)
+
+    def constraints(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        b, _ = self.plat.attachment(points)
+        return ((b - self.elbows(joints)) ** 2).sum(axis=-1) - self.distal[None] ** 2
+
+    def branch_signs(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        b, _ = self.plat.attachment(points)
+        e = self.elbows(joints)
+        c = cross(e - self.bases[None], b - e)
+        return np.where(np.abs(c) > 1e-12 * self.proximal * self.distal, np.sign(c), 0).astype(int)
+
+    def reach_margin(self, points: np.ndarray) -> np.ndarray:
+        _, _, _, dist, _, _, _ = self._triangles(points)
+        a, b = self.proximal[None], self.distal[None]
+        return np.minimum(a + b - dist, dist - np.abs(a - b))
+
+    # ------------------------------------------------------------- enclosures
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        hi = np.asarray(hi, dtype=float).reshape(-1, 3)
+        k = len(lo)
+        reach = np.empty((k, 3), dtype=np.int8)
+        limits = np.empty((k, 3), dtype=np.int8)
+        psi = []
+        o_all, o_none = self.plat.orientation_status(lo[:, 2], hi[:, 2])
+        for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo, hi)):
+            a, b, s = self.proximal[j], self.distal[j], mode[j]
+            base = self.bases[j]
+            r_lo, r_hi = distance_range(b_lo, b_hi, base)
+            d_lo, d_hi, holds = direction_range(b_lo, b_hi, base)
+            holds |= r_lo <= 1e-12
+            cg_lo, cg_hi = _cos_range(r_lo, r_hi, a, b)
+            ce_lo, ce_hi = _cos_range(r_lo, r_hi, b, a)
+            strict = (cg_lo > -1) & (cg_hi < 1) & (ce_lo > -1) & (ce_hi < 1) & ~holds
+            never = (cg_lo > 1) | (cg_hi < -1) | (ce_lo > 1) | (ce_hi < -1)
+            reach[:, j] = np.where(strict, ALL, np.where(never, NONE, PARTIAL))
+            g_lo = np.arccos(np.clip(cg_hi, -1, 1)) - PAD
+            g_hi = np.arccos(np.clip(cg_lo, -1, 1)) + PAD
+            e_lo = np.arccos(np.clip(ce_hi, -1, 1)) - PAD
+            e_hi = np.arccos(np.clip(ce_lo, -1, 1)) + PAD
+            if s > 0:
+                t_lo, t_hi = d_lo - g_hi, d_hi - g_lo
+                psi.append((d_lo + e_lo, d_hi + e_hi))
+            else:
+                t_lo, t_hi = d_lo + g_lo, d_hi + g_hi
+                psi.append((d_lo - e_hi, d_hi - e_lo))
+            st = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
+            st[reach[:, j] == NONE] = NONE
+            # a transition cell needs a connected reachable part: an inner reach circle not much
+            # larger than the cell may cut it in two, so claim nothing over such a cell
+            diag = np.hypot(*(b_hi - b_lo).T)
+            cut = (reach[:, j] == PARTIAL) & (r_lo < abs(a - b) + diag) & (abs(a - b) < 4 * diag)
+            st[cut & (st == ALL)] = PARTIAL
+            st = np.where(o_none, NONE, np.where(o_all, st, np.minimum(st, PARTIAL)))
+            limits[:, j] = st
+        det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
+        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+
+
+class ThreeRRRDesign(BaseModel):
+    """Three bases, three platform points, proximal and distal lengths, actuated-joint limits."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["3-RRR"] = "3-RRR"
+    bases: tuple[Point, Point, Point]
+    platform: tuple[Point, Point, Point]
+    proximal: tuple[Positive, Positive, Positive]
+    distal: tuple[Positive, Positive, Positive]
+    joint_limits: tuple[Point, Point, Point]
+    orientation_limits: Point | None = None
+
+    @field_validator("joint_limits")
+    @classmethod
+    def _limits(cls, v: Any) -> Any:
+        for j, (lo, hi) in enumerate(v):
+            if not lo < hi:
+                raise ValueError(f"leg {j + 1}: empty limits, lower {lo} is not below upper {hi}")
+            if hi - lo > 2 * np.pi + 1e-12:
+                raise ValueError(f"leg {j + 1}: limits span more than a full turn")
+        return v
+
+    @field_validator("orientation_limits")
+    @classmethod
+    def _orientation(cls, v: Any) -> Any:
+        return check_orientation(v)
+
+    @field_validator("bases")
+    @classmethod
+    def _bases(cls, v: Any) -> Any:
+        return check_bases(v)
+
+    @field_validator("platform")
+    @classmethod
+    def _platform(cls, v: Any) -> Any:
+        return check_platform(v)
+
+    @model_validator(mode="after")
+    def _reachable(self) -> ThreeRRRDesign:
+        if not sampled_reachable(self.build()):
+            raise DesignError("joint_limits", NOTHING_REACHABLE)
+        return self
+
+    def build(self) -> ThreeRRR:
+        return ThreeRRR(
+            self.bases, self.platform, self.proximal, self.distal, self.joint_limits, self.orientation_limits
+        )
