@@ -60,16 +60,19 @@ RRR_SYMMETRIC = {
 
 # An asymmetric 3-RRR with joint limits and a limited orientation. Rationale: unequal legs
 # (leg 3 has a = b, so it folds through B_3 = A_3 where it turns freely: the soundness case of
-# issue 11), actuated joints limited to a half turn around the inward direction (so limits cut
-# the sheets and some serial singularities fall outside them, others inside), and
-# orientation in [-1.5, 1.5] rad (a non-periodic phi axis, the other branch of the seam logic).
+# issue 11), actuated joints limited to less than a full turn (limits cut the sheets; some serial
+# singularities fall outside them, others inside), and orientation in [-1.5, 1.5] rad (a
+# non-periodic phi axis, the other branch of the seam logic). Joint limits and platform are one
+# random perturbation of a hand-made design, kept because its counts are the same at 64^3, 96^3,
+# 128^3 and 192^3 (31 components over 1% of the workspace); the hand-made one had a neck two
+# cells thin at 192^3 that coarse grids miss, which makes counts depend on the resolution.
 RRR_LIMITED = {
     "kind": "3-RRR",
     "bases": [[0.0, 0.0], [12.0, 0.0], [5.0, 10.0]],
-    "platform": [[-2.0, -1.0], [2.5, -1.0], [0.0, 2.5]],
+    "platform": [[-1.739, -0.692], [2.628, -1.204], [0.215, 2.269]],
     "proximal": [6.0, 5.5, 5.0],
     "distal": [4.5, 5.0, 5.0],
-    "joint_limits": [[-1.2, 1.2 + np.pi], [np.pi / 2 - 0.3, 3 * np.pi / 2 + 0.3], [-np.pi, 0.2]],
+    "joint_limits": [[-0.963, 4.295], [1.324, 4.727], [-3.038, 0.451]],
     "orientation_limits": [-1.5, 1.5],
 }
 
@@ -191,20 +194,54 @@ def _det_tol(design: dict) -> float:
     return DET_TOL * max(1.0, float(np.abs(np.asarray(design["platform"], float)).max()))
 
 
-def exact_sign(design: dict, poses: np.ndarray, mode: str) -> np.ndarray:
-    """Per pose: +1 / -1 (det A sign) where the pose is valid in `mode`, 0 where it is not.
+def _leg_row(design: dict, poses: np.ndarray, b_pts: np.ndarray, i: int, s: int) -> tuple[np.ndarray, np.ndarray]:
+    """Leg i on branch s: ok (reaches strictly, joint within limits) and its det A row with u_i / |u_i|."""
+    base = np.asarray(design["bases"], float)[i]
+    b = b_pts[:, i]
+    if design["kind"] == "3-RPR":
+        u = b - base
+        rho = np.hypot(u[:, 0], u[:, 1])
+        lo, hi = design["leg_limits"][i]
+        ok = (rho > 0) & (rho >= lo) & (rho <= hi)
+    else:
+        e, ok = elbow(base, design["proximal"][i], b, design["distal"][i], s)
+        ok &= in_angle_interval(np.arctan2(e[:, 1] - base[1], e[:, 0] - base[0]), *design["joint_limits"][i])
+        u = b - e
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = u / np.hypot(u[:, 0], u[:, 1])[:, None]
+    w = _cross(b - poses[:, :2], u)
+    return ok, np.concatenate([u, w[:, None]], -1)
+
+
+def exact_signs(design: dict, poses: np.ndarray, which: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """Per working mode (default: all): +1 / -1 (det A sign) where the pose is valid, 0 where not.
 
     Valid: every leg reaches strictly, joints within limits, phi within the orientation limits,
-    |det A| (unit u_i) above a tiny tolerance.
+    |det A| (with unit u_i, same sign) above a tiny tolerance. Each leg branch is solved once.
     """
     poses = np.asarray(poses, float).reshape(-1, 3)
-    ik = inverse_kinematics(design, poses, mode)
-    ok = (ik["reach"] & ik["in_limits"]).all(1) & in_angle_interval(poses[:, 2], *orientation_interval(design))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = ik["u"] / np.linalg.norm(ik["u"], axis=-1, keepdims=True)
-        det = _det_rows(ik["platform"], poses[:, :2], u)
-    ok &= np.abs(det) > _det_tol(design)
-    return np.where(ok, np.sign(det), 0).astype(np.int8)
+    b_pts = platform_points(design, poses)
+    phi_ok = in_angle_interval(poses[:, 2], *orientation_interval(design))
+    tol = _det_tol(design)
+    rows: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+    out = {}
+    for mode in which or modes(design):
+        ok, r = phi_ok.copy(), []
+        for i, s in enumerate(_mode_signs(mode) or [0, 0, 0]):
+            if (i, s) not in rows:
+                rows[i, s] = _leg_row(design, poses, b_pts, i, s)
+            ok &= rows[i, s][0]
+            r.append(rows[i, s][1])
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = (x.T for x in r)
+        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+        ok &= np.abs(det) > tol
+        out[mode] = np.where(ok, np.sign(det), 0).astype(np.int8)
+    return out
+
+
+def exact_sign(design: dict, poses: np.ndarray, mode: str) -> np.ndarray:
+    """Per pose: +1 / -1 (det A sign) where the pose is valid in `mode`, 0 where it is not."""
+    return exact_signs(design, poses, (mode,))[mode]
 
 
 def exact_valid(design: dict, poses: np.ndarray, mode: str, sign: int | str | None = None) -> np.ndarray:
@@ -293,8 +330,8 @@ def pose_grid(
             ],
             -1,
         ).reshape(-1, 3)
-        for m in out:
-            out[m][:, :, k0 : k0 + per] = exact_sign(design, poses, m).reshape(n[0], n[1], len(ph))
+        for m, sgn in exact_signs(design, poses).items():
+            out[m][:, :, k0 : k0 + per] = sgn.reshape(n[0], n[1], len(ph))
     return PoseGrid(design, lo, hi, step, periodic, out, time.perf_counter() - t0)
 
 
@@ -319,7 +356,7 @@ def components(grid: PoseGrid, samples: bool = True) -> list[dict]:
     """Components per (mode, det A sign), face-connected, merged across a periodic phi seam.
 
     Each: mode, sign ("+"/"-"), cells, volume (cells x cell volume, units^2 x rad), seam (does it
-    cross the phi seam), pose (a cell centre deep inside it, by the Euclidean distance transform in
+    cross the phi seam), pose (a cell centre deep inside it, by the taxicab distance transform in
     grid units, or None when samples=False). Largest first within a (mode, sign).
     """
     out = []
@@ -339,22 +376,21 @@ def components(grid: PoseGrid, samples: bool = True) -> list[dict]:
             else:
                 root = np.arange(k + 1)
             counts = np.bincount(lab.ravel(), minlength=k + 1)
-            roots = np.unique(root[1:])
             cells = np.bincount(root, weights=counts, minlength=k + 1)
-            deep = None
+            members: dict[int, list[int]] = {}
+            for label, r in enumerate(root[1:].tolist(), start=1):
+                members.setdefault(r, []).append(label)
             if samples:
-                depth = ndimage.distance_transform_edt(mask)
+                depth = _depth(mask, grid.periodic)
                 idx = np.arange(1, k + 1)
-                deep = dict(zip(idx.tolist(), ndimage.maximum_position(depth, lab, idx), strict=True))
-                dval = dict(zip(idx.tolist(), ndimage.maximum(depth, lab, idx), strict=True))
+                deep = ndimage.maximum_position(depth, lab, idx)
+                dval = ndimage.maximum(depth, lab, idx)
             comps = []
-            for r in roots.tolist():
-                members = np.flatnonzero(root == r)
-                members = members[members > 0]
+            for r, labels in members.items():
                 pose = None
                 if samples:
-                    best = max(members.tolist(), key=lambda m: dval[m])
-                    pose = grid.pose(deep[best])
+                    best = max(labels, key=lambda m: dval[m - 1])
+                    pose = grid.pose(deep[best - 1])
                 comps.append(
                     {
                         "mode": mode,
@@ -367,6 +403,15 @@ def components(grid: PoseGrid, samples: bool = True) -> list[dict]:
                 )
             out.extend(sorted(comps, key=lambda c: -c["cells"]))
     return out
+
+
+def _depth(mask: np.ndarray, periodic: bool) -> np.ndarray:
+    """Taxicab distance (in cells) to the nearest cell outside `mask`, beyond the box included,
+    with the phi axis wrapped when periodic (so a pose near the seam is not counted as deep)."""
+    w = min(mask.shape[2], 16) if periodic else 1
+    padded = np.pad(mask, ((1, 1), (1, 1), (0, 0)))
+    padded = np.pad(padded, ((0, 0), (0, 0), (w, w)), mode="wrap" if periodic else "constant")
+    return ndimage.distance_transform_cdt(padded, metric="taxicab")[1:-1, 1:-1, w:-w]
 
 
 def workspace_volume(grid: PoseGrid) -> float:
