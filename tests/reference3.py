@@ -12,7 +12,12 @@ orientation is periodic. Conventions are those of issue 11:
 - det A rows [u_ix, u_iy, (B_i - O) x u_i], u_i = B_i - E_i (3-RRR) or B_i - A_i (3-RPR).
 - A joint (or orientation) interval of width 2 pi is no limit; angles are compared modulo 2 pi.
 
-Run `python tests/reference3.py` for the figures the engine is compared against (see `main`).
+API: `pose_grid(design, steps, box=None)` -> `PoseGrid` (int8 sign maps per mode);
+`components(grid)` -> list of {mode, sign, cells, volume, seam, pose}; `workspace_volume(grid)`;
+`significant(comps, total, fraction)`; `exact_sign` / `exact_signs` / `exact_valid` for sampled
+poses; `inverse_kinematics`, `det_a`; designs `INNOCENTI_3RPR`, `RRR_SYMMETRIC`, `RRR_LIMITED`
+(also in `DESIGNS3`). Run `python tests/reference3.py <design> --n 128 256` for the figures the
+engine is compared against.
 """
 
 from __future__ import annotations
@@ -76,6 +81,8 @@ RRR_LIMITED = {
     "orientation_limits": [-1.5, 1.5],
 }
 
+
+DESIGNS3 = {"innocenti": INNOCENTI_3RPR, "rrr-symmetric": RRR_SYMMETRIC, "rrr-limited": RRR_LIMITED}
 
 # ---------------------------------------------------------------- kinematics
 
@@ -316,6 +323,8 @@ def pose_grid(
     n = np.maximum(1, np.round((hi - lo) / np.asarray(steps, float))).astype(int)
     step = (hi - lo) / n
     periodic = orientation_periodic(design) and _full_turn(lo[2], hi[2])
+    if periodic and hi[2] - lo[2] > TWO_PI + FULL_TURN_TOL:
+        raise ValueError("box: a periodic phi axis spans at most one turn (poses would be counted twice)")
     xs, ys, ps = (lo[k] + (np.arange(n[k]) + 0.5) * step[k] for k in range(3))
     out = {m: np.zeros(tuple(n), np.int8) for m in modes(design)}
     per = max(1, chunk // (n[0] * n[1]))
@@ -462,13 +471,12 @@ def main() -> None:
     import argparse
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("design", choices=["innocenti", "rrr-symmetric", "rrr-limited"])
+    p.add_argument("design", choices=sorted(DESIGNS3))
     p.add_argument("--n", type=int, nargs="+", default=[128, 256], help="cells per axis (one grid each)")
     p.add_argument("--fraction", type=float, default=0.01)
     a = p.parse_args()
-    design = {"innocenti": INNOCENTI_3RPR, "rrr-symmetric": RRR_SYMMETRIC, "rrr-limited": RRR_LIMITED}[a.design]
     for n in a.n:
-        report(a.design, design, n, a.fraction)
+        report(a.design, DESIGNS3[a.design], n, a.fraction)
 
 
 if __name__ == "__main__":

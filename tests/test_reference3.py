@@ -12,10 +12,10 @@ import copy
 import numpy as np
 import pytest
 from reference3 import (
+    DESIGNS3,
     INNOCENTI_3RPR,
     MODES_3RRR,
     RRR_LIMITED,
-    RRR_SYMMETRIC,
     PoseGrid,
     components,
     count_by_class,
@@ -34,7 +34,7 @@ from reference3 import (
     workspace_volume,
 )
 
-DESIGNS = {"innocenti": INNOCENTI_3RPR, "rrr-symmetric": RRR_SYMMETRIC, "rrr-limited": RRR_LIMITED}
+DESIGNS = DESIGNS3
 
 
 def random_poses(design: dict, n: int, seed: int = 0) -> np.ndarray:
