@@ -24,6 +24,7 @@ from .regions.aspects import Aspect
 from .regions.geometry import BOUNDS, RegionGeometry, Shape, compute_geometry
 from .regions.model import NRegion, RegionModel
 from .regions.transitions import Transition
+from .regions.volumes import compute_volumes
 
 FORMAT = 1
 
@@ -96,6 +97,7 @@ def save(model: RegionModel, cache_dir: str | Path) -> Path:
         "regions": [
             {"id": r.id, "sign": r.sign, "aspects": list(r.aspects), "area": r.area_inner} for r in model.regions
         ],
+        "volumes": model.volumes,
         "sha256": hashlib.sha256(data).hexdigest(),
     }
     _atomic_write(npz_path, data)
@@ -173,6 +175,8 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
         stats=stats,
         precomputed_geometry=geometry,
         geometry_fn=compute_geometry,
+        precomputed_volumes=meta.get("volumes"),
+        volumes_fn=compute_volumes,
     )
 
 

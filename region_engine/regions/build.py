@@ -18,13 +18,21 @@ from .graph import aspect_graph
 from .model import NRegion, RegionModel
 from .refine import refined_transitions
 from .transitions import find_transitions
+from .volumes import compute_volumes
 
 __all__ = ["DEFAULT_DEPTH", "assemble", "build_model", "build_sheets"]
 
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
+REFINE_DIMS = {2: True, 3: False}  # local refinement of joins below the deepest cells, by dimension
 
 
-def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str, Any] | None = None) -> RegionModel:
+def assemble(
+    mech: Mechanism,
+    depth: int,
+    trees: list[CellTree],
+    stats: dict[str, Any] | None = None,
+    refine: bool | None = None,
+) -> RegionModel:
     """Aspects, transitions and regions from the sheets' trees."""
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
@@ -43,7 +51,10 @@ def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str
     joined = np.empty(len(found), dtype=np.int64)
     for c, comp in enumerate(nx.connected_components(g)):
         joined[list(comp)] = c
-    if any(len(set(joined[sign == s])) > 1 for s in (1, -1)):  # some same-sign aspects not joined yet
+    # some same-sign aspects not joined yet: look below the deepest cells (in the plane only; in
+    # 3-D a cluster of finest cells costs too much and the tree's transition cells must do)
+    refine = REFINE_DIMS.get(mech.dim, False) if refine is None else refine
+    if refine and any(len(set(joined[sign == s])) > 1 for s in (1, -1)):
         have = {(t.a, t.b) for t in transitions}
         extra = [t for t in refined_transitions(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
@@ -78,6 +89,7 @@ def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str
         regions=tuple(regions),
         stats=stats or {},
         geometry_fn=compute_geometry,
+        volumes_fn=compute_volumes,
     )
 
 

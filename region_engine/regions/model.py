@@ -51,12 +51,15 @@ class RegionModel:
     stats: dict[str, Any] = field(default_factory=dict)
     precomputed_geometry: Any = field(default=None, repr=False)
     geometry_fn: Callable[[RegionModel], Any] | None = field(default=None, repr=False, compare=False)
+    precomputed_volumes: dict[str, Any] | None = field(default=None, repr=False)
+    volumes_fn: Callable[[RegionModel], dict[str, Any]] | None = field(default=None, repr=False, compare=False)
     graph: nx.Graph = field(init=False, repr=False)
     distance: np.ndarray = field(init=False, repr=False)
     region_of: np.ndarray = field(init=False, repr=False)
     _paths: dict[int, dict[int, list[int]]] = field(init=False, repr=False)
     _edges: dict[tuple[int, int], Transition] = field(init=False, repr=False)
     _geometry: list[Any] = field(init=False, repr=False)
+    _volumes: list[dict[str, Any]] = field(init=False, repr=False)
     _lock: threading.Lock = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -78,6 +81,7 @@ class RegionModel:
         object.__setattr__(self, "_paths", paths)
         object.__setattr__(self, "_edges", {(t.a, t.b): t for t in self.transitions})
         object.__setattr__(self, "_geometry", [self.precomputed_geometry] if self.precomputed_geometry else [])
+        object.__setattr__(self, "_volumes", [self.precomputed_volumes] if self.precomputed_volumes else [])
         object.__setattr__(self, "_lock", threading.Lock())
 
     @property
@@ -92,6 +96,19 @@ class RegionModel:
                 self._geometry.append(self.geometry_fn(self))
                 self.stats["geometry_seconds"] = time.perf_counter() - t0
             return self._geometry[0]
+
+    @property
+    def volumes(self) -> dict[str, Any]:
+        """Volumes (inner, estimate, outer) of the aspects, N-regions and the workspace, in
+        units^dim; computed once, on first use, by the builder's `volumes_fn`."""
+        with self._lock:
+            if not self._volumes:
+                if self.volumes_fn is None:
+                    raise ValueError("this model was built without a volumes function")
+                t0 = time.perf_counter()
+                self._volumes.append(self.volumes_fn(self))
+                self.stats["volumes_seconds"] = time.perf_counter() - t0
+            return self._volumes[0]
 
     @property
     def has_geometry(self) -> bool:

@@ -22,7 +22,7 @@ from .transitions import Transition, transition_configurations
 
 EXTRA = 5  # levels below the deepest cells
 MAX_CLUSTER = 400  # finest cells refined together at most
-GROW = 3  # boundary cells this many cells around a seed join its cluster
+GROW = {2: 3, 3: 1}  # by dimension: boundary cells this many cells around a seed join its cluster
 
 
 def _touch(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
@@ -74,7 +74,8 @@ def _neighbourhood(tree: CellTree, index: np.ndarray, reach: int, with_self: boo
     ok = np.all((nb >= 0) & (nb < 2**tree.depth), axis=1)
     leaf = tree.containing(tree.depth, nb[ok])
     hit = leaf >= 0
-    return np.unique(np.stack([rows[ok][hit], leaf[hit]], axis=1), axis=0)
+    key = np.unique(rows[ok][hit] * np.int64(len(tree.label)) + leaf[hit])  # one sort of int64 keys
+    return np.stack([key // len(tree.label), key % len(tree.label)], axis=1)
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ def _refine_pair(pair: _Pair) -> dict[tuple[int, int], Transition]:
     if len(seeds) == 0:
         return {}
     # the seeds and the boundary cells around them (other conditions undecided there too)
-    around = _neighbourhood(tw, tw.index[seeds], GROW, with_self=True)[:, 1]
+    around = _neighbourhood(tw, tw.index[seeds], GROW.get(tw.dim, 1), with_self=True)[:, 1]
     cells = np.unique(around[(tw.label[around] == BOUNDARY) & (tw.level[around] == depth)])
     near = {}
     for t, side in ((tw, w), (tv, v)):

@@ -1,0 +1,190 @@
+"""Volumes of aspects, N-regions and the workspace (units^dim; for (x, y, phi): units^2 x rad).
+
+Per aspect, three bounds, as for the planar geometry:
+- inner: its inside cells (certified);
+- outer: inner plus every boundary cell an aspect path could reach through boundary cells
+  whose det A sign is not refuted (the true aspect is connected, so it lies within);
+- estimate: inner plus the sub-cells (SUB per axis) of the boundary cells attributed to the
+  aspect (nearest aspect through that band) whose centre is exactly valid with its sign: the
+  count a uniform grid of cell centres at the sub-cell resolution would give.
+An N-region is the union of its aspects' projections onto the pose space; they lie in
+different sheets and overlap, so its volumes are those of unions, on a raster of the
+deepest cells (and keys of sub-cells), not sums.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..paving.labels import BOUNDARY, OUTSIDE, label_sign
+from ..paving.tree import CellTree, connected_components
+from .model import RegionModel
+
+BOUNDS = ("inner", "estimate", "outer")
+MAX_RASTER_BITS = 28  # unions on a dense raster of at most 2^28 deepest cells
+
+
+def sub_factor(dim: int) -> int:
+    """Sub-cells per axis of a boundary cell: 2 in the plane, 1 (the cell's centre) in 3-D."""
+    return 2 if dim <= 2 else 1
+
+
+@dataclass(frozen=True)
+class AspectParts:
+    """The cells of one aspect: inside leaves, reachable boundary leaves (outer), and the
+    estimate's sub-cells as integer indices at depth + log2(sub)."""
+
+    sheet: int
+    inner: np.ndarray
+    outer: np.ndarray
+    sub: np.ndarray
+
+
+def _sub_index(tree: CellTree, ids: np.ndarray, sub: int) -> tuple[np.ndarray, np.ndarray]:
+    """(row of leaf, integer index at the sub-cell level) of the sub-cells of deepest leaves."""
+    off = np.asarray(list(itertools.product(range(sub), repeat=tree.dim)), dtype=np.int64)
+    base = tree.index[ids].astype(np.int64) * sub
+    rows = np.repeat(np.arange(len(ids)), len(off))
+    return rows, (base[:, None, :] + off[None]).reshape(-1, tree.dim)
+
+
+def _groups(key: np.ndarray, values: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """(key, values with that key) for every key >= 0, by one sort."""
+    order = np.argsort(key, kind="stable")
+    key, values = key[order], values[order]
+    start = np.searchsorted(key, 0)
+    key, values = key[start:], values[start:]
+    cut = np.flatnonzero(np.diff(key)) + 1
+    bounds = np.concatenate([[0], cut, [len(key)]])
+    return [(int(key[b]), values[b:e]) for b, e in itertools.pairwise(bounds) if e > b]
+
+
+def aspect_parts(model: RegionModel) -> list[AspectParts]:
+    mech = model.mechanism
+    k = len(model.aspects)
+    inner: list[np.ndarray] = [np.zeros(0, np.int64)] * k
+    outer: list[list[np.ndarray]] = [[] for _ in range(k)]
+    subs: list[list[np.ndarray]] = [[] for _ in range(k)]
+    sub = sub_factor(mech.dim)
+    for s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
+        asp = model.aspect_of[s]
+        for a, ids in _groups(asp, np.arange(len(asp))):
+            inner[a] = ids
+        live = np.flatnonzero(tree.label != OUTSIDE)
+        bnd = np.flatnonzero(tree.label == BOUNDARY)
+        if len(bnd) == 0:
+            continue
+        pairs = tree.touching(live, diagonal=True)
+        pairs = np.concatenate([pairs, pairs[:, ::-1]])
+        det = mech.enclose(*tree.bounds(bnd), mode).det_sign
+        row_of = np.full(len(tree.label), -1, dtype=np.int64)
+        row_of[bnd] = np.arange(len(bnd))
+        rows, sub_idx = _sub_index(tree, bnd, sub)
+        size = (tree.box_hi - tree.box_lo) / (2**tree.depth * sub)
+        centre = tree.box_lo + (sub_idx + 0.5) * size
+        ik = mech.inverse_kinematics(centre, mode)
+        d = mech.det_a(centre, np.nan_to_num(ik.joints))
+        sub_sign = np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0)
+        bb_all = pairs[(row_of[pairs[:, 0]] >= 0) & (row_of[pairs[:, 1]] >= 0)]
+        ab_all = pairs[(row_of[pairs[:, 0]] >= 0) & (asp[pairs[:, 1]] >= 0)]
+        for sign in (1, -1):
+            maybe = (det == 0) | (det == sign)
+            bb = row_of[bb_all]
+            bb = bb[maybe[bb[:, 0]] & maybe[bb[:, 1]]]
+            comp = connected_components(len(bnd), bb)
+            ab = ab_all[(label_sign(tree.label[ab_all[:, 1]]) == sign) & maybe[row_of[ab_all[:, 0]]]]
+            brow, basp = row_of[ab[:, 0]], asp[ab[:, 1]]
+            # owner: the aspect nearest through the band (breadth first; ties to the first aspect)
+            owner = np.full(len(bnd), k, dtype=np.int64)
+            np.minimum.at(owner, brow, basp)
+            while True:
+                grow = bb[(owner[bb[:, 0]] < k) & (owner[bb[:, 1]] == k)]
+                if len(grow) == 0:
+                    break
+                np.minimum.at(owner, grow[:, 1], owner[grow[:, 0]])
+            # outer: the band components each aspect touches (cells of one sign class only)
+            comp = np.where(maybe, comp, -1)
+            by_comp = dict(_groups(comp, bnd))
+            touched = np.unique(np.stack([basp, comp[brow]], axis=1), axis=0) if len(brow) else np.zeros((0, 2))
+            for a, c in touched:
+                if c >= 0:
+                    outer[int(a)].append(by_comp[int(c)])
+            mine = np.where(sub_sign == sign, owner[rows], -1)
+            for a, cells in _groups(np.where(mine < k, mine, -1), sub_idx):
+                subs[a].append(cells)
+    out = []
+    for a, asp in enumerate(model.aspects):
+        dim = mech.dim
+        out.append(
+            AspectParts(
+                sheet=asp.sheet,
+                inner=inner[a],
+                outer=np.unique(np.concatenate(outer[a])) if outer[a] else np.zeros(0, np.int64),
+                sub=np.concatenate(subs[a]) if subs[a] else np.zeros((0, dim), np.int64),
+            )
+        )
+    return out
+
+
+def _raster(tree: CellTree, ids_by_sheet: list[tuple[CellTree, np.ndarray]]) -> np.ndarray:
+    """Dense boolean raster of the deepest cells covered by the given leaves (of any sheet)."""
+    n, depth = tree.dim, tree.depth
+    out = np.zeros((1,) * n, dtype=bool)
+    for lev in range(depth + 1):
+        if lev:
+            for ax in range(n):
+                out = np.repeat(out, 2, axis=ax)
+        for t, ids in ids_by_sheet:
+            mine = ids[t.level[ids] == lev]
+            if len(mine):
+                out[tuple(t.index[mine].astype(np.int64).T)] = True
+    return out
+
+
+def union_volumes(model: RegionModel, parts: list[AspectParts], members: list[int]) -> dict[str, float]:
+    """Volumes of the union of some aspects' (inner, estimate, outer) sets."""
+    tree = model.trees[0]
+    n, depth = tree.dim, tree.depth
+    if depth * n > MAX_RASTER_BITS:
+        raise ValueError(f"unions need a raster of 2^{depth * n} cells: too deep")
+    sub = sub_factor(n)
+    cell = float(np.prod((tree.box_hi - tree.box_lo) / 2**depth))
+    inner = _raster(tree, [(model.trees[parts[a].sheet], parts[a].inner) for a in members])
+    outer = _raster(
+        tree, [(model.trees[parts[a].sheet], np.concatenate([parts[a].inner, parts[a].outer])) for a in members]
+    )
+    fine = np.concatenate([parts[a].sub for a in members]) if members else np.zeros((0, n), np.int64)
+    fine = fine[~inner[tuple((fine // sub).T)]] if len(fine) else fine
+    if len(fine):
+        fine = np.unique(fine, axis=0)
+    n_in = float(inner.sum())
+    return {
+        "inner": n_in * cell,
+        "estimate": n_in * cell + len(fine) * cell / sub**n,
+        "outer": float(outer.sum()) * cell,
+    }
+
+
+def compute_volumes(model: RegionModel) -> dict[str, Any]:
+    """{"aspects": [{inner, estimate, outer}], "regions": [...], "workspace": {...}}."""
+    parts = aspect_parts(model)
+    sub = sub_factor(model.mechanism.dim)
+    aspects = []
+    for p in parts:
+        tree = model.trees[p.sheet]
+        cell = float(np.prod((tree.box_hi - tree.box_lo) / 2**tree.depth))
+        inner = float(tree.volume(p.inner).sum()) if len(p.inner) else 0.0
+        aspects.append(
+            {
+                "inner": inner,
+                "estimate": inner + len(p.sub) * cell / sub**tree.dim,
+                "outer": inner + len(p.outer) * cell,
+            }
+        )
+    regions = [union_volumes(model, parts, list(r.aspects)) for r in model.regions]
+    workspace = union_volumes(model, parts, list(range(len(parts))))
+    return {"aspects": aspects, "regions": regions, "workspace": workspace}

@@ -1,0 +1,153 @@
+"""The 3-RPR (Innocenti & Parenti-Castelli design): kinematics, enclosures, aspects and volumes
+against the independent grid reference (tests/reference3.py), slices and projection, location,
+the phi seam, persistence, and design validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference3 as ref
+import shapely
+from three_dof_checks import (
+    enclosure_errors,
+    engine_classes,
+    false_inside,
+    kinematics_errors,
+    reference_classes,
+)
+
+from region_engine import DesignError, build_model, design_from_dict, persistence
+from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS
+from region_engine.regions.geometry3 import slice_geometry
+from region_engine.tasks.locate import locate
+
+DESIGN = ref.INNOCENTI_3RPR
+DEPTH = 7  # 128 cells per axis: the two aspects are resolved (at depth 6 a neck splits one)
+
+
+@pytest.fixture(scope="module")
+def mech():
+    return design_from_dict(DESIGN)
+
+
+@pytest.fixture(scope="module")
+def model(mech):
+    return build_model(mech, DEPTH)
+
+
+def test_kinematics_agree_with_the_reference(mech):
+    assert mech.modes == ((),) and mech.periodic == (False, False, True)
+    assert kinematics_errors(mech, DESIGN, np.random.default_rng(0)) == 0
+    assert design_from_dict(mech.describe()).describe() == mech.describe()
+
+
+def test_enclosures_are_sound(mech):
+    assert enclosure_errors(mech, DESIGN, np.random.default_rng(1)) == 0
+
+
+def test_aspects_counts_and_volumes_match_the_grid(model):
+    mine = engine_classes(model)
+    for n in (64, 128):
+        theirs, total = reference_classes(DESIGN, n)
+        assert {k: len(v) for k, v in mine.items()} == {k: len(v) for k, v in theirs.items()}, n
+    assert model.volumes["workspace"]["estimate"] == pytest.approx(total, rel=0.01)
+    for k, vols in mine.items():
+        assert np.allclose(vols, theirs[k], rtol=0.01), (k, vols, theirs[k])
+
+
+def test_volume_bounds_bracket_the_grid(model):
+    theirs, _ = reference_classes(DESIGN, 96)
+    v = model.volumes
+    for a, av in zip(model.aspects, v["aspects"], strict=True):
+        if a.sign > 0:
+            assert av["inner"] < theirs[("", "+")][0] < av["outer"]
+        assert av["inner"] <= av["estimate"] <= av["outer"]
+    # one aspect per R_j here (no serial singularity within the limits): regions are the aspects
+    assert [r.aspects for r in model.regions] == [(i,) for i in range(len(model.aspects))]
+    for r, rv in zip(model.regions, v["regions"], strict=True):
+        assert rv == pytest.approx(v["aspects"][r.aspects[0]])
+
+
+def test_no_false_inside(model):
+    assert false_inside(model, DESIGN, np.random.default_rng(2)) == 0
+
+
+def test_aspects_cross_the_phi_seam(model):
+    """Both aspects hold inside cells at phi = -pi and at phi = +pi (the reference agrees)."""
+    tree = model.trees[0]
+    lo, hi = tree.bounds()
+    for a in range(2):
+        ids = np.flatnonzero(model.aspect_of[0] == a)
+        assert (lo[ids, 2] <= tree.box_lo[2] + 1e-12).any() and (hi[ids, 2] >= tree.box_hi[2] - 1e-12).any()
+
+
+def test_locate_agrees_with_the_reference(model):
+    rng = np.random.default_rng(3)
+    lo, hi = model.box
+    pts = lo + rng.random((5000, 3)) * (hi - lo)
+    pts[:, 2] += 2 * np.pi * rng.integers(-2, 3, size=5000)  # any real phi: modulo 2 pi
+    loc = locate(model, pts)
+    sign = ref.exact_sign(DESIGN, pts, "")
+    assert np.array_equal(np.where(loc.valid[:, 0], loc.det_sign[:, 0], 0), sign)
+    leaf = model.trees[0].locate(pts)
+    inside = np.isin(model.trees[0].label[leaf], (INSIDE_POS, INSIDE_NEG))
+    assert (loc.aspect[inside, 0] >= 0).all()
+    assert np.allclose(
+        loc.joints[loc.valid[:, 0], 0], ref.inverse_kinematics(DESIGN, pts, "")["joints"][loc.valid[:, 0]]
+    )
+
+
+def test_slice_and_projection(model):
+    phi = 0.4
+    sl = slice_geometry(model, phi + 2 * np.pi)  # the same slice
+    rng = np.random.default_rng(4)
+    lo, hi = model.box
+    xy = lo[:2] + rng.random((20000, 2)) * (hi[:2] - lo[:2])
+    valid = ref.exact_valid(DESIGN, np.column_stack([xy, np.full(len(xy), phi)]), "")
+    inner = shapely.contains_xy(sl.workspace.inner, xy[:, 0], xy[:, 1])
+    outer = shapely.contains_xy(sl.workspace.outer, xy[:, 0], xy[:, 1])
+    assert valid[inner].all() and not valid[~outer & ~shapely.intersects_xy(sl.workspace.outer.boundary, *xy.T)].any()
+    area = valid.mean() * np.prod(hi[:2] - lo[:2])
+    assert sl.workspace.estimate.area == pytest.approx(area, rel=0.05)
+    proj = model.geometry.workspace
+    pick = xy[shapely.contains_xy(proj.inner, xy[:, 0], xy[:, 1])][:300]
+    phis = np.linspace(-np.pi, np.pi, 1441)
+    poses = np.column_stack([np.repeat(pick, len(phis), axis=0), np.tile(phis, len(pick))])
+    some = ref.exact_valid(DESIGN, poses, "").reshape(len(pick), -1).any(axis=1)
+    assert some.all()
+
+
+def test_persistence_round_trip(model, mech, tmp_path):
+    persistence.save(model, tmp_path)
+    back = persistence.load(tmp_path, mech, DEPTH)
+    assert back.volumes == model.volumes
+    assert back.trees[0].periodic == (False, False, True)
+    pts = np.random.default_rng(5).uniform(*model.box, size=(500, 3))
+    assert np.array_equal(locate(back, pts).aspect, locate(model, pts).aspect)
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "words"),
+    [
+        ({"platform": [[0, 0], [1, 1], [2, 2]]}, "platform", "collinear"),
+        ({"bases": [[0, 0], [0, 0], [0, 10]]}, "bases", "coincide"),
+        ({"leg_limits": [[0, 32], [10, 32], [10, 32]]}, "leg_limits", "0 < lower"),
+        ({"leg_limits": [[1, 1.5], [1, 1.5], [1, 1.5]]}, "leg_limits", "no pose is reachable"),
+        ({"orientation_limits": [1, 0]}, "orientation_limits", "empty"),
+        ({"orientation_limits": [0, 7]}, "orientation_limits", "full turn"),
+        ({"platform": [[0, 0], [1, 0]]}, "platform", ""),
+    ],
+)
+def test_bad_designs_name_the_field(change, field, words):
+    with pytest.raises(DesignError) as exc:
+        design_from_dict({**DESIGN, **change})
+    assert exc.value.field.startswith(field)
+    assert words in exc.value.reason
+
+
+def test_orientation_limits_make_phi_non_periodic():
+    mech = design_from_dict({**DESIGN, "orientation_limits": [-0.5, 0.5]})
+    assert mech.periodic == (False, False, False)
+    assert mech.workspace_box()[0][2] == -0.5
+    ik = mech.inverse_kinematics(np.array([[5.0, 10.0, 0.7]]))
+    assert not ik.valid.any()

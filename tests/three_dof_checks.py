@@ -1,0 +1,86 @@
+"""Checks shared by the 3-RPR and 3-RRR tests: the engine against tests/reference3.py (an
+independent grid reference with its own kinematics), never against the engine itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import reference3 as ref
+
+from region_engine.mechanisms.mechanism import mode_name, sign_name
+from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cells, label_sign
+
+
+def enclosure_errors(mech, design: dict, rng: np.random.Generator, k: int = 1500, samples: int = 16) -> int:
+    """Boxes of several sizes: an inside(sign) label must hold at every sampled pose (valid, that
+    det A sign, by the reference), an outside label at none. Returns the number of violations."""
+    lo, hi = mech.workspace_box()
+    bad = 0
+    for _s, mode in enumerate(mech.modes):
+        for scale in (0.01, 0.04, 0.15):
+            c = lo + rng.random((k, 3)) * (hi - lo)
+            w = (hi - lo) * scale * rng.random((k, 3))
+            b_lo, b_hi = c - w / 2, c + w / 2
+            lab = label_cells(mech.enclose(b_lo, b_hi, mode))
+            pts = b_lo[:, None] + rng.random((k, samples, 3)) * (b_hi - b_lo)[:, None]
+            sign = ref.exact_sign(design, pts.reshape(-1, 3), mode_name(mode)).reshape(k, samples)
+            want = label_sign(lab)
+            inside = (lab == INSIDE_POS) | (lab == INSIDE_NEG)
+            bad += int((inside[:, None] & (sign != want[:, None])).any(axis=1).sum())
+            bad += int(((lab == OUTSIDE)[:, None] & (sign != 0)).any(axis=1).sum())
+    return bad
+
+
+def kinematics_errors(mech, design: dict, rng: np.random.Generator, k: int = 4000) -> int:
+    """IK validity and det A sign per mode agree with the reference; F(X, q) = 0 on them."""
+    lo, hi = mech.workspace_box()
+    pts = lo + rng.random((k, 3)) * (hi - lo)
+    iks, dets = mech.all_modes(pts)
+    bad = 0
+    for s, mode in enumerate(mech.modes):
+        ik = mech.inverse_kinematics(pts, mode)
+        det = mech.det_a(pts, np.nan_to_num(ik.joints))
+        mine = np.where(ik.valid & (np.abs(det) > mech.det_tolerance), np.sign(det), 0)
+        theirs = ref.exact_sign(design, pts, mode_name(mode))
+        bad += int((mine != theirs).sum())
+        both = np.where(iks[s].valid, np.sign(dets[s]), 0)
+        bad += int((both != mine).sum())
+        res = mech.constraints(pts[ik.valid], ik.joints[ik.valid])
+        bad += int((np.abs(res) > 1e-8 * (1 + np.abs(pts).max()) ** 2).sum())
+    return bad
+
+
+def reference_classes(design: dict, n: int, fraction: float = 0.01) -> tuple[dict, float]:
+    lo, hi = ref.default_box(design)
+    grid = ref.pose_grid(design, tuple((hi - lo) / n))
+    total = ref.workspace_volume(grid)
+    out: dict[tuple[str, str], list[float]] = {}
+    for c in ref.significant(ref.components(grid, samples=False), total, fraction):
+        out.setdefault((c["mode"], c["sign"]), []).append(c["volume"])
+    return {k: sorted(v, reverse=True) for k, v in out.items()}, total
+
+
+def engine_classes(model, fraction: float = 0.01) -> dict:
+    vols = model.volumes
+    total = vols["workspace"]["estimate"]
+    out: dict[tuple[str, str], list[float]] = {}
+    for a, v in zip(model.aspects, vols["aspects"], strict=True):
+        if v["estimate"] >= fraction * total:
+            out.setdefault((mode_name(a.mode), sign_name(a.sign)), []).append(v["estimate"])
+    return {k: sorted(v, reverse=True) for k, v in out.items()}
+
+
+def false_inside(model, design: dict, rng: np.random.Generator, k: int = 20_000) -> int:
+    """Random poses in random inside cells (by volume): the reference must find each valid in the
+    cell's working mode with the cell's det A sign."""
+    bad = 0
+    for _s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
+        ids = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
+        if len(ids) == 0:
+            continue
+        vol = tree.volume(ids)
+        pick = rng.choice(ids, size=k // len(model.modes), p=vol / vol.sum())
+        lo, hi = tree.bounds(pick)
+        pts = lo + rng.random(lo.shape) * (hi - lo)
+        sign = ref.exact_sign(design, pts, mode_name(mode))
+        bad += int((sign != label_sign(tree.label[pick])).sum())
+    return bad
