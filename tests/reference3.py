@@ -386,20 +386,11 @@ def components(grid: PoseGrid, samples: bool = True) -> list[dict]:
                 root = np.arange(k + 1)
             counts = np.bincount(lab.ravel(), minlength=k + 1)
             cells = np.bincount(root, weights=counts, minlength=k + 1)
-            members: dict[int, list[int]] = {}
-            for label, r in enumerate(root[1:].tolist(), start=1):
-                members.setdefault(r, []).append(label)
-            if samples:
-                depth = _depth(mask, grid.periodic)
-                idx = np.arange(1, k + 1)
-                deep = ndimage.maximum_position(depth, lab, idx)
-                dval = ndimage.maximum(depth, lab, idx)
+            roots = np.unique(root[1:]).tolist()
+            deep = _deepest(lab, root, _depth(mask, grid.periodic)) if samples else {}
             comps = []
-            for r, labels in members.items():
-                pose = None
-                if samples:
-                    best = max(labels, key=lambda m: dval[m - 1])
-                    pose = grid.pose(deep[best - 1])
+            for r in roots:
+                pose = grid.pose(np.unravel_index(deep[r], smap.shape)) if samples else None
                 comps.append(
                     {
                         "mode": mode,
@@ -412,6 +403,15 @@ def components(grid: PoseGrid, samples: bool = True) -> list[dict]:
                 )
             out.extend(sorted(comps, key=lambda c: -c["cells"]))
     return out
+
+
+def _deepest(lab: np.ndarray, root: np.ndarray, depth: np.ndarray) -> dict[int, int]:
+    """Flat index of a deepest cell of each merged component (keyed by its root label)."""
+    nz = np.flatnonzero(lab)
+    r = root[lab.ravel()[nz]]
+    order = np.lexsort((depth.ravel()[nz], r))  # by root, then by depth (ascending)
+    last = np.r_[np.flatnonzero(np.diff(r[order])), len(order) - 1]
+    return dict(zip(r[order][last].tolist(), nz[order][last].tolist(), strict=True))
 
 
 def _depth(mask: np.ndarray, periodic: bool) -> np.ndarray:
