@@ -200,15 +200,21 @@ class Bezier(Curve):
 
 @dataclass(frozen=True, eq=False)
 class Parametric(Curve):
+    """x(t), y(t) (and phi(t) for a 3-DOF design: a pose (x, y, phi) per t)."""
+
     x: expression.Node
     y: expression.Node
     breaks: np.ndarray = field(default_factory=lambda: np.linspace(0, 1, 65))
+    phi: expression.Node | None = None
 
     @classmethod
-    def make(cls, x: Any, y: Any) -> Parametric:
-        curve = cls(expression.parse(x, "curve.x"), expression.parse(y, "curve.y"))
+    def make(cls, x: Any, y: Any, phi: Any = None) -> Parametric:
+        nodes = {"curve.x": expression.parse(x, "curve.x"), "curve.y": expression.parse(y, "curve.y")}
+        if phi is not None:
+            nodes["curve.phi"] = expression.parse(phi, "curve.phi")
+        curve = cls(nodes["curve.x"], nodes["curve.y"], phi=nodes.get("curve.phi"))
         t = np.linspace(0, 1, 1025)
-        for name, node in (("curve.x", curve.x), ("curve.y", curve.y)):
+        for name, node in nodes.items():
             v = expression.value(node, t)
             bad = ~np.isfinite(v)
             if bad.any():
@@ -217,17 +223,18 @@ class Parametric(Curve):
                 raise QueryError(name, f"values beyond +-{MAX_COORDINATE:g}: not a workspace coordinate")
         p = curve.at(t)
         if np.all(p == p[0]):
-            raise QueryError("curve", "zero-length curve: x(t) and y(t) are constant")
+            raise QueryError("curve", "zero-length curve: the coordinates are constant")
         return curve
 
     def at(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, float)
-        return np.stack([expression.value(self.x, t), expression.value(self.y, t)], axis=-1)
+        nodes = [self.x, self.y] + ([self.phi] if self.phi is not None else [])
+        return np.stack([expression.value(n, t) for n in nodes], axis=-1)
 
     def box(self, t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        xl, xh = expression.bounds(self.x, t0, t1)
-        yl, yh = expression.bounds(self.y, t0, t1)
-        return np.stack([xl, yl], axis=-1), np.stack([xh, yh], axis=-1)
+        nodes = [self.x, self.y] + ([self.phi] if self.phi is not None else [])
+        b = [expression.bounds(n, t0, t1) for n in nodes]
+        return np.stack([lo for lo, _ in b], axis=-1), np.stack([hi for _, hi in b], axis=-1)
 
 
 CURVE_TYPES = ("segment", "polyline", "arc", "bezier", "parametric")
@@ -255,7 +262,13 @@ def make_curve(spec: dict[str, Any], dim: int = 2) -> Curve:
     if kind == "polyline":
         return Polyline.make(spec["points"], dim=dim)
     if kind == "arc":
+        if dim != 2:
+            raise QueryError("curve.type", "an arc is planar: for a 3-DOF design use a parametric curve")
         return Arc.make(spec["center"], spec["radius"], spec["start_angle"], spec["end_angle"])
     if kind == "bezier":
         return Bezier.make(spec["control_points"], dim)
-    return Parametric.make(spec["x"], spec["y"])
+    if dim == 3 and "phi" not in spec:  # poses (x, y, phi): phi(t) is part of the curve
+        raise QueryError("curve.phi", "required for a parametric curve of a 3-DOF design")
+    if dim == 2 and "phi" in spec:
+        raise QueryError("curve.phi", "only for a 3-DOF design (poses x, y, phi)")
+    return Parametric.make(spec["x"], spec["y"], spec.get("phi") if dim == 3 else None)

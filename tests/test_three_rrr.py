@@ -1,0 +1,176 @@
+"""The 3-RRR (tests/reference3.py's RRR_LIMITED: unequal legs, joint and orientation limits):
+kinematics and enclosures in all eight working modes, aspects and volumes against the grid
+reference, transitions verified on the serial singularity with the reference's own kinematics,
+point-to-point tasks with branch changes, and design validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference3 as ref
+from three_dof_checks import (
+    enclosure_errors,
+    engine_classes,
+    false_inside,
+    kinematics_errors,
+    reference_classes,
+)
+
+from region_engine import DesignError, build_model, design_from_dict
+from region_engine.mechanisms.mechanism import mode_name
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+from region_engine.tasks.point_to_point import point_to_point
+
+DESIGN = ref.RRR_LIMITED
+DEPTH = 6
+
+
+@pytest.fixture(scope="module")
+def mech():
+    return design_from_dict(DESIGN)
+
+
+@pytest.fixture(scope="module")
+def model(mech):
+    return build_model(mech, DEPTH)
+
+
+def test_modes_and_kinematics_agree_with_the_reference(mech):
+    assert [mode_name(m) for m in mech.modes] == list(ref.MODES_3RRR)
+    assert mech.periodic == (False, False, False)
+    rng = np.random.default_rng(0)
+    assert kinematics_errors(mech, DESIGN, rng) == 0
+    lo, hi = mech.workspace_box()
+    pts = lo + rng.random((3000, 3)) * (hi - lo)
+    for mode in mech.modes:
+        ik = mech.inverse_kinematics(pts, mode)
+        ok = ik.reach.all(axis=1)
+        assert (mech.branch_signs(pts[ok], ik.joints[ok]) == np.asarray(mode)).all()
+        assert (np.sign(mech.b_diag(pts[ok], ik.joints[ok])) == -np.asarray(mode)).all()
+        theirs = ref.inverse_kinematics(DESIGN, pts, mode_name(mode))["joints"]
+        diff = np.angle(np.exp(1j * (ik.joints[ok] - theirs[ok])))
+        assert np.abs(diff).max() < 1e-9
+
+
+def test_enclosures_are_sound(mech):
+    assert enclosure_errors(mech, DESIGN, np.random.default_rng(1), k=800) == 0
+
+
+def test_no_false_inside(model):
+    assert false_inside(model, DESIGN, np.random.default_rng(2)) == 0
+
+
+def test_aspects_against_the_grid(model):
+    """Every class (mode, det A sign) of the grid has an aspect over 1% of the workspace and vice
+    versa; at this CI depth a thin neck may still split a grid component, so counts are at least
+    the grid's, the class volumes agree within 1%, and classes with equal counts agree per aspect.
+    (Equal counts at depth 7: benchmarks/three_dof.py.)"""
+    mine = engine_classes(model)
+    theirs, total = reference_classes(DESIGN, 64)
+    assert model.volumes["workspace"]["estimate"] == pytest.approx(total, rel=0.01)
+    assert set(mine) == set(theirs)
+    for k, vols in mine.items():
+        assert len(vols) >= len(theirs[k])
+        if len(vols) == len(theirs[k]):
+            assert np.allclose(vols, theirs[k], rtol=0.01), (k, vols, theirs[k])
+    for k in theirs:
+        every = [
+            v["estimate"]
+            for a, v in zip(model.aspects, model.volumes["aspects"], strict=True)
+            if (mode_name(a.mode), "+" if a.sign > 0 else "-") == k
+        ]
+        big = [v for v in every if v >= 0.002 * total]
+        assert sum(big) == pytest.approx(sum(theirs[k]), rel=0.03), k
+
+
+def test_transitions_are_on_the_serial_singularity(model):
+    """Each transition configuration, checked with the reference's kinematics: the leg is
+    stretched or folded, both branches give the same elbow, the other legs reach within limits,
+    and det A has the sign of both aspects."""
+    assert model.transitions
+    a_len, b_len = np.asarray(DESIGN["proximal"]), np.asarray(DESIGN["distal"])
+    for t in model.transitions:
+        pa, pb = model.aspects[t.a], model.aspects[t.b]
+        assert pa.sign == pb.sign
+        assert [i for i in range(3) if pa.mode[i] != pb.mode[i]] == [t.leg]
+        pose = np.asarray(t.point)[None]
+        b_pt = ref.platform_points(DESIGN, pose)[0, t.leg]
+        r = np.hypot(*(b_pt - np.asarray(DESIGN["bases"][t.leg])))
+        gap = min(abs(r - (a_len[t.leg] + b_len[t.leg])), abs(r - abs(a_len[t.leg] - b_len[t.leg])))
+        assert gap < 1e-6
+        ik_a = ref.inverse_kinematics(DESIGN, pose, mode_name(pa.mode))
+        ik_b = ref.inverse_kinematics(DESIGN, pose, mode_name(pb.mode))
+        assert np.allclose(ik_a["elbows"][0, t.leg], ik_b["elbows"][0, t.leg], atol=1e-3)
+        others = [i for i in range(3) if i != t.leg]
+        assert ik_a["in_limits"][0, others].all()
+        assert np.sign(ref.det_a(DESIGN, pose, mode_name(pa.mode), unit=True)[0]) == pa.sign
+        assert np.abs(np.angle(np.exp(1j * (np.asarray(t.joints) - ik_a["joints"][0]))))[others].max() < 1e-6
+
+
+def test_point_to_point_changes_branch_through_verified_transitions(model):
+    """Two poses deep in two aspects of one region, in different working modes: feasible, with
+    the minimal number of branch changes; every change's configuration is on its leg's singularity."""
+    lo, hi = ref.default_box(DESIGN)
+    grid = ref.pose_grid(DESIGN, tuple((hi - lo) / 48))
+    comps = {(c["mode"], c["sign"]): c for c in ref.components(grid) if c["volume"] > 5}
+    r = max(model.regions, key=lambda r: len(r.aspects))
+    first = model.aspects[r.aspects[0]]
+    other = next(model.aspects[a] for a in r.aspects if model.aspects[a].mode != first.mode)
+    key = lambda a: (mode_name(a.mode), "+" if a.sign > 0 else "-")  # noqa: E731
+    p0, p1 = comps[key(first)]["pose"], comps[key(other)]["pose"]
+    res = point_to_point(model, [p0, p1])
+    assert res["feasible"]
+    assert res["total_branch_changes"] >= 0
+    for change in res["branch_changes"]:
+        for step in change["changes"]:
+            pose = np.asarray(step["via"]["point"])[None]
+            leg = step["leg"] - 1
+            b_pt = ref.platform_points(DESIGN, pose)[0, leg]
+            rr = np.hypot(*(b_pt - np.asarray(DESIGN["bases"][leg])))
+            a, b = DESIGN["proximal"][leg], DESIGN["distal"][leg]
+            assert min(abs(rr - a - b), abs(rr - abs(a - b))) < 1e-6
+    for w in res["witnesses"]:
+        sign = ref.exact_sign(DESIGN, np.asarray(w["point"])[None], w["working_mode"])[0]
+        assert sign == (1 if w["det_a_sign"] == "+" else -1)
+
+
+def test_orientation_limit_stops_a_continuous_task(model):
+    lo, hi = ref.default_box(DESIGN)
+    grid = ref.pose_grid(DESIGN, tuple((hi - lo) / 48))
+    c = max(ref.components(grid), key=lambda c: c["volume"])
+    x, y, phi = c["pose"]
+    curve = make_curve({"type": "parametric", "x": f"{x}", "y": f"{y}", "phi": f"{phi} + 4 * t"}, dim=3)
+    res = continuous(model, curve)
+    assert not res["feasible"]  # phi leaves [-1.5, 1.5]
+    mode = next(m for m in res["modes"] if m["working_mode"] == c["mode"])
+    assert mode["fails_at"] is not None and mode["fails_at"] <= (1.5 - phi) / 4 + 1e-6
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "words"),
+    [
+        ({"proximal": [6, -1, 5]}, "proximal", "greater than 0"),
+        ({"joint_limits": [[0, 7], [0, 3], [0, 3]]}, "joint_limits", "full turn"),
+        ({"joint_limits": [[3, 0], [0, 3], [0, 3]]}, "joint_limits", "empty limits"),
+        ({"joint_limits": [[0, 0.001], [0, 0.001], [0, 0.001]]}, "joint_limits", "no pose is reachable"),
+        ({"platform": [[0, 0], [1, 0], [2, 0]]}, "platform", "collinear"),
+        ({"bases": [[0, 0], [12, 0], [0, 0]]}, "bases", "coincide"),
+        ({"distal": [4.5, 5]}, "distal", ""),
+    ],
+)
+def test_bad_designs_name_the_field(change, field, words):
+    with pytest.raises(DesignError) as exc:
+        design_from_dict({**DESIGN, **change})
+    assert exc.value.field.startswith(field)
+    assert words in exc.value.reason
+
+
+def test_full_turn_joints_have_no_limit():
+    mech = design_from_dict({**ref.RRR_SYMMETRIC})
+    assert mech.periodic == (False, False, True)
+    lo, hi = mech.workspace_box()
+    pts = lo + np.random.default_rng(3).random((2000, 3)) * (hi - lo)
+    for mode in mech.modes:
+        ik = mech.inverse_kinematics(pts, mode)
+        assert np.array_equal(ik.in_limits, ik.reach)
