@@ -151,3 +151,50 @@ def test_orientation_limits_make_phi_non_periodic():
     assert mech.workspace_box()[0][2] == -0.5
     ik = mech.inverse_kinematics(np.array([[5.0, 10.0, 0.7]]))
     assert not ik.valid.any()
+
+
+def _seam_xy(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, int]:
+    """An (x, y) where the reference finds phi in [2.9, 3.7] (across the seam) valid, one sign."""
+    phis = np.linspace(2.9, 3.7, 400)
+    for _ in range(5000):
+        xy = lo[:2] + rng.random(2) * (hi[:2] - lo[:2])
+        s = ref.exact_sign(DESIGN, np.column_stack([np.tile(xy, (len(phis), 1)), phis]), "")
+        if s[0] != 0 and (s == s[0]).all():
+            return xy, int(s[0])
+    raise AssertionError("no seam-crossing position found")
+
+
+def test_curves_across_the_seam_are_not_broken(model):
+    from region_engine.tasks.continuous import continuous
+    from region_engine.tasks.curves import make_curve
+    from region_engine.tasks.point_to_point import point_to_point
+
+    xy, sign = _seam_xy(np.random.default_rng(6), *model.box)
+    specs = [
+        {"type": "segment", "start": [*xy, 3.0], "end": [*xy, 3.6]},
+        {"type": "polyline", "points": [[*xy, 3.0], [*xy, 3.6], [*xy, 2.95], [*xy, 3.5]]},
+        {"type": "parametric", "x": f"{xy[0]}", "y": f"{xy[1]}", "phi": "3 + 0.6 * t"},
+    ]
+    for spec in specs:
+        res = continuous(model, make_curve(spec, dim=3))
+        assert res["feasible"], spec
+        assert len(res["pieces"]) == 1 and res["det_a_sign"] == ("+" if sign > 0 else "-")
+    res = point_to_point(model, [[*xy, 3.0], [*xy, 3.6 - 2 * np.pi], [*xy, 3.6 + 4 * np.pi]])
+    assert res["feasible"] and res["total_branch_changes"] == 0
+    assert len({w["aspect"] for w in res["witnesses"]}) == 1
+
+
+def test_poses_need_three_coordinates(model):
+    from region_engine.errors import QueryError
+    from region_engine.tasks.curves import make_curve
+    from region_engine.tasks.point_to_point import point_to_point
+
+    with pytest.raises(QueryError) as exc:
+        point_to_point(model, [[1.0, 2.0], [3.0, 4.0]])
+    assert exc.value.field == "points"
+    with pytest.raises(QueryError) as exc:
+        make_curve({"type": "parametric", "x": "t", "y": "t"}, dim=3)
+    assert exc.value.field == "curve.phi"
+    with pytest.raises(QueryError) as exc:
+        make_curve({"type": "segment", "start": [0, 0], "end": [1, 1]}, dim=3)
+    assert exc.value.field == "curve.start"

@@ -70,7 +70,7 @@ def _resolve(model: RegionModel, s: int, points: np.ndarray, sign: np.ndarray) -
 
 def locate(model: RegionModel, points: np.ndarray) -> Location:
     mech = model.mechanism
-    p = np.asarray(points, dtype=float).reshape(-1, mech.dim)
+    p = model.trees[0].wrap(np.asarray(points, dtype=float).reshape(-1, mech.dim))  # periodic axes: modulo
     k, w = len(p), len(model.modes)
     valid = np.zeros((k, w), dtype=bool)
     joints = np.full((k, w, mech.n_legs), np.nan)
