@@ -46,12 +46,13 @@ def cos_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     b = a + (hi - lo)
     ca, cb = np.cos(a), np.cos(b)
     out_lo, out_hi = np.minimum(ca, cb), np.maximum(ca, cb)
-    out_hi = np.where(b >= TWO_PI, 1.0, out_hi)
-    out_lo = np.where(((a <= np.pi) & (b >= np.pi)) | (b >= 3 * np.pi), -1.0, out_lo)
-    full = (hi - lo) >= TWO_PI
-    out_lo = np.where(full, -1.0, out_lo)
-    out_hi = np.where(full, 1.0, out_hi)
-    return np.maximum(out_lo - PAD, -1.0), np.minimum(out_hi + PAD, 1.0)
+    out_hi[b >= TWO_PI] = 1.0  # holds 2 pi (and a full turn)
+    out_lo[((a <= np.pi) & (b >= np.pi)) | (b >= 3 * np.pi)] = -1.0  # holds pi or 3 pi
+    out_lo -= PAD
+    out_hi += PAD
+    np.maximum(out_lo, -1.0, out=out_lo)
+    np.minimum(out_hi, 1.0, out=out_hi)
+    return out_lo, out_hi
 
 
 def sin_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -184,7 +184,9 @@ class ThreeRRR:
         return np.where(np.abs(c) > 1e-12 * self.proximal * self.distal, np.sign(c), 0).astype(int)
 
     def reach_margin(self, points: np.ndarray) -> np.ndarray:
-        _, _, _, dist, _, _, _ = self._triangles(points)
+        b, _ = self.plat.attachment(points)
+        d = b - self.bases[None]
+        dist = np.hypot(d[..., 0], d[..., 1])
         a, b = self.proximal[None], self.distal[None]
         return np.minimum(a + b - dist, dist - np.abs(a - b))
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..paving.labels import BOUNDARY, OUTSIDE, label_sign
+from ..paving.labels import BOUNDARY, label_sign
 from ..paving.tree import CellTree, connected_components
 from .model import RegionModel
 
@@ -74,12 +74,11 @@ def aspect_parts(model: RegionModel) -> list[AspectParts]:
         asp = model.aspect_of[s]
         for a, ids in _groups(asp, np.arange(len(asp))):
             inner[a] = ids
-        live = np.flatnonzero(tree.label != OUTSIDE)
         bnd = np.flatnonzero(tree.label == BOUNDARY)
         if len(bnd) == 0:
             continue
-        pairs = tree.touching(live, diagonal=True)
-        pairs = np.concatenate([pairs, pairs[:, ::-1]])
+        # boundary cells are deepest cells: every pair that holds one is found from its side
+        pairs = tree.touching(bnd, diagonal=True)
         det = mech.enclose(*tree.bounds(bnd), mode).det_sign
         row_of = np.full(len(tree.label), -1, dtype=np.int64)
         row_of[bnd] = np.arange(len(bnd))
@@ -89,8 +88,9 @@ def aspect_parts(model: RegionModel) -> list[AspectParts]:
         ik = mech.inverse_kinematics(centre, mode)
         d = mech.det_a(centre, np.nan_to_num(ik.joints))
         sub_sign = np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0)
-        bb_all = pairs[(row_of[pairs[:, 0]] >= 0) & (row_of[pairs[:, 1]] >= 0)]
-        ab_all = pairs[(row_of[pairs[:, 0]] >= 0) & (asp[pairs[:, 1]] >= 0)]
+        bb_all = pairs[row_of[pairs[:, 1]] >= 0]
+        bb_all = np.concatenate([bb_all, bb_all[:, ::-1]])
+        ab_all = pairs[asp[pairs[:, 1]] >= 0]
         for sign in (1, -1):
             maybe = (det == 0) | (det == sign)
             bb = row_of[bb_all]
@@ -101,18 +101,20 @@ def aspect_parts(model: RegionModel) -> list[AspectParts]:
             # owner: the aspect nearest through the band (breadth first; ties to the first aspect)
             owner = np.full(len(bnd), k, dtype=np.int64)
             np.minimum.at(owner, brow, basp)
-            while True:
-                grow = bb[(owner[bb[:, 0]] < k) & (owner[bb[:, 1]] == k)]
+            pend = bb[owner[bb[:, 1]] == k]
+            while len(pend):
+                grow = pend[owner[pend[:, 0]] < k]
                 if len(grow) == 0:
                     break
                 np.minimum.at(owner, grow[:, 1], owner[grow[:, 0]])
+                pend = pend[owner[pend[:, 1]] == k]
             # outer: the band components each aspect touches (cells of one sign class only)
             comp = np.where(maybe, comp, -1)
             by_comp = dict(_groups(comp, bnd))
-            touched = np.unique(np.stack([basp, comp[brow]], axis=1), axis=0) if len(brow) else np.zeros((0, 2))
-            for a, c in touched:
-                if c >= 0:
-                    outer[int(a)].append(by_comp[int(c)])
+            c_of = comp[brow]
+            touched = np.unique(basp[c_of >= 0] * np.int64(len(bnd)) + c_of[c_of >= 0])  # (aspect, component)
+            for a, c in zip(touched // len(bnd), touched % len(bnd), strict=True):
+                outer[int(a)].append(by_comp[int(c)])
             mine = np.where(sub_sign == sign, owner[rows], -1)
             for a, cells in _groups(np.where(mine < k, mine, -1), sub_idx):
                 subs[a].append(cells)

@@ -1,0 +1,152 @@
+"""Benchmarks of the 3-DOF designs (3-RPR, 3-RRR); prints its figures (README holds the last run).
+
+    python benchmarks/three_dof.py --design innocenti --depth 8
+    python benchmarks/three_dof.py --design rrr-limited --depth 7
+    python benchmarks/three_dof.py --design rrr-limited --depth 8 --no-reference
+
+Each run is one process, so the peak memory printed (ru_maxrss, taken before the reference grid
+is built) is that build's. The reference is tests/reference3.py's uniform grid of cell centres
+(its own kinematics, scipy.ndimage.label per mode and sign, periodic merge in phi). Absolute times
+depend on the machine's load (shared with other jobs: see `load average` printed at the start).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+import reference3 as ref
+
+from region_engine import build_model, design_from_dict, load, save
+from region_engine.mechanisms.mechanism import mode_name, sign_name
+from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, label_sign
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+from region_engine.tasks.locate import locate
+
+
+def _classes(model, fraction: float) -> dict:
+    total = model.volumes["workspace"]["estimate"]
+    out: dict = {}
+    for a, v in zip(model.aspects, model.volumes["aspects"], strict=True):
+        if v["estimate"] >= fraction * total:
+            out.setdefault((mode_name(a.mode), sign_name(a.sign)), []).append(v["estimate"])
+    return {k: sorted(v, reverse=True) for k, v in out.items()}
+
+
+def _false_inside(model, design: dict, k: int, rng: np.random.Generator) -> tuple[int, int]:
+    bad = total = 0
+    for mode, tree in zip(model.modes, model.trees, strict=True):
+        ids = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
+        vol = tree.volume(ids)
+        for _ in range(4):
+            pick = rng.choice(ids, size=k // (4 * len(model.modes)), p=vol / vol.sum())
+            lo, hi = tree.bounds(pick)
+            pts = lo + rng.random(lo.shape) * (hi - lo)
+            bad += int((ref.exact_sign(design, pts, mode_name(mode)) != label_sign(tree.label[pick])).sum())
+            total += len(pts)
+    return bad, total
+
+
+def run(name: str, depth: int, reference: bool, fraction: float = 0.01) -> None:
+    design = ref.DESIGNS3[name]
+    mech = design_from_dict(design)
+    print(f"# {name} ({mech.kind}), depth {depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    t = time.perf_counter()
+    model = build_model(mech, depth)
+    build = time.perf_counter() - t
+    st = model.stats
+    uniform = len(mech.modes) * 8**depth
+    leaves = sum(len(tr.label) for tr in model.trees)
+    leaf_bytes = sum(tr.level.nbytes + tr.index.nbytes + tr.label.nbytes for tr in model.trees)
+    print(f"  build {build:.1f} s (trees {st['tree_seconds']:.1f} s), {len(mech.modes)} sheets")
+    print(
+        f"  cells evaluated {st['cells_evaluated']} vs uniform grid {uniform} ({uniform / st['cells_evaluated']:.1f}x"
+        f" fewer); leaves {leaves} ({leaf_bytes / 2**20:.1f} MB as arrays)"
+    )
+    print(f"  aspects {len(model.aspects)}, N-regions {len(model.regions)}, transitions {len(model.transitions)}")
+    t = time.perf_counter()
+    vols = model.volumes
+    print(f"  volumes {time.perf_counter() - t:.1f} s; workspace {vols['workspace']}")
+    t = time.perf_counter()
+    _ = model.geometry
+    print(f"  xy projection {time.perf_counter() - t:.1f} s")
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        save(model, tmp)
+        t_save = time.perf_counter() - t
+        t = time.perf_counter()
+        back = load(tmp, mech, depth)
+        print(f"  save {t_save:.1f} s, load {time.perf_counter() - t:.2f} s")
+    rng = np.random.default_rng(0)
+    lo, hi = model.box
+    pts = lo + rng.random((10_000, 3)) * (hi - lo)
+    locate(back, pts[:100])
+    t = time.perf_counter()
+    loc = locate(back, pts)
+    t_loc = time.perf_counter() - t
+    print(f"  locate 10,000 poses {1000 * t_loc:.0f} ms ({int(loc.valid.any(axis=1).sum())} with a configuration)")
+    # a 1000-vertex polyline: a small random walk around a pose deep in the largest aspect
+    a = int(np.argmax([v["estimate"] for v in vols["aspects"]]))
+    tree = model.trees[model.aspects[a].sheet]
+    ids = np.flatnonzero(model.aspect_of[model.aspects[a].sheet] == a)
+    big = ids[np.argmax(tree.volume(ids))]
+    c_lo, c_hi = tree.bounds(np.array([big]))
+    walk = 0.5 * (c_lo + c_hi) + (rng.random((1000, 3)) - 0.5) * 0.8 * (c_hi - c_lo)
+    curve = make_curve({"type": "polyline", "points": walk.tolist()}, dim=3)
+    t = time.perf_counter()
+    res = continuous(back, curve)
+    print(f"  1000-vertex polyline {1000 * (time.perf_counter() - t):.0f} ms (feasible {res['feasible']})")
+    print(f"  peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    if not reference:
+        return
+    bad, total = _false_inside(model, design, 1_000_000, rng)
+    print(f"  false inside: {bad} of {total} sampled poses in inside cells (reference IK)")
+    mine = _classes(model, fraction)
+    for n in (2 ** (depth - 1), 2**depth):
+        r_lo, r_hi = ref.default_box(design)
+        t = time.perf_counter()
+        grid = ref.pose_grid(design, tuple((r_hi - r_lo) / n))
+        comps = ref.components(grid, samples=False)
+        total = ref.workspace_volume(grid)
+        theirs: dict = {}
+        for c in ref.significant(comps, total, fraction):
+            theirs.setdefault((c["mode"], c["sign"]), []).append(c["volume"])
+        theirs = {k: sorted(v, reverse=True) for k, v in theirs.items()}
+        same = {k: len(v) for k, v in mine.items()} == {k: len(v) for k, v in theirs.items()}
+        print(
+            f"  reference grid {n}^3 ({time.perf_counter() - t:.0f} s): workspace {total:.6g}; aspects over "
+            f"{fraction:.0%}: engine {sum(map(len, mine.values()))}, grid {sum(map(len, theirs.values()))}, "
+            f"counts per class equal: {same}"
+        )
+        worst = 0.0
+        for k in sorted(set(mine) | set(theirs)):
+            e, g = mine.get(k, []), theirs.get(k, [])
+            if len(e) == len(g):
+                rel = [x / y - 1 for x, y in zip(e, g, strict=True)]
+                worst = max([worst, *map(abs, rel)])
+            else:
+                print(f"    {k}: engine {np.round(e, 3).tolist()} vs grid {np.round(g, 3).tolist()}")
+        print(f"    largest volume difference over matched aspects: {100 * worst:.2f}%")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--design", choices=sorted(ref.DESIGNS3), default="innocenti")
+    p.add_argument("--depth", type=int, default=8)
+    p.add_argument("--no-reference", action="store_true", help="skip the reference grid and sampling checks")
+    a = p.parse_args()
+    run(a.design, a.depth, not a.no_reference)
+
+
+if __name__ == "__main__":
+    main()
