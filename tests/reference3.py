@@ -22,6 +22,7 @@ engine is compared against.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass
 
@@ -68,9 +69,12 @@ RRR_SYMMETRIC = {
 # issue 11), actuated joints limited to less than a full turn (limits cut the sheets; some serial
 # singularities fall outside them, others inside), and orientation in [-1.5, 1.5] rad (a
 # non-periodic phi axis, the other branch of the seam logic). Joint limits and platform are one
-# random perturbation of a hand-made design, kept because its counts are the same at 64^3, 96^3,
-# 128^3 and 192^3 (31 components over 1% of the workspace); the hand-made one had a neck two
-# cells thin at 192^3 that coarse grids miss, which makes counts depend on the resolution.
+# random perturbation of a hand-made design, kept because its counts were the same at 64^3, 96^3,
+# 128^3 and 192^3 (31 components over 1% of the workspace). A HARD CASE, not a clean one: at
+# 256^3 two of them (mode ---, sign -) join through a neck about two cells (0.1) thin near leg 2's
+# folded singularity (|B_2 - A_2| ~ 0.51, |a - b| = 0.5); `exact_path` confirms the join, so the
+# true count is at most 30 and coarse grids (and cells that must be certified whole) see 31.
+# Asymmetric designs with limits tried here all had such necks; RRR_SYMMETRIC has none.
 RRR_LIMITED = {
     "kind": "3-RRR",
     "bases": [[0.0, 0.0], [12.0, 0.0], [5.0, 10.0]],
@@ -310,13 +314,14 @@ def pose_grid(
     steps: tuple[float, float, float],
     box: tuple[np.ndarray, np.ndarray] | None = None,
     chunk: int = 1_000_000,
+    which: tuple[str, ...] | None = None,
 ) -> PoseGrid:
     """Classify the cell centres of a uniform grid over `box` (default: `default_box`).
 
     Each axis gets round(width / step) cells, so the cells tile the box exactly (the actual steps
     are in the result). The phi seam is periodic when the design's orientation is and the box
     spans a full turn. Work is chunked over phi slices (about `chunk` poses at a time), so
-    10^7 poses fit in memory.
+    10^7 poses fit in memory. `which` restricts the working modes (default: all).
     """
     t0 = time.perf_counter()
     lo, hi = (np.asarray(b, float) for b in (box or default_box(design)))
@@ -326,7 +331,7 @@ def pose_grid(
     if periodic and hi[2] - lo[2] > TWO_PI + FULL_TURN_TOL:
         raise ValueError("box: a periodic phi axis spans at most one turn (poses would be counted twice)")
     xs, ys, ps = (lo[k] + (np.arange(n[k]) + 0.5) * step[k] for k in range(3))
-    out = {m: np.zeros(tuple(n), np.int8) for m in modes(design)}
+    out = {m: np.zeros(tuple(n), np.int8) for m in which or modes(design)}
     per = max(1, chunk // (n[0] * n[1]))
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     for k0 in range(0, n[2], per):
@@ -339,7 +344,7 @@ def pose_grid(
             ],
             -1,
         ).reshape(-1, 3)
-        for m, sgn in exact_signs(design, poses).items():
+        for m, sgn in exact_signs(design, poses, tuple(out)).items():
             out[m][:, :, k0 : k0 + per] = sgn.reshape(n[0], n[1], len(ph))
     return PoseGrid(design, lo, hi, step, periodic, out, time.perf_counter() - t0)
 
@@ -421,6 +426,64 @@ def _depth(mask: np.ndarray, periodic: bool) -> np.ndarray:
     padded = np.pad(mask, ((1, 1), (1, 1), (0, 0)))
     padded = np.pad(padded, ((0, 0), (0, 0), (w, w)), mode="wrap" if periodic else "constant")
     return ndimage.distance_transform_cdt(padded, metric="taxicab")[1:-1, 1:-1, w:-w]
+
+
+def exact_path(grid: PoseGrid, mode: str, a: list[float], b: list[float], samples: int = 200) -> bool | None:
+    """Does a grid join of poses a and b hold up along a path, by dense exact sampling?
+
+    Takes one shortest face-path of grid cells from a's cell to b's cell within the cells of a's
+    sign, and evaluates `exact_sign` at `samples` points on every segment between consecutive
+    centres (across the seam the short way when periodic). True: the whole sampled path stays in
+    the set (the grid's join is real, e.g. a thin neck; sampling, not a proof); False: this path
+    leaves the set somewhere (a join across a gap thinner than a cell, or a path cutting a
+    corner); None: the cells are not face-connected in the grid. For checking a disputed join
+    (a BFS over the grid), not for whole grids.
+    """
+    smap = grid.sign[mode]
+    ia, ib = (
+        tuple(np.clip(((np.asarray(p) - grid.lo) / grid.steps).astype(int), 0, np.array(smap.shape) - 1))
+        for p in (a, b)
+    )
+    sign = smap[ia]
+    if sign == 0 or smap[ib] != sign:
+        return None
+    mask = smap == sign
+    dist = np.full(mask.shape, -1, np.int32)
+    dist[ia] = 0
+    front = np.zeros(mask.shape, bool)
+    front[ia] = True
+    step = 0
+    wrap = grid.periodic
+    while dist[ib] < 0 and front.any():
+        step += 1
+        grown = ndimage.binary_dilation(front, structure=FACE)
+        if wrap:
+            grown[:, :, 0] |= front[:, :, -1]
+            grown[:, :, -1] |= front[:, :, 0]
+        front = grown & mask & (dist < 0)
+        dist[front] = step
+    if dist[ib] < 0:
+        return None
+    shape, path, cur = np.array(mask.shape), [np.array(ib)], np.array(ib)
+    offsets = np.vstack([np.eye(3, dtype=int), -np.eye(3, dtype=int)])
+    while dist[tuple(cur)] > 0:
+        for o in offsets:
+            nb = cur + o
+            if wrap:
+                nb[2] %= shape[2]
+            if (nb >= 0).all() and (nb < shape).all() and dist[tuple(nb)] == dist[tuple(cur)] - 1:
+                cur = nb
+                path.append(cur)
+                break
+    poses = np.array([grid.pose(tuple(c)) for c in path[::-1]])
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+    for p, q in itertools.pairwise(poses):
+        q = q.copy()
+        if wrap and abs(q[2] - p[2]) > np.pi:
+            q[2] += TWO_PI if q[2] < p[2] else -TWO_PI
+        if (exact_sign(grid.design, p + (q - p) * t, mode) != sign).any():
+            return False
+    return True
 
 
 def workspace_volume(grid: PoseGrid) -> float:

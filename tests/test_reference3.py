@@ -22,6 +22,7 @@ from reference3 import (
     default_box,
     det_a,
     elbow,
+    exact_path,
     exact_sign,
     exact_signs,
     exact_valid,
@@ -33,6 +34,7 @@ from reference3 import (
     significant,
     workspace_volume,
 )
+from scipy import ndimage
 
 DESIGNS = DESIGNS3
 
@@ -220,9 +222,10 @@ def test_innocenti_counts_and_volumes_stable_under_refinement():
         assert exact_sign(INNOCENTI_3RPR, np.array([b["pose"]]), "")[0] == (1 if b["sign"] == "+" else -1)
 
 
-def test_rrr_limited_counts_stable_under_refinement():
-    grids = [_grid(RRR_LIMITED, n) for n in (64, 96)]
-    assert not grids[0].periodic
+@pytest.mark.parametrize("name", ["rrr-symmetric", "rrr-limited"])
+def test_rrr_counts_stable_under_refinement(name):
+    grids = [_grid(DESIGNS[name], n) for n in (64, 96)]
+    assert grids[0].periodic == (name == "rrr-symmetric")
     counts = [count_by_class(significant(components(g, samples=False), workspace_volume(g))) for g in grids]
     assert counts[0] == counts[1]
     assert sum(counts[0].values()) > len(MODES_3RRR)  # several aspects: more than one per working mode
@@ -274,3 +277,26 @@ def test_seam_merge_uses_face_contact_only():
     s[1, 1, -1] = 1  # joins (2, 1), and faces (1, 1) at phi = lo across the seam
     comps = components(_synthetic(s, True))
     assert [c["cells"] for c in comps] == [4]
+
+
+def test_exact_path_confirms_real_joins_and_rejects_false_ones():
+    g = _grid(INNOCENTI_3RPR, 48)
+    plus, minus = (next(c for c in significant(components(g), workspace_volume(g)) if c["sign"] == s) for s in "+-")
+    # the deepest cell of the + aspect on the slice phi = lo whose face neighbour across the seam is also +
+    s = g.sign[""]
+    depth = ndimage.distance_transform_cdt((s[:, :, 0] == 1) & (s[:, :, -1] == 1))
+    ii, jj = np.unravel_index(np.argmax(depth), depth.shape)
+    assert depth[ii, jj] >= 3
+    lo_pose, hi_pose = g.pose((ii, jj, 0)), g.pose((ii, jj, s.shape[2] - 1))
+    assert exact_path(g, "", lo_pose, hi_pose) is True  # one step, across the seam
+    assert exact_path(g, "", plus["pose"], lo_pose) is True
+    assert exact_path(g, "", plus["pose"], minus["pose"]) is None  # different signs
+    # a forged bridge of + cells through the - aspect: the grid says joined, the exact check does not
+    forged = PoseGrid(g.design, g.lo, g.hi, g.steps, g.periodic, {"": s.copy()}, 0.0)
+    a, b = (np.array(((np.array(p) - g.lo) / g.steps).astype(int)) for p in (plus["pose"], minus["pose"]))
+    c = a.copy()
+    for axis in range(3):  # a face-connected staircase from a to b, one axis at a time
+        while c[axis] != b[axis]:
+            c[axis] += np.sign(b[axis] - c[axis])
+            forged.sign[""][tuple(c)] = 1
+    assert exact_path(forged, "", plus["pose"], minus["pose"]) is False
