@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
+CHUNK = 65_536  # cells per enclosure pass: bounds the temporaries' memory (tens of arrays per cell)
 TWO_PI = 2.0 * np.pi
 CYCLIC = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
 
@@ -83,6 +84,14 @@ def distance_range(lo: np.ndarray, hi: np.ndarray, base: np.ndarray) -> tuple[np
     gap = np.maximum(np.maximum(lo - base, base - hi), 0.0)
     far = np.maximum(np.abs(lo - base), np.abs(hi - base))
     return np.hypot(gap[:, 0], gap[:, 1]) - PAD, np.hypot(far[:, 0], far[:, 1]) + PAD
+
+
+def chunked(enclose: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> Any:
+    """`enclose` over many boxes, CHUNK at a time, results concatenated (a CellEnclosure)."""
+    parts = [enclose(lo[i : i + CHUNK], hi[i : i + CHUNK], mode) for i in range(0, len(lo), CHUNK)]
+    if len(parts) == 1:
+        return parts[0]
+    return type(parts[0])(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("reach", "limits", "det_sign")))
 
 
 # ----------------------------------------------------------------------- platform

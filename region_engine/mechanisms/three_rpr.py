@@ -24,6 +24,7 @@ from .planar3 import (
     check_bases,
     check_orientation,
     check_platform,
+    chunked,
     det_rows,
     direction_range,
     distance_range,
@@ -109,6 +110,11 @@ class ThreeRPR:
 
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = ()) -> CellEnclosure:
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        hi = np.asarray(hi, dtype=float).reshape(-1, 3)
+        return chunked(self._enclose, lo, hi, mode)
+
+    def _enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
         hi = np.asarray(hi, dtype=float).reshape(-1, 3)
         k = len(lo)

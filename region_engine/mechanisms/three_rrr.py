@@ -28,6 +28,7 @@ from .planar3 import (
     check_bases,
     check_orientation,
     check_platform,
+    chunked,
     cross,
     det_rows,
     direction_range,
@@ -192,6 +193,11 @@ class ThreeRRR:
 
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        hi = np.asarray(hi, dtype=float).reshape(-1, 3)
+        return chunked(self._enclose, lo, hi, mode)
+
+    def _enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
         hi = np.asarray(hi, dtype=float).reshape(-1, 3)
         k = len(lo)

@@ -24,6 +24,7 @@ Classifier = Callable[[np.ndarray, np.ndarray], np.ndarray]
 RASTER_LEVEL = 9  # level of the dense lookup table for locate (2^(9 n) entries) ...
 RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
 INDEX = np.int32  # per-axis cell index: enough for any depth below 31
+TOUCH_CHUNK = 32_768  # cells whose neighbours are looked up together
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -105,7 +106,13 @@ class CellTree:
     def containing(self, level: int, index: np.ndarray) -> np.ndarray:
         """The leaf holding each cell (level, index), at that level or coarser, else -1."""
         out = np.full(len(index), -1, dtype=np.int64)
-        for lev in range(level, -1, -1):
+        raster = self._raster[0]
+        lev0 = raster.shape[0].bit_length() - 1
+        stop = -1
+        if level >= lev0 and len(index):  # leaves at the raster's level or coarser: one lookup
+            out = raster[tuple((np.asarray(index, dtype=np.int64) >> (level - lev0)).T)].copy()
+            stop = lev0
+        for lev in range(level, stop, -1):
             todo = out < 0
             if not todo.any():
                 break
@@ -171,9 +178,11 @@ class CellTree:
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
         for lev in np.unique(self.level[ids]):
-            mine = ids[self.level[ids] == lev]
-            rp = self.around(int(lev), self.index[mine], diagonal)
-            pairs.append(np.stack([mine[rp[:, 0]], rp[:, 1]], axis=1))
+            level_ids = ids[self.level[ids] == lev]
+            for start in range(0, len(level_ids), TOUCH_CHUNK):  # bounded temporaries
+                mine = level_ids[start : start + TOUCH_CHUNK]
+                rp = self.around(int(lev), self.index[mine], diagonal)
+                pairs.append(np.stack([mine[rp[:, 0]], rp[:, 1]], axis=1))
         return np.concatenate(pairs)
 
 

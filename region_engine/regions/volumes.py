@@ -15,6 +15,8 @@ deepest cells (and keys of sub-cells), not sums.
 from __future__ import annotations
 
 import itertools
+import threading
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +27,7 @@ from ..paving.tree import CellTree, connected_components
 from .model import RegionModel
 
 BOUNDS = ("inner", "estimate", "outer")
+CHUNK = 65_536  # poses per exact check
 MAX_RASTER_BITS = 28  # unions on a dense raster of at most 2^28 deepest cells
 
 
@@ -42,6 +45,13 @@ class AspectParts:
     inner: np.ndarray
     outer: np.ndarray
     sub: np.ndarray
+
+
+def _exact_sign(mech: Any, poses: np.ndarray, mode: Any) -> np.ndarray:
+    """+1 / -1: a configuration in `mode`, within limits, det A of that sign; 0: none."""
+    ik = mech.inverse_kinematics(poses, mode)
+    d = mech.det_a(poses, np.nan_to_num(ik.joints))
+    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
 
 
 def _sub_index(tree: CellTree, ids: np.ndarray, sub: int) -> tuple[np.ndarray, np.ndarray]:
@@ -63,7 +73,19 @@ def _groups(key: np.ndarray, values: np.ndarray) -> list[tuple[int, np.ndarray]]
     return [(int(key[b]), values[b:e]) for b, e in itertools.pairwise(bounds) if e > b]
 
 
+_PARTS: weakref.WeakKeyDictionary[RegionModel, list[AspectParts]] = weakref.WeakKeyDictionary()
+_PARTS_LOCK = threading.Lock()
+
+
 def aspect_parts(model: RegionModel) -> list[AspectParts]:
+    """The parts of every aspect, computed once per model (volumes and pictures share them)."""
+    with _PARTS_LOCK:
+        if model not in _PARTS:
+            _PARTS[model] = _aspect_parts(model)
+        return _PARTS[model]
+
+
+def _aspect_parts(model: RegionModel) -> list[AspectParts]:
     mech = model.mechanism
     k = len(model.aspects)
     inner: list[np.ndarray] = [np.zeros(0, np.int64)] * k
@@ -85,9 +107,9 @@ def aspect_parts(model: RegionModel) -> list[AspectParts]:
         rows, sub_idx = _sub_index(tree, bnd, sub)
         size = (tree.box_hi - tree.box_lo) / (2**tree.depth * sub)
         centre = tree.box_lo + (sub_idx + 0.5) * size
-        ik = mech.inverse_kinematics(centre, mode)
-        d = mech.det_a(centre, np.nan_to_num(ik.joints))
-        sub_sign = np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0)
+        sub_sign = np.concatenate(
+            [_exact_sign(mech, centre[i : i + CHUNK], mode) for i in range(0, len(centre), CHUNK)]
+        )
         bb_all = pairs[row_of[pairs[:, 1]] >= 0]
         bb_all = np.concatenate([bb_all, bb_all[:, ::-1]])
         ab_all = pairs[asp[pairs[:, 1]] >= 0]
