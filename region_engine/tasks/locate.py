@@ -18,7 +18,8 @@ from ..paving.certify import certify_segments
 from ..paving.labels import label_sign
 from ..regions.model import RegionModel
 
-REACH = 3  # cells around a point searched for an inside cell to link to
+REACH = 3  # cells around a point searched for an inside cell to link to (in the plane) ...
+REACH_3D = 1  # ... and in 3-D, where (2 REACH + 1)^3 neighbours per point cost too much
 CANDIDATES = 3  # nearest such cells tried
 CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
 
@@ -43,7 +44,8 @@ def _resolve(model: RegionModel, s: int, points: np.ndarray, sign: np.ndarray) -
     n = 2**tree.depth
     rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
     idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
-    offs = sorted(itertools.product(range(-REACH, REACH + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    reach = REACH if tree.dim <= 2 else REACH_3D
+    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
     offs = np.asarray(offs[1:])
     nb = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
     row = np.repeat(np.arange(len(points)), len(offs))
