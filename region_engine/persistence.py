@@ -21,8 +21,9 @@ import shapely
 from .mechanisms.mechanism import Mechanism
 from .paving.tree import CellTree
 from .regions.aspects import Aspect
-from .regions.geometry import BOUNDS, RegionGeometry, Shape, compute_geometry
+from .regions.geometry import BOUNDS, RegionGeometry, Shape
 from .regions.model import NRegion, RegionModel
+from .regions.pictures import model_geometry
 from .regions.transitions import Transition
 from .regions.volumes import compute_volumes
 
@@ -174,7 +175,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
         regions=regions,
         stats=stats,
         precomputed_geometry=geometry,
-        geometry_fn=compute_geometry,
+        geometry_fn=model_geometry,
         precomputed_volumes=meta.get("volumes"),
         volumes_fn=compute_volumes,
     )

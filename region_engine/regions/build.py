@@ -13,9 +13,9 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import label_cells
 from ..paving.tree import CellTree, build_tree
 from .aspects import Aspect, order_key, sheet_components
-from .geometry import compute_geometry
 from .graph import aspect_graph
 from .model import NRegion, RegionModel
+from .pictures import model_geometry
 from .refine import refined_transitions
 from .transitions import find_transitions
 from .volumes import compute_volumes
@@ -88,7 +88,7 @@ def assemble(
         transitions=tuple(transitions),
         regions=tuple(regions),
         stats=stats or {},
-        geometry_fn=compute_geometry,
+        geometry_fn=model_geometry,
         volumes_fn=compute_volumes,
     )
 

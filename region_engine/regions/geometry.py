@@ -124,10 +124,6 @@ class _Grid:
 
 
 def compute_geometry(model: RegionModel) -> RegionGeometry:
-    if model.mechanism.dim == 3:  # (x, y, phi): the xy projection (slices: geometry3.slice_geometry)
-        from .geometry3 import projection_geometry
-
-        return projection_geometry(model)
     mech = model.mechanism
     k = len(model.aspects)
     boxes: dict[str, list[list[np.ndarray]]] = {b: [[] for _ in range(k)] for b in BOUNDS}
