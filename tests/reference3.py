@@ -15,9 +15,9 @@ orientation is periodic. Conventions are those of issue 11:
 API: `pose_grid(design, steps, box=None)` -> `PoseGrid` (int8 sign maps per mode);
 `components(grid)` -> list of {mode, sign, cells, volume, seam, pose}; `workspace_volume(grid)`;
 `significant(comps, total, fraction)`; `exact_sign` / `exact_signs` / `exact_valid` for sampled
-poses; `inverse_kinematics`, `det_a`; designs `INNOCENTI_3RPR`, `RRR_SYMMETRIC`, `RRR_LIMITED`
-(also in `DESIGNS3`). Run `python tests/reference3.py <design> --n 128 256` for the figures the
-engine is compared against.
+poses; `exact_path` to check a disputed grid join; `inverse_kinematics`, `det_a`; designs
+`INNOCENTI_3RPR`, `RRR_SYMMETRIC`, `RRR_LIMITED` (also in `DESIGNS3`). Run
+`python tests/reference3.py <design> --n 128 256` for the figures the engine is compared against.
 """
 
 from __future__ import annotations
