@@ -20,6 +20,7 @@ from region_engine import DesignError, build_model, design_from_dict
 from region_engine.mechanisms.mechanism import mode_name
 from region_engine.tasks.continuous import continuous
 from region_engine.tasks.curves import make_curve
+from region_engine.tasks.locate import locate
 from region_engine.tasks.point_to_point import point_to_point
 
 DESIGN = ref.RRR_LIMITED
@@ -114,14 +115,35 @@ def test_point_to_point_changes_branch_through_verified_transitions(model):
     lo, hi = ref.default_box(DESIGN)
     grid = ref.pose_grid(DESIGN, tuple((hi - lo) / 48))
     comps = {(c["mode"], c["sign"]): c for c in ref.components(grid) if c["volume"] > 5}
-    r = max(model.regions, key=lambda r: len(r.aspects))
-    first = model.aspects[r.aspects[0]]
-    other = next(model.aspects[a] for a in r.aspects if model.aspects[a].mode != first.mode)
-    key = lambda a: (mode_name(a.mode), "+" if a.sign > 0 else "-")  # noqa: E731
-    p0, p1 = comps[key(first)]["pose"], comps[key(other)]["pose"]
-    res = point_to_point(model, [p0, p1])
+    poses = [c["pose"] for c in comps.values()]
+    locs = [locate(model, np.asarray([p])) for p in poses]
+
+    def pick() -> tuple[int, int, int]:
+        """(start pose, its mode, end pose): the end has configurations in the start's region
+        but none in the start's aspect, so at least one branch change is needed."""
+        for i, li in enumerate(locs):
+            for s0 in np.flatnonzero(li.aspect[0] >= 0):
+                a0 = li.aspect[0, s0]
+                for j, lj in enumerate(locs):
+                    mine = [a for a in lj.aspect[0] if a >= 0]
+                    if a0 not in mine and any(model.region_of[a] == model.region_of[a0] for a in mine):
+                        return i, int(s0), j
+        raise AssertionError("no such pair of poses")
+
+    i, s0, j = pick()
+    p0, p1, loc0 = poses[i], poses[j], locs[i]
+    res = point_to_point(model, [p0, p1], start=loc0.joints[0, s0].tolist())
+    assert res["total_branch_changes"] >= 1
     assert res["feasible"]
-    assert res["total_branch_changes"] >= 0
+    ids = [model.aspect_index(w["aspect"]) for w in res["witnesses"]]
+    assert res["total_branch_changes"] == sum(c["count"] for c in res["branch_changes"])
+    assert [c["count"] for c in res["branch_changes"]] == [model.distance[ids[0], ids[1]]]
+    for c in res["branch_changes"]:  # each change flips one leg's sign, from the witness's mode on
+        mode = list(res["witnesses"][c["from_index"]]["working_mode"])
+        for step in c["changes"]:
+            assert mode[step["leg"] - 1] == step["from"]
+            mode[step["leg"] - 1] = step["to"]
+        assert "".join(mode) == res["witnesses"][c["to_index"]]["working_mode"]
     for change in res["branch_changes"]:
         for step in change["changes"]:
             pose = np.asarray(step["via"]["point"])[None]
