@@ -198,3 +198,9 @@ def test_poses_need_three_coordinates(model):
     with pytest.raises(QueryError) as exc:
         make_curve({"type": "segment", "start": [0, 0], "end": [1, 1]}, dim=3)
     assert exc.value.field == "curve.start"
+
+
+def test_build_reports_progress(mech):
+    seen: list[float] = []
+    build_model(mech, 4, progress=seen.append)
+    assert seen == sorted(seen) and seen[-1] == 1.0 and 0 < seen[0] < 1

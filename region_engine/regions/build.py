@@ -4,6 +4,7 @@ transitions -> aspect graph -> R_j and N-regions -> the immutable `RegionModel`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import networkx as nx
@@ -93,20 +94,38 @@ def assemble(
     )
 
 
-def build_sheets(mech: Mechanism, depth: int) -> list[CellTree]:
+def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float], None] | None = None) -> list[CellTree]:
+    """One tree per working mode; `progress(fraction)` after each level of each sheet (levels
+    weighted 8 times the previous one's, roughly their share of the work)."""
     lo, hi = mech.workspace_box()
 
     def classifier(mode: WorkingMode):
         return lambda a, b: label_cells(mech.enclose(a, b, mode))
 
     periodic = tuple(getattr(mech, "periodic", ()))
-    return [build_tree(classifier(mode), lo, hi, depth, periodic) for mode in mech.modes]
+    weights = np.power(2.0, mech.dim * np.arange(depth + 1))
+    done = np.cumsum(weights) / weights.sum()
+    n = len(mech.modes)
+    trees = []
+    for s, mode in enumerate(mech.modes):
+
+        def step(level: int, _depth: int, s: int = s) -> None:
+            if progress is not None:
+                progress(float((s + done[level]) / n))
+
+        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, step))
+        if progress is not None:
+            progress((s + 1) / n)
+    return trees
 
 
-def build_model(mech: Mechanism, depth: int = DEFAULT_DEPTH) -> RegionModel:
-    """Build the whole region model; stats record build time and cell counts."""
+def build_model(
+    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[[float], None] | None = None
+) -> RegionModel:
+    """Build the whole region model; stats record build time and cell counts. `progress` gets
+    the fraction of the trees built (0 to 1; aspects and transitions follow)."""
     t0 = time.perf_counter()
-    trees = build_sheets(mech, depth)
+    trees = build_sheets(mech, depth, progress)
     t1 = time.perf_counter()
     stats = {
         "depth": depth,
