@@ -21,9 +21,11 @@ import shapely
 from .mechanisms.mechanism import Mechanism
 from .paving.tree import CellTree
 from .regions.aspects import Aspect
-from .regions.geometry import BOUNDS, RegionGeometry, Shape, compute_geometry
+from .regions.geometry import BOUNDS, RegionGeometry, Shape
 from .regions.model import NRegion, RegionModel
+from .regions.pictures import model_geometry
 from .regions.transitions import Transition
+from .regions.volumes import compute_volumes
 
 FORMAT = 1
 
@@ -96,6 +98,7 @@ def save(model: RegionModel, cache_dir: str | Path) -> Path:
         "regions": [
             {"id": r.id, "sign": r.sign, "aspects": list(r.aspects), "area": r.area_inner} for r in model.regions
         ],
+        "volumes": model.volumes,
         "sha256": hashlib.sha256(data).hexdigest(),
     }
     _atomic_write(npz_path, data)
@@ -128,7 +131,16 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
     trees, aspect_of = [], []
     for s in range(len(mech.modes)):
         trees.append(
-            CellTree(lo, hi, depth, z[f"s{s}_level"], z[f"s{s}_index"], z[f"s{s}_label"], meta["evaluations"][s])
+            CellTree(
+                lo,
+                hi,
+                depth,
+                z[f"s{s}_level"],
+                z[f"s{s}_index"],
+                z[f"s{s}_label"],
+                meta["evaluations"][s],
+                tuple(getattr(mech, "periodic", ())),
+            )
         )
         a = z[f"s{s}_aspect"]
         a.setflags(write=False)
@@ -163,7 +175,9 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
         regions=regions,
         stats=stats,
         precomputed_geometry=geometry,
-        geometry_fn=compute_geometry,
+        geometry_fn=model_geometry,
+        precomputed_volumes=meta.get("volumes"),
+        volumes_fn=compute_volumes,
     )
 
 

@@ -72,6 +72,7 @@ class FiveBar:
     dim = 2
     n_legs = 2
     joint_names = ("theta1", "theta2")
+    periodic = (False, False)
 
     # joint points: A_1, E_1, A_2, E_2, P; links between them (constraints.py)
     link_layout = free.LinkLayout(

@@ -173,7 +173,9 @@ def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list
     if len(joins):
         pairs = np.concatenate([pairs, joins])
         comp = connected_components(len(inside), pairs)
-    joins = _refined_joins(mech, mode, tree, inside, comp)
+    # refined joins split a cell into 2^(dim EXTRA) children: affordable in the plane only (in
+    # 3-D, 4096 per cell); a 3-D sheet keeps such a tail as its own aspect (conservative)
+    joins = _refined_joins(mech, mode, tree, inside, comp) if tree.dim == 2 else np.zeros((0, 2), dtype=np.int64)
     if len(joins):
         comp = connected_components(len(inside), np.concatenate([pairs, joins]))
     out = []

@@ -4,6 +4,7 @@ transitions -> aspect graph -> R_j and N-regions -> the immutable `RegionModel`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import networkx as nx
@@ -13,18 +14,26 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import label_cells
 from ..paving.tree import CellTree, build_tree
 from .aspects import Aspect, order_key, sheet_components
-from .geometry import compute_geometry
 from .graph import aspect_graph
 from .model import NRegion, RegionModel
+from .pictures import model_geometry
 from .refine import refined_transitions
 from .transitions import find_transitions
+from .volumes import compute_volumes
 
 __all__ = ["DEFAULT_DEPTH", "assemble", "build_model", "build_sheets"]
 
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
+REFINE_DIMS = {2: True, 3: False}  # local refinement of joins below the deepest cells, by dimension
 
 
-def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str, Any] | None = None) -> RegionModel:
+def assemble(
+    mech: Mechanism,
+    depth: int,
+    trees: list[CellTree],
+    stats: dict[str, Any] | None = None,
+    refine: bool | None = None,
+) -> RegionModel:
     """Aspects, transitions and regions from the sheets' trees."""
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
@@ -43,7 +52,10 @@ def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str
     joined = np.empty(len(found), dtype=np.int64)
     for c, comp in enumerate(nx.connected_components(g)):
         joined[list(comp)] = c
-    if any(len(set(joined[sign == s])) > 1 for s in (1, -1)):  # some same-sign aspects not joined yet
+    # some same-sign aspects not joined yet: look below the deepest cells (in the plane only; in
+    # 3-D a cluster of finest cells costs too much and the tree's transition cells must do)
+    refine = REFINE_DIMS.get(mech.dim, False) if refine is None else refine
+    if refine and any(len(set(joined[sign == s])) > 1 for s in (1, -1)):
         have = {(t.a, t.b) for t in transitions}
         extra = [t for t in refined_transitions(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
@@ -77,23 +89,43 @@ def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str
         transitions=tuple(transitions),
         regions=tuple(regions),
         stats=stats or {},
-        geometry_fn=compute_geometry,
+        geometry_fn=model_geometry,
+        volumes_fn=compute_volumes,
     )
 
 
-def build_sheets(mech: Mechanism, depth: int) -> list[CellTree]:
+def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float], None] | None = None) -> list[CellTree]:
+    """One tree per working mode; `progress(fraction)` after each level of each sheet (levels
+    weighted 8 times the previous one's, roughly their share of the work)."""
     lo, hi = mech.workspace_box()
 
     def classifier(mode: WorkingMode):
         return lambda a, b: label_cells(mech.enclose(a, b, mode))
 
-    return [build_tree(classifier(mode), lo, hi, depth) for mode in mech.modes]
+    periodic = tuple(getattr(mech, "periodic", ()))
+    weights = np.power(2.0, mech.dim * np.arange(depth + 1))
+    done = np.cumsum(weights) / weights.sum()
+    n = len(mech.modes)
+    trees = []
+    for s, mode in enumerate(mech.modes):
+
+        def step(level: int, _depth: int, s: int = s) -> None:
+            if progress is not None:
+                progress(float((s + done[level]) / n))
+
+        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, step))
+        if progress is not None:
+            progress((s + 1) / n)
+    return trees
 
 
-def build_model(mech: Mechanism, depth: int = DEFAULT_DEPTH) -> RegionModel:
-    """Build the whole region model; stats record build time and cell counts."""
+def build_model(
+    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[[float], None] | None = None
+) -> RegionModel:
+    """Build the whole region model; stats record build time and cell counts. `progress` gets
+    the fraction of the trees built (0 to 1; aspects and transitions follow)."""
     t0 = time.perf_counter()
-    trees = build_sheets(mech, depth)
+    trees = build_sheets(mech, depth, progress)
     t1 = time.perf_counter()
     stats = {
         "depth": depth,

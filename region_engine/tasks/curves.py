@@ -220,15 +220,21 @@ class Bezier(Curve):
 
 @dataclass(frozen=True, eq=False)
 class Parametric(Curve):
+    """x(t), y(t) (and phi(t) for a 3-DOF design: a pose (x, y, phi) per t)."""
+
     x: expression.Node
     y: expression.Node
     breaks: np.ndarray = field(default_factory=lambda: np.linspace(0, 1, 65))
+    phi: expression.Node | None = None
 
     @classmethod
-    def make(cls, x: Any, y: Any) -> Parametric:
-        curve = cls(expression.parse(x, "curve.x"), expression.parse(y, "curve.y"))
+    def make(cls, x: Any, y: Any, phi: Any = None) -> Parametric:
+        nodes = {"curve.x": expression.parse(x, "curve.x"), "curve.y": expression.parse(y, "curve.y")}
+        if phi is not None:
+            nodes["curve.phi"] = expression.parse(phi, "curve.phi")
+        curve = cls(nodes["curve.x"], nodes["curve.y"], phi=nodes.get("curve.phi"))
         t = np.linspace(0, 1, 1025)
-        for name, node in (("curve.x", curve.x), ("curve.y", curve.y)):
+        for name, node in nodes.items():
             v = expression.value(node, t)
             bad = ~np.isfinite(v) | expression.bounds(node, t, t).undefined
             if bad.any():
@@ -236,32 +242,33 @@ class Parametric(Curve):
             if np.abs(v).max() > MAX_COORDINATE:
                 raise QueryError(name, f"values beyond +-{MAX_COORDINATE:g}: not a workspace coordinate")
 
-        # degenerate only if both are constant: no t in them, or an enclosure over all of [0, 1]
-        # that is one point (samples would miss a narrow spike)
+        # degenerate only if every coordinate is constant: no t in it, or an enclosure over all
+        # of [0, 1] that is one point (samples would miss a narrow spike)
         def constant(node: expression.Node) -> bool:
             b = expression.bounds(node, np.zeros(1), np.ones(1), precise=True)
             return not node.has_t or bool(b.lo[0] == b.hi[0] and not b.maybe_undefined[0])
 
-        if constant(curve.x) and constant(curve.y):
-            raise QueryError("curve", "zero-length curve: x(t) and y(t) are constant")
+        if all(constant(n) for n in nodes.values()):
+            raise QueryError("curve", "zero-length curve: the coordinates are constant")
         return curve
 
     def at(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, float)
-        return np.stack([expression.value(self.x, t), expression.value(self.y, t)], axis=-1)
+        nodes = [self.x, self.y] + ([self.phi] if self.phi is not None else [])
+        return np.stack([expression.value(n, t) for n in nodes], axis=-1)
 
     def box(self, t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         b = self.enclose(t0, t1)
         return b.lo, b.hi
 
     def enclose(self, t0: np.ndarray, t1: np.ndarray) -> CurveBoxes:
-        bx = expression.bounds(self.x, t0, t1)
-        by = expression.bounds(self.y, t0, t1)
+        nodes = [self.x, self.y] + ([self.phi] if self.phi is not None else [])
+        b = [expression.bounds(n, t0, t1) for n in nodes]
         return CurveBoxes(
-            np.stack([bx.lo, by.lo], axis=-1),
-            np.stack([bx.hi, by.hi], axis=-1),
-            bx.maybe_undefined | by.maybe_undefined,
-            bx.undefined | by.undefined,
+            np.stack([c.lo for c in b], axis=-1),
+            np.stack([c.hi for c in b], axis=-1),
+            np.logical_or.reduce([c.maybe_undefined for c in b]),
+            np.logical_or.reduce([c.undefined for c in b]),
         )
 
 
@@ -290,7 +297,13 @@ def make_curve(spec: dict[str, Any], dim: int = 2) -> Curve:
     if kind == "polyline":
         return Polyline.make(spec["points"], dim=dim)
     if kind == "arc":
+        if dim != 2:
+            raise QueryError("curve.type", "an arc is planar: for a 3-DOF design use a parametric curve")
         return Arc.make(spec["center"], spec["radius"], spec["start_angle"], spec["end_angle"])
     if kind == "bezier":
         return Bezier.make(spec["control_points"], dim)
-    return Parametric.make(spec["x"], spec["y"])
+    if dim == 3 and "phi" not in spec:  # poses (x, y, phi): phi(t) is part of the curve
+        raise QueryError("curve.phi", "required for a parametric curve of a 3-DOF design")
+    if dim == 2 and "phi" in spec:
+        raise QueryError("curve.phi", "only for a 3-DOF design (poses x, y, phi)")
+    return Parametric.make(spec["x"], spec["y"], spec.get("phi") if dim == 3 else None)
