@@ -1,17 +1,25 @@
-"""Save and load built models: arrays in .npz, metadata in JSON, keyed by design + depth.
+"""Save and load built models: one directory per design + depth, arrays as `.npy` files
+(memory-mapped on load, so every process serving the model shares one copy in the page
+cache), metadata in JSON with each array file's SHA-256.
 
-The JSON holds the npz's SHA-256; a file that does not match (truncated, corrupt,
-another version) is never served: load() raises CacheError and the caller rebuilds.
+A model directory is written under a temporary name and published by one rename, so no
+reader ever sees half a model; a file that does not match its checksum (truncated, corrupt,
+another version) is never served: load() raises CacheError and the caller rebuilds. Builds
+take an exclusive lock file (flock), so processes starting together on an empty cache build
+the model once: the others wait and load it.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
-import io
 import json
 import os
+import shutil
 import tempfile
 import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +33,8 @@ from .regions.geometry import BOUNDS, RegionGeometry, Shape, compute_geometry
 from .regions.model import NRegion, RegionModel
 from .regions.transitions import Transition
 
-FORMAT = 1
+FORMAT = 2
+META = "meta.json"
 
 
 class CacheError(Exception):
@@ -37,30 +46,30 @@ def model_key(mech: Mechanism, depth: int) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def model_dir(cache_dir: str | Path, mech: Mechanism, depth: int) -> Path:
+    """Where the model of this design and depth lives (it may not exist yet)."""
+    return Path(cache_dir) / f"model-{model_key(mech, depth)}"
+
+
 def paths(cache_dir: str | Path, mech: Mechanism, depth: int) -> tuple[Path, Path]:
-    base = Path(cache_dir) / f"model-{model_key(mech, depth)}"
-    return base.with_suffix(".npz"), base.with_suffix(".json")
+    """(model directory, its metadata file)."""
+    d = model_dir(cache_dir, mech, depth)
+    return d, d / META
 
 
 def _shapes(geom: RegionGeometry) -> list[Shape]:
     return [geom.workspace, *geom.aspects, *geom.regions]
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
-def save(model: RegionModel, cache_dir: str | Path) -> Path:
-    """Write the model (and its geometry) atomically; returns the npz path."""
-    npz_path, meta_path = paths(cache_dir, model.mechanism, model.depth)
-    npz_path.parent.mkdir(parents=True, exist_ok=True)
+def _arrays(model: RegionModel) -> dict[str, np.ndarray]:
     arrays: dict[str, np.ndarray] = {}
     for s, t in enumerate(model.trees):
         arrays[f"s{s}_level"], arrays[f"s{s}_index"], arrays[f"s{s}_label"] = t.level, t.index, t.label
@@ -68,10 +77,11 @@ def save(model: RegionModel, cache_dir: str | Path) -> Path:
     wkb = [shapely.to_wkb(sh.get(b)) for sh in _shapes(model.geometry) for b in BOUNDS]
     arrays["wkb"] = np.frombuffer(b"".join(wkb), dtype=np.uint8)
     arrays["wkb_len"] = np.asarray([len(w) for w in wkb], dtype=np.int64)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    data = buf.getvalue()
-    meta = {
+    return arrays
+
+
+def _meta(model: RegionModel, files: dict[str, str]) -> dict[str, Any]:
+    return {
         "format": FORMAT,
         "design": model.mechanism.describe(),
         "depth": model.depth,
@@ -96,43 +106,76 @@ def save(model: RegionModel, cache_dir: str | Path) -> Path:
         "regions": [
             {"id": r.id, "sign": r.sign, "aspects": list(r.aspects), "area": r.area_inner} for r in model.regions
         ],
-        "sha256": hashlib.sha256(data).hexdigest(),
+        "files": files,
     }
-    _atomic_write(npz_path, data)
-    _atomic_write(meta_path, json.dumps(meta).encode())
-    return npz_path
+
+
+def save(model: RegionModel, cache_dir: str | Path) -> Path:
+    """Write the model (and its geometry) into a temporary directory, then publish it by
+    renaming; returns the model directory. A model already there is replaced."""
+    final = model_dir(cache_dir, model.mechanism, model.depth)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
+    try:
+        files = {}
+        for name, arr in _arrays(model).items():
+            path = tmp / f"{name}.npy"
+            np.save(path, np.ascontiguousarray(arr), allow_pickle=False)
+            files[path.name] = _sha256(path)
+        (tmp / META).write_text(json.dumps(_meta(model, files)))
+        for path in tmp.iterdir():
+            with path.open("rb") as f:
+                os.fsync(f.fileno())
+        _publish(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def _publish(tmp: Path, final: Path) -> None:
+    """Rename tmp to final; an existing (e.g. corrupt) final is moved aside first. Readers that
+    mapped the old files keep them until they close them."""
+    if final.exists():
+        old = final.with_name(f".{final.name}.{os.getpid()}.{threading.get_ident()}.old")
+        os.rename(final, old)
+        shutil.rmtree(old, ignore_errors=True)
+    os.rename(tmp, final)
 
 
 def load(cache_dir: str | Path, mech: Mechanism, depth: int) -> RegionModel | None:
-    """The cached model for this design and depth; None if absent; CacheError if untrustworthy."""
-    npz_path, meta_path = paths(cache_dir, mech, depth)
-    if not npz_path.exists() and not meta_path.exists():
+    """The cached model for this design and depth, arrays memory-mapped read-only; None if
+    absent; CacheError if untrustworthy."""
+    folder = model_dir(cache_dir, mech, depth)
+    if not folder.exists():
         return None
     try:
-        meta = json.loads(meta_path.read_text())
-        data = npz_path.read_bytes()
+        meta = json.loads((folder / META).read_text())
+        if not isinstance(meta, dict) or not isinstance(meta.get("files"), dict):
+            raise ValueError("no file list")
+        for name, digest in meta["files"].items():
+            if _sha256(folder / name) != digest:
+                raise CacheError(f"checksum mismatch for {folder.name}/{name}")
     except (OSError, ValueError) as exc:
-        raise CacheError(f"unreadable cache {npz_path.name}: {exc}") from None
-    if not isinstance(meta, dict) or meta.get("sha256") != hashlib.sha256(data).hexdigest():
-        raise CacheError(f"checksum mismatch for {npz_path.name}")
+        raise CacheError(f"unreadable cache {folder.name}: {exc}") from None
     if meta.get("format") != FORMAT or meta.get("design") != mech.describe() or meta.get("depth") != depth:
-        raise CacheError(f"{npz_path.name} was built for another design, depth or format")
+        raise CacheError(f"{folder.name} was built for another design, depth or format")
     try:
-        return _from_arrays(mech, depth, meta, np.load(io.BytesIO(data)))
-    except (KeyError, ValueError, IndexError, shapely.errors.GEOSException) as exc:
-        raise CacheError(f"malformed cache {npz_path.name}: {exc}") from None
+        # np.asarray: a plain ndarray view of the map (a memmap subclass slows every small operation)
+        z = {Path(n).stem: np.asarray(np.load(folder / n, mmap_mode="r", allow_pickle=False)) for n in meta["files"]}
+        return _from_arrays(mech, depth, meta, z)
+    except (KeyError, ValueError, IndexError, OSError, shapely.errors.GEOSException) as exc:
+        raise CacheError(f"malformed cache {folder.name}: {exc}") from None
 
 
-def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> RegionModel:
+def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str, np.ndarray]) -> RegionModel:
     lo, hi = (np.asarray(v, dtype=float) for v in meta["box"])
     trees, aspect_of = [], []
     for s in range(len(mech.modes)):
         trees.append(
             CellTree(lo, hi, depth, z[f"s{s}_level"], z[f"s{s}_index"], z[f"s{s}_label"], meta["evaluations"][s])
         )
-        a = z[f"s{s}_aspect"]
-        a.setflags(write=False)
-        aspect_of.append(a)
+        aspect_of.append(z[f"s{s}_aspect"])
     aspects = tuple(
         Aspect(a["id"], tuple(a["mode"]), a["sign"], a["sheet"], a["area"], a["region"]) for a in meta["aspects"]
     )
@@ -151,7 +194,6 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
     geometry = RegionGeometry(workspace=shapes[0], aspects=tuple(shapes[1 : 1 + n_a]), regions=tuple(shapes[1 + n_a :]))
     if len(geometry.regions) != len(regions):
         raise ValueError("geometry does not match the regions")
-    stats = dict(meta.get("stats", {}))
     return RegionModel(
         mechanism=mech,
         depth=depth,
@@ -161,37 +203,94 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: Any) -> R
         aspects=aspects,
         transitions=transitions,
         regions=regions,
-        stats=stats,
+        stats=dict(meta.get("stats", {})),
         precomputed_geometry=geometry,
         geometry_fn=compute_geometry,
     )
 
 
+@contextmanager
+def build_lock(cache_dir: str | Path, mech: Mechanism, depth: int) -> Iterator[None]:
+    """Exclusive lock for building this model (blocks while another process holds it)."""
+    path = model_dir(cache_dir, mech, depth).with_suffix(".lock")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
+def is_building(cache_dir: str | Path, mech: Mechanism, depth: int) -> bool:
+    """Whether some process holds the build lock of this model now."""
+    path = model_dir(cache_dir, mech, depth).with_suffix(".lock")
+    try:
+        with path.open("a") as f:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+            return False
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+
+
 def load_or_build(
-    mech: Mechanism, depth: int, cache_dir: str | Path | None, background: bool = False
+    mech: Mechanism,
+    depth: int,
+    cache_dir: str | Path | None,
+    background: bool = False,
+    progress: Callable[[float, int], None] | None = None,
 ) -> tuple[RegionModel, str, list[str]]:
     """The model from cache if trustworthy, else built and saved (if the cache is writable).
 
-    With background=True a built model's geometry and its save happen in a thread, so
-    the model answers queries at once. Returns (model, "cache" or "built", warnings);
-    a failed save appends a warning when it happens.
+    The build holds the model's lock file: a second process asking for the same model waits
+    and then loads what the first saved. With background=True a built model's geometry and
+    its save happen in a thread (still holding the lock), so the model answers queries at
+    once. `progress(fraction, cells evaluated)` follows the tree build. Returns (model,
+    "cache" or "built", warnings); a failed save appends a warning when it happens.
     """
     from .regions.build import build_model
 
     warnings: list[str] = []
-    if cache_dir is not None:
-        try:
+    if cache_dir is None:
+        return build_model(mech, depth, progress=progress), "built", warnings
+    try:
+        model = load(cache_dir, mech, depth)
+        if model is not None:
+            return model, "cache", warnings
+    except CacheError as exc:
+        warnings.append(f"{exc}; rebuilding")
+    try:
+        lock = build_lock(cache_dir, mech, depth)
+        lock.__enter__()
+    except OSError as exc:
+        warnings.append(f"cache directory {cache_dir} is not writable ({exc.strerror}); model kept in memory only")
+        return build_model(mech, depth, progress=progress), "built", warnings
+    try:
+        try:  # another process may have built it while we waited for the lock
             model = load(cache_dir, mech, depth)
             if model is not None:
+                lock.__exit__(None, None, None)
                 return model, "cache", warnings
-        except CacheError as exc:
-            warnings.append(f"{exc}; rebuilding")
-    model = build_model(mech, depth)
-    if cache_dir is not None:
-        if background:
-            threading.Thread(target=_save_quietly, args=(model, cache_dir, warnings), daemon=True).start()
-        else:
+        except CacheError:
+            pass
+        model = build_model(mech, depth, progress=progress)
+    except BaseException:
+        lock.__exit__(None, None, None)
+        raise
+
+    def save_and_unlock() -> None:
+        try:
             _save_quietly(model, cache_dir, warnings)
+        finally:
+            lock.__exit__(None, None, None)
+
+    if background:
+        threading.Thread(target=save_and_unlock, daemon=True).start()
+    else:
+        save_and_unlock()
     return model, "built", warnings
 
 

@@ -51,7 +51,7 @@ def run_cli(*args: str, env_cache: Path) -> subprocess.CompletedProcess:
 def test_cli_build_regions_check(tmp_path):
     r = run_cli("build", env_cache=tmp_path)
     assert r.returncode == 0 and "9 aspects, 2 N-regions" in r.stdout
-    assert list(tmp_path.glob("model-*.npz"))
+    assert list(tmp_path.glob("model-*/meta.json"))
     out = tmp_path / "n.geojson"
     r = run_cli("regions", "--kind", "n-connected", "--out", str(out), env_cache=tmp_path)
     assert r.returncode == 0

@@ -1,10 +1,13 @@
 from __future__ import annotations
 
+import json
+import multiprocessing as mp
+
 import numpy as np
 import pytest
 
-from region_engine import CacheError, load, load_or_build, locate, save
-from region_engine.persistence import paths
+from region_engine import CacheError, design_from_dict, load, load_or_build, locate, save
+from region_engine.persistence import model_dir, paths
 
 
 def test_round_trip_keeps_point_location_and_geometry(paper_model, tmp_path):
@@ -21,30 +24,42 @@ def test_round_trip_keeps_point_location_and_geometry(paper_model, tmp_path):
         assert s1.areas == s2.areas
 
 
+def test_loaded_arrays_are_read_only_maps_of_the_files(split_model, tmp_path):
+    save(split_model, tmp_path)
+    loaded = load(tmp_path, split_model.mechanism, split_model.depth)
+    for arr in (loaded.trees[0].label, loaded.trees[0].index, loaded.aspect_of[0]):
+        assert not arr.flags.writeable
+        assert isinstance(arr.base, np.memmap) or isinstance(getattr(arr.base, "base", None), np.memmap)
+
+
 def test_cache_key_depends_on_design_and_depth(paper_model, split_model, tmp_path):
     assert paths(tmp_path, paper_model.mechanism, 11) != paths(tmp_path, paper_model.mechanism, 10)
     assert paths(tmp_path, paper_model.mechanism, 10) != paths(tmp_path, split_model.mechanism, 10)
     assert load(tmp_path, paper_model.mechanism, 11) is None
 
 
-@pytest.mark.parametrize("damage", ["truncate", "flip", "meta"])
+@pytest.mark.parametrize("damage", ["truncate", "flip", "meta", "missing"])
 def test_corrupt_cache_is_detected_and_rebuilt(split_model, tmp_path, damage):
-    npz, meta = paths(tmp_path, split_model.mechanism, split_model.depth)
+    folder, meta = paths(tmp_path, split_model.mechanism, split_model.depth)
     save(split_model, tmp_path)
+    arr = folder / "s0_label.npy"
     if damage == "truncate":
-        npz.write_bytes(npz.read_bytes()[:1000])
+        arr.write_bytes(arr.read_bytes()[:1000])
     elif damage == "flip":
-        data = bytearray(npz.read_bytes())
+        data = bytearray(arr.read_bytes())
         data[len(data) // 2] ^= 0xFF
-        npz.write_bytes(bytes(data))
-    else:
+        arr.write_bytes(bytes(data))
+    elif damage == "meta":
         meta.write_text("{not json")
+    else:
+        arr.unlink()
     with pytest.raises(CacheError):
         load(tmp_path, split_model.mechanism, split_model.depth)
     model, source, warnings = load_or_build(split_model.mechanism, split_model.depth, tmp_path)
     assert source == "built" and warnings
     assert len(model.aspects) == len(split_model.aspects)
     assert load(tmp_path, split_model.mechanism, split_model.depth) is not None  # rewritten
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary left
 
 
 def test_unwritable_cache_degrades_to_memory(split_model, tmp_path):
@@ -52,3 +67,28 @@ def test_unwritable_cache_degrades_to_memory(split_model, tmp_path):
     blocker.write_text("not a directory")
     _model, source, warnings = load_or_build(split_model.mechanism, split_model.depth, blocker / "cache")
     assert source == "built" and any("in memory" in w for w in warnings)
+
+
+SMALL = {"kind": "five-bar", "bases": [[0, 0], [6, 0]], "proximal": [7, 7], "distal": [4, 4],
+         "joint_limits": [[0, 3.14159], [0, 3.14159]]}  # fmt: skip
+
+
+def _build_in_child(cache: str, depth: int, queue) -> None:
+    from region_engine import design_from_dict, load_or_build
+
+    _model, source, _ = load_or_build(design_from_dict(SMALL), depth, cache)
+    queue.put(source)
+
+
+def test_two_processes_on_an_empty_cache_build_once(tmp_path):
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    procs = [ctx.Process(target=_build_in_child, args=(str(tmp_path), 8, queue)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    sources = sorted(queue.get(timeout=120) for _ in procs)
+    for p in procs:
+        p.join(timeout=30)
+    assert sources == ["built", "cache"]  # the second waited for the lock and loaded the first's model
+    folder = model_dir(tmp_path, design_from_dict(SMALL), 8)
+    assert json.loads((folder / "meta.json").read_text())["depth"] == 8

@@ -150,8 +150,17 @@ class CellTree:
         return np.concatenate(pairs)
 
 
-def build_tree(classify: Classifier, box_lo: np.ndarray, box_hi: np.ndarray, depth: int) -> CellTree:
-    """Classify level by level; split BOUNDARY cells until `depth`."""
+def build_tree(
+    classify: Classifier,
+    box_lo: np.ndarray,
+    box_hi: np.ndarray,
+    depth: int,
+    progress: Callable[[float, int], None] | None = None,
+) -> CellTree:
+    """Classify level by level; split BOUNDARY cells until `depth`.
+
+    `progress(fraction, cells evaluated)` is called after each level; the fraction weights
+    level l by 2^((n-1) l), the growth of a boundary's cell count (it may raise to stop)."""
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     n = len(box_lo)
@@ -164,6 +173,8 @@ def build_tree(classify: Classifier, box_lo: np.ndarray, box_hi: np.ndarray, dep
         lo = box_lo + index * size
         lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
         evaluations += len(index)
+        if progress is not None:
+            progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), evaluations)
         split = (lab == BOUNDARY) if lev < depth else np.zeros(len(lab), dtype=bool)
         keep = ~split
         levels.append(np.full(keep.sum(), lev, dtype=np.int8))

@@ -4,6 +4,7 @@ transitions -> aspect graph -> R_j and N-regions -> the immutable `RegionModel`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import networkx as nx
@@ -81,19 +82,35 @@ def assemble(mech: Mechanism, depth: int, trees: list[CellTree], stats: dict[str
     )
 
 
-def build_sheets(mech: Mechanism, depth: int) -> list[CellTree]:
+def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], None] | None = None) -> list[CellTree]:
+    """One tree per working mode; `progress(fraction, cells evaluated)` over all of them."""
     lo, hi = mech.workspace_box()
+    k = len(mech.modes)
+    done = [0]
 
     def classifier(mode: WorkingMode):
         return lambda a, b: label_cells(mech.enclose(a, b, mode))
 
-    return [build_tree(classifier(mode), lo, hi, depth) for mode in mech.modes]
+    def sheet_progress(s: int) -> Callable[[float, int], None] | None:
+        if progress is None:
+            return None
+        return lambda f, cells: progress((s + f) / k, done[0] + cells)
+
+    trees = []
+    for s, mode in enumerate(mech.modes):
+        trees.append(build_tree(classifier(mode), lo, hi, depth, progress=sheet_progress(s)))
+        done[0] += trees[-1].evaluations
+    return trees
 
 
-def build_model(mech: Mechanism, depth: int = DEFAULT_DEPTH) -> RegionModel:
-    """Build the whole region model; stats record build time and cell counts."""
+def build_model(
+    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[[float, int], None] | None = None
+) -> RegionModel:
+    """Build the whole region model; stats record build time and cell counts.
+
+    `progress(fraction, cells evaluated)` follows the trees, the bulk of the work (may raise to stop)."""
     t0 = time.perf_counter()
-    trees = build_sheets(mech, depth)
+    trees = build_sheets(mech, depth, progress)
     t1 = time.perf_counter()
     stats = {
         "depth": depth,
