@@ -5,39 +5,58 @@ first request; routes only validate, call the engine, and map its errors to HTTP
 
 from __future__ import annotations
 
+import hmac
+import json
 from contextlib import asynccontextmanager
 from functools import partial
-from pathlib import Path
+from pathlib import Path as FilePath
 from typing import Any, Literal
 
-from fastapi import FastAPI, Query, Request
+from fastapi import Body, FastAPI, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 from region_engine import mode_name
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
 from region_engine.tasks.continuous import continuous
 from region_engine.tasks.curves import make_curve
 from region_engine.tasks.point_to_point import point_to_point
 
-from . import problems
+from . import metrics, problems
 from .guard import BodyGuard
+from .metrics import MetricsMiddleware
 from .problems import ProblemError
-from .schemas import ContinuousRequest, ContinuousResponse, Health, PointToPointRequest, PointToPointResponse, Ready
+from .registry import Registry
+from .schemas import (
+    ContinuousRequest,
+    ContinuousResponse,
+    DesignList,
+    DesignStatus,
+    Health,
+    PointToPointRequest,
+    PointToPointResponse,
+    Ready,
+)
+from .service import Body as CachedBody
 from .service import Service
 from .settings import Settings, load_settings
 
 GEOJSON = "application/geo+json"
-STATIC = Path(__file__).parent / "static"
+STATIC = FilePath(__file__).parent / "static"
 INLINE_POINTS = 64
 VERSION = "0.1.0"
+Kind = Literal["workspace", "n-connected", "t-connected"] | None
+Bound = Literal["inner", "estimate", "outer"]
 
 
 def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
     from .schemas import Problem
 
-    text = {404: "unknown id", 413: "more points than the limit, or a body too large", 415: "body is not JSON",
-            422: "invalid request", 503: "model not loaded yet"}  # fmt: skip
+    text = {401: "missing or wrong Bearer key (FEASIBILITY_API_KEY)", 404: "unknown id",
+            409: "the design is still building, failed, or is the default one", 413: "more points than the limit, "
+            "or a body too large", 415: "body is not JSON", 422: "invalid request",
+            429: "build queue full (Retry-After)", 503: "model not loaded yet"}  # fmt: skip
     return {c: {"model": Problem, "description": text[c], "content": {problems.PROBLEM: {}}} for c in codes}
 
 
@@ -58,6 +77,46 @@ def _service(request: Request) -> Service:
     return service
 
 
+def _registry(request: Request) -> Registry:
+    registry = getattr(request.app.state, "registry", None)
+    if registry is None:
+        raise ProblemError(503, "the design registry is not started yet", headers={"Retry-After": "1"})
+    return registry
+
+
+def _design(request: Request, manipulator_id: str) -> Service:
+    """The service of a registered design (the default one too, by its id)."""
+    registry = _registry(request)
+    if manipulator_id == registry.default_id:
+        return _service(request)
+    return registry.service(manipulator_id)
+
+
+def _authorised(request: Request, key: str | None) -> None:
+    """POST and DELETE /manipulators need `Authorization: Bearer <key>` when a key is set."""
+    if key is None:
+        return
+    scheme, _, given = request.headers.get("authorization", "").partition(" ")
+    if scheme.lower() != "bearer" or not hmac.compare_digest(given.strip().encode(), key.encode()):
+        raise ProblemError(401, "send Authorization: Bearer <FEASIBILITY_API_KEY>", "Authorization",
+                           "unauthorized", headers={"WWW-Authenticate": "Bearer"})  # fmt: skip
+
+
+def _geojson(request: Request, body: CachedBody, cache_control: str) -> Response:
+    """The cached body: 304 when the client holds it, gzipped when the client accepts it."""
+    headers = {"ETag": body.etag, "Cache-Control": cache_control, "Vary": "Accept-Encoding"}
+    match = request.headers.get("if-none-match")
+    if match and (match.strip() == "*" or body.etag in [t.strip().removeprefix("W/") for t in match.split(",")]):
+        return Response(status_code=304, headers=headers)
+    if "gzip" in request.headers.get("accept-encoding", ""):
+        return Response(body.gz, media_type=GEOJSON, headers={**headers, "Content-Encoding": "gzip"})
+    return Response(body.raw, media_type=GEOJSON, headers=headers)
+
+
+def _json(data: Any, status: int = 200, headers: dict[str, str] | None = None) -> Response:
+    return Response(json.dumps(data, separators=(",", ":")), status, headers, media_type="application/json")
+
+
 def create_app(settings: Settings | None = None) -> BodyGuard:
     """The FastAPI app (as `.app`) behind the body guard."""
     settings = settings or Settings()
@@ -65,18 +124,24 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         app.state.service = Service.start(settings)
+        app.state.registry = Registry(settings, app.state.service)
         yield
+        app.state.registry.close()
 
     app = FastAPI(
         title="Trajectory feasibility of parallel manipulators",
         version=VERSION,
         description="N- and T-connected regions (Chablat & Wenger 1999): is a point-to-point task or a "
-        "continuous path feasible, with which joint configurations, and which branch changes?",
+        "continuous path feasible, with which joint configurations, and which branch changes? "
+        "The routes without /manipulators/{id} serve the default design (FEASIBILITY_MANIPULATOR); "
+        "POST /manipulators registers more.",
         lifespan=lifespan,
     )
     app.state.settings = settings
+    app.add_middleware(MetricsMiddleware)
     problems.install(app)
     max_points = settings.max_points
+    mid = Path(description="design id (GET /manipulators lists them)", pattern="^[0-9a-f]{16}$")
 
     @app.get("/health", response_model=Health, tags=["service"])
     async def health() -> dict[str, str]:
@@ -85,6 +150,16 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     @app.get("/ready", response_model=Ready, responses=_errors(503), tags=["service"])
     def ready(request: Request) -> dict[str, Any]:
         return _service(request).ready()
+
+    @app.get(
+        "/metrics",
+        tags=["service"],
+        response_class=Response,
+        responses={200: {"content": {"text/plain": {}}, "description": "Prometheus text format"}},
+    )
+    def metrics_route() -> Response:
+        data, media = metrics.exposition()
+        return Response(data, media_type=media)
 
     @app.get("/manipulator", tags=["service"], responses=_errors(503))
     def manipulator(request: Request) -> dict[str, Any]:
@@ -108,30 +183,83 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
             "limits": {"max_points": max_points},
         }
 
+    # ------------------------------------------------------------------ designs as resources
     @app.post(
-        "/feasible/point-to-point",
-        response_model=PointToPointResponse,
-        responses=_errors(413, 415, 422, 503),
-        response_model_by_alias=True,
-        tags=["feasibility"],
+        "/manipulators",
+        response_model=DesignStatus,
+        status_code=202,
+        responses={
+            200: {"model": DesignStatus, "description": "already registered and ready"},
+            **_errors(401, 413, 415, 422, 429, 503),
+        },
+        tags=["manipulators"],
     )
-    async def feasible_point_to_point(body: PointToPointRequest, request: Request) -> dict[str, Any]:
-        service = _service(request)
+    def register(
+        request: Request,
+        design: dict[str, Any] = Body(  # noqa: B008
+            description="a design file's JSON (as for FEASIBILITY_MANIPULATOR), with an optional integer "
+            "'resolution' (tree depth; default FEASIBILITY_RESOLUTION)",
+            examples=[{**PAPER_DESIGN, "resolution": 9}],
+        ),
+    ) -> Response:
+        _authorised(request, settings.api_key)
+        entry, _created = _registry(request).register(design)
+        ready = entry.status == "ready"
+        return _json(entry.public(), 200 if ready else 202, {"Location": f"/manipulators/{entry.id}"})
+
+    @app.get("/manipulators", response_model=DesignList, responses=_errors(503), tags=["manipulators"])
+    def list_designs(request: Request) -> dict[str, Any]:
+        return {"manipulators": [e.public() for e in _registry(request).list()]}
+
+    @app.get("/manipulators/{manipulator_id}", response_model=DesignStatus, responses=_errors(404, 422, 503),
+             tags=["manipulators"])  # fmt: skip
+    def get_design(request: Request, manipulator_id: str = mid) -> dict[str, Any]:
+        entry = _registry(request).get(manipulator_id)
+        if entry is None:
+            raise ProblemError(404, f"no design {manipulator_id!r}", "id", "unknown-design")
+        return entry.public()
+
+    @app.delete(
+        "/manipulators/{manipulator_id}",
+        status_code=204,
+        response_class=Response,
+        responses=_errors(401, 404, 409, 422, 503),
+        tags=["manipulators"],
+    )
+    def delete_design(request: Request, manipulator_id: str = mid) -> Response:
+        _authorised(request, settings.api_key)
+        if not _registry(request).delete(manipulator_id):
+            raise ProblemError(404, f"no design {manipulator_id!r}", "id", "unknown-design")
+        return Response(status_code=204)
+
+    # ------------------------------------------------------------------ queries, per design
+    def p2p(service: Service, body: PointToPointRequest) -> Any:
         if len(body.points) > max_points:
             raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
         start = body.start.joints if body.start else None
-        call = partial(point_to_point, service.model, body.points, start=start, max_points=max_points)
-        # a small task costs less than a hop to the thread pool; a large one must not block the loop
-        return call() if len(body.points) <= INLINE_POINTS else await run_in_threadpool(call)
+        return partial(point_to_point, service.model, body.points, start=start, max_points=max_points)
 
-    @app.post(
-        "/feasible/continuous",
-        response_model=ContinuousResponse,
-        responses=_errors(413, 415, 422),
-        tags=["feasibility"],
-    )
-    def feasible_continuous(body: ContinuousRequest, request: Request) -> dict[str, Any]:
-        service = _service(request)
+    async def run_p2p(call: Any, n: int) -> Response:
+        # a small task costs less than a hop to the thread pool; a large one must not block the loop
+        result = call() if n <= INLINE_POINTS else await run_in_threadpool(call)
+        return _json(result)
+
+    p2p_doc = {
+        "response_model": PointToPointResponse,
+        "responses": _errors(409, 413, 415, 422, 503),
+        "response_model_by_alias": True,
+        "tags": ["feasibility"],
+    }
+
+    @app.post("/feasible/point-to-point", **p2p_doc)
+    async def feasible_point_to_point(body: PointToPointRequest, request: Request) -> Response:
+        return await run_p2p(p2p(_service(request), body), len(body.points))
+
+    @app.post("/manipulators/{manipulator_id}/feasible/point-to-point", **p2p_doc)
+    async def design_point_to_point(body: PointToPointRequest, request: Request, manipulator_id: str = mid) -> Response:
+        return await run_p2p(p2p(_design(request, manipulator_id), body), len(body.points))
+
+    def cont(service: Service, body: ContinuousRequest) -> dict[str, Any]:
         spec = body.curve.model_dump()
         for name in ("points", "control_points"):
             if name in spec and len(spec[name]) > max_points:
@@ -140,46 +268,88 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
                 )
         curve = make_curve(spec, dim=service.model.mechanism.dim)
         start = body.start.joints if body.start else None
-        return continuous(service.model, curve, samples=body.samples, start=start, seconds=settings.request_seconds)
+        result = continuous(service.model, curve, samples=body.samples, start=start, seconds=settings.request_seconds)
+        return result
 
+    cont_doc = {"response_model": ContinuousResponse, "responses": _errors(409, 413, 415, 422, 503),
+                "tags": ["feasibility"]}  # fmt: skip
+
+    @app.post("/feasible/continuous", **cont_doc)
+    def feasible_continuous(body: ContinuousRequest, request: Request) -> dict[str, Any]:
+        return cont(_service(request), body)
+
+    @app.post("/manipulators/{manipulator_id}/feasible/continuous", **cont_doc)
+    def design_continuous(body: ContinuousRequest, request: Request, manipulator_id: str = mid) -> dict[str, Any]:
+        return cont(_design(request, manipulator_id), body)
+
+    # ------------------------------------------------------------------ regions, per design
     bound_q = Query("estimate", description="geometry returned: certified inner bound, outer bound, or best estimate")
+    kind_q = Query(None, description="only this kind of region")
+    collection_doc = {
+        "responses": {200: {"content": {GEOJSON: {}}, "description": "GeoJSON FeatureCollection (gzip if accepted; "
+                            "ETag, 304 on If-None-Match)"}, 304: {"description": "not modified"},
+                      **_errors(409, 422, 503)},
+        "response_class": Response,
+        "tags": ["regions"],
+    }  # fmt: skip
+    feature_doc = {
+        "responses": {200: {"content": {GEOJSON: {}}, "description": "GeoJSON Feature"},
+                      304: {"description": "not modified"}, **_errors(404, 409, 422, 503)},
+        "response_class": Response,
+        "tags": ["regions"],
+    }  # fmt: skip
+    png_doc = {
+        "responses": {200: {"content": {"image/png": {}}, "description": "workspace, N- and T-regions as a grid "
+                            "of panels"}, 304: {"description": "not modified"}, **_errors(409, 422, 503)},
+        "response_class": Response,
+        "tags": ["regions"],
+    }  # fmt: skip
+    DEFAULT_CACHE, ID_CACHE = "public, max-age=300", "public, max-age=86400"
 
-    @app.get(
-        "/regions",
-        responses={200: {"content": {GEOJSON: {}}, "description": "GeoJSON FeatureCollection"}, **_errors(422, 503)},
-        response_class=Response,
-        tags=["regions"],
-    )
-    def regions(
-        request: Request,
-        kind: Literal["workspace", "n-connected", "t-connected"] | None = Query(None),
-        bound: Literal["inner", "estimate", "outer"] = bound_q,
-    ) -> Response:
-        body = _service(request).geojson(kind, bound)
-        return Response(body, media_type=GEOJSON)
+    def collection(request: Request, service: Service, kind: Kind, bound: Bound, cache: str) -> Response:
+        body = service.geojson(kind, bound)
+        assert body is not None
+        return _geojson(request, body, cache)
 
-    @app.get(
-        "/regions/{region_id}",
-        responses={200: {"content": {GEOJSON: {}}, "description": "GeoJSON Feature"}, **_errors(404, 422, 503)},
-        response_class=Response,
-        tags=["regions"],
-    )
-    def region(request: Request, region_id: str, bound: Literal["inner", "estimate", "outer"] = bound_q) -> Response:
-        body = _service(request).geojson(None, bound, feature_id=region_id)
+    def feature(request: Request, service: Service, region_id: str, bound: Bound, cache: str) -> Response:
+        body = service.geojson(None, bound, feature_id=region_id)
         if body is None:
             raise ProblemError(404, f"no region {region_id!r} (ids: W, N1.., T1..)", "region_id", "unknown-region")
-        return Response(body, media_type=GEOJSON)
+        return _geojson(request, body, cache)
 
-    @app.get(
-        "/regions.png",
-        responses={
-            200: {"content": {"image/png": {}}, "description": "workspace, N- and T-regions as a grid of panels"}
-        },
-        response_class=Response,
-        tags=["regions"],
-    )
+    def picture(request: Request, service: Service, cache: str) -> Response:
+        data = service.png()
+        tag = f'"{service.key}-png"'
+        headers = {"ETag": tag, "Cache-Control": cache}
+        if request.headers.get("if-none-match", "").strip() == tag:
+            return Response(status_code=304, headers=headers)
+        return Response(data, media_type="image/png", headers=headers)
+
+    @app.get("/regions", **collection_doc)
+    def regions(request: Request, kind: Kind = kind_q, bound: Bound = bound_q) -> Response:
+        return collection(request, _service(request), kind, bound, DEFAULT_CACHE)
+
+    @app.get("/manipulators/{manipulator_id}/regions", **collection_doc)
+    def design_regions(
+        request: Request, manipulator_id: str = mid, kind: Kind = kind_q, bound: Bound = bound_q
+    ) -> Response:
+        return collection(request, _design(request, manipulator_id), kind, bound, ID_CACHE)
+
+    @app.get("/regions/{region_id}", **feature_doc)
+    def region(request: Request, region_id: str, bound: Bound = bound_q) -> Response:
+        return feature(request, _service(request), region_id, bound, DEFAULT_CACHE)
+
+    @app.get("/manipulators/{manipulator_id}/regions/{region_id}", **feature_doc)
+    def design_region(request: Request, region_id: str, manipulator_id: str = mid, bound: Bound = bound_q) -> Response:
+        return feature(request, _design(request, manipulator_id), region_id, bound, ID_CACHE)
+
+    @app.get("/regions.png", **png_doc)
     def regions_png(request: Request) -> Response:
-        return Response(_service(request).png(), media_type="image/png")
+        return picture(request, _service(request), DEFAULT_CACHE)
+
+    @app.get("/manipulators/{manipulator_id}/regions.png", **png_doc)
+    def design_regions_png(request: Request, manipulator_id: str = mid) -> Response:
+        return picture(request, _design(request, manipulator_id), ID_CACHE)
 
     @app.get("/", include_in_schema=False)
     def viewer() -> FileResponse:

@@ -16,11 +16,14 @@ from region_engine.tasks.curves import CURVE_TYPES
 PROBLEM = "application/problem+json"
 TITLES = {
     400: "Bad request",
+    401: "Unauthorized",
     404: "Not found",
     405: "Method not allowed",
     413: "Request too large",
+    409: "Conflict",
     415: "Unsupported media type",
     422: "Invalid request",
+    429: "Too many requests",
     500: "Internal error",
     503: "Not ready",
 }
@@ -29,12 +32,26 @@ TITLES = {
 class ProblemError(Exception):
     """Raised by routes for a problem response."""
 
-    def __init__(self, status: int, detail: str, field: str | None = None, kind: str | None = None) -> None:
+    def __init__(
+        self,
+        status: int,
+        detail: str,
+        field: str | None = None,
+        kind: str | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> None:
         super().__init__(detail)
-        self.status, self.detail, self.field, self.kind = status, detail, field, kind
+        self.status, self.detail, self.field, self.kind, self.headers = status, detail, field, kind, headers
 
 
-def problem(status: int, detail: str, field: str | None = None, kind: str | None = None, **extra: Any) -> JSONResponse:
+def problem(
+    status: int,
+    detail: str,
+    field: str | None = None,
+    kind: str | None = None,
+    headers: dict[str, str] | None = None,
+    **extra: Any,
+) -> JSONResponse:
     slug = kind or TITLES.get(status, "error").lower().replace(" ", "-")
     body = {
         "type": f"https://trajectory-feasibility.invalid/problems/{slug}",
@@ -44,7 +61,7 @@ def problem(status: int, detail: str, field: str | None = None, kind: str | None
         "field": field,
         **extra,
     }
-    return JSONResponse(body, status_code=status, media_type=PROBLEM)
+    return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
 
 
 def _field(loc: tuple[Any, ...]) -> str:
@@ -84,7 +101,7 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(ProblemError)
     async def _problem(_: Request, exc: ProblemError) -> JSONResponse:
-        return problem(exc.status, exc.detail, exc.field, exc.kind)
+        return problem(exc.status, exc.detail, exc.field, exc.kind, headers=exc.headers)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:

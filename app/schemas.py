@@ -201,3 +201,21 @@ class Feature(BaseModel):
 class FeatureCollection(BaseModel):
     type: Literal["FeatureCollection"]
     features: list[Feature]
+
+
+class DesignStatus(BaseModel):
+    """A design known to the service (POST /manipulators) and the state of its model."""
+
+    id: str = Field(description="content hash of the normalised design and the resolution")
+    default: bool = Field(description="the design the routes without /manipulators/{id} serve")
+    design: dict = Field(description="the normalised design (as the mechanism describes itself)")
+    resolution: int
+    status: Literal["queued", "building", "ready", "failed"]
+    progress: float | None = Field(description="fraction of the build done, 0..1, while queued or building")
+    reason: str | None = Field(description="why the build failed")
+    created: float = Field(description="registration time, seconds since the epoch")
+    build: dict | None = Field(description="build figures: seconds, cells evaluated, leaves, aspects, regions")
+
+
+class DesignList(BaseModel):
+    manipulators: list[DesignStatus]

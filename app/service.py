@@ -1,18 +1,33 @@
-"""What the running service holds: the read-only model and answers derived from it once."""
+"""What the running service holds per design: the read-only model and answers derived from
+it once (GeoJSON bodies, plain and gzipped; the PNG, also on disk beside the model)."""
 
 from __future__ import annotations
 
+import gzip
 import json
+import os
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 from region_engine import RegionModel, load_design, load_or_build, paper_design
+from region_engine.persistence import model_dir, model_key
 
 from .geojson import features
 from .settings import Settings
+
+
+@dataclass(frozen=True)
+class Body:
+    """A serialised response body, with its gzip form and its entity tag."""
+
+    raw: bytes
+    gz: bytes
+    etag: str
 
 
 @dataclass
@@ -22,7 +37,8 @@ class Service:
     source: str
     warnings: list[str]
     startup_seconds: float
-    _cache: dict[tuple[str, str | None, str], bytes] = field(default_factory=dict)
+    cache_dir: Path | None = None
+    _cache: dict[tuple[str, str | None, str], Body | None] = field(default_factory=dict)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     @classmethod
@@ -32,9 +48,15 @@ class Service:
         model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir, background=True)
         if not model.has_geometry and settings.cache_dir is None:
             threading.Thread(target=lambda: model.geometry, daemon=True).start()
-        return cls(model, settings, source, warnings, time.perf_counter() - t0)
+        cache = Path(settings.cache_dir) if settings.cache_dir is not None else None
+        return cls(model, settings, source, warnings, time.perf_counter() - t0, cache)
 
-    def geojson(self, kind: str | None, bound: str, feature_id: str | None = None) -> bytes | None:
+    @cached_property
+    def key(self) -> str:
+        """The model's hash (its cache key): the entity tag of everything derived from it."""
+        return model_key(self.model.mechanism, self.model.depth)
+
+    def geojson(self, kind: str | None, bound: str, feature_id: str | None = None) -> Body | None:
         """Serialised FeatureCollection (or one Feature), computed once per key."""
         key = ("one" if feature_id else "all", feature_id or kind, bound)
         with self._lock:
@@ -42,22 +64,42 @@ class Service:
                 feats = features(self.model, kind if not feature_id else None, bound)
                 if feature_id:
                     match = [f for f in feats if f["id"] == feature_id]
-                    if not match:
-                        return None
-                    body: Any = match[0]
+                    body: Any = match[0] if match else None
                 else:
                     body = {"type": "FeatureCollection", "features": feats}
-                self._cache[key] = json.dumps(body, separators=(",", ":")).encode()
+                if body is None:
+                    self._cache[key] = None
+                else:
+                    raw = json.dumps(body, separators=(",", ":")).encode()
+                    tag = f'"{self.key}-{key[0]}-{key[1] or "all"}-{bound}"'
+                    self._cache[key] = Body(raw, gzip.compress(raw, compresslevel=6, mtime=0), tag)
             return self._cache[key]
 
     def png(self) -> bytes:
-        """The picture of the regions (render.py), drawn once."""
+        """The picture of the regions (render.py), drawn once per model: kept in memory and
+        in the model's cache directory, where other workers and later starts find it."""
         from .render import render_png
 
         with self._lock:
-            if ("png", None, "") not in self._cache:
-                self._cache[("png", None, "")] = render_png(self.model)
-            return self._cache[("png", None, "")]
+            hit = self._cache.get(("png", None, ""))
+            if hit is not None:
+                return hit.raw
+            path = None
+            if self.cache_dir is not None:
+                path = model_dir(self.cache_dir, self.model.mechanism, self.model.depth) / "regions.png"
+            data = path.read_bytes() if path is not None and path.exists() else None
+            if data is None:
+                data = render_png(self.model)
+                if path is not None and path.parent.exists():
+                    try:
+                        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".regions", suffix=".tmp")
+                        with os.fdopen(fd, "wb") as f:
+                            f.write(data)
+                        os.replace(tmp, path)
+                    except OSError:
+                        pass  # a read-only cache: the picture stays in memory
+            self._cache[("png", None, "")] = Body(data, b"", f'"{self.key}-png"')
+            return data
 
     @cached_property
     def home(self) -> dict[str, Any]:

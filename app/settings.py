@@ -22,6 +22,13 @@ class Settings(BaseSettings):
     cache_dir: Path | None = Field(default_factory=default_cache_dir, description="where built models are kept")
     max_points: int = Field(10_000, ge=1, le=100_000, description="most points (or vertices) in one request")
     request_seconds: float = Field(10.0, gt=0, le=600, description="bisection budget of one continuous check")
+    # designs registered over HTTP (POST /manipulators)
+    build_workers: int = Field(1, ge=1, le=16, description="builds running at once, each in its own process")
+    build_queue: int = Field(8, ge=0, le=1000, description="builds waiting beyond the running ones (429 past it)")
+    build_seconds: float = Field(300.0, gt=0, le=86_400, description="time budget of one build; past it, failed")
+    max_cells: int = Field(3_000_000, ge=1000, le=100_000_000, description="cells one build may evaluate")
+    max_models: int = Field(4, ge=1, le=1000, description="models kept in memory (least recently used evicted)")
+    api_key: str | None = Field(None, min_length=8, description="Bearer key for POST/DELETE /manipulators")
 
 
 def load_settings() -> Settings:

@@ -1,0 +1,385 @@
+"""Designs registered over HTTP: validated, identified by content, built in child processes,
+kept on disk (the cache directory is the store) and in memory up to a bound (LRU).
+
+The store: `designs/<id>.json` per registered design, `designs/<id>.failed.json` once its
+build failed, the model directory of `region_engine.persistence` once it is built. So a
+restarted server (or another worker) finds every registered design and its state; a design
+neither built nor failed is queued again at start-up (the build lock makes that once).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import shutil
+import tempfile
+import threading
+import time
+from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from region_engine import DesignError, Mechanism, design_from_dict, load
+from region_engine.persistence import CacheError, is_building, model_dir
+
+from . import metrics
+from .problems import ProblemError
+from .service import Service
+from .settings import Settings
+
+MAX_RESOLUTION = {2: 12, 3: 8}  # per workspace dimension: beyond it a 2^n-tree is too big to build here
+MIN_RESOLUTION = 4
+RETRY_SECONDS = 5
+
+
+def design_id(design: dict[str, Any], resolution: int) -> str:
+    """Content hash of the normalised design (the mechanism's own description) and resolution."""
+    text = json.dumps({"design": design, "resolution": resolution}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def max_resolution(mech: Mechanism) -> int:
+    return MAX_RESOLUTION.get(mech.dim, 6)
+
+
+@dataclass
+class Entry:
+    """One registered design and what is known of its build."""
+
+    id: str
+    mech: Mechanism
+    resolution: int
+    default: bool = False
+    status: str = "queued"  # queued | building | ready | failed
+    progress: float = 0.0
+    reason: str | None = None
+    created: float = field(default_factory=time.time)
+    figures: dict[str, Any] = field(default_factory=dict)
+    cancelled: bool = False
+
+    def public(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "id": self.id,
+            "default": self.default,
+            "design": self.mech.describe(),
+            "resolution": self.resolution,
+            "status": self.status,
+            "progress": round(self.progress, 4) if self.status in ("building", "queued") else None,
+            "reason": self.reason,
+            "created": self.created,
+            "build": self.figures or None,
+        }
+        if self.status != "failed":
+            out["reason"] = None
+        return out
+
+
+def _atomic_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f)
+    os.replace(tmp, path)
+
+
+def _build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int, conn: Any) -> None:
+    """In a spawned process: build (or load) and save the model, reporting progress on `conn`."""
+    try:
+        os.nice(10)  # queries first: a build uses what CPU the requests leave
+    except OSError:
+        pass
+    from region_engine import design_from_dict, load_or_build
+
+    class TooManyCells(Exception):
+        pass
+
+    def progress(fraction: float, cells: int) -> None:
+        if cells > max_cells:
+            raise TooManyCells(f"more than {max_cells} cells evaluated (FEASIBILITY_MAX_CELLS)")
+        conn.send(("progress", 0.9 * fraction))
+
+    try:
+        t0 = time.perf_counter()
+        model, source, warnings = load_or_build(design_from_dict(design), resolution, cache, progress=progress)
+        stats = model.stats
+        figures = {
+            "source": source,
+            "seconds": round(time.perf_counter() - t0, 3),
+            "cells_evaluated": int(stats.get("cells_evaluated", sum(t.evaluations for t in model.trees))),
+            "leaves": int(sum(len(t.label) for t in model.trees)),
+            "aspects": len(model.aspects),
+            "regions": len(model.regions),
+        }
+        if warnings:
+            conn.send(("failed", "; ".join(warnings)))
+        else:
+            conn.send(("done", figures))
+    except TooManyCells as exc:
+        conn.send(("failed", str(exc)))
+    except Exception as exc:  # a bug or a design the engine cannot build: report it, never hang
+        conn.send(("failed", f"build error: {type(exc).__name__}: {exc}"))
+
+
+class Registry:
+    """All designs this server knows: the default one and the registered ones."""
+
+    def __init__(self, settings: Settings, default: Service) -> None:
+        self.settings = settings
+        self._tmp = None
+        if settings.cache_dir is None:  # no store: registered designs live as long as the process
+            self._tmp = tempfile.TemporaryDirectory(prefix="feasibility-")
+        self.cache = Path(self._tmp.name if self._tmp else settings.cache_dir)
+        self.store = self.cache / "designs"
+        self._lock = threading.RLock()
+        self._entries: dict[str, Entry] = {}
+        self._models: OrderedDict[str, Service] = OrderedDict()
+        self._pool = ThreadPoolExecutor(max_workers=settings.build_workers, thread_name_prefix="build")
+        self._procs: dict[str, Any] = {}
+        self._closed = False
+        mech = default.model.mechanism
+        self.default_id = design_id(mech.describe(), default.model.depth)
+        self._entries[self.default_id] = Entry(
+            self.default_id, mech, default.model.depth, default=True, status="ready", progress=1.0,
+            figures={"source": default.source, "seconds": round(default.startup_seconds, 3)},
+        )  # fmt: skip
+        self._default_pinned = default.source == "built" and settings.cache_dir is None
+        self._models[self.default_id] = default
+        metrics.MODELS.set(1)
+        self._resume()
+
+    # ------------------------------------------------------------------ store
+    def _resume(self) -> None:
+        """Entries for every design in the store; builds queued for those neither built nor failed."""
+        for path in sorted(self.store.glob("*.json")) if self.store.exists() else []:
+            if path.name.endswith(".failed.json"):
+                continue
+            entry = self._from_disk(path.stem)
+            if entry is not None and entry.status == "queued":
+                self._submit(entry)
+
+    def _from_disk(self, mid: str) -> Entry | None:
+        path = self.store / f"{mid}.json"
+        try:
+            data = json.loads(path.read_text())
+            mech = design_from_dict(data["design"])
+            entry = Entry(mid, mech, int(data["resolution"]), created=float(data.get("created", 0)))
+        except (OSError, ValueError, KeyError, TypeError, DesignError):
+            return None
+        failed = self.store / f"{mid}.failed.json"
+        if (model_dir(self.cache, mech, entry.resolution) / "meta.json").exists():
+            entry.status, entry.progress = "ready", 1.0
+        elif failed.exists():
+            entry.status = "failed"
+            try:
+                entry.reason = json.loads(failed.read_text()).get("reason")
+            except (OSError, ValueError):
+                entry.reason = "build failed"
+        elif is_building(self.cache, mech, entry.resolution):
+            entry.status = "building"
+        with self._lock:
+            return self._entries.setdefault(mid, entry)
+
+    def get(self, mid: str) -> Entry | None:
+        with self._lock:
+            entry = self._entries.get(mid)
+        if entry is None and len(mid) == 16 and all(c in "0123456789abcdef" for c in mid):
+            entry = self._from_disk(mid)  # registered by another worker, or before a restart
+        elif entry is not None and entry.status in ("queued", "building") and mid not in self._procs:
+            fresh = self._peek(entry)  # another worker may be building it
+            if fresh is not None:
+                entry = fresh
+        return entry
+
+    def _peek(self, entry: Entry) -> Entry | None:
+        if (model_dir(self.cache, entry.mech, entry.resolution) / "meta.json").exists():
+            entry.status, entry.progress = "ready", 1.0
+        return entry
+
+    def list(self) -> list[Entry]:
+        if self.store.exists():
+            for path in self.store.glob("*.json"):
+                if not path.name.endswith(".failed.json") and path.stem not in self._entries:
+                    self._from_disk(path.stem)
+        with self._lock:
+            return sorted(self._entries.values(), key=lambda e: (not e.default, e.created, e.id))
+
+    # --------------------------------------------------------------- register
+    def register(self, data: Any) -> tuple[Entry, bool]:
+        """(entry, created): a new design is validated, stored and queued; a known one returned."""
+        if not isinstance(data, dict):
+            raise ProblemError(422, "body: a design file's JSON object (with an optional 'resolution')", "body")
+        data = dict(data)
+        resolution = data.pop("resolution", self.settings.resolution)
+        mech = design_from_dict(data)  # DesignError -> 422 naming the field
+        top = max_resolution(mech)
+        if isinstance(resolution, bool) or not isinstance(resolution, int):
+            raise ProblemError(422, "resolution: must be an integer (tree depth)", "resolution", "invalid-request")
+        if not MIN_RESOLUTION <= resolution <= top:
+            raise ProblemError(
+                422,
+                f"resolution: {resolution} outside {MIN_RESOLUTION}..{top} (the limit for a {mech.dim}-D workspace)",
+                "resolution",
+                "invalid-request",
+            )
+        mid = design_id(mech.describe(), resolution)
+        with self._lock:
+            known = self.get(mid)
+            if known is not None and not known.cancelled:
+                return known, False
+            waiting = sum(e.status == "queued" for e in self._entries.values())
+            if waiting >= self.settings.build_queue + self.settings.build_workers - self._running():
+                raise ProblemError(
+                    429, f"{waiting} builds waiting, the queue is full (FEASIBILITY_BUILD_QUEUE); try later", None,
+                    "queue-full",
+                )  # fmt: skip
+            entry = Entry(mid, mech, resolution)
+            _atomic_json(self.store / f"{mid}.json",
+                         {"design": mech.describe(), "resolution": resolution, "created": entry.created})  # fmt: skip
+            self._entries[mid] = entry
+        if (model_dir(self.cache, mech, resolution) / "meta.json").exists():
+            entry.status, entry.progress = "ready", 1.0
+        else:
+            self._submit(entry)
+        return entry, True
+
+    def _running(self) -> int:
+        return sum(e.status == "building" for e in self._entries.values())
+
+    def _submit(self, entry: Entry) -> None:
+        metrics.BUILDS.labels("queued").inc()
+        self._pool.submit(self._build, entry)
+
+    def _build(self, entry: Entry) -> None:
+        if entry.cancelled or self._closed:
+            return
+        entry.status, entry.progress = "building", 0.0
+        ctx = mp.get_context("spawn")
+        parent, child = ctx.Pipe(duplex=False)
+        proc = ctx.Process(
+            target=_build_child,
+            args=(entry.mech.describe(), entry.resolution, str(self.cache), self.settings.max_cells, child),
+            daemon=True,
+        )
+        proc.start()
+        child.close()
+        self._procs[entry.id] = proc
+        deadline = time.monotonic() + self.settings.build_seconds
+        outcome: tuple[str, Any] | None = None
+        try:
+            while outcome is None:
+                if entry.cancelled or self._closed:
+                    outcome = ("cancelled", None)
+                elif time.monotonic() > deadline:
+                    outcome = ("failed", f"build took more than {self.settings.build_seconds:g} s "
+                                         "(FEASIBILITY_BUILD_SECONDS)")  # fmt: skip
+                elif parent.poll(0.1):
+                    try:
+                        kind, value = parent.recv()
+                    except EOFError:
+                        outcome = ("failed", f"build process exited ({proc.exitcode})")
+                        continue
+                    if kind == "progress":
+                        entry.progress = max(entry.progress, float(value))
+                    else:
+                        outcome = (kind, value)
+                elif not proc.is_alive() and not parent.poll():
+                    outcome = ("failed", f"build process exited ({proc.exitcode})")
+        finally:
+            if proc.is_alive():
+                proc.terminate()
+            proc.join(timeout=5)
+            parent.close()
+            self._procs.pop(entry.id, None)
+        kind, value = outcome
+        if kind == "done":
+            entry.status, entry.progress, entry.figures = "ready", 1.0, value
+        elif kind == "failed":
+            entry.status, entry.reason = "failed", str(value)
+            try:
+                _atomic_json(self.store / f"{entry.id}.failed.json", {"reason": entry.reason})
+            except OSError:
+                pass
+        metrics.BUILDS.labels("ready" if kind == "done" else kind).inc()
+
+    # ----------------------------------------------------------------- delete
+    def delete(self, mid: str) -> bool:
+        entry = self.get(mid)
+        if entry is None:
+            return False
+        if entry.default:
+            raise ProblemError(409, "the default design (FEASIBILITY_MANIPULATOR) cannot be deleted", "id",
+                               "default-design")  # fmt: skip
+        entry.cancelled = True
+        with self._lock:
+            self._entries.pop(mid, None)
+            self._models.pop(mid, None)
+            metrics.MODELS.set(len(self._models))
+        for path in (self.store / f"{mid}.json", self.store / f"{mid}.failed.json"):
+            path.unlink(missing_ok=True)
+        folder = model_dir(self.cache, entry.mech, entry.resolution)
+        if folder.exists():
+            aside = folder.with_name(f".{folder.name}.{os.getpid()}.deleted")
+            try:
+                os.rename(folder, aside)
+                shutil.rmtree(aside, ignore_errors=True)
+            except OSError:
+                pass
+        return True
+
+    # ----------------------------------------------------------------- models
+    def service(self, mid: str) -> Service:
+        """The ready design's service (model in memory, LRU); 404 / 409 problems otherwise."""
+        with self._lock:
+            svc = self._models.get(mid)
+            if svc is not None:
+                self._models.move_to_end(mid)
+                return svc
+        entry = self.get(mid)
+        if entry is None:
+            raise ProblemError(404, f"no design {mid!r} (GET /manipulators lists them)", "id", "unknown-design")
+        if entry.status == "failed":
+            raise ProblemError(409, f"design {mid} failed to build: {entry.reason}", "id", "build-failed")
+        if entry.status != "ready":
+            raise ProblemError(
+                409,
+                f"design {mid} is {entry.status} ({entry.progress:.0%}); retry after a few seconds",
+                "id",
+                "not-built",
+                headers={"Retry-After": str(RETRY_SECONDS)},
+            )
+        with self._lock:
+            svc = self._models.get(mid)
+            if svc is None:
+                t0 = time.perf_counter()
+                try:
+                    model = load(self.cache, entry.mech, entry.resolution)
+                except CacheError as exc:
+                    raise ProblemError(503, f"design {mid}: {exc}", "id", headers={"Retry-After": "5"}) from None
+                if model is None:
+                    entry.status = "queued"
+                    self._submit(entry)
+                    raise ProblemError(409, f"design {mid} is being rebuilt", "id", "not-built",
+                                       headers={"Retry-After": str(RETRY_SECONDS)})  # fmt: skip
+                svc = Service(model, self.settings, "cache", [], time.perf_counter() - t0, self.cache)
+                self._models[mid] = svc
+            self._models.move_to_end(mid)
+            while len(self._models) > self.settings.max_models:
+                oldest = next(iter(self._models))
+                if oldest == self.default_id and self._default_pinned:
+                    self._models.move_to_end(oldest)
+                    if len(self._models) == 1:
+                        break
+                    oldest = next(iter(self._models))
+                self._models.pop(oldest)
+            metrics.MODELS.set(len(self._models))
+            return svc
+
+    def close(self) -> None:
+        self._closed = True
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._tmp is not None:
+            self._tmp.cleanup()
