@@ -12,8 +12,6 @@ from typing import Any
 import numpy as np
 
 MAX_DEPTH = 32
-_OPEN = np.frombuffer(b"[{", dtype=np.uint8)
-_CLOSE = np.frombuffer(b"]}", dtype=np.uint8)
 
 
 def _problem(status: int, title: str, detail: str, field: str) -> tuple[int, bytes]:
@@ -22,10 +20,17 @@ def _problem(status: int, title: str, detail: str, field: str) -> tuple[int, byt
     return status, json.dumps(body).encode()
 
 
+_STEP = np.zeros(256, dtype=np.int32)
+_STEP[list(b"[{")], _STEP[list(b"]}")] = 1, -1
+
+
 def nesting_depth(body: bytes) -> int:
-    data = np.frombuffer(body, dtype=np.uint8)
-    step = np.isin(data, _OPEN).astype(np.int32) - np.isin(data, _CLOSE).astype(np.int32)
-    return int(np.cumsum(step).max(initial=0))
+    """How deep the JSON nests; for a body that opens at most MAX_DEPTH brackets, that count
+    (a bound on the depth) without scanning."""
+    opening = body.count(b"[") + body.count(b"{")
+    if opening <= MAX_DEPTH:  # cannot nest deeper than it opens: skip the scan (most bodies)
+        return opening
+    return int(np.cumsum(_STEP[np.frombuffer(body, dtype=np.uint8)]).max(initial=0))
 
 
 class BodyGuard:

@@ -6,7 +6,9 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from prometheus_client import CONTENT_TYPE_LATEST, Counter, Gauge, Histogram, generate_latest
+from prometheus_client import CONTENT_TYPE_LATEST, Counter, Gauge, Histogram, disable_created_metrics, generate_latest
+
+disable_created_metrics()
 
 REQUESTS = Counter("feasibility_requests", "HTTP requests", ["method", "route", "status"])
 LATENCY = Histogram(
@@ -41,6 +43,9 @@ class MetricsMiddleware:
         async def send_status(message: dict) -> None:
             if message["type"] == "http.response.start":
                 status[0] = message["status"]
+                # the server's own time to the response head (RFC Server-Timing), for clients that measure stalls
+                took = f"app;dur={(time.perf_counter() - t0) * 1000:.3f}".encode()
+                message = {**message, "headers": [*message.get("headers", []), (b"server-timing", took)]}
             await send(message)
 
         try:

@@ -88,10 +88,10 @@ def _atomic_json(path: Path, data: Any) -> None:
 
 def _build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int, conn: Any) -> None:
     """In a spawned process: build (or load) and save the model, reporting progress on `conn`."""
-    try:
-        os.nice(10)  # queries first: a build uses what CPU the requests leave
-    except OSError:
-        pass
+    try:  # queries first: a build uses only the CPU that requests leave idle
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(19)
     from region_engine import design_from_dict, load_or_build
 
     class TooManyCells(Exception):
@@ -116,8 +116,8 @@ def _build_child(design: dict[str, Any], resolution: int, cache: str, max_cells:
         }
         if warnings:
             conn.send(("failed", "; ".join(warnings)))
-        else:
-            conn.send(("done", figures))
+            return
+        conn.send(("done", figures))
     except TooManyCells as exc:
         conn.send(("failed", str(exc)))
     except Exception as exc:  # a bug or a design the engine cannot build: report it, never hang
@@ -234,7 +234,7 @@ class Registry:
             if waiting >= self.settings.build_queue + self.settings.build_workers - self._running():
                 raise ProblemError(
                     429, f"{waiting} builds waiting, the queue is full (FEASIBILITY_BUILD_QUEUE); try later", None,
-                    "queue-full",
+                    "queue-full", headers={"Retry-After": str(RETRY_SECONDS)},
                 )  # fmt: skip
             entry = Entry(mid, mech, resolution)
             _atomic_json(self.store / f"{mid}.json",

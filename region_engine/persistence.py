@@ -117,6 +117,7 @@ def save(model: RegionModel, cache_dir: str | Path) -> Path:
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
     try:
+        tmp.chmod(0o755)
         files = {}
         for name, arr in _arrays(model).items():
             path = tmp / f"{name}.npy"

@@ -62,3 +62,12 @@ def stop(proc: subprocess.Popen) -> bool:
         if proc.poll() is None:
             proc.kill()
     return proc.returncode in (0, -signal.SIGTERM) and "Finished server process" in err
+
+
+def serve(env_extra: dict[str, str], timeout: float = 120.0) -> tuple[subprocess.Popen, str]:
+    """A started uvicorn on a free port, ready: (process, base URL)."""
+    port = free_port()
+    proc = start(env_extra, port)
+    base = f"http://127.0.0.1:{port}"
+    wait_ready(proc, base, timeout=timeout)
+    return proc, base
