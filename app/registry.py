@@ -146,7 +146,6 @@ class Registry:
             self.default_id, mech, default.model.depth, default=True, status="ready", progress=1.0,
             figures={"source": default.source, "seconds": round(default.startup_seconds, 3)},
         )  # fmt: skip
-        self._default_pinned = default.source == "built" and settings.cache_dir is None
         self._models[self.default_id] = default
         metrics.MODELS.set(1)
         self._resume()
@@ -367,14 +366,9 @@ class Registry:
                 svc = Service(model, self.settings, "cache", [], time.perf_counter() - t0, self.cache)
                 self._models[mid] = svc
             self._models.move_to_end(mid)
-            while len(self._models) > self.settings.max_models:
-                oldest = next(iter(self._models))
-                if oldest == self.default_id and self._default_pinned:
-                    self._models.move_to_end(oldest)
-                    if len(self._models) == 1:
-                        break
-                    oldest = next(iter(self._models))
-                self._models.pop(oldest)
+            registered = [k for k in self._models if k != self.default_id]  # oldest first; the default stays
+            for k in registered[: max(0, len(registered) - self.settings.max_models)]:
+                self._models.pop(k)
             metrics.MODELS.set(len(self._models))
             return svc
 

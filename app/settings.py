@@ -27,7 +27,12 @@ class Settings(BaseSettings):
     build_queue: int = Field(8, ge=0, le=1000, description="builds waiting beyond the running ones (429 past it)")
     build_seconds: float = Field(300.0, gt=0, le=86_400, description="time budget of one build; past it, failed")
     max_cells: int = Field(3_000_000, ge=1000, le=100_000_000, description="cells one build may evaluate")
-    max_models: int = Field(4, ge=1, le=1000, description="models kept in memory (least recently used evicted)")
+    max_models: int = Field(
+        4,
+        ge=1,
+        le=1000,
+        description="registered models kept in memory besides the default one (least recently used evicted)",
+    )
     api_key: str | None = Field(None, min_length=8, description="Bearer key for POST/DELETE /manipulators")
 
 

@@ -1,0 +1,92 @@
+"""The registry in process (TestClient): build budgets and limits, LRU of models, ETag / gzip."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import time
+
+import pytest
+from conftest import SPLIT_DESIGN
+from fastapi.testclient import TestClient
+
+from app.main import create_app
+from app.registry import design_id
+from app.settings import Settings
+from region_engine import build_model, design_from_dict
+from region_engine.tasks.point_to_point import point_to_point
+
+SMALL = [{**SPLIT_DESIGN, "distal": [2.0 + 0.1 * i, 2.5], "resolution": 6} for i in range(3)]
+
+
+def _wait(c: TestClient, mid: str, timeout: float = 90.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        entry = c.get(f"/manipulators/{mid}").json()
+        if entry["status"] in ("ready", "failed"):
+            return entry
+        time.sleep(0.05)
+    raise AssertionError("not built in time")
+
+
+def test_id_is_a_content_hash_of_the_normalised_design():
+    mech = design_from_dict(SPLIT_DESIGN)
+    shuffled = dict(reversed(list(SPLIT_DESIGN.items())))
+    same = design_from_dict({**shuffled, "proximal": [8.0, 8.0]})  # ints or floats, any key order
+    assert design_id(mech.describe(), 9) == design_id(same.describe(), 9) != design_id(mech.describe(), 10)
+
+
+@pytest.mark.parametrize(
+    ("settings", "reason"),
+    [({"max_cells": 1000}, "more than 1000 cells"), ({"build_seconds": 0.05}, "took more than 0.05 s")],
+)
+def test_builds_past_their_budget_fail_with_the_reason(tmp_path, settings, reason):
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6, **settings))
+    with TestClient(app) as c:
+        r = c.post("/manipulators", json=SMALL[0])
+        assert r.status_code == 202
+        entry = _wait(c, r.json()["id"])
+        assert entry["status"] == "failed" and reason in entry["reason"], entry
+        q = c.post(f"/manipulators/{entry['id']}/feasible/point-to-point", json={"points": [[3, 6]]})
+        assert q.status_code == 409 and reason in q.json()["detail"]
+
+
+def test_least_recently_used_models_leave_memory_and_come_back(tmp_path):
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6, max_models=1, build_queue=4))
+    pts = [[3.0, 6.0], [4.0, 5.0], [2.5, 7.5]]
+    with TestClient(app) as c:
+        ids = [c.post("/manipulators", json=d).json()["id"] for d in SMALL[:2]]
+        for mid in ids:
+            assert _wait(c, mid)["status"] == "ready"
+        registry = app.app.state.registry
+        for _ in range(2):
+            for mid, design in zip(ids, SMALL, strict=False):
+                got = c.post(f"/manipulators/{mid}/feasible/point-to-point", json={"points": pts}).json()
+                spec = {k: v for k, v in design.items() if k != "resolution"}
+                assert got == point_to_point(build_model(design_from_dict(spec), 6), pts)
+                held = [k for k in registry._models if k != registry.default_id]
+                assert held == [mid]  # one registered model in memory: the one just used
+        assert "feasibility_models_in_memory 2.0" in c.get("/metrics").text  # the default one and one more
+
+
+def test_geojson_is_gzipped_tagged_and_revalidated(tmp_path):
+    app = create_app(Settings(cache_dir=tmp_path, resolution=7))
+    with TestClient(app) as c:
+        plain = c.get("/regions", headers={"Accept-Encoding": "identity"})
+        assert plain.status_code == 200 and "content-encoding" not in plain.headers
+        zipped = c.get("/regions", headers={"Accept-Encoding": "gzip"})
+        assert zipped.headers["content-encoding"] == "gzip" and zipped.headers["vary"] == "Accept-Encoding"
+        assert json.loads(zipped.content) == plain.json()  # the client decoded it
+        assert len(gzip.compress(plain.content)) < len(plain.content)
+        tag = plain.headers["etag"]
+        assert tag == zipped.headers["etag"].removesuffix("-gz") or tag == zipped.headers["etag"]
+        assert "max-age" in plain.headers["cache-control"]
+        again = c.get("/regions", headers={"If-None-Match": tag})
+        assert again.status_code == 304 and again.content == b""
+        other = c.get("/regions", params={"kind": "workspace"}, headers={"If-None-Match": tag})
+        assert other.status_code == 200 and other.headers["etag"] != tag  # another representation
+        png = c.get("/regions.png")
+        assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+        folder = next(tmp_path.glob("model-*/meta.json")).parent
+        assert (folder / "regions.png").read_bytes() == png.content  # drawn once, kept beside the model
+        assert c.get("/regions.png", headers={"If-None-Match": png.headers["etag"]}).status_code == 304
