@@ -12,6 +12,7 @@ from functools import partial
 from pathlib import Path as FilePath
 from typing import Any, Literal
 
+import orjson
 from fastapi import Body, FastAPI, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response
@@ -24,6 +25,7 @@ from region_engine.tasks.curves import make_curve
 from region_engine.tasks.point_to_point import point_to_point
 
 from . import metrics, problems
+from .bodies import body_schema, declare_bodies, parse_body
 from .guard import BodyGuard
 from .metrics import MetricsMiddleware
 from .problems import ProblemError
@@ -233,31 +235,37 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         return Response(status_code=204)
 
     # ------------------------------------------------------------------ queries, per design
+    # Point-to-point is the hot path: its body is parsed by pydantic-core straight from the bytes and
+    # the engine's answer (already the response contract, tests/test_service.py checks) serialised by
+    # orjson, skipping FastAPI's generic parse, re-validation and jsonable_encoder (about half the
+    # request's time for a 10-point task). The request schema is declared for OpenAPI below.
     def p2p(service: Service, body: PointToPointRequest) -> Any:
         if len(body.points) > max_points:
             raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
         start = body.start.joints if body.start else None
         return partial(point_to_point, service.model, body.points, start=start, max_points=max_points)
 
-    async def run_p2p(call: Any, n: int) -> Response:
+    async def run_p2p(service: Service, request: Request) -> Response:
+        body = parse_body(PointToPointRequest, await request.body())
+        call = p2p(service, body)
         # a small task costs less than a hop to the thread pool; a large one must not block the loop
-        result = call() if n <= INLINE_POINTS else await run_in_threadpool(call)
-        return _json(result)
+        result = call() if len(body.points) <= INLINE_POINTS else await run_in_threadpool(call)
+        return Response(orjson.dumps(result), media_type="application/json")
 
     p2p_doc = {
         "response_model": PointToPointResponse,
-        "responses": _errors(409, 413, 415, 422, 503),
-        "response_model_by_alias": True,
+        "responses": _errors(404, 409, 413, 415, 422, 503),
         "tags": ["feasibility"],
+        "openapi_extra": body_schema(PointToPointRequest),
     }
 
     @app.post("/feasible/point-to-point", **p2p_doc)
-    async def feasible_point_to_point(body: PointToPointRequest, request: Request) -> Response:
-        return await run_p2p(p2p(_service(request), body), len(body.points))
+    async def feasible_point_to_point(request: Request) -> Response:
+        return await run_p2p(_service(request), request)
 
     @app.post("/manipulators/{manipulator_id}/feasible/point-to-point", **p2p_doc)
-    async def design_point_to_point(body: PointToPointRequest, request: Request, manipulator_id: str = mid) -> Response:
-        return await run_p2p(p2p(_design(request, manipulator_id), body), len(body.points))
+    async def design_point_to_point(request: Request, manipulator_id: str = mid) -> Response:
+        return await run_p2p(_design(request, manipulator_id), request)
 
     def cont(service: Service, body: ContinuousRequest) -> dict[str, Any]:
         spec = body.curve.model_dump()
@@ -271,7 +279,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         result = continuous(service.model, curve, samples=body.samples, start=start, seconds=settings.request_seconds)
         return result
 
-    cont_doc = {"response_model": ContinuousResponse, "responses": _errors(409, 413, 415, 422, 503),
+    cont_doc = {"response_model": ContinuousResponse, "responses": _errors(404, 409, 413, 415, 422, 503),
                 "tags": ["feasibility"]}  # fmt: skip
 
     @app.post("/feasible/continuous", **cont_doc)
@@ -288,7 +296,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     collection_doc = {
         "responses": {200: {"content": {GEOJSON: {}}, "description": "GeoJSON FeatureCollection (gzip if accepted; "
                             "ETag, 304 on If-None-Match)"}, 304: {"description": "not modified"},
-                      **_errors(409, 422, 503)},
+                      **_errors(404, 409, 422, 503)},
         "response_class": Response,
         "tags": ["regions"],
     }  # fmt: skip
@@ -300,7 +308,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     }  # fmt: skip
     png_doc = {
         "responses": {200: {"content": {"image/png": {}}, "description": "workspace, N- and T-regions as a grid "
-                            "of panels"}, 304: {"description": "not modified"}, **_errors(409, 422, 503)},
+                            "of panels"}, 304: {"description": "not modified"}, **_errors(404, 409, 422, 503)},
         "response_class": Response,
         "tags": ["regions"],
     }  # fmt: skip
@@ -356,6 +364,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         return FileResponse(STATIC / "index.html", media_type="text/html")
 
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    declare_bodies(app, [PointToPointRequest])
     return BodyGuard(app, max_bytes=200 * max_points + 65_536)
 
 
