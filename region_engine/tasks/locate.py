@@ -9,6 +9,8 @@ proves that both lie in one aspect. What neither settles is reported unresolved.
 from __future__ import annotations
 
 import itertools
+import threading
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,30 +70,69 @@ def _resolve(model: RegionModel, s: int, points: np.ndarray, sign: np.ndarray) -
     return out
 
 
+@dataclass(frozen=True)
+class _Sheets:
+    """Every sheet's leaves in one numbering (sheet s's leaf i is offset[s] + i), so a few
+    vectorised lookups serve all working modes at once (small queries are numpy-call bound)."""
+
+    offset: np.ndarray  # (W,) first global id of each sheet
+    aspect: np.ndarray  # (leaves,) aspect index, -1 if none
+    sign: np.ndarray  # (leaves,) +1 / -1 for inside(+/-) leaves, else 0
+    raster: np.ndarray  # (W, R, ..., R) global leaf id at the coarse raster level, -1 where finer
+
+
+_SHEETS: weakref.WeakKeyDictionary[RegionModel, _Sheets] = weakref.WeakKeyDictionary()
+_SHEETS_LOCK = threading.Lock()
+
+
+def _sheets(model: RegionModel) -> _Sheets:
+    with _SHEETS_LOCK:
+        found = _SHEETS.get(model)
+        if found is None:
+            sizes = [len(t.label) for t in model.trees]
+            offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+            raster = np.stack(
+                [np.where(t._raster[0] >= 0, t._raster[0] + o, -1) for t, o in zip(model.trees, offset, strict=True)]
+            )
+            found = _SHEETS[model] = _Sheets(
+                offset=offset,
+                aspect=np.concatenate(model.aspect_of),
+                sign=np.concatenate([label_sign(t.label) for t in model.trees]).astype(np.int8),
+                raster=raster,
+            )
+        return found
+
+
 def locate(model: RegionModel, points: np.ndarray) -> Location:
     mech = model.mechanism
     p = np.asarray(points, dtype=float).reshape(-1, mech.dim)
     k, w = len(p), len(model.modes)
-    valid = np.zeros((k, w), dtype=bool)
-    joints = np.full((k, w, mech.n_legs), np.nan)
-    det_sign = np.zeros((k, w), dtype=np.int8)
-    aspect = np.full((k, w), -1, dtype=np.int64)
-    certified = np.zeros((k, w), dtype=bool)
+    sheets = _sheets(model)
     iks, dets = mech.all_modes(p)
-    index = model.trees[0].cell_index(p)  # every sheet's tree spans the same box and depth
-    for s, (ik, det) in enumerate(zip(iks, dets, strict=True)):
-        ok = ik.valid & (np.abs(det) > mech.det_tolerance)  # NaN (no configuration) compares False
-        sign = np.where(ok, np.sign(det), 0).astype(np.int8)
-        leaf = model.trees[s].locate(p, index)
-        asp = np.where(leaf >= 0, model.aspect_of[s][np.maximum(leaf, 0)], -1)
-        cert = ok & (asp >= 0)
-        cert &= label_sign(model.trees[s].label[np.maximum(leaf, 0)]) == sign
-        asp = np.where(cert, asp, -1)
-        todo = np.flatnonzero(ok & ~cert)
-        asp[todo] = _resolve(model, s, p[todo], sign[todo])
-        valid[:, s], joints[:, s], det_sign[:, s], aspect[:, s], certified[:, s] = ok, ik.joints, sign, asp, cert
-    joints[~valid] = np.nan
-    return Location(valid=valid, joints=joints, det_sign=det_sign, aspect=aspect, certified=certified)
+    det = np.asarray(dets).T  # (k, W)
+    ok = np.stack([ik.valid for ik in iks], axis=1) & (np.abs(det) > mech.det_tolerance)  # NaN compares False
+    sign = np.where(ok, np.sign(det), 0).astype(np.int8)
+    # every sheet's tree spans the same box and depth: one cell index, one raster lookup for all
+    tree0 = model.trees[0]
+    inside, idx = index = tree0.cell_index(p)
+    shift = tree0.depth - (sheets.raster.shape[1].bit_length() - 1)
+    leaf = np.full((w, k), -1, dtype=np.int64)
+    leaf[:, inside] = sheets.raster[(slice(None), *(idx >> shift).T)]
+    for s in np.flatnonzero((leaf[:, inside] < 0).any(axis=1)):  # leaves finer than the raster
+        local = model.trees[s].locate(p, index)
+        leaf[s] = np.where(local >= 0, local + sheets.offset[s], -1)
+    leaf = leaf.T  # (k, W)
+    safe = np.maximum(leaf, 0)
+    asp = np.where(leaf >= 0, sheets.aspect[safe], -1)
+    certified = ok & (asp >= 0) & (sheets.sign[safe] == sign)
+    aspect = np.where(certified, asp, -1)
+    todo = ok & ~certified
+    for s in np.flatnonzero(todo.any(axis=0)):
+        rows = np.flatnonzero(todo[:, s])
+        aspect[rows, s] = _resolve(model, s, p[rows], sign[rows, s])
+    joints = np.stack([ik.joints for ik in iks], axis=1)  # (k, W, legs)
+    joints[~ok] = np.nan
+    return Location(valid=ok, joints=joints, det_sign=sign, aspect=aspect, certified=certified)
 
 
 def region_of(model: RegionModel, loc: Location) -> np.ndarray:
