@@ -125,7 +125,8 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        app.state.service = Service.start(settings)
+        if getattr(app.state, "service", None) is None:  # else loaded before the fork (app/prefork.py)
+            app.state.service = Service.start(settings)
         app.state.registry = Registry(settings, app.state.service)
         yield
         app.state.registry.close()

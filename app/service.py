@@ -42,10 +42,11 @@ class Service:
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     @classmethod
-    def start(cls, settings: Settings) -> Service:
+    def start(cls, settings: Settings, background: bool = True) -> Service:
+        """Load or build the default design's model (background: geometry and save in a thread)."""
         t0 = time.perf_counter()
         mech = load_design(settings.manipulator) if settings.manipulator else paper_design()
-        model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir, background=True)
+        model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir, background=background)
         if not model.has_geometry and settings.cache_dir is None:
             threading.Thread(target=lambda: model.geometry, daemon=True).start()
         cache = Path(settings.cache_dir) if settings.cache_dir is not None else None

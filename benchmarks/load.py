@@ -1,33 +1,45 @@
-"""Load figures for the service: one uvicorn worker on loopback, bounded in requests and time.
+"""Load figures for the service, measured with wrk (a C load generator, not the bottleneck):
 
-    python benchmarks/load.py [--seconds 4] [--concurrency 8]
+    python benchmarks/load.py [--seconds 5] [--connections 16] [--workers 2]
 
-Measures start-up (empty cache, then from cache) and, for each request kind beside
-GET /health on the same server in the same run: requests/s at the given concurrency,
-and p50/p99 latency of sequential requests. Only 127.0.0.1 is ever contacted.
+1. Start-up of one uvicorn worker: empty cache, then from cache.
+2. Per request kind beside GET /health on the same server in the same run: requests/s at
+   16 connections (`wrk -t1 -c16`, Lua scripts for POST bodies), the ratio to /health, and
+   p50/p99 latency at 4 connections (`wrk --latency -c4`).
+3. Several workers sharing one model (gunicorn with uvicorn workers, `app/prefork.py`, and
+   plain `uvicorn --workers` for comparison): each worker's start time and its memory from
+   /proc/<pid>/smaps_rollup (RSS, PSS, USS = private pages: what an extra worker adds).
+
+Only 127.0.0.1 is contacted. Needs /usr/bin/wrk (Debian package `wrk`).
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
+import json
+import os
+import re
+import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import httpx
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from server import free_port, start, stop, wait_ready
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+from server import free_port, start, stop, wait_ready  # noqa: E402
 
-MAX_REQUESTS = 20_000  # per scenario, whatever the duration
+WRK = shutil.which("wrk") or "/usr/bin/wrk"
+SECOND = {"kind": "five-bar", "bases": [[0, 0], [7, 0]], "proximal": [8, 8], "distal": [2, 2.5],
+          "joint_limits": [[-3, 3], [-3, 3]], "resolution": 9}  # fmt: skip
 
 
 def start_server(cache: str) -> tuple[subprocess.Popen, str, float]:
-    """A uvicorn worker on a free loopback port; (process, base URL, seconds to /ready)."""
     port = free_port()
     t0 = time.perf_counter()
     proc = start({"FEASIBILITY_CACHE_DIR": cache}, port)
@@ -36,81 +48,169 @@ def start_server(cache: str) -> tuple[subprocess.Popen, str, float]:
     return proc, base, time.perf_counter() - t0
 
 
-def scenarios() -> dict[str, tuple[str, str, dict | None]]:
+def scenarios(base: str, second: str) -> dict[str, tuple[str, str, dict | None, dict]]:
     rng = np.random.default_rng(0)
-    ten = (np.array([3.5, 8.0]) + rng.normal(0, 0.8, size=(10, 2))).tolist()
-    walk = (np.cumsum(rng.normal(0, 0.02, size=(100, 2)), axis=0) + np.array([3.5, 8.0])).tolist()
+    ten = np.round(np.array([3.5, 8.0]) + rng.normal(0, 0.8, size=(10, 2)), 6).tolist()
+    walk = np.round(np.cumsum(rng.normal(0, 0.02, size=(100, 2)), axis=0) + np.array([3.5, 8.0]), 6).tolist()
+    gz = {"Accept-Encoding": "gzip"}
     return {
-        "GET /health": ("GET", "/health", None),
-        "point-to-point, 10 points": ("POST", "/feasible/point-to-point", {"points": ten}),
+        "GET /health": ("GET", "/health", None, {}),
+        "point-to-point, 10 points": ("POST", "/feasible/point-to-point", {"points": ten}, {}),
+        "same, registered design (by id)": (
+            "POST",
+            f"/manipulators/{second}/feasible/point-to-point",
+            {"points": ten},
+            {},
+        ),
         "continuous, 100-vertex polyline": (
             "POST",
             "/feasible/continuous",
             {"curve": {"type": "polyline", "points": walk}},
+            {},
         ),
-        "GET /regions": ("GET", "/regions", None),
+        "GET /regions (gzip)": ("GET", "/regions", None, gz),
     }
 
 
-async def throughput(
-    base: str, method: str, path: str, body: dict | None, seconds: float, conc: int
-) -> tuple[float, int]:
-    done = errors = 0
-    stop_at = time.perf_counter() + seconds
-    limits = httpx.Limits(max_connections=conc, max_keepalive_connections=conc)
-    async with httpx.AsyncClient(base_url=base, limits=limits, timeout=30) as client:
-
-        async def worker() -> None:
-            nonlocal done, errors
-            while time.perf_counter() < stop_at and done + errors < MAX_REQUESTS:
-                r = await client.request(method, path, json=body)
-                if r.status_code == 200:
-                    done += 1
-                else:
-                    errors += 1
-
-        t0 = time.perf_counter()
-        await asyncio.gather(*(worker() for _ in range(conc)))
-        return done / (time.perf_counter() - t0), errors
+def lua(method: str, body: dict | None, headers: dict) -> str:
+    lines = [f'wrk.method = "{method}"']
+    if body is not None:
+        lines += ['wrk.headers["Content-Type"] = "application/json"', f"wrk.body = {json.dumps(json.dumps(body))}"]
+    lines += [f'wrk.headers["{k}"] = "{v}"' for k, v in headers.items()]
+    return "\n".join(lines) + "\n"
 
 
-def latency(base: str, method: str, path: str, body: dict | None, n: int) -> tuple[float, float]:
-    times = []
-    with httpx.Client(base_url=base, timeout=30) as client:
-        for _ in range(5):
-            client.request(method, path, json=body)
-        for _ in range(n):
-            t = time.perf_counter()
-            client.request(method, path, json=body).raise_for_status()
-            times.append(time.perf_counter() - t)
-    return float(np.percentile(times, 50) * 1000), float(np.percentile(times, 99) * 1000)
+def _ms(text: str) -> float:
+    value, unit = re.fullmatch(r"([\d.]+)(us|ms|s)", text).groups()
+    return float(value) * {"us": 1e-3, "ms": 1.0, "s": 1e3}[unit]
+
+
+def wrk(url: str, script: str, connections: int, seconds: float) -> dict[str, float]:
+    with tempfile.NamedTemporaryFile("w", suffix=".lua", delete=False) as f:
+        f.write(script)
+    try:
+        cmd = [WRK, "-t1", f"-c{connections}", f"-d{max(1, round(seconds))}s", "--latency", "-s", f.name, url]
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60).stdout
+    finally:
+        os.unlink(f.name)
+    rate = float(re.search(r"Requests/sec:\s+([\d.]+)", out).group(1))
+    errors = re.search(r"Non-2xx or 3xx responses: (\d+)", out)
+    lat = {p: _ms(v) for p, v in re.findall(r"^\s+(50|99)%\s+(\S+)$", out, re.M)}
+    return {"rate": rate, "p50": lat.get("50", float("nan")), "p99": lat.get("99", float("nan")),
+            "errors": int(errors.group(1)) if errors else 0}  # fmt: skip
+
+
+def register(base: str) -> str:
+    r = httpx.post(f"{base}/manipulators", json=SECOND, timeout=30)
+    mid = r.json()["id"]
+    while httpx.get(f"{base}/manipulators/{mid}").json()["status"] not in ("ready", "failed"):
+        time.sleep(0.2)
+    return mid
+
+
+def table(base: str, second: str, seconds: float, connections: int) -> None:
+    print(f"\nwrk -t1 -c{connections} -d{seconds:g}s (rate), wrk -t1 -c4 --latency (p50, p99); one uvicorn worker")
+    print(f"{'request':34} {'req/s':>8} {'vs health':>9} {'p50 ms':>7} {'p99 ms':>7}")
+    health = None
+    for name, (method, path, body, headers) in scenarios(base, second).items():
+        script = lua(method, body, headers)
+        rate = wrk(base + path, script, connections, seconds)
+        lat = wrk(base + path, script, 4, min(seconds, 3))
+        health = health or rate["rate"]
+        bad = rate["errors"] + lat["errors"]
+        print(f"{name:34} {rate['rate']:8.0f} {rate['rate'] / health:9.2f} {lat['p50']:7.2f} {lat['p99']:7.2f}"
+              + (f"  {bad} non-2xx" if bad else ""))  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- several workers
+def _boottime() -> float:
+    return time.clock_gettime(time.CLOCK_BOOTTIME)
+
+
+def _proc_start(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[19]) / os.sysconf("SC_CLK_TCK")  # starttime, seconds since boot
+
+
+def _memory(pid: int) -> dict[str, int]:
+    kb = {}
+    for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines()[1:]:
+        key, value = line.split(":")
+        kb[key] = int(value.split()[0])
+    return {"rss": kb["Rss"], "pss": kb["Pss"], "uss": kb["Private_Clean"] + kb["Private_Dirty"]}
+
+
+def workers(cache: str, n: int, seconds: float, kind: str) -> None:
+    port = free_port()
+    env = {**os.environ, "FEASIBILITY_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+    if kind == "gunicorn":
+        cmd = [sys.executable, "-m", "gunicorn", "-c", "python:app.prefork", "app.main:app", "--workers", str(n),
+               "--bind", f"127.0.0.1:{port}"]  # fmt: skip
+    else:
+        cmd = [sys.executable, "-m", "uvicorn", "app.main:app", "--workers", str(n), "--port", str(port),
+               "--no-access-log"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    ready: dict[int, float] = {}
+
+    def read() -> None:
+        for line in proc.stderr:
+            m = re.search(r"\[(\d+)\] \[INFO\] Application startup complete", line)
+            if m:
+                ready[int(m.group(1))] = _boottime()
+            elif "Application startup complete" in line:
+                ready[len(ready)] = _boottime()  # uvicorn --workers does not name the worker
+
+    threading.Thread(target=read, daemon=True).start()
+    deadline = time.monotonic() + 120
+    while len(ready) < n and time.monotonic() < deadline:
+        time.sleep(0.05)
+    kids = [int(p) for p in Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()]
+    kids = [k for k in kids if "resource_tracker" not in Path(f"/proc/{k}/cmdline").read_text()]
+    base = f"http://127.0.0.1:{port}"
+    ten = scenarios(base, "0" * 16)["point-to-point, 10 points"][2]
+    rate = wrk(base + "/feasible/point-to-point", lua("POST", ten, {}), 16, seconds)  # touch every worker
+    health = wrk(base + "/health", lua("GET", None, {}), 16, seconds)
+    mem = {k: _memory(k) for k in kids}
+    master = _memory(proc.pid)
+    print(f"\n{kind}, {n} workers (cache warm): point-to-point {rate['rate']:.0f} req/s, /health {health['rate']:.0f}"
+          f" req/s (ratio {rate['rate'] / health['rate']:.2f})")  # fmt: skip
+    print(f"  master: RSS {master['rss'] / 1024:.1f} MB, USS {master['uss'] / 1024:.1f} MB")
+    first = None
+    for i, k in enumerate(sorted(mem)):
+        if kind == "gunicorn":
+            boot = ready.get(k, float("nan")) - _proc_start(k)
+        else:
+            boot = sorted(ready.values())[i] - _proc_start(k) if len(ready) > i else float("nan")
+        m = mem[k]
+        first = first or m["rss"]
+        print(f"  worker {i + 1}: start {boot:.2f} s, RSS {m['rss'] / 1024:.1f} MB, PSS {m['pss'] / 1024:.1f} MB,"
+              f" USS {m['uss'] / 1024:.1f} MB = {m['uss'] / first:.0%} of worker 1's RSS")  # fmt: skip
+    proc.terminate()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--seconds", type=float, default=4.0)
-    ap.add_argument("--concurrency", type=int, default=8)
-    ap.add_argument("--samples", type=int, default=400)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--connections", type=int, default=16)
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as cache:
         proc, base, cold = start_server(cache)
-        while not list(Path(cache).glob("model-*.json")):
+        while not list(Path(cache).glob("model-*/meta.json")):
             time.sleep(0.1)  # the cache is written in the background
         stop(proc)
         proc, base, warm = start_server(cache)
-        print(f"start-up to /ready: {cold:.2f} s from scratch, {warm:.2f} s from cache")
-        head = f"{'request':34} {'req/s':>8} {'vs health':>9} {'p50 ms':>7} {'p99 ms':>7}"
-        print(f"{head}  (concurrency {args.concurrency})")
-        health_rate = None
-        for name, (method, path, body) in scenarios().items():
-            rate, errors = asyncio.run(throughput(base, method, path, body, args.seconds, args.concurrency))
-            p50, p99 = latency(base, method, path, body, args.samples if "regions" not in name else 50)
-            health_rate = health_rate or rate
-            print(
-                f"{name:34} {rate:8.0f} {rate / health_rate:9.2f} {p50:7.2f} {p99:7.2f}"
-                + (f"  {errors} errors" if errors else "")
-            )
-        stop(proc)
+        print(f"start-up to /ready (one uvicorn worker): {cold:.2f} s from scratch, {warm:.2f} s from cache")
+        try:
+            table(base, register(base), args.seconds, args.connections)
+        finally:
+            stop(proc)
+        for kind in ("gunicorn", "uvicorn"):
+            workers(cache, args.workers, min(args.seconds, 3), kind)
 
 
 if __name__ == "__main__":
