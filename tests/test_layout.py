@@ -60,7 +60,7 @@ def test_layers_point_down_and_no_cycle() -> None:
         for target in inner:
             while target not in modules and "." in target:
                 target = target.rsplit(".", 1)[0]
-            if target == mod or target == "region_engine" and mod == "region_engine":
+            if target == mod or (target == "region_engine" and mod == "region_engine"):
                 continue
             graph.add_edge(mod, target)
             if mod.count(".") and target.count("."):

@@ -124,24 +124,27 @@ class FiveBar:
         return IKResult(joints=joints, reach=reach, in_limits=in_limits)
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
-        """IK of every mode at once: the leg triangles do not depend on the branch signs."""
+        """IK of every mode at once: the leg triangles do not depend on the branch signs.
+
+        Both legs in one set of array operations (a small query is bound by the number of
+        numpy calls); elementwise the same arithmetic as `_leg_geometry` and `inverse_kinematics`."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)
-        signs = np.asarray(self.modes, dtype=float)  # (modes, legs)
-        joints = np.empty((len(signs), len(p), 2))
-        in_limits = np.empty((len(signs), len(p), 2), dtype=bool)
-        reach = np.empty((len(p), 2), dtype=bool)
-        psi = np.empty((len(signs), len(p), 2))
-        for j in range(2):
-            r, phi, cg, ce = self._leg_geometry(p, j)
-            reach[:, j] = (r > 0) & (np.abs(cg) < 1)
-            gamma = np.arccos(np.clip(cg, -1.0, 1.0))
-            eps = np.arccos(np.clip(ce, -1.0, 1.0))
-            lim_lo, lim_hi = self.joint_limits[j]
-            s = signs[:, j, None]
-            theta = lim_lo + np.mod(phi - s * gamma + LIMIT_TOL - lim_lo, 2 * np.pi) - LIMIT_TOL
-            joints[..., j] = np.where(reach[:, j], theta, np.nan)
-            in_limits[..., j] = reach[:, j] & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
-            psi[..., j] = phi + s * eps
+        signs = np.asarray(self.modes, dtype=float)[:, None, :]  # (modes, 1, legs)
+        a, b = self.proximal, self.distal
+        d = p[:, None, :] - self.bases[None]  # (k, legs, 2)
+        r = np.hypot(d[..., 0], d[..., 1])
+        phi = np.arctan2(d[..., 1], d[..., 0])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # r -> 0: unreachable
+            cg = (a * a + r * r - b * b) / (2 * a * r)
+            ce = (b * b + r * r - a * a) / (2 * b * r)
+        reach = (r > 0) & (np.abs(cg) < 1)  # (k, legs)
+        gamma = np.arccos(np.clip(cg, -1.0, 1.0))
+        eps = np.arccos(np.clip(ce, -1.0, 1.0))
+        lim_lo, lim_hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        theta = lim_lo + np.mod(phi - signs * gamma + LIMIT_TOL - lim_lo, 2 * np.pi) - LIMIT_TOL  # (modes, k, legs)
+        joints = np.where(reach, theta, np.nan)
+        in_limits = reach & (theta >= lim_lo - LIMIT_TOL) & (theta <= lim_hi + LIMIT_TOL)
+        psi = phi + signs * eps
         det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[..., 1] - psi[..., 0])
         det = np.where(reach.all(axis=1), det, np.nan)
         iks = [IKResult(joints=joints[m], reach=reach, in_limits=in_limits[m]) for m in range(len(signs))]

@@ -9,6 +9,7 @@ vectorised min-plus product over the working modes.
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ from .curves import as_points
 from .locate import Location, locate, match_start
 
 MAX_POINTS = 10_000
+SMALL_DP = 4096  # layers x points x modes^2 up to which the plain-Python DP is faster
 
 
 def check_points(points: Any, dim: int, field: str = "points", max_points: int = MAX_POINTS) -> np.ndarray:
@@ -35,6 +37,8 @@ def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarra
     sequence, each step a min-plus product over the working modes, for all R_j at once.
     """
     n_r, p, w = asp.shape
+    if n_r * p * w * w <= SMALL_DP:
+        return _layered_shortest_path_small(dist, asp)
     valid = asp >= 0
     safe = np.maximum(asp, 0)
     d = np.where(valid[:, 0], 0.0, np.inf)  # (R, W)
@@ -54,6 +58,36 @@ def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarra
     for i in range(p - 2, -1, -1):
         choice[:, i] = back[np.arange(n_r), i, choice[:, i + 1]]
     return cost, choice
+
+
+def _layered_shortest_path_small(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The same dynamic programming in plain Python, for the small tasks where numpy's per-call
+    overhead dominates: the same float sums, ties broken the same way (first index wins)."""
+    inf = float("inf")
+    dl, layers = dist.tolist(), asp.tolist()
+    n_r, p, _ = asp.shape
+    costs, choices = np.empty(n_r), np.empty((n_r, p), dtype=np.int64)
+    for r, layer in enumerate(layers):
+        d = [0.0 if a >= 0 else inf for a in layer[0]]
+        backs = []
+        for prev, nxt in itertools.pairwise(layer):
+            new, back = [], []
+            for b in nxt:
+                best, arg = inf, 0
+                for j, a in enumerate(prev):
+                    total = d[j] + (dl[a][b] if a >= 0 and b >= 0 else inf)
+                    if total < best:
+                        best, arg = total, j
+                new.append(best)
+                back.append(arg)
+            d = new
+            backs.append(back)
+        end = min(range(len(d)), key=d.__getitem__)  # first minimum, like argmin
+        costs[r] = d[end]
+        choices[r, -1] = end
+        for i in range(p - 2, -1, -1):
+            choices[r, i] = end = backs[i][end]
+    return costs, choices
 
 
 def _witness(model: RegionModel, loc: Location, pts: np.ndarray, i: int, s: int) -> dict[str, Any]:
