@@ -90,16 +90,26 @@ def _layered_shortest_path_small(dist: np.ndarray, asp: np.ndarray) -> tuple[np.
     return costs, choices
 
 
-def _witness(model: RegionModel, loc: Location, pts: np.ndarray, i: int, s: int) -> dict[str, Any]:
-    a = int(loc.aspect[i, s])
-    return {
-        "point": pts[i].tolist(),
-        "joints": loc.joints[i, s].tolist(),
-        "working_mode": mode_name(model.modes[s]),
-        "det_a_sign": sign_name(int(loc.det_sign[i, s])),
-        "aspect": model.aspects[a].id,
-        "certified": bool(loc.certified[i, s]),
-    }
+def _witnesses(model: RegionModel, loc: Location, pts: np.ndarray, choice: np.ndarray) -> list[dict[str, Any]]:
+    """One witness per point, configuration `choice[i]` (arrays read as lists once: per-element
+    numpy indexing costs more than the answer for small tasks)."""
+    rows = np.arange(len(pts))
+    cols = np.asarray(choice, dtype=np.int64)
+    points, joints = pts.tolist(), loc.joints[rows, cols].tolist()
+    aspects, signs = loc.aspect[rows, cols].tolist(), loc.det_sign[rows, cols].tolist()
+    certified = loc.certified[rows, cols].tolist()
+    modes = [mode_name(m) for m in model.modes]
+    return [
+        {
+            "point": points[i],
+            "joints": joints[i],
+            "working_mode": modes[s],
+            "det_a_sign": sign_name(signs[i]),
+            "aspect": model.aspects[aspects[i]].id,
+            "certified": certified[i],
+        }
+        for i, s in enumerate(cols.tolist())
+    ]
 
 
 def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
@@ -140,11 +150,11 @@ def point_to_point(model: RegionModel, points: Any, start: Any = None, max_point
     costs, choices = _layered_shortest_path(model.distance, layers)
     k = int(np.argmin(costs))  # fewest changes; ties: the first R_j
     cost, r, choice = float(costs[k]), holding[k], choices[k]
-    witnesses = [_witness(model, loc, pts, i, int(s)) for i, s in enumerate(choice)]
+    witnesses = _witnesses(model, loc, pts, choice)
     changes = []
-    chosen = asp[np.arange(len(pts)), choice]
+    chosen = asp[np.arange(len(pts)), choice].tolist()
     for i in range(len(pts) - 1):
-        a, b = int(chosen[i]), int(chosen[i + 1])
+        a, b = chosen[i], chosen[i + 1]
         steps = branch_changes(model, a, b) if a != b else []
         changes.append({"from_index": i, "to_index": i + 1, "count": len(steps), "changes": steps})
     return {
@@ -159,9 +169,10 @@ def point_to_point(model: RegionModel, points: Any, start: Any = None, max_point
 
 def _diagnostics(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndarray) -> dict[str, Any]:
     unresolved = np.flatnonzero((loc.valid & (loc.aspect < 0)).any(axis=1))
+    names = [r.id for r in model.regions]
     return {
         "outside_workspace": np.flatnonzero(~loc.valid.any(axis=1)).tolist(),
-        "regions_per_point": [sorted({model.regions[r].id for r in row if r >= 0}) for row in reg],
+        "regions_per_point": [sorted({names[r] for r in row if r >= 0}) for row in reg.tolist()],
         "unresolved_configurations": unresolved.tolist(),
         "longest_feasible_prefix": None,
         "reason": None,
