@@ -277,6 +277,7 @@ def load_or_build(
                 return model, "cache", warnings
         except CacheError:
             pass
+        _remove_leftovers(cache_dir, mech, depth)
         model = build_model(mech, depth, progress=progress)
     except BaseException:
         lock.__exit__(None, None, None)
@@ -293,6 +294,14 @@ def load_or_build(
     else:
         save_and_unlock()
     return model, "built", warnings
+
+
+def _remove_leftovers(cache_dir: str | Path, mech: Mechanism, depth: int) -> None:
+    """Temporary directories of this model left by a killed build (we hold its lock: no one
+    else is writing them)."""
+    final = model_dir(cache_dir, mech, depth)
+    for tmp in final.parent.glob(f".{final.name}.*.tmp"):
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _save_quietly(model: RegionModel, cache_dir: str | Path, warnings: list[str]) -> None:

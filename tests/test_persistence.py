@@ -62,6 +62,15 @@ def test_corrupt_cache_is_detected_and_rebuilt(split_model, tmp_path, damage):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary left
 
 
+def test_a_killed_builds_leftovers_are_removed_by_the_next_build(split_model, tmp_path):
+    folder = model_dir(tmp_path, split_model.mechanism, split_model.depth)
+    leftover = tmp_path / f".{folder.name}.abc123.tmp"
+    leftover.mkdir()
+    (leftover / "s0_level.npy").write_bytes(b"half")
+    load_or_build(split_model.mechanism, split_model.depth, tmp_path)
+    assert not leftover.exists() and load(tmp_path, split_model.mechanism, split_model.depth) is not None
+
+
 def test_unwritable_cache_degrades_to_memory(split_model, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
