@@ -1,11 +1,11 @@
 """Load figures for the service, measured with wrk (a C load generator, not the bottleneck):
 
-    python benchmarks/load.py [--seconds 5] [--connections 16] [--workers 2]
+    python benchmarks/load.py [--seconds 3] [--connections 16] [--workers 2] [--rounds 3]
 
 1. Start-up of one uvicorn worker: empty cache, then from cache.
 2. Per request kind beside GET /health on the same server in the same run: requests/s at
-   16 connections (`wrk -t1 -c16`, Lua scripts for POST bodies), the ratio to /health, and
-   p50/p99 latency at 4 connections (`wrk --latency -c4`).
+   16 connections (`wrk -t1 -c16`, Lua scripts for POST bodies), the ratio to a /health run
+   just before (median of the rounds), and p50/p99 latency at 4 connections (`wrk --latency -c4`).
 3. Several workers sharing one model (gunicorn with uvicorn workers, `app/prefork.py`, and
    plain `uvicorn --workers` for comparison): each worker's start time and its memory from
    /proc/<pid>/smaps_rollup (RSS, PSS, USS = private pages: what an extra worker adds).
@@ -108,17 +108,28 @@ def register(base: str) -> str:
     return mid
 
 
-def table(base: str, second: str, seconds: float, connections: int) -> None:
-    print(f"\nwrk -t1 -c{connections} -d{seconds:g}s (rate), wrk -t1 -c4 --latency (p50, p99); one uvicorn worker")
-    print(f"{'request':34} {'req/s':>8} {'vs health':>9} {'p50 ms':>7} {'p99 ms':>7}")
-    health = None
+def table(base: str, second: str, seconds: float, connections: int, rounds: int) -> None:
+    """Each row alternates with GET /health, `rounds` times: the ratio of each pair, then the
+    median (on a shared machine the load of other processes changes between runs)."""
+    print(f"\nwrk -t1 -c{connections} -d{max(1, round(seconds))}s (rate; {rounds} rounds, each beside a /health run, "
+          "median), wrk -t1 -c4 --latency (p50, p99); one uvicorn worker")  # fmt: skip
+    print(f"{'request':34} {'req/s':>8} {'vs health':>9} {'p50 ms':>7} {'p99 ms':>7}  ratios")
+    health = lua("GET", None, {})
     for name, (method, path, body, headers) in scenarios(base, second).items():
         script = lua(method, body, headers)
-        rate = wrk(base + path, script, connections, seconds)
-        lat = wrk(base + path, script, 4, min(seconds, 3))
-        health = health or rate["rate"]
-        bad = rate["errors"] + lat["errors"]
-        print(f"{name:34} {rate['rate']:8.0f} {rate['rate'] / health:9.2f} {lat['p50']:7.2f} {lat['p99']:7.2f}"
+        rates, ratios, bad = [], [], 0
+        for _ in range(rounds if path != "/health" else 0):
+            h = wrk(base + "/health", health, connections, seconds)
+            r = wrk(base + path, script, connections, seconds)
+            rates.append(r["rate"])
+            ratios.append(r["rate"] / h["rate"])
+            bad += r["errors"]
+        if not rates:  # the /health row itself
+            rates, ratios = [wrk(base + path, script, connections, seconds)["rate"]], [1.0]
+        lat = wrk(base + path, script, 4, seconds)
+        bad += lat["errors"]
+        shown = " ".join(f"{x:.2f}" for x in ratios)
+        print(f"{name:34} {np.median(rates):8.0f} {np.median(ratios):9.2f} {lat['p50']:7.2f} {lat['p99']:7.2f}  {shown}"
               + (f"  {bad} non-2xx" if bad else ""))  # fmt: skip
 
 
@@ -168,12 +179,16 @@ def workers(cache: str, n: int, seconds: float, kind: str) -> None:
     kids = [k for k in kids if "resource_tracker" not in Path(f"/proc/{k}/cmdline").read_text()]
     base = f"http://127.0.0.1:{port}"
     ten = scenarios(base, "0" * 16)["point-to-point, 10 points"][2]
-    rate = wrk(base + "/feasible/point-to-point", lua("POST", ten, {}), 16, seconds)  # touch every worker
-    health = wrk(base + "/health", lua("GET", None, {}), 16, seconds)
+    pairs = []
+    for _ in range(3):  # alternating, median ratio (this also touches every worker before measuring memory)
+        h = wrk(base + "/health", lua("GET", None, {}), 16, seconds)
+        pairs.append((wrk(base + "/feasible/point-to-point", lua("POST", ten, {}), 16, seconds)["rate"], h["rate"]))
+    rate, health = {"rate": float(np.median([a for a, _ in pairs]))}, {"rate": float(np.median([b for _, b in pairs]))}
+    ratio = float(np.median([a / b for a, b in pairs]))
     mem = {k: _memory(k) for k in kids}
     master = _memory(proc.pid)
     print(f"\n{kind}, {n} workers (cache warm): point-to-point {rate['rate']:.0f} req/s, /health {health['rate']:.0f}"
-          f" req/s (ratio {rate['rate'] / health['rate']:.2f})")  # fmt: skip
+          f" req/s (median ratio {ratio:.2f})")  # fmt: skip
     print(f"  master: RSS {master['rss'] / 1024:.1f} MB, USS {master['uss'] / 1024:.1f} MB")
     first = None
     for i, k in enumerate(sorted(mem)):
@@ -194,9 +209,10 @@ def workers(cache: str, n: int, seconds: float, kind: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--connections", type=int, default=16)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as cache:
         proc, base, cold = start_server(cache)
@@ -206,7 +222,7 @@ def main() -> None:
         proc, base, warm = start_server(cache)
         print(f"start-up to /ready (one uvicorn worker): {cold:.2f} s from scratch, {warm:.2f} s from cache")
         try:
-            table(base, register(base), args.seconds, args.connections)
+            table(base, register(base), args.seconds, args.connections, args.rounds)
         finally:
             stop(proc)
         for kind in ("gunicorn", "uvicorn"):
