@@ -85,7 +85,7 @@ def engine(quick: bool) -> None:
             t = time.perf_counter()
             load(tmp, mech, DEFAULT_DEPTH)
             times.append(time.perf_counter() - t)
-        size = sum(p.stat().st_size for p in Path(tmp).iterdir())
+        size = sum(p.stat().st_size for p in Path(tmp).rglob("*") if p.is_file())
         print(f"load saved model: median {np.median(times) * 1000:.1f} ms ({size / 1e6:.1f} MB on disk)")
 
 
