@@ -294,6 +294,8 @@ class Registry:
             parent.close()
             self._procs.pop(entry.id, None)
         kind, value = outcome
+        if entry.cancelled:  # deleted while building: what the build may have published goes too
+            self._remove_model(entry)
         if kind == "done":
             entry.status, entry.progress, entry.figures = "ready", 1.0, value
         elif kind == "failed":
@@ -319,15 +321,18 @@ class Registry:
             metrics.MODELS.set(len(self._models))
         for path in (self.store / f"{mid}.json", self.store / f"{mid}.failed.json"):
             path.unlink(missing_ok=True)
+        self._remove_model(entry)
+        return True
+
+    def _remove_model(self, entry: Entry) -> None:
         folder = model_dir(self.cache, entry.mech, entry.resolution)
         if folder.exists():
-            aside = folder.with_name(f".{folder.name}.{os.getpid()}.deleted")
+            aside = folder.with_name(f".{folder.name}.{os.getpid()}.{threading.get_ident()}.deleted")
             try:
                 os.rename(folder, aside)
                 shutil.rmtree(aside, ignore_errors=True)
             except OSError:
                 pass
-        return True
 
     # ----------------------------------------------------------------- models
     def service(self, mid: str) -> Service:
