@@ -27,6 +27,7 @@ from region_engine import DesignError, Mechanism, design_from_dict, load
 from region_engine.persistence import CacheError, is_building, model_dir
 
 from . import metrics
+from .build_process import build_child
 from .problems import ProblemError
 from .service import Service
 from .settings import Settings
@@ -84,44 +85,6 @@ def _atomic_json(path: Path, data: Any) -> None:
     with os.fdopen(fd, "w") as f:
         json.dump(data, f)
     os.replace(tmp, path)
-
-
-def _build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int, conn: Any) -> None:
-    """In a spawned process: build (or load) and save the model, reporting progress on `conn`."""
-    try:  # queries first: a build uses only the CPU that requests leave idle
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):
-        os.nice(19)
-    from region_engine import design_from_dict, load_or_build
-
-    class TooManyCells(Exception):
-        pass
-
-    def progress(fraction: float, cells: int) -> None:
-        if cells > max_cells:
-            raise TooManyCells(f"more than {max_cells} cells evaluated (FEASIBILITY_MAX_CELLS)")
-        conn.send(("progress", 0.9 * fraction))
-
-    try:
-        t0 = time.perf_counter()
-        model, source, warnings = load_or_build(design_from_dict(design), resolution, cache, progress=progress)
-        stats = model.stats
-        figures = {
-            "source": source,
-            "seconds": round(time.perf_counter() - t0, 3),
-            "cells_evaluated": int(stats.get("cells_evaluated", sum(t.evaluations for t in model.trees))),
-            "leaves": int(sum(len(t.label) for t in model.trees)),
-            "aspects": len(model.aspects),
-            "regions": len(model.regions),
-        }
-        if warnings:
-            conn.send(("failed", "; ".join(warnings)))
-            return
-        conn.send(("done", figures))
-    except TooManyCells as exc:
-        conn.send(("failed", str(exc)))
-    except Exception as exc:  # a bug or a design the engine cannot build: report it, never hang
-        conn.send(("failed", f"build error: {type(exc).__name__}: {exc}"))
 
 
 class Registry:
@@ -256,10 +219,14 @@ class Registry:
         if entry.cancelled or self._closed:
             return
         entry.status, entry.progress = "building", 0.0
+        try:  # this thread only waits on the child; the child inherits its policy from the start (imports too)
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except (AttributeError, OSError):
+            pass
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe(duplex=False)
         proc = ctx.Process(
-            target=_build_child,
+            target=build_child,
             args=(entry.mech.describe(), entry.resolution, str(self.cache), self.settings.max_cells, child),
             daemon=True,
         )

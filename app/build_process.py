@@ -1,0 +1,45 @@
+"""What a build's child process runs. Kept free of heavy imports at module level: the spawned
+child imports this module to find its target, and it must lower its CPU priority before it
+imports numpy and the engine (that import alone is a second of CPU the requests need more)."""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+
+def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int, conn: Any) -> None:
+    """Build (or load) and save the model, reporting ("progress", f), then ("done", figures) or
+    ("failed", reason) on `conn`."""
+    try:  # queries first: a build uses only the CPU that requests leave idle
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(19)
+    from region_engine import design_from_dict, load_or_build
+
+    class TooManyCells(Exception):
+        pass
+
+    def progress(fraction: float, cells: int) -> None:
+        if cells > max_cells:
+            raise TooManyCells(f"more than {max_cells} cells evaluated (FEASIBILITY_MAX_CELLS)")
+        conn.send(("progress", 0.9 * fraction))
+
+    try:
+        t0 = time.perf_counter()
+        model, source, warnings = load_or_build(design_from_dict(design), resolution, cache, progress=progress)
+        stats = model.stats
+        figures = {
+            "source": source,
+            "seconds": round(time.perf_counter() - t0, 3),
+            "cells_evaluated": int(stats.get("cells_evaluated", sum(t.evaluations for t in model.trees))),
+            "leaves": int(sum(len(t.label) for t in model.trees)),
+            "aspects": len(model.aspects),
+            "regions": len(model.regions),
+        }
+        conn.send(("failed", "; ".join(warnings)) if warnings else ("done", figures))
+    except TooManyCells as exc:
+        conn.send(("failed", str(exc)))
+    except Exception as exc:  # a bug or a design the engine cannot build: report it, never hang
+        conn.send(("failed", f"build error: {type(exc).__name__}: {exc}"))
