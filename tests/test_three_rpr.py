@@ -202,5 +202,7 @@ def test_poses_need_three_coordinates(model):
 
 def test_build_reports_progress(mech):
     seen: list[float] = []
-    build_model(mech, 4, progress=seen.append)
+    cells: list[int] = []
+    model = build_model(mech, 4, progress=lambda f, c: (seen.append(f), cells.append(c)))
     assert seen == sorted(seen) and seen[-1] == 1.0 and 0 < seen[0] < 1
+    assert cells == sorted(cells) and cells[-1] == model.stats["cells_evaluated"]

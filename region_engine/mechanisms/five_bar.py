@@ -165,23 +165,29 @@ class FiveBar:
         return IKResult(joints=joints, reach=reach, in_limits=in_limits, violated=self._violated(points, joints))
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
-        """IK of every mode at once: the leg triangles do not depend on the branch signs."""
+        """IK of every mode at once: the leg triangles do not depend on the branch signs.
+
+        Both legs in one set of array operations (a small query is bound by the number of
+        numpy calls); elementwise the same arithmetic as `_leg_geometry` and `inverse_kinematics`."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)
-        signs = np.asarray(self.modes, dtype=float)  # (modes, legs)
-        joints = np.empty((len(signs), len(p), 2))
-        in_limits = np.empty((len(signs), len(p), 2), dtype=bool)
-        reach = np.empty((len(p), 2), dtype=bool)
-        psi = np.empty((len(signs), len(p), 2))
-        for j in range(2):
-            r, phi, cg, ce = self._leg_geometry(p, j)
-            reach[:, j] = (r > 0) & (np.abs(cg) < 1)
-            gamma = np.arccos(np.clip(cg, -1.0, 1.0))
-            eps = np.arccos(np.clip(ce, -1.0, 1.0))
-            s = signs[:, j, None]
-            theta, within = joint_in_limits(phi - s * gamma, *self.joint_limits[j], LIMIT_TOL)
-            joints[..., j] = np.where(reach[:, j], theta, np.nan)
-            in_limits[..., j] = reach[:, j] & within
-            psi[..., j] = phi + s * eps
+        signs = np.asarray(self.modes, dtype=float)[:, None, :]  # (modes, 1, legs)
+        a, b = self.proximal, self.distal
+        d = p[:, None, :] - self.bases[None]  # (k, legs, 2)
+        r = np.hypot(d[..., 0], d[..., 1])
+        phi = np.arctan2(d[..., 1], d[..., 0])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # r -> 0: unreachable
+            cg = (a * a + r * r - b * b) / (2 * a * r)
+            ce = (b * b + r * r - a * a) / (2 * b * r)
+        reach = (r > 0) & (np.abs(cg) < 1)  # (k, legs)
+        gamma = np.arccos(np.clip(cg, -1.0, 1.0))
+        eps = np.arccos(np.clip(ce, -1.0, 1.0))
+        raw = phi - signs * gamma  # (modes, k, legs)
+        theta, within = np.empty_like(raw), np.empty(raw.shape, dtype=bool)
+        for j in range(2):  # the limit logic of `inverse_kinematics` (full turns: no wall)
+            theta[..., j], within[..., j] = joint_in_limits(raw[..., j], *self.joint_limits[j], LIMIT_TOL)
+        joints = np.where(reach, theta, np.nan)
+        in_limits = reach & within
+        psi = phi + signs * eps
         det = 4 * self.distal[0] * self.distal[1] * np.sin(psi[..., 1] - psi[..., 0])
         det = np.where(reach.all(axis=1), det, np.nan)
         iks = [

@@ -192,11 +192,12 @@ def build_tree(
     box_hi: np.ndarray,
     depth: int,
     periodic: tuple[bool, ...] = (),
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[float, int], None] | None = None,
 ) -> CellTree:
     """Classify level by level; split BOUNDARY cells until `depth`.
 
-    `progress(level, depth)` is called after each level (for progress reporting)."""
+    `progress(fraction, cells evaluated)` is called after each level; the fraction weights
+    level l by 2^((n-1) l), the growth of a boundary's cell count (it may raise to stop)."""
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     n = len(box_lo)
@@ -209,14 +210,14 @@ def build_tree(
         lo = box_lo + index * size
         lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
         evaluations += len(index)
+        if progress is not None:
+            progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), evaluations)
         split = (lab == BOUNDARY) if lev < depth else np.zeros(len(lab), dtype=bool)
         keep = ~split
         levels.append(np.full(keep.sum(), lev, dtype=np.int8))
         indices.append(index[keep])
         labels.append(lab[keep])
         index = (2 * index[split][:, None, :] + children[None]).reshape(-1, n)
-        if progress is not None:
-            progress(lev, depth)
         if len(index) == 0:
             break
     return CellTree(

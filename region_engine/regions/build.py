@@ -94,36 +94,35 @@ def assemble(
     )
 
 
-def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float], None] | None = None) -> list[CellTree]:
-    """One tree per working mode; `progress(fraction)` after each level of each sheet (levels
-    weighted 8 times the previous one's, roughly their share of the work)."""
+def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], None] | None = None) -> list[CellTree]:
+    """One tree per working mode; `progress(fraction, cells evaluated)` over all of them."""
     lo, hi = mech.workspace_box()
+    k = len(mech.modes)
+    done = [0]
 
     def classifier(mode: WorkingMode):
         return lambda a, b: label_cells(mech.enclose(a, b, mode))
 
     periodic = tuple(getattr(mech, "periodic", ()))
-    weights = np.power(2.0, mech.dim * np.arange(depth + 1))
-    done = np.cumsum(weights) / weights.sum()
-    n = len(mech.modes)
+
+    def sheet_progress(s: int) -> Callable[[float, int], None] | None:
+        if progress is None:
+            return None
+        return lambda f, cells: progress((s + f) / k, done[0] + cells)
+
     trees = []
     for s, mode in enumerate(mech.modes):
-
-        def step(level: int, _depth: int, s: int = s) -> None:
-            if progress is not None:
-                progress(float((s + done[level]) / n))
-
-        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, step))
-        if progress is not None:
-            progress((s + 1) / n)
+        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, sheet_progress(s)))
+        done[0] += trees[-1].evaluations
     return trees
 
 
 def build_model(
-    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[[float], None] | None = None
+    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[[float, int], None] | None = None
 ) -> RegionModel:
-    """Build the whole region model; stats record build time and cell counts. `progress` gets
-    the fraction of the trees built (0 to 1; aspects and transitions follow)."""
+    """Build the whole region model; stats record build time and cell counts.
+
+    `progress(fraction, cells evaluated)` follows the trees, the bulk of the work (may raise to stop)."""
     t0 = time.perf_counter()
     trees = build_sheets(mech, depth, progress)
     t1 = time.perf_counter()

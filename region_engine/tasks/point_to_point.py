@@ -9,6 +9,7 @@ vectorised min-plus product over the working modes.
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ from .curves import as_points
 from .locate import Location, locate, match_start
 
 MAX_POINTS = 10_000
+SMALL_DP = 4096  # layers x points x modes^2 up to which the plain-Python DP is faster
 
 
 def check_points(points: Any, dim: int, field: str = "points", max_points: int = MAX_POINTS) -> np.ndarray:
@@ -35,6 +37,8 @@ def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarra
     sequence, each step a min-plus product over the working modes, for all R_j at once.
     """
     n_r, p, w = asp.shape
+    if n_r * p * w * w <= SMALL_DP:
+        return _layered_shortest_path_small(dist, asp)
     valid = asp >= 0
     safe = np.maximum(asp, 0)
     d = np.where(valid[:, 0], 0.0, np.inf)  # (R, W)
@@ -56,16 +60,56 @@ def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarra
     return cost, choice
 
 
-def _witness(model: RegionModel, loc: Location, pts: np.ndarray, i: int, s: int) -> dict[str, Any]:
-    a = int(loc.aspect[i, s])
-    return {
-        "point": pts[i].tolist(),
-        "joints": loc.joints[i, s].tolist(),
-        "working_mode": mode_name(model.modes[s]),
-        "det_a_sign": sign_name(int(loc.det_sign[i, s])),
-        "aspect": model.aspects[a].id,
-        "certified": bool(loc.certified[i, s]),
-    }
+def _layered_shortest_path_small(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The same dynamic programming in plain Python, for the small tasks where numpy's per-call
+    overhead dominates: the same float sums, ties broken the same way (first index wins)."""
+    inf = float("inf")
+    dl, layers = dist.tolist(), asp.tolist()
+    n_r, p, _ = asp.shape
+    costs, choices = np.empty(n_r), np.empty((n_r, p), dtype=np.int64)
+    for r, layer in enumerate(layers):
+        d = [0.0 if a >= 0 else inf for a in layer[0]]
+        backs = []
+        for prev, nxt in itertools.pairwise(layer):
+            new, back = [], []
+            for b in nxt:
+                best, arg = inf, 0
+                for j, a in enumerate(prev):
+                    total = d[j] + (dl[a][b] if a >= 0 and b >= 0 else inf)
+                    if total < best:
+                        best, arg = total, j
+                new.append(best)
+                back.append(arg)
+            d = new
+            backs.append(back)
+        end = min(range(len(d)), key=d.__getitem__)  # first minimum, like argmin
+        costs[r] = d[end]
+        choices[r, -1] = end
+        for i in range(p - 2, -1, -1):
+            choices[r, i] = end = backs[i][end]
+    return costs, choices
+
+
+def _witnesses(model: RegionModel, loc: Location, pts: np.ndarray, choice: np.ndarray) -> list[dict[str, Any]]:
+    """One witness per point, configuration `choice[i]` (arrays read as lists once: per-element
+    numpy indexing costs more than the answer for small tasks)."""
+    rows = np.arange(len(pts))
+    cols = np.asarray(choice, dtype=np.int64)
+    points, joints = pts.tolist(), loc.joints[rows, cols].tolist()
+    aspects, signs = loc.aspect[rows, cols].tolist(), loc.det_sign[rows, cols].tolist()
+    certified = loc.certified[rows, cols].tolist()
+    modes = [mode_name(m) for m in model.modes]
+    return [
+        {
+            "point": points[i],
+            "joints": joints[i],
+            "working_mode": modes[s],
+            "det_a_sign": sign_name(signs[i]),
+            "aspect": model.aspects[aspects[i]].id,
+            "certified": certified[i],
+        }
+        for i, s in enumerate(cols.tolist())
+    ]
 
 
 def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
@@ -106,11 +150,11 @@ def point_to_point(model: RegionModel, points: Any, start: Any = None, max_point
     costs, choices = _layered_shortest_path(model.distance, layers)
     k = int(np.argmin(costs))  # fewest changes; ties: the first R_j
     cost, r, choice = float(costs[k]), holding[k], choices[k]
-    witnesses = [_witness(model, loc, pts, i, int(s)) for i, s in enumerate(choice)]
+    witnesses = _witnesses(model, loc, pts, choice)
     changes = []
-    chosen = asp[np.arange(len(pts)), choice]
+    chosen = asp[np.arange(len(pts)), choice].tolist()
     for i in range(len(pts) - 1):
-        a, b = int(chosen[i]), int(chosen[i + 1])
+        a, b = chosen[i], chosen[i + 1]
         steps = branch_changes(model, a, b) if a != b else []
         changes.append({"from_index": i, "to_index": i + 1, "count": len(steps), "changes": steps})
     return {
@@ -125,9 +169,10 @@ def point_to_point(model: RegionModel, points: Any, start: Any = None, max_point
 
 def _diagnostics(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndarray) -> dict[str, Any]:
     unresolved = np.flatnonzero((loc.valid & (loc.aspect < 0)).any(axis=1))
+    names = [r.id for r in model.regions]
     return {
         "outside_workspace": np.flatnonzero(~loc.valid.any(axis=1)).tolist(),
-        "regions_per_point": [sorted({model.regions[r].id for r in row if r >= 0}) for row in reg],
+        "regions_per_point": [sorted({names[r] for r in row if r >= 0}) for row in reg.tolist()],
         "unresolved_configurations": unresolved.tolist(),
         "longest_feasible_prefix": None,
         "reason": None,
