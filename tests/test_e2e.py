@@ -51,7 +51,7 @@ def test_every_endpoint_over_http(server):
 def test_restart_loads_the_cached_model(server):
     _, _, _, cache = server
     deadline = time.monotonic() + 60
-    while not list(Path(cache).glob("model-*.json")) and time.monotonic() < deadline:
+    while not list(Path(cache).glob("model-*/meta.json")) and time.monotonic() < deadline:
         time.sleep(0.1)  # the first server saves in the background
     port = free_port()
     proc = start({"FEASIBILITY_CACHE_DIR": str(cache)}, port)

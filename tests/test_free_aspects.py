@@ -309,7 +309,7 @@ def test_cli_builds_a_design_file(tmp_path: Path):
         cwd=root,
         check=True,
     )
-    assert "aspects" in run.stdout and list((tmp_path / "cache").glob("model-*.npz"))
+    assert "aspects" in run.stdout and list((tmp_path / "cache").glob("model-*/meta.json"))
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({**PAPER_DESIGN, "obstacles": [{"type": "circle", "center": [0, 0], "radius": 1}]}))
     run = subprocess.run(

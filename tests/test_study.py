@@ -373,7 +373,7 @@ def test_cache_only_when_asked(tmp_path, client) -> None:
     cache = tmp_path / "cache"
     first = run_study(spec, client, cache_dir=str(cache))
     files = sorted(p.name for p in cache.iterdir())
-    assert len([f for f in files if f.endswith(".npz")]) == 2  # one model per design
+    assert len([p for p in cache.glob("model-*/meta.json")]) == 2  # one model per design
     again = run_study(spec, client, cache_dir=str(cache))  # now loaded from the cache
     _same_indices(spec, first, plain)
     _same_indices(spec, again, plain)
