@@ -164,9 +164,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         data, media = metrics.exposition()
         return Response(data, media_type=media)
 
-    @app.get("/manipulator", tags=["service"], responses=_errors(503))
-    def manipulator(request: Request) -> dict[str, Any]:
-        service = _service(request)
+    def describe(service: Service) -> dict[str, Any]:
         mech = service.model.mechanism
         lo, hi = service.model.box
         return {
@@ -185,6 +183,15 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
             "home": service.home,
             "limits": {"max_points": max_points},
         }
+
+    @app.get("/manipulator", tags=["service"], responses=_errors(503))
+    def manipulator(request: Request) -> dict[str, Any]:
+        return describe(_service(request))
+
+    @app.get("/manipulators/{manipulator_id}/manipulator", tags=["manipulators"], responses=_errors(404, 409, 422, 503))
+    def design_manipulator(request: Request, manipulator_id: str = mid) -> dict[str, Any]:
+        """As GET /manipulator, for a registered design (the viewer switches to it)."""
+        return describe(_design(request, manipulator_id))
 
     # ------------------------------------------------------------------ designs as resources
     @app.post(

@@ -4,7 +4,8 @@
 const SVG = "http://www.w3.org/2000/svg";
 const COLOURS = { workspace: "#a0aec0", "n+": "#2b6cb0", "n-": "#c53030", obstacle: "#1a202c" };
 const T_COLOURS = ["#3182ce", "#38a169", "#805ad5", "#d53f8c", "#dd6b20", "#319795", "#b7791f", "#5a67d8", "#e53e3e"];
-const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null };
+const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null, base: "" };
+const REBUILD_RESOLUTION = 9; // a modest tree depth: a registered obstacle design builds in seconds
 
 function el(tag, attrs, parent) {
   const e = document.createElementNS(SVG, tag);
@@ -132,9 +133,12 @@ function drawTask() {
   }
   state.task.forEach((p) => el("circle", { cx: p[0], cy: p[1], r: 0.15, class: "task-point" }, state.overlay));
   const info = document.getElementById("task-info");
-  document.getElementById("export").disabled = !(m === "obstacle" && state.task.length === 2);
+  const drawn = m === "obstacle" && state.task.length === 2;
+  document.getElementById("export").disabled = !drawn;
+  document.getElementById("rebuild").disabled = !drawn || state.building;
   if (m === "obstacle") {
-    info.textContent = state.task.length === 2 ? REBUILD : "Click the obstacle's centre, then a point on its circle.";
+    info.textContent = state.task.length === 2 ? "Rebuild with obstacle registers the design with the service. " +
+      "Without a server key: " + REBUILD : "Click the obstacle's centre, then a point on its circle.";
     return;
   }
   const need = m === "points" ? "at least 1 point" : m === "polyline" ? "at least 2 vertices" : "3 clicks: centre, start, end";
@@ -167,11 +171,91 @@ function exportDesign() {
   state.exported = text;
 }
 
+// --- rebuild through design registration: POST /manipulators, poll, switch to it ------------
+function buildStatus(text, ok) {
+  const b = document.getElementById("build-status");
+  b.textContent = text;
+  b.className = ok ? "ok" : "no";
+}
+
+async function problemText(r) {
+  try {
+    const p = await r.json();
+    return `not accepted (${r.status}): ${p.detail}`;
+  } catch (e) {
+    return `not accepted (${r.status})`;
+  }
+}
+
+const sleep = (ms) => new Promise((done) => setTimeout(done, ms));
+
+async function rebuild() {
+  state.building = true;
+  drawTask();
+  try {
+    const body = { ...designWithObstacle(), resolution: REBUILD_RESOLUTION };
+    buildStatus("registering the design...", true);
+    const r = await fetch("/manipulators", { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
+    if (!r.ok) {
+      const why = await problemText(r);
+      return buildStatus(r.status === 401 ? `${why}\nWithout the key: ${REBUILD}` : why, false);
+    }
+    let entry = await r.json();
+    const where = r.headers.get("Location") || `/manipulators/${entry.id}`;
+    while (entry.status === "queued" || entry.status === "building") {
+      const pct = entry.progress === null || entry.progress === undefined ? "" : ` ${Math.round(100 * entry.progress)}%`;
+      buildStatus(`design ${entry.id}: ${entry.status}${pct}`, true);
+      await sleep(400);
+      const g = await fetch(where);
+      if (!g.ok) return buildStatus(await problemText(g), false);
+      entry = await g.json();
+    }
+    if (entry.status !== "ready") return buildStatus(`design ${entry.id}: build failed: ${entry.reason}`, false);
+    buildStatus(`design ${entry.id}: ready`, true);
+    await listDesigns(entry.id);
+    await switchTo(entry.id);
+  } catch (e) {
+    buildStatus("rebuild failed: " + e, false);
+  } finally {
+    state.building = false;
+    drawTask();
+  }
+}
+
+/** The design select: the default design, then every ready registered one. */
+async function listDesigns(selected) {
+  const sel = document.getElementById("design-select");
+  const r = await fetch("/manipulators");
+  const list = r.ok ? (await r.json()).manipulators : [];
+  sel.innerHTML = "";
+  const add = (value, text) => {
+    const o = document.createElement("option");
+    o.value = value;
+    o.textContent = text;
+    sel.appendChild(o);
+  };
+  add("", "default design");
+  for (const e of list) {
+    if (e.default || e.status !== "ready") continue;
+    const n = (e.design.obstacles || []).length;
+    add(e.id, `${e.id} (${e.design.kind}, ${n} obstacle(s), depth ${e.resolution})`);
+  }
+  sel.value = selected || "";
+}
+
+async function switchTo(id) {
+  document.getElementById("design-select").value = id;
+  state.base = id ? `/manipulators/${id}` : "";
+  clearTask();
+  await load();
+}
+
 function request() {
   const m = mode();
-  if (m === "points") return ["/feasible/point-to-point", { points: state.task }];
-  if (m === "polyline") return ["/feasible/continuous", { curve: { type: "polyline", points: state.task }, samples: 41 }];
-  return ["/feasible/continuous", { curve: arcSpec(), samples: 41 }];
+  const b = state.base;
+  if (m === "points") return [b + "/feasible/point-to-point", { points: state.task }];
+  if (m === "polyline") return [b + "/feasible/continuous", { curve: { type: "polyline", points: state.task }, samples: 41 }];
+  return [b + "/feasible/continuous", { curve: arcSpec(), samples: 41 }];
 }
 
 // --- answers -----------------------------------------------------------------------------
@@ -281,22 +365,35 @@ function clearTask() {
   drawTask();
 }
 
-async function main() {
-  const [m, regions] = await Promise.all([fetch("/manipulator").then((r) => r.json()), fetch("/regions").then((r) => r.json())]);
+/** Fetch and draw the current design (state.base: "" for the default, else /manipulators/{id}). */
+async function load() {
+  const [mr, rr] = await Promise.all([fetch(state.base + "/manipulator"), fetch(state.base + "/regions")]);
+  if (!mr.ok) throw new Error(await problemText(mr));
+  if (!rr.ok) throw new Error(await problemText(rr));
+  const [m, regions] = [await mr.json(), await rr.json()];
   state.design = m.design;
+  state.svg = document.getElementById("canvas");
+  state.svg.innerHTML = "";
+  document.getElementById("layers").innerHTML = "";
   const [lo, hi] = m.workspace_box;
   const pad = 0.05 * Math.max(hi[0] - lo[0], hi[1] - lo[1]);
-  state.svg = document.getElementById("canvas");
   state.svg.setAttribute("viewBox", `${lo[0] - pad} ${-hi[1] - pad} ${hi[0] - lo[0] + 2 * pad} ${hi[1] - lo[1] + 2 * pad}`);
   state.layer = el("g", { transform: "scale(1,-1)" }, state.svg);
-  document.getElementById("design").textContent =
-    `${m.design.kind}: bases ${JSON.stringify(m.design.bases)}, proximal ${m.design.proximal}, distal ${m.design.distal}`;
+  const obstacles = (m.design.obstacles || []).length;
+  document.getElementById("design").textContent = (state.base ? `registered ${state.base.split("/").pop()}, ` : "default, ") +
+    `${obstacles} obstacle(s), ${m.design.kind}: bases ${JSON.stringify(m.design.bases)}, proximal ${m.design.proximal}, distal ${m.design.distal}`;
   drawRegions(regions.features);
   drawBases();
   state.home = el("g", { class: "home" }, state.layer); // the mechanism at rest, until an answer
   drawLinkage(linkage(m.home.point, m.home.joints), "", state.home);
   state.answers = el("g", {}, state.layer); // mechanism drawings, beneath the task
   state.overlay = el("g", {}, state.layer);
+  document.body.dataset.design = state.base ? state.base.split("/").pop() : "default";
+}
+
+async function main() {
+  await load();
+  await listDesigns("");
   state.svg.addEventListener("click", (evt) => {
     if (mode() === "arc" && state.task.length >= 3) state.task = [];
     if (mode() === "obstacle" && state.task.length >= 2) state.task = [];
@@ -308,6 +405,9 @@ async function main() {
   document.getElementById("play").addEventListener("click", play);
   document.getElementById("clear").addEventListener("click", clearTask);
   document.getElementById("export").addEventListener("click", exportDesign);
+  document.getElementById("rebuild").addEventListener("click", rebuild);
+  document.getElementById("design-select").addEventListener("change", (evt) =>
+    switchTo(evt.target.value).catch((e) => show("could not load the design: " + e, false)));
   window.viewer = { toScreen, state, designWithObstacle };
   document.body.dataset.ready = "true";
 }
