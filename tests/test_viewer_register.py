@@ -129,3 +129,26 @@ def test_a_refused_design_shows_the_problem_detail(browser, base):
     assert "python -m app build --design" in page.inner_text("#task-info")  # the CLI step stays
     page.close()
     assert [e for e in errors if "422" not in e] == []  # the browser logs the refused POST itself
+
+
+def test_with_a_server_key_the_page_shows_401_and_the_cli_step(browser, tmp_path_factory):
+    port = free_port()
+    env = {"FEASIBILITY_CACHE_DIR": str(tmp_path_factory.mktemp("keyed")), "FEASIBILITY_RESOLUTION": str(DEPTH),
+           "FEASIBILITY_API_KEY": "s3cret-key-123"}  # fmt: skip
+    proc = start(env, port)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_ready(proc, url)
+        page, errors = open_page(browser, url)
+        draw_obstacle(page, *OBSTACLE)
+        page.click("#rebuild")
+        page.wait_for_function("document.getElementById('build-status').className === 'no'")
+        status = page.inner_text("#build-status")
+        assert status.startswith("not accepted (401): ") and "Bearer" in status
+        assert "python -m app build --design" in status  # the way without the key
+        assert httpx.get(f"{url}/manipulators").json()["manipulators"][0]["default"]
+        assert len(httpx.get(f"{url}/manipulators").json()["manipulators"]) == 1  # nothing registered
+        page.close()
+        assert [e for e in errors if "401" not in e] == []
+    finally:
+        assert stop(proc)
