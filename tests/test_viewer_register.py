@@ -4,6 +4,8 @@ checks are the registered design's, equal to the engine's answers for that desig
 
 from __future__ import annotations
 
+import re
+
 import httpx
 import numpy as np
 import pytest
@@ -57,6 +59,11 @@ def agrees(text: str, answer: dict) -> bool:
     return text.startswith("not feasible: " + answer["diagnostics"]["reason"])
 
 
+WATCH_STATUS = """window.statuses = [];
+new MutationObserver(() => window.statuses.push(document.getElementById('build-status').textContent))
+  .observe(document.getElementById('build-status'), { childList: true, characterData: true, subtree: true });"""
+
+
 def draw_obstacle(page, center, radius) -> None:
     page.check("input[name=mode][value=obstacle]")
     click_at(page, *center)
@@ -69,11 +76,14 @@ def test_rebuild_with_a_drawn_obstacle(browser, base):
     assert page.locator("#rebuild").is_disabled()
     draw_obstacle(page, *OBSTACLE)
     assert not page.locator("#rebuild").is_disabled()
+    page.evaluate(WATCH_STATUS)
     page.click("#rebuild")
     page.wait_for_function("document.body.dataset.design !== 'default'", timeout=120_000)
     mid = page.evaluate("document.body.dataset.design")
     status = page.inner_text("#build-status")
     assert status == f"design {mid}: ready"
+    seen = page.evaluate("window.statuses")
+    assert any(re.fullmatch(rf"design {mid}: (queued|building)( \d+%)?", t) for t in seen), seen  # progress shown
 
     # the registered design is the drawn one (the page's circle, to a pixel), built at DEPTH
     entry = httpx.get(f"{base}/manipulators/{mid}").json()
