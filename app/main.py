@@ -28,6 +28,7 @@ from . import metrics, problems
 from .bodies import body_schema, declare_bodies, parse_body
 from .guard import BodyGuard
 from .metrics import MetricsMiddleware
+from .poses import check_curve, check_poses
 from .problems import ProblemError
 from .registry import Registry
 from .schemas import (
@@ -176,6 +177,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
                 for n, lim in zip(mech.joint_names, mech.joint_limits, strict=True)
             ],
             "working_modes": [mode_name(m) for m in service.model.modes],
+            "pose": {"dim": mech.dim, "axes": ["x", "y", "phi"][: mech.dim], "periodic": list(mech.periodic)},
             "workspace_box": [lo.tolist(), hi.tolist()],
             "resolution": {
                 "depth": service.model.depth,
@@ -243,6 +245,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     def p2p(service: Service, body: PointToPointRequest) -> Any:
         if len(body.points) > max_points:
             raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
+        check_poses(body.points, service.model.mechanism.dim, "points")
         start = body.start.joints if body.start else None
         return partial(point_to_point, service.model, body.points, start=start, max_points=max_points)
 
@@ -269,7 +272,8 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         return await run_p2p(_design(request, manipulator_id), request)
 
     def cont(service: Service, body: ContinuousRequest) -> dict[str, Any]:
-        spec = body.curve.model_dump()
+        spec = body.curve.model_dump(exclude_none=True)
+        check_curve(spec, service.model.mechanism.dim)
         for name in ("points", "control_points"):
             if name in spec and len(spec[name]) > max_points:
                 raise ProblemError(

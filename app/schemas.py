@@ -9,7 +9,10 @@ from pydantic import BaseModel, ConfigDict, Field
 MAX_COORDINATE = 1e6
 Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 Angle = Annotated[float, Field(allow_inf_nan=False, ge=-1000.0, le=1000.0)]
-Point = Annotated[list[Coordinate], Field(min_length=1, max_length=6, description="platform coordinates [x, y]")]
+Point = Annotated[
+    list[Coordinate],
+    Field(min_length=1, max_length=6, description="platform pose: [x, y] (five-bar) or [x, y, phi] (3-DOF design)"),
+]
 Expression = Annotated[str, Field(min_length=1, max_length=1000, description="expression in t: + - * / ^ ( ) sin ...")]
 
 
@@ -54,6 +57,7 @@ class ParametricCurve(Strict):
     type: Literal["parametric"]
     x: Expression
     y: Expression
+    phi: Expression | None = Field(None, description="platform angle phi(t) (rad): required for a 3-DOF design only")
 
 
 Curve = Annotated[SegmentCurve | PolylineCurve | ArcCurve | BezierCurve | ParametricCurve, Field(discriminator="type")]

@@ -151,7 +151,7 @@ def test_geojson_kinds_bounds_and_single_features(client):
 
 CASES = [
     ("post", "/feasible/point-to-point", {"points": []}, 422, "points"),
-    ("post", "/feasible/point-to-point", {"points": [[1, 2, 3]]}, 422, "points"),
+    ("post", "/feasible/point-to-point", {"points": [[1, 2, 3]]}, 422, "points.0"),
     ("post", "/feasible/point-to-point", {"points": [[1, "x"]]}, 422, "points.0.1"),
     ("post", "/feasible/point-to-point", {"points": "many"}, 422, "points"),
     ("post", "/feasible/point-to-point", {"pts": [[1, 2]]}, 422, "points"),
@@ -240,3 +240,17 @@ def test_committed_openapi_matches_the_app():
     for path in ("/feasible/point-to-point", "/feasible/continuous"):
         responses = committed["paths"][path]["post"]["responses"]
         assert {"200", "413", "422"} <= set(responses)
+
+
+@pytest.mark.parametrize(
+    "path, body, field",
+    [
+        ("/feasible/point-to-point", {"points": [[3.5, 8.0], [3.5, 8.0, 0.0]]}, "points.1"),
+        ("/feasible/continuous", {"curve": {"type": "parametric", "x": "t", "y": "t", "phi": "t"}}, "curve.phi"),
+        ("/feasible/continuous", {"curve": {"type": "bezier", "control_points": [[1, 2], [1, 2, 3]]}},
+         "curve.control_points.1"),
+    ],
+)  # fmt: skip
+def test_three_coordinate_poses_on_the_five_bar_are_422(client, path, body, field):
+    r = client.post(path, json=body)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM and r.json()["field"] == field
