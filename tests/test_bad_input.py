@@ -34,7 +34,7 @@ CATALOGUE = [
     ("NaN literal", "/feasible/point-to-point", b'{"points": [[NaN, 1]]}', JSON, 422, "points.0.0"),
     ("Infinity literal", "/feasible/point-to-point", b'{"points": [[1, -Infinity]]}', JSON, 422, "points.0.1"),
     ("string for a number", "/feasible/point-to-point", b'{"points": [["one", 2]]}', JSON, 422, "points.0.0"),
-    ("3-D points", "/feasible/point-to-point", b'{"points": [[1, 2, 3]]}', JSON, 422, "points"),
+    ("3-D points", "/feasible/point-to-point", b'{"points": [[1, 2, 3]]}', JSON, 422, "points.0"),
     ("10,001 points", "/feasible/point-to-point", json.dumps({"points": [[3.5, 8.0]] * 10_001}).encode(), JSON, 413,
      "points"),
     ("not UTF-8", "/feasible/point-to-point", b'{"points": "\xff\xfe"}', JSON, 422, "body"),
