@@ -14,6 +14,7 @@ from shapely.geometry import MultiPolygon, Polygon, mapping
 from shapely.geometry.polygon import orient
 
 from region_engine import RegionModel, mode_name
+from region_engine.regions.geometry3 import slice_geometry
 
 KINDS = ("workspace", "n-connected", "t-connected", "obstacle")
 
@@ -34,9 +35,25 @@ def _sign(s: int) -> str:
     return "+" if s > 0 else "-"
 
 
-def features(model: RegionModel, kind: str | None, bound: str) -> list[dict[str, Any]]:
-    geom = model.geometry
+def features(model: RegionModel, kind: str | None, bound: str, phi: float | None = None) -> list[dict[str, Any]]:
+    """The regions' features; for a 3-DOF design the slice at orientation `phi`, or (phi None)
+    the projection on (x, y), each with the region's own volumes (units^2 x rad)."""
+    three = model.mechanism.dim == 3
+    geom = model.geometry if phi is None else slice_geometry(model, phi)
+    vols = model.volumes if three else None
+    view = ({"view": "projection"} if phi is None else {"view": "slice", "phi": phi}) if three else {}
     out = []
+
+    def volumes(fid: str) -> dict[str, float]:
+        if vols is None:
+            return {}
+        if fid == "W":
+            v = vols["workspace"]
+        elif fid.startswith("N"):
+            v = vols["regions"][next(i for i, r in enumerate(model.regions) if r.id == fid)]
+        else:
+            v = vols["aspects"][model.aspect_index(fid)]
+        return {"volume": v["estimate"], "volume_inner": v["inner"], "volume_outer": v["outer"]}
 
     def add(fid: str, shape: Any, props: dict[str, Any]) -> None:
         areas = shape.areas
@@ -51,6 +68,8 @@ def features(model: RegionModel, kind: str | None, bound: str) -> list[dict[str,
                     "area_inner": areas["inner"],
                     "area_outer": areas["outer"],
                     "bound": bound,
+                    **view,
+                    **volumes(fid),
                 },
             }
         )

@@ -51,6 +51,8 @@ INLINE_POINTS = 64
 VERSION = "0.1.0"
 Kind = Literal["workspace", "n-connected", "t-connected", "obstacle"] | None
 Bound = Literal["inner", "estimate", "outer"]
+Phi = float | None
+View = Literal["xy"] | None
 
 
 def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
@@ -298,6 +300,14 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     # ------------------------------------------------------------------ regions, per design
     bound_q = Query("estimate", description="geometry returned: certified inner bound, outer bound, or best estimate")
     kind_q = Query(None, description="only this kind of region")
+    phi_q = Query(
+        None,
+        ge=-1000.0,
+        le=1000.0,
+        allow_inf_nan=False,
+        description="3-DOF design only: the slice at this platform angle (rad; modulo 2 pi when periodic)",
+    )
+    view_q = Query(None, description="3-DOF design only: xy = the union over orientations (the default view)")
     collection_doc = {
         "responses": {200: {"content": {GEOJSON: {}}, "description": "GeoJSON FeatureCollection (gzip if accepted; "
                             "ETag, 304 on If-None-Match)"}, 304: {"description": "not modified"},
@@ -319,13 +329,30 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     }  # fmt: skip
     DEFAULT_CACHE, ID_CACHE = "public, max-age=300", "public, max-age=86400"
 
-    def collection(request: Request, service: Service, kind: Kind, bound: Bound, cache: str) -> Response:
-        body = service.geojson(kind, bound)
+    def orientation(service: Service, phi: float | None, projection: str | None) -> float | None:
+        """The slice asked for: phi for a 3-DOF design's slice, None for the projection."""
+        if service.model.mechanism.dim != 3:
+            if phi is not None:
+                raise ProblemError(422, "only for a 3-DOF design (poses x, y, phi)", "phi")
+            if projection is not None:
+                raise ProblemError(422, "only for a 3-DOF design (poses x, y, phi)", "projection")
+        if phi is not None and projection is not None:
+            raise ProblemError(422, "give phi (a slice) or projection=xy, not both", "projection")
+        return phi
+
+    def collection(
+        request: Request, service: Service, kind: Kind, bound: Bound, cache: str, phi: float | None = None,
+        projection: str | None = None,
+    ) -> Response:  # fmt: skip
+        body = service.geojson(kind, bound, phi=orientation(service, phi, projection))
         assert body is not None
         return _geojson(request, body, cache)
 
-    def feature(request: Request, service: Service, region_id: str, bound: Bound, cache: str) -> Response:
-        body = service.geojson(None, bound, feature_id=region_id)
+    def feature(
+        request: Request, service: Service, region_id: str, bound: Bound, cache: str, phi: float | None = None,
+        projection: str | None = None,
+    ) -> Response:  # fmt: skip
+        body = service.geojson(None, bound, feature_id=region_id, phi=orientation(service, phi, projection))
         if body is None:
             raise ProblemError(404, f"no region {region_id!r} (ids: W, N1.., T1..)", "region_id", "unknown-region")
         return _geojson(request, body, cache)
@@ -339,22 +366,30 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         return Response(data, media_type="image/png", headers=headers)
 
     @app.get("/regions", **collection_doc)
-    def regions(request: Request, kind: Kind = kind_q, bound: Bound = bound_q) -> Response:
-        return collection(request, _service(request), kind, bound, DEFAULT_CACHE)
+    def regions(
+        request: Request, kind: Kind = kind_q, bound: Bound = bound_q, phi: Phi = phi_q, projection: View = view_q
+    ) -> Response:
+        return collection(request, _service(request), kind, bound, DEFAULT_CACHE, phi, projection)
 
     @app.get("/manipulators/{manipulator_id}/regions", **collection_doc)
     def design_regions(
-        request: Request, manipulator_id: str = mid, kind: Kind = kind_q, bound: Bound = bound_q
-    ) -> Response:
-        return collection(request, _design(request, manipulator_id), kind, bound, ID_CACHE)
+        request: Request, manipulator_id: str = mid, kind: Kind = kind_q, bound: Bound = bound_q, phi: Phi = phi_q,
+        projection: View = view_q,
+    ) -> Response:  # fmt: skip
+        return collection(request, _design(request, manipulator_id), kind, bound, ID_CACHE, phi, projection)
 
     @app.get("/regions/{region_id}", **feature_doc)
-    def region(request: Request, region_id: str, bound: Bound = bound_q) -> Response:
-        return feature(request, _service(request), region_id, bound, DEFAULT_CACHE)
+    def region(
+        request: Request, region_id: str, bound: Bound = bound_q, phi: Phi = phi_q, projection: View = view_q
+    ) -> Response:
+        return feature(request, _service(request), region_id, bound, DEFAULT_CACHE, phi, projection)
 
     @app.get("/manipulators/{manipulator_id}/regions/{region_id}", **feature_doc)
-    def design_region(request: Request, region_id: str, manipulator_id: str = mid, bound: Bound = bound_q) -> Response:
-        return feature(request, _design(request, manipulator_id), region_id, bound, ID_CACHE)
+    def design_region(
+        request: Request, region_id: str, manipulator_id: str = mid, bound: Bound = bound_q, phi: Phi = phi_q,
+        projection: View = view_q,
+    ) -> Response:  # fmt: skip
+        return feature(request, _design(request, manipulator_id), region_id, bound, ID_CACHE, phi, projection)
 
     @app.get("/regions.png", **png_doc)
     def regions_png(request: Request) -> Response:

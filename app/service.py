@@ -14,11 +14,15 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from region_engine import RegionModel, load_design, load_or_build, paper_design
 from region_engine.persistence import model_dir, model_key
 
 from .geojson import features
 from .settings import Settings
+
+SLICES = 32  # orientation slices kept per design (each a few GeoJSON bodies)
 
 
 @dataclass(frozen=True)
@@ -57,12 +61,23 @@ class Service:
         """The model's hash (its cache key): the entity tag of everything derived from it."""
         return model_key(self.model.mechanism, self.model.depth)
 
-    def geojson(self, kind: str | None, bound: str, feature_id: str | None = None) -> Body | None:
-        """Serialised FeatureCollection (or one Feature), computed once per key."""
-        key = ("one" if feature_id else "all", feature_id or kind, bound)
+    def geojson(
+        self, kind: str | None, bound: str, feature_id: str | None = None, phi: float | None = None
+    ) -> Body | None:
+        """Serialised FeatureCollection (or one Feature), computed once per key; `phi`: the
+        slice of a 3-DOF design at that orientation (the last SLICES slices are kept)."""
+        lo, hi = self.model.box
+        if phi is not None and not lo[2] <= phi < hi[2]:  # inside the box: as given (wrapping adds rounding)
+            phi = float(self.model.trees[0].wrap(np.array([[0.0, 0.0, phi]]))[0, 2])
+        suffix = "" if phi is None else f"@{phi!r}"
+        key = ("one" if feature_id else "all", (feature_id or kind or "") + suffix, bound)
         with self._lock:
             if key not in self._cache:
-                feats = features(self.model, kind if not feature_id else None, bound)
+                if phi is not None:
+                    slices = [k for k in self._cache if "@" in (k[1] or "")]
+                    for old in slices[: max(0, len(slices) - SLICES + 1)]:
+                        del self._cache[old]
+                feats = features(self.model, kind if not feature_id else None, bound, phi)
                 if feature_id:
                     match = [f for f in feats if f["id"] == feature_id]
                     body: Any = match[0] if match else None

@@ -254,3 +254,9 @@ def test_committed_openapi_matches_the_app():
 def test_three_coordinate_poses_on_the_five_bar_are_422(client, path, body, field):
     r = client.post(path, json=body)
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM and r.json()["field"] == field
+
+
+@pytest.mark.parametrize(("url", "field"), [("/regions?phi=0.5", "phi"), ("/regions/W?projection=xy", "projection")])
+def test_orientation_views_are_refused_for_the_five_bar(client, url, field):
+    r = client.get(url)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM and r.json()["field"] == field

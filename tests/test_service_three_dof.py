@@ -113,3 +113,81 @@ def test_manipulator_describes_the_design(client, model):
         "/feasible/point-to-point", json={"points": [home["point"]], "start": {"joints": home["joints"]}}
     )
     assert check.status_code == 200 and check.json()["witnesses"][0]["aspect"] == home["aspect"]
+
+
+def _features(client, url: str) -> dict[str, dict]:
+    r = client.get(url)
+    assert r.status_code == 200, r.text
+    return {f["id"]: f for f in r.json()["features"]}
+
+
+def test_slice_is_certified_against_the_reference(client, model):
+    """Poses sampled in a slice's inner polygon are valid with the aspect's det A sign (the
+    reference's own kinematics), and every aspect's slice lies in its projection."""
+    import numpy as np
+    import shapely
+    from shapely.geometry import shape
+
+    rng = np.random.default_rng(3)
+    phi = 0.3
+    cut = _features(client, f"/regions?phi={phi}&kind=t-connected&bound=inner")
+    proj = _features(client, "/regions?projection=xy&kind=t-connected&bound=outer")
+    assert set(cut) == set(proj) == {a.id for a in model.aspects}
+    checked = 0
+    for fid, f in cut.items():
+        assert f["properties"]["view"] == "slice" and f["properties"]["phi"] == phi
+        inner = shape(f["geometry"])
+        if inner.is_empty:
+            continue
+        assert shape(proj[fid]["geometry"]).buffer(1e-6).contains(inner)
+        lo_x, lo_y, hi_x, hi_y = inner.bounds
+        xy = rng.uniform([lo_x, lo_y], [hi_x, hi_y], (4000, 2))
+        xy = xy[shapely.contains_xy(inner, xy[:, 0], xy[:, 1])]
+        poses = np.column_stack([xy, np.full(len(xy), phi)])
+        sign = f["properties"]["det_a_sign"]
+        assert ref.exact_valid(ref.INNOCENTI_3RPR, poses, "", sign).all()
+        checked += len(poses)
+    assert checked > 1000
+
+
+def test_slices_integrate_to_the_inner_volume(client, model):
+    """Summing a region's inner slice area over one slice per finest phi layer gives its inner
+    volume: slices and volumes describe the same cells."""
+    import numpy as np
+    from shapely.geometry import shape
+
+    lo, hi = model.box
+    n = 2**DEPTH
+    step = (hi[2] - lo[2]) / n
+    totals: dict[str, float] = {}
+    for k in range(n):
+        cut = _features(client, f"/regions?phi={float(lo[2] + (k + 0.5) * step)!r}&bound=inner")
+        for fid, f in cut.items():
+            totals[fid] = totals.get(fid, 0.0) + shape(f["geometry"]).area * step
+    whole = _features(client, "/regions")
+    for fid, f in whole.items():
+        p = f["properties"]
+        assert p["view"] == "projection"
+        assert p["volume_inner"] <= p["volume"] <= p["volume_outer"]
+        assert np.isclose(totals[fid], p["volume_inner"], rtol=1e-6), fid
+    assert whole["W"]["properties"]["volume_inner"] > 0
+
+
+def test_region_routes_take_phi(client, model):
+    import numpy as np
+
+    aspect = model.aspects[0].id
+    default_id = client.get("/manipulators").json()["manipulators"][0]["id"]
+    one = client.get(f"/regions/{aspect}?phi=0.3").json()
+    assert one["id"] == aspect and one["properties"]["phi"] == 0.3
+    # a full turn later is the same slice (periodic phi)
+    again = client.get(f"/regions/{aspect}?phi={0.3 + 2 * 3.141592653589793!r}").json()
+    assert again["geometry"] == one["geometry"] and np.isclose(again["properties"]["phi"], 0.3)
+    per_design = client.get(f"/manipulators/{default_id}/regions/{aspect}?phi=0.3").json()
+    assert per_design["geometry"] == one["geometry"]
+    listed = client.get(f"/manipulators/{default_id}/regions?projection=xy").json()
+    assert listed == client.get("/regions").json()
+    for url, field in [("/regions?phi=0.3&projection=xy", "projection"), ("/regions?projection=z", "projection"),
+                       ("/regions?phi=nan", "phi")]:  # fmt: skip
+        r = client.get(url)
+        assert r.status_code == 422 and r.json()["field"] == field, (url, r.text)
