@@ -66,6 +66,18 @@ def cmd_regions(args: argparse.Namespace) -> None:
     _write(json.dumps(body), args.out)
 
 
+def cmd_export(args: argparse.Namespace) -> None:
+    from .vtu import region_mesh, write_vtu
+
+    model, _ = _model(load_settings())
+    try:
+        mesh = region_mesh(model, args.region)
+    except KeyError:
+        raise SystemExit(f"no region {args.region!r} (ids: W, N1.., T1..)") from None
+    write_vtu(mesh, args.out)
+    print(f"{args.out}: {len(mesh.cells[0].data)} cells of {args.region}", file=sys.stderr)
+
+
 def cmd_check(args: argparse.Namespace) -> None:
     from region_engine.tasks.continuous import continuous
     from region_engine.tasks.curves import make_curve
@@ -220,6 +232,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--bound", choices=["inner", "estimate", "outer"], default="estimate")
     p.add_argument("--out")
     p.set_defaults(func=cmd_regions)
+    p = sub.add_parser("export", help="write a region's inner cells as a VTK .vtu file (ParaView)")
+    p.add_argument("--region", required=True, help="region id: W, N1.., T1..")
+    p.add_argument("--out", required=True, help="the .vtu file")
+    p.set_defaults(func=cmd_export)
     p = sub.add_parser("check", help="answer a point-to-point or continuous task from a JSON file")
     p.add_argument("task")
     p.add_argument("--out")

@@ -44,6 +44,8 @@ from .schemas import (
 from .service import Body as CachedBody
 from .service import Service
 from .settings import Settings, load_settings
+from .vtu import MEDIA_TYPE as VTU
+from .vtu import region_mesh, vtu_bytes
 
 GEOJSON = "application/geo+json"
 STATIC = FilePath(__file__).parent / "static"
@@ -377,6 +379,33 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         projection: View = view_q,
     ) -> Response:  # fmt: skip
         return collection(request, _design(request, manipulator_id), kind, bound, ID_CACHE, phi, projection)
+
+    vtu_doc = {
+        "responses": {200: {"content": {VTU: {}, "application/octet-stream": {}}, "description": "the region's "
+                            "certified inner cells as a VTK XML unstructured grid (open in ParaView): hexahedra "
+                            "over (x, y, phi) for a 3-DOF design, quads over (x, y) for a planar one; cell field "
+                            "'aspect' = k of aspect Tk"}, **_errors(404, 409, 422, 503)},
+        "response_class": Response,
+        "tags": ["regions"],
+    }  # fmt: skip
+
+    def vtu(service: Service, region_id: str, cache: str) -> Response:
+        try:
+            mesh = region_mesh(service.model, region_id)
+        except KeyError:
+            raise ProblemError(404, f"no region {region_id!r} (ids: W, N1.., T1..)", "region_id",
+                               "unknown-region") from None  # fmt: skip
+        headers = {"Cache-Control": cache, "Content-Disposition": f'attachment; filename="{region_id}.vtu"'}
+        return Response(vtu_bytes(mesh), media_type=VTU, headers=headers)
+
+    # declared before /regions/{region_id}, which would otherwise take "T1.vtu" as an id
+    @app.get("/regions/{region_id}.vtu", **vtu_doc)
+    def region_vtu(region_id: str, request: Request) -> Response:
+        return vtu(_service(request), region_id, DEFAULT_CACHE)
+
+    @app.get("/manipulators/{manipulator_id}/regions/{region_id}.vtu", **vtu_doc)
+    def design_region_vtu(region_id: str, request: Request, manipulator_id: str = mid) -> Response:
+        return vtu(_design(request, manipulator_id), region_id, ID_CACHE)
 
     @app.get("/regions/{region_id}", **feature_doc)
     def region(

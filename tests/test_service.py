@@ -260,3 +260,19 @@ def test_three_coordinate_poses_on_the_five_bar_are_422(client, path, body, fiel
 def test_orientation_views_are_refused_for_the_five_bar(client, url, field):
     r = client.get(url)
     assert r.status_code == 422 and r.headers["content-type"] == PROBLEM and r.json()["field"] == field
+
+
+def test_vtu_export_of_the_five_bar_is_quads(client, model, tmp_path):
+    import meshio
+
+    aspect = client.get("/regions/T7?bound=inner").json()
+    r = client.get("/regions/T7.vtu")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/vnd.vtk.vtu"
+    (tmp_path / "t7.vtu").write_bytes(r.content)
+    mesh = meshio.read(tmp_path / "t7.vtu")
+    assert mesh.cells[0].type == "quad" and np.all(mesh.points[:, 2] == 0)
+    pts = mesh.points[mesh.cells[0].data][:, :, :2]
+    areas = np.prod(pts.max(axis=1) - pts.min(axis=1), axis=1)
+    assert len(areas) == int(np.count_nonzero(model.aspect_of[model.aspects[model.aspect_index("T7")].sheet] == 6))
+    assert np.isclose(areas.sum(), aspect["properties"]["area_inner"], rtol=1e-6)
+    assert set(mesh.cell_data["aspect"][0].tolist()) == {7}

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import meshio
+import numpy as np
 import pytest
 import reference3 as ref
 from fastapi.testclient import TestClient
@@ -191,3 +193,58 @@ def test_region_routes_take_phi(client, model):
                        ("/regions?phi=nan", "phi")]:  # fmt: skip
         r = client.get(url)
         assert r.status_code == 422 and r.json()["field"] == field, (url, r.text)
+
+
+def _cell_volumes(mesh: meshio.Mesh) -> np.ndarray:
+    """Each cell's volume from its corner points in the file (axis-aligned boxes)."""
+    pts = mesh.points[mesh.cells[0].data]
+    return np.prod(pts.max(axis=1) - pts.min(axis=1), axis=1)
+
+
+def _inner_leaves(model, aspects: list[int]) -> int:
+    """Leaves labelled inside with the aspect's det A sign in its mode's tree, that carry the aspect."""
+    from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS
+
+    n = 0
+    for a in aspects:
+        asp = model.aspects[a]
+        tree = model.trees[asp.sheet]
+        inside = tree.label == (INSIDE_POS if asp.sign > 0 else INSIDE_NEG)
+        n += int(np.count_nonzero(inside & (model.aspect_of[asp.sheet] == a)))
+    return n
+
+
+def test_vtu_export_holds_the_inner_cells(client, model, tmp_path):
+    props = {fid: f["properties"] for fid, f in _features(client, "/regions").items()}
+    for rid in [model.aspects[0].id, model.regions[-1].id]:
+        r = client.get(f"/regions/{rid}.vtu")
+        assert r.status_code == 200 and r.headers["content-type"] == "application/vnd.vtk.vtu"
+        path = tmp_path / f"{rid}.vtu"
+        path.write_bytes(r.content)
+        mesh = meshio.read(path)
+        assert mesh.cells[0].type == "hexahedron"
+        members = [model.aspect_index(rid)] if rid.startswith("T") else list(model.regions[-1].aspects)
+        assert len(mesh.cells[0].data) == _inner_leaves(model, members) > 0
+        assert np.isclose(_cell_volumes(mesh).sum(), props[rid]["volume_inner"], rtol=1e-9)
+        ids = {model.aspects[a].id for a in members}
+        assert {f"T{k}" for k in np.unique(mesh.cell_data["aspect"][0])} == ids
+    assert client.get("/regions/T99.vtu").status_code == 404
+    default_id = client.get("/manipulators").json()["manipulators"][0]["id"]
+    assert client.get(f"/manipulators/{default_id}/regions/W.vtu").status_code == 200
+
+
+def test_cli_export(client, model, tmp_path, monkeypatch):
+    from app.cli import main
+
+    settings = client.app.app.state.settings
+    monkeypatch.setenv("FEASIBILITY_MANIPULATOR", str(settings.manipulator))
+    monkeypatch.setenv("FEASIBILITY_RESOLUTION", str(DEPTH))
+    monkeypatch.setenv("FEASIBILITY_CACHE_DIR", str(settings.cache_dir))
+    rid = model.aspects[0].id
+    out = tmp_path / "t1.vtu"
+    main(["export", "--region", rid, "--out", str(out)])
+    mesh = meshio.read(out)
+    assert len(mesh.cells[0].data) == _inner_leaves(model, [0])
+    assert np.isclose(_cell_volumes(mesh).sum(), model.volumes["aspects"][0]["inner"], rtol=1e-9)
+    with pytest.raises(SystemExit):
+        main(["export", "--region", "T99", "--out", str(tmp_path / "no.vtu")])
