@@ -28,6 +28,7 @@ from . import metrics, problems
 from .bodies import body_schema, declare_bodies, parse_body
 from .guard import BodyGuard
 from .metrics import MetricsMiddleware
+from .poses import check_curve, check_poses
 from .problems import ProblemError
 from .registry import Registry
 from .schemas import (
@@ -43,6 +44,8 @@ from .schemas import (
 from .service import Body as CachedBody
 from .service import Service
 from .settings import Settings, load_settings
+from .vtu import MEDIA_TYPE as VTU
+from .vtu import region_mesh, vtu_bytes
 
 GEOJSON = "application/geo+json"
 STATIC = FilePath(__file__).parent / "static"
@@ -50,6 +53,8 @@ INLINE_POINTS = 64
 VERSION = "0.1.0"
 Kind = Literal["workspace", "n-connected", "t-connected", "obstacle"] | None
 Bound = Literal["inner", "estimate", "outer"]
+Phi = float | None
+View = Literal["xy"] | None
 
 
 def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
@@ -174,6 +179,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
                 for n, lim in zip(mech.joint_names, mech.joint_limits, strict=True)
             ],
             "working_modes": [mode_name(m) for m in service.model.modes],
+            "pose": {"dim": mech.dim, "axes": ["x", "y", "phi"][: mech.dim], "periodic": list(mech.periodic)},
             "workspace_box": [lo.tolist(), hi.tolist()],
             "resolution": {
                 "depth": service.model.depth,
@@ -250,6 +256,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     def p2p(service: Service, body: PointToPointRequest) -> Any:
         if len(body.points) > max_points:
             raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
+        check_poses(body.points, service.model.mechanism.dim, "points")
         start = body.start.joints if body.start else None
         return partial(point_to_point, service.model, body.points, start=start, max_points=max_points)
 
@@ -276,7 +283,8 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         return await run_p2p(_design(request, manipulator_id), request)
 
     def cont(service: Service, body: ContinuousRequest) -> dict[str, Any]:
-        spec = body.curve.model_dump()
+        spec = body.curve.model_dump(exclude_none=True)
+        check_curve(spec, service.model.mechanism.dim)
         for name in ("points", "control_points"):
             if name in spec and len(spec[name]) > max_points:
                 raise ProblemError(
@@ -301,6 +309,14 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     # ------------------------------------------------------------------ regions, per design
     bound_q = Query("estimate", description="geometry returned: certified inner bound, outer bound, or best estimate")
     kind_q = Query(None, description="only this kind of region")
+    phi_q = Query(
+        None,
+        ge=-1000.0,
+        le=1000.0,
+        allow_inf_nan=False,
+        description="3-DOF design only: the slice at this platform angle (rad; modulo 2 pi when periodic)",
+    )
+    view_q = Query(None, description="3-DOF design only: xy = the union over orientations (the default view)")
     collection_doc = {
         "responses": {200: {"content": {GEOJSON: {}}, "description": "GeoJSON FeatureCollection (gzip if accepted; "
                             "ETag, 304 on If-None-Match)"}, 304: {"description": "not modified"},
@@ -322,13 +338,30 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     }  # fmt: skip
     DEFAULT_CACHE, ID_CACHE = "public, max-age=300", "public, max-age=86400"
 
-    def collection(request: Request, service: Service, kind: Kind, bound: Bound, cache: str) -> Response:
-        body = service.geojson(kind, bound)
+    def orientation(service: Service, phi: float | None, projection: str | None) -> float | None:
+        """The slice asked for: phi for a 3-DOF design's slice, None for the projection."""
+        if service.model.mechanism.dim != 3:
+            if phi is not None:
+                raise ProblemError(422, "only for a 3-DOF design (poses x, y, phi)", "phi")
+            if projection is not None:
+                raise ProblemError(422, "only for a 3-DOF design (poses x, y, phi)", "projection")
+        if phi is not None and projection is not None:
+            raise ProblemError(422, "give phi (a slice) or projection=xy, not both", "projection")
+        return phi
+
+    def collection(
+        request: Request, service: Service, kind: Kind, bound: Bound, cache: str, phi: float | None = None,
+        projection: str | None = None,
+    ) -> Response:  # fmt: skip
+        body = service.geojson(kind, bound, phi=orientation(service, phi, projection))
         assert body is not None
         return _geojson(request, body, cache)
 
-    def feature(request: Request, service: Service, region_id: str, bound: Bound, cache: str) -> Response:
-        body = service.geojson(None, bound, feature_id=region_id)
+    def feature(
+        request: Request, service: Service, region_id: str, bound: Bound, cache: str, phi: float | None = None,
+        projection: str | None = None,
+    ) -> Response:  # fmt: skip
+        body = service.geojson(None, bound, feature_id=region_id, phi=orientation(service, phi, projection))
         if body is None:
             raise ProblemError(404, f"no region {region_id!r} (ids: W, N1.., T1..)", "region_id", "unknown-region")
         return _geojson(request, body, cache)
@@ -342,22 +375,57 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         return Response(data, media_type="image/png", headers=headers)
 
     @app.get("/regions", **collection_doc)
-    def regions(request: Request, kind: Kind = kind_q, bound: Bound = bound_q) -> Response:
-        return collection(request, _service(request), kind, bound, DEFAULT_CACHE)
+    def regions(
+        request: Request, kind: Kind = kind_q, bound: Bound = bound_q, phi: Phi = phi_q, projection: View = view_q
+    ) -> Response:
+        return collection(request, _service(request), kind, bound, DEFAULT_CACHE, phi, projection)
 
     @app.get("/manipulators/{manipulator_id}/regions", **collection_doc)
     def design_regions(
-        request: Request, manipulator_id: str = mid, kind: Kind = kind_q, bound: Bound = bound_q
-    ) -> Response:
-        return collection(request, _design(request, manipulator_id), kind, bound, ID_CACHE)
+        request: Request, manipulator_id: str = mid, kind: Kind = kind_q, bound: Bound = bound_q, phi: Phi = phi_q,
+        projection: View = view_q,
+    ) -> Response:  # fmt: skip
+        return collection(request, _design(request, manipulator_id), kind, bound, ID_CACHE, phi, projection)
+
+    vtu_doc = {
+        "responses": {200: {"content": {VTU: {}, "application/octet-stream": {}}, "description": "the region's "
+                            "certified inner cells as a VTK XML unstructured grid (open in ParaView): hexahedra "
+                            "over (x, y, phi) for a 3-DOF design, quads over (x, y) for a planar one; cell field "
+                            "'aspect' = k of aspect Tk"}, **_errors(404, 409, 422, 503)},
+        "response_class": Response,
+        "tags": ["regions"],
+    }  # fmt: skip
+
+    def vtu(service: Service, region_id: str, cache: str) -> Response:
+        try:
+            mesh = region_mesh(service.model, region_id)
+        except KeyError:
+            raise ProblemError(404, f"no region {region_id!r} (ids: W, N1.., T1..)", "region_id",
+                               "unknown-region") from None  # fmt: skip
+        headers = {"Cache-Control": cache, "Content-Disposition": f'attachment; filename="{region_id}.vtu"'}
+        return Response(vtu_bytes(mesh), media_type=VTU, headers=headers)
+
+    # declared before /regions/{region_id}, which would otherwise take "T1.vtu" as an id
+    @app.get("/regions/{region_id}.vtu", **vtu_doc)
+    def region_vtu(region_id: str, request: Request) -> Response:
+        return vtu(_service(request), region_id, DEFAULT_CACHE)
+
+    @app.get("/manipulators/{manipulator_id}/regions/{region_id}.vtu", **vtu_doc)
+    def design_region_vtu(region_id: str, request: Request, manipulator_id: str = mid) -> Response:
+        return vtu(_design(request, manipulator_id), region_id, ID_CACHE)
 
     @app.get("/regions/{region_id}", **feature_doc)
-    def region(request: Request, region_id: str, bound: Bound = bound_q) -> Response:
-        return feature(request, _service(request), region_id, bound, DEFAULT_CACHE)
+    def region(
+        request: Request, region_id: str, bound: Bound = bound_q, phi: Phi = phi_q, projection: View = view_q
+    ) -> Response:
+        return feature(request, _service(request), region_id, bound, DEFAULT_CACHE, phi, projection)
 
     @app.get("/manipulators/{manipulator_id}/regions/{region_id}", **feature_doc)
-    def design_region(request: Request, region_id: str, manipulator_id: str = mid, bound: Bound = bound_q) -> Response:
-        return feature(request, _design(request, manipulator_id), region_id, bound, ID_CACHE)
+    def design_region(
+        request: Request, region_id: str, manipulator_id: str = mid, bound: Bound = bound_q, phi: Phi = phi_q,
+        projection: View = view_q,
+    ) -> Response:  # fmt: skip
+        return feature(request, _design(request, manipulator_id), region_id, bound, ID_CACHE, phi, projection)
 
     @app.get("/regions.png", **png_doc)
     def regions_png(request: Request) -> Response:

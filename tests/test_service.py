@@ -151,7 +151,7 @@ def test_geojson_kinds_bounds_and_single_features(client):
 
 CASES = [
     ("post", "/feasible/point-to-point", {"points": []}, 422, "points"),
-    ("post", "/feasible/point-to-point", {"points": [[1, 2, 3]]}, 422, "points"),
+    ("post", "/feasible/point-to-point", {"points": [[1, 2, 3]]}, 422, "points.0"),
     ("post", "/feasible/point-to-point", {"points": [[1, "x"]]}, 422, "points.0.1"),
     ("post", "/feasible/point-to-point", {"points": "many"}, 422, "points"),
     ("post", "/feasible/point-to-point", {"pts": [[1, 2]]}, 422, "points"),
@@ -240,3 +240,39 @@ def test_committed_openapi_matches_the_app():
     for path in ("/feasible/point-to-point", "/feasible/continuous"):
         responses = committed["paths"][path]["post"]["responses"]
         assert {"200", "413", "422"} <= set(responses)
+
+
+@pytest.mark.parametrize(
+    "path, body, field",
+    [
+        ("/feasible/point-to-point", {"points": [[3.5, 8.0], [3.5, 8.0, 0.0]]}, "points.1"),
+        ("/feasible/continuous", {"curve": {"type": "parametric", "x": "t", "y": "t", "phi": "t"}}, "curve.phi"),
+        ("/feasible/continuous", {"curve": {"type": "bezier", "control_points": [[1, 2], [1, 2, 3]]}},
+         "curve.control_points.1"),
+    ],
+)  # fmt: skip
+def test_three_coordinate_poses_on_the_five_bar_are_422(client, path, body, field):
+    r = client.post(path, json=body)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM and r.json()["field"] == field
+
+
+@pytest.mark.parametrize(("url", "field"), [("/regions?phi=0.5", "phi"), ("/regions/W?projection=xy", "projection")])
+def test_orientation_views_are_refused_for_the_five_bar(client, url, field):
+    r = client.get(url)
+    assert r.status_code == 422 and r.headers["content-type"] == PROBLEM and r.json()["field"] == field
+
+
+def test_vtu_export_of_the_five_bar_is_quads(client, model, tmp_path):
+    import meshio
+
+    aspect = client.get("/regions/T7?bound=inner").json()
+    r = client.get("/regions/T7.vtu")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/vnd.vtk.vtu"
+    (tmp_path / "t7.vtu").write_bytes(r.content)
+    mesh = meshio.read(tmp_path / "t7.vtu")
+    assert mesh.cells[0].type == "quad" and np.all(mesh.points[:, 2] == 0)
+    pts = mesh.points[mesh.cells[0].data][:, :, :2]
+    areas = np.prod(pts.max(axis=1) - pts.min(axis=1), axis=1)
+    assert len(areas) == int(np.count_nonzero(model.aspect_of[model.aspects[model.aspect_index("T7")].sheet] == 6))
+    assert np.isclose(areas.sum(), aspect["properties"]["area_inner"], rtol=1e-6)
+    assert set(mesh.cell_data["aspect"][0].tolist()) == {7}
