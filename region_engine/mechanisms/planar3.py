@@ -24,6 +24,9 @@ import math
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, field_validator
+
+from .fields import Finite
 
 PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
 CHUNK = 65_536  # cells per enclosure pass: bounds the temporaries' memory (tens of arrays per cell)
@@ -192,6 +195,34 @@ def check_orientation(v: Any) -> Any:
     if hi - lo > TWO_PI + 1e-12:
         raise ValueError("orientation limits span more than a full turn")
     return v
+
+
+Point = tuple[Finite, Finite]
+
+
+class Planar3Design(BaseModel):
+    """The fields every planar 3-DOF design file has, validated once: three distinct bases,
+    three platform points spanning a triangle, optional orientation limits (a turn at most)."""
+
+    model_config = ConfigDict(extra="forbid")
+    bases: tuple[Point, Point, Point]
+    platform: tuple[Point, Point, Point]
+    orientation_limits: Point | None = None
+
+    @field_validator("orientation_limits")
+    @classmethod
+    def _orientation(cls, v: Any) -> Any:
+        return check_orientation(v)
+
+    @field_validator("bases")
+    @classmethod
+    def _bases(cls, v: Any) -> Any:
+        return check_bases(v)
+
+    @field_validator("platform")
+    @classmethod
+    def _platform(cls, v: Any) -> Any:
+        return check_platform(v)
 
 
 # ----------------------------------------------------------------------- det A

@@ -13,17 +13,15 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, field_validator, model_validator
+from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
-from .fields import Finite
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, ik_all_modes
 from .planar3 import (
     NOTHING_REACHABLE,
+    Planar3Design,
     Platform,
-    check_bases,
-    check_orientation,
-    check_platform,
+    Point,
     chunked,
     det_rows,
     direction_range,
@@ -34,7 +32,6 @@ from .planar3 import (
 )
 
 LIMIT_TOL = 1e-12
-Point = tuple[Finite, Finite]
 
 
 class ThreeRPR:
@@ -143,15 +140,11 @@ INNOCENTI_DESIGN: dict[str, Any] = {
 }
 
 
-class ThreeRPRDesign(BaseModel):
+class ThreeRPRDesign(Planar3Design):
     """Three bases, three platform points (platform frame), leg length limits [lo, hi], lo > 0."""
 
-    model_config = ConfigDict(extra="forbid")
     kind: Literal["3-RPR"] = "3-RPR"
-    bases: tuple[Point, Point, Point]
-    platform: tuple[Point, Point, Point]
     leg_limits: tuple[Point, Point, Point]
-    orientation_limits: Point | None = None
 
     @field_validator("leg_limits")
     @classmethod
@@ -160,21 +153,6 @@ class ThreeRPRDesign(BaseModel):
             if not 0 < lo < hi:
                 raise ValueError(f"leg {j + 1}: need 0 < lower < upper, got [{lo}, {hi}]")
         return v
-
-    @field_validator("orientation_limits")
-    @classmethod
-    def _orientation(cls, v: Any) -> Any:
-        return check_orientation(v)
-
-    @field_validator("bases")
-    @classmethod
-    def _bases(cls, v: Any) -> Any:
-        return check_bases(v)
-
-    @field_validator("platform")
-    @classmethod
-    def _platform(cls, v: Any) -> Any:
-        return check_platform(v)
 
     @model_validator(mode="after")
     def _reachable(self) -> ThreeRPRDesign:

@@ -15,19 +15,18 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, field_validator, model_validator
+from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
-from .fields import Finite, Positive
+from .fields import Positive
 from .intervals import interval_in_limits, wrap_into
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
 from .planar3 import (
     NOTHING_REACHABLE,
     PAD,
+    Planar3Design,
     Platform,
-    check_bases,
-    check_orientation,
-    check_platform,
+    Point,
     chunked,
     cross,
     det_rows,
@@ -39,7 +38,6 @@ from .planar3 import (
 )
 
 LIMIT_TOL = 1e-12
-Point = tuple[Finite, Finite]
 
 
 def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
@@ -239,17 +237,13 @@ class ThreeRRR:
         return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
 
 
-class ThreeRRRDesign(BaseModel):
+class ThreeRRRDesign(Planar3Design):
     """Three bases, three platform points, proximal and distal lengths, actuated-joint limits."""
 
-    model_config = ConfigDict(extra="forbid")
     kind: Literal["3-RRR"] = "3-RRR"
-    bases: tuple[Point, Point, Point]
-    platform: tuple[Point, Point, Point]
     proximal: tuple[Positive, Positive, Positive]
     distal: tuple[Positive, Positive, Positive]
     joint_limits: tuple[Point, Point, Point]
-    orientation_limits: Point | None = None
 
     @field_validator("joint_limits")
     @classmethod
@@ -260,21 +254,6 @@ class ThreeRRRDesign(BaseModel):
             if hi - lo > 2 * np.pi + 1e-12:
                 raise ValueError(f"leg {j + 1}: limits span more than a full turn")
         return v
-
-    @field_validator("orientation_limits")
-    @classmethod
-    def _orientation(cls, v: Any) -> Any:
-        return check_orientation(v)
-
-    @field_validator("bases")
-    @classmethod
-    def _bases(cls, v: Any) -> Any:
-        return check_bases(v)
-
-    @field_validator("platform")
-    @classmethod
-    def _platform(cls, v: Any) -> Any:
-        return check_platform(v)
 
     @model_validator(mode="after")
     def _reachable(self) -> ThreeRRRDesign:
