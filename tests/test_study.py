@@ -365,6 +365,12 @@ def test_resume_drops_a_torn_csv_line_and_refuses_another_study(tmp_path, grid_s
     other = StudySpec.from_dict({**GRID, "depth": 7})
     with pytest.raises(SpecError, match="another study"):
         RowWriter(tmp_path / "p.parquet", grid_spec).close() or RowWriter(tmp_path / "p.parquet", other, resume=True)
+    # a CSV of another study with the same columns (only the depth differs) is refused too
+    with pytest.raises(SpecError, match="another study"):
+        RowWriter(out, other, "csv", resume=True)
+    (tmp_path / "r.csv.study").unlink()
+    with pytest.raises(SpecError, match="cannot tell which study"):
+        RowWriter(out, grid_spec, "csv", resume=True)
 
 
 def test_cache_only_when_asked(tmp_path, client) -> None:

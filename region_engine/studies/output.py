@@ -5,9 +5,10 @@ are JSON text). Parquet (pyarrow) cannot grow in place, so completed rows also g
 journal beside it (`<out>.journal.jsonl`, a line each, flushed); the Parquet file is
 rewritten atomically (temporary file, then rename) every few seconds and at the end, in
 study order, and the journal is removed once the file holds every row. The Parquet
-metadata records the study's fingerprint (base design, depth, paths), so `--resume`
-refuses an output of another study. Resuming reads the rows already there (Parquet plus
-journal; a torn last line is dropped) and the runner skips their designs.
+metadata records the study's fingerprint (base design, depth, paths), and a CSV output has
+it in a sidecar (`<out>.study`), so `--resume` refuses an output of another study. Resuming
+reads the rows already there (Parquet plus journal; a torn last line is dropped) and the runner
+skips their designs.
 """
 
 from __future__ import annotations
@@ -33,6 +34,23 @@ META_KEY = b"region_engine.study"
 
 def _journal(path: Path) -> Path:
     return path.with_name(path.name + ".journal.jsonl")
+
+
+def _sidecar(path: Path) -> Path:
+    return path.with_name(path.name + ".study")
+
+
+def _check_csv_study(path: Path, spec: StudySpec) -> None:
+    """A CSV output names its study only in the sidecar: refuse a resume without it or with another's."""
+    side = _sidecar(path)
+    try:
+        found = json.loads(side.read_text()).get("study")
+    except (OSError, ValueError, AttributeError):
+        found = None
+    if found is None:
+        raise SpecError("out", f"{path} has no readable {side.name}: cannot tell which study wrote it")
+    if found != spec.fingerprint():
+        raise SpecError("out", f"{path} holds the rows of another study (other base, depth or paths)")
 
 
 def _kind(values: tuple[Any, ...]) -> str:
@@ -145,6 +163,8 @@ class RowWriter:
         if resume:
             found: list[dict[str, Any]] = []
             if self.path.exists():
+                if fmt == "csv":
+                    _check_csv_study(self.path, spec)
                 found += _read_csv(self.path, self.columns) if fmt == "csv" else _read_parquet(self.path, spec)
             if fmt == "parquet" and journal.exists():
                 found += _read_journal(journal, spec)
@@ -153,6 +173,7 @@ class RowWriter:
         self.existing = dict(self.rows)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if fmt == "csv":
+            _sidecar(self.path).write_text(json.dumps({"study": spec.fingerprint()}) + "\n")
             self._rewrite_csv()
             self._file = self.path.open("a", newline="")
             self._csv = csv.writer(self._file)
