@@ -347,6 +347,10 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
                 raise ProblemError(422, "only for a 3-DOF design (poses x, y, phi)", "projection")
         if phi is not None and projection is not None:
             raise ProblemError(422, "give phi (a slice) or projection=xy, not both", "projection")
+        if phi is not None and not service.model.mechanism.periodic[2]:
+            lo, hi = float(service.model.box[0][2]), float(service.model.box[1][2])
+            if not lo <= phi <= hi:  # an empty slice would read as "nothing reachable at phi"
+                raise ProblemError(422, f"outside the design's orientation limits [{lo!r}, {hi!r}]", "phi")
         return phi
 
     def collection(

@@ -248,3 +248,17 @@ def test_cli_export(client, model, tmp_path, monkeypatch):
     assert np.isclose(_cell_volumes(mesh).sum(), model.volumes["aspects"][0]["inner"], rtol=1e-9)
     with pytest.raises(SystemExit):
         main(["export", "--region", "T99", "--out", str(tmp_path / "no.vtu")])
+
+
+def test_slice_outside_orientation_limits_is_refused(tmp_path):
+    """With orientation limits (phi not periodic) a slice outside them is a 422 naming phi, not an
+    empty collection that would read as "nothing reachable at that orientation"."""
+    design = tmp_path / "limited.json"
+    design.write_text(json.dumps({**ref.INNOCENTI_3RPR, "orientation_limits": [-0.5, 0.5]}))
+    with TestClient(create_app(Settings(manipulator=design, resolution=4))) as c:
+        inside = c.get("/regions?phi=0.2")
+        assert inside.status_code == 200 and inside.json()["features"]
+        for phi in (0.51, -3.0, 0.2 + 2 * 3.141592653589793):
+            r = c.get(f"/regions?phi={phi!r}")
+            assert r.status_code == 422 and r.json()["field"] == "phi", (phi, r.text)
+            assert "orientation limits" in r.json()["detail"]
