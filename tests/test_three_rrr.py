@@ -175,6 +175,7 @@ def test_orientation_limit_stops_a_continuous_task(model):
         ({"proximal": [6, -1, 5]}, "proximal", "greater than 0"),
         ({"joint_limits": [[0, 7], [0, 3], [0, 3]]}, "joint_limits", "full turn"),
         ({"joint_limits": [[3, 0], [0, 3], [0, 3]]}, "joint_limits", "empty limits"),
+        ({"joint_limits": [[1e6, 1e6 + 1], [0, 3], [0, 3]]}, "joint_limits", "within [-1000, 1000]"),
         ({"joint_limits": [[0, 0.001], [0, 0.001], [0, 0.001]]}, "joint_limits", "no pose is reachable"),
         ({"platform": [[0, 0], [1, 0], [2, 0]]}, "platform", "collinear"),
         ({"bases": [[0, 0], [12, 0], [0, 0]]}, "bases", "coincide"),

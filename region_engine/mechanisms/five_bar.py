@@ -20,13 +20,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 
 from . import constraints as free
 from . import five_bar_folds
-from .fields import Finite, Positive
-from .intervals import FULL_TURN_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
+from .fields import Finite, Positive, check_joint_limits
+from .intervals import interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 
 PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
 LIMIT_TOL = 1e-12
-MAX_LIMIT = 1000.0  # rad: joint limits beyond this are refused (an angle that large is a units error)
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -432,13 +431,7 @@ class FiveBarDesign(BaseModel):
     @field_validator("joint_limits")
     @classmethod
     def _limits(cls, v: Any) -> Any:
-        for j, (lo, hi) in enumerate(v):
-            if not lo < hi:
-                raise ValueError(f"leg {j + 1}: empty limits, lower {lo} is not below upper {hi}")
-            if hi - lo > 2 * math.pi + FULL_TURN_TOL:
-                raise ValueError(f"leg {j + 1}: limits span more than a full turn")
-            if max(abs(lo), abs(hi)) > MAX_LIMIT:
-                raise ValueError(f"leg {j + 1}: limits must lie within [-{MAX_LIMIT:g}, {MAX_LIMIT:g}] rad")
+        check_joint_limits(v)
         return v
 
     @model_validator(mode="after")

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
-from .fields import Positive
+from .fields import Positive, check_joint_limits
 from .intervals import interval_in_limits, wrap_into
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
 from .planar3 import (
@@ -248,11 +248,7 @@ class ThreeRRRDesign(Planar3Design):
     @field_validator("joint_limits")
     @classmethod
     def _limits(cls, v: Any) -> Any:
-        for j, (lo, hi) in enumerate(v):
-            if not lo < hi:
-                raise ValueError(f"leg {j + 1}: empty limits, lower {lo} is not below upper {hi}")
-            if hi - lo > 2 * np.pi + 1e-12:
-                raise ValueError(f"leg {j + 1}: limits span more than a full turn")
+        check_joint_limits(v)
         return v
 
     @model_validator(mode="after")
