@@ -22,12 +22,15 @@ from typing import Any
 from region_engine import load_design, load_or_build, paper_design
 from region_engine.errors import QueryError
 
+from .progress_bar import BuildProgress
 from .settings import Settings, load_settings
 
 
-def _model(settings: Settings):
+def _model(settings: Settings, progress: BuildProgress | None = None):
     mech = load_design(settings.manipulator) if settings.manipulator else paper_design()
-    model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir)
+    model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir, progress=progress)
+    if progress is not None:
+        progress.finish()  # before any warning, so it does not land inside a live bar's line
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     return model, source
@@ -50,7 +53,8 @@ def cmd_build(args: argparse.Namespace) -> None:
         except DesignError as exc:
             raise SystemExit(f"invalid design file {args.design}: {exc.field}: {exc.reason}") from None
         settings = settings.model_copy(update={"manipulator": Path(args.design)})
-    model, source = _model(settings)
+    # the build's progress on stderr: a live bar on a terminal, a line per 10% elsewhere
+    model, source = _model(settings, progress=BuildProgress())
     s = model.stats
     print(f"{source}: {len(model.aspects)} aspects, {len(model.regions)} N-regions, "
           f"{sum(len(t.label) for t in model.trees)} leaves, depth {model.depth}")  # fmt: skip

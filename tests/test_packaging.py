@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import re
 import subprocess
@@ -9,6 +10,10 @@ import sys
 from pathlib import Path
 
 from shapely.geometry import shape
+
+from app.progress_bar import BuildProgress
+from region_engine import load_design
+from region_engine.persistence import model_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -42,8 +47,8 @@ def test_dockerfile_installs_and_serves_like_the_readme():
     assert "/health" in re.search(r"HEALTHCHECK.*?\n(.*?)\n", docker, re.S).group(0) + docker
 
 
-def run_cli(*args: str, env_cache: Path) -> subprocess.CompletedProcess:
-    env = {"FEASIBILITY_CACHE_DIR": str(env_cache), "FEASIBILITY_RESOLUTION": "9", "PATH": "/usr/bin:/bin"}
+def run_cli(*args: str, env_cache: Path, resolution: int = 9) -> subprocess.CompletedProcess:
+    env = {"FEASIBILITY_CACHE_DIR": str(env_cache), "FEASIBILITY_RESOLUTION": str(resolution), "PATH": "/usr/bin:/bin"}
     return subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=300)  # fmt: skip
 
@@ -64,3 +69,47 @@ def test_cli_build_regions_check(tmp_path):
     task.write_text(json.dumps({"points": [[3.5, 8], [1, 2, 3]]}))
     r = run_cli("check", str(task), env_cache=tmp_path)
     assert r.returncode != 0 and "points" in r.stderr
+
+
+def percents(text: str) -> list[int]:
+    return [int(m) for m in re.findall(r"build\s+(?:\[[# ]*\]\s+)?(\d+)%", text)]
+
+
+def test_cli_build_shows_progress_and_caches_a_3dof_model(tmp_path):
+    design = ROOT / "examples" / "innocenti-3rpr.json"
+    r = run_cli("build", "--design", str(design), env_cache=tmp_path, resolution=5)
+    assert r.returncode == 0 and r.stdout.startswith("built: ")
+    shown = percents(r.stderr)  # stderr is a pipe here: a line per 10% crossed, not a live bar
+    assert len(shown) >= 3 and len(r.stderr.splitlines()) <= 12, r.stderr
+    assert shown == sorted(shown) and shown[-1] == 100 and max(shown[:-1]) < 100
+    assert (model_dir(tmp_path, load_design(design), 5) / "meta.json").exists()
+    r = run_cli("build", "--design", str(design), env_cache=tmp_path, resolution=5)
+    assert r.returncode == 0 and r.stdout.startswith("cache: ") and percents(r.stderr) == []
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_bar_live_on_a_terminal_and_never_going_back():
+    out = Terminal()
+    bar = BuildProgress(out, interval=0.0)
+    assert bar.live
+    for f in (0.0, 0.3, 0.2, 0.7, 1.0):  # a fraction that goes back is not shown going back
+        bar(f, int(1000 * f))
+    live = out.getvalue()
+    assert "\n" not in live and live.count("\r") == 5
+    assert percents(live) == [0, 30, 30, 70, 99]  # the callback's 1 is the trees; not done yet
+    bar.finish()
+    assert percents(out.getvalue())[-1] == 100 and out.getvalue().endswith("\n")
+    quiet = io.StringIO()
+    bar = BuildProgress(quiet)  # not a terminal: a line per step crossed
+    assert not bar.live
+    for k in range(1001):
+        bar(k / 1000, k)
+    bar.finish()
+    assert percents(quiet.getvalue()) == [*range(0, 100, 10), 100]
+    silent = io.StringIO()
+    BuildProgress(silent).finish()  # loaded from the cache: no callback, nothing shown
+    assert silent.getvalue() == ""
