@@ -1,4 +1,6 @@
-# Trajectory feasibility service: the paper's five-bar, model precomputed at build time.
+# Trajectory feasibility service, one design's model precomputed at build time (default: the
+# paper's five-bar). Any design file of the build context, at a tree depth it affords:
+#   docker build --build-arg DESIGN=examples/innocenti-3rpr.json --build-arg RESOLUTION=8 -t feasibility .
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -15,8 +17,16 @@ COPY --chown=app:app app ./app
 # the README's install command
 RUN pip install .
 
+# the design and depth come after the install, so another design rebuilds only the model's layers
+ARG DESIGN=examples/paper-five-bar.json
+ARG RESOLUTION=11
+COPY --chown=app:app ${DESIGN} /home/app/design.json
+# the service reads the same two settings the model is baked with, so start-up only loads it
+ENV FEASIBILITY_MANIPULATOR=/home/app/design.json \
+    FEASIBILITY_RESOLUTION=${RESOLUTION}
+
 USER app
-# precompute the default model into the cache, so start-up only loads it
+# precompute the model into the cache (the progress goes to the build log, a line per 10%)
 RUN python -m app build
 
 EXPOSE 8000

@@ -5,6 +5,8 @@ from __future__ import annotations
 import io
 import json
 import re
+import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,8 +14,8 @@ from pathlib import Path
 from shapely.geometry import shape
 
 from app.progress_bar import BuildProgress
-from region_engine import load_design
-from region_engine.persistence import model_dir
+from region_engine import DEFAULT_DEPTH, load_design, paper_design
+from region_engine.persistence import model_dir, model_key
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -45,6 +47,79 @@ def test_dockerfile_installs_and_serves_like_the_readme():
     assert users and users[-1] not in ("root", "0")
     assert docker.index("USER") < docker.index("RUN python -m app build") < docker.index("CMD")
     assert "/health" in re.search(r"HEALTHCHECK.*?\n(.*?)\n", docker, re.S).group(0) + docker
+
+
+def docker_stage(build_args: dict[str, str]) -> list[tuple[str, str, dict[str, str]]]:
+    """The Dockerfile's instructions in order, each with the environment it runs in (ARG values,
+    the build args overriding their defaults, and ENV; `${VAR}` substituted as Docker does)."""
+    text = re.sub(r"\\\n", " ", (ROOT / "Dockerfile").read_text())
+    env: dict[str, str] = {}
+    steps = []
+    for line in text.splitlines():
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        op, _, rest = line.strip().partition(" ")
+        rest = re.sub(r"\$\{(\w+)\}", lambda m: env.get(m.group(1), ""), rest)
+        if op in ("ARG", "ENV"):
+            for item in shlex.split(rest):
+                key, _, value = item.partition("=")
+                env[key] = build_args.get(key, value) if op == "ARG" else value
+        steps.append((op, rest, dict(env)))
+    return steps
+
+
+def baked_and_served(build_args: dict[str, str]) -> tuple[dict[str, str], dict[str, str], str]:
+    """(FEASIBILITY_* when the model is built, FEASIBILITY_* the service starts with, design source)."""
+    steps = docker_stage(build_args)
+    feas = [{k: v for k, v in e.items() if k.startswith("FEASIBILITY_")} for _, _, e in steps]
+    build = [i for i, (op, rest, _) in enumerate(steps) if op == "RUN" and rest == "python -m app build"]
+    assert len(build) == 1
+    copies = [shlex.split(rest) for op, rest, _ in steps if op == "COPY"]
+    design = [c for c in copies if c[-1] == feas[build[0]].get("FEASIBILITY_MANIPULATOR")]
+    assert len(design) == 1 and len(design[0]) == 3  # COPY --chown=... <the design> <FEASIBILITY_MANIPULATOR>
+    return feas[build[0]], feas[-1], design[0][1]
+
+
+def test_dockerfile_bakes_the_paper_design_by_default():
+    baked, served, source = baked_and_served({})
+    assert baked == served  # the service starts with the settings the model was built with
+    assert served["FEASIBILITY_CACHE_DIR"].startswith("/home/app/")  # the non-root user's home
+    ignored = (ROOT / ".dockerignore").read_text().split()
+    assert (ROOT / source).is_file() and source.split("/")[0] not in ignored  # in the build context
+    # the default image's model is the one it baked before DESIGN existed: the paper's, at the default depth
+    default = load_design(ROOT / source)
+    assert model_key(default, int(served["FEASIBILITY_RESOLUTION"])) == model_key(paper_design(), DEFAULT_DEPTH)
+
+
+def test_dockerfile_bakes_any_design_and_start_up_only_loads_it(tmp_path):
+    args = {"DESIGN": "examples/innocenti-3rpr.json", "RESOLUTION": "5"}
+    baked, served, source = baked_and_served(args)
+    assert source == args["DESIGN"] and baked == served
+    assert served["FEASIBILITY_RESOLUTION"] == "5"
+    # play the image's build step and its start-up here: the design copied where the ENV says,
+    # `python -m app build` under the baked settings, then the serving settings find it cached
+    image = tmp_path / "image"
+    (image / served["FEASIBILITY_MANIPULATOR"].lstrip("/")).parent.mkdir(parents=True)
+    shutil.copy(ROOT / source, image / served["FEASIBILITY_MANIPULATOR"].lstrip("/"))
+
+    def run(env: dict[str, str]) -> subprocess.CompletedProcess:
+        local = {k: str(image / v.lstrip("/")) if v.startswith("/") else v for k, v in env.items()}
+        return subprocess.run([sys.executable, "-m", "app", "build"], cwd=ROOT, capture_output=True, text=True,
+                              env={**local, "PATH": "/usr/bin:/bin"}, timeout=300)  # fmt: skip
+
+    r = run(baked)
+    assert r.returncode == 0 and r.stdout.startswith("built: ") and "100%" in r.stderr
+    mech = load_design(ROOT / source)
+    assert (model_dir(image / served["FEASIBILITY_CACHE_DIR"].lstrip("/"), mech, 5) / "meta.json").exists()
+    r = run(served)
+    assert r.returncode == 0 and r.stdout.startswith("cache: ")
+
+
+def test_example_designs_are_the_readmes():
+    blocks = [json.loads(b) for b in re.findall(r"```json\n(.*?)```", (ROOT / "README.md").read_text(), re.S)]
+    for name in ("innocenti-3rpr.json", "3rrr-limited.json"):
+        assert json.loads((ROOT / "examples" / name).read_text()) in blocks, name
+    assert load_design(ROOT / "examples" / "paper-five-bar.json").describe() == paper_design().describe()
 
 
 def run_cli(*args: str, env_cache: Path, resolution: int = 9) -> subprocess.CompletedProcess:
