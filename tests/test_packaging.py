@@ -117,7 +117,7 @@ def test_dockerfile_bakes_any_design_and_start_up_only_loads_it(tmp_path):
 
 def test_example_designs_are_the_readmes():
     blocks = [json.loads(b) for b in re.findall(r"```json\n(.*?)```", (ROOT / "README.md").read_text(), re.S)]
-    for name in ("innocenti-3rpr.json", "3rrr-limited.json"):
+    for name in ("innocenti-3rpr.json", "3rrr.json"):
         assert json.loads((ROOT / "examples" / name).read_text()) in blocks, name
     assert load_design(ROOT / "examples" / "paper-five-bar.json").describe() == paper_design().describe()
 
