@@ -2,6 +2,8 @@
 
 Panel order: the workspace, each N-connected region, each T-connected region; each titled
 with its id, det A sign, working mode and area; the design's obstacles drawn hatched on each.
+A 3-DOF design's panels are the xy projection (positions reachable with some orientation),
+followed, from a new row, by slices of the N-regions at a few orientations (titled with phi).
 Size: COLUMNS panels of PANEL_PX square per row.
 """
 
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import io
 import math
+from dataclasses import dataclass
 
 import matplotlib
 
@@ -19,6 +22,7 @@ from matplotlib.path import Path
 from shapely.geometry.base import BaseGeometry
 
 from region_engine import RegionModel, mode_name
+from region_engine.regions.pictures import model_slices, slice_orientations
 
 COLUMNS = 4
 PANEL_PX = 400
@@ -26,15 +30,29 @@ DPI = 100
 COLOURS = {1: "#2b6cb0", -1: "#c53030", 0: "#4a5568"}
 
 
+@dataclass(frozen=True)
+class Panel:
+    title: str
+    shapes: tuple[tuple[BaseGeometry, int], ...]  # (shape, det A sign or 0), drawn in order
+    background: BaseGeometry  # the workspace's outer bound, in the same view
+
+
+def _rows(model: RegionModel) -> tuple[int, int]:
+    """Rows of the region panels and of the slice panels."""
+    regions = 1 + len(model.regions) + len(model.aspects)
+    return math.ceil(regions / COLUMNS), math.ceil(len(slice_orientations(model)) / COLUMNS)
+
+
 def size(model: RegionModel) -> tuple[int, int]:
     """(width, height) in pixels of the picture of this model."""
-    panels = 1 + len(model.regions) + len(model.aspects)
-    return COLUMNS * PANEL_PX, math.ceil(panels / COLUMNS) * PANEL_PX
+    return COLUMNS * PANEL_PX, sum(_rows(model)) * PANEL_PX
 
 
 def _patch(geom: BaseGeometry, **style) -> PathPatch:
     verts, codes = [], []
     for poly in getattr(geom, "geoms", [geom]):
+        if poly.is_empty or poly.geom_type != "Polygon":
+            continue
         for ring in [poly.exterior, *poly.interiors]:
             xy = list(ring.coords)
             verts += xy
@@ -42,16 +60,35 @@ def _patch(geom: BaseGeometry, **style) -> PathPatch:
     return PathPatch(Path(verts, codes), **style)
 
 
-def render_png(model: RegionModel) -> bytes:
+def panels(model: RegionModel) -> list[Panel | None]:
+    """The panels in grid order (None: an empty cell, where the slices start a new row)."""
     geom = model.geometry
-    panels = [("W  workspace", geom.workspace.estimate, 0, geom.workspace.areas["estimate"])]
+    view = "  (xy projection)" if model.mechanism.dim == 3 else ""
+    out: list[Panel | None] = []
+
+    def add(title: str, shape: BaseGeometry, sign: int, area: float) -> None:
+        out.append(Panel(f"{title}\narea {area:.3f}{view}", ((shape, sign),), geom.workspace.outer))
+
+    add("W  workspace", geom.workspace.estimate, 0, geom.workspace.areas["estimate"])
     for r, shape in zip(model.regions, geom.regions, strict=True):
         sign = "+" if r.sign > 0 else "-"
-        panels.append((f"{r.id}  N-region, det A {sign}", shape.estimate, r.sign, shape.areas["estimate"]))
+        add(f"{r.id}  N-region, det A {sign}", shape.estimate, r.sign, shape.areas["estimate"])
     for a, shape in zip(model.aspects, geom.aspects, strict=True):
         sign = "+" if a.sign > 0 else "-"
-        panels.append((f"{a.id}  mode {mode_name(a.mode)}, det A {sign} ({a.region})", shape.estimate, a.sign,
-                       shape.areas["estimate"]))  # fmt: skip
+        add(f"{a.id}  mode {mode_name(a.mode)}, det A {sign} ({a.region})", shape.estimate, a.sign,
+            shape.areas["estimate"])  # fmt: skip
+    slices = model_slices(model)
+    if slices:
+        out += [None] * (-len(out) % COLUMNS)
+    for phi, cut in slices:
+        shown = tuple((s.estimate, r.sign) for r, s in zip(model.regions, cut.regions, strict=True))
+        title = f"slice phi = {phi:.3f} rad: N-regions\narea {cut.workspace.areas['estimate']:.3f}"
+        out.append(Panel(title, shown, cut.workspace.outer))
+    return out
+
+
+def render_png(model: RegionModel) -> bytes:
+    grid = panels(model)
     width, height = size(model)
     rows = height // PANEL_PX
     fig, axes = plt.subplots(rows, COLUMNS, figsize=(width / DPI, height / DPI), dpi=DPI, squeeze=False)
@@ -59,13 +96,15 @@ def render_png(model: RegionModel) -> bytes:
     bases = model.mechanism.describe().get("bases", [])
     free = getattr(model.mechanism, "free_constraints", None)
     obstacles = free.obstacle_shapes() if free is not None else []
-    for ax, panel in zip(axes.ravel(), panels + [None] * (rows * COLUMNS - len(panels)), strict=True):
+    for ax, panel in zip(axes.ravel(), grid + [None] * (rows * COLUMNS - len(grid)), strict=True):
         ax.set_axis_off()
         if panel is None:
             continue
-        title, shape, sign, area = panel
-        ax.add_patch(_patch(geom.workspace.outer, facecolor="#edf2f7", edgecolor="#a0aec0", linewidth=0.5))
-        ax.add_patch(_patch(shape, facecolor=COLOURS[sign], edgecolor="black", linewidth=0.4, alpha=0.8))
+        if not panel.background.is_empty:
+            ax.add_patch(_patch(panel.background, facecolor="#edf2f7", edgecolor="#a0aec0", linewidth=0.5))
+        for shape, sign in panel.shapes:
+            if not shape.is_empty:
+                ax.add_patch(_patch(shape, facecolor=COLOURS[sign], edgecolor="black", linewidth=0.4, alpha=0.8))
         for o in obstacles:
             ax.add_patch(_patch(o, facecolor="#2d3748", edgecolor="black", linewidth=0.4, hatch="////", alpha=0.9))
         for b in bases:
@@ -73,7 +112,7 @@ def render_png(model: RegionModel) -> bytes:
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
-        ax.set_title(f"{title}\narea {area:.3f}", fontsize=9)
+        ax.set_title(panel.title, fontsize=9)
     fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=0.95, wspace=0.05, hspace=0.25)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
