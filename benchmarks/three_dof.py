@@ -4,15 +4,19 @@
     python benchmarks/three_dof.py --design rrr-limited --depth 7
     python benchmarks/three_dof.py --design rrr-limited --depth 8 --no-reference
 
-Each run is one process, so the peak memory printed (ru_maxrss, taken before the reference grid
-is built) is that build's. The reference is tests/reference3.py's uniform grid of cell centres
-(its own kinematics, scipy.ndimage.label per mode and sign, periodic merge in phi). Absolute times
-depend on the machine's load (shared with other jobs: see `load average` printed at the start).
+Each run is one process, so the peak memory printed (ru_maxrss, taken before the exports and the
+reference grid) is that build's. Then the pictures and exports of the service: slices at the
+orientations regions.png draws, a slice's GeoJSON body as GET /regions?phi= serialises it,
+regions.png, and the VTU file of the largest N-region (GET /regions/{id}.vtu). The reference is
+tests/reference3.py's uniform grid of cell centres (its own kinematics, scipy.ndimage.label per
+mode and sign, periodic merge in phi). Absolute times depend on the machine's load (shared with
+other jobs: see `load average` printed at the start).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import sys
@@ -29,6 +33,9 @@ import reference3 as ref
 from region_engine import build_model, design_from_dict, load, save
 from region_engine.mechanisms.mechanism import mode_name, sign_name
 from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, label_sign
+from region_engine.regions.geometry3 import slice_geometry
+from region_engine.regions.pictures import slice_orientations
+from region_engine.regions.volumes import aspect_parts
 from region_engine.tasks.continuous import continuous
 from region_engine.tasks.curves import make_curve
 from region_engine.tasks.locate import locate
@@ -107,6 +114,7 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01) -> None:
     res = continuous(back, curve)
     print(f"  1000-vertex polyline {1000 * (time.perf_counter() - t):.0f} ms (feasible {res['feasible']})")
     print(f"  peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    exports(back)
     if not reference:
         return
     bad, total = _false_inside(model, design, 1_000_000, rng)
@@ -137,6 +145,51 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01) -> None:
             else:
                 print(f"    {k}: engine {np.round(e, 3).tolist()} vs grid {np.round(g, 3).tolist()}")
         print(f"    largest volume difference over matched aspects: {100 * worst:.2f}%")
+
+
+def exports(model) -> None:
+    """Slices, a slice's GeoJSON body, regions.png and the largest N-region's VTU file, timed."""
+    from app.geojson import features
+    from app.render import render_png
+    from app.vtu import region_mesh, write_vtu
+
+    t = time.perf_counter()
+    aspect_parts(model)  # once per model (the service: at start-up, with the projection); slices reuse it
+    print(f"  aspect parts of the loaded model {time.perf_counter() - t:.1f} s (once per model)")
+    phis = slice_orientations(model)
+    times = []
+    for phi in phis:
+        t = time.perf_counter()
+        slice_geometry(model, phi)
+        times.append(time.perf_counter() - t)
+    shown = ", ".join(f"{phi:.2f}: {1000 * s:.0f}" for phi, s in zip(phis, times, strict=True))
+    print(f"  slice_geometry at phi {shown} ms")
+    phi = phis[len(phis) // 2]
+    t = time.perf_counter()
+    body = {"type": "FeatureCollection", "features": features(model, None, "estimate", phi)}
+    raw = json.dumps(body, separators=(",", ":")).encode()  # as the service serialises it
+    print(f"  GeoJSON body of the slice at phi {phi:.2f} (slice included): {1000 * (time.perf_counter() - t):.0f} ms, "
+          f"{len(raw) / 1024:.0f} KB, {len(body['features'])} features")  # fmt: skip
+    t = time.perf_counter()
+    png = render_png(model)
+    print(
+        f"  regions.png (projection and {len(phis)} slices) {time.perf_counter() - t:.1f} s, {len(png) / 1024:.0f} KB"
+    )
+    vols = model.volumes["regions"]
+    big = max(range(len(model.regions)), key=lambda r: vols[r]["estimate"])
+    rid = model.regions[big].id
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        mesh = region_mesh(model, rid)
+        t_mesh = time.perf_counter() - t
+        path = Path(tmp) / f"{rid}.vtu"
+        t = time.perf_counter()
+        write_vtu(mesh, path)
+        t_write = time.perf_counter() - t
+        size = path.stat().st_size / 2**20
+        print(f"  VTU of {rid} (largest N-region, {len(mesh.cells[0].data)} hexahedra): {size:.1f} MB, "
+              f"mesh {t_mesh:.1f} s + write {t_write:.1f} s")  # fmt: skip
+    print(f"  peak memory after the exports {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 
 def main() -> None:
