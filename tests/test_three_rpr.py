@@ -117,6 +117,20 @@ def test_slice_and_projection(model):
     assert some.all()
 
 
+@pytest.mark.parametrize("phi", [0.0, np.pi / 2, -np.pi / 2, -np.pi, 3 * np.pi / 4])
+def test_slice_on_a_layer_boundary(model, phi):
+    """phi on the boundary between two layers of cells (in exact arithmetic): the slice takes one
+    of the two layers, as locating a pose at phi does, not neither (floating cell bounds)."""
+    sl = slice_geometry(model, phi)
+    lo, hi = model.box
+    xy = lo[:2] + np.random.default_rng(6).random((20000, 2)) * (hi[:2] - lo[:2])
+    valid = ref.exact_valid(DESIGN, np.column_stack([xy, np.full(len(xy), phi)]), "")
+    inner = shapely.contains_xy(sl.workspace.inner, xy[:, 0], xy[:, 1])
+    outer = shapely.contains_xy(sl.workspace.outer, xy[:, 0], xy[:, 1])
+    assert valid[inner].all() and not valid[~outer & ~shapely.intersects_xy(sl.workspace.outer.boundary, *xy.T)].any()
+    assert sl.workspace.estimate.area == pytest.approx(valid.mean() * np.prod(hi[:2] - lo[:2]), rel=0.05)
+
+
 def test_persistence_round_trip(model, mech, tmp_path):
     persistence.save(model, tmp_path)
     back = persistence.load(tmp_path, mech, DEPTH)

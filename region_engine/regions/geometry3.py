@@ -4,7 +4,8 @@ projection: the positions reachable with some orientation in the set: the union 
 cells' (x, y) footprints, taken on a raster of the deepest cells' footprints (so overlapping
 footprints of cells at different phi are merged exactly), then assembled into polygons.
 slice at phi: the cells whose phi range holds phi (for a periodic axis, phi modulo the
-period); within one sheet their footprints do not overlap.
+period; on a boundary between two layers of cells, the layer a pose at phi is located in);
+within one sheet their footprints do not overlap.
 Both with the three bounds of volumes.py: inner (certified), estimate, outer.
 """
 
@@ -86,10 +87,20 @@ def projection_geometry(model: RegionModel, parts: list[AspectParts] | None = No
     return RegionGeometry(workspace=shape_of(list(range(len(parts)))), aspects=aspects, regions=regions)
 
 
-def _at_phi(tree: CellTree, ids: np.ndarray, phi: float) -> np.ndarray:
-    lo, hi = tree.bounds(ids)
-    last = hi[:, 2] >= tree.box_hi[2]  # the box's upper face belongs to its last cells
-    return ids[(lo[:, 2] <= phi) & ((phi < hi[:, 2]) | last & (phi <= hi[:, 2]))]
+def _layer(tree: CellTree, phi: float, levels: int) -> int:
+    """The layer (of 2^levels along phi) holding phi, chosen as `CellTree.cell_index` does
+    (in index arithmetic: floating cell bounds leave a gap at a layer boundary); -1 (no cell)
+    outside the box, whose upper face belongs to the last layer."""
+    if not tree.box_lo[2] <= phi <= tree.box_hi[2]:
+        return -1
+    rel = (phi - tree.box_lo[2]) / (tree.box_hi[2] - tree.box_lo[2])
+    return int(np.clip(np.floor(rel * 2**levels), 0, 2**levels - 1))
+
+
+def _at_layer(tree: CellTree, ids: np.ndarray, layer: int, levels: int) -> np.ndarray:
+    """The leaves among `ids` whose phi range holds finest layer `layer` (of 2^levels)."""
+    shift = levels - tree.level[ids].astype(np.int64)
+    return ids[(layer >> shift) == tree.index[ids, 2].astype(np.int64)]
 
 
 def slice_geometry(model: RegionModel, phi: float, parts: list[AspectParts] | None = None) -> RegionGeometry:
@@ -100,21 +111,19 @@ def slice_geometry(model: RegionModel, phi: float, parts: list[AspectParts] | No
     sub = sub_factor(model.mechanism.dim)
     extra = int(np.log2(sub))
     origin, step = _grid(model, extra)
-    n = 2 ** (tree0.depth + extra)
+    layer = _layer(tree0, phi, tree0.depth + extra)  # in sub-cells: the estimate's unit
 
     def boxes(tree: CellTree, ids: np.ndarray) -> np.ndarray:
-        ids = _at_phi(tree, ids, phi)
+        ids = _at_layer(tree, ids, layer, tree.depth + extra)
         scale = sub * 2 ** (tree.depth - tree.level[ids].astype(np.int64))
         lo = tree.index[ids, :2].astype(np.int64) * scale[:, None]
         return np.concatenate([lo, lo + scale[:, None]], axis=1)
 
-    step_phi = (tree0.box_hi[2] - tree0.box_lo[2]) / n
     aspects = []
     for p in parts:
         tree = model.trees[p.sheet]
         inner = boxes(tree, p.inner)
-        s_lo = tree0.box_lo[2] + p.sub[:, 2] * step_phi
-        sub_here = p.sub[(s_lo <= phi) & (phi < s_lo + step_phi)] if len(p.sub) else p.sub
+        sub_here = p.sub[p.sub[:, 2] == layer] if len(p.sub) else p.sub
         est = np.concatenate([inner, np.concatenate([sub_here[:, :2], sub_here[:, :2] + 1], axis=1)])
         aspects.append(
             Shape(
