@@ -4,7 +4,9 @@
 const SVG = "http://www.w3.org/2000/svg";
 const COLOURS = { workspace: "#a0aec0", "n+": "#2b6cb0", "n-": "#c53030", obstacle: "#1a202c" };
 const T_COLOURS = ["#3182ce", "#38a169", "#805ad5", "#d53f8c", "#dd6b20", "#319795", "#b7791f", "#5a67d8", "#e53e3e"];
-const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null, base: "" };
+const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null, base: "",
+  dim: 2, unit: 1, phi: 0, phiBox: null, periodic: false, shown: {}, regionsUrl: null, wantRegions: null, played: [],
+  playStep: null };
 const REBUILD_RESOLUTION = 9; // a modest tree depth: a registered obstacle design builds in seconds
 
 function el(tag, attrs, parent) {
@@ -33,7 +35,7 @@ function colour(f, i) {
 
 function label(f) {
   const p = f.properties;
-  const area = p.area.toFixed(3);
+  const area = p.area.toFixed(3) + (p.volume === undefined ? "" : `, volume ${p.volume.toFixed(3)}`);
   if (p.kind === "workspace") return `W workspace, area ${area}`;
   if (p.kind === "n-connected") return `${f.id} N-region, det A ${p.det_a_sign}, area ${area}`;
   if (p.kind === "obstacle") return `${f.id} obstacle ${p.index} (${p.shape}), area ${area}`;
@@ -42,18 +44,23 @@ function label(f) {
 
 function drawRegions(features) {
   const list = document.getElementById("layers");
+  state.regions.innerHTML = "";
+  list.innerHTML = "";
   features.forEach((f, i) => {
-    const visible = f.properties.kind !== "t-connected";
+    const visible = state.shown[f.id] ?? f.properties.kind !== "t-connected";
     const path = el("path", {
       d: geometryPath(f.geometry), class: "region" + (visible ? "" : " hidden"), fill: colour(f, i),
       "fill-opacity": { workspace: 0.25, obstacle: 0.8 }[f.properties.kind] || 0.35, "data-id": f.id,
-    }, state.layer);
+    }, state.regions);
     const li = document.createElement("li");
     const box = document.createElement("input");
     box.type = "checkbox";
     box.checked = visible;
     box.dataset.id = f.id;
-    box.addEventListener("change", () => path.classList.toggle("hidden", !box.checked));
+    box.addEventListener("change", () => {
+      state.shown[f.id] = box.checked;
+      path.classList.toggle("hidden", !box.checked);
+    });
     const sw = document.createElement("span");
     sw.className = "swatch";
     sw.style.background = colour(f, i);
@@ -79,11 +86,52 @@ function drawLinkage(pts, cls, parent) {
 }
 
 function drawBases() {
-  for (const b of state.design.bases) el("rect", { x: b[0] - 0.2, y: b[1] - 0.2, width: 0.4, height: 0.4, class: "base" }, state.layer);
+  const h = 0.2 * state.unit;
+  for (const b of state.design.bases) el("rect", { x: b[0] - h, y: b[1] - h, width: 2 * h, height: 2 * h, class: "base" }, state.layer);
+}
+
+// --- mechanism (3-DOF: B_i = (x, y) + R(phi) c_i; 3-RRR elbow E_i = A_i + a_i (cos theta_i, sin theta_i)) --
+/** The points to draw from a pose and the API's joints (forward placement only, no IK here). */
+function platformPoints(pose, joints) {
+  const d = state.design;
+  const [x, y, phi] = pose;
+  const c = Math.cos(phi);
+  const s = Math.sin(phi);
+  const B = d.platform.map(([u, v]) => [x + c * u - s * v, y + s * u + c * v]);
+  const E = d.kind === "3-RRR"
+    ? d.bases.map((a, i) => [a[0] + d.proximal[i] * Math.cos(joints[i]), a[1] + d.proximal[i] * Math.sin(joints[i])])
+    : null;
+  return { A: d.bases, E, B };
+}
+
+const xy = (p) => p[0] + "," + p[1];
+
+/** Legs (polyline.leg: A_i, [E_i,] B_i) and the platform triangle B_1B_2B_3, in one group. */
+function drawPlatform(pose, joints, cls, parent) {
+  if (!joints) return null;
+  const p = platformPoints(pose, joints);
+  const g = el("g", { class: "mech3 " + (cls || ""), "data-pose": JSON.stringify(pose), "data-joints": JSON.stringify(joints) }, parent);
+  el("polygon", { points: p.B.map(xy).join(" "), class: "platform" }, g);
+  p.A.forEach((a, i) => {
+    const leg = p.E ? [a, p.E[i], p.B[i]] : [a, p.B[i]];
+    el("polyline", { points: leg.map(xy).join(" "), class: "link leg", "data-leg": i + 1 }, g);
+    for (const q of leg.slice(1)) el("circle", { cx: q[0], cy: q[1], r: 0.12 * state.unit, class: "joint" }, g);
+  });
+  return g;
+}
+
+function drawMechanism(point, joints, cls, parent) {
+  if (state.dim === 3) return drawPlatform(point, joints, cls, parent);
+  return drawLinkage(linkage(point, joints), cls, parent);
 }
 
 // --- task --------------------------------------------------------------------------------
 function mode() { return document.querySelector("input[name=mode]:checked").value; }
+
+/** A clicked or entered position as a task point: a pose at the slider's phi for a 3-DOF design. */
+function taskPoint(p) {
+  return state.dim === 3 ? [p[0], p[1], p.length > 2 ? p[2] : Math.round(state.phi * 1e6) / 1e6] : p;
+}
 
 function toWorld(evt) {
   const pt = state.svg.createSVGPoint();
@@ -115,7 +163,7 @@ function drawTask() {
   state.answers.innerHTML = "";
   const m = mode();
   if (m === "polyline" && state.task.length > 1) {
-    el("polyline", { points: state.task.map((p) => p.join(",")).join(" "), class: "task-line" }, state.overlay);
+    el("polyline", { points: state.task.map(xy).join(" "), class: "task-line" }, state.overlay);
   }
   if (m === "arc" && state.task.length === 3) {
     const a = arcSpec();
@@ -131,7 +179,7 @@ function drawTask() {
     const o = obstacleSpec();
     el("circle", { cx: o.center[0], cy: o.center[1], r: o.radius, class: "new-obstacle" }, state.overlay);
   }
-  state.task.forEach((p) => el("circle", { cx: p[0], cy: p[1], r: 0.15, class: "task-point" }, state.overlay));
+  state.task.forEach((p) => el("circle", { cx: p[0], cy: p[1], r: 0.15 * state.unit, class: "task-point" }, state.overlay));
   const info = document.getElementById("task-info");
   const drawn = m === "obstacle" && state.task.length === 2;
   document.getElementById("export").disabled = !drawn;
@@ -254,6 +302,9 @@ function request() {
   const m = mode();
   const b = state.base;
   if (m === "points") return [b + "/feasible/point-to-point", { points: state.task }];
+  if (m === "polyline" && state.dim === 3 && state.task.length === 2) {
+    return [b + "/feasible/continuous", { curve: { type: "segment", start: state.task[0], end: state.task[1] }, samples: 41 }];
+  }
   if (m === "polyline") return [b + "/feasible/continuous", { curve: { type: "polyline", points: state.task }, samples: 41 }];
   return [b + "/feasible/continuous", { curve: arcSpec(), samples: 41 }];
 }
@@ -317,12 +368,12 @@ function drawAnswer(url, a) {
   state.home.innerHTML = "";
   state.frames = framesOf(url, a);
   const g = el("g", { class: "answer" }, state.answers);
-  for (const f of state.frames) drawLinkage(linkage(f.point, f.joints), f.via ? "via" : "ghost", g);
+  for (const f of state.frames) drawMechanism(f.point, f.joints, f.via ? "via" : "ghost", g);
   if (url.endsWith("continuous")) {
     for (const m of a.modes) {
       if (m.feasible || m.fails_at === null) continue;
       const w = a.witnesses.reduce((best, x) => (Math.abs(x.t - m.fails_at) < Math.abs(best.t - m.fails_at) ? x : best));
-      el("circle", { cx: w.point[0], cy: w.point[1], r: 0.12, class: "fail" }, g);
+      el("circle", { cx: w.point[0], cy: w.point[1], r: 0.12 * state.unit, class: "fail" }, g);
     }
   }
   document.getElementById("play").disabled = state.frames.length === 0;
@@ -346,13 +397,104 @@ function play() {
   if (state.timer) clearInterval(state.timer);
   let i = 0;
   const g = el("g", { class: "current" }, state.answers);
-  const step = mode() === "points" ? 700 : 120;
+  const step = state.playStep || (mode() === "points" ? 700 : 120);
+  state.played = [];
+  document.body.dataset.playing = "true";
   state.timer = setInterval(() => {
     g.innerHTML = "";
-    if (i >= state.frames.length) { clearInterval(state.timer); state.timer = null; return; }
+    if (i >= state.frames.length) {
+      clearInterval(state.timer);
+      state.timer = null;
+      document.body.dataset.playing = "false";
+      return;
+    }
     const f = state.frames[i++];
-    drawLinkage(linkage(f.point, f.joints), f.via ? "via" : "", g);
+    if (state.dim === 3) setPhi(f.point[2]); // the slider (and the slice) follow the pose
+    const drawn = drawMechanism(f.point, f.joints, f.via ? "via" : "", g);
+    if (drawn && state.dim === 3) {
+      state.played.push({ pose: f.point, via: f.via, phi: state.phi,
+        legs: [...drawn.querySelectorAll("polyline.leg")].map((l) => l.getAttribute("points")),
+        platform: drawn.querySelector("polygon.platform").getAttribute("points") });
+    }
   }, step);
+}
+
+// --- orientation (3-DOF): the phi slider, its slice, the projection ------------------------
+/** phi in the design's orientation box (modulo 2 pi when periodic), as the service reads it. */
+function wrapPhi(phi) {
+  const [lo, hi] = state.phiBox;
+  if (!state.periodic) return Math.min(hi, Math.max(lo, phi));
+  if (lo <= phi && phi < hi) return phi; // as given: wrapping would add rounding
+  const w = hi - lo;
+  let r = (phi - lo) % w;
+  if (r < 0) r += w;
+  return lo + r;
+}
+
+function setPhi(phi) {
+  state.phi = wrapPhi(phi);
+  document.getElementById("phi").value = state.phi;
+  document.getElementById("phi-value").textContent =
+    `${state.phi.toFixed(4)} rad (${((state.phi * 180) / Math.PI).toFixed(2)} deg)` + (state.periodic ? ", periodic" : "");
+  if (!document.getElementById("projection").checked) loadRegions();
+}
+
+function regionsQuery() {
+  if (state.dim !== 3) return "";
+  return document.getElementById("projection").checked ? "?projection=xy" : `?phi=${state.phi}`;
+}
+
+/** Fetch and draw the regions for the current view; the latest wanted view wins, one fetch at a time. */
+async function loadRegions() {
+  state.wantRegions = state.base + "/regions" + regionsQuery();
+  if (state.regionsBusy) return;
+  state.regionsBusy = true;
+  try {
+    while (state.wantRegions !== state.regionsUrl) {
+      const url = state.wantRegions;
+      const r = await fetch(url);
+      if (!r.ok) {
+        show("could not load the regions: " + (await problemText(r)), false);
+        break;
+      }
+      const features = (await r.json()).features;
+      if (url !== state.wantRegions) continue; // the view moved on while this one was fetched
+      drawRegions(features);
+      state.regionsUrl = url;
+      document.body.dataset.regions = url;
+    }
+  } finally {
+    state.regionsBusy = false;
+  }
+}
+
+function addPose() {
+  const text = document.getElementById("pose-input").value;
+  const v = text.split(/[\s,]+/).filter((t) => t).map(Number);
+  if (!(v.length === 2 || v.length === 3) || v.some((t) => !Number.isFinite(t))) return show("a pose is x, y[, phi]: numbers", false);
+  if (mode() === "arc" || mode() === "obstacle") return show("poses are for points and polylines", false);
+  state.task.push(taskPoint(v));
+  if (v.length === 3) setPhi(v[2]);
+  drawTask();
+}
+
+function setupOrientation(m) {
+  const box = document.getElementById("orientation");
+  state.dim = m.pose ? m.pose.dim : 2;
+  box.hidden = state.dim !== 3;
+  document.body.classList.toggle("dim3", state.dim === 3);
+  const [lo, hi] = m.workspace_box;
+  state.unit = state.dim === 3 ? Math.max(hi[0] - lo[0], hi[1] - lo[1]) / 80 : 1;
+  if (state.dim !== 3) return;
+  if (mode() === "arc" || mode() === "obstacle") document.querySelector("input[name=mode][value=points]").checked = true;
+  state.phiBox = [lo[2], hi[2]];
+  state.periodic = !!m.pose.periodic[2];
+  const slider = document.getElementById("phi");
+  slider.min = lo[2];
+  slider.max = hi[2];
+  document.getElementById("projection").checked = true; // the service's default view, until the slider moves
+  state.phi = m.home.point[2];
+  setPhi(state.phi);
 }
 
 function clearTask() {
@@ -365,6 +507,20 @@ function clearTask() {
   drawTask();
 }
 
+/** The drawn extent: the workspace box; for a 3-DOF design also the bases and (3-RRR) the elbows' reach. */
+function viewBox(m) {
+  const [lo, hi] = m.workspace_box.map((c) => c.slice(0, 2));
+  if (!m.pose || m.pose.dim !== 3) return [lo, hi];
+  m.design.bases.forEach((a, i) => {
+    const r = m.design.proximal ? m.design.proximal[i] : 0;
+    for (const k of [0, 1]) {
+      lo[k] = Math.min(lo[k], a[k] - r);
+      hi[k] = Math.max(hi[k], a[k] + r);
+    }
+  });
+  return [lo, hi];
+}
+
 /** Fetch and draw the current design (state.base: "" for the default, else /manipulators/{id}). */
 async function load() {
   const [mr, rr] = await Promise.all([fetch(state.base + "/manipulator"), fetch(state.base + "/regions")]);
@@ -372,20 +528,29 @@ async function load() {
   if (!rr.ok) throw new Error(await problemText(rr));
   const [m, regions] = [await mr.json(), await rr.json()];
   state.design = m.design;
+  state.regionsUrl = state.wantRegions = state.base + "/regions";
+  state.shown = {};
   state.svg = document.getElementById("canvas");
   state.svg.innerHTML = "";
   document.getElementById("layers").innerHTML = "";
-  const [lo, hi] = m.workspace_box;
+  const [lo, hi] = viewBox(m);
   const pad = 0.05 * Math.max(hi[0] - lo[0], hi[1] - lo[1]);
   state.svg.setAttribute("viewBox", `${lo[0] - pad} ${-hi[1] - pad} ${hi[0] - lo[0] + 2 * pad} ${hi[1] - lo[1] + 2 * pad}`);
   state.layer = el("g", { transform: "scale(1,-1)" }, state.svg);
   const obstacles = (m.design.obstacles || []).length;
+  const d = m.design;
+  const legs = d.kind === "3-RPR" ? `platform ${JSON.stringify(d.platform)}, leg limits ${JSON.stringify(d.leg_limits)}`
+    : d.kind === "3-RRR" ? `platform ${JSON.stringify(d.platform)}, proximal ${d.proximal}, distal ${d.distal}`
+      : `proximal ${d.proximal}, distal ${d.distal}`;
   document.getElementById("design").textContent = (state.base ? `registered ${state.base.split("/").pop()}, ` : "default, ") +
-    `${obstacles} obstacle(s), ${m.design.kind}: bases ${JSON.stringify(m.design.bases)}, proximal ${m.design.proximal}, distal ${m.design.distal}`;
+    `${obstacles} obstacle(s), ${d.kind}: bases ${JSON.stringify(d.bases)}, ${legs}`;
+  state.regions = el("g", { class: "regions" }, state.layer);
+  setupOrientation(m);
   drawRegions(regions.features);
+  document.body.dataset.regions = state.regionsUrl;
   drawBases();
   state.home = el("g", { class: "home" }, state.layer); // the mechanism at rest, until an answer
-  drawLinkage(linkage(m.home.point, m.home.joints), "", state.home);
+  drawMechanism(m.home.point, m.home.joints, "", state.home);
   state.answers = el("g", {}, state.layer); // mechanism drawings, beneath the task
   state.overlay = el("g", {}, state.layer);
   document.body.dataset.design = state.base ? state.base.split("/").pop() : "default";
@@ -397,7 +562,7 @@ async function main() {
   state.svg.addEventListener("click", (evt) => {
     if (mode() === "arc" && state.task.length >= 3) state.task = [];
     if (mode() === "obstacle" && state.task.length >= 2) state.task = [];
-    state.task.push(toWorld(evt));
+    state.task.push(taskPoint(toWorld(evt)));
     drawTask();
   });
   document.querySelectorAll("input[name=mode]").forEach((r) => r.addEventListener("change", clearTask));
@@ -406,9 +571,16 @@ async function main() {
   document.getElementById("clear").addEventListener("click", clearTask);
   document.getElementById("export").addEventListener("click", exportDesign);
   document.getElementById("rebuild").addEventListener("click", rebuild);
+  document.getElementById("phi").addEventListener("input", (evt) => {
+    document.getElementById("projection").checked = false; // moving the slider asks for its slice
+    setPhi(Number(evt.target.value));
+  });
+  document.getElementById("projection").addEventListener("change", loadRegions);
+  document.getElementById("add-pose").addEventListener("click", addPose);
+  document.getElementById("pose-input").addEventListener("keydown", (evt) => evt.key === "Enter" && addPose());
   document.getElementById("design-select").addEventListener("change", (evt) =>
     switchTo(evt.target.value).catch((e) => show("could not load the design: " + e, false)));
-  window.viewer = { toScreen, state, designWithObstacle };
+  window.viewer = { toScreen, state, designWithObstacle, setPhi };
   document.body.dataset.ready = "true";
 }
 

@@ -1,0 +1,272 @@
+"""The viewer for 3-DOF designs (issue 11) in real headless Chromium against a real uvicorn: the
+phi slider redraws the slice the service gives for that phi (and the projection toggle its
+projection); the legs and the platform triangle are drawn where the forward kinematics of the
+API's witness joints put them (computed here with tests/reference3.py and by hand); Play visits
+the task's poses in order, the slider following each pose's phi."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import re
+
+import httpx
+import numpy as np
+import pytest
+import reference3 as ref
+import test_viewer
+from server import serve, stop
+from shapely.geometry import shape
+from shapely.ops import unary_union
+from test_viewer import ARTIFACTS, click_at, open_page
+
+browser = test_viewer.browser  # the viewer tests' module-scoped Chromium, shared
+DESIGNS = {"3-RPR": (ref.INNOCENTI_3RPR, 6), "3-RRR": (ref.RRR_LIMITED, 5)}  # (design, depth): builds in seconds
+# a drawn mechanism (g.mech3) as [its pose, its legs' points, its platform's points]
+MECH = (
+    "(g) => [JSON.parse(g.dataset.pose), [...g.querySelectorAll('polyline.leg')].map((l) => l.getAttribute('points')), "
+    "g.querySelector('polygon.platform').getAttribute('points')]"
+)
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+@pytest.fixture(scope="module", params=list(DESIGNS))
+def served(request, tmp_path_factory):
+    """(base URL, design dict, GET /manipulator) for a server whose default design is this one."""
+    design, depth = DESIGNS[request.param]
+    root = tmp_path_factory.mktemp(request.param)
+    (root / "design.json").write_text(json.dumps(design))
+    env = {"FEASIBILITY_CACHE_DIR": str(root / "cache"), "FEASIBILITY_MANIPULATOR": str(root / "design.json"),
+           "FEASIBILITY_RESOLUTION": str(depth)}  # fmt: skip
+    proc, base = serve(env)
+    yield base, design, httpx.get(base + "/manipulator").json()
+    assert stop(proc)
+
+
+def numbers(text: str) -> np.ndarray:
+    return np.array([float(t) for t in NUMBER.findall(text)])
+
+
+def drawn_regions(page) -> dict[str, np.ndarray]:
+    """Every region path the page drew: id -> the coordinates in its path data, in order."""
+    paths = page.evaluate(
+        "[...document.querySelectorAll('path.region')].map((p) => [p.dataset.id, p.getAttribute('d')])"
+    )
+    return {rid: numbers(d) for rid, d in paths}
+
+
+def served_regions(base: str, **query) -> dict[str, np.ndarray]:
+    """The same from GET /regions: each feature's ring coordinates, flattened."""
+    feats = httpx.get(base + "/regions", params=query, timeout=60).json()["features"]
+    out = {}
+    for f in feats:
+        g = f["geometry"]
+        polys = [g["coordinates"]] if g["type"] == "Polygon" else g["coordinates"]
+        out[f["id"]] = np.array([c for rings in polys for ring in rings for p in ring for c in p], float)
+    return out
+
+
+def same_regions(a: dict, b: dict) -> bool:
+    return list(a) == list(b) and all(
+        a[k].shape == b[k].shape and np.allclose(a[k], b[k], rtol=0, atol=1e-9) for k in a
+    )
+
+
+def wait_slice(page, phi: float) -> None:
+    """Wait until the page has drawn the slice at this phi (its last regions URL asks for it)."""
+    page.wait_for_function(
+        "(phi) => new URLSearchParams(document.body.dataset.regions.split('?')[1] || '').get('phi') !== null && "
+        "Number(new URLSearchParams(document.body.dataset.regions.split('?')[1]).get('phi')) === phi",
+        arg=phi,
+        timeout=30_000,
+    )
+
+
+def slide(page, phi: float) -> None:
+    """Move the slider to phi (an input event, as a drag does) and wait for its slice to be drawn."""
+    page.locator("#phi").fill(repr(phi))
+    wait_slice(page, phi)
+
+
+def points_of(attr: str) -> np.ndarray:
+    return numbers(attr).reshape(-1, 2)
+
+
+def check_drawing(design: dict, pose, joints, legs: list[str], platform: str) -> None:
+    """The drawn legs and platform are the forward kinematics of the witness (pose, joints)."""
+    a_pts = np.asarray(design["bases"], float)
+    b_pts = ref.platform_points(design, np.asarray(pose)[None])[0]  # B_i = (x, y) + R(phi) c_i
+    assert np.allclose(points_of(platform), b_pts, atol=1e-9)
+    assert len(legs) == 3
+    for i, leg in enumerate(legs):
+        p = points_of(leg)
+        if design["kind"] == "3-RPR":  # A_i to B_i, of the witness's length rho_i
+            assert p.shape == (2, 2)
+            assert np.allclose(p, [a_pts[i], b_pts[i]], atol=1e-9)
+            assert abs(math.dist(p[0], p[1]) - joints[i]) < 1e-6
+        else:  # A_i -> E_i = A_i + a_i (cos theta_i, sin theta_i) -> B_i
+            a, b, th = design["proximal"][i], design["distal"][i], joints[i]
+            assert p.shape == (3, 2)
+            elbow = a_pts[i] + a * np.array([math.cos(th), math.sin(th)])
+            assert np.allclose(p, [a_pts[i], elbow, b_pts[i]], atol=1e-9)
+            assert abs(math.dist(p[0], p[1]) - a) < 1e-6 and abs(math.dist(p[1], p[2]) - b) < 1e-6
+
+
+def wrapped(phi: float, manipulator: dict) -> float:
+    lo, hi = manipulator["workspace_box"][0][2], manipulator["workspace_box"][1][2]
+    if not manipulator["pose"]["periodic"][2] or lo <= phi < hi:
+        return phi
+    return lo + (phi - lo) % (hi - lo)
+
+
+def enter(page, poses) -> None:
+    for p in poses:
+        page.fill("#pose-input", ", ".join(repr(c) for c in p))
+        page.click("#add-pose")
+
+
+def run(page, poses, polyline: bool = False) -> str:
+    page.click("#clear")
+    page.check(f"input[name=mode][value={'polyline' if polyline else 'points'}]")
+    enter(page, poses)
+    page.click("#check")
+    page.wait_for_function("/feasible|not accepted/.test(document.getElementById('result').textContent)")
+    return page.inner_text("#result")
+
+
+def play(page) -> list[dict]:
+    page.evaluate("window.viewer.state.playStep = 40")
+    page.click("#play")
+    page.wait_for_selector("body[data-playing=false]", timeout=30_000)
+    return page.evaluate("window.viewer.state.played")
+
+
+def near_home(manipulator: dict) -> list[list[float]]:
+    x, y, phi = manipulator["home"]["point"]
+    lo, hi = manipulator["workspace_box"]
+    u = max(hi[0] - lo[0], hi[1] - lo[1]) / 100
+    return [[x, y, phi], [x + 4 * u, y - 3 * u, phi + 0.05], [x - 3 * u, y + 2 * u, phi + 0.1]]
+
+
+def test_slider_redraws_the_slice_and_projection(browser, served):
+    base, design, m = served
+    page, errors = open_page(browser, base)
+    assert page.is_visible("#orientation") and not page.is_visible("input[name=mode][value=arc]")
+    slider = page.locator("#phi")
+    lo, hi = m["workspace_box"][0][2], m["workspace_box"][1][2]
+    assert float(slider.get_attribute("min")) == lo and float(slider.get_attribute("max")) == hi
+    # on load: the service's default view (the projection), the mechanism at its home pose
+    assert page.is_checked("#projection")
+    assert same_regions(drawn_regions(page), served_regions(base, projection="xy"))
+    home = page.eval_on_selector("g.home g.mech3", MECH)
+    assert home[0] == m["home"]["point"]
+    check_drawing(design, home[0], m["home"]["joints"], home[1], home[2])
+    drawn = {}
+    for phi in (0.3, -0.7):
+        slide(page, phi)
+        assert not page.is_checked("#projection")  # the slider asks for its slice
+        drawn[phi] = drawn_regions(page)
+        assert same_regions(drawn[phi], served_regions(base, phi=phi))
+        assert f"{phi:.4f} rad ({math.degrees(phi):.2f} deg)" in page.inner_text("#phi-value")
+    assert not same_regions(drawn[0.3], drawn[-0.7])  # the slice changed with phi
+    # the layers' visibility survives a redraw
+    t1 = page.locator("path.region[data-id=T1]")
+    assert "hidden" in t1.get_attribute("class")
+    page.check("#layers input[data-id=T1]")
+    slide(page, 0.25)
+    assert "hidden" not in page.locator("path.region[data-id=T1]").get_attribute("class")
+    page.check("#projection")
+    page.wait_for_function("document.body.dataset.regions.endsWith('?projection=xy')")
+    assert same_regions(drawn_regions(page), served_regions(base, projection="xy"))
+    # a click places a pose at the slider's phi
+    slide(page, 0.5)
+    x, y, _ = m["home"]["point"]
+    click_at(page, x, y)
+    placed = page.evaluate("window.viewer.state.task")[-1]
+    (x0, y0, _), (x1, y1, _) = m["workspace_box"]
+    assert len(placed) == 3 and placed[2] == 0.5 and math.dist(placed[:2], [x, y]) < max(x1 - x0, y1 - y0) / 200
+    assert errors == []
+    page.close()
+
+
+def test_witnesses_drawn_and_animated_in_order(browser, served):
+    base, design, m = served
+    page, errors = open_page(browser, base)
+    poses = near_home(m)
+    slide(page, 0.0)
+    text = run(page, poses)
+    answer = httpx.post(base + "/feasible/point-to-point", json={"points": poses}).json()
+    assert answer["feasible"] and text.startswith(f"feasible in {answer['region']}")
+    ghosts = page.eval_on_selector_all("g.answer g.mech3", f"(gs) => gs.map({MECH})")
+    assert [g[0] for g in ghosts] == [w["point"] for w in answer["witnesses"]]
+    for (pose, legs, platform), w in zip(ghosts, answer["witnesses"], strict=True):
+        check_drawing(design, pose, w["joints"], legs, platform)
+    played = play(page)
+    assert [f["pose"] for f in played] == [w["point"] for w in answer["witnesses"]]  # in order
+    for f, w in zip(played, answer["witnesses"], strict=True):
+        assert f["phi"] == wrapped(w["point"][2], m)  # the slider followed the pose
+        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    last = wrapped(poses[-1][2], m)
+    wait_slice(page, last)  # and its slice drawn
+    assert float(page.input_value("#phi")) == pytest.approx(last)
+    assert same_regions(drawn_regions(page), served_regions(base, phi=last))
+    # a continuous task: a segment (two poses), animated along the API's samples
+    text = run(page, poses[:2], polyline=True)
+    curve = {"type": "segment", "start": poses[0], "end": poses[1]}
+    answer = httpx.post(base + "/feasible/continuous", json={"curve": curve, "samples": 41}).json()
+    assert answer["feasible"] and text.startswith(f"feasible in aspect {answer['aspect']}")
+    played = play(page)
+    assert [f["pose"] for f in played] == [w["point"] for w in answer["witnesses"]] and len(played) == 41
+    for f, w in zip(played, answer["witnesses"], strict=True):
+        assert f["phi"] == wrapped(w["point"][2], m)
+        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"viewer-{design['kind']}.png"))
+    assert errors == []
+    page.close()
+
+
+def branch_change_task(base: str) -> list[list[float]]:
+    """Two poses of one N-region, each in an aspect of it the other is not in (from the served
+    slices' inner polygons): a point-to-point task the API answers with branch changes."""
+    for phi in (0.0, 0.5, -0.5, 1.0):
+        feats = httpx.get(base + "/regions", params={"phi": phi, "bound": "inner"}).json()["features"]
+        ts = {
+            f["id"]: (shape(f["geometry"]), f["properties"]["region"])
+            for f in feats
+            if f["properties"]["kind"] == "t-connected"
+        }
+
+        def only(k, ts=ts):
+            return ts[k][0].difference(unary_union([g for j, (g, r) in ts.items() if j != k and r == ts[k][1]]))
+
+        for a, b in itertools.permutations(ts, 2):
+            if ts[a][1] != ts[b][1] or only(a).area < 0.05 or only(b).area < 0.05:
+                continue
+            p, q = only(a).representative_point(), only(b).representative_point()
+            poses = [[p.x, p.y, phi], [q.x, q.y, phi]]
+            r = httpx.post(base + "/feasible/point-to-point", json={"points": poses}).json()
+            if r["feasible"] and r["total_branch_changes"] >= 1:
+                return poses
+    raise AssertionError("no task with a branch change found")
+
+
+@pytest.mark.parametrize("served", ["3-RRR"], indirect=True)  # the 3-RPR has one working mode
+def test_branch_changes_animated_through_transitions(browser, served):
+    """3-RRR: Play goes through each transition configuration, between the two poses."""
+    base, design, _ = served
+    poses = branch_change_task(base)
+    page, errors = open_page(browser, base)
+    text = run(page, poses)
+    answer = httpx.post(base + "/feasible/point-to-point", json={"points": poses}).json()
+    assert text.startswith(f"feasible in {answer['region']}: {answer['total_branch_changes']} branch change(s)")
+    vias = [c["via"] for c in answer["branch_changes"][0]["changes"]]
+    want = [answer["witnesses"][0], *vias, answer["witnesses"][1]]
+    played = play(page)
+    assert [f["pose"] for f in played] == [w["point"] for w in want]
+    assert [f["via"] for f in played] == [False] + [True] * (len(want) - 2) + [False]
+    for f, w in zip(played, want, strict=True):
+        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    assert errors == []
+    page.close()
