@@ -31,17 +31,32 @@ MECH = (
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
-@pytest.fixture(scope="module", params=list(DESIGNS))
-def served(request, tmp_path_factory):
+def _serve(kind: str, tmp_path_factory):
     """(base URL, design dict, GET /manipulator) for a server whose default design is this one."""
-    design, depth = DESIGNS[request.param]
-    root = tmp_path_factory.mktemp(request.param)
+    design, depth = DESIGNS[kind]
+    root = tmp_path_factory.mktemp(kind)
     (root / "design.json").write_text(json.dumps(design))
     env = {"FEASIBILITY_CACHE_DIR": str(root / "cache"), "FEASIBILITY_MANIPULATOR": str(root / "design.json"),
            "FEASIBILITY_RESOLUTION": str(depth)}  # fmt: skip
     proc, base = serve(env)
     yield base, design, httpx.get(base + "/manipulator").json()
     assert stop(proc)
+
+
+@pytest.fixture(scope="module")
+def rpr(tmp_path_factory):
+    yield from _serve("3-RPR", tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def rrr(tmp_path_factory):
+    yield from _serve("3-RRR", tmp_path_factory)
+
+
+@pytest.fixture(params=["rpr", "rrr"])
+def served(request):
+    """Each design's server in turn (one server per design for the whole module)."""
+    return request.getfixturevalue(request.param)
 
 
 def numbers(text: str) -> np.ndarray:
@@ -252,10 +267,9 @@ def branch_change_task(base: str) -> list[list[float]]:
     raise AssertionError("no task with a branch change found")
 
 
-@pytest.mark.parametrize("served", ["3-RRR"], indirect=True)  # the 3-RPR has one working mode
-def test_branch_changes_animated_through_transitions(browser, served):
-    """3-RRR: Play goes through each transition configuration, between the two poses."""
-    base, design, _ = served
+def test_branch_changes_animated_through_transitions(browser, rrr):
+    """3-RRR (the 3-RPR has one working mode): Play goes through each transition configuration."""
+    base, design, _ = rrr
     poses = branch_change_task(base)
     page, errors = open_page(browser, base)
     text = run(page, poses)
@@ -268,5 +282,35 @@ def test_branch_changes_animated_through_transitions(browser, served):
     assert [f["via"] for f in played] == [False] + [True] * (len(want) - 2) + [False]
     for f, w in zip(played, want, strict=True):
         check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    assert errors == []
+    page.close()
+
+
+def test_animation_across_the_phi_seam(browser, rpr):
+    """3-RPR (phi periodic): a segment from phi = 3.0 to 3.3 crosses phi = pi; the slider wraps to
+    -pi with the poses."""
+    base, design, m = rpr
+    phis = [3.0, 3.14, 3.3 - 2 * math.pi]
+    slices = []
+    for phi in phis:
+        feats = httpx.get(base + "/regions", params={"phi": phi, "bound": "inner"}).json()["features"]
+        slices.append(unary_union([shape(f["geometry"]) for f in feats if f["properties"]["kind"] == "t-connected"]))
+    p = slices[0].intersection(slices[1]).intersection(slices[2]).representative_point()
+    poses = [[p.x, p.y, 3.0], [p.x, p.y, 3.3]]
+    page, errors = open_page(browser, base)
+    slide(page, 3.0)  # a slice, not the projection: the slice follows the slider
+    text = run(page, poses, polyline=True)
+    curve = {"type": "segment", "start": poses[0], "end": poses[1]}
+    answer = httpx.post(base + "/feasible/continuous", json={"curve": curve, "samples": 41}).json()
+    assert answer["feasible"] and text.startswith(f"feasible in aspect {answer['aspect']}")
+    played = play(page)
+    assert [f["pose"] for f in played] == [w["point"] for w in answer["witnesses"]]
+    assert [f["phi"] for f in played] == [wrapped(w["point"][2], m) for w in answer["witnesses"]]
+    crossed = [f for f in played if f["pose"][2] > math.pi]
+    assert crossed and all(-math.pi <= f["phi"] < -2.9 for f in crossed)  # the slider went round
+    for f, w in zip(played, answer["witnesses"], strict=True):
+        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    wait_slice(page, played[-1]["phi"])
+    assert same_regions(drawn_regions(page), served_regions(base, phi=played[-1]["phi"]))
     assert errors == []
     page.close()

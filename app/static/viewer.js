@@ -35,7 +35,7 @@ function colour(f, i) {
 
 function label(f) {
   const p = f.properties;
-  const area = p.area.toFixed(3) + (p.volume === undefined ? "" : `, volume ${p.volume.toFixed(3)}`);
+  const area = p.area.toFixed(3) + (p.volume === undefined ? "" : ` (${p.view}), volume ${p.volume.toFixed(3)}`);
   if (p.kind === "workspace") return `W workspace, area ${area}`;
   if (p.kind === "n-connected") return `${f.id} N-region, det A ${p.det_a_sign}, area ${area}`;
   if (p.kind === "obstacle") return `${f.id} obstacle ${p.index} (${p.shape}), area ${area}`;
@@ -368,7 +368,11 @@ function drawAnswer(url, a) {
   state.home.innerHTML = "";
   state.frames = framesOf(url, a);
   const g = el("g", { class: "answer" }, state.answers);
-  for (const f of state.frames) drawMechanism(f.point, f.joints, f.via ? "via" : "ghost", g);
+  // a 3-DOF platform hides what is under it: along a curve, ghosts at about 9 of its samples (Play shows all)
+  const every = state.dim === 3 && url.endsWith("continuous") ? Math.ceil(state.frames.length / 8) : 1;
+  state.frames.forEach((f, i) => {
+    if (i % every === 0 || i === state.frames.length - 1) drawMechanism(f.point, f.joints, f.via ? "via" : "ghost", g);
+  });
   if (url.endsWith("continuous")) {
     for (const m of a.modes) {
       if (m.feasible || m.fails_at === null) continue;
