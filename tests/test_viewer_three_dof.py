@@ -10,6 +10,7 @@ import itertools
 import json
 import math
 import re
+import time
 
 import httpx
 import numpy as np
@@ -31,12 +32,18 @@ MECH = (
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
-def _serve(kind: str, tmp_path_factory):
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """One model store for the module's servers: a design registered on one is loaded from the other's build."""
+    return tmp_path_factory.mktemp("cache")
+
+
+def _serve(kind: str, tmp_path_factory, cache):
     """(base URL, design dict, GET /manipulator) for a server whose default design is this one."""
     design, depth = DESIGNS[kind]
     root = tmp_path_factory.mktemp(kind)
     (root / "design.json").write_text(json.dumps(design))
-    env = {"FEASIBILITY_CACHE_DIR": str(root / "cache"), "FEASIBILITY_MANIPULATOR": str(root / "design.json"),
+    env = {"FEASIBILITY_CACHE_DIR": str(cache), "FEASIBILITY_MANIPULATOR": str(root / "design.json"),
            "FEASIBILITY_RESOLUTION": str(depth)}  # fmt: skip
     proc, base = serve(env)
     yield base, design, httpx.get(base + "/manipulator").json()
@@ -44,13 +51,13 @@ def _serve(kind: str, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def rpr(tmp_path_factory):
-    yield from _serve("3-RPR", tmp_path_factory)
+def rpr(tmp_path_factory, cache):
+    yield from _serve("3-RPR", tmp_path_factory, cache)
 
 
 @pytest.fixture(scope="module")
-def rrr(tmp_path_factory):
-    yield from _serve("3-RRR", tmp_path_factory)
+def rrr(tmp_path_factory, cache):
+    yield from _serve("3-RRR", tmp_path_factory, cache)
 
 
 @pytest.fixture(params=["rpr", "rrr"])
@@ -312,5 +319,41 @@ def test_animation_across_the_phi_seam(browser, rpr):
         check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
     wait_slice(page, played[-1]["phi"])
     assert same_regions(drawn_regions(page), served_regions(base, phi=played[-1]["phi"]))
+    assert errors == []
+    page.close()
+
+
+def test_switching_between_registered_3dof_designs(browser, rpr, rrr):
+    """On the 3-RPR's server, register the 3-RRR (its model is in the shared store, built by the
+    other server) and switch the page to it: its slider, slices and legs; then back."""
+    base, _, _ = rpr
+    design, depth = DESIGNS["3-RRR"]
+    r = httpx.post(base + "/manipulators", json={**design, "resolution": depth})
+    assert r.status_code in (200, 202), r.text
+    mid = r.json()["id"]
+    for _ in range(600):
+        entry = httpx.get(f"{base}/manipulators/{mid}").json()
+        if entry["status"] not in ("queued", "building"):
+            break
+        time.sleep(0.1)
+    assert entry["status"] == "ready", entry
+    page, errors = open_page(browser, base)
+    legs = "[...document.querySelectorAll('g.home polyline.leg')].map((l) => l.getAttribute('points'))"
+    assert {len(points_of(leg)) for leg in page.evaluate(legs)} == {2}  # the 3-RPR: A_i to B_i
+    page.select_option("#design-select", mid)
+    page.wait_for_selector(f"body[data-design='{mid}']")
+    m = httpx.get(f"{base}/manipulators/{mid}/manipulator").json()
+    assert float(page.locator("#phi").get_attribute("max")) == m["workspace_box"][1][2] == 1.5
+    slide(page, 0.3)
+    assert page.evaluate("document.body.dataset.regions") == f"/manipulators/{mid}/regions?phi=0.3"
+    assert same_regions(drawn_regions(page), served_regions(f"{base}/manipulators/{mid}", phi=0.3))
+    home = page.eval_on_selector("g.home g.mech3", MECH)
+    assert home[0] == m["home"]["point"]
+    check_drawing(design, home[0], m["home"]["joints"], home[1], home[2])  # A_i -> E_i -> B_i
+    page.select_option("#design-select", "")
+    page.wait_for_selector("body[data-design='default']")
+    assert {len(points_of(leg)) for leg in page.evaluate(legs)} == {2}
+    slide(page, 2.5)  # the 3-RPR's periodic phi, outside the 3-RRR's limits
+    assert same_regions(drawn_regions(page), served_regions(base, phi=2.5))
     assert errors == []
     page.close()
