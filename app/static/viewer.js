@@ -33,13 +33,16 @@ function colour(f, i) {
   return T_COLOURS[i % T_COLOURS.length];
 }
 
+/** A working mode as shown: the 3-RPR's single mode is named "" (one IK solution per leg). */
+const modeName = (m) => (m === "" ? '"" (the only one)' : m);
+
 function label(f) {
   const p = f.properties;
   const area = p.area.toFixed(3) + (p.volume === undefined ? "" : ` (${p.view}), volume ${p.volume.toFixed(3)}`);
   if (p.kind === "workspace") return `W workspace, area ${area}`;
   if (p.kind === "n-connected") return `${f.id} N-region, det A ${p.det_a_sign}, area ${area}`;
   if (p.kind === "obstacle") return `${f.id} obstacle ${p.index} (${p.shape}), area ${area}`;
-  return `${f.id} mode ${p.working_mode}, det A ${p.det_a_sign} (${p.region}), area ${area}`;
+  return `${f.id} mode ${modeName(p.working_mode)}, det A ${p.det_a_sign} (${p.region}), area ${area}`;
 }
 
 function drawRegions(features) {
@@ -319,7 +322,7 @@ function show(text, ok) {
 function explainPointToPoint(a) {
   if (a.feasible) {
     const lines = [`feasible in ${a.region}: ${a.total_branch_changes} branch change(s)`];
-    a.witnesses.forEach((w, i) => lines.push(`point ${i}: aspect ${w.aspect}, mode ${w.working_mode}`));
+    a.witnesses.forEach((w, i) => lines.push(`point ${i}: aspect ${w.aspect}, mode ${modeName(w.working_mode)}`));
     a.branch_changes.forEach((p) => p.changes.forEach((c) =>
       lines.push(`between ${p.from_index} and ${p.to_index}: leg ${c.leg} ${c.from} to ${c.to}`)));
     return lines.join("\n");
@@ -334,13 +337,13 @@ function explainPointToPoint(a) {
 
 function explainContinuous(a) {
   const lines = [];
-  if (a.feasible) lines.push(`feasible in aspect ${a.aspect} (${a.region}, mode ${a.working_mode}, det A ${a.det_a_sign})`);
+  if (a.feasible) lines.push(`feasible in aspect ${a.aspect} (${a.region}, mode ${modeName(a.working_mode)}, det A ${a.det_a_sign})`);
   else lines.push(`not feasible: ${a.diagnostics.reason}`);
   for (const m of a.modes) {
     const why = m.reason + (m.leg ? ", leg " + m.leg : "") + (m.obstacle !== undefined && m.obstacle !== null
       ? `, obstacle ${m.obstacle}, ${m.link}` : "") + (m.links ? `, ${m.links.join(" and ")}` : "");
-    lines.push(m.feasible ? `mode ${m.working_mode}: tracks the whole curve`
-      : `mode ${m.working_mode}: fails at t = ${m.fails_at.toFixed(6)} (${why})`);
+    lines.push(m.feasible ? `mode ${modeName(m.working_mode)}: tracks the whole curve`
+      : `mode ${modeName(m.working_mode)}: fails at t = ${m.fails_at.toFixed(6)} (${why})`);
   }
   if (!a.feasible && a.pieces.length) {
     lines.push("pieces: " + a.pieces.map((p) => `${p.aspect} [${p.t_start.toFixed(3)}, ${p.t_end.toFixed(3)}]`).join(", "));
