@@ -9,9 +9,9 @@ import time
 from typing import Any
 
 
-def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int, conn: Any) -> None:
-    """Build (or load) and save the model, reporting ("progress", f), then ("done", figures) or
-    ("failed", reason) on `conn`."""
+def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int | None, conn: Any) -> None:
+    """Build (or load) and save the model, reporting ("progress", fraction, phase), then ("done",
+    figures) or ("failed", reason) on `conn`. `max_cells` None: no bound (the default design)."""
     try:  # queries first: a build uses only the CPU that requests leave idle
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):
@@ -21,10 +21,10 @@ def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: 
     class TooManyCells(Exception):
         pass
 
-    def progress(fraction: float, cells: int) -> None:
-        if cells > max_cells:
+    def progress(fraction: float, cells: int, phase: str) -> None:
+        if max_cells is not None and cells > max_cells:
             raise TooManyCells(f"more than {max_cells} cells evaluated (FEASIBILITY_MAX_CELLS)")
-        conn.send(("progress", 0.9 * fraction))
+        conn.send(("progress", fraction, phase))
 
     try:
         t0 = time.perf_counter()

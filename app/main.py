@@ -1,6 +1,9 @@
 """The FastAPI app: `uvicorn app.main:app` serves the design named by FEASIBILITY_MANIPULATOR
-(default: the paper's five-bar). The lifespan builds or loads the region model before the
-first request; routes only validate, call the engine, and map its errors to HTTP.
+(default: the paper's five-bar). The lifespan loads a cached region model before the first
+request; a model not in the cache is built in a child process while the server already answers
+(/ready 503 with the build's progress until it is loaded; FEASIBILITY_WAIT_FOR_MODEL=1, or no
+cache directory, builds it before serving). Routes only validate, call the engine, and map its
+errors to HTTP.
 """
 
 from __future__ import annotations
@@ -37,12 +40,13 @@ from .schemas import (
     DesignList,
     DesignStatus,
     Health,
+    NotReady,
     PointToPointRequest,
     PointToPointResponse,
     Ready,
 )
 from .service import Body as CachedBody
-from .service import Service
+from .service import Service, cache_writable, default_mechanism
 from .settings import Settings, load_settings
 from .vtu import MEDIA_TYPE as VTU
 from .vtu import region_mesh, vtu_bytes
@@ -77,11 +81,33 @@ SIGN_CONVENTIONS = {
 }
 
 
+STARTING_RETRY = "2"  # seconds: Retry-After while the default model is being built at start-up
+
+
 def _service(request: Request) -> Service:
     service = getattr(request.app.state, "service", None)
     if service is None:
-        raise ProblemError(503, "the region model is not loaded yet")
+        state = _starting(request)
+        if state is None:
+            raise ProblemError(503, "the region model is not loaded yet", headers={"Retry-After": STARTING_RETRY})
+        detail, kind, headers, _ = state
+        raise ProblemError(503, detail, None, kind, headers)
     return service
+
+
+def _starting(request: Request) -> tuple[str, str, dict[str, str] | None, dict[str, Any]] | None:
+    """While the default design's model is being built at start-up: (detail, problem kind,
+    headers, extra problem members: state, progress, phase)."""
+    registry = getattr(request.app.state, "registry", None)
+    if registry is None:
+        return None
+    entry = registry.default
+    extra = {"state": entry.status, "progress": round(entry.progress, 4), "phase": entry.phase}
+    if entry.status == "failed":
+        return f"the default design's model failed to build: {entry.reason}", "build-failed", None, extra
+    phase = f", {entry.phase}" if entry.phase else ""
+    detail = f"the default design's model is {entry.status} ({entry.progress:.0%}{phase}); retry after a few seconds"
+    return detail, "building", {"Retry-After": STARTING_RETRY}, extra
 
 
 def _registry(request: Request) -> Registry:
@@ -130,9 +156,18 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        if getattr(app.state, "service", None) is None:  # else loaded before the fork (app/prefork.py)
-            app.state.service = Service.start(settings)
-        app.state.registry = Registry(settings, app.state.service)
+        service = getattr(app.state, "service", None)  # set: loaded before the fork (app/prefork.py)
+        if service is None and not settings.wait_for_model:
+            service = await run_in_threadpool(Service.cached, settings)  # in the cache: loaded before serving
+        if service is None and (settings.wait_for_model or not cache_writable(settings.cache_dir)):
+            service = await run_in_threadpool(Service.start, settings)  # built here, before serving
+        app.state.service = service
+
+        def loaded(built: Service) -> None:  # the start-up build's model, once the child has saved it
+            app.state.service = built
+
+        mech = default_mechanism(settings) if service is None else None
+        app.state.registry = Registry(settings, service, mech, settings.resolution, on_ready=loaded)
         yield
         app.state.registry.close()
 
@@ -155,9 +190,23 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    @app.get("/ready", response_model=Ready, responses=_errors(503), tags=["service"])
-    def ready(request: Request) -> dict[str, Any]:
-        return _service(request).ready()
+    @app.get(
+        "/ready",
+        response_model=Ready,
+        responses={503: {"model": NotReady, "description": "the model is not loaded yet: building at start-up "
+                         "(state, progress 0..1, phase; Retry-After), or its build failed", "content":
+                         {problems.PROBLEM: {}}}},
+        tags=["service"],
+    )  # fmt: skip
+    def ready(request: Request) -> Any:
+        service = getattr(request.app.state, "service", None)
+        if service is not None:
+            return service.ready()
+        state = _starting(request)
+        if state is None:
+            return problems.problem(503, "the region model is not loaded yet", headers={"Retry-After": STARTING_RETRY})
+        detail, kind, headers, extra = state
+        return problems.problem(503, detail, None, kind, headers, **extra)
 
     @app.get(
         "/metrics",

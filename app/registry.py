@@ -10,6 +10,7 @@ neither built nor failed is queued again at start-up (the build lock makes that 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import multiprocessing as mp
 import os
@@ -18,6 +19,7 @@ import tempfile
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +37,7 @@ from .settings import Settings
 MAX_RESOLUTION = {2: 12, 3: 8}  # per workspace dimension: beyond it a 2^n-tree is too big to build here
 MIN_RESOLUTION = 4
 RETRY_SECONDS = 5
+_GENERATIONS = itertools.count(1)  # each registration (and each retry) of a design is a new build generation
 
 
 def design_id(design: dict[str, Any], resolution: int) -> str:
@@ -57,10 +60,12 @@ class Entry:
     default: bool = False
     status: str = "queued"  # queued | building | ready | failed
     progress: float = 0.0
+    phase: str | None = None  # the build's current phase (region_engine.regions.build.PHASES)
     reason: str | None = None
     created: float = field(default_factory=time.time)
     figures: dict[str, Any] = field(default_factory=dict)
     cancelled: bool = False
+    generation: int = field(default_factory=lambda: next(_GENERATIONS))
 
     def public(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -70,6 +75,7 @@ class Entry:
             "resolution": self.resolution,
             "status": self.status,
             "progress": round(self.progress, 4) if self.status in ("building", "queued") else None,
+            "phase": self.phase if self.status == "building" else None,
             "reason": self.reason,
             "created": self.created,
             "build": self.figures or None,
@@ -88,10 +94,23 @@ def _atomic_json(path: Path, data: Any) -> None:
 
 
 class Registry:
-    """All designs this server knows: the default one and the registered ones."""
+    """All designs this server knows: the default one and the registered ones.
 
-    def __init__(self, settings: Settings, default: Service) -> None:
+    `default`: the default design's service, loaded before serving; or None, and then the
+    default design (`mech` at `depth`) is built first, in a child process as registered ones
+    are, and `on_ready(service)` is called once it is loaded (memory-mapped from the cache)."""
+
+    def __init__(
+        self,
+        settings: Settings,
+        default: Service | None,
+        mech: Mechanism | None = None,
+        depth: int | None = None,
+        on_ready: Callable[[Service], None] | None = None,
+    ) -> None:
         self.settings = settings
+        self._t0 = time.perf_counter()
+        self._on_ready = on_ready
         self._tmp = None
         if settings.cache_dir is None:  # no store: registered designs live as long as the process
             self._tmp = tempfile.TemporaryDirectory(prefix="feasibility-")
@@ -101,16 +120,21 @@ class Registry:
         self._entries: dict[str, Entry] = {}
         self._models: OrderedDict[str, Service] = OrderedDict()
         self._pool = ThreadPoolExecutor(max_workers=settings.build_workers, thread_name_prefix="build")
-        self._procs: dict[str, Any] = {}
+        self._procs: dict[str, tuple[int, Any]] = {}  # id -> (generation, process) of the running builds
         self._closed = False
-        mech = default.model.mechanism
-        self.default_id = design_id(mech.describe(), default.model.depth)
-        self._entries[self.default_id] = Entry(
-            self.default_id, mech, default.model.depth, default=True, status="ready", progress=1.0,
-            figures={"source": default.source, "seconds": round(default.startup_seconds, 3)},
-        )  # fmt: skip
-        self._models[self.default_id] = default
-        metrics.MODELS.set(1)
+        if default is not None:
+            mech, depth = default.model.mechanism, default.model.depth
+        assert mech is not None and depth is not None, "the default design: a service, or its mechanism and depth"
+        self.default_id = design_id(mech.describe(), depth)
+        self.default = Entry(self.default_id, mech, depth, default=True)
+        self._entries[self.default_id] = self.default
+        if default is not None:
+            self.default.status, self.default.progress = "ready", 1.0
+            self.default.figures = {"source": default.source, "seconds": round(default.startup_seconds, 3)}
+            self._models[self.default_id] = default
+        else:
+            self._submit(self.default)  # first in the queue: the routes without an id wait for it
+        metrics.MODELS.set(len(self._models))
         self._resume()
 
     # ------------------------------------------------------------------ store
@@ -150,7 +174,12 @@ class Registry:
             entry = self._entries.get(mid)
         if entry is None and len(mid) == 16 and all(c in "0123456789abcdef" for c in mid):
             entry = self._from_disk(mid)  # registered by another worker, or before a restart
-        elif entry is not None and entry.status in ("queued", "building") and mid not in self._procs:
+        elif (
+            entry is not None
+            and not entry.default
+            and entry.status in ("queued", "building")
+            and mid not in self._procs
+        ):
             fresh = self._peek(entry)  # another worker may be building it
             if fresh is not None:
                 entry = fresh
@@ -190,7 +219,7 @@ class Registry:
         mid = design_id(mech.describe(), resolution)
         with self._lock:
             known = self.get(mid)
-            if known is not None and not known.cancelled:
+            if known is not None and not known.cancelled and known.status != "failed":
                 return known, False
             waiting = sum(e.status == "queued" for e in self._entries.values())
             if waiting >= self.settings.build_queue + self.settings.build_workers - self._running():
@@ -198,6 +227,8 @@ class Registry:
                     429, f"{waiting} builds waiting, the queue is full (FEASIBILITY_BUILD_QUEUE); try later", None,
                     "queue-full", headers={"Retry-After": str(RETRY_SECONDS)},
                 )  # fmt: skip
+            if known is not None and known.status == "failed":  # a retry: a new build generation
+                (self.store / f"{mid}.failed.json").unlink(missing_ok=True)
             entry = Entry(mid, mech, resolution)
             _atomic_json(self.store / f"{mid}.json",
                          {"design": mech.describe(), "resolution": resolution, "created": entry.created})  # fmt: skip
@@ -225,15 +256,17 @@ class Registry:
             pass
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe(duplex=False)
+        max_cells = None if entry.default else self.settings.max_cells  # the default design: no bounds
         proc = ctx.Process(
             target=build_child,
-            args=(entry.mech.describe(), entry.resolution, str(self.cache), self.settings.max_cells, child),
+            args=(entry.mech.describe(), entry.resolution, str(self.cache), max_cells, child),
             daemon=True,
         )
         proc.start()
         child.close()
-        self._procs[entry.id] = proc
-        deadline = time.monotonic() + self.settings.build_seconds
+        with self._lock:
+            self._procs[entry.id] = (entry.generation, proc)
+        deadline = time.monotonic() + (float("inf") if entry.default else self.settings.build_seconds)
         outcome: tuple[str, Any] | None = None
         try:
             while outcome is None:
@@ -244,12 +277,13 @@ class Registry:
                                          "(FEASIBILITY_BUILD_SECONDS)")  # fmt: skip
                 elif parent.poll(0.1):
                     try:
-                        kind, value = parent.recv()
+                        kind, value, *phase = parent.recv()
                     except EOFError:
                         outcome = ("failed", f"build process exited ({proc.exitcode})")
                         continue
                     if kind == "progress":
                         entry.progress = max(entry.progress, float(value))
+                        entry.phase = phase[0] if phase else entry.phase
                     else:
                         outcome = (kind, value)
                 elif not proc.is_alive() and not parent.poll():
@@ -259,12 +293,24 @@ class Registry:
                 proc.terminate()
             proc.join(timeout=5)
             parent.close()
-            self._procs.pop(entry.id, None)
-        kind, value = outcome
-        if entry.cancelled:  # deleted while building: what the build may have published goes too
-            self._remove_model(entry)
+            with self._lock:
+                if self._procs.get(entry.id, (None,))[0] == entry.generation:
+                    del self._procs[entry.id]
+        self._finish(entry, *outcome)
+
+    def _finish(self, entry: Entry, kind: str, value: Any) -> None:
+        """Record a build's outcome. A cancelled (deleted) build removes what it may have
+        published, unless the design was registered again meanwhile: that model is the new
+        registration's (same content, same folder) and a later generation's to keep."""
+        with self._lock:
+            if entry.cancelled and self._entries.get(entry.id) is None:
+                self._remove_model(entry)
+        if kind == "done" and entry.default:
+            kind, value = self._load_default(entry, value)
         if kind == "done":
             entry.status, entry.progress, entry.figures = "ready", 1.0, value
+        elif kind == "failed" and entry.default:
+            entry.status, entry.reason = "failed", str(value)
         elif kind == "failed":
             entry.status, entry.reason = "failed", str(value)
             try:
@@ -272,6 +318,24 @@ class Registry:
             except OSError:
                 pass
         metrics.BUILDS.labels("ready" if kind == "done" else kind).inc()
+
+    def _load_default(self, entry: Entry, figures: dict[str, Any]) -> tuple[str, Any]:
+        """The default design's model, built by its child: mapped from the cache and handed over."""
+        try:
+            model = load(self.cache, entry.mech, entry.resolution)
+        except CacheError as exc:
+            return "failed", str(exc)
+        if model is None:
+            return "failed", "the build process saved no model"
+        source = figures.get("source", "built")
+        svc = Service(model, self.settings, source, [], time.perf_counter() - self._t0, self.cache)
+        with self._lock:
+            self._models[entry.id] = svc
+            self._models.move_to_end(entry.id, last=False)
+            metrics.MODELS.set(len(self._models))
+        if self._on_ready is not None:
+            self._on_ready(svc)
+        return "done", {**figures, "startup_seconds": round(svc.startup_seconds, 3)}
 
     # ----------------------------------------------------------------- delete
     def delete(self, mid: str) -> bool:
@@ -338,8 +402,9 @@ class Registry:
                 svc = Service(model, self.settings, "cache", [], time.perf_counter() - t0, self.cache)
                 self._models[mid] = svc
             self._models.move_to_end(mid)
-            registered = [k for k in self._models if k != self.default_id]  # oldest first; the default stays
-            for k in registered[: max(0, len(registered) - self.settings.max_models)]:
+            # the bound counts the default model too (never evicted); registered ones go oldest first
+            registered = [k for k in self._models if k != self.default_id]
+            for k in registered[: max(0, len(self._models) - self.settings.max_models)]:
                 self._models.pop(k)
             metrics.MODELS.set(len(self._models))
             return svc

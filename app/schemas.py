@@ -220,6 +220,18 @@ class Ready(BaseModel):
     warnings: list[str]
 
 
+class NotReady(Problem):
+    """GET /ready before the default model is loaded: a problem document with the build's state."""
+
+    state: Literal["queued", "building", "failed"] | None = Field(
+        None, description="the default design's model: queued or building at start-up, or failed (with the reason)"
+    )
+    progress: float | None = Field(None, description="fraction of the build-and-save done, 0..1")
+    phase: str | None = Field(
+        None, description="the build's phase: trees, aspects, transitions, regions, volumes, geometry, save"
+    )
+
+
 class Feature(BaseModel):
     type: Literal["Feature"]
     id: str
@@ -241,6 +253,9 @@ class DesignStatus(BaseModel):
     resolution: int
     status: Literal["queued", "building", "ready", "failed"]
     progress: float | None = Field(description="fraction of the build done, 0..1, while queued or building")
+    phase: str | None = Field(
+        None, description="while building: trees, aspects, transitions, regions, volumes, geometry or save"
+    )
     reason: str | None = Field(description="why the build failed")
     created: float = Field(description="registration time, seconds since the epoch")
     build: dict | None = Field(description="build figures: seconds, cells evaluated, leaves, aspects, regions")

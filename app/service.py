@@ -16,13 +16,30 @@ from typing import Any
 
 import numpy as np
 
-from region_engine import RegionModel, load_design, load_or_build, paper_design
-from region_engine.persistence import model_dir, model_key
+from region_engine import Mechanism, RegionModel, load, load_design, load_or_build, paper_design
+from region_engine.persistence import CacheError, model_dir, model_key
 
 from .geojson import features
 from .settings import Settings
 
 SLICES = 32  # orientation slices kept per design (each a few GeoJSON bodies)
+
+
+def default_mechanism(settings: Settings) -> Mechanism:
+    """The design the routes without /manipulators/{id} serve (FEASIBILITY_MANIPULATOR)."""
+    return load_design(settings.manipulator) if settings.manipulator else paper_design()
+
+
+def cache_writable(cache_dir: Path | None) -> bool:
+    """Whether a build process could save a model there (else the default model is built here)."""
+    if cache_dir is None:
+        return False
+    try:
+        Path(cache_dir).mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=cache_dir):
+            return True
+    except OSError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -49,12 +66,28 @@ class Service:
     def start(cls, settings: Settings, background: bool = True) -> Service:
         """Load or build the default design's model (background: geometry and save in a thread)."""
         t0 = time.perf_counter()
-        mech = load_design(settings.manipulator) if settings.manipulator else paper_design()
+        mech = default_mechanism(settings)
         model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir, background=background)
         if not model.has_geometry and settings.cache_dir is None:
             threading.Thread(target=lambda: model.geometry, daemon=True).start()
         cache = Path(settings.cache_dir) if settings.cache_dir is not None else None
         return cls(model, settings, source, warnings, time.perf_counter() - t0, cache)
+
+    @classmethod
+    def cached(cls, settings: Settings) -> Service | None:
+        """The default design's service if its model is in the cache (memory-mapped), else None
+        (absent, being built by another process, or untrustworthy: a build replaces it)."""
+        if settings.cache_dir is None:
+            return None
+        t0 = time.perf_counter()
+        mech = default_mechanism(settings)
+        try:
+            model = load(settings.cache_dir, mech, settings.resolution)
+        except CacheError:
+            return None
+        if model is None:
+            return None
+        return cls(model, settings, "cache", [], time.perf_counter() - t0, Path(settings.cache_dir))
 
     @cached_property
     def key(self) -> str:

@@ -31,7 +31,14 @@ class Settings(BaseSettings):
         4,
         ge=1,
         le=1000,
-        description="registered models kept in memory besides the default one (least recently used evicted)",
+        description="models kept in memory, the default one included (never evicted; registered ones: least "
+        "recently used evicted, reloaded from the cache on demand)",
+    )
+    wait_for_model: bool = Field(
+        False,
+        description="start-up waits for the default model before serving (as with no cache directory); "
+        "default: a model not in the cache is built in a child process while the server answers /ready with 503 "
+        "and its progress",
     )
     api_key: str | None = Field(None, min_length=8, description="Bearer key for POST/DELETE /manipulators")
 

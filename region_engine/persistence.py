@@ -256,21 +256,23 @@ def load_or_build(
     depth: int,
     cache_dir: str | Path | None,
     background: bool = False,
-    progress: Callable[[float, int], None] | None = None,
+    progress: Callable[..., None] | None = None,
 ) -> tuple[RegionModel, str, list[str]]:
     """The model from cache if trustworthy, else built and saved (if the cache is writable).
 
     The build holds the model's lock file: a second process asking for the same model waits
     and then loads what the first saved. With background=True a built model's geometry and
     its save happen in a thread (still holding the lock), so the model answers queries at
-    once. `progress(fraction, cells evaluated)` follows the tree build. Returns (model,
+    once. `progress(fraction, cells evaluated, phase)` follows the build's phases (regions.build.
+    BuildProgress; the volumes, geometry and save too unless background). Returns (model,
     "cache" or "built", warnings); a failed save appends a warning when it happens.
     """
-    from .regions.build import build_model
+    from .regions.build import BuildProgress, build_model, finish_model
 
     warnings: list[str] = []
+    report = BuildProgress(progress, mech.dim)
     if cache_dir is None:
-        return build_model(mech, depth, progress=progress), "built", warnings
+        return build_model(mech, depth, progress=report), "built", warnings
     try:
         model = load(cache_dir, mech, depth)
         if model is not None:
@@ -282,7 +284,7 @@ def load_or_build(
         lock.__enter__()
     except OSError as exc:
         warnings.append(f"cache directory {cache_dir} is not writable ({exc.strerror}); model kept in memory only")
-        return build_model(mech, depth, progress=progress), "built", warnings
+        return build_model(mech, depth, progress=report), "built", warnings
     try:
         try:  # another process may have built it while we waited for the lock
             model = load(cache_dir, mech, depth)
@@ -292,14 +294,19 @@ def load_or_build(
         except CacheError:
             pass
         _remove_leftovers(cache_dir, mech, depth)
-        model = build_model(mech, depth, progress=progress)
+        model = build_model(mech, depth, progress=report)
     except BaseException:
         lock.__exit__(None, None, None)
         raise
 
     def save_and_unlock() -> None:
         try:
+            if not background:
+                finish_model(model, report)
+                report("save")
             _save_quietly(model, cache_dir, warnings)
+            if not background:
+                report("save", 1.0)
         finally:
             lock.__exit__(None, None, None)
 

@@ -1,11 +1,15 @@
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
+# In-process apps (TestClient) and the servers tests start answer with the default model at once:
+# start-up builds before serving. tests/test_startup.py sets 0 to test the build-while-serving start.
+os.environ.setdefault("FEASIBILITY_WAIT_FOR_MODEL", "1")
 
 from region_engine import build_model, design_from_dict, paper_design
 

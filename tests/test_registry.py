@@ -14,6 +14,7 @@ from app.main import create_app
 from app.registry import design_id
 from app.settings import Settings
 from region_engine import build_model, design_from_dict
+from region_engine.persistence import model_dir
 from region_engine.tasks.point_to_point import point_to_point
 
 SMALL = [{**SPLIT_DESIGN, "distal": [2.0 + 0.1 * i, 2.5], "resolution": 6} for i in range(3)]
@@ -51,8 +52,11 @@ def test_builds_past_their_budget_fail_with_the_reason(tmp_path, settings, reaso
         assert q.status_code == 409 and reason in q.json()["detail"]
 
 
-def test_least_recently_used_models_leave_memory_and_come_back(tmp_path):
-    app = create_app(Settings(cache_dir=tmp_path, resolution=6, max_models=1, build_queue=4))
+@pytest.mark.parametrize("max_models", [1, 2])
+def test_least_recently_used_models_leave_memory_and_come_back(tmp_path, max_models):
+    """FEASIBILITY_MAX_MODELS counts the default model (kept, never evicted): 2 leaves room for
+    one registered model, 1 for none (each query then maps its model from the cache)."""
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6, max_models=max_models, build_queue=4))
     pts = [[3.0, 6.0], [4.0, 5.0], [2.5, 7.5]]
     with TestClient(app) as c:
         ids = [c.post("/manipulators", json=d).json()["id"] for d in SMALL[:2]]
@@ -64,9 +68,57 @@ def test_least_recently_used_models_leave_memory_and_come_back(tmp_path):
                 got = c.post(f"/manipulators/{mid}/feasible/point-to-point", json={"points": pts}).json()
                 spec = {k: v for k, v in design.items() if k != "resolution"}
                 assert got == point_to_point(build_model(design_from_dict(spec), 6), pts)
+                assert registry.default_id in registry._models and len(registry._models) == max_models
                 held = [k for k in registry._models if k != registry.default_id]
-                assert held == [mid]  # one registered model in memory: the one just used
-        assert "feasibility_models_in_memory 2.0" in c.get("/metrics").text  # the default one and one more
+                assert held == [mid][: max_models - 1]  # the one just used, if there is room
+        assert f"feasibility_models_in_memory {max_models}.0" in c.get("/metrics").text
+
+
+def test_a_failed_design_is_retried_when_posted_again(tmp_path):
+    """A failed build stays failed until the design is POSTed again: that retries it (202)."""
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6, max_cells=1000))
+    with TestClient(app) as c:
+        mid = c.post("/manipulators", json=SMALL[0]).json()["id"]
+        assert _wait(c, mid)["status"] == "failed"
+        assert (tmp_path / "designs" / f"{mid}.failed.json").exists()
+        app.app.state.settings.max_cells = 3_000_000  # the cause removed (as a restart with a new limit would)
+        r = c.post("/manipulators", json=SMALL[0])
+        assert r.status_code == 202 and r.json()["status"] in ("queued", "building"), r.text
+        entry = _wait(c, mid)
+        assert entry["status"] == "ready" and entry["reason"] is None, entry
+        assert not (tmp_path / "designs" / f"{mid}.failed.json").exists()
+        pts = [[3.0, 6.0], [4.0, 5.0]]
+        got = c.post(f"/manipulators/{mid}/feasible/point-to-point", json={"points": pts}).json()
+        spec = {k: v for k, v in SMALL[0].items() if k != "resolution"}
+        assert got == point_to_point(build_model(design_from_dict(spec), 6), pts)
+
+
+def test_a_cancelled_build_leaves_the_re_registered_model_alone(tmp_path):
+    """Deleted while building, registered again, the new build done: when the old build's thread
+    then finishes its cancellation, it must not remove the model the new registration uses."""
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6, build_workers=2))
+    with TestClient(app) as c:
+        registry = app.app.state.registry
+        mid = c.post("/manipulators", json=SMALL[1]).json()["id"]
+        old = registry.get(mid)
+        assert c.delete(f"/manipulators/{mid}").status_code == 204 and old.cancelled
+        r = c.post("/manipulators", json=SMALL[1])
+        assert r.status_code == 202 and r.json()["id"] == mid
+        assert _wait(c, mid)["status"] == "ready"
+        registry._finish(old, "cancelled", None)  # what the old build's thread does last, in the worst order
+        q = c.post(f"/manipulators/{mid}/feasible/point-to-point", json={"points": [[3.0, 6.0]]})
+        assert q.status_code == 200, q.text
+        assert (registry.cache / "designs" / f"{mid}.json").exists()
+        new = registry.get(mid)
+        assert new is not old and new.generation > old.generation and new.status == "ready"
+        # a cancelled build with no registration after it removes what it may have published
+        folder = model_dir(registry.cache, new.mech, new.resolution)
+        assert folder.exists()
+        with registry._lock:
+            registry._entries.pop(mid)  # as delete does, the model left in place
+        new.cancelled = True
+        registry._finish(new, "cancelled", None)
+        assert not folder.exists()
 
 
 def test_geojson_is_gzipped_tagged_and_revalidated(tmp_path):

@@ -3,6 +3,7 @@ transitions -> aspect graph -> R_j and N-regions -> the immutable `RegionModel`.
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Callable
 from typing import Any
@@ -21,10 +22,60 @@ from .refine import refined_transitions
 from .transitions import find_transitions
 from .volumes import compute_volumes
 
-__all__ = ["DEFAULT_DEPTH", "assemble", "build_model", "build_sheets"]
+__all__ = ["DEFAULT_DEPTH", "PHASES", "BuildProgress", "assemble", "build_model", "build_sheets", "finish_model"]
 
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
 REFINE_DIMS = {2: True, 3: False}  # local refinement of joins below the deepest cells, by dimension
+
+# The phases of a build-and-save, in order, and the share of its time each takes, by workspace
+# dimension (measured: the paper's five-bar at depth 11, the Innocenti 3-RPR at depth 7; the
+# trees are a fifth of a 3-D build, its volumes two thirds, and the plane's geometry two thirds).
+PHASES = ("trees", "aspects", "transitions", "regions", "volumes", "geometry", "save")
+SHARES = {
+    2: (0.11, 0.04, 0.04, 0.01, 0.11, 0.66, 0.03),
+    3: (0.20, 0.05, 0.09, 0.01, 0.63, 0.01, 0.01),
+}
+
+
+class BuildProgress:
+    """Calls `callback(fraction of the whole build-and-save, cells evaluated, phase)` as the
+    phases go (`report(phase, fraction within it)`); a two-argument callback (fraction, cells)
+    is called without the phase. The callback may raise to stop the build."""
+
+    def __init__(self, callback: Callable[..., None] | None, dim: int) -> None:
+        self.callback = callback
+        shares = SHARES.get(dim, SHARES[3])
+        total = sum(shares)
+        self.share = {p: s / total for p, s in zip(PHASES, shares, strict=True)}
+        starts = [sum(shares[:i]) / total for i in range(len(PHASES))]
+        self.start = dict(zip(PHASES, starts, strict=True))
+        self.cells = 0
+        self.with_phase = callback is not None and _takes_phase(callback)
+
+    def __call__(self, phase: str, fraction: float = 0.0, cells: int | None = None) -> None:
+        if self.callback is None:
+            return
+        if cells is not None:
+            self.cells = cells
+        done = min(1.0, self.start[phase] + self.share[phase] * min(max(fraction, 0.0), 1.0))
+        if self.with_phase:
+            self.callback(done, self.cells, phase)
+        else:
+            self.callback(done, self.cells)
+
+
+def _takes_phase(callback: Callable[..., None]) -> bool:
+    try:
+        inspect.signature(callback).bind(0.0, 0, PHASES[0])
+    except TypeError:
+        return False
+    except ValueError:  # no signature to inspect (a builtin): assume the full form
+        return True
+    return True
+
+
+def _reporter(progress: Callable[..., None] | BuildProgress | None, dim: int) -> BuildProgress:
+    return progress if isinstance(progress, BuildProgress) else BuildProgress(progress, dim)
 
 
 def assemble(
@@ -33,8 +84,11 @@ def assemble(
     trees: list[CellTree],
     stats: dict[str, Any] | None = None,
     refine: bool | None = None,
+    progress: Callable[..., None] | BuildProgress | None = None,
 ) -> RegionModel:
-    """Aspects, transitions and regions from the sheets' trees."""
+    """Aspects, transitions and regions from the sheets' trees (`progress` as for build_model)."""
+    report = _reporter(progress, mech.dim)
+    report("aspects")
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
     for s, tree in enumerate(trees):
@@ -46,6 +100,7 @@ def assemble(
     aspect_of = [np.full(len(t.label), -1, dtype=np.int64) for t in trees]
     for i, (_, s, _, ids, _) in enumerate(found):
         aspect_of[s][ids] = i
+    report("transitions")
     transitions = find_transitions(mech, trees, modes, aspect_of)
     g = aspect_graph(len(found), transitions)
     sign = np.asarray([f[2] for f in found])
@@ -60,6 +115,7 @@ def assemble(
         extra = [t for t in refined_transitions(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
         g = aspect_graph(len(found), transitions)
+    report("regions")
     comps = []
     for comp in nx.connected_components(g):
         members = tuple(sorted(comp))
@@ -118,13 +174,15 @@ def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], N
 
 
 def build_model(
-    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[[float, int], None] | None = None
+    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[..., None] | BuildProgress | None = None
 ) -> RegionModel:
     """Build the whole region model; stats record build time and cell counts.
 
-    `progress(fraction, cells evaluated)` follows the trees, the bulk of the work (may raise to stop)."""
+    `progress(fraction, cells evaluated, phase)` follows the phases up to the regions, as
+    fractions of a whole build-and-save (BuildProgress; finish_model and a save do the rest)."""
     t0 = time.perf_counter()
-    trees = build_sheets(mech, depth, progress)
+    report = _reporter(progress, mech.dim)
+    trees = build_sheets(mech, depth, None if report.callback is None else lambda f, c: report("trees", f, c))
     t1 = time.perf_counter()
     stats = {
         "depth": depth,
@@ -132,6 +190,16 @@ def build_model(
         "leaves": int(sum(len(t.label) for t in trees)),
         "tree_seconds": t1 - t0,
     }
-    model = assemble(mech, depth, trees, stats)
+    model = assemble(mech, depth, trees, stats, progress=report)
     stats["build_seconds"] = time.perf_counter() - t0
+    return model
+
+
+def finish_model(model: RegionModel, progress: Callable[..., None] | BuildProgress | None = None) -> RegionModel:
+    """Compute the model's lazy parts now (volumes, then geometry), reporting those phases."""
+    report = _reporter(progress, model.mechanism.dim)
+    report("volumes")
+    model.volumes  # noqa: B018
+    report("geometry")
+    model.geometry  # noqa: B018
     return model
