@@ -12,10 +12,11 @@ from typing import Any
 def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int | None, conn: Any) -> None:
     """Build (or load) and save the model, reporting ("progress", fraction, phase), then ("done",
     figures) or ("failed", reason) on `conn`. `max_cells` None: no bound (the default design)."""
-    try:  # queries first: a build uses only the CPU that requests leave idle
+    os.nice(19)  # queries first: the lowest priority of the normal policy, then, where Linux allows it,
+    try:  # the idle policy: a build uses only the CPU that requests (and everything else) leave idle
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):
-        os.nice(19)
+        pass
     from region_engine import design_from_dict, load_or_build
 
     class TooManyCells(Exception):

@@ -37,6 +37,7 @@ from .settings import Settings
 MAX_RESOLUTION = {2: 12, 3: 8}  # per workspace dimension: beyond it a 2^n-tree is too big to build here
 MIN_RESOLUTION = 4
 RETRY_SECONDS = 5
+POLL_SECONDS = 0.5  # a build's thread wakes this often (cancel, budget): each wake contends for the GIL
 _GENERATIONS = itertools.count(1)  # each registration (and each retry) of a design is a new build generation
 
 
@@ -250,10 +251,9 @@ class Registry:
         if entry.cancelled or self._closed:
             return
         entry.status, entry.progress = "building", 0.0
-        try:  # this thread only waits on the child; the child inherits its policy from the start (imports too)
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-        except (AttributeError, OSError):
-            pass
+        # This thread keeps the normal priority: at idle priority it would be preempted while holding
+        # the GIL by any busy process on the machine, and the event loop would wait for it (measured:
+        # stalls of 100-230 ms under load). The child lowers its own priority first thing.
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe(duplex=False)
         max_cells = None if entry.default else self.settings.max_cells  # the default design: no bounds
@@ -275,7 +275,7 @@ class Registry:
                 elif time.monotonic() > deadline:
                     outcome = ("failed", f"build took more than {self.settings.build_seconds:g} s "
                                          "(FEASIBILITY_BUILD_SECONDS)")  # fmt: skip
-                elif parent.poll(0.1):
+                elif parent.poll(POLL_SECONDS):
                     try:
                         kind, value, *phase = parent.recv()
                     except EOFError:

@@ -86,8 +86,10 @@ def test_register_build_and_answer_without_stalling_queries(server):
     measures the client here), 2 s without a build, then from POST until ready. Checked: the
     99th percentile during the build under 10x the median, and requests over 10x the median
     no more frequent than without a build (plus 0.5 %). Not checked: that none is, since on a
-    shared 2-core machine an isolated one occurs without any build too (the baseline shows it).
-    A build in the server's process (the GIL) fails both checks."""
+    shared 2-core machine an isolated one occurs without any build too (the baseline shows it:
+    with other jobs running, load average 7-9, the 2 s baseline had a request over 10x the
+    median in 11 of 15 runs, up to 27 ms against a 0.8 ms median). A build in the server's
+    process (the GIL) fails both checks."""
     samples: list[tuple[float, float]] = []
     stop_load = threading.Event()
     body = {"points": _points(10, 1)}
