@@ -251,9 +251,9 @@ class Registry:
         if entry.cancelled or self._closed:
             return
         entry.status, entry.progress = "building", 0.0
-        # This thread keeps the normal priority: at idle priority it would be preempted while holding
-        # the GIL by any busy process on the machine, and the event loop would wait for it (measured:
-        # stalls of 100-230 ms under load). The child lowers its own priority first thing.
+        # This thread keeps the normal priority: at idle priority any busy process on the machine can
+        # preempt it while it holds the GIL, and the event loop would wait for it. The child lowers
+        # its own priority first thing.
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe(duplex=False)
         max_cells = None if entry.default else self.settings.max_cells  # the default design: no bounds
