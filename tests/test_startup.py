@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -120,3 +121,38 @@ def test_a_start_up_that_must_build_serves_at_once_with_progress(tmp_path):
         assert first.status_code == 200 and first.json()["source"] == "cache", first.text
     finally:
         assert stop(proc)
+
+
+def test_sigterm_while_the_start_up_build_runs_stops_cleanly(tmp_path):
+    """Stopped while its start-up build runs: uvicorn shuts down gracefully and the build
+    process goes with it."""
+    env = {"FEASIBILITY_CACHE_DIR": str(tmp_path / "cache"), "FEASIBILITY_RESOLUTION": "12",
+           "FEASIBILITY_WAIT_FOR_MODEL": "0"}  # fmt: skip
+    port = free_port()
+    proc = start(env, port)
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            assert proc.poll() is None and time.monotonic() < deadline, "no /ready answer"
+            try:
+                r = httpx.get(f"http://127.0.0.1:{port}/ready", timeout=5)
+            except httpx.TransportError:
+                time.sleep(0.02)
+                continue
+            if r.status_code == 503 and r.json()["state"] == "building":
+                break
+            time.sleep(0.02)
+        tasks = Path(f"/proc/{proc.pid}/task").iterdir()
+        children = [int(c) for t in tasks for c in (t / "children").read_text().split()]
+        assert children  # the build process
+    finally:
+        assert stop(proc)
+    time.sleep(0.5)
+    assert not [c for c in children if Path(f"/proc/{c}").exists() and "zombie" not in _state(c)]
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].splitlines()[0]
+    except (OSError, IndexError):
+        return "zombie"
