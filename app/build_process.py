@@ -18,6 +18,7 @@ def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: 
     except (AttributeError, OSError):
         pass
     from region_engine import design_from_dict, load_or_build
+    from region_engine.persistence import model_dir
 
     class TooManyCells(Exception):
         pass
@@ -29,7 +30,11 @@ def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: 
 
     try:
         t0 = time.perf_counter()
-        model, source, warnings = load_or_build(design_from_dict(design), resolution, cache, progress=progress)
+        mech = design_from_dict(design)
+        model, source, warnings = load_or_build(mech, resolution, cache, progress=progress)
+        if not (model_dir(cache, mech, resolution) / "meta.json").exists():  # kept in memory only: useless here
+            conn.send(("failed", "; ".join(warnings) or "the model was not saved"))
+            return
         stats = model.stats
         figures = {
             "source": source,
@@ -39,7 +44,7 @@ def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: 
             "aspects": len(model.aspects),
             "regions": len(model.regions),
         }
-        conn.send(("failed", "; ".join(warnings)) if warnings else ("done", figures))
+        conn.send(("done", {**figures, "warnings": warnings} if warnings else figures))  # e.g. a corrupt cache rebuilt
     except TooManyCells as exc:
         conn.send(("failed", str(exc)))
     except Exception as exc:  # a bug or a design the engine cannot build: report it, never hang

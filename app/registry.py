@@ -309,12 +309,11 @@ class Registry:
             kind, value = self._load_default(entry, value)
         if kind == "done":
             entry.status, entry.progress, entry.figures = "ready", 1.0, value
-        elif kind == "failed" and entry.default:
-            entry.status, entry.reason = "failed", str(value)
         elif kind == "failed":
             entry.status, entry.reason = "failed", str(value)
-            try:
-                _atomic_json(self.store / f"{entry.id}.failed.json", {"reason": entry.reason})
+            try:  # the default design is not in the store: its failure lasts as long as the process
+                if not entry.default:
+                    _atomic_json(self.store / f"{entry.id}.failed.json", {"reason": entry.reason})
             except OSError:
                 pass
         metrics.BUILDS.labels("ready" if kind == "done" else kind).inc()
@@ -327,8 +326,8 @@ class Registry:
             return "failed", str(exc)
         if model is None:
             return "failed", "the build process saved no model"
-        source = figures.get("source", "built")
-        svc = Service(model, self.settings, source, [], time.perf_counter() - self._t0, self.cache)
+        source, warnings = figures.get("source", "built"), list(figures.get("warnings", []))
+        svc = Service(model, self.settings, source, warnings, time.perf_counter() - self._t0, self.cache)
         with self._lock:
             self._models[entry.id] = svc
             self._models.move_to_end(entry.id, last=False)

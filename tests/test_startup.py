@@ -11,9 +11,13 @@ from pathlib import Path
 import httpx
 import numpy as np
 import reference3 as ref
+from fastapi.testclient import TestClient
 from server import free_port, start, stop
 
-from region_engine import design_from_dict, load_or_build
+from app.main import create_app
+from app.settings import Settings
+from region_engine import design_from_dict, load_or_build, paper_design, save
+from region_engine.persistence import model_dir
 from region_engine.regions.build import PHASES, build_model
 from region_engine.tasks.point_to_point import point_to_point
 
@@ -156,3 +160,27 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/status").read_text().split("State:")[1].splitlines()[0]
     except (OSError, IndexError):
         return "zombie"
+
+
+def test_a_corrupt_cache_is_rebuilt_by_the_start_up_build(tmp_path):
+    """In process (TestClient), without waiting: a corrupt cached model is not loaded before
+    serving; the start-up build replaces it, /ready is 200 with the warning, answers are right."""
+    mech = paper_design()
+    model = build_model(mech, 6)
+    folder = save(model, tmp_path)
+    label = folder / "s0_label.npy"
+    label.write_bytes(label.read_bytes()[:-7])  # truncated
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6, wait_for_model=False))
+    with TestClient(app) as c:
+        first = c.get("/ready")
+        assert first.status_code == 503 and first.json()["state"] in ("queued", "building"), first.text
+        deadline = time.monotonic() + 60
+        while (r := c.get("/ready")).status_code != 200:
+            assert r.status_code == 503 and r.json()["state"] != "failed", r.text
+            assert time.monotonic() < deadline, "not ready in time"
+            time.sleep(0.05)
+        ready = r.json()
+        assert ready["source"] == "built" and any("rebuilding" in w for w in ready["warnings"]), ready
+        assert (model_dir(tmp_path, mech, 6) / "meta.json").exists()
+        pts = [[3.0, 6.0], [4.0, 5.0], [8.0, 3.0], [-2.0, 9.0]]
+        assert c.post("/feasible/point-to-point", json={"points": pts}).json() == point_to_point(model, pts)
