@@ -40,8 +40,8 @@ def test_progress_follows_every_phase_in_order(tmp_path):
     assert trees_end < 0.5  # in 3-D the trees are a fifth of the work: the rest is reported too
     assert seen[-1][1] == model.stats["cells_evaluated"]  # cells: the trees' evaluations, then constant
     two: list[float] = []
-    build_model(mech, 4, progress=lambda f, c: two.append(f))
-    assert two and two == sorted(two) and two[-1] < 1.0  # up to the regions: the volumes, geometry, save follow
+    build_model(mech, 4, progress=lambda f, c: two.append(f))  # alone: 1.0 at the end of its own phases
+    assert two and two == sorted(two) and two[-1] == 1.0 and len(set(two)) > 3
 
 
 def _points(model, n: int, seed: int) -> list[list[float]]:

@@ -38,17 +38,18 @@ SHARES = {
 
 
 class BuildProgress:
-    """Calls `callback(fraction of the whole build-and-save, cells evaluated, phase)` as the
-    phases go (`report(phase, fraction within it)`); a two-argument callback (fraction, cells)
-    is called without the phase. The callback may raise to stop the build."""
+    """Calls `callback(fraction done, cells evaluated, phase)` as the phases go (`report(phase,
+    fraction within it)`); the fraction is of the work of `phases` (default: the whole
+    build-and-save). A two-argument callback (fraction, cells) is called without the phase.
+    The callback may raise to stop the build."""
 
-    def __init__(self, callback: Callable[..., None] | None, dim: int) -> None:
+    def __init__(self, callback: Callable[..., None] | None, dim: int, phases: tuple[str, ...] = PHASES) -> None:
         self.callback = callback
-        shares = SHARES.get(dim, SHARES[3])
+        by_phase = dict(zip(PHASES, SHARES.get(dim, SHARES[3]), strict=True))
+        shares = [by_phase[p] for p in phases]
         total = sum(shares)
-        self.share = {p: s / total for p, s in zip(PHASES, shares, strict=True)}
-        starts = [sum(shares[:i]) / total for i in range(len(PHASES))]
-        self.start = dict(zip(PHASES, starts, strict=True))
+        self.share = {p: s / total for p, s in zip(phases, shares, strict=True)}
+        self.start = {p: sum(shares[:i]) / total for i, p in enumerate(phases)}
         self.cells = 0
         self.with_phase = callback is not None and _takes_phase(callback)
 
@@ -74,8 +75,12 @@ def _takes_phase(callback: Callable[..., None]) -> bool:
     return True
 
 
-def _reporter(progress: Callable[..., None] | BuildProgress | None, dim: int) -> BuildProgress:
-    return progress if isinstance(progress, BuildProgress) else BuildProgress(progress, dim)
+def _reporter(progress: Callable[..., None] | BuildProgress | None, dim: int, phases: tuple[str, ...]) -> BuildProgress:
+    """A BuildProgress passed on (part of a larger whole), or one over `phases` for a callback."""
+    return progress if isinstance(progress, BuildProgress) else BuildProgress(progress, dim, phases)
+
+
+MODEL_PHASES = PHASES[:4]  # what build_model does; finish_model and a save do the rest
 
 
 def assemble(
@@ -87,7 +92,7 @@ def assemble(
     progress: Callable[..., None] | BuildProgress | None = None,
 ) -> RegionModel:
     """Aspects, transitions and regions from the sheets' trees (`progress` as for build_model)."""
-    report = _reporter(progress, mech.dim)
+    report = _reporter(progress, mech.dim, MODEL_PHASES[1:])
     report("aspects")
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
@@ -178,10 +183,11 @@ def build_model(
 ) -> RegionModel:
     """Build the whole region model; stats record build time and cell counts.
 
-    `progress(fraction, cells evaluated, phase)` follows the phases up to the regions, as
-    fractions of a whole build-and-save (BuildProgress; finish_model and a save do the rest)."""
+    `progress(fraction, cells evaluated, phase)` follows the phases trees, aspects, transitions,
+    regions, up to 1.0 at the end; given a BuildProgress (load_or_build's), as fractions of
+    its whole (finish_model and a save do the rest)."""
     t0 = time.perf_counter()
-    report = _reporter(progress, mech.dim)
+    report = _reporter(progress, mech.dim, MODEL_PHASES)
     trees = build_sheets(mech, depth, None if report.callback is None else lambda f, c: report("trees", f, c))
     t1 = time.perf_counter()
     stats = {
@@ -192,14 +198,16 @@ def build_model(
     }
     model = assemble(mech, depth, trees, stats, progress=report)
     stats["build_seconds"] = time.perf_counter() - t0
+    report("regions", 1.0)
     return model
 
 
 def finish_model(model: RegionModel, progress: Callable[..., None] | BuildProgress | None = None) -> RegionModel:
     """Compute the model's lazy parts now (volumes, then geometry), reporting those phases."""
-    report = _reporter(progress, model.mechanism.dim)
+    report = _reporter(progress, model.mechanism.dim, ("volumes", "geometry"))
     report("volumes")
     model.volumes  # noqa: B018
     report("geometry")
     model.geometry  # noqa: B018
+    report("geometry", 1.0)
     return model
