@@ -9,26 +9,32 @@ import time
 from typing import Any
 
 
-def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int, conn: Any) -> None:
-    """Build (or load) and save the model, reporting ("progress", f), then ("done", figures) or
-    ("failed", reason) on `conn`."""
-    try:  # queries first: a build uses only the CPU that requests leave idle
+def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int | None, conn: Any) -> None:
+    """Build (or load) and save the model, reporting ("progress", fraction, phase), then ("done",
+    figures) or ("failed", reason) on `conn`. `max_cells` None: no bound (the default design)."""
+    os.nice(19)  # queries first: the lowest priority of the normal policy, then, where Linux allows it,
+    try:  # the idle policy: a build uses only the CPU that requests (and everything else) leave idle
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):
-        os.nice(19)
+        pass
     from region_engine import design_from_dict, load_or_build
+    from region_engine.persistence import model_dir
 
     class TooManyCells(Exception):
         pass
 
-    def progress(fraction: float, cells: int) -> None:
-        if cells > max_cells:
+    def progress(fraction: float, cells: int, phase: str) -> None:
+        if max_cells is not None and cells > max_cells:
             raise TooManyCells(f"more than {max_cells} cells evaluated (FEASIBILITY_MAX_CELLS)")
-        conn.send(("progress", 0.9 * fraction))
+        conn.send(("progress", fraction, phase))
 
     try:
         t0 = time.perf_counter()
-        model, source, warnings = load_or_build(design_from_dict(design), resolution, cache, progress=progress)
+        mech = design_from_dict(design)
+        model, source, warnings = load_or_build(mech, resolution, cache, progress=progress)
+        if not (model_dir(cache, mech, resolution) / "meta.json").exists():  # kept in memory only: useless here
+            conn.send(("failed", "; ".join(warnings) or "the model was not saved"))
+            return
         stats = model.stats
         figures = {
             "source": source,
@@ -38,7 +44,7 @@ def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: 
             "aspects": len(model.aspects),
             "regions": len(model.regions),
         }
-        conn.send(("failed", "; ".join(warnings)) if warnings else ("done", figures))
+        conn.send(("done", {**figures, "warnings": warnings} if warnings else figures))  # e.g. a corrupt cache rebuilt
     except TooManyCells as exc:
         conn.send(("failed", str(exc)))
     except Exception as exc:  # a bug or a design the engine cannot build: report it, never hang
