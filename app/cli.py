@@ -28,7 +28,7 @@ from .settings import Settings, load_settings
 
 def _model(settings: Settings, progress: BuildProgress | None = None):
     mech = load_design(settings.manipulator) if settings.manipulator else paper_design()
-    model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir, progress=progress)
+    model, source, warnings = load_or_build(mech, settings.depth(mech), settings.cache_dir, progress=progress)
     if progress is not None:
         progress.finish()  # before any warning, so it does not land inside a live bar's line
     for w in warnings:

@@ -167,7 +167,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
             app.state.service = built
 
         mech = default_mechanism(settings) if service is None else None
-        app.state.registry = Registry(settings, service, mech, settings.resolution, on_ready=loaded)
+        app.state.registry = Registry(settings, service, mech, mech and settings.depth(mech), on_ready=loaded)
         yield
         app.state.registry.close()
 

@@ -205,8 +205,10 @@ class Registry:
         if not isinstance(data, dict):
             raise ProblemError(422, "body: a design file's JSON object (with an optional 'resolution')", "body")
         data = dict(data)
-        resolution = data.pop("resolution", self.settings.resolution)
+        resolution = data.pop("resolution", None)
         mech = design_from_dict(data)  # DesignError -> 422 naming the field
+        if resolution is None:  # the service's FEASIBILITY_RESOLUTION if set, else the design's default
+            resolution = self.settings.depth(mech)
         top = max_resolution(mech)
         if isinstance(resolution, bool) or not isinstance(resolution, int):
             raise ProblemError(422, "resolution: must be an integer (tree depth)", "resolution", "invalid-request")

@@ -67,7 +67,7 @@ class Service:
         """Load or build the default design's model (background: geometry and save in a thread)."""
         t0 = time.perf_counter()
         mech = default_mechanism(settings)
-        model, source, warnings = load_or_build(mech, settings.resolution, settings.cache_dir, background=background)
+        model, source, warnings = load_or_build(mech, settings.depth(mech), settings.cache_dir, background=background)
         if not model.has_geometry and settings.cache_dir is None:
             threading.Thread(target=lambda: model.geometry, daemon=True).start()
         cache = Path(settings.cache_dir) if settings.cache_dir is not None else None
@@ -82,7 +82,7 @@ class Service:
         t0 = time.perf_counter()
         mech = default_mechanism(settings)
         try:
-            model = load(settings.cache_dir, mech, settings.resolution)
+            model = load(settings.cache_dir, mech, settings.depth(mech))
         except CacheError:
             return None
         if model is None:

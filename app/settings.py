@@ -7,7 +7,7 @@ from pathlib import Path
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from region_engine import DEFAULT_DEPTH
+from region_engine import Mechanism, default_depth
 
 
 def default_cache_dir() -> Path:
@@ -18,7 +18,13 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="FEASIBILITY_", extra="ignore")
 
     manipulator: Path | None = Field(None, description="design JSON file; default: the paper's five-bar")
-    resolution: int = Field(DEFAULT_DEPTH, ge=4, le=13, description="tree depth: smallest cell = box / 2^resolution")
+    resolution: int | None = Field(
+        None,
+        ge=4,
+        le=13,
+        description="tree depth: smallest cell = box / 2^resolution; default 11 for a planar (x, y) design, 7 for a "
+        "3-DOF (x, y, phi) one",
+    )
     cache_dir: Path | None = Field(default_factory=default_cache_dir, description="where built models are kept")
     max_points: int = Field(10_000, ge=1, le=100_000, description="most points (or vertices) in one request")
     request_seconds: float = Field(10.0, gt=0, le=600, description="bisection budget of one continuous check")
@@ -42,22 +48,33 @@ class Settings(BaseSettings):
     )
     api_key: str | None = Field(None, min_length=8, description="Bearer key for POST/DELETE /manipulators")
 
+    def depth(self, mech: Mechanism) -> int:
+        """The default design's tree depth: FEASIBILITY_RESOLUTION, else the design's default."""
+        return self.resolution if self.resolution is not None else default_depth(mech)
+
 
 def load_settings() -> Settings:
     """Settings from the environment, the design file checked too; SystemExit with the
     offending variable or design field (never a traceback) when they are wrong."""
     from pydantic import ValidationError
 
-    from region_engine import DesignError, load_design
+    from region_engine import DesignError, load_design, paper_design
+
+    from .registry import max_resolution
 
     try:
         settings = Settings()
     except ValidationError as exc:
         err = exc.errors()[0]
         raise SystemExit(f"invalid setting FEASIBILITY_{str(err['loc'][0]).upper()}: {err['msg']}") from None
+    mech = paper_design()
     if settings.manipulator is not None:
         try:
-            load_design(settings.manipulator)
+            mech = load_design(settings.manipulator)
         except DesignError as exc:
             raise SystemExit(f"invalid design file {settings.manipulator}: {exc.field}: {exc.reason}") from None
+    top = max_resolution(mech)
+    if settings.depth(mech) > top:  # a 3-D tree at a planar depth would never finish
+        raise SystemExit(f"invalid setting FEASIBILITY_RESOLUTION: at most {top} for a {mech.dim}-DOF design "
+                         f"(the tree would have 2^({mech.dim} x {settings.resolution}) cells)")  # fmt: skip
     return settings

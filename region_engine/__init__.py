@@ -10,7 +10,7 @@ A pure library, no web code: build (or load) a RegionModel once, then ask it que
 from .mechanisms.design import DesignError, design_from_dict, load_design, paper_design
 from .mechanisms.mechanism import Mechanism, mode_name, parse_mode
 from .persistence import CacheError, load, load_or_build, save
-from .regions.build import DEFAULT_DEPTH, build_model
+from .regions.build import DEFAULT_DEPTH, build_model, default_depth
 from .regions.model import RegionModel
 from .tasks.locate import Location, locate, region_of, resolution
 
@@ -22,6 +22,7 @@ __all__ = [
     "Mechanism",
     "RegionModel",
     "build_model",
+    "default_depth",
     "design_from_dict",
     "load",
     "load_design",

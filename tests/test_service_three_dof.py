@@ -262,3 +262,22 @@ def test_slice_outside_orientation_limits_is_refused(tmp_path):
             r = c.get(f"/regions?phi={phi!r}")
             assert r.status_code == 422 and r.json()["field"] == "phi", (phi, r.text)
             assert "orientation limits" in r.json()["detail"]
+
+
+def test_depth_defaults_per_dimension_and_a_planar_depth_is_refused(tmp_path, monkeypatch):
+    """Without FEASIBILITY_RESOLUTION a 3-DOF design gets depth 7 (a planar one 11); a planar depth
+    for a 3-DOF design (8^11 cells: a build that never ends) stops start-up naming the setting."""
+    from app.settings import load_settings
+    from region_engine import load_design, paper_design
+
+    design = tmp_path / "innocenti.json"
+    design.write_text(json.dumps(ref.INNOCENTI_3RPR))
+    monkeypatch.setenv("FEASIBILITY_MANIPULATOR", str(design))
+    monkeypatch.delenv("FEASIBILITY_RESOLUTION", raising=False)
+    settings = load_settings()
+    assert settings.depth(load_design(design)) == 7 and settings.depth(paper_design()) == 11
+    monkeypatch.setenv("FEASIBILITY_RESOLUTION", "11")
+    with pytest.raises(SystemExit, match="FEASIBILITY_RESOLUTION: at most 8 for a 3-DOF design"):
+        load_settings()
+    monkeypatch.setenv("FEASIBILITY_RESOLUTION", "8")
+    assert load_settings().depth(load_design(design)) == 8

@@ -22,9 +22,21 @@ from .refine import refined_transitions
 from .transitions import find_transitions
 from .volumes import compute_volumes
 
-__all__ = ["DEFAULT_DEPTH", "PHASES", "BuildProgress", "assemble", "build_model", "build_sheets", "finish_model"]
+__all__ = [
+    "DEFAULT_DEPTH",
+    "PHASES",
+    "BuildProgress",
+    "assemble",
+    "build_model",
+    "build_sheets",
+    "default_depth",
+    "finish_model",
+]
 
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
+# a design's depth when none is asked for, by workspace dimension: a 3-D tree at depth 11 would
+# have 8^11 cells; depth 7 (1/128 of the box per axis) builds a 3-RRR in about 30 s here
+DEFAULT_DEPTHS = {2: DEFAULT_DEPTH, 3: 7}
 REFINE_DIMS = {2: True, 3: False}  # local refinement of joins below the deepest cells, by dimension
 
 # The phases of a build-and-save, in order, and the share of its time each takes, by workspace
@@ -35,6 +47,11 @@ SHARES = {
     2: (0.11, 0.04, 0.04, 0.01, 0.11, 0.66, 0.03),
     3: (0.20, 0.05, 0.09, 0.01, 0.63, 0.01, 0.01),
 }
+
+
+def default_depth(mech: Mechanism) -> int:
+    """The tree depth used for `mech` when none is given."""
+    return DEFAULT_DEPTHS.get(mech.dim, 6)
 
 
 class BuildProgress:
