@@ -63,15 +63,19 @@ def test_heavy_expression_is_allowed():
 
 @pytest.mark.parametrize("name", list(worst_cases()))
 def test_worst_allowed_request_fits_the_budget(paper_model, name):
+    """Timed without tracemalloc (which slows every allocation several times, so a run under it
+    met the bisection deadline and overran it), then its memory measured in a second run."""
     run = worst_cases()[name]
-    tracemalloc.start()
     t0 = time.perf_counter()
     result = run(paper_model)
     elapsed = time.perf_counter() - t0
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
     assert "feasible" in result
     assert elapsed < BUDGET, f"{name}: {elapsed:.2f} s"
+    tracemalloc.start()
+    again = worst_cases()[name](paper_model)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert again["feasible"] == result["feasible"]
     assert peak < MEMORY, f"{name}: {peak / 1e6:.0f} MB"
 
 
