@@ -57,7 +57,7 @@ def _false_inside(model, design: dict, k: int, rng: np.random.Generator) -> tupl
     return bad, total
 
 
-def run(name: str, depth: int, reference: bool, fraction: float = 0.01) -> None:
+def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: tuple[int, ...] = ()) -> None:
     design = ref.DESIGNS3[name]
     mech = design_from_dict(design)
     print(f"# {name} ({mech.kind}), depth {depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
@@ -112,7 +112,7 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01) -> None:
     bad, total = _false_inside(model, design, 1_000_000, rng)
     print(f"  false inside: {bad} of {total} sampled poses in inside cells (reference IK)")
     mine = _classes(model, fraction)
-    for n in (2 ** (depth - 1), 2**depth):
+    for n in grids or (2 ** (depth - 1), 2**depth):
         r_lo, r_hi = ref.default_box(design)
         t = time.perf_counter()
         grid = ref.pose_grid(design, tuple((r_hi - r_lo) / n))
@@ -128,15 +128,16 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01) -> None:
             f"{fraction:.0%}: engine {sum(map(len, mine.values()))}, grid {sum(map(len, theirs.values()))}, "
             f"counts per class equal: {same}"
         )
-        worst = 0.0
+        worst, where = 0.0, None
         for k in sorted(set(mine) | set(theirs)):
             e, g = mine.get(k, []), theirs.get(k, [])
             if len(e) == len(g):
                 rel = [x / y - 1 for x, y in zip(e, g, strict=True)]
-                worst = max([worst, *map(abs, rel)])
+                if max(map(abs, rel), default=0.0) > worst:
+                    worst, where = max(map(abs, rel)), k
             else:
                 print(f"    {k}: engine {np.round(e, 3).tolist()} vs grid {np.round(g, 3).tolist()}")
-        print(f"    largest volume difference over matched aspects: {100 * worst:.2f}%")
+        print(f"    largest volume difference over matched aspects: {100 * worst:.2f}% ({where})")
 
 
 def main() -> None:
@@ -144,8 +145,9 @@ def main() -> None:
     p.add_argument("--design", choices=sorted(ref.DESIGNS3), default="innocenti")
     p.add_argument("--depth", type=int, default=8)
     p.add_argument("--no-reference", action="store_true", help="skip the reference grid and sampling checks")
+    p.add_argument("--grid", type=int, nargs="*", default=[], help="reference resolutions (2^(depth-1) 2^depth)")
     a = p.parse_args()
-    run(a.design, a.depth, not a.no_reference)
+    run(a.design, a.depth, not a.no_reference, grids=tuple(a.grid))
 
 
 if __name__ == "__main__":

@@ -18,9 +18,10 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
+from . import three_rrr_folds
 from .fields import Positive
 from .intervals import interval_in_limits, wrap_into
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, working_modes
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 from .planar3 import (
     NOTHING_REACHABLE,
     PAD,
@@ -198,6 +199,12 @@ class ThreeRRR:
     def _enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
         hi = np.asarray(hi, dtype=float).reshape(-1, 3)
+        reach, limits, psi = self._legs(lo, hi, mode)
+        det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
+        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+
+    def _legs(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> tuple[np.ndarray, np.ndarray, list]:
+        """Per leg over the pose boxes: reach and limit status, and the distal direction's range."""
         k = len(lo)
         reach = np.empty((k, 3), dtype=np.int8)
         limits = np.empty((k, 3), dtype=np.int8)
@@ -233,8 +240,24 @@ class ThreeRRR:
             st[cut & (st == ALL)] = PARTIAL
             st = np.where(o_none, NONE, np.where(o_all, st, np.minimum(st, PARTIAL)))
             limits[:, j] = st
-        det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
-        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+        return reach, limits, psi
+
+    def fold_path_enclosure(
+        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode, leg: int, psi_lo: np.ndarray, psi_hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Over pose boxes where leg `leg` is held by its own joint (its distal direction known to
+        lie in [psi_lo, psi_hi]): (every other leg reaches strictly within limits, det A sign)."""
+        reach, limits, psi = self._legs(lo, hi, mode)
+        others = [j for j in range(3) if j != leg]
+        ok = (reach[:, others] == ALL).all(axis=1) & (limits[:, others] == ALL).all(axis=1)
+        psi[leg] = (psi_lo - PAD, psi_hi + PAD)
+        return ok, g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
+
+    def fold_bridges(self, max_gap: float) -> list[JointBridge]:
+        """Joins through legs folded on a singular circle of radius |a_i - b_i| <= max_gap about
+        their base (B_i = A_i, where the leg turns freely, when a_i = b_i), proven along paths
+        of configurations (three_rrr_folds.py)."""
+        return three_rrr_folds.fold_bridges(self, max_gap)
 
 
 class ThreeRRRDesign(Planar3Design):

@@ -20,6 +20,7 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, label_sign
 from ..paving.tree import CellTree, connected_components
+from .necks import neck_joins
 from .refine import _neighbourhood
 
 SMALL = 64  # components of at most this many cells look for a certified join
@@ -174,8 +175,11 @@ def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list
         pairs = np.concatenate([pairs, joins])
         comp = connected_components(len(inside), pairs)
     # refined joins split a cell into 2^(dim EXTRA) children: affordable in the plane only (in
-    # 3-D, 4096 per cell); a 3-D sheet keeps such a tail as its own aspect (conservative)
-    joins = _refined_joins(mech, mode, tree, inside, comp) if tree.dim == 2 else np.zeros((0, 2), dtype=np.int64)
+    # 3-D, 4096 per cell); in 3-D only corridors of boundary cells along sampled necks are refined
+    if tree.dim == 2:
+        joins = _refined_joins(mech, mode, tree, inside, comp)
+    else:
+        joins = neck_joins(mech, mode, tree, inside, comp)
     if len(joins):
         comp = connected_components(len(inside), np.concatenate([pairs, joins]))
     out = []

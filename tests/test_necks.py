@@ -1,0 +1,64 @@
+"""Joins through necks thinner than a cell in 3-D (regions/necks.py), on tests/reference3.py's
+RRR_LIMITED at depth 6: one sheet's components against the reference grid (its own kinematics,
+scipy.ndimage.label), and every join proven by refined cells that touch as closed boxes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference3 as ref
+from three_dof_checks import reference_classes
+
+from region_engine import design_from_dict
+from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, label_cells
+from region_engine.paving.tree import build_tree, connected_components
+from region_engine.regions import aspects
+from region_engine.regions.necks import neck_joins
+
+DESIGN = ref.RRR_LIMITED
+DEPTH = 6
+MODE = (1, 1, -1)  # its det A < 0 class is one neck-joined pair of grid components at this depth
+
+
+@pytest.fixture(scope="module")
+def sheet():
+    mech = design_from_dict(DESIGN)
+    lo, hi = mech.workspace_box()
+    tree = build_tree(lambda a, b: label_cells(mech.enclose(a, b, MODE)), lo, hi, DEPTH, mech.periodic)
+    return mech, tree
+
+
+def _big(tree, comps, sign: int, total: float) -> list[float]:
+    return sorted((tree.volume(ids).sum() for s, ids in comps if s == sign and tree.volume(ids).sum() >= 0.01 * total))
+
+
+def test_neck_joins_give_the_grid_count(sheet, monkeypatch):
+    """The grid (64^3) has two components over 1% of the workspace in (++-, -); the cells alone
+    split one of them by a neck thinner than a cell (three), the refined corridor joins it (two)."""
+    mech, tree = sheet
+    theirs, total = reference_classes(DESIGN, 64)
+    want = len(theirs[("++-", "-")])
+    assert len(_big(tree, aspects.sheet_components(mech, MODE, tree), -1, total)) == want
+    monkeypatch.setattr(aspects, "neck_joins", lambda *a: np.zeros((0, 2), dtype=np.int64))
+    assert len(_big(tree, aspects.sheet_components(mech, MODE, tree), -1, total)) > want
+
+
+def test_neck_joins_link_cells_of_one_sign_only(sheet):
+    """Each join links two inside leaves of the same label in different components, and the
+    reference finds a configuration with that sign at both leaves' centres."""
+    mech, tree = sheet
+    inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
+    pairs = tree.touching(inside, diagonal=True)
+    pairs = pairs[tree.label[pairs[:, 0]] == tree.label[pairs[:, 1]]]
+    local = np.full(len(tree.label), -1, dtype=np.int64)
+    local[inside] = np.arange(len(inside))
+    comp = connected_components(len(inside), local[pairs])
+    joins = neck_joins(mech, MODE, tree, inside, comp)
+    assert len(joins)
+    a, b = inside[joins[:, 0]], inside[joins[:, 1]]
+    assert (tree.label[a] == tree.label[b]).all()
+    assert (comp[joins[:, 0]] != comp[joins[:, 1]]).all()
+    for ids in (a, b):
+        lo, hi = tree.bounds(ids)
+        sign = np.where(tree.label[ids] == INSIDE_POS, 1, -1)
+        assert (ref.exact_sign(DESIGN, 0.5 * (lo + hi), "++-") == sign).all()
