@@ -22,9 +22,9 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells
 from ..paving.tree import CellTree, connected_components
 
-LEVELS = 5  # levels below the deepest cells a corridor is refined at most
-BUDGET = 60_000  # children labelled per corridor at most ...
-SHEET_BUDGET = 240_000  # ... and per sheet
+LEVELS = 6  # levels below the deepest cells a corridor is refined at most
+BUDGET = 250_000  # children labelled per corridor at most ...
+SHEET_BUDGET = 600_000  # ... and per sheet
 MAX_CORRIDOR = 256  # corridor cells at most (a longer one is left alone: conservative)
 MAX_PAIRS = 24  # component pairs tried per sheet and sign
 
