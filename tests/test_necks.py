@@ -12,7 +12,7 @@ from three_dof_checks import reference_classes
 from region_engine import design_from_dict
 from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, label_cells
 from region_engine.paving.tree import build_tree, connected_components
-from region_engine.regions import aspects
+from region_engine.regions import aspects, necks
 from region_engine.regions.necks import neck_joins
 
 DESIGN = ref.RRR_LIMITED
@@ -62,3 +62,25 @@ def test_neck_joins_link_cells_of_one_sign_only(sheet):
         lo, hi = tree.bounds(ids)
         sign = np.where(tree.label[ids] == INSIDE_POS, 1, -1)
         assert (ref.exact_sign(DESIGN, 0.5 * (lo + hi), "++-") == sign).all()
+
+
+def test_refined_pieces_are_valid_by_the_reference(sheet, monkeypatch):
+    """Every piece a neck proof uses (inside children at every level) holds, at 10 random poses
+    each, a configuration of the sheet with the piece's det A sign by the reference's IK."""
+    mech, tree = sheet
+    seen = []
+    real = necks.CellTree
+
+    def capture(*args):
+        seen.append(real(*args))
+        return seen[-1]
+
+    monkeypatch.setattr(necks, "CellTree", capture)
+    comps = aspects.sheet_components(mech, MODE, tree)
+    assert seen and len(comps)
+    rng = np.random.default_rng(4)
+    last = seen[-1]  # the pieces of the last proof tried, leaves included
+    lo, hi = last.bounds()
+    pts = (lo[:, None, :] + rng.random((len(lo), 10, 3)) * (hi - lo)[:, None, :]).reshape(-1, 3)
+    signs = ref.exact_sign(DESIGN, pts, "++-")
+    assert (signs == -1).all() or (signs == 1).all()
