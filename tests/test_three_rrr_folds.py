@@ -22,7 +22,8 @@ from region_engine.tasks.locate import locate
 
 DESIGN = {**ref.RRR_LIMITED, "proximal": [6.0, 5.5, 5.0], "distal": [6.0, 5.0, 5.0]}
 DEPTH = 6
-LEG = 0
+LEG = 0  # the leg made free here; leg 3 (index 2) has a_3 = b_3 in RRR_LIMITED itself
+FREE_LEGS = (0, 2)
 
 
 @pytest.fixture(scope="module")
@@ -30,40 +31,41 @@ def model():
     return build_model(design_from_dict(DESIGN), DEPTH)
 
 
-def _free_folds(model) -> list:
+def _free_folds(model, leg: int = LEG) -> list:
     bases = np.asarray(DESIGN["bases"])
     out = []
     for t in model.transitions:
         b_pt = ref.platform_points(DESIGN, np.asarray(t.point)[None])[0, t.leg]
-        if t.leg == LEG and np.hypot(*(b_pt - bases[LEG])) < 1e-9:
+        if t.leg == leg and np.hypot(*(b_pt - bases[leg])) < 1e-9:
             out.append(t)
     return out
 
 
-def test_joins_through_the_free_fold_hold_with_the_reference_kinematics(model):
-    """For each transition through B_1 = A_1: the via configuration is valid for both aspects
+@pytest.mark.parametrize("leg", FREE_LEGS)
+def test_joins_through_the_free_fold_hold_with_the_reference_kinematics(model, leg):
+    """For each transition through B_i = A_i (legs 1 and 3): the via configuration is valid for both aspects
     (held leg reaches, other legs within limits, det A of the join's sign); along tau in [-1, 1]
-    (2001 samples) the valid part of the path starts at the via on both sides, leg 1's joint is
+    (2001 samples) the valid part of the path starts at the via on both sides, leg i's joint is
     the held one there (the reference's IK in the side's mode gives it), and the first pose of
     it located in an aspect of the side's sheet is in the transition's aspect of that sheet."""
-    folds = _free_folds(model)
+    folds = _free_folds(model, leg)
     assert folds
     taus = np.linspace(0.0, 1.0, 2001)
     for t in folds:
         pa, pb = model.aspects[t.a], model.aspects[t.b]
-        assert pa.sign == pb.sign and pa.mode[LEG] == -pb.mode[LEG]
-        theta = t.joints[LEG]
+        assert pa.sign == pb.sign and pa.mode[leg] == -pb.mode[leg]
+        theta = t.joints[leg]
         for p in (pa, pb):
-            assert held_leg_ok(DESIGN, np.asarray(t.point), LEG, theta, mode_name(p.mode), pa.sign)[0]
+            assert held_leg_ok(DESIGN, np.asarray(t.point), leg, theta, mode_name(p.mode), pa.sign)[0]
         for side in (1, -1):
-            poses = fold_path(DESIGN, np.asarray(t.point), LEG, theta, side * taus)
-            aspect = t.a if pa.mode[LEG] == -side else t.b  # (E - A) x (B - E) = -a b sin(tau)
+            poses = fold_path(DESIGN, np.asarray(t.point), leg, theta, side * taus)
+            aspect = t.a if pa.mode[leg] == -side else t.b  # (E - A) x (B - E) = -a b sin(tau)
             mode = mode_name(model.aspects[aspect].mode)
-            good = held_leg_ok(DESIGN, poses, LEG, theta, mode, pa.sign)
+            good = held_leg_ok(DESIGN, poses, leg, theta, mode, pa.sign)
             stop = int(np.argmin(good)) if not good.all() else len(good)
             assert stop > 10, (t, side)
             ik = ref.inverse_kinematics(DESIGN, poses[1:stop], mode)
-            assert np.abs(np.angle(np.exp(1j * (ik["joints"][:, LEG] - theta)))).max() < 1e-9
+            assert np.abs(np.angle(np.exp(1j * (ik["joints"][:, leg] - theta)))).max() < 1e-9
             found = locate(model, poses[1:stop]).aspect[:, model.aspects[aspect].sheet]
             if (found >= 0).any():
                 assert found[found >= 0][0] == aspect, (t, side)
