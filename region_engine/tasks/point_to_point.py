@@ -19,9 +19,11 @@ from ..mechanisms.mechanism import mode_name, sign_name
 from ..regions.model import RegionModel
 from .curves import as_points
 from .locate import Location, locate, match_start
+from .lookup import Table, locate_few, table
 
 MAX_POINTS = 10_000
 SMALL_DP = 4096  # layers x points x modes^2 up to which the plain-Python DP is faster
+SMALL_TASK = 32  # points up to which the task is answered from Python lists (numpy's per-call cost dominates)
 
 
 def check_points(points: Any, dim: int, field: str = "points", max_points: int = MAX_POINTS) -> np.ndarray:
@@ -63,31 +65,43 @@ def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarra
 def _layered_shortest_path_small(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The same dynamic programming in plain Python, for the small tasks where numpy's per-call
     overhead dominates: the same float sums, ties broken the same way (first index wins)."""
-    inf = float("inf")
-    dl, layers = dist.tolist(), asp.tolist()
-    n_r, p, _ = asp.shape
+    dl, (n_r, p, _) = dist.tolist(), asp.shape
     costs, choices = np.empty(n_r), np.empty((n_r, p), dtype=np.int64)
-    for r, layer in enumerate(layers):
-        d = [0.0 if a >= 0 else inf for a in layer[0]]
-        backs = []
-        for prev, nxt in itertools.pairwise(layer):
-            new, back = [], []
-            for b in nxt:
-                best, arg = inf, 0
-                for j, a in enumerate(prev):
-                    total = d[j] + (dl[a][b] if a >= 0 and b >= 0 else inf)
-                    if total < best:
-                        best, arg = total, j
-                new.append(best)
-                back.append(arg)
-            d = new
-            backs.append(back)
-        end = min(range(len(d)), key=d.__getitem__)  # first minimum, like argmin
-        costs[r] = d[end]
-        choices[r, -1] = end
-        for i in range(p - 2, -1, -1):
-            choices[r, i] = end = backs[i][end]
+    for r, layer in enumerate(asp.tolist()):
+        cands = [[(j, a) for j, a in enumerate(row) if a >= 0] for row in layer]
+        costs[r], choices[r] = _shortest_path_lists(dl, cands)
     return costs, choices
+
+
+def _shortest_path_lists(dl: list[list[float]], layers: list[list[tuple[int, int]]]) -> tuple[float, list[int]]:
+    """One R_j: per point its candidates (column, aspect) in column order; the least total
+    distance and the column chosen per point.
+
+    Only the finite partial costs are carried: an infinite term never beats the running best
+    (strict <, first index wins), so every sum and every tie is that of the full min-plus
+    product over all columns; a column without a finite cost keeps back-pointer 0, as there."""
+    inf = float("inf")
+    live = [(j, a, 0.0) for j, a in layers[0]]  # (column, aspect, cost so far)
+    backs = []
+    for cands in layers[1:]:
+        new, back = [], {}
+        for col, b in cands:
+            best, arg = inf, 0
+            for j, a, dj in live:
+                total = dj + dl[a][b]
+                if total < best:
+                    best, arg = total, j
+            back[col] = arg
+            if best < inf:
+                new.append((col, b, best))
+        live = new
+        backs.append(back)
+    end, cost = min(((j, dj) for j, _, dj in live), key=lambda t: t[1]) if live else (0, inf)  # first minimum
+    choice = [end]
+    for back in reversed(backs):
+        end = back.get(end, 0)
+        choice.append(end)
+    return cost, choice[::-1]
 
 
 def _witnesses(model: RegionModel, loc: Location, pts: np.ndarray, choice: np.ndarray) -> list[dict[str, Any]]:
@@ -130,6 +144,14 @@ def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
 
 def point_to_point(model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS) -> dict[str, Any]:
     pts = check_points(points, model.mechanism.dim, max_points=max_points)
+    tab = table(model) if len(pts) <= SMALL_TASK else None
+    if tab is not None:
+        return _point_to_point_few(model, tab, pts, start)
+    return _point_to_point(model, pts, start)
+
+
+def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str, Any]:
+    """The vectorised task (any number of points)."""
     loc = locate(model, pts)
     asp = loc.aspect.copy()
     start_mode = None
@@ -196,5 +218,73 @@ def _infeasible(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndar
         "witnesses": [],
         "branch_changes": [],
         "total_branch_changes": None,
+        "diagnostics": diag,
+    }
+
+
+# ---------------------------------------------------------------------------------- few points
+def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: Any) -> dict[str, Any]:
+    """`_point_to_point` for a few points, on Python lists: the same steps, the same answer
+    (tests/test_fast_paths.py compares the two), without a numpy call per step."""
+    loc = locate_few(model, pts, tab)
+    aspect, valid = loc.aspect.tolist(), loc.valid.tolist()
+    asp = [list(row) for row in aspect]
+    if start is not None:
+        start_mode = match_start(model, loc, start)
+        asp[0] = [a if j == start_mode else -1 for j, a in enumerate(asp[0])]
+        if asp[0][start_mode] < 0:
+            raise QueryError(
+                "start.joints", "the start configuration is too close to a singularity to place in an aspect"
+            )
+    region_of = tab.region_of
+    reg = [[region_of[a] if a >= 0 else -1 for a in row] for row in asp]
+    names = [r.id for r in model.regions]
+    diag = {
+        "outside_workspace": [i for i, row in enumerate(valid) if not any(row)],
+        "regions_per_point": [sorted({names[r] for r in row if r >= 0}) for row in reg],
+        "unresolved_configurations": np.flatnonzero((loc.valid & (loc.aspect < 0)).any(axis=1)).tolist(),
+        "longest_feasible_prefix": None,
+        "reason": None,
+    }
+    has = [[r in row for row in reg] for r in range(len(names))]
+    holding = [r for r in range(len(names)) if all(has[r])]
+    if not holding:
+        k = len(reg)
+        diag["longest_feasible_prefix"] = max([h.index(False) if not all(h) else k for h in has], default=0)
+        if diag["outside_workspace"]:
+            diag["reason"] = f"{len(diag['outside_workspace'])} point(s) outside the workspace"
+        else:
+            diag["reason"] = "no single N-connected region holds a configuration of every point"
+        return {"feasible": False, "region": None, "witnesses": [], "branch_changes": [],
+                "total_branch_changes": None, "diagnostics": diag}  # fmt: skip
+    cands = [[(j, a, g) for j, (a, g) in enumerate(zip(row_a, row_r, strict=True)) if a >= 0]
+             for row_a, row_r in zip(asp, reg, strict=True)]  # fmt: skip
+    paths = [_shortest_path_lists(tab.distance, [[(j, a) for j, a, g in c if g == r] for c in cands]) for r in holding]
+    best = min(range(len(paths)), key=lambda i: paths[i][0])  # fewest changes; ties: the first R_j
+    (cost, choice), r = paths[best], holding[best]
+    modes = [mode_name(m) for m in model.modes]
+    joints, signs, certified = loc.joints.tolist(), loc.det_sign.tolist(), loc.certified.tolist()
+    witnesses = [
+        {
+            "point": point,
+            "joints": joints[i][c],
+            "working_mode": modes[c],
+            "det_a_sign": sign_name(signs[i][c]),
+            "aspect": model.aspects[aspect[i][c]].id,
+            "certified": certified[i][c],
+        }
+        for i, (point, c) in enumerate(zip(pts.tolist(), choice, strict=True))
+    ]
+    chosen = [row[c] for row, c in zip(asp, choice, strict=True)]
+    changes = []
+    for i, (a, b) in enumerate(itertools.pairwise(chosen)):
+        steps = branch_changes(model, a, b) if a != b else []
+        changes.append({"from_index": i, "to_index": i + 1, "count": len(steps), "changes": steps})
+    return {
+        "feasible": True,
+        "region": model.regions[r].id,
+        "witnesses": witnesses,
+        "branch_changes": changes,
+        "total_branch_changes": int(cost),
         "diagnostics": diag,
     }
