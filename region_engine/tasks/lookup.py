@@ -11,9 +11,11 @@ local exact check are locate's own calls, so the answer is locate's, array for a
 from __future__ import annotations
 
 import itertools
+import math
 import threading
 import weakref
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -33,6 +35,7 @@ class Table:
     certified: np.ndarray  # (leaves + 1, 3) [leaf, det sign + 1] -> aspect if the leaf proves it, else -1
     region_of: list[int]  # aspect -> N-region index
     distance: list[list[float]]  # aspect-graph distance (number of branch changes)
+    flat: tuple[memoryview, memoryview, memoryview]  # the three arrays above, flat: Python ints per read
 
 
 _TABLES: weakref.WeakKeyDictionary[RegionModel, Table | None] = weakref.WeakKeyDictionary()
@@ -67,13 +70,15 @@ def _build(model: RegionModel) -> Table | None:
     certified = np.full((len(sheets.aspect) + 1, 3), -1, dtype=kind)  # the last row: no leaf (index -1)
     for sign in (-1, 1):
         certified[:-1, sign + 1] = np.where((sheets.aspect >= 0) & (sheets.sign == sign), sheets.aspect, -1)
+    cells = np.where(finer, -2 - block_of, sheets.raster).astype(kind)
     return Table(
-        cells=np.where(finer, -2 - block_of, sheets.raster).astype(kind),
+        cells=cells,
         blocks=blocks,
         shift=shift,
         certified=certified,
         region_of=model.region_of.tolist(),
         distance=model.distance.tolist(),
+        flat=(memoryview(cells.reshape(-1)), memoryview(blocks.reshape(-1)), memoryview(certified.reshape(-1))),
     )
 
 
@@ -85,34 +90,89 @@ def table(model: RegionModel) -> Table | None:
         return _TABLES[model]
 
 
+@dataclass(frozen=True)
+class FewLocation:
+    """`Location`'s fields as Python lists [point][mode] (joints [point][mode][leg])."""
+
+    valid: list[list[bool]]
+    joints: list[list[list[float]]]
+    det_sign: list[list[int]]
+    aspect: list[list[int]]
+    certified: list[list[bool]]
+    legs: int
+
+    def location(self) -> Location:
+        k, w = len(self.valid), len(self.valid[0]) if self.valid else 0
+        return Location(
+            valid=np.array(self.valid, dtype=bool).reshape(k, w),
+            joints=np.array(self.joints, dtype=float).reshape(k, w, self.legs),
+            det_sign=np.array(self.det_sign, dtype=np.int8).reshape(k, w),
+            aspect=np.array(self.aspect, dtype=np.int64).reshape(k, w),
+            certified=np.array(self.certified, dtype=bool).reshape(k, w),
+        )
+
+
+def _inverse_kinematics(model: RegionModel, p: np.ndarray) -> tuple[list[Any], list[Any], list[Any]]:
+    """(valid, joints, det A) per [point][mode]: the mechanism's list form when it has one."""
+    mech = model.mechanism
+    few = getattr(mech, "all_modes_lists", None)
+    out = few(p.tolist()) if few is not None else None
+    if out is not None:
+        return out
+    iks, dets = mech.all_modes(p)
+    valid = np.stack([ik.valid for ik in iks], axis=1)
+    return valid.tolist(), np.stack([ik.joints for ik in iks], axis=1).tolist(), np.asarray(dets).T.tolist()
+
+
+def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocation:
+    """`locate(model, points)` for a few points, as lists: the same values, step for step."""
+    mech, tree0 = model.mechanism, model.trees[0]
+    p = tree0.wrap(np.asarray(points, dtype=float).reshape(-1, mech.dim))  # as locate: periodic axes modulo
+    q = tree0.wrap(p) if any(tree0.periodic) else p  # as tree.cell_index
+    valid, joints, det = _inverse_kinematics(model, p)
+    tol, legs, w = mech.det_tolerance, mech.n_legs, len(model.modes)
+    lo, hi = tree0.box_lo.tolist(), tree0.box_hi.tolist()
+    width, n = (tree0.box_hi - tree0.box_lo).tolist(), 2**tree0.depth
+    cells, blocks, certified = tab.flat
+    no_leaf, shift, fine = len(tab.certified) - 1, tab.shift, (1 << tab.shift) - 1
+    side, block = tab.cells.shape[1], 1 << tab.shift
+    sheet = [s * side ** len(lo) for s in range(w)]  # first flat raster cell of each sheet
+    nan = [math.nan] * legs
+    ok_all, joints_all, sign_all, aspect_all, cert_all = [], [], [], [], []
+    todo: dict[int, list[int]] = {}
+    for i, (x, v_i, q_i, d_i) in enumerate(zip(q.tolist(), valid, joints, det, strict=True)):
+        ok = [v and abs(d) > tol for v, d in zip(v_i, d_i, strict=True)]  # NaN compares False
+        sign = [(1 if d > 0 else -1) if o else 0 for o, d in zip(ok, d_i, strict=True)]
+        row_a = [-1] * w
+        if all(a <= c <= b for a, c, b in zip(lo, x, hi, strict=True)):  # the cell of tree.cell_index
+            flat_c = flat_f = 0
+            for c, a, d in zip(x, lo, width, strict=True):
+                index = min(max(math.floor((c - a) / d * n), 0), n - 1)
+                flat_c, flat_f = flat_c * side + (index >> shift), flat_f * block + (index & fine)
+            for s in range(w):
+                leaf = cells[sheet[s] + flat_c]
+                if leaf < 0:  # finer than the raster: the deepest cell in its block
+                    leaf = blocks[(-2 - leaf) * block ** len(lo) + flat_f]
+                row_a[s] = certified[(leaf if leaf >= 0 else no_leaf) * 3 + sign[s] + 1]
+        for s in range(w):
+            if ok[s] and row_a[s] < 0:
+                todo.setdefault(s, []).append(i)
+        ok_all.append(ok)
+        joints_all.append([qq if o else nan for qq, o in zip(q_i, ok, strict=True)])
+        sign_all.append(sign)
+        aspect_all.append(row_a)
+        cert_all.append([a >= 0 for a in row_a])
+    for s in sorted(todo):  # near a boundary: locate's local exact check
+        rows = todo[s]
+        signs = np.array([sign_all[i][s] for i in rows], dtype=np.int8)
+        for i, a in zip(rows, _resolve(model, s, p[rows], signs).tolist(), strict=True):
+            aspect_all[i][s] = a
+    return FewLocation(ok_all, joints_all, sign_all, aspect_all, cert_all, legs)
+
+
 def locate_few(model: RegionModel, points: np.ndarray, tab: Table | None = None) -> Location:
     """`locate(model, points)`, faster for a few points (the same arrays); `tab`: table(model)."""
     tab = tab or table(model)
     if tab is None:
         return locate(model, points)
-    mech = model.mechanism
-    tree0 = model.trees[0]
-    p = tree0.wrap(np.asarray(points, dtype=float).reshape(-1, mech.dim))  # as locate: periodic axes modulo
-    iks, dets = mech.all_modes(p)
-    det = np.asarray(dets).T  # (k, W)
-    ok = np.stack([ik.valid for ik in iks], axis=1) & (np.abs(det) > mech.det_tolerance)
-    sign = np.where(ok, np.sign(det), 0).astype(np.int8)
-    # the deepest cell of each point, as tree.cell_index computes it (same float operations)
-    q = tree0.wrap(p) if any(tree0.periodic) else p
-    inside = ((q >= tree0.box_lo) & (q <= tree0.box_hi)).all(axis=1)
-    n = 2**tree0.depth
-    idx = np.floor((q - tree0.box_lo) / (tree0.box_hi - tree0.box_lo) * n)
-    idx = np.minimum(np.maximum(np.where(inside[:, None], idx, 0), 0), n - 1).astype(np.int64)
-    # its leaf in every sheet: the raster cell's, or the deepest cell's in that raster cell's block
-    cell = tab.cells[(slice(None), *(idx >> tab.shift).T)]  # (W, k)
-    fine = tab.blocks[(np.maximum(-2 - cell, 0), *(idx & ((1 << tab.shift) - 1)).T)]
-    leaf = np.where(inside, np.where(cell >= 0, cell, fine), -1).T  # (k, W)
-    aspect_a = tab.certified[leaf, sign + 1].astype(np.int64)
-    certified_a = aspect_a >= 0
-    todo = ok & ~certified_a
-    for s in np.flatnonzero(todo.any(axis=0)):  # near a boundary: locate's local exact check
-        rows = np.flatnonzero(todo[:, s])
-        aspect_a[rows, s] = _resolve(model, s, p[rows], sign[rows, s])
-    joints = np.stack([ik.joints for ik in iks], axis=1)  # (k, W, legs)
-    joints[~ok] = np.nan
-    return Location(valid=ok, joints=joints, det_sign=sign, aspect=aspect_a, certified=certified_a)
+    return locate_lists(model, points, tab).location()

@@ -19,7 +19,7 @@ from ..mechanisms.mechanism import mode_name, sign_name
 from ..regions.model import RegionModel
 from .curves import as_points
 from .locate import Location, locate, match_start
-from .lookup import Table, locate_few, table
+from .lookup import Table, locate_lists, table
 
 MAX_POINTS = 10_000
 SMALL_DP = 4096  # layers x points x modes^2 up to which the plain-Python DP is faster
@@ -226,12 +226,12 @@ def _infeasible(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndar
 def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: Any) -> dict[str, Any]:
     """`_point_to_point` for a few points, on Python lists: the same steps, the same answer
     (tests/test_fast_paths.py compares the two), without a numpy call per step."""
-    loc = locate_few(model, pts, tab)
-    aspect, valid = loc.aspect.tolist(), loc.valid.tolist()
-    asp = [list(row) for row in aspect]
+    loc = locate_lists(model, pts, tab)
+    aspect, valid = loc.aspect, loc.valid
+    asp = aspect
     if start is not None:
-        start_mode = match_start(model, loc, start)
-        asp[0] = [a if j == start_mode else -1 for j, a in enumerate(asp[0])]
+        start_mode = match_start(model, loc.location(), start)
+        asp = [[a if j == start_mode else -1 for j, a in enumerate(aspect[0])], *aspect[1:]]
         if asp[0][start_mode] < 0:
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
@@ -242,7 +242,11 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     diag = {
         "outside_workspace": [i for i, row in enumerate(valid) if not any(row)],
         "regions_per_point": [sorted({names[r] for r in row if r >= 0}) for row in reg],
-        "unresolved_configurations": np.flatnonzero((loc.valid & (loc.aspect < 0)).any(axis=1)).tolist(),
+        "unresolved_configurations": [
+            i
+            for i, (ok, a) in enumerate(zip(valid, aspect, strict=True))
+            if any(v and x < 0 for v, x in zip(ok, a, strict=True))
+        ],
         "longest_feasible_prefix": None,
         "reason": None,
     }
@@ -263,7 +267,7 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     best = min(range(len(paths)), key=lambda i: paths[i][0])  # fewest changes; ties: the first R_j
     (cost, choice), r = paths[best], holding[best]
     modes = [mode_name(m) for m in model.modes]
-    joints, signs, certified = loc.joints.tolist(), loc.det_sign.tolist(), loc.certified.tolist()
+    joints, signs, certified = loc.joints, loc.det_sign, loc.certified
     witnesses = [
         {
             "point": point,
