@@ -5,10 +5,13 @@ from __future__ import annotations
 import importlib
 
 import numpy as np
+import orjson
 from conftest import SPLIT_DESIGN
 
-from region_engine import design_from_dict, locate, paper_design
+from region_engine import build_model, design_from_dict, locate, paper_design
+from region_engine.errors import QueryError
 from region_engine.paving.labels import label_sign
+from region_engine.tasks import lookup
 
 p2p = importlib.import_module("region_engine.tasks.point_to_point")  # the package re-exports the function
 
@@ -57,3 +60,86 @@ def test_locate_in_one_numbering_equals_each_sheets_tree(split_model):
         cert = loc.valid[:, s] & (asp >= 0) & (lab == loc.det_sign[:, s])
         assert np.array_equal(loc.certified[:, s], cert)
         assert np.array_equal(loc.aspect[cert, s], asp[cert])
+
+
+# ----------------------------------------------------------- few points (tasks/lookup.py)
+FULL_TURN_DESIGN = {**SPLIT_DESIGN, "joint_limits": [[-np.pi, np.pi], [0.0, 2 * np.pi]]}
+
+
+def _random_points(rng: np.random.Generator, box: tuple[np.ndarray, np.ndarray], k: int) -> np.ndarray:
+    """Inside and around the box, some on the corners of cells (where rounding would show)."""
+    lo, hi = box
+    pts = lo - 0.1 * (hi - lo) + 1.2 * (hi - lo) * rng.random((k, len(lo)))
+    grid = 2 ** int(rng.integers(1, 12))
+    on_grid = lo + (hi - lo) * rng.integers(0, grid + 1, (k, len(lo))) / grid
+    return np.where(rng.random((k, 1)) < 0.3, on_grid, pts)
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
+
+
+def test_all_modes_lists_are_all_modes_bit_for_bit():
+    rng = np.random.default_rng(4)
+    for mech in (paper_design(), design_from_dict(SPLIT_DESIGN), design_from_dict(FULL_TURN_DESIGN)):
+        lo, hi = mech.workspace_box()
+        pts = rng.uniform(lo - 2, hi + 2, size=(300, 2))
+        pts[0] = mech.bases[1]  # r = 0 at a base
+        valid, joints, det = mech.all_modes_lists(pts.tolist())
+        iks, ref_det = mech.all_modes(pts)
+        assert _same(np.array(valid), np.stack([ik.valid for ik in iks], axis=1))
+        assert _same(np.array(joints), np.stack([ik.joints for ik in iks], axis=1))
+        assert _same(np.array(det), np.asarray(ref_det).T)
+
+
+def test_few_point_location_is_locate(paper_model, split_model):
+    """Raster cells with finer leaves read through the blocks (split_model at depth 10 has them)."""
+    rng = np.random.default_rng(5)
+    full_turn = build_model(design_from_dict(FULL_TURN_DESIGN), depth=8)
+    for model in (paper_model, split_model, full_turn):
+        assert lookup.table(model) is not None
+        for _ in range(60):
+            pts = _random_points(rng, model.box, int(rng.integers(1, 20)))
+            few, ref = lookup.locate_few(model, pts), locate(model, pts)
+            for name in ("valid", "joints", "det_sign", "aspect", "certified"):
+                assert _same(getattr(few, name), getattr(ref, name)), name
+    assert lookup.table(split_model).blocks.shape[1:] == (2, 2)  # depth 10 over a 2^9 raster
+
+
+def _answer(fn, *args) -> bytes | tuple[str, str]:
+    try:
+        return orjson.dumps(fn(*args))
+    except QueryError as exc:
+        return exc.field, str(exc)
+
+
+def test_few_point_task_answers_as_the_vectorised_one(split_model):
+    """Byte for byte: feasible tasks with branch changes, infeasible ones, start configurations
+    (valid and not), points outside the workspace."""
+    rng = np.random.default_rng(6)
+    model, tab = split_model, lookup.table(split_model)
+    cand = _random_points(rng, model.box, 400)
+    loc = locate(model, cand)
+    reg = np.where(loc.aspect >= 0, model.region_of[np.maximum(loc.aspect, 0)], -1)
+    kinds = {"feasible": 0, "infeasible": 0, "changes": 0, "error": 0}
+    for trial in range(150):
+        k = int(rng.integers(1, p2p.SMALL_TASK + 1))
+        if trial % 2:  # points holding a configuration in one R_j
+            pool = cand[(reg == trial % len(model.regions)).any(axis=1)]
+            pts = pool[rng.integers(0, len(pool), k)]
+        else:
+            pts = _random_points(rng, model.box, k)
+        start = None
+        if trial % 3 == 0:
+            first = locate(model, pts[:1])
+            modes = np.flatnonzero(first.valid[0])
+            if len(modes):
+                start = first.joints[0, int(rng.choice(modes))] + (1e-3 if trial % 9 == 0 else 0.0)
+        few = _answer(p2p._point_to_point_few, model, tab, pts, start)
+        assert few == _answer(p2p._point_to_point, model, pts, start)
+        kind = (
+            "error" if isinstance(few, tuple) else "feasible" if few.startswith(b'{"feasible":true') else "infeasible"
+        )
+        kinds[kind] += 1
+        kinds["changes"] += kind == "feasible" and b'"total_branch_changes":0,' not in few
+    assert all(n >= 5 for n in kinds.values()), kinds

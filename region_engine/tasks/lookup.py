@@ -127,8 +127,11 @@ def _inverse_kinematics(model: RegionModel, p: np.ndarray) -> tuple[list[Any], l
 def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocation:
     """`locate(model, points)` for a few points, as lists: the same values, step for step."""
     mech, tree0 = model.mechanism, model.trees[0]
-    p = tree0.wrap(np.asarray(points, dtype=float).reshape(-1, mech.dim))  # as locate: periodic axes modulo
-    q = tree0.wrap(p) if any(tree0.periodic) else p  # as tree.cell_index
+    p = np.asarray(points, dtype=float).reshape(-1, mech.dim)
+    q = p
+    if any(tree0.periodic):  # as locate (periodic axes modulo), then as tree.cell_index (once more)
+        p = tree0.wrap(p)
+        q = tree0.wrap(p)
     valid, joints, det = _inverse_kinematics(model, p)
     tol, legs, w = mech.det_tolerance, mech.n_legs, len(model.modes)
     lo, hi = tree0.box_lo.tolist(), tree0.box_hi.tolist()

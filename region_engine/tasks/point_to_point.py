@@ -245,7 +245,7 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
         "unresolved_configurations": [
             i
             for i, (ok, a) in enumerate(zip(valid, aspect, strict=True))
-            if any(v and x < 0 for v, x in zip(ok, a, strict=True))
+            if -1 in a and any(v and x < 0 for v, x in zip(ok, a, strict=True))
         ],
         "longest_feasible_prefix": None,
         "reason": None,
