@@ -113,6 +113,7 @@ def table(base: str, second: str, seconds: float, connections: int, rounds: int)
     median (on a shared machine the load of other processes changes between runs)."""
     print(f"\nwrk -t1 -c{connections} -d{max(1, round(seconds))}s (rate; {rounds} rounds, each beside a /health run, "
           "median), wrk -t1 -c4 --latency (p50, p99); one uvicorn worker")  # fmt: skip
+    print("load average before the table: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
     print(f"{'request':34} {'req/s':>8} {'vs health':>9} {'p50 ms':>7} {'p99 ms':>7}  ratios")
     health = lua("GET", None, {})
     for name, (method, path, body, headers) in scenarios(base, second).items():
@@ -131,6 +132,7 @@ def table(base: str, second: str, seconds: float, connections: int, rounds: int)
         shown = " ".join(f"{x:.2f}" for x in ratios)
         print(f"{name:34} {np.median(rates):8.0f} {np.median(ratios):9.2f} {lat['p50']:7.2f} {lat['p99']:7.2f}  {shown}"
               + (f"  {bad} non-2xx" if bad else ""))  # fmt: skip
+    print("load average after the table: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
 
 
 # ---------------------------------------------------------------------------- several workers

@@ -1,5 +1,6 @@
 """Where a request's time goes, without HTTP: the ASGI app called in process (CPU time per
-request for GET /health and a 10-point point-to-point), then cProfile of the latter.
+request for GET /health and a 10-point point-to-point), the engine's call alone (warm: called
+back to back, so faster than between requests), then cProfile of the request.
 
     python benchmarks/profile_request.py [--n 3000] [--top 25]
 """
@@ -21,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.main import create_app
 from app.settings import Settings
+from region_engine.tasks.point_to_point import point_to_point
 
 P2P = "/feasible/point-to-point"
 TEN = [[3.6, 8.1], [2.9, 7.5], [4.0, 8.6], [3.3, 7.9], [3.1, 8.4], [4.2, 7.2], [3.7, 8.9], [2.6, 8.0], [3.9, 7.7],
@@ -59,6 +61,13 @@ async def main(n: int, top: int) -> None:
             for _ in range(n):
                 await call(*args)
             print(f"{name:28} {(time.process_time() - t) / n * 1e3:.3f} ms CPU per request (in process, no HTTP)")
+        model = inner.state.service.model
+        for _ in range(200):
+            point_to_point(model, TEN)
+        t = time.process_time()
+        for _ in range(n):
+            point_to_point(model, TEN)
+        print(f"{'engine alone, 10 points':28} {(time.process_time() - t) / n * 1e3:.3f} ms CPU per call")
         prof = cProfile.Profile()
         prof.enable()
         for _ in range(n):
