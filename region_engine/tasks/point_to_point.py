@@ -23,7 +23,7 @@ from .lookup import Table, locate_lists, table
 
 MAX_POINTS = 10_000
 SMALL_DP = 4096  # layers x points x modes^2 up to which the plain-Python DP is faster
-SMALL_TASK = 32  # points up to which the task is answered from Python lists (numpy's per-call cost dominates)
+SMALL_TASK = 16  # points up to which the task is answered from Python lists (numpy's per-call cost dominates)
 
 
 def check_points(points: Any, dim: int, field: str = "points", max_points: int = MAX_POINTS) -> np.ndarray:
