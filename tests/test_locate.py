@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from reference import Design, workspace_grid
 
 from region_engine import locate, region_of, resolution
@@ -82,3 +83,32 @@ def test_coincident_elbows_are_a_parallel_singularity(paper_model):
         assert not loc.valid[on, s].any()
         assert (loc.aspect[on, s] == -1).all()
     assert coincide >= 10
+
+
+def test_start_joints_compare_modulo_2_pi_only_for_angles(paper_model):
+    """A five-bar start configuration matches modulo 2 pi (angles); a 3-RPR's joints are leg
+    lengths, so [rho_1 + 2 pi, rho_2, rho_3] is another (invalid) configuration, not the same."""
+    import reference3 as ref
+
+    from region_engine import build_model, design_from_dict
+    from region_engine.errors import QueryError
+    from region_engine.tasks.locate import match_start
+
+    p = np.array([[0.0, 6.0]])
+    loc = locate(paper_model, p)
+    s = int(np.flatnonzero(loc.valid[0])[0])
+    shifted = loc.joints[0, s] + np.array([2 * np.pi, -4 * np.pi])
+    assert match_start(paper_model, loc, shifted) == s
+
+    model = build_model(design_from_dict(ref.INNOCENTI_3RPR), depth=5)
+    pose = np.array([[8.0, 8.0, 0.5]])
+    loc = locate(model, pose)
+    rho = loc.joints[0, 0]
+    assert loc.valid[0, 0] and np.allclose(rho, ref.inverse_kinematics(ref.INNOCENTI_3RPR, pose, "")["joints"][0])
+    assert match_start(model, loc, rho) == 0
+    for leg in range(3):
+        wrong = rho.copy()
+        wrong[leg] += 2 * np.pi
+        with pytest.raises(QueryError) as exc:
+            match_start(model, loc, wrong)
+        assert exc.value.field == "start.joints"

@@ -109,6 +109,8 @@ class Mechanism(Protocol):
     joint_limits: np.ndarray  # (legs, 2), closed intervals in radians
     det_tolerance: float  # |det A| at or below this is a parallel singularity (rounding noise)
     periodic: tuple[bool, ...]  # per pose axis: a full-turn angle (the tree joins its two ends)
+    # optional: `angular_joints: tuple[bool, ...]`, per joint: an angle (compared modulo 2 pi) or
+    # not (a length); absent means every joint is an angle (see `angular_joints` below)
 
     @property
     def modes(self) -> tuple[WorkingMode, ...]: ...
@@ -166,6 +168,12 @@ class ConstrainedMechanism(Mechanism, Protocol):
         """constraints.LinkBoxes: the joint points and passive angles of every configuration
         over the cells [lo, hi] in this mode; exact (point boxes) when lo == hi."""
         ...
+
+
+def angular_joints(mech: Mechanism) -> np.ndarray:
+    """(legs,) bool: which joints are angles, equal modulo 2 pi (default: all of them)."""
+    flags = getattr(mech, "angular_joints", None)
+    return np.ones(mech.n_legs, dtype=bool) if flags is None else np.asarray(flags, dtype=bool).reshape(mech.n_legs)
 
 
 def ik_all_modes(mech: Mechanism, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:

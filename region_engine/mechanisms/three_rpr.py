@@ -41,6 +41,7 @@ class ThreeRPR:
     dim = 3
     n_legs = 3
     joint_names = ("rho1", "rho2", "rho3")
+    angular_joints = (False, False, False)  # leg lengths: rho and rho + 2 pi are different joints
 
     def __init__(self, bases: Any, platform: Any, leg_limits: Any, orientation_limits: Any = None) -> None:
         self.plat = Platform(bases, platform, orientation_limits)

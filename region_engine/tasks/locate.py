@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import QueryError
+from ..mechanisms.mechanism import angular_joints
 from ..paving.certify import certify_segments
 from ..paving.labels import label_sign
 from ..regions.model import RegionModel
@@ -154,15 +155,16 @@ def resolution(loc: Location) -> np.ndarray:
 def match_start(model: RegionModel, loc: Location, joints: np.ndarray, field: str = "start.joints") -> int:
     """The working mode (index) whose configuration of point 0 has these joints.
 
-    Joints compare modulo 2 pi. Raises QueryError when the joints are not a valid,
-    non-singular configuration of that point.
+    Angular joints compare modulo 2 pi, others (the 3-RPR's leg lengths) as they are. Raises
+    QueryError when the joints are not a valid, non-singular configuration of that point.
     """
     q = np.asarray(joints, dtype=float).reshape(-1)
     if len(q) != model.mechanism.n_legs:
         raise QueryError(field, f"needs {model.mechanism.n_legs} joint values")
     if not np.isfinite(q).all():
         raise QueryError(field, "joint values must be finite numbers")
-    diff = np.abs(np.angle(np.exp(1j * (loc.joints[0] - q[None]))))  # (modes, legs)
+    diff = loc.joints[0] - q[None]  # (modes, legs)
+    diff = np.abs(np.where(angular_joints(model.mechanism), np.angle(np.exp(1j * diff)), diff))
     close = loc.valid[0] & np.all(diff < 1e-6, axis=1)
     if not close.any():
         raise QueryError(
