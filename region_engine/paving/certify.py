@@ -4,9 +4,18 @@ Bisection over the segment parameter with the mechanism's cell enclosures over e
 piece's bounding box: proven pieces are dropped, refuted or too-small pieces fail the
 segment. A success is a proof (up to the enclosures' padding); a failure only means
 "not proven at this depth".
+
+Speed: an enclosure call costs as much as hundreds of boxes, and a few pieces close to a
+singularity need many halvings. So all working modes are bisected together, and when few
+pieces are open their next halvings are enclosed in the same call (look-ahead); the labels
+are then read level by level, only below pieces the one-halving-at-a-time loop would have
+split. Pieces are dyadic (index i at level l is [i, i + 1] / 2^l, exact in floating point),
+so every box, label and answer is the one that loop gives.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -14,35 +23,77 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from .labels import BOUNDARY, label_cells
 
 MAX_HALVINGS = 24
-MAX_PIECES = 200_000
+MAX_PIECES = 200_000  # open pieces of one working mode at one level: beyond, its open segments fail
+LOOKAHEAD_PIECES = 1024  # boxes per mode per call up to which further halvings are enclosed ahead
 
 
 def certify_segments(
     mech: Mechanism, mode: WorkingMode, sign: np.ndarray | int, p0: np.ndarray, p1: np.ndarray
 ) -> np.ndarray:
     """For each segment p0[i] -> p1[i]: proven to stay inside(sign[i]) of sheet `mode`."""
+    k = len(np.asarray(p0))
+    return certify_segments_by_mode(mech, [mode], np.zeros(k, dtype=np.int64), sign, p0, p1)
+
+
+def certify_segments_by_mode(
+    mech: Mechanism,
+    modes: Sequence[WorkingMode],
+    which: np.ndarray,
+    sign: np.ndarray | int,
+    p0: np.ndarray,
+    p1: np.ndarray,
+) -> np.ndarray:
+    """certify_segments for segments of several sheets: segment i in sheet modes[which[i]].
+
+    The answer of each segment is the one certify_segments gives in a call per mode."""
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
     k = len(p0)
+    which = np.asarray(which, dtype=np.int64).reshape(k)
     sign = np.broadcast_to(np.asarray(sign), (k,))
     want = np.where(sign > 0, 1, 2)  # INSIDE_POS, INSIDE_NEG
     ok = np.ones(k, dtype=bool)
-    seg = np.arange(k)
-    t0, t1 = np.zeros(k), np.ones(k)
-    for _ in range(MAX_HALVINGS + 1):
-        if len(seg) == 0:
-            break
-        a = p0[seg] + t0[:, None] * (p1[seg] - p0[seg])
-        b = p0[seg] + t1[:, None] * (p1[seg] - p0[seg])
-        lab = label_cells(mech.enclose(np.minimum(a, b), np.maximum(a, b), mode))
-        refuted = (lab != want[seg]) & (lab != BOUNDARY)
-        ok[seg[refuted]] = False
-        open_ = (lab == BOUNDARY) & ok[seg]
-        seg, t0, t1 = seg[open_], t0[open_], t1[open_]
-        if len(seg) > MAX_PIECES:
-            ok[np.unique(seg)] = False
-            break
-        mid = 0.5 * (t0 + t1)
-        seg, t0, t1 = np.concatenate([seg, seg]), np.concatenate([t0, mid]), np.concatenate([mid, t1])
+    w = len(modes)
+    seg, idx = np.arange(k), np.zeros(k, dtype=np.int64)  # open pieces: segment, dyadic index
+    level = 0
+    while len(seg) and level <= MAX_HALVINGS:
+        widest = int(np.bincount(which[seg], minlength=w).max())
+        ahead = 0
+        while ahead < MAX_HALVINGS - level and widest * (2 ** (ahead + 2) - 1) <= LOOKAHEAD_PIECES:
+            ahead += 1
+        # depth j below the open pieces: len(seg) * 2^j pieces, ordered (open piece, descendant)
+        segs = [np.repeat(seg, 2**j) for j in range(ahead + 1)]
+        idxs = [(idx[:, None] * 2**j + np.arange(2**j)).ravel() for j in range(ahead + 1)]
+        levs = [np.full(len(s), level + j) for j, s in enumerate(segs)]
+        all_seg, all_idx, all_lev = np.concatenate(segs), np.concatenate(idxs), np.concatenate(levs)
+        scale = np.power(2.0, -all_lev)
+        t0, t1 = all_idx * scale, (all_idx + 1) * scale
+        step = p1[all_seg] - p0[all_seg]
+        a = p0[all_seg] + t0[:, None] * step
+        b = p0[all_seg] + t1[:, None] * step
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        lab = np.empty(len(all_seg), dtype=np.int8)
+        piece_mode = which[all_seg]
+        for m in np.unique(piece_mode):
+            mine = piece_mode == m
+            lab[mine] = label_cells(mech.enclose(lo[mine], hi[mine], modes[m]))
+        visited = np.ones(len(seg), dtype=bool)
+        start = 0
+        for j in range(ahead + 1):
+            s_j = segs[j]
+            lab_j = lab[start : start + len(s_j)]
+            start += len(s_j)
+            refuted = visited & (lab_j != want[s_j]) & (lab_j != BOUNDARY)
+            ok[s_j[refuted]] = False
+            open_ = visited & (lab_j == BOUNDARY) & ok[s_j]
+            over = np.bincount(which[s_j[open_]], minlength=w) > MAX_PIECES
+            if over.any():  # too many pieces for that mode: its open segments fail
+                stop = open_ & over[which[s_j]]
+                ok[np.unique(s_j[stop])] = False
+                open_ &= ~stop
+            visited = np.repeat(open_, 2)
+        seg, idx = s_j[open_], idxs[ahead][open_]
+        level += ahead + 1
+        seg, idx = np.repeat(seg, 2), (2 * idx[:, None] + np.arange(2)).ravel()
     ok[seg] = False  # still undecided at the smallest piece
     return ok

@@ -11,14 +11,15 @@ from __future__ import annotations
 import itertools
 import threading
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import angular_joints
-from ..paving.certify import certify_segments
+from ..paving.certify import certify_segments_by_mode
 from ..paving.labels import label_sign
+from ..paving.tree import CellTree
 from ..regions.model import RegionModel
 
 REACH = 3  # cells around a point searched for an inside cell to link to (in the plane) ...
@@ -38,41 +39,6 @@ class Location:
     certified: np.ndarray  # (k, modes) the point's own cell proves the aspect
 
 
-def _resolve(model: RegionModel, s: int, points: np.ndarray, sign: np.ndarray) -> np.ndarray:
-    """Aspect of each (uncertified, valid) point by a certified segment to an inside cell."""
-    tree = model.trees[s]
-    out = np.full(len(points), -1, dtype=np.int64)
-    if len(points) == 0:
-        return out
-    n = 2**tree.depth
-    rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
-    idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
-    reach = REACH if tree.dim <= 2 else REACH_3D
-    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
-    offs = np.asarray(offs[1:])
-    nb = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
-    row = np.repeat(np.arange(len(points)), len(offs))
-    ok = np.all((nb >= 0) & (nb < n), axis=1)
-    nb, row = nb[ok], row[ok]
-    leaf = tree.containing(tree.depth, nb)
-    hit = (leaf >= 0) & (label_sign(tree.label[np.maximum(leaf, 0)]) == sign[row])
-    row, leaf = row[hit], leaf[hit]
-    # the CANDIDATES nearest distinct inside leaves of each point, tried in one batch
-    _, first = np.unique(np.stack([row, leaf], 1), axis=0, return_index=True)
-    first = np.sort(first)
-    row, leaf = row[first], leaf[first]
-    rank = np.arange(len(row)) - np.searchsorted(row, row)
-    keep = rank < CANDIDATES
-    row, leaf = row[keep], leaf[keep]
-    if len(row) == 0:
-        return out
-    lo, hi = tree.bounds(leaf)
-    good = certify_segments(model.mechanism, model.modes[s], sign[row], points[row], 0.5 * (lo + hi))
-    for r, lf in zip(row[good][::-1], leaf[good][::-1], strict=True):  # nearest success wins
-        out[r] = model.aspect_of[s][lf]
-    return out
-
-
 @dataclass(frozen=True)
 class _Sheets:
     """Every sheet's leaves in one numbering (sheet s's leaf i is offset[s] + i), so a few
@@ -82,6 +48,49 @@ class _Sheets:
     aspect: np.ndarray  # (leaves,) aspect index, -1 if none
     sign: np.ndarray  # (leaves,) +1 / -1 for inside(+/-) leaves, else 0
     raster: np.ndarray  # (W, R, ..., R) global leaf id at the coarse raster level, -1 where finer
+    fine: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # level > raster's:
+    # (sorted keys (sheet, cell index), global leaf ids) of the leaves at that level
+
+    def containing(self, tree: CellTree, sheet: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Global id of the leaf of sheet[i] holding deepest-level cell index[i] (CellTree.containing
+        for many sheets at once); -1 if none."""
+        lev0 = self.raster.shape[1].bit_length() - 1
+        out = self.raster[(sheet, *(index >> (tree.depth - lev0)).T)]
+        for lev in range(tree.depth, lev0, -1):
+            todo = np.flatnonzero(out < 0)
+            if len(todo) == 0 or lev not in self.fine:
+                continue
+            keys, ids = self.fine[lev]
+            want = _sheet_keys(sheet[todo], index[todo] >> (tree.depth - lev), tree.depth + 1)
+            order = np.argsort(want)  # sorted needles: searchsorted walks the keys in order
+            todo, want = todo[order], want[order]
+            pos = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+            hit = keys[pos] == want
+            out[todo[hit]] = ids[pos[hit]]
+        return out
+
+
+def _sheet_keys(sheet: np.ndarray, index: np.ndarray, bits: int) -> np.ndarray:
+    key = np.asarray(sheet, dtype=np.int64) << (bits * index.shape[1])
+    for d in range(index.shape[1]):
+        key |= index[:, d].astype(np.int64) << (bits * d)
+    return key
+
+
+def _fine_lookup(model: RegionModel, offset: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    tree0 = model.trees[0]
+    lev0 = tree0._raster[0].shape[0].bit_length() - 1
+    out = {}
+    for lev in range(lev0 + 1, tree0.depth + 1):
+        keys, ids = [], []
+        for s, t in enumerate(model.trees):  # sheet-major keys: concatenated, they stay sorted
+            mine = np.flatnonzero(t.level == lev)
+            keys.append(_sheet_keys(np.full(len(mine), s), t.index[mine], t.depth + 1))
+            ids.append(mine + offset[s])
+        keys, ids = np.concatenate(keys), np.concatenate(ids)
+        order = np.argsort(keys, kind="stable")
+        out[lev] = (keys[order], ids[order])
+    return out
 
 
 _SHEETS: weakref.WeakKeyDictionary[RegionModel, _Sheets] = weakref.WeakKeyDictionary()
@@ -102,8 +111,88 @@ def _sheets(model: RegionModel) -> _Sheets:
                 aspect=np.concatenate(model.aspect_of),
                 sign=np.concatenate([label_sign(t.label) for t in model.trees]).astype(np.int8),
                 raster=raster,
+                fine=_fine_lookup(model, offset),
             )
         return found
+
+
+def _candidates(
+    tree: CellTree, sheets: _Sheets, cols: np.ndarray, idx: np.ndarray, sign: np.ndarray, need: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(configuration, global leaf, rank): the `need` nearest distinct inside leaves of the
+    configuration's sheet and sign among the cells around deepest-level cell idx[i], nearest
+    offset first. Offsets are searched a ring (one squared length) at a time, only for the
+    configurations with fewer than `need` so far: the same leaves as one search of all."""
+    n = 2**tree.depth
+    reach = REACH if tree.dim <= 2 else REACH_3D
+    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    offs = np.asarray(offs[1:])
+    ring = (offs**2).sum(axis=1)
+    active = np.arange(len(idx))
+    found_row, found_leaf, found_at = [], [], []
+    seen = np.zeros(0, dtype=np.int64)
+    for r2 in np.unique(ring):
+        at = np.flatnonzero(ring == r2)
+        nb = (idx[active][:, None, :] + offs[at][None]).reshape(-1, tree.dim)
+        row = np.repeat(active, len(at))
+        pos = np.tile(at, len(active))
+        ok = np.all((nb >= 0) & (nb < n), axis=1)
+        nb, row, pos = nb[ok], row[ok], pos[ok]
+        leaf = sheets.containing(tree, cols[row], nb)
+        hit = (leaf >= 0) & (sheets.sign[np.maximum(leaf, 0)] == sign[row])
+        found_row.append(row[hit])
+        found_leaf.append(leaf[hit])
+        found_at.append(pos[hit])
+        seen = np.unique(np.concatenate([found_row[-1] * len(sheets.sign) + found_leaf[-1], seen]))
+        count = np.bincount(seen // len(sheets.sign), minlength=len(idx))  # distinct leaves found
+        active = active[count[active] < need]
+        if len(active) == 0:
+            break
+    row, leaf, at = np.concatenate(found_row), np.concatenate(found_leaf), np.concatenate(found_at)
+    order = np.lexsort((at, row))
+    row, leaf = row[order], leaf[order]
+    _, first = np.unique(row * len(sheets.sign) + leaf, return_index=True)  # first occurrence: nearest
+    first = np.sort(first)
+    row, leaf = row[first], leaf[first]
+    rank = np.arange(len(row)) - np.searchsorted(row, row)
+    keep = rank < need
+    return row[keep], leaf[keep], rank[keep]
+
+
+def _resolve(
+    model: RegionModel, sheets: _Sheets, rows: np.ndarray, cols: np.ndarray, points: np.ndarray, sign: np.ndarray
+) -> np.ndarray:
+    """Aspect of each uncertified, valid configuration (point rows[i], sheet cols[i]) by a certified
+    segment to an inside cell of its sheet and sign, -1 where none is proven.
+
+    All sheets at once: neighbours looked up in the sheets' common leaf numbering, candidates
+    certified nearest first (the nearest success wins, so the next candidate is tried only
+    where the nearer ones failed), every sheet's segments in one bisection."""
+    out = np.full(len(rows), -1, dtype=np.int64)
+    if len(rows) == 0:
+        return out
+    tree = model.trees[0]  # every sheet's tree spans the same box and depth
+    n = 2**tree.depth
+    rel = (points[rows] - tree.box_lo) / (tree.box_hi - tree.box_lo)
+    idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+    todo = np.arange(len(rows))
+    for r in range(CANDIDATES):  # the r-th nearest candidate, where the nearer ones all failed
+        if len(todo) == 0:
+            break
+        row, leaf, rank = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1)
+        row, leaf = todo[row[rank == r]], leaf[rank == r]
+        if len(row) == 0:
+            break
+        sheet = cols[row]
+        centre = np.empty((len(row), tree.dim))
+        for s in np.unique(sheet):
+            mine = sheet == s
+            lo, hi = model.trees[s].bounds(leaf[mine] - sheets.offset[s])
+            centre[mine] = 0.5 * (lo + hi)
+        good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], centre)
+        out[row[good]] = sheets.aspect[leaf[good]]
+        todo = row[~good]
+    return out
 
 
 def locate(model: RegionModel, points: np.ndarray) -> Location:
@@ -130,9 +219,8 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     certified = ok & (asp >= 0) & (sheets.sign[safe] == sign)
     aspect = np.where(certified, asp, -1)
     todo = ok & ~certified
-    for s in np.flatnonzero(todo.any(axis=0)):
-        rows = np.flatnonzero(todo[:, s])
-        aspect[rows, s] = _resolve(model, s, p[rows], sign[rows, s])
+    rows, cols = np.nonzero(todo)
+    aspect[rows, cols] = _resolve(model, sheets, rows, cols, p, sign[rows, cols])
     joints = np.stack([ik.joints for ik in iks], axis=1)  # (k, W, legs)
     joints[~ok] = np.nan
     return Location(valid=ok, joints=joints, det_sign=sign, aspect=aspect, certified=certified)

@@ -1,0 +1,106 @@
+"""The local check of point location as it was before it was vectorised (one sheet at a time,
+every candidate certified, one halving per enclosure call): a frozen reference that the fast
+path (region_engine/tasks/locate.py, paving/certify.py) must answer exactly like.
+
+`wrap_seam=False` is the version before the local check wrapped across a periodic axis."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from region_engine.paving.labels import BOUNDARY, label_cells, label_sign
+from region_engine.tasks.locate import CANDIDATES, REACH, REACH_3D
+
+MAX_HALVINGS = 24
+MAX_PIECES = 200_000
+
+
+def certify_segments(mech, mode, sign, p0, p1) -> np.ndarray:
+    p0 = np.asarray(p0, dtype=float)
+    p1 = np.asarray(p1, dtype=float)
+    k = len(p0)
+    sign = np.broadcast_to(np.asarray(sign), (k,))
+    want = np.where(sign > 0, 1, 2)
+    ok = np.ones(k, dtype=bool)
+    seg = np.arange(k)
+    t0, t1 = np.zeros(k), np.ones(k)
+    for _ in range(MAX_HALVINGS + 1):
+        if len(seg) == 0:
+            break
+        a = p0[seg] + t0[:, None] * (p1[seg] - p0[seg])
+        b = p0[seg] + t1[:, None] * (p1[seg] - p0[seg])
+        lab = label_cells(mech.enclose(np.minimum(a, b), np.maximum(a, b), mode))
+        refuted = (lab != want[seg]) & (lab != BOUNDARY)
+        ok[seg[refuted]] = False
+        open_ = (lab == BOUNDARY) & ok[seg]
+        seg, t0, t1 = seg[open_], t0[open_], t1[open_]
+        if len(seg) > MAX_PIECES:
+            ok[np.unique(seg)] = False
+            break
+        mid = 0.5 * (t0 + t1)
+        seg, t0, t1 = np.concatenate([seg, seg]), np.concatenate([t0, mid]), np.concatenate([mid, t1])
+    ok[seg] = False
+    return ok
+
+
+def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: bool) -> np.ndarray:
+    tree = model.trees[s]
+    out = np.full(len(points), -1, dtype=np.int64)
+    if len(points) == 0:
+        return out
+    n = 2**tree.depth
+    rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
+    idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+    reach = REACH if tree.dim <= 2 else REACH_3D
+    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    offs = np.asarray(offs[1:])
+    raw = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
+    nb = raw.copy()
+    if wrap_seam:
+        for d in np.flatnonzero(tree.periodic):
+            nb[:, d] %= n
+    row = np.repeat(np.arange(len(points)), len(offs))
+    ok = np.all((nb >= 0) & (nb < n), axis=1)
+    nb, row, turns = nb[ok], row[ok], (raw[ok] - nb[ok]) // n
+    leaf = tree.containing(tree.depth, nb)
+    hit = (leaf >= 0) & (label_sign(tree.label[np.maximum(leaf, 0)]) == sign[row])
+    row, leaf, turns = row[hit], leaf[hit], turns[hit]
+    _, first = np.unique(np.stack([row, leaf], 1), axis=0, return_index=True)
+    first = np.sort(first)
+    row, leaf, turns = row[first], leaf[first], turns[first]
+    rank = np.arange(len(row)) - np.searchsorted(row, row)
+    keep = rank < CANDIDATES
+    row, leaf, turns = row[keep], leaf[keep], turns[keep]
+    if len(row) == 0:
+        return out
+    lo, hi = tree.bounds(leaf)
+    centre = 0.5 * (lo + hi) + turns * (tree.box_hi - tree.box_lo)  # across the seam: its near copy
+    good = certify_segments(model.mechanism, model.modes[s], sign[row], points[row], centre)
+    for r, lf in zip(row[good][::-1], leaf[good][::-1], strict=True):  # nearest success wins
+        out[r] = model.aspect_of[s][lf]
+    return out
+
+
+def reference_locate(model, points: np.ndarray, wrap_seam: bool = True) -> dict[str, np.ndarray]:
+    """valid, joints, det_sign, aspect, certified as region_engine.tasks.locate.locate gives them."""
+    mech = model.mechanism
+    p = model.trees[0].wrap(np.asarray(points, dtype=float).reshape(-1, mech.dim))
+    iks, dets = mech.all_modes(p)
+    det = np.asarray(dets).T
+    ok = np.stack([ik.valid for ik in iks], axis=1) & (np.abs(det) > mech.det_tolerance)
+    sign = np.where(ok, np.sign(det), 0).astype(np.int8)
+    aspect = np.full(ok.shape, -1, dtype=np.int64)
+    certified = np.zeros(ok.shape, dtype=bool)
+    for s, tree in enumerate(model.trees):
+        leaf = tree.locate(p)
+        safe = np.maximum(leaf, 0)
+        asp = np.where(leaf >= 0, model.aspect_of[s][safe], -1)
+        certified[:, s] = ok[:, s] & (asp >= 0) & (label_sign(tree.label[safe]) == sign[:, s])
+        aspect[certified[:, s], s] = asp[certified[:, s]]
+        rows = np.flatnonzero(ok[:, s] & ~certified[:, s])
+        aspect[rows, s] = _resolve(model, s, p[rows], sign[rows, s], wrap_seam)
+    joints = np.stack([ik.joints for ik in iks], axis=1)
+    joints[~ok] = np.nan
+    return {"valid": ok, "joints": joints, "det_sign": sign, "aspect": aspect, "certified": certified}
