@@ -86,3 +86,57 @@ def test_segments_of_all_modes_at_once_answer_as_one_mode_at_a_time(budget, monk
             want[mine] = reference_certify(mech, mode, sign[mine], p0[mine], p1[mine])
         assert np.array_equal(got, want), cap
         assert 50 < got.sum() < k
+
+
+@pytest.fixture(scope="module")
+def rpr_models():
+    """The Innocenti 3-RPR (periodic phi; both aspects cross the seam) over phi in [-pi, pi) and
+    over the equivalent box [0, 2 pi): half a turn apart, so both trees have the same cells."""
+    plain = build_model(design_from_dict(ref.INNOCENTI_3RPR), depth=6)
+    shifted = build_model(design_from_dict({**ref.INNOCENTI_3RPR, "orientation_limits": [0.0, 2 * np.pi]}), depth=6)
+    assert shifted.box[0][2] == 0.0 and shifted.trees[0].periodic == (False, False, True)
+    return plain, shifted
+
+
+def _one_to_one(a: np.ndarray, b: np.ndarray) -> bool:
+    """Aspect numbers a and b (per pose) name the same sets: each a goes with one b and back."""
+    pairs = np.unique(np.stack([a, b], 1), axis=0)
+    return len(np.unique(pairs[:, 0])) == len(pairs) == len(np.unique(pairs[:, 1]))
+
+
+def test_poses_either_side_of_the_phi_seam_get_the_same_answer(rpr_models):
+    """(x, y, pi - eps) and (x, y, -pi + eps) are neighbours: where one is in an inside cell and
+    the other in a boundary cell, the local check of the latter finds the former's aspect across
+    the seam (without wrapping it searched one side only, and often found nothing)."""
+    model, _ = rpr_models
+    rng = np.random.default_rng(25)
+    lo, hi = model.box
+    xy = lo[:2] + rng.random((20000, 2)) * (hi[:2] - lo[:2])
+    below = locate(model, np.column_stack([xy, np.full(len(xy), np.pi - 1e-7)]))
+    above = locate(model, np.column_stack([xy, np.full(len(xy), -np.pi + 1e-7)]))
+    same = below.valid[:, 0] & above.valid[:, 0] & (below.det_sign[:, 0] == above.det_sign[:, 0])
+    checked = 0
+    for one, other in ((below, above), (above, below)):
+        pick = same & one.certified[:, 0] & ~other.certified[:, 0]
+        assert np.array_equal(other.aspect[pick, 0], one.aspect[pick, 0])
+        checked += int(pick.sum())
+    assert checked > 20
+    both = same & (below.aspect[:, 0] >= 0) & (above.aspect[:, 0] >= 0)
+    assert np.array_equal(below.aspect[both, 0], above.aspect[both, 0])
+
+
+def test_a_shifted_orientation_box_gives_the_same_locations(rpr_models):
+    plain, shifted = rpr_models
+    rng = np.random.default_rng(26)
+    lo, hi = plain.box
+    pts = lo + rng.random((6000, 3)) * (hi - lo)
+    pts[:3000, 2] = rng.choice([-np.pi, 0.0], 3000) + (rng.random(3000) - 0.5) * 0.2  # near either seam
+    a, b = locate(plain, pts), locate(shifted, pts)
+    assert np.array_equal(a.valid, b.valid) and np.array_equal(a.det_sign, b.det_sign)
+    assert np.allclose(a.joints[a.valid], b.joints[b.valid])
+    assert np.array_equal(a.aspect >= 0, b.aspect >= 0)
+    have = a.aspect[:, 0] >= 0
+    assert have.sum() > 1000 and _one_to_one(a.aspect[have, 0], b.aspect[have, 0])
+    # and each model answers as the reference, which wraps the same way
+    for model in (plain, shifted):
+        _same(locate(model, pts[:2000]), reference_locate(model, pts[:2000]))

@@ -24,7 +24,8 @@ from .labels import BOUNDARY, label_cells
 
 MAX_HALVINGS = 24
 MAX_PIECES = 200_000  # open pieces of one working mode at one level: beyond, its open segments fail
-LOOKAHEAD_PIECES = 1024  # boxes per mode per call up to which further halvings are enclosed ahead
+LOOKAHEAD_PIECES = 256  # boxes per mode per call up to which further halvings are enclosed ahead
+CHAIN_PIECES = 512  # ... and up to which the start's piece is halved further ahead
 
 
 def certify_segments(
@@ -61,10 +62,19 @@ def certify_segments_by_mode(
         ahead = 0
         while ahead < MAX_HALVINGS - level and widest * (2 ** (ahead + 2) - 1) <= LOOKAHEAD_PIECES:
             ahead += 1
-        # depth j below the open pieces: len(seg) * 2^j pieces, ordered (open piece, descendant)
+        # depth j <= ahead below the open pieces: len(seg) * 2^j pieces, ordered (open piece, descendant)
         segs = [np.repeat(seg, 2**j) for j in range(ahead + 1)]
         idxs = [(idx[:, None] * 2**j + np.arange(2**j)).ravel() for j in range(ahead + 1)]
-        levs = [np.full(len(s), level + j) for j, s in enumerate(segs)]
+        # deeper, only the two halves of the piece at the segment's start (the point being located
+        # sits there: near a singularity it is the piece that stays undecided)
+        first = seg[idx == 0]
+        chain = 0
+        if len(first):
+            widest = int(np.bincount(which[first], minlength=w).max())
+            chain = min(MAX_HALVINGS - level - ahead, CHAIN_PIECES // (2 * widest))
+        segs += [np.repeat(first, 2)] * chain
+        idxs += [np.tile(np.arange(2), len(first))] * chain
+        levs = [np.full(len(x), level + j) for j, x in enumerate(segs)]
         all_seg, all_idx, all_lev = np.concatenate(segs), np.concatenate(idxs), np.concatenate(levs)
         scale = np.power(2.0, -all_lev)
         t0, t1 = all_idx * scale, (all_idx + 1) * scale
@@ -77,10 +87,12 @@ def certify_segments_by_mode(
         for m in np.unique(piece_mode):
             mine = piece_mode == m
             lab[mine] = label_cells(mech.enclose(lo[mine], hi[mine], modes[m]))
+        where_first = np.full(k, -1, dtype=np.int64)
+        where_first[first] = np.arange(len(first))
         visited = np.ones(len(seg), dtype=bool)
         start = 0
-        for j in range(ahead + 1):
-            s_j = segs[j]
+        for j in range(ahead + chain + 1):
+            s_j, i_j = segs[j], idxs[j]
             lab_j = lab[start : start + len(s_j)]
             start += len(s_j)
             refuted = visited & (lab_j != want[s_j]) & (lab_j != BOUNDARY)
@@ -91,9 +103,17 @@ def certify_segments_by_mode(
                 stop = open_ & over[which[s_j]]
                 ok[np.unique(s_j[stop])] = False
                 open_ &= ~stop
-            visited = np.repeat(open_, 2)
-        seg, idx = s_j[open_], idxs[ahead][open_]
-        level += ahead + 1
+            depth = j
+            if j < ahead:
+                visited = np.repeat(open_, 2)
+            elif j < ahead + chain and (i_j[open_] == 0).all():  # the chain has all the children
+                visited = np.zeros(2 * len(first), dtype=bool)
+                q = where_first[s_j[open_]]
+                visited[2 * q] = visited[2 * q + 1] = True
+            else:
+                break
+        seg, idx = s_j[open_], i_j[open_]
+        level += depth + 1
         seg, idx = np.repeat(seg, 2), (2 * idx[:, None] + np.arange(2)).ravel()
     ok[seg] = False  # still undecided at the smallest piece
     return ok

@@ -4,6 +4,8 @@ A configuration is certified when its point's cell is an inside cell of its shee
 Near a boundary it is resolved by a local exact check instead: a certified straight
 segment (certify.py) from the point to a nearby inside cell of the same sheet and sign
 proves that both lie in one aspect. What neither settles is reported unresolved.
+Neighbours wrap across a periodic axis (the platform angle phi over a full turn): a cell
+on the other side of the seam is reached by a segment to its copy shifted by the period.
 """
 
 from __future__ import annotations
@@ -118,8 +120,8 @@ def _sheets(model: RegionModel) -> _Sheets:
 
 def _candidates(
     tree: CellTree, sheets: _Sheets, cols: np.ndarray, idx: np.ndarray, sign: np.ndarray, need: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(configuration, global leaf, rank): the `need` nearest distinct inside leaves of the
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(configuration, global leaf, rank, periods crossed per axis): the `need` nearest distinct inside leaves of the
     configuration's sheet and sign among the cells around deepest-level cell idx[i], nearest
     offset first. Offsets are searched a ring (one squared length) at a time, only for the
     configurations with fewer than `need` so far: the same leaves as one search of all."""
@@ -129,34 +131,39 @@ def _candidates(
     offs = np.asarray(offs[1:])
     ring = (offs**2).sum(axis=1)
     active = np.arange(len(idx))
-    found_row, found_leaf, found_at = [], [], []
+    found_row, found_leaf, found_at, found_turns = [], [], [], []
     seen = np.zeros(0, dtype=np.int64)
     for r2 in np.unique(ring):
         at = np.flatnonzero(ring == r2)
-        nb = (idx[active][:, None, :] + offs[at][None]).reshape(-1, tree.dim)
+        raw = (idx[active][:, None, :] + offs[at][None]).reshape(-1, tree.dim)
+        nb = raw.copy()
+        for d in np.flatnonzero(tree.periodic):  # the first and last cells of a periodic axis touch
+            nb[:, d] %= n
         row = np.repeat(active, len(at))
         pos = np.tile(at, len(active))
         ok = np.all((nb >= 0) & (nb < n), axis=1)
-        nb, row, pos = nb[ok], row[ok], pos[ok]
+        nb, row, pos, raw = nb[ok], row[ok], pos[ok], raw[ok]
         leaf = sheets.containing(tree, cols[row], nb)
         hit = (leaf >= 0) & (sheets.sign[np.maximum(leaf, 0)] == sign[row])
         found_row.append(row[hit])
         found_leaf.append(leaf[hit])
         found_at.append(pos[hit])
+        found_turns.append((raw[hit] - nb[hit]) // n)  # periods crossed to reach the cell
         seen = np.unique(np.concatenate([found_row[-1] * len(sheets.sign) + found_leaf[-1], seen]))
         count = np.bincount(seen // len(sheets.sign), minlength=len(idx))  # distinct leaves found
         active = active[count[active] < need]
         if len(active) == 0:
             break
     row, leaf, at = np.concatenate(found_row), np.concatenate(found_leaf), np.concatenate(found_at)
+    turns = np.concatenate(found_turns)
     order = np.lexsort((at, row))
-    row, leaf = row[order], leaf[order]
+    row, leaf, turns = row[order], leaf[order], turns[order]
     _, first = np.unique(row * len(sheets.sign) + leaf, return_index=True)  # first occurrence: nearest
     first = np.sort(first)
-    row, leaf = row[first], leaf[first]
+    row, leaf, turns = row[first], leaf[first], turns[first]
     rank = np.arange(len(row)) - np.searchsorted(row, row)
     keep = rank < need
-    return row[keep], leaf[keep], rank[keep]
+    return row[keep], leaf[keep], rank[keep], turns[keep]
 
 
 def _resolve(
@@ -179,8 +186,8 @@ def _resolve(
     for r in range(CANDIDATES):  # the r-th nearest candidate, where the nearer ones all failed
         if len(todo) == 0:
             break
-        row, leaf, rank = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1)
-        row, leaf = todo[row[rank == r]], leaf[rank == r]
+        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1)
+        row, leaf, turns = todo[row[rank == r]], leaf[rank == r], turns[rank == r]
         if len(row) == 0:
             break
         sheet = cols[row]
@@ -189,6 +196,7 @@ def _resolve(
             mine = sheet == s
             lo, hi = model.trees[s].bounds(leaf[mine] - sheets.offset[s])
             centre[mine] = 0.5 * (lo + hi)
+        centre += turns * (tree.box_hi - tree.box_lo)  # a cell across a periodic seam: its near copy
         good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], centre)
         out[row[good]] = sheets.aspect[leaf[good]]
         todo = row[~good]
@@ -206,13 +214,12 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     sign = np.where(ok, np.sign(det), 0).astype(np.int8)
     # every sheet's tree spans the same box and depth: one cell index, one raster lookup for all
     tree0 = model.trees[0]
-    inside, idx = index = tree0.cell_index(p)
+    inside, idx = tree0.cell_index(p)
     shift = tree0.depth - (sheets.raster.shape[1].bit_length() - 1)
     leaf = np.full((w, k), -1, dtype=np.int64)
     leaf[:, inside] = sheets.raster[(slice(None), *(idx >> shift).T)]
-    for s in np.flatnonzero((leaf[:, inside] < 0).any(axis=1)):  # leaves finer than the raster
-        local = model.trees[s].locate(p, index)
-        leaf[s] = np.where(local >= 0, local + sheets.offset[s], -1)
+    fine_sheet, fine_row = np.nonzero(leaf[:, inside] < 0)  # leaves finer than the raster
+    leaf[fine_sheet, np.flatnonzero(inside)[fine_row]] = sheets.containing(tree0, fine_sheet, idx[fine_row])
     leaf = leaf.T  # (k, W)
     safe = np.maximum(leaf, 0)
     asp = np.where(leaf >= 0, sheets.aspect[safe], -1)
