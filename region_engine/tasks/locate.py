@@ -13,7 +13,7 @@ from __future__ import annotations
 import itertools
 import threading
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -50,49 +50,30 @@ class _Sheets:
     aspect: np.ndarray  # (leaves,) aspect index, -1 if none
     sign: np.ndarray  # (leaves,) +1 / -1 for inside(+/-) leaves, else 0
     raster: np.ndarray  # (W, R, ..., R) global leaf id at the coarse raster level, -1 where finer
-    fine: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # level > raster's:
-    # (sorted keys (sheet, cell index), global leaf ids) of the leaves at that level
+    trees: tuple[CellTree, ...] = ()  # the sheets' trees (their per-level lookups, below the raster)
 
-    def containing(self, tree: CellTree, sheet: np.ndarray, index: np.ndarray) -> np.ndarray:
+    def containing(self, sheet: np.ndarray, index: np.ndarray) -> np.ndarray:
         """Global id of the leaf of sheet[i] holding deepest-level cell index[i] (CellTree.containing
         for many sheets at once); -1 if none."""
+        depth = self.trees[0].depth
         lev0 = self.raster.shape[1].bit_length() - 1
-        out = self.raster[(sheet, *(index >> (tree.depth - lev0)).T)]
-        for lev in range(tree.depth, lev0, -1):
+        out = self.raster[(sheet, *(index >> (depth - lev0)).T)]
+        for lev in range(depth, lev0, -1):
             todo = np.flatnonzero(out < 0)
-            if len(todo) == 0 or lev not in self.fine:
-                continue
-            keys, ids = self.fine[lev]
-            want = _sheet_keys(sheet[todo], index[todo] >> (tree.depth - lev), tree.depth + 1)
-            order = np.argsort(want)  # sorted needles: searchsorted walks the keys in order
-            todo, want = todo[order], want[order]
-            pos = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
-            hit = keys[pos] == want
-            out[todo[hit]] = ids[pos[hit]]
+            if len(todo) == 0:
+                break
+            cell = index[todo] >> (depth - lev)
+            key = sheet[todo].astype(np.int64)
+            for d in range(cell.shape[1] - 1, -1, -1):  # the trees' key order (last axis highest)
+                key = key * 2 ** (depth + 1) + cell[:, d]
+            order = np.argsort(key)  # grouped by sheet, sorted: searchsorted walks the keys in order
+            todo, cell = todo[order], cell[order]
+            cut = np.searchsorted(sheet[todo], np.arange(len(self.trees) + 1))
+            for s in np.flatnonzero(np.diff(cut)):
+                mine = slice(cut[s], cut[s + 1])
+                local = self.trees[s].find(lev, cell[mine])
+                out[todo[mine]] = np.where(local >= 0, local + self.offset[s], -1)
         return out
-
-
-def _sheet_keys(sheet: np.ndarray, index: np.ndarray, bits: int) -> np.ndarray:
-    key = np.asarray(sheet, dtype=np.int64) << (bits * index.shape[1])
-    for d in range(index.shape[1]):
-        key |= index[:, d].astype(np.int64) << (bits * d)
-    return key
-
-
-def _fine_lookup(model: RegionModel, offset: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    tree0 = model.trees[0]
-    lev0 = tree0._raster[0].shape[0].bit_length() - 1
-    out = {}
-    for lev in range(lev0 + 1, tree0.depth + 1):
-        keys, ids = [], []
-        for s, t in enumerate(model.trees):  # sheet-major keys: concatenated, they stay sorted
-            mine = np.flatnonzero(t.level == lev)
-            keys.append(_sheet_keys(np.full(len(mine), s), t.index[mine], t.depth + 1))
-            ids.append(mine + offset[s])
-        keys, ids = np.concatenate(keys), np.concatenate(ids)
-        order = np.argsort(keys, kind="stable")
-        out[lev] = (keys[order], ids[order])
-    return out
 
 
 _SHEETS: weakref.WeakKeyDictionary[RegionModel, _Sheets] = weakref.WeakKeyDictionary()
@@ -113,7 +94,7 @@ def _sheets(model: RegionModel) -> _Sheets:
                 aspect=np.concatenate(model.aspect_of),
                 sign=np.concatenate([label_sign(t.label) for t in model.trees]).astype(np.int8),
                 raster=raster,
-                fine=_fine_lookup(model, offset),
+                trees=tuple(model.trees),
             )
         return found
 
@@ -143,7 +124,7 @@ def _candidates(
         pos = np.tile(at, len(active))
         ok = np.all((nb >= 0) & (nb < n), axis=1)
         nb, row, pos, raw = nb[ok], row[ok], pos[ok], raw[ok]
-        leaf = sheets.containing(tree, cols[row], nb)
+        leaf = sheets.containing(cols[row], nb)
         hit = (leaf >= 0) & (sheets.sign[np.maximum(leaf, 0)] == sign[row])
         found_row.append(row[hit])
         found_leaf.append(leaf[hit])
@@ -219,7 +200,7 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     leaf = np.full((w, k), -1, dtype=np.int64)
     leaf[:, inside] = sheets.raster[(slice(None), *(idx >> shift).T)]
     fine_sheet, fine_row = np.nonzero(leaf[:, inside] < 0)  # leaves finer than the raster
-    leaf[fine_sheet, np.flatnonzero(inside)[fine_row]] = sheets.containing(tree0, fine_sheet, idx[fine_row])
+    leaf[fine_sheet, np.flatnonzero(inside)[fine_row]] = sheets.containing(fine_sheet, idx[fine_row])
     leaf = leaf.T  # (k, W)
     safe = np.maximum(leaf, 0)
     asp = np.where(leaf >= 0, sheets.aspect[safe], -1)
