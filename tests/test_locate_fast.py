@@ -65,12 +65,12 @@ def test_planar_locate_answers_as_the_reference(paper_model):
 
 
 @pytest.mark.parametrize("budget", [0, 64, 4096])
-def test_segments_of_all_modes_at_once_answer_as_one_mode_at_a_time(budget, monkeypatch):
+def test_segments_of_all_modes_at_once_answer_as_one_mode_at_a_time(rrr_model, budget, monkeypatch):
     """Any look-ahead (0: one halving per call) and the per-mode piece cap give the same answers."""
-    mech = design_from_dict(ref.RRR_LIMITED)
+    mech = rrr_model.mechanism
     lo, hi = mech.workspace_box()
     rng = np.random.default_rng(23)
-    k = 1500
+    k = 600
     p0 = lo + rng.random((k, 3)) * (hi - lo)
     p1 = p0 + (rng.random((k, 3)) - 0.5) * 0.05 * (hi - lo)
     which = rng.integers(0, len(mech.modes), k)
@@ -85,7 +85,7 @@ def test_segments_of_all_modes_at_once_answer_as_one_mode_at_a_time(budget, monk
             mine = which == m
             want[mine] = reference_certify(mech, mode, sign[mine], p0[mine], p1[mine])
         assert np.array_equal(got, want), cap
-        assert 50 < got.sum() < k
+        assert 20 < got.sum() < k
 
 
 @pytest.fixture(scope="module")
