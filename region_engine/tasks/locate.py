@@ -102,10 +102,11 @@ def _sheets(model: RegionModel) -> _Sheets:
 def _candidates(
     tree: CellTree, sheets: _Sheets, cols: np.ndarray, idx: np.ndarray, sign: np.ndarray, need: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(configuration, global leaf, rank, periods crossed per axis): the `need` nearest distinct inside leaves of the
-    configuration's sheet and sign among the cells around deepest-level cell idx[i], nearest
-    offset first. Offsets are searched a ring (one squared length) at a time, only for the
-    configurations with fewer than `need` so far: the same leaves as one search of all."""
+    """(configuration, global leaf, rank, periods crossed per axis): the `need` nearest distinct
+    inside leaves of the configuration's sheet and sign among the cells around deepest-level
+    cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a ring (one
+    squared length) at a time, only for the configurations with fewer than `need` so far: the
+    same leaves as one search of all."""
     n = 2**tree.depth
     reach = REACH if tree.dim <= 2 else REACH_3D
     offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
