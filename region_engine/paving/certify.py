@@ -7,10 +7,11 @@ segment. A success is a proof (up to the enclosures' padding); a failure only me
 
 Speed: an enclosure call costs as much as hundreds of boxes, and a few pieces close to a
 singularity need many halvings. So all working modes are bisected together, and when few
-pieces are open their next halvings are enclosed in the same call (look-ahead); the labels
-are then read level by level, only below pieces the one-halving-at-a-time loop would have
-split. Pieces are dyadic (index i at level l is [i, i + 1] / 2^l, exact in floating point),
-so every box, label and answer is the one that loop gives.
+pieces are open their next halvings are enclosed in the same call (look-ahead), the piece at
+the start p0 further still (in locate, p0 is the pose being located, where a close singularity
+keeps the pieces undecided); the labels are then read level by level, only below pieces the
+one-halving-at-a-time loop would have split. Pieces are dyadic (index i at level l is
+[i, i + 1] / 2^l, exact in floating point), so every box, label and answer is that loop's.
 """
 
 from __future__ import annotations
