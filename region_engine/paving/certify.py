@@ -4,9 +4,19 @@ Bisection over the segment parameter with the mechanism's cell enclosures over e
 piece's bounding box: proven pieces are dropped, refuted or too-small pieces fail the
 segment. A success is a proof (up to the enclosures' padding); a failure only means
 "not proven at this depth".
+
+Speed: an enclosure call costs as much as hundreds of boxes, and a few pieces close to a
+singularity need many halvings. So all working modes are bisected together, and when few
+pieces are open their next halvings are enclosed in the same call (look-ahead), the piece at
+the start p0 further still (in locate, p0 is the pose being located, where a close singularity
+keeps the pieces undecided); the labels are then read level by level, only below pieces the
+one-halving-at-a-time loop would have split. Pieces are dyadic (index i at level l is
+[i, i + 1] / 2^l, exact in floating point), so every box, label and answer is that loop's.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -14,35 +24,97 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from .labels import BOUNDARY, label_cells
 
 MAX_HALVINGS = 24
-MAX_PIECES = 200_000
+MAX_PIECES = 200_000  # open pieces of one working mode at one level: beyond, its open segments fail
+LOOKAHEAD_PIECES = 64  # boxes per mode per call up to which further halvings are enclosed ahead
+CHAIN_PIECES = 256  # ... and up to which the start's piece is halved further ahead
 
 
 def certify_segments(
     mech: Mechanism, mode: WorkingMode, sign: np.ndarray | int, p0: np.ndarray, p1: np.ndarray
 ) -> np.ndarray:
     """For each segment p0[i] -> p1[i]: proven to stay inside(sign[i]) of sheet `mode`."""
+    k = len(np.asarray(p0))
+    return certify_segments_by_mode(mech, [mode], np.zeros(k, dtype=np.int64), sign, p0, p1)
+
+
+def certify_segments_by_mode(
+    mech: Mechanism,
+    modes: Sequence[WorkingMode],
+    which: np.ndarray,
+    sign: np.ndarray | int,
+    p0: np.ndarray,
+    p1: np.ndarray,
+) -> np.ndarray:
+    """certify_segments for segments of several sheets: segment i in sheet modes[which[i]].
+
+    The answer of each segment is the one certify_segments gives in a call per mode."""
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
     k = len(p0)
+    which = np.asarray(which, dtype=np.int64).reshape(k)
     sign = np.broadcast_to(np.asarray(sign), (k,))
     want = np.where(sign > 0, 1, 2)  # INSIDE_POS, INSIDE_NEG
     ok = np.ones(k, dtype=bool)
-    seg = np.arange(k)
-    t0, t1 = np.zeros(k), np.ones(k)
-    for _ in range(MAX_HALVINGS + 1):
-        if len(seg) == 0:
-            break
-        a = p0[seg] + t0[:, None] * (p1[seg] - p0[seg])
-        b = p0[seg] + t1[:, None] * (p1[seg] - p0[seg])
-        lab = label_cells(mech.enclose(np.minimum(a, b), np.maximum(a, b), mode))
-        refuted = (lab != want[seg]) & (lab != BOUNDARY)
-        ok[seg[refuted]] = False
-        open_ = (lab == BOUNDARY) & ok[seg]
-        seg, t0, t1 = seg[open_], t0[open_], t1[open_]
-        if len(seg) > MAX_PIECES:
-            ok[np.unique(seg)] = False
-            break
-        mid = 0.5 * (t0 + t1)
-        seg, t0, t1 = np.concatenate([seg, seg]), np.concatenate([t0, mid]), np.concatenate([mid, t1])
+    w = len(modes)
+    seg, idx = np.arange(k), np.zeros(k, dtype=np.int64)  # open pieces: segment, dyadic index
+    level = 0
+    while len(seg) and level <= MAX_HALVINGS:
+        widest = int(np.bincount(which[seg], minlength=w).max())
+        ahead = 0
+        while ahead < MAX_HALVINGS - level and widest * (2 ** (ahead + 2) - 1) <= LOOKAHEAD_PIECES:
+            ahead += 1
+        # depth j <= ahead below the open pieces: len(seg) * 2^j pieces, ordered (open piece, descendant)
+        segs = [np.repeat(seg, 2**j) for j in range(ahead + 1)]
+        idxs = [(idx[:, None] * 2**j + np.arange(2**j)).ravel() for j in range(ahead + 1)]
+        # deeper, only the two halves of the piece at the segment's start (the point being located
+        # sits there: near a singularity it is the piece that stays undecided)
+        first = seg[idx == 0]
+        chain = 0
+        if len(first):
+            widest = int(np.bincount(which[first], minlength=w).max())
+            chain = min(MAX_HALVINGS - level - ahead, CHAIN_PIECES // (2 * widest))
+        segs += [np.repeat(first, 2)] * chain
+        idxs += [np.tile(np.arange(2), len(first))] * chain
+        levs = [np.full(len(x), level + j) for j, x in enumerate(segs)]
+        all_seg, all_idx, all_lev = np.concatenate(segs), np.concatenate(idxs), np.concatenate(levs)
+        scale = np.power(2.0, -all_lev)
+        t0, t1 = all_idx * scale, (all_idx + 1) * scale
+        step = p1[all_seg] - p0[all_seg]
+        a = p0[all_seg] + t0[:, None] * step
+        b = p0[all_seg] + t1[:, None] * step
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        lab = np.empty(len(all_seg), dtype=np.int8)
+        piece_mode = which[all_seg]
+        for m in np.unique(piece_mode):
+            mine = piece_mode == m
+            lab[mine] = label_cells(mech.enclose(lo[mine], hi[mine], modes[m]))
+        where_first = np.full(k, -1, dtype=np.int64)
+        where_first[first] = np.arange(len(first))
+        visited = np.ones(len(seg), dtype=bool)
+        start = 0
+        for j in range(ahead + chain + 1):
+            s_j, i_j = segs[j], idxs[j]
+            lab_j = lab[start : start + len(s_j)]
+            start += len(s_j)
+            refuted = visited & (lab_j != want[s_j]) & (lab_j != BOUNDARY)
+            ok[s_j[refuted]] = False
+            open_ = visited & (lab_j == BOUNDARY) & ok[s_j]
+            over = np.bincount(which[s_j[open_]], minlength=w) > MAX_PIECES
+            if over.any():  # too many pieces for that mode: its open segments fail
+                stop = open_ & over[which[s_j]]
+                ok[np.unique(s_j[stop])] = False
+                open_ &= ~stop
+            depth = j
+            if j < ahead:
+                visited = np.repeat(open_, 2)
+            elif j < ahead + chain and (i_j[open_] == 0).all():  # the chain has all the children
+                visited = np.zeros(2 * len(first), dtype=bool)
+                q = where_first[s_j[open_]]
+                visited[2 * q] = visited[2 * q + 1] = True
+            else:
+                break
+        seg, idx = s_j[open_], i_j[open_]
+        level += depth + 1
+        seg, idx = np.repeat(seg, 2), (2 * idx[:, None] + np.arange(2)).ravel()
     ok[seg] = False  # still undecided at the smallest piece
     return ok

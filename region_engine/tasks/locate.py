@@ -4,6 +4,8 @@ A configuration is certified when its point's cell is an inside cell of its shee
 Near a boundary it is resolved by a local exact check instead: a certified straight
 segment (certify.py) from the point to a nearby inside cell of the same sheet and sign
 proves that both lie in one aspect. What neither settles is reported unresolved.
+Neighbours wrap across a periodic axis (the platform angle phi over a full turn): a cell
+on the other side of the seam is reached by a segment to its copy shifted by the period.
 """
 
 from __future__ import annotations
@@ -16,8 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import QueryError
-from ..paving.certify import certify_segments
+from ..mechanisms.mechanism import angular_joints
+from ..paving.certify import certify_segments_by_mode
 from ..paving.labels import label_sign
+from ..paving.tree import CellTree
 from ..regions.model import RegionModel
 
 REACH = 3  # cells around a point searched for an inside cell to link to (in the plane) ...
@@ -37,41 +41,6 @@ class Location:
     certified: np.ndarray  # (k, modes) the point's own cell proves the aspect
 
 
-def _resolve(model: RegionModel, s: int, points: np.ndarray, sign: np.ndarray) -> np.ndarray:
-    """Aspect of each (uncertified, valid) point by a certified segment to an inside cell."""
-    tree = model.trees[s]
-    out = np.full(len(points), -1, dtype=np.int64)
-    if len(points) == 0:
-        return out
-    n = 2**tree.depth
-    rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
-    idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
-    reach = REACH if tree.dim <= 2 else REACH_3D
-    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
-    offs = np.asarray(offs[1:])
-    nb = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
-    row = np.repeat(np.arange(len(points)), len(offs))
-    ok = np.all((nb >= 0) & (nb < n), axis=1)
-    nb, row = nb[ok], row[ok]
-    leaf = tree.containing(tree.depth, nb)
-    hit = (leaf >= 0) & (label_sign(tree.label[np.maximum(leaf, 0)]) == sign[row])
-    row, leaf = row[hit], leaf[hit]
-    # the CANDIDATES nearest distinct inside leaves of each point, tried in one batch
-    _, first = np.unique(np.stack([row, leaf], 1), axis=0, return_index=True)
-    first = np.sort(first)
-    row, leaf = row[first], leaf[first]
-    rank = np.arange(len(row)) - np.searchsorted(row, row)
-    keep = rank < CANDIDATES
-    row, leaf = row[keep], leaf[keep]
-    if len(row) == 0:
-        return out
-    lo, hi = tree.bounds(leaf)
-    good = certify_segments(model.mechanism, model.modes[s], sign[row], points[row], 0.5 * (lo + hi))
-    for r, lf in zip(row[good][::-1], leaf[good][::-1], strict=True):  # nearest success wins
-        out[r] = model.aspect_of[s][lf]
-    return out
-
-
 @dataclass(frozen=True)
 class _Sheets:
     """Every sheet's leaves in one numbering (sheet s's leaf i is offset[s] + i), so a few
@@ -81,6 +50,30 @@ class _Sheets:
     aspect: np.ndarray  # (leaves,) aspect index, -1 if none
     sign: np.ndarray  # (leaves,) +1 / -1 for inside(+/-) leaves, else 0
     raster: np.ndarray  # (W, R, ..., R) global leaf id at the coarse raster level, -1 where finer
+    trees: tuple[CellTree, ...] = ()  # the sheets' trees (their per-level lookups, below the raster)
+
+    def containing(self, sheet: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Global id of the leaf of sheet[i] holding deepest-level cell index[i] (CellTree.containing
+        for many sheets at once); -1 if none."""
+        depth = self.trees[0].depth
+        lev0 = self.raster.shape[1].bit_length() - 1
+        out = self.raster[(sheet, *(index >> (depth - lev0)).T)]
+        for lev in range(depth, lev0, -1):
+            todo = np.flatnonzero(out < 0)
+            if len(todo) == 0:
+                break
+            cell = index[todo] >> (depth - lev)
+            key = sheet[todo].astype(np.int64)
+            for d in range(cell.shape[1] - 1, -1, -1):  # the trees' key order (last axis highest)
+                key = key * 2 ** (depth + 1) + cell[:, d]
+            order = np.argsort(key)  # grouped by sheet, sorted: searchsorted walks the keys in order
+            todo, cell = todo[order], cell[order]
+            cut = np.searchsorted(sheet[todo], np.arange(len(self.trees) + 1))
+            for s in np.flatnonzero(np.diff(cut)):
+                mine = slice(cut[s], cut[s + 1])
+                local = self.trees[s].find(lev, cell[mine])
+                out[todo[mine]] = np.where(local >= 0, local + self.offset[s], -1)
+        return out
 
 
 _SHEETS: weakref.WeakKeyDictionary[RegionModel, _Sheets] = weakref.WeakKeyDictionary()
@@ -101,8 +94,95 @@ def _sheets(model: RegionModel) -> _Sheets:
                 aspect=np.concatenate(model.aspect_of),
                 sign=np.concatenate([label_sign(t.label) for t in model.trees]).astype(np.int8),
                 raster=raster,
+                trees=tuple(model.trees),
             )
         return found
+
+
+def _candidates(
+    tree: CellTree, sheets: _Sheets, cols: np.ndarray, idx: np.ndarray, sign: np.ndarray, need: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(configuration, global leaf, rank, periods crossed per axis): the `need` nearest distinct
+    inside leaves of the configuration's sheet and sign among the cells around deepest-level
+    cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a ring (one
+    squared length) at a time, only for the configurations with fewer than `need` so far: the
+    same leaves as one search of all."""
+    n = 2**tree.depth
+    reach = REACH if tree.dim <= 2 else REACH_3D
+    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    offs = np.asarray(offs[1:])
+    ring = (offs**2).sum(axis=1)
+    active = np.arange(len(idx))
+    found_row, found_leaf, found_at, found_turns = [], [], [], []
+    seen = np.zeros(0, dtype=np.int64)
+    for r2 in np.unique(ring):
+        at = np.flatnonzero(ring == r2)
+        raw = (idx[active][:, None, :] + offs[at][None]).reshape(-1, tree.dim)
+        nb = raw.copy()
+        for d in np.flatnonzero(tree.periodic):  # the first and last cells of a periodic axis touch
+            nb[:, d] %= n
+        row = np.repeat(active, len(at))
+        pos = np.tile(at, len(active))
+        ok = np.all((nb >= 0) & (nb < n), axis=1)
+        nb, row, pos, raw = nb[ok], row[ok], pos[ok], raw[ok]
+        leaf = sheets.containing(cols[row], nb)
+        hit = (leaf >= 0) & (sheets.sign[np.maximum(leaf, 0)] == sign[row])
+        found_row.append(row[hit])
+        found_leaf.append(leaf[hit])
+        found_at.append(pos[hit])
+        found_turns.append((raw[hit] - nb[hit]) // n)  # periods crossed to reach the cell
+        seen = np.unique(np.concatenate([found_row[-1] * len(sheets.sign) + found_leaf[-1], seen]))
+        count = np.bincount(seen // len(sheets.sign), minlength=len(idx))  # distinct leaves found
+        active = active[count[active] < need]
+        if len(active) == 0:
+            break
+    row, leaf, at = np.concatenate(found_row), np.concatenate(found_leaf), np.concatenate(found_at)
+    turns = np.concatenate(found_turns)
+    order = np.lexsort((at, row))
+    row, leaf, turns = row[order], leaf[order], turns[order]
+    _, first = np.unique(row * len(sheets.sign) + leaf, return_index=True)  # first occurrence: nearest
+    first = np.sort(first)
+    row, leaf, turns = row[first], leaf[first], turns[first]
+    rank = np.arange(len(row)) - np.searchsorted(row, row)
+    keep = rank < need
+    return row[keep], leaf[keep], rank[keep], turns[keep]
+
+
+def _resolve(
+    model: RegionModel, sheets: _Sheets, rows: np.ndarray, cols: np.ndarray, points: np.ndarray, sign: np.ndarray
+) -> np.ndarray:
+    """Aspect of each uncertified, valid configuration (point rows[i], sheet cols[i]) by a certified
+    segment to an inside cell of its sheet and sign, -1 where none is proven.
+
+    All sheets at once: neighbours looked up in the sheets' common leaf numbering, candidates
+    certified nearest first (the nearest success wins, so the next candidate is tried only
+    where the nearer ones failed), every sheet's segments in one bisection."""
+    out = np.full(len(rows), -1, dtype=np.int64)
+    if len(rows) == 0:
+        return out
+    tree = model.trees[0]  # every sheet's tree spans the same box and depth
+    n = 2**tree.depth
+    rel = (points[rows] - tree.box_lo) / (tree.box_hi - tree.box_lo)
+    idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+    todo = np.arange(len(rows))
+    for r in range(CANDIDATES):  # the r-th nearest candidate, where the nearer ones all failed
+        if len(todo) == 0:
+            break
+        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1)
+        row, leaf, turns = todo[row[rank == r]], leaf[rank == r], turns[rank == r]
+        if len(row) == 0:
+            break
+        sheet = cols[row]
+        centre = np.empty((len(row), tree.dim))
+        for s in np.unique(sheet):
+            mine = sheet == s
+            lo, hi = model.trees[s].bounds(leaf[mine] - sheets.offset[s])
+            centre[mine] = 0.5 * (lo + hi)
+        centre += turns * (tree.box_hi - tree.box_lo)  # a cell across a periodic seam: its near copy
+        good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], centre)
+        out[row[good]] = sheets.aspect[leaf[good]]
+        todo = row[~good]
+    return out
 
 
 def locate(model: RegionModel, points: np.ndarray) -> Location:
@@ -116,22 +196,20 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     sign = np.where(ok, np.sign(det), 0).astype(np.int8)
     # every sheet's tree spans the same box and depth: one cell index, one raster lookup for all
     tree0 = model.trees[0]
-    inside, idx = index = tree0.cell_index(p)
+    inside, idx = tree0.cell_index(p)
     shift = tree0.depth - (sheets.raster.shape[1].bit_length() - 1)
     leaf = np.full((w, k), -1, dtype=np.int64)
     leaf[:, inside] = sheets.raster[(slice(None), *(idx >> shift).T)]
-    for s in np.flatnonzero((leaf[:, inside] < 0).any(axis=1)):  # leaves finer than the raster
-        local = model.trees[s].locate(p, index)
-        leaf[s] = np.where(local >= 0, local + sheets.offset[s], -1)
+    fine_sheet, fine_row = np.nonzero(leaf[:, inside] < 0)  # leaves finer than the raster
+    leaf[fine_sheet, np.flatnonzero(inside)[fine_row]] = sheets.containing(fine_sheet, idx[fine_row])
     leaf = leaf.T  # (k, W)
     safe = np.maximum(leaf, 0)
     asp = np.where(leaf >= 0, sheets.aspect[safe], -1)
     certified = ok & (asp >= 0) & (sheets.sign[safe] == sign)
     aspect = np.where(certified, asp, -1)
     todo = ok & ~certified
-    for s in np.flatnonzero(todo.any(axis=0)):
-        rows = np.flatnonzero(todo[:, s])
-        aspect[rows, s] = _resolve(model, s, p[rows], sign[rows, s])
+    rows, cols = np.nonzero(todo)
+    aspect[rows, cols] = _resolve(model, sheets, rows, cols, p, sign[rows, cols])
     joints = np.stack([ik.joints for ik in iks], axis=1)  # (k, W, legs)
     joints[~ok] = np.nan
     return Location(valid=ok, joints=joints, det_sign=sign, aspect=aspect, certified=certified)
@@ -154,15 +232,16 @@ def resolution(loc: Location) -> np.ndarray:
 def match_start(model: RegionModel, loc: Location, joints: np.ndarray, field: str = "start.joints") -> int:
     """The working mode (index) whose configuration of point 0 has these joints.
 
-    Joints compare modulo 2 pi. Raises QueryError when the joints are not a valid,
-    non-singular configuration of that point.
+    Angular joints compare modulo 2 pi, others (the 3-RPR's leg lengths) as they are. Raises
+    QueryError when the joints are not a valid, non-singular configuration of that point.
     """
     q = np.asarray(joints, dtype=float).reshape(-1)
     if len(q) != model.mechanism.n_legs:
         raise QueryError(field, f"needs {model.mechanism.n_legs} joint values")
     if not np.isfinite(q).all():
         raise QueryError(field, "joint values must be finite numbers")
-    diff = np.abs(np.angle(np.exp(1j * (loc.joints[0] - q[None]))))  # (modes, legs)
+    diff = loc.joints[0] - q[None]  # (modes, legs)
+    diff = np.abs(np.where(angular_joints(model.mechanism), np.angle(np.exp(1j * diff)), diff))
     close = loc.valid[0] & np.all(diff < 1e-6, axis=1)
     if not close.any():
         raise QueryError(
