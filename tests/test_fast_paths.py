@@ -143,3 +143,26 @@ def test_few_point_task_answers_as_the_vectorised_one(split_model):
         kinds[kind] += 1
         kinds["changes"] += kind == "feasible" and b'"total_branch_changes":0,' not in few
     assert all(n >= 5 for n in kinds.values()), kinds
+
+
+def test_few_point_location_is_locate_on_3dof_designs_and_across_the_seam():
+    """3-DOF designs (the 3-RPR's periodic phi, the 3-RRR's eight modes): poses within 1e-7 of
+    phi = +-pi, beyond a full turn, and near boundaries, where locate's local
+    check decides (the few path must make the same call)."""
+    import reference3 as ref3
+
+    rng = np.random.default_rng(11)
+    for design, depth in ((ref3.INNOCENTI_3RPR, 5), (ref3.RRR_LIMITED, 4)):
+        model = build_model(design_from_dict(design), depth=depth)
+        assert lookup.table(model) is not None
+        checked = 0
+        for _ in range(40):
+            pts = _random_points(rng, model.box, int(rng.integers(1, 16)))
+            if model.mechanism.periodic[2]:
+                pts[::2, 2] = np.pi + rng.choice([-1, 1], len(pts[::2])) * rng.uniform(0, 1e-7, len(pts[::2]))
+                pts[1::3, 2] += 2 * np.pi * rng.integers(-2, 3, len(pts[1::3]))
+            few, want = lookup.locate_few(model, pts), locate(model, pts)
+            for name in ("valid", "joints", "det_sign", "aspect", "certified"):
+                assert _same(getattr(few, name), getattr(want, name)), (design["kind"], name)
+            checked += int((want.valid & ~want.certified).sum())
+        assert checked > 0  # the local check was exercised

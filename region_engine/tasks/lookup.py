@@ -165,10 +165,12 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
         sign_all.append(sign)
         aspect_all.append(row_a)
         cert_all.append([a >= 0 for a in row_a])
-    for s in sorted(todo):  # near a boundary: locate's local exact check
-        rows = todo[s]
-        signs = np.array([sign_all[i][s] for i in rows], dtype=np.int8)
-        for i, a in zip(rows, _resolve(model, s, p[rows], signs).tolist(), strict=True):
+    if todo:  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
+        pairs = sorted((i, s) for s, rows in todo.items() for i in rows)  # locate's order (np.nonzero)
+        rows = np.array([i for i, _ in pairs], dtype=np.int64)
+        cols = np.array([s for _, s in pairs], dtype=np.int64)
+        signs = np.array([sign_all[i][s] for i, s in pairs], dtype=np.int8)
+        for (i, s), a in zip(pairs, _resolve(model, _sheets(model), rows, cols, p, signs).tolist(), strict=True):
             aspect_all[i][s] = a
     return FewLocation(ok_all, joints_all, sign_all, aspect_all, cert_all, legs)
 
