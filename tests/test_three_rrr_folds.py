@@ -95,3 +95,25 @@ def test_some_aspects_are_joined_only_through_the_free_fold(model):
     g.add_edges_from((t.a, t.b) for t in model.transitions if t not in folds)
     assert nx.number_connected_components(g) > len(model.regions)
     assert any(not nx.has_path(g, t.a, t.b) for t in folds)
+
+
+def test_fold_families_do_not_depend_on_the_limits_numbers():
+    """Families (bridges whose ends all share one R_j) from limits shifted by full turns are the
+    same groups. The arc index is now 0..2 relative to the limits, so packing (leg, combination,
+    orientation, arc) into one key is injective by construction (before, arcs of large limits went
+    past their 8 slots; a collision then needed arcs 8 apart in one design, which limits under a
+    full turn do not give, so this test passes on the old code too: it guards the property)."""
+    shifted = {
+        **ref.RRR_LIMITED,
+        "joint_limits": [[x + 8 * np.pi for x in lim] for lim in ref.RRR_LIMITED["joint_limits"]],
+    }
+
+    def groups(design: dict) -> set:
+        out: dict[int, set] = {}
+        for b in design_from_dict(design).fold_bridges(0.64):
+            if b.family >= 0:
+                out.setdefault(b.family, set()).add((b.leg, tuple(np.round(b.via_point, 9))))
+        return {frozenset(g) for g in out.values()}
+
+    plain = groups(ref.RRR_LIMITED)
+    assert plain and groups(shifted) == plain

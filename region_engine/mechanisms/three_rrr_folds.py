@@ -157,9 +157,11 @@ def fold_bridges(mech: ThreeRRR, max_gap: float, etas: tuple[float, ...] = ETAS)
                 d_c, d_s = mech.det_a(x0, q_c), mech.det_a(x0, q_s)  # det = d_c cos t + d_s sin t
                 zero = np.arctan2(-d_c, d_s)
                 arc = np.floor((t - zero) / np.pi).astype(int)
-                arc = np.mod(arc, 2) if is_full_turn(lo, hi) else arc
+                # 0..2 whatever the limits' numbers (t - lo < 2 pi), so the key below never spills
+                # into another orientation's, combination's or leg's families
+                arc = np.mod(arc, 2) if is_full_turn(lo, hi) else arc - np.floor((lo - zero) / np.pi).astype(int)
                 phi_index = np.repeat(np.arange(len(phis)), len(ts))
-                family = ((leg * 4 + combo) * len(phis) + phi_index) * 8 + (arc + 4)
+                family = ((leg * 4 + combo) * len(phis) + phi_index) * 8 + arc
             rows = np.flatnonzero(good)
             if len(rows) == 0:
                 continue
