@@ -224,6 +224,9 @@ class Registry:
             known = self.get(mid)
             if known is not None and not known.cancelled and known.status != "failed":
                 return known, False
+            if known is not None and known.default:  # its start-up build failed: no second, limited copy
+                why = f"the default design (FEASIBILITY_MANIPULATOR) failed to build: {known.reason}; restart to retry"
+                raise ProblemError(409, why, "id", "default-design")
             waiting = sum(e.status == "queued" for e in self._entries.values())
             if waiting >= self.settings.build_queue + self.settings.build_workers - self._running():
                 raise ProblemError(
@@ -347,12 +350,12 @@ class Registry:
             raise ProblemError(409, "the default design (FEASIBILITY_MANIPULATOR) cannot be deleted", "id",
                                "default-design")  # fmt: skip
         entry.cancelled = True
-        with self._lock:
+        with self._lock:  # the files first: a get() in between must not find the design on disk again
+            for path in (self.store / f"{mid}.json", self.store / f"{mid}.failed.json"):
+                path.unlink(missing_ok=True)
             self._entries.pop(mid, None)
             self._models.pop(mid, None)
             metrics.MODELS.set(len(self._models))
-        for path in (self.store / f"{mid}.json", self.store / f"{mid}.failed.json"):
-            path.unlink(missing_ok=True)
         self._remove_model(entry)
         return True
 

@@ -142,3 +142,23 @@ def test_geojson_is_gzipped_tagged_and_revalidated(tmp_path):
         folder = next(tmp_path.glob("model-*/meta.json")).parent
         assert (folder / "regions.png").read_bytes() == png.content  # drawn once, kept beside the model
         assert c.get("/regions.png", headers={"If-None-Match": png.headers["etag"]}).status_code == 304
+
+
+def test_the_default_design_is_not_registered_again_after_its_build_failed(tmp_path):
+    """POSTing the default design whose start-up build failed is a 409: a second entry (not
+    default, with the registry's cell and time limits) would be "ready" while every default route
+    stays 503, and could then be deleted with the default's model."""
+    from region_engine import paper_design
+
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6))
+    with TestClient(app) as c:
+        registry = app.app.state.registry
+        default = registry.default
+        default.status, default.reason = "failed", "no memory left"  # as a failed start-up build leaves it
+        r = c.post("/manipulators", json={**paper_design().describe(), "resolution": 6})
+        assert r.status_code == 409 and r.json()["field"] == "id" and "no memory left" in r.json()["detail"], r.text
+        assert registry.get(default.id) is default and default.default
+        for _ in range(200):  # let the start-up's background save finish before the process may exit
+            if list(tmp_path.glob("model-*/meta.json")):
+                break
+            time.sleep(0.05)

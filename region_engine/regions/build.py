@@ -196,14 +196,16 @@ def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], N
 
 
 def build_model(
-    mech: Mechanism, depth: int = DEFAULT_DEPTH, progress: Callable[..., None] | BuildProgress | None = None
+    mech: Mechanism, depth: int | None = None, progress: Callable[..., None] | BuildProgress | None = None
 ) -> RegionModel:
-    """Build the whole region model; stats record build time and cell counts.
+    """Build the whole region model (depth: default_depth(mech) when None); stats record build
+    time and cell counts.
 
     `progress(fraction, cells evaluated, phase)` follows the phases trees, aspects, transitions,
     regions, up to 1.0 at the end; given a BuildProgress (load_or_build's), as fractions of
     its whole (finish_model and a save do the rest)."""
     t0 = time.perf_counter()
+    depth = default_depth(mech) if depth is None else depth
     report = _reporter(progress, mech.dim, MODEL_PHASES)
     trees = build_sheets(mech, depth, None if report.callback is None else lambda f, c: report("trees", f, c))
     t1 = time.perf_counter()
