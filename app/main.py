@@ -329,7 +329,12 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
 
     @app.post("/manipulators/{manipulator_id}/feasible/point-to-point", **p2p_doc)
     async def design_point_to_point(request: Request, manipulator_id: str = mid) -> Response:
-        return await run_p2p(_design(request, manipulator_id), request)
+        registry = _registry(request)
+        if manipulator_id == registry.default_id:
+            service = _service(request)
+        else:  # a model not in memory is loaded from disk in a thread, never on the event loop
+            service = registry.loaded(manipulator_id) or await run_in_threadpool(registry.service, manipulator_id)
+        return await run_p2p(service, request)
 
     def cont(service: Service, body: ContinuousRequest) -> dict[str, Any]:
         spec = body.curve.model_dump(exclude_none=True)

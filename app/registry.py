@@ -120,6 +120,7 @@ class Registry:
         self._lock = threading.RLock()
         self._entries: dict[str, Entry] = {}
         self._models: OrderedDict[str, Service] = OrderedDict()
+        self._loading: dict[str, threading.Lock] = {}  # one model load per design at a time
         self._pool = ThreadPoolExecutor(max_workers=settings.build_workers, thread_name_prefix="build")
         self._procs: dict[str, tuple[int, Any]] = {}  # id -> (generation, process) of the running builds
         self._closed = False
@@ -370,13 +371,21 @@ class Registry:
                 pass
 
     # ----------------------------------------------------------------- models
-    def service(self, mid: str) -> Service:
-        """The ready design's service (model in memory, LRU); 404 / 409 problems otherwise."""
+    def loaded(self, mid: str) -> Service | None:
+        """The design's service if its model is in memory (no disk I/O: safe on the event loop)."""
         with self._lock:
             svc = self._models.get(mid)
             if svc is not None:
                 self._models.move_to_end(mid)
-                return svc
+            return svc
+
+    def service(self, mid: str) -> Service:
+        """The ready design's service (model in memory, LRU); 404 / 409 problems otherwise. A model
+        not in memory is loaded outside the registry lock (one load per design at a time), so a
+        load never holds up other designs' requests."""
+        svc = self.loaded(mid)
+        if svc is not None:
+            return svc
         entry = self.get(mid)
         if entry is None:
             raise ProblemError(404, f"no design {mid!r} (GET /manipulators lists them)", "id", "unknown-design")
@@ -391,26 +400,31 @@ class Registry:
                 headers={"Retry-After": str(RETRY_SECONDS)},
             )
         with self._lock:
-            svc = self._models.get(mid)
-            if svc is None:
-                t0 = time.perf_counter()
-                try:
-                    model = load(self.cache, entry.mech, entry.resolution)
-                except CacheError as exc:
-                    raise ProblemError(503, f"design {mid}: {exc}", "id", headers={"Retry-After": "5"}) from None
-                if model is None:
+            loading = self._loading.setdefault(mid, threading.Lock())
+        with loading:
+            svc = self.loaded(mid)  # loaded by another request meanwhile
+            if svc is not None:
+                return svc
+            t0 = time.perf_counter()
+            try:
+                model = load(self.cache, entry.mech, entry.resolution)
+            except CacheError as exc:
+                raise ProblemError(503, f"design {mid}: {exc}", "id", headers={"Retry-After": "5"}) from None
+            if model is None:
+                with self._lock:
                     entry.status = "queued"
                     self._submit(entry)
-                    raise ProblemError(409, f"design {mid} is being rebuilt", "id", "not-built",
-                                       headers={"Retry-After": str(RETRY_SECONDS)})  # fmt: skip
-                svc = Service(model, self.settings, "cache", [], time.perf_counter() - t0, self.cache)
+                raise ProblemError(409, f"design {mid} is being rebuilt", "id", "not-built",
+                                   headers={"Retry-After": str(RETRY_SECONDS)})  # fmt: skip
+            svc = Service(model, self.settings, "cache", [], time.perf_counter() - t0, self.cache)
+            with self._lock:
                 self._models[mid] = svc
-            self._models.move_to_end(mid)
-            # the bound counts the default model too (never evicted); registered ones go oldest first
-            registered = [k for k in self._models if k != self.default_id]
-            for k in registered[: max(0, len(self._models) - self.settings.max_models)]:
-                self._models.pop(k)
-            metrics.MODELS.set(len(self._models))
+                self._models.move_to_end(mid)
+                # the bound counts the default model too (never evicted); registered ones go oldest first
+                registered = [k for k in self._models if k != self.default_id]
+                for k in registered[: max(0, len(self._models) - self.settings.max_models)]:
+                    self._models.pop(k)
+                metrics.MODELS.set(len(self._models))
             return svc
 
     def close(self) -> None:

@@ -162,3 +162,42 @@ def test_the_default_design_is_not_registered_again_after_its_build_failed(tmp_p
             if list(tmp_path.glob("model-*/meta.json")):
                 break
             time.sleep(0.05)
+
+
+def test_a_model_loads_once_and_outside_the_registry_lock(tmp_path, monkeypatch):
+    """An evicted design requested by four threads at once is loaded from disk once; while it
+    loads, another design in memory is served at once (the load holds no registry-wide lock)."""
+    import threading
+
+    import app.registry as reg
+
+    app = create_app(Settings(cache_dir=tmp_path, resolution=6, max_models=2))  # the default + one
+    with TestClient(app) as c:
+        registry = app.app.state.registry
+        a, b = (c.post("/manipulators", json=d).json()["id"] for d in SMALL[:2])
+        assert _wait(c, a)["status"] == _wait(c, b)["status"] == "ready"
+        registry.service(a)
+        registry.service(b)  # a is evicted now
+        assert registry.loaded(a) is None and registry.loaded(b) is not None
+        calls, real_load = [], reg.load
+
+        def slow_load(*args, **kwargs):
+            calls.append(1)
+            time.sleep(0.5)
+            return real_load(*args, **kwargs)
+
+        monkeypatch.setattr(reg, "load", slow_load)
+        got: list = []
+        threads = [threading.Thread(target=lambda: got.append(registry.service(a))) for _ in range(4)]
+        for t in threads:
+            t.start()
+        time.sleep(0.1)  # the load is under way
+        free = registry._lock.acquire(timeout=0.2)  # held for the whole load before
+        if free:
+            registry._lock.release()
+        other = c.post(f"/manipulators/{b}/feasible/point-to-point", json={"points": [[3.0, 6.0]]})
+        still_loading = any(t.is_alive() for t in threads)
+        for t in threads:
+            t.join()
+        assert free and other.status_code == 200 and still_loading
+        assert len(calls) == 1 and len(got) == 4 and all(s is got[0] for s in got)
