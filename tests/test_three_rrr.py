@@ -206,3 +206,21 @@ def test_full_turn_joints_have_no_limit():
     for mode in mech.modes:
         ik = mech.inverse_kinematics(pts, mode)
         assert np.array_equal(ik.in_limits, ik.reach)
+
+
+def test_enclose_modes_is_enclose_of_each_box_in_its_mode():
+    """One call over boxes of all eight modes equals `enclose` per mode, array for array."""
+    mech = design_from_dict(DESIGN)
+    rng = np.random.default_rng(3)
+    lo0, hi0 = mech.workspace_box()
+    centre = rng.uniform(lo0, hi0, (4000, 3))
+    half = rng.uniform(0, 0.05, (4000, 3)) * (hi0 - lo0)
+    lo, hi = centre - half, centre + half
+    which = rng.integers(0, len(mech.modes), len(lo))
+    modes = np.asarray(mech.modes)[which]
+    together = mech.enclose_modes(lo, hi, modes)
+    for m, mode in enumerate(mech.modes):
+        mine = which == m
+        alone = mech.enclose(lo[mine], hi[mine], mode)
+        for field in ("reach", "limits", "det_sign"):
+            assert np.array_equal(getattr(together, field)[mine], getattr(alone, field)), (mode, field)

@@ -154,6 +154,8 @@ class Mechanism(Protocol):
 
     # optional: `fold_bridges(self, max_gap) -> list[JointBridge]`, joins that the workspace cells
     # cannot see (a leg whose singularity is a point, or a circle at most max_gap across)
+    # optional: `enclose_modes(self, lo, hi, modes) -> CellEnclosure`, `enclose` with one working
+    # mode per box (modes: (k, n_legs) signs), so certified segments of all modes take one call
 
 
 class ConstrainedMechanism(Mechanism, Protocol):

@@ -90,8 +90,11 @@ def distance_range(lo: np.ndarray, hi: np.ndarray, base: np.ndarray) -> tuple[np
 
 
 def chunked(enclose: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> Any:
-    """`enclose` over many boxes, CHUNK at a time, results concatenated (a CellEnclosure)."""
-    parts = [enclose(lo[i : i + CHUNK], hi[i : i + CHUNK], mode) for i in range(0, len(lo), CHUNK)]
+    """`enclose` over many boxes, CHUNK at a time, results concatenated (a CellEnclosure);
+    `mode`: one working mode, or an array of one per box (sliced with the boxes)."""
+    per_box = isinstance(mode, np.ndarray) and mode.ndim == 2
+    parts = [enclose(lo[i : i + CHUNK], hi[i : i + CHUNK], mode[i : i + CHUNK] if per_box else mode)
+             for i in range(0, len(lo), CHUNK)]  # fmt: skip
     if len(parts) == 1:
         return parts[0]
     return type(parts[0])(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("reach", "limits", "det_sign")))

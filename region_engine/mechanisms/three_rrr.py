@@ -196,22 +196,31 @@ class ThreeRRR:
         hi = np.asarray(hi, dtype=float).reshape(-1, 3)
         return chunked(self._enclose, lo, hi, mode)
 
-    def _enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
+    def _enclose(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
         hi = np.asarray(hi, dtype=float).reshape(-1, 3)
         reach, limits, psi = self._legs(lo, hi, mode)
         det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
         return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
 
-    def _legs(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> tuple[np.ndarray, np.ndarray, list]:
-        """Per leg over the pose boxes: reach and limit status, and the distal direction's range."""
+    def enclose_modes(self, lo: np.ndarray, hi: np.ndarray, modes: np.ndarray) -> CellEnclosure:
+        """`enclose` with a working mode per box (modes: (k, 3) branch signs): one call for the
+        boxes of every mode, as `enclose` of each box in its mode (same arithmetic, elementwise)."""
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        hi = np.asarray(hi, dtype=float).reshape(-1, 3)
+        return chunked(self._enclose, lo, hi, np.asarray(modes).reshape(-1, 3))
+
+    def _legs(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, list]:
+        """Per leg over the pose boxes: reach and limit status, and the distal direction's range
+        (`mode`: one working mode, or one per box)."""
         k = len(lo)
+        signs = np.broadcast_to(np.asarray(mode), (k, 3))
         reach = np.empty((k, 3), dtype=np.int8)
         limits = np.empty((k, 3), dtype=np.int8)
         psi = []
         o_all, o_none = self.plat.orientation_status(lo[:, 2], hi[:, 2])
         for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo, hi)):
-            a, b, s = self.proximal[j], self.distal[j], mode[j]
+            a, b, up = self.proximal[j], self.distal[j], signs[:, j] > 0
             base = self.bases[j]
             r_lo, r_hi = distance_range(b_lo, b_hi, base)
             d_lo, d_hi, holds = direction_range(b_lo, b_hi, base)
@@ -225,12 +234,9 @@ class ThreeRRR:
             g_hi = np.arccos(np.clip(cg_lo, -1, 1)) + PAD
             e_lo = np.arccos(np.clip(ce_hi, -1, 1)) - PAD
             e_hi = np.arccos(np.clip(ce_lo, -1, 1)) + PAD
-            if s > 0:
-                t_lo, t_hi = d_lo - g_hi, d_hi - g_lo
-                psi.append((d_lo + e_lo, d_hi + e_hi))
-            else:
-                t_lo, t_hi = d_lo + g_lo, d_hi + g_hi
-                psi.append((d_lo - e_hi, d_hi - e_lo))
+            t_lo = np.where(up, d_lo - g_hi, d_lo + g_lo)
+            t_hi = np.where(up, d_hi - g_lo, d_hi + g_hi)
+            psi.append((np.where(up, d_lo + e_lo, d_lo - e_hi), np.where(up, d_hi + e_hi, d_hi - e_lo)))
             st = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
             st[reach[:, j] == NONE] = NONE
             # a transition cell needs a connected reachable part: an inner reach circle not much

@@ -85,9 +85,13 @@ def certify_segments_by_mode(
         lo, hi = np.minimum(a, b), np.maximum(a, b)
         lab = np.empty(len(all_seg), dtype=np.int8)
         piece_mode = which[all_seg]
-        for m in np.unique(piece_mode):
-            mine = piece_mode == m
-            lab[mine] = label_cells(mech.enclose(lo[mine], hi[mine], modes[m]))
+        per_box = getattr(mech, "enclose_modes", None)  # optional: every mode's boxes in one call
+        if per_box is not None and len(np.unique(piece_mode)) > 1:
+            lab[:] = label_cells(per_box(lo, hi, np.asarray(modes)[piece_mode]))
+        else:
+            for m in np.unique(piece_mode):
+                mine = piece_mode == m
+                lab[mine] = label_cells(mech.enclose(lo[mine], hi[mine], modes[m]))
         where_first = np.full(k, -1, dtype=np.int64)
         where_first[first] = np.arange(len(first))
         visited = np.ones(len(seg), dtype=bool)
