@@ -220,3 +220,17 @@ def test_build_reports_progress(mech):
     model = build_model(mech, 4, progress=lambda f, c: (seen.append(f), cells.append(c)))
     assert seen == sorted(seen) and seen[-1] == 1.0 and 0 < seen[0] < 1
     assert cells == sorted(cells) and cells[-1] == model.stats["cells_evaluated"]
+
+
+def test_a_full_turn_from_elsewhere_is_another_model_key():
+    """[0, 2 pi] is the same motion as the default [-pi, pi) but another pose box: its own cache
+    key (it shared the default's, so a cache could serve it a model over the other box)."""
+    from region_engine.persistence import model_key
+
+    plain = design_from_dict(ref.INNOCENTI_3RPR)
+    explicit = design_from_dict({**ref.INNOCENTI_3RPR, "orientation_limits": [-np.pi, np.pi]})
+    shifted = design_from_dict({**ref.INNOCENTI_3RPR, "orientation_limits": [0.0, 2 * np.pi]})
+    assert model_key(plain, 6) == model_key(explicit, 6)
+    assert model_key(shifted, 6) != model_key(plain, 6)
+    assert shifted.describe()["orientation_limits"] == [0.0, 2 * np.pi]
+    assert design_from_dict(shifted.describe()).workspace_box()[0][2] == 0.0  # the description rebuilds it

@@ -121,7 +121,11 @@ class Platform:
             arr.setflags(write=False)
 
     def describe_orientation(self) -> dict[str, Any]:
-        return {} if self.orientation_periodic else {"orientation_limits": self.orientation.tolist()}
+        """The limits as given, unless they are the default full turn [-pi, pi): a full turn from
+        elsewhere ([0, 2 pi]) is the same motion but another pose box, so another model (key)."""
+        if self.orientation_periodic and self.orientation[0] == -np.pi:
+            return {}
+        return {"orientation_limits": self.orientation.tolist()}
 
     def attachment(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(B, r): platform points B_i and r_i = R(phi) c_i, each (k, 3, 2)."""
