@@ -173,10 +173,16 @@ def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str
     k = int(np.argmin(costs))  # fewest changes; ties: the first R_j
     cost, r, choice = float(costs[k]), holding[k], choices[k]
     witnesses = _witnesses(model, loc, pts, choice)
-    changes = []
     chosen = asp[np.arange(len(pts)), choice].tolist()
-    for i in range(len(pts) - 1):
-        a, b = chosen[i], chosen[i + 1]
+    return _feasible(model, r, witnesses, chosen, cost, _diagnostics(model, pts, loc, reg))
+
+
+def _feasible(
+    model: RegionModel, r: int, witnesses: list, chosen: list[int], cost: float, diag: dict[str, Any]
+) -> dict[str, Any]:
+    """The answer of a feasible task in R_j `r`: the branch changes between the chosen aspects."""
+    changes = []
+    for i, (a, b) in enumerate(itertools.pairwise(chosen)):
         steps = branch_changes(model, a, b) if a != b else []
         changes.append({"from_index": i, "to_index": i + 1, "count": len(steps), "changes": steps})
     return {
@@ -185,7 +191,7 @@ def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str
         "witnesses": witnesses,
         "branch_changes": changes,
         "total_branch_changes": int(cost),
-        "diagnostics": _diagnostics(model, pts, loc, reg),
+        "diagnostics": diag,
     }
 
 
@@ -207,6 +213,11 @@ def _infeasible(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndar
     for r in range(len(model.regions)):
         has = (reg == r).any(axis=1)
         prefix = max(prefix, int(np.argmin(has)) if not has.all() else len(pts))
+    return _not_feasible(diag, prefix)
+
+
+def _not_feasible(diag: dict[str, Any], prefix: int) -> dict[str, Any]:
+    """The answer when no R_j holds every point: the longest feasible prefix and the reason."""
     diag["longest_feasible_prefix"] = prefix
     if diag["outside_workspace"]:
         diag["reason"] = f"{len(diag['outside_workspace'])} point(s) outside the workspace"
@@ -254,13 +265,7 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     holding = [r for r in range(len(names)) if all(has[r])]
     if not holding:
         k = len(reg)
-        diag["longest_feasible_prefix"] = max([h.index(False) if not all(h) else k for h in has], default=0)
-        if diag["outside_workspace"]:
-            diag["reason"] = f"{len(diag['outside_workspace'])} point(s) outside the workspace"
-        else:
-            diag["reason"] = "no single N-connected region holds a configuration of every point"
-        return {"feasible": False, "region": None, "witnesses": [], "branch_changes": [],
-                "total_branch_changes": None, "diagnostics": diag}  # fmt: skip
+        return _not_feasible(diag, max([h.index(False) if not all(h) else k for h in has], default=0))
     cands = [[(j, a, g) for j, (a, g) in enumerate(zip(row_a, row_r, strict=True)) if a >= 0]
              for row_a, row_r in zip(asp, reg, strict=True)]  # fmt: skip
     paths = [_shortest_path_lists(tab.distance, [[(j, a) for j, a, g in c if g == r] for c in cands]) for r in holding]
@@ -280,15 +285,4 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
         for i, (point, c) in enumerate(zip(pts.tolist(), choice, strict=True))
     ]
     chosen = [row[c] for row, c in zip(asp, choice, strict=True)]
-    changes = []
-    for i, (a, b) in enumerate(itertools.pairwise(chosen)):
-        steps = branch_changes(model, a, b) if a != b else []
-        changes.append({"from_index": i, "to_index": i + 1, "count": len(steps), "changes": steps})
-    return {
-        "feasible": True,
-        "region": model.regions[r].id,
-        "witnesses": witnesses,
-        "branch_changes": changes,
-        "total_branch_changes": int(cost),
-        "diagnostics": diag,
-    }
+    return _feasible(model, r, witnesses, chosen, cost, diag)
