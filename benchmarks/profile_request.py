@@ -30,7 +30,7 @@ TEN = [[3.6, 8.1], [2.9, 7.5], [4.0, 8.6], [3.3, 7.9], [3.1, 8.4], [4.2, 7.2], [
 
 
 async def main(n: int, top: int) -> None:
-    app = create_app(Settings(cache_dir=tempfile.mkdtemp(prefix="profile-cache-")))
+    app = create_app(Settings(cache_dir=tempfile.mkdtemp(prefix="profile-cache-"), wait_for_model=True))
     raw = json.dumps({"points": TEN}).encode()
 
     async def call(method: str, path: str, data: bytes = b"") -> None:
