@@ -8,6 +8,7 @@ errors to HTTP.
 
 from __future__ import annotations
 
+import gc
 import hmac
 import json
 from contextlib import asynccontextmanager
@@ -146,6 +147,17 @@ def _geojson(request: Request, body: CachedBody, cache_control: str) -> Response
     return Response(body.raw, media_type=GEOJSON, headers=headers)
 
 
+def freeze_startup_objects() -> None:
+    """Leave the objects that live as long as the server (imported code, the default model) out of
+    the garbage collector's full collections: with them a full collection takes 60-180 ms on this
+    machine (about 100,000 objects, mostly modules and functions), and under load one comes every
+    few tens of seconds, stalling every request in flight. Frozen objects are still freed by
+    reference counting (a model holds no reference cycle), and objects created later are collected
+    as before; shutdown unfreezes them."""
+    gc.collect()
+    gc.freeze()
+
+
 def _json(data: Any, status: int = 200, headers: dict[str, str] | None = None) -> Response:
     return Response(json.dumps(data, separators=(",", ":")), status, headers, media_type="application/json")
 
@@ -165,11 +177,14 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
 
         def loaded(built: Service) -> None:  # the start-up build's model, once the child has saved it
             app.state.service = built
+            freeze_startup_objects()
 
         mech = default_mechanism(settings) if service is None else None
         app.state.registry = Registry(settings, service, mech, mech and settings.depth(mech), on_ready=loaded)
+        freeze_startup_objects()
         yield
         app.state.registry.close()
+        gc.unfreeze()
 
     app = FastAPI(
         title="Trajectory feasibility of parallel manipulators",
