@@ -33,7 +33,7 @@ from .regions.geometry import BOUNDS, RegionGeometry, Shape
 from .regions.model import NRegion, RegionModel
 from .regions.pictures import model_geometry
 from .regions.transitions import Transition
-from .regions.volumes import compute_volumes
+from .regions.volumes import aspect_parts, compute_volumes, seed_parts
 
 FORMAT = 3
 META = "meta.json"
@@ -79,6 +79,14 @@ def _arrays(model: RegionModel) -> dict[str, np.ndarray]:
     wkb = [shapely.to_wkb(sh.get(b)) for sh in _shapes(model.geometry) for b in BOUNDS]
     arrays["wkb"] = np.frombuffer(b"".join(wkb), dtype=np.uint8)
     arrays["wkb_len"] = np.asarray([len(w) for w in wkb], dtype=np.int64)
+    # the volumes' aspect parts (computed for the volumes anyway): slices and pictures of a loaded
+    # 3-DOF model would otherwise redo their exact check of every boundary cell (tens of seconds)
+    parts = aspect_parts(model)
+    dim = model.mechanism.dim
+    arrays["parts_outer"] = np.concatenate([np.zeros(0, np.int64), *(p.outer for p in parts)])
+    arrays["parts_outer_len"] = np.asarray([len(p.outer) for p in parts], dtype=np.int64)
+    arrays["parts_sub"] = np.concatenate([np.zeros((0, dim), np.int64), *(p.sub for p in parts)])
+    arrays["parts_sub_len"] = np.asarray([len(p.sub) for p in parts], dtype=np.int64)
     return arrays
 
 
@@ -207,7 +215,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
     geometry = RegionGeometry(workspace=shapes[0], aspects=tuple(shapes[1 : 1 + n_a]), regions=tuple(shapes[1 + n_a :]))
     if len(geometry.regions) != len(regions):
         raise ValueError("geometry does not match the regions")
-    return RegionModel(
+    model = RegionModel(
         mechanism=mech,
         depth=depth,
         modes=mech.modes,
@@ -222,6 +230,18 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         precomputed_volumes=meta.get("volumes"),
         volumes_fn=compute_volumes,
     )
+    if "parts_outer" in z:  # models saved before the parts were: computed again when needed
+        seed_parts(model, _pieces(z["parts_outer"], z["parts_outer_len"], n_a),
+                   _pieces(z["parts_sub"], z["parts_sub_len"], n_a))  # fmt: skip
+    return model
+
+
+def _pieces(flat: np.ndarray, lengths: np.ndarray, n: int) -> list[np.ndarray]:
+    """`flat` cut into n consecutive pieces of the given lengths (ValueError if they do not add up)."""
+    ends = np.cumsum(lengths)
+    if len(lengths) != n or (n and int(ends[-1]) != len(flat)) or (lengths < 0).any():
+        raise ValueError("aspect parts do not match the aspects")
+    return [flat[e - k : e] for e, k in zip(ends.tolist(), lengths.tolist(), strict=True)]
 
 
 @contextmanager

@@ -101,3 +101,40 @@ def test_two_processes_on_an_empty_cache_build_once(tmp_path):
     assert sources == ["built", "cache"]  # the second waited for the lock and loaded the first's model
     folder = model_dir(tmp_path, design_from_dict(SMALL), 8)
     assert json.loads((folder / "meta.json").read_text())["depth"] == 8
+
+
+@pytest.mark.parametrize("which", ["planar", "3-RRR"])
+def test_saved_aspect_parts_equal_the_recomputed_ones(paper_model, tmp_path, which):
+    """A loaded model takes its aspect parts (outer cells, estimate sub-cells) from the files: the
+    same arrays as computing them again; a cache saved without them still loads and computes them."""
+    import reference3 as ref
+
+    from region_engine import build_model
+    from region_engine.regions import volumes
+    from region_engine.regions.geometry3 import slice_geometry
+
+    model = paper_model if which == "planar" else build_model(design_from_dict(ref.RRR_SYMMETRIC), 4)
+    save(model, tmp_path)
+    loaded = load(tmp_path, model.mechanism, model.depth)
+    seeded = volumes._PARTS.get(loaded)
+    assert seeded is not None  # from the files, before anything asked for them
+    fresh = volumes._aspect_parts(loaded)
+    assert len(fresh) == len(seeded) == len(model.aspects) > 0
+    for a, b in zip(seeded, fresh, strict=True):
+        assert a.sheet == b.sheet
+        for name in ("inner", "outer", "sub"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    if which == "3-RRR":
+        shown = slice_geometry(loaded, 0.3).aspects
+        assert [s.areas for s in shown] == [s.areas for s in slice_geometry(model, 0.3, fresh).aspects]
+    # an older cache: no parts files (their names and checksums gone from the metadata)
+    folder, meta_path = paths(tmp_path, model.mechanism, model.depth)
+    meta = json.loads(meta_path.read_text())
+    for name in [n for n in meta["files"] if n.startswith("parts_")]:
+        (folder / name).unlink()
+        del meta["files"][name]
+    meta_path.write_text(json.dumps(meta))
+    old = load(tmp_path, model.mechanism, model.depth)
+    assert old not in volumes._PARTS
+    again = volumes.aspect_parts(old)
+    assert all(np.array_equal(a.outer, b.outer) for a, b in zip(again, fresh, strict=True))

@@ -85,17 +85,33 @@ def aspect_parts(model: RegionModel) -> list[AspectParts]:
         return _PARTS[model]
 
 
+def seed_parts(model: RegionModel, outer: list[np.ndarray], sub: list[np.ndarray]) -> None:
+    """Give a loaded model the parts saved with it (their outer and sub-cells are the costly part:
+    an exact check of every boundary cell, about 20 s for a 3-RRR at depth 7); inner is the model's."""
+    inner = _inner(model)
+    parts = [AspectParts(a.sheet, inner[i], outer[i], sub[i]) for i, a in enumerate(model.aspects)]
+    with _PARTS_LOCK:
+        _PARTS.setdefault(model, parts)
+
+
+def _inner(model: RegionModel) -> list[np.ndarray]:
+    """The inside leaves of each aspect (in its sheet), in increasing order."""
+    inner: list[np.ndarray] = [np.zeros(0, np.int64)] * len(model.aspects)
+    for asp in model.aspect_of:
+        for a, ids in _groups(asp, np.arange(len(asp))):
+            inner[a] = ids
+    return inner
+
+
 def _aspect_parts(model: RegionModel) -> list[AspectParts]:
     mech = model.mechanism
     k = len(model.aspects)
-    inner: list[np.ndarray] = [np.zeros(0, np.int64)] * k
+    inner = _inner(model)
     outer: list[list[np.ndarray]] = [[] for _ in range(k)]
     subs: list[list[np.ndarray]] = [[] for _ in range(k)]
     sub = sub_factor(mech.dim)
     for s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
         asp = model.aspect_of[s]
-        for a, ids in _groups(asp, np.arange(len(asp))):
-            inner[a] = ids
         bnd = np.flatnonzero(tree.label == BOUNDARY)
         if len(bnd) == 0:
             continue
