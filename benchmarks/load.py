@@ -1,6 +1,6 @@
 """Load figures for the service, measured with wrk (a C load generator, not the bottleneck):
 
-    python benchmarks/load.py [--seconds 3] [--connections 16] [--workers 2] [--rounds 3]
+    python benchmarks/load.py [--seconds 3] [--connections 16] [--workers 2] [--rounds 3] [--http h11 httptools]
 
 1. Start-up of one uvicorn worker: empty cache, then from cache.
 2. Per request kind beside GET /health on the same server in the same run: requests/s at
@@ -36,13 +36,13 @@ from server import free_port, start, stop, wait_ready  # noqa: E402
 
 WRK = shutil.which("wrk") or "/usr/bin/wrk"
 SECOND = {"kind": "five-bar", "bases": [[0, 0], [7, 0]], "proximal": [8, 8], "distal": [2, 2.5],
-          "joint_limits": [[-3, 3], [-3, 3]], "resolution": 9}  # fmt: skip
+          "joint_limits": [[-3, 3], [-3, 3]], "resolution": 11}  # fmt: skip  (as deep as the default)
 
 
-def start_server(cache: str) -> tuple[subprocess.Popen, str, float]:
+def start_server(cache: str, http: str = "auto") -> tuple[subprocess.Popen, str, float]:
     port = free_port()
     t0 = time.perf_counter()
-    proc = start({"FEASIBILITY_CACHE_DIR": cache}, port)
+    proc = start({"FEASIBILITY_CACHE_DIR": cache}, port, http)
     base = f"http://127.0.0.1:{port}"
     wait_ready(proc, base, timeout=120)
     return proc, base, time.perf_counter() - t0
@@ -108,30 +108,46 @@ def register(base: str) -> str:
     return mid
 
 
-def table(base: str, second: str, seconds: float, connections: int, rounds: int) -> None:
+def _cpu(pid: int) -> float:
+    """CPU seconds (user + system) the process has used."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def table(base: str, pid: int, second: str, seconds: float, connections: int, rounds: int, http: str) -> None:
     """Each row alternates with GET /health, `rounds` times: the ratio of each pair, then the
-    median (on a shared machine the load of other processes changes between runs)."""
+    median (on a shared machine the load of other processes changes between runs); the server's
+    CPU time per request (from /proc, around the rate runs) is steadier than the rates."""
     print(f"\nwrk -t1 -c{connections} -d{max(1, round(seconds))}s (rate; {rounds} rounds, each beside a /health run, "
-          "median), wrk -t1 -c4 --latency (p50, p99); one uvicorn worker")  # fmt: skip
+          f"median), wrk -t1 -c4 --latency (p50, p99); one uvicorn worker, --http {http}")  # fmt: skip
     print("load average before the table: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
-    print(f"{'request':34} {'req/s':>8} {'vs health':>9} {'p50 ms':>7} {'p99 ms':>7}  ratios")
+    print(f"{'request':34} {'req/s':>8} {'vs health':>9} {'us/req':>7} {'p50 ms':>7} {'p99 ms':>7}  ratios")
     health = lua("GET", None, {})
+
+    def measured(url: str, script: str) -> dict[str, float]:
+        c0 = _cpu(pid)
+        out = wrk(url, script, connections, seconds)
+        out["cpu"] = (_cpu(pid) - c0) / max(out["rate"] * max(1, round(seconds)), 1.0) * 1e6
+        return out
+
     for name, (method, path, body, headers) in scenarios(base, second).items():
         script = lua(method, body, headers)
-        rates, ratios, bad = [], [], 0
+        rates, ratios, cpus, bad = [], [], [], 0
         for _ in range(rounds if path != "/health" else 0):
             h = wrk(base + "/health", health, connections, seconds)
-            r = wrk(base + path, script, connections, seconds)
+            r = measured(base + path, script)
             rates.append(r["rate"])
             ratios.append(r["rate"] / h["rate"])
+            cpus.append(r["cpu"])
             bad += r["errors"]
         if not rates:  # the /health row itself
-            rates, ratios = [wrk(base + path, script, connections, seconds)["rate"]], [1.0]
+            r = measured(base + path, script)
+            rates, ratios, cpus = [r["rate"]], [1.0], [r["cpu"]]
         lat = wrk(base + path, script, 4, seconds)
         bad += lat["errors"]
         shown = " ".join(f"{x:.2f}" for x in ratios)
-        print(f"{name:34} {np.median(rates):8.0f} {np.median(ratios):9.2f} {lat['p50']:7.2f} {lat['p99']:7.2f}  {shown}"
-              + (f"  {bad} non-2xx" if bad else ""))  # fmt: skip
+        print(f"{name:34} {np.median(rates):8.0f} {np.median(ratios):9.2f} {np.median(cpus):7.0f} {lat['p50']:7.2f} "
+              f"{lat['p99']:7.2f}  {shown}" + (f"  {bad} non-2xx" if bad else ""))  # fmt: skip
     print("load average after the table: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
 
 
@@ -215,18 +231,21 @@ def main() -> None:
     ap.add_argument("--connections", type=int, default=16)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--http", nargs="+", default=["auto"], choices=["auto", "h11", "httptools"],
+                    help="uvicorn's HTTP implementation(s): one table each, in this order")  # fmt: skip
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as cache:
         proc, base, cold = start_server(cache)
         while not list(Path(cache).glob("model-*/meta.json")):
             time.sleep(0.1)  # the cache is written in the background
         stop(proc)
-        proc, base, warm = start_server(cache)
-        print(f"start-up to /ready (one uvicorn worker): {cold:.2f} s from scratch, {warm:.2f} s from cache")
-        try:
-            table(base, register(base), args.seconds, args.connections, args.rounds)
-        finally:
-            stop(proc)
+        for http in args.http:
+            proc, base, warm = start_server(cache, http)
+            print(f"start-up to /ready (one uvicorn worker): {cold:.2f} s from scratch, {warm:.2f} s from cache")
+            try:
+                table(base, proc.pid, register(base), args.seconds, args.connections, args.rounds, http)
+            finally:
+                stop(proc)
         for kind in ("gunicorn", "uvicorn"):
             workers(cache, args.workers, min(args.seconds, 3), kind)
 

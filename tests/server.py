@@ -21,7 +21,8 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start(env_extra: dict[str, str], port: int) -> subprocess.Popen:
+def start(env_extra: dict[str, str], port: int, http: str = "auto") -> subprocess.Popen:
+    """uvicorn on 127.0.0.1:port; `http`: its HTTP implementation (auto: httptools if installed)."""
     env = {**os.environ, **env_extra}
     cmd = [
         sys.executable,
@@ -33,6 +34,8 @@ def start(env_extra: dict[str, str], port: int) -> subprocess.Popen:
         "--port",
         str(port),
         "--no-access-log",
+        "--http",
+        http,
     ]
     return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
