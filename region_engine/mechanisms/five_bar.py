@@ -21,11 +21,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 from . import constraints as free
 from . import five_bar_folds
 from .fields import Finite, Positive, check_joint_limits
-from .intervals import interval_in_limits, is_full_turn, joint_in_limits, sine_sign
+from .intervals import LIMIT_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 
 PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
-LIMIT_TOL = 1e-12
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from .mechanism import ALL, NONE, PARTIAL
 
 TWO_PI = 2.0 * np.pi
 FULL_TURN_TOL = 1e-9  # a limit interval this close to 2 pi wide is a full turn
+LIMIT_TOL = 1e-12  # a joint this close outside its limits is within them (rounding of the IK)
 REL_PAD = 1e-12  # padding of a reduction modulo 2 pi, per unit of magnitude (>= 1000 x its rounding error)
 
 

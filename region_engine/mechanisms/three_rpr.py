@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
+from .intervals import LIMIT_TOL
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, ik_all_modes
 from .planar3 import (
     NOTHING_REACHABLE,
@@ -30,8 +31,6 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-
-LIMIT_TOL = 1e-12
 
 
 class ThreeRPR:

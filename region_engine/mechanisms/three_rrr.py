@@ -20,7 +20,7 @@ from pydantic import field_validator, model_validator
 from ..errors import DesignError
 from . import three_rrr_folds
 from .fields import Positive, check_joint_limits
-from .intervals import interval_in_limits, wrap_into
+from .intervals import LIMIT_TOL, interval_in_limits, wrap_into
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 from .planar3 import (
     NOTHING_REACHABLE,
@@ -37,8 +37,6 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-
-LIMIT_TOL = 1e-12
 
 
 def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
