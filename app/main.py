@@ -426,7 +426,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
 
     def picture(request: Request, service: Service, cache: str) -> Response:
         data = service.png()
-        tag = f'"{service.key}-png"'
+        tag = service.png_etag
         headers = {"ETag": tag, "Cache-Control": cache}
         if request.headers.get("if-none-match", "").strip() == tag:
             return Response(status_code=304, headers=headers)

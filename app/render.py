@@ -5,6 +5,10 @@ with its id, det A sign, working mode and area; the design's obstacles drawn hat
 A 3-DOF design's panels are the xy projection (positions reachable with some orientation),
 followed, from a new row, by slices of the N-regions at a few orientations (titled with phi).
 Size: COLUMNS panels of PANEL_PX square per row.
+
+Each picture carries RENDER_VERSION in a PNG text chunk (`render_version` reads it back), so a
+picture kept on disk by an older renderer is recognised and drawn again: bump RENDER_VERSION
+whenever a change here (or in regions/pictures.py) changes the picture.
 """
 
 from __future__ import annotations
@@ -19,11 +23,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.patches import PathPatch
 from matplotlib.path import Path
+from PIL import Image
 from shapely.geometry.base import BaseGeometry
 
 from region_engine import RegionModel, mode_name
 from region_engine.regions.pictures import model_slices, slice_orientations
 
+RENDER_VERSION = 2  # 1: the panels of regions and aspects; 2: a 3-DOF design's slices (issue 11)
+VERSION_KEY = "regions-render-version"
 COLUMNS = 4
 PANEL_PX = 400
 DPI = 100
@@ -87,7 +94,17 @@ def panels(model: RegionModel) -> list[Panel | None]:
     return out
 
 
+def render_version(data: bytes) -> int | None:
+    """The RENDER_VERSION a picture was drawn with (None: not a PNG of this renderer, or older)."""
+    try:
+        with Image.open(io.BytesIO(data)) as img:
+            return int(img.info[VERSION_KEY]) if img.format == "PNG" else None
+    except (OSError, KeyError, ValueError, SyntaxError):
+        return None
+
+
 def render_png(model: RegionModel) -> bytes:
+    """The picture of the model's regions (PNG), tagged with RENDER_VERSION."""
     grid = panels(model)
     width, height = size(model)
     rows = height // PANEL_PX
@@ -115,6 +132,6 @@ def render_png(model: RegionModel) -> bytes:
         ax.set_title(panel.title, fontsize=9)
     fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=0.95, wspace=0.05, hspace=0.25)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
+    fig.savefig(buf, format="png", dpi=DPI, metadata={VERSION_KEY: str(RENDER_VERSION)})
     plt.close(fig)
     return buf.getvalue()

@@ -125,9 +125,10 @@ class Service:
             return self._cache[key]
 
     def png(self) -> bytes:
-        """The picture of the regions (render.py), drawn once per model: kept in memory and
-        in the model's cache directory, where other workers and later starts find it."""
-        from .render import render_png
+        """The picture of the regions (render.py), drawn once per model and renderer version: kept
+        in memory and in the model's cache directory, where other workers and later starts find it.
+        A file there drawn by another RENDER_VERSION (an older renderer) is drawn again and replaced."""
+        from .render import RENDER_VERSION, render_png, render_version
 
         with self._lock:
             hit = self._cache.get(("png", None, ""))
@@ -136,7 +137,12 @@ class Service:
             path = None
             if self.cache_dir is not None:
                 path = model_dir(self.cache_dir, self.model.mechanism, self.model.depth) / "regions.png"
-            data = path.read_bytes() if path is not None and path.exists() else None
+            try:
+                data: bytes | None = path.read_bytes() if path is not None else None
+            except OSError:
+                data = None
+            if data is not None and render_version(data) != RENDER_VERSION:
+                data = None
             if data is None:
                 data = render_png(self.model)
                 if path is not None and path.parent.exists():
@@ -147,8 +153,16 @@ class Service:
                         os.replace(tmp, path)
                     except OSError:
                         pass  # a read-only cache: the picture stays in memory
-            self._cache[("png", None, "")] = Body(data, b"", f'"{self.key}-png"')
+            self._cache[("png", None, "")] = Body(data, b"", self.png_etag)
             return data
+
+    @property
+    def png_etag(self) -> str:
+        """The picture's entity tag: the model and the renderer's version (a client holding an
+        older renderer's picture gets the new one, not 304)."""
+        from .render import RENDER_VERSION
+
+        return f'"{self.key}-png-r{RENDER_VERSION}"'
 
     @cached_property
     def home(self) -> dict[str, Any]:
