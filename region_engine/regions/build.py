@@ -225,7 +225,7 @@ def finish_model(model: RegionModel, progress: Callable[..., None] | BuildProgre
     """Compute the model's lazy parts now (volumes, then geometry), reporting those phases."""
     report = _reporter(progress, model.mechanism.dim, ("volumes", "geometry"))
     report("volumes")
-    model.volumes  # noqa: B018
+    model.compute_volumes(None if report.callback is None else lambda f: report("volumes", f))
     report("geometry")
     model.geometry  # noqa: B018
     report("geometry", 1.0)

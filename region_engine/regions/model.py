@@ -52,7 +52,8 @@ class RegionModel:
     precomputed_geometry: Any = field(default=None, repr=False)
     geometry_fn: Callable[[RegionModel], Any] | None = field(default=None, repr=False, compare=False)
     precomputed_volumes: dict[str, Any] | None = field(default=None, repr=False)
-    volumes_fn: Callable[[RegionModel], dict[str, Any]] | None = field(default=None, repr=False, compare=False)
+    # volumes_fn(model) or volumes_fn(model, progress): see compute_volumes
+    volumes_fn: Callable[..., dict[str, Any]] | None = field(default=None, repr=False, compare=False)
     graph: nx.Graph = field(init=False, repr=False)
     distance: np.ndarray = field(init=False, repr=False)
     region_of: np.ndarray = field(init=False, repr=False)
@@ -101,12 +102,17 @@ class RegionModel:
     def volumes(self) -> dict[str, Any]:
         """Volumes (inner, estimate, outer) of the aspects, N-regions and the workspace, in
         units^dim; computed once, on first use, by the builder's `volumes_fn`."""
+        return self.compute_volumes()
+
+    def compute_volumes(self, progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+        """`volumes`, computed now if not yet; `progress(fraction 0..1)` is passed to the
+        builder's `volumes_fn` (a long part of a 3-D build: a build's progress moves within it)."""
         with self._lock:
             if not self._volumes:
                 if self.volumes_fn is None:
                     raise ValueError("this model was built without a volumes function")
                 t0 = time.perf_counter()
-                self._volumes.append(self.volumes_fn(self))
+                self._volumes.append(self.volumes_fn(self) if progress is None else self.volumes_fn(self, progress))
                 self.stats["volumes_seconds"] = time.perf_counter() - t0
             return self._volumes[0]
 

@@ -10,6 +10,9 @@ Per aspect, three bounds, as for the planar geometry:
 An N-region is the union of its aspects' projections onto the pose space; they lie in
 different sheets and overlap, so its volumes are those of unions, on a raster of the
 deepest cells (and keys of sub-cells), not sums.
+
+`progress(fraction)`, if given, is called as the work goes (per sheet step, per chunk of exact
+checks, per union), with increasing fractions up to 1.0: a 3-D build spends most of its time here.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import itertools
 import threading
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +33,12 @@ from .model import RegionModel
 BOUNDS = ("inner", "estimate", "outer")
 CHUNK = 65_536  # poses per exact check
 MAX_RASTER_BITS = 28  # unions on a dense raster of at most 2^28 deepest cells
+Progress = Callable[[float], None] | None
+# Shares of the time (measured: the Innocenti 3-RPR and a 3-RRR at depths 6-7): the aspects' parts
+# take about nine tenths of the volumes, the unions the rest; within a sheet, these steps (the
+# last two once per det A sign)
+PARTS_SHARE = 0.9
+SHEET_STEPS = {"touching": 0.22, "enclose": 0.1, "centres": 0.06, "components": 0.14, "owners": 0.17}
 
 
 def sub_factor(dim: int) -> int:
@@ -77,17 +87,31 @@ _PARTS: weakref.WeakKeyDictionary[RegionModel, list[AspectParts]] = weakref.Weak
 _PARTS_LOCK = threading.Lock()
 
 
-def aspect_parts(model: RegionModel) -> list[AspectParts]:
-    """The parts of every aspect, computed once per model (volumes and pictures share them)."""
+def aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectParts]:
+    """The parts of every aspect, computed once per model (volumes and pictures share them);
+    `progress(fraction)` while they are computed (not called when they were already)."""
     with _PARTS_LOCK:
         if model not in _PARTS:
-            _PARTS[model] = _aspect_parts(model)
+            _PARTS[model] = _aspect_parts(model, progress)
         return _PARTS[model]
 
 
-def _aspect_parts(model: RegionModel) -> list[AspectParts]:
+class _Steps:
+    """Reports the fraction of the sheets' steps done, each step a share of one sheet."""
+
+    def __init__(self, progress: Progress, sheets: int) -> None:
+        self.progress, self.sheets, self.done = progress, max(sheets, 1), 0.0
+
+    def __call__(self, step: str, part: float = 1.0) -> None:
+        self.done += SHEET_STEPS[step] * part / self.sheets
+        if self.progress is not None:
+            self.progress(min(self.done, 1.0))
+
+
+def _aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectParts]:
     mech = model.mechanism
     k = len(model.aspects)
+    step = _Steps(progress, len(model.trees))
     inner: list[np.ndarray] = [np.zeros(0, np.int64)] * k
     outer: list[list[np.ndarray]] = [[] for _ in range(k)]
     subs: list[list[np.ndarray]] = [[] for _ in range(k)]
@@ -98,18 +122,24 @@ def _aspect_parts(model: RegionModel) -> list[AspectParts]:
             inner[a] = ids
         bnd = np.flatnonzero(tree.label == BOUNDARY)
         if len(bnd) == 0:
+            for name in SHEET_STEPS:
+                step(name, 1 if name in ("touching", "enclose", "centres") else 2)
             continue
         # boundary cells are deepest cells: every pair that holds one is found from its side
         pairs = tree.touching(bnd, diagonal=True)
+        step("touching")
         det = mech.enclose(*tree.bounds(bnd), mode).det_sign
+        step("enclose")
         row_of = np.full(len(tree.label), -1, dtype=np.int64)
         row_of[bnd] = np.arange(len(bnd))
         rows, sub_idx = _sub_index(tree, bnd, sub)
         size = (tree.box_hi - tree.box_lo) / (2**tree.depth * sub)
         centre = tree.box_lo + (sub_idx + 0.5) * size
-        sub_sign = np.concatenate(
-            [_exact_sign(mech, centre[i : i + CHUNK], mode) for i in range(0, len(centre), CHUNK)]
-        )
+        starts = range(0, len(centre), CHUNK)
+        sub_sign = np.zeros(len(centre), dtype=np.int8)
+        for i in starts:
+            sub_sign[i : i + CHUNK] = _exact_sign(mech, centre[i : i + CHUNK], mode)
+            step("centres", 1 / len(starts))
         bb_all = pairs[row_of[pairs[:, 1]] >= 0]
         bb_all = np.concatenate([bb_all, bb_all[:, ::-1]])
         ab_all = pairs[asp[pairs[:, 1]] >= 0]
@@ -118,6 +148,7 @@ def _aspect_parts(model: RegionModel) -> list[AspectParts]:
             bb = row_of[bb_all]
             bb = bb[maybe[bb[:, 0]] & maybe[bb[:, 1]]]
             comp = connected_components(len(bnd), bb)
+            step("components")
             ab = ab_all[(label_sign(tree.label[ab_all[:, 1]]) == sign) & maybe[row_of[ab_all[:, 0]]]]
             brow, basp = row_of[ab[:, 0]], asp[ab[:, 1]]
             # owner: the aspect nearest through the band (breadth first; ties to the first aspect)
@@ -140,6 +171,7 @@ def _aspect_parts(model: RegionModel) -> list[AspectParts]:
             mine = np.where(sub_sign == sign, owner[rows], -1)
             for a, cells in _groups(np.where(mine < k, mine, -1), sub_idx):
                 subs[a].append(cells)
+            step("owners")
     out = []
     for a, asp in enumerate(model.aspects):
         dim = mech.dim
@@ -193,9 +225,10 @@ def union_volumes(model: RegionModel, parts: list[AspectParts], members: list[in
     }
 
 
-def compute_volumes(model: RegionModel) -> dict[str, Any]:
-    """{"aspects": [{inner, estimate, outer}], "regions": [...], "workspace": {...}}."""
-    parts = aspect_parts(model)
+def compute_volumes(model: RegionModel, progress: Progress = None) -> dict[str, Any]:
+    """{"aspects": [{inner, estimate, outer}], "regions": [...], "workspace": {...}};
+    `progress(fraction)` as the module says."""
+    parts = aspect_parts(model, None if progress is None else lambda f: progress(PARTS_SHARE * f))
     sub = sub_factor(model.mechanism.dim)
     aspects = []
     for p in parts:
@@ -209,6 +242,10 @@ def compute_volumes(model: RegionModel) -> dict[str, Any]:
                 "outer": inner + len(p.outer) * cell,
             }
         )
-    regions = [union_volumes(model, parts, list(r.aspects)) for r in model.regions]
-    workspace = union_volumes(model, parts, list(range(len(parts))))
-    return {"aspects": aspects, "regions": regions, "workspace": workspace}
+    unions = [list(r.aspects) for r in model.regions] + [list(range(len(parts)))]  # the workspace last
+    volumes = []
+    for i, members in enumerate(unions):
+        volumes.append(union_volumes(model, parts, members))
+        if progress is not None:
+            progress(PARTS_SHARE + (1 - PARTS_SHARE) * (i + 1) / len(unions))
+    return {"aspects": aspects, "regions": volumes[:-1], "workspace": volumes[-1]}
