@@ -225,15 +225,15 @@ class Registry:
             known = self.get(mid)
             if known is not None and not known.cancelled and known.status != "failed":
                 return known, False
-            if known is not None and known.default:  # its start-up build failed: no second, limited copy
-                why = f"the default design (FEASIBILITY_MANIPULATOR) failed to build: {known.reason}; restart to retry"
-                raise ProblemError(409, why, "id", "default-design")
             waiting = sum(e.status == "queued" for e in self._entries.values())
             if waiting >= self.settings.build_queue + self.settings.build_workers - self._running():
                 raise ProblemError(
                     429, f"{waiting} builds waiting, the queue is full (FEASIBILITY_BUILD_QUEUE); try later", None,
                     "queue-full", headers={"Retry-After": str(RETRY_SECONDS)},
                 )  # fmt: skip
+            if known is not None and known.default:  # its start-up build failed: built again, in its one entry
+                self._retry_default(known)
+                return known, True
             if known is not None and known.status == "failed":  # a retry: a new build generation
                 (self.store / f"{mid}.failed.json").unlink(missing_ok=True)
             entry = Entry(mid, mech, resolution)
@@ -245,6 +245,14 @@ class Registry:
         else:
             self._submit(entry)
         return entry, True
+
+    def _retry_default(self, entry: Entry) -> None:
+        """The default design's failed build, queued again in the same entry (no second entry, as
+        at start-up: no cell limit or time budget); its model is handed to the default routes once
+        loaded (`on_ready`). Called under the lock, on a failed entry: its old build has ended."""
+        entry.status, entry.progress, entry.phase, entry.reason, entry.figures = "queued", 0.0, None, None, {}
+        entry.generation = next(_GENERATIONS)
+        self._submit(entry)
 
     def _running(self) -> int:
         return sum(e.status == "building" for e in self._entries.values())
@@ -285,6 +293,7 @@ class Registry:
                     try:
                         kind, value, *phase = parent.recv()
                     except EOFError:
+                        proc.join(timeout=1)  # its exit code (a kill: -9), not None before it is reaped
                         outcome = ("failed", f"build process exited ({proc.exitcode})")
                         continue
                     if kind == "progress":

@@ -145,9 +145,10 @@ def test_geojson_is_gzipped_tagged_and_revalidated(tmp_path):
 
 
 def test_the_default_design_is_not_registered_again_after_its_build_failed(tmp_path):
-    """POSTing the default design whose start-up build failed is a 409: a second entry (not
-    default, with the registry's cell and time limits) would be "ready" while every default route
-    stays 503, and could then be deleted with the default's model."""
+    """POSTing the default design whose start-up build failed retries it in its one entry (202;
+    tests/test_default_retry.py end to end): a second entry (not default, with the registry's cell
+    and time limits) would be "ready" while every default route stays 503, and could then be
+    deleted with the default's model."""
     from region_engine import paper_design
 
     app = create_app(Settings(cache_dir=tmp_path, resolution=6))
@@ -156,8 +157,9 @@ def test_the_default_design_is_not_registered_again_after_its_build_failed(tmp_p
         default = registry.default
         default.status, default.reason = "failed", "no memory left"  # as a failed start-up build leaves it
         r = c.post("/manipulators", json={**paper_design().describe(), "resolution": 6})
-        assert r.status_code == 409 and r.json()["field"] == "id" and "no memory left" in r.json()["detail"], r.text
-        assert registry.get(default.id) is default and default.default
+        assert r.status_code == 202 and r.json()["id"] == default.id and r.json()["default"], r.text
+        assert registry.get(default.id) is default and default.default and default.reason is None
+        assert [e.id for e in registry.list()].count(default.id) == 1
         for _ in range(200):  # let the start-up's background save finish before the process may exit
             if list(tmp_path.glob("model-*/meta.json")):
                 break
