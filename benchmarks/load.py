@@ -35,8 +35,9 @@ sys.path.insert(0, str(ROOT / "tests"))
 from server import free_port, start, stop, wait_ready  # noqa: E402
 
 WRK = shutil.which("wrk") or "/usr/bin/wrk"
+# the registered design of the table: a five-bar as deep as the default (resolution 11)
 SECOND = {"kind": "five-bar", "bases": [[0, 0], [7, 0]], "proximal": [8, 8], "distal": [2, 2.5],
-          "joint_limits": [[-3, 3], [-3, 3]], "resolution": 11}  # fmt: skip  (as deep as the default)
+          "joint_limits": [[-3, 3], [-3, 3]], "resolution": 11}  # fmt: skip
 
 
 def start_server(cache: str, http: str = "auto") -> tuple[subprocess.Popen, str, float]:
