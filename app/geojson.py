@@ -17,6 +17,9 @@ from region_engine import RegionModel, mode_name
 from region_engine.regions.geometry3 import slice_geometry
 
 KINDS = ("workspace", "n-connected", "t-connected", "obstacle")
+# Part of every GeoJSON entity tag: bump it whenever the features a model gives change (properties,
+# rounding, orientation), so a client revalidating an older server's body is sent the new one.
+GEOJSON_VERSION = 1
 
 
 DIGITS = 9  # coordinates rounded to 1e-9 workspace units (cells are over 1e-3 wide)

@@ -19,7 +19,7 @@ import numpy as np
 from region_engine import Mechanism, RegionModel, load, load_design, load_or_build, paper_design
 from region_engine.persistence import CacheError, model_dir, model_key
 
-from .geojson import features
+from .geojson import GEOJSON_VERSION, features
 from .settings import Settings
 
 SLICES = 32  # orientation slices kept per design (each a few GeoJSON bodies)
@@ -120,7 +120,7 @@ class Service:
                     self._cache[key] = None
                 else:
                     raw = json.dumps(body, separators=(",", ":")).encode()
-                    tag = f'"{self.key}-{key[0]}-{key[1] or "all"}-{bound}"'
+                    tag = f'"{self.key}-{key[0]}-{key[1] or "all"}-{bound}-g{GEOJSON_VERSION}"'
                     self._cache[key] = Body(raw, gzip.compress(raw, compresslevel=6, mtime=0), tag)
             return self._cache[key]
 

@@ -203,3 +203,17 @@ def test_a_model_loads_once_and_outside_the_registry_lock(tmp_path, monkeypatch)
             t.join()
         assert free and other.status_code == 200 and still_loading
         assert len(calls) == 1 and len(got) == 4 and all(s is got[0] for s in got)
+
+
+def test_geojson_tags_change_with_the_geojson_version(tmp_path, monkeypatch):
+    """After an upgrade that changes the features (GEOJSON_VERSION bumped), a client revalidating
+    the older server's body with its tag gets the new body, not 304; the same version still 304s."""
+    import app.service as service_module
+
+    with TestClient(create_app(Settings(cache_dir=tmp_path, resolution=7))) as c:
+        old = c.get("/regions").headers["etag"]
+    monkeypatch.setattr(service_module, "GEOJSON_VERSION", service_module.GEOJSON_VERSION + 1)
+    with TestClient(create_app(Settings(cache_dir=tmp_path, resolution=7))) as c:
+        r = c.get("/regions", headers={"If-None-Match": old})
+        assert r.status_code == 200 and r.headers["etag"] != old
+        assert c.get("/regions", headers={"If-None-Match": r.headers["etag"]}).status_code == 304
