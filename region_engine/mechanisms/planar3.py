@@ -148,7 +148,12 @@ class Platform:
 
     def attachment_boxes(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per leg, a box (k, 2) holding B_i over each pose box: the Minkowski sum of the
-        (x, y) rectangle and the arc of r_i, bounded by its exact coordinate ranges."""
+        (x, y) rectangle and the arc of r_i, bounded by its exact coordinate ranges.
+
+        phi enters every enclosure as an angle only (cos_range / sin_range here and in g_enclosure,
+        which take their argument modulo 2 pi, and differences psi_i - phi), and a full-turn
+        orientation_status claims nothing from phi: so a box whose phi lies outside the pose box
+        (a certified segment across the seam to a cell's near copy) is enclosed as its image."""
         out = []
         for i in range(3):
             a_lo, a_hi = lo[:, 2] + self.c_angle[i], hi[:, 2] + self.c_angle[i]

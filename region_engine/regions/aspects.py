@@ -55,6 +55,8 @@ def _joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarra
         mine = small[tree.level[inside[small]] == lev]
         nb = (tree.index[inside[mine]][:, None, :] + offs[None]).reshape(-1, tree.dim)
         src = np.repeat(mine, len(offs))
+        for d in np.flatnonzero(tree.periodic):  # the first and last cells of a periodic axis touch
+            nb[:, d] %= 2 ** int(lev)
         keep = np.all((nb >= 0) & (nb < 2 ** int(lev)), axis=1)
         leaf = tree.containing(int(lev), nb[keep])
         other = np.where(leaf >= 0, local[np.maximum(leaf, 0)], -1)
@@ -67,19 +69,33 @@ def _joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarra
         return cand
     lo, hi = tree.bounds(inside)
     centre = 0.5 * (lo + hi)
-    dist = np.linalg.norm(centre[cand[:, 0]] - centre[cand[:, 1]], axis=1)
-    cand = cand[np.argsort(dist, kind="stable")]
-    # a few closest candidates per pair of components
+    start, end = centre[cand[:, 0]], _nearest_image(tree, centre[cand[:, 0]], centre[cand[:, 1]])
+    order = np.argsort(np.linalg.norm(end - start, axis=1), kind="stable")
+    cand, start, end = cand[order], start[order], end[order]
+    # the closest candidate per pair of components
     key = np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1)
     _, first = np.unique(key, axis=0, return_index=True)
-    cand = cand[np.sort(first)]
-    sign = label_sign(tree.label[inside[cand[:, 0]]])
-    ok = certify_segments(mech, mode, sign, centre[cand[:, 0]], centre[cand[:, 1]])
-    return cand[ok]
+    first = np.sort(first)
+    sign = label_sign(tree.label[inside[cand[first, 0]]])
+    ok = certify_segments(mech, mode, sign, start[first], end[first])
+    return cand[first[ok]]
 
 
-def _grid_pairs(idx: np.ndarray) -> np.ndarray:
-    """Pairs (i, j) of integer cells idx[i], idx[j] that touch (sharing a face, edge or corner)."""
+def _nearest_image(tree: CellTree, source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Each target shifted by whole periods on the periodic axes to its copy nearest the source:
+    the segment source -> copy is the short way across a seam (phi near -pi to phi near +pi),
+    not the long way round. Its points may leave the box on those axes; a mechanism's enclosures
+    take a periodic coordinate modulo its period (planar3.py), as locate's certified moves do."""
+    out = np.array(target, dtype=float)
+    for d in np.flatnonzero(tree.periodic):
+        width = tree.box_hi[d] - tree.box_lo[d]
+        out[:, d] -= width * np.round((out[:, d] - source[:, d]) / width)
+    return out
+
+
+def _grid_pairs(idx: np.ndarray, wrap: dict[int, int] | None = None) -> np.ndarray:
+    """Pairs (i, j) of integer cells idx[i], idx[j] that touch (sharing a face, edge or corner);
+    `wrap` {axis: cells along it}: periodic axes, whose first and last cells touch."""
     n = idx.shape[1]
     bits = int(idx.max()).bit_length() + 2 if len(idx) else 1
 
@@ -96,7 +112,10 @@ def _grid_pairs(idx: np.ndarray) -> np.ndarray:
     for off in itertools.product((-1, 0, 1), repeat=n):
         if not any(off):
             continue
-        nk = keys(idx + np.asarray(off))
+        nb = idx + np.asarray(off)
+        for d, cells in (wrap or {}).items():
+            nb[:, d] %= cells
+        nk = keys(nb)
         pos = np.minimum(np.searchsorted(sk, nk), len(sk) - 1)
         hit = sk[pos] == nk
         out.append(np.stack([np.flatnonzero(hit), order[pos[hit]]], axis=1))
@@ -123,6 +142,7 @@ def _refined_joins(
     depth = tree.depth
     size = (tree.box_hi - tree.box_lo) / 2 ** (depth + EXTRA)
     off = np.asarray(list(itertools.product(range(2**EXTRA), repeat=tree.dim)))
+    wrap = {int(d): 2 ** (depth + EXTRA) for d in np.flatnonzero(tree.periodic)}  # periodic axes wrap
     out = []
     for root in roots:
         mine = inside[comp == root]
@@ -143,13 +163,15 @@ def _refined_joins(
             steps = np.asarray([o for o in itertools.product((-1, 0, 1), repeat=tree.dim) if any(o)])
             nb = (kids[:, None, :] + steps[None]).reshape(-1, tree.dim)
             row = np.repeat(np.arange(len(kids)), len(steps))
+            for d in wrap:
+                nb[:, d] %= wrap[d]
             ok = np.all((nb >= 0) & (nb < 2 ** (depth + EXTRA)), axis=1)
             lf = tree.containing(depth, nb[ok] >> EXTRA)
             row = row[ok]
             good = (lf >= 0) & (tree.label[np.maximum(lf, 0)] == want)
             row, lf = row[good], lf[good]
             leaves, inv = np.unique(np.concatenate([mine, lf]), return_inverse=True)
-            edges = [_grid_pairs(kids), np.stack([row, len(kids) + inv[len(mine) :]], axis=1)]
+            edges = [_grid_pairs(kids, wrap), np.stack([row, len(kids) + inv[len(mine) :]], axis=1)]
             lab = connected_components(len(kids) + len(leaves), np.concatenate(edges))
             of_leaf = lab[len(kids) :]
             linked = np.isin(of_leaf, of_leaf[np.isin(leaves, mine)]) & (comp[local[leaves]] != root)

@@ -66,11 +66,14 @@ def refined_transitions(
 
 
 def _neighbourhood(tree: CellTree, index: np.ndarray, reach: int, with_self: bool) -> np.ndarray:
-    """Pairs (row, leaf) of leaves holding the deepest cells within `reach` cells of index[row]."""
+    """Pairs (row, leaf) of leaves holding the deepest cells within `reach` cells of index[row]
+    (a periodic axis wraps: the first and last cells touch)."""
     offs = [o for o in itertools.product(range(-reach, reach + 1), repeat=tree.dim) if with_self or any(o)]
     off = np.asarray(offs, dtype=np.int64)
     nb = (index[:, None, :] + off[None]).reshape(-1, tree.dim)
     rows = np.repeat(np.arange(len(index)), len(off))
+    for d in np.flatnonzero(tree.periodic):
+        nb[:, d] %= 2**tree.depth
     ok = np.all((nb >= 0) & (nb < 2**tree.depth), axis=1)
     leaf = tree.containing(tree.depth, nb[ok])
     hit = leaf >= 0
