@@ -177,6 +177,53 @@ def test_a_small_component_is_joined_across_the_seam():
     assert certify_segments(mech, (), 1, centres[:1], across)[0]  # the short way is inside
 
 
+class BandWithHole:
+    """The plane: inside(+) over the band 0.1 <= y <= 0.5 except a disc of radius 0.01 (a hole);
+    a box is ALL when it lies in the band and misses the disc, NONE when it misses the band."""
+
+    n_legs = 1
+    dim = 2
+    periodic = (False, False)
+    hole = np.array([7.5, 5.0]) / 16
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, mode=()) -> CellEnclosure:
+        lo, hi = np.asarray(lo), np.asarray(hi)
+        gap = np.hypot(*np.maximum(np.maximum(lo - self.hole, self.hole - hi), 0.0).T)  # box to the hole's centre
+        in_band = (lo[:, 1] >= 0.1) & (hi[:, 1] <= 0.5)
+        off_band = (hi[:, 1] < 0.1) | (lo[:, 1] > 0.5)
+        limits = np.where(in_band & (gap > 0.01), ALL, np.where(off_band, NONE, PARTIAL)).astype(np.int8)
+        k = len(lo)
+        return CellEnclosure(np.full((k, 1), ALL, dtype=np.int8), limits[:, None], np.ones(k, dtype=np.int8))
+
+
+def test_a_join_goes_round_a_hole_on_the_closest_segment():
+    """16 x 16 cells: one inside cell (7, 3), a row of them at y = 6, the band's other cells
+    boundary (pessimistic), the rest outside. The closest pair of centres, (7, 3) -> (7, 6), runs
+    through the hole: the next closest, (7, 3) -> (6, 6) or (8, 6), passes it at 0.03 and joins."""
+    mech = BandWithHole()
+
+    def labels(i: np.ndarray) -> np.ndarray:
+        x, y = i[:, 0], i[:, 1]
+        lab = np.where((y >= 1) & (y <= 8), BOUNDARY, OUTSIDE).astype(np.int8)
+        lab[(y == 6) | ((y == 3) & (x == 7))] = INSIDE_POS
+        return lab
+
+    index = np.asarray(list(itertools.product(range(16), repeat=2)))
+    tree = CellTree(np.zeros(2), np.ones(2), 4, np.full(256, 4), index, labels(index), 0, (False, False))
+    inside, comp, _ = _components(tree)
+    assert len(np.unique(comp)) == 2
+    lo, hi = tree.bounds(inside)
+    centre = 0.5 * (lo + hi)
+    a, b = (
+        np.flatnonzero((tree.index[inside] == (7, 3)).all(axis=1)),
+        np.flatnonzero((tree.index[inside] == (7, 6)).all(axis=1)),
+    )
+    assert not certify_segments(mech, (), 1, centre[a], centre[b])[0]  # the closest segment: through the hole
+    joins = aspects._joins(mech, (), tree, inside, comp)
+    assert len(joins) and (comp[joins[:, 0]] != comp[joins[:, 1]]).all()
+    assert certify_segments(mech, (), 1, centre[joins[:, 0]], centre[joins[:, 1]]).all()
+
+
 def test_refined_joins_wrap_across_the_seam():
     """The plane with a periodic axis (x, phi): the small component (one cell of layer 1) reaches
     layer 14 only through layer 15's and layer 0's boundary cells refined, across phi = +-pi."""

@@ -25,6 +25,7 @@ from .refine import _neighbourhood
 
 SMALL = 64  # components of at most this many cells look for a certified join
 REACH = 12  # ... to cells of other components within this many cells
+TRIES = (0, 1, 4, 16, 64)  # ... by segments between the closest cells: ranks tried per round
 GROWTH = (4, 12, 32)  # ... or, failing that, refine the boundary cells this many cells around them
 EXTRA = 4  # levels of that refinement
 
@@ -72,13 +73,24 @@ def _joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarra
     start, end = centre[cand[:, 0]], _nearest_image(tree, centre[cand[:, 0]], centre[cand[:, 1]])
     order = np.argsort(np.linalg.norm(end - start, axis=1), kind="stable")
     cand, start, end = cand[order], start[order], end[order]
-    # the closest candidate per pair of components
-    key = np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1)
-    _, first = np.unique(key, axis=0, return_index=True)
-    first = np.sort(first)
-    sign = label_sign(tree.label[inside[cand[first, 0]]])
-    ok = certify_segments(mech, mode, sign, start[first], end[first])
-    return cand[first[ok]]
+    # per pair of components, the closest candidate first, then (pair still unjoined) the next
+    # ones in rounds of growing size: the closest segment may graze a singularity the next avoids
+    _, group = np.unique(np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1), axis=0, return_inverse=True)
+    group = group.ravel()
+    by_group = np.argsort(group, kind="stable")  # within a group: by distance
+    rank = np.empty(len(group), dtype=np.int64)
+    rank[by_group] = np.arange(len(group)) - np.searchsorted(group[by_group], group[by_group])
+    joined = np.zeros(group.max() + 1, dtype=bool)
+    out = []
+    for lo_rank, hi_rank in itertools.pairwise(TRIES):
+        now = np.flatnonzero((rank >= lo_rank) & (rank < hi_rank) & ~joined[group])
+        if len(now) == 0:
+            break
+        sign = label_sign(tree.label[inside[cand[now, 0]]])
+        now = now[certify_segments(mech, mode, sign, start[now], end[now])]
+        joined[group[now]] = True
+        out.append(cand[now])
+    return np.concatenate(out) if out else np.zeros((0, 2), dtype=np.int64)
 
 
 def _nearest_image(tree: CellTree, source: np.ndarray, target: np.ndarray) -> np.ndarray:
