@@ -236,6 +236,72 @@ def test_refined_joins_wrap_across_the_seam():
     assert set(tree.index[inside[joins.ravel()], 1].tolist()) == {1, 14}
 
 
+class NeckAcrossTheSeam:
+    """Inside(+) over two layers of phi (1 and 6 of 8: [-3 pi / 4, -pi / 2] and [pi / 2, 3 pi / 4]),
+    joined only by a square tube of half-width 0.02 about (x, y) = (0.5625, 0.5625) (the centre of
+    the depth-3 cells (4, 4, .)) through layers 7 and 0, across phi = +-pi: a neck thinner than a
+    cell. Boxes and points are taken modulo 2 pi in phi (as the mechanisms' angles)."""
+
+    n_legs = 1
+    dim = 3
+    periodic = (False, False, True)
+    det_tolerance = 0.0
+    layer = PI / 4
+    centre = 0.5625
+    half = 0.02
+
+    def _phi(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The phi interval's layers: a box reaching into [k, k + 1] layers from -pi (mod 8)."""
+        eps = 1e-9
+        first = np.floor((lo - (-PI)) / self.layer + eps)
+        last = np.ceil((hi - (-PI)) / self.layer - eps) - 1
+        return first, last
+
+    def _status(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        first, last = self._phi(lo[:, 2], hi[:, 2])
+        one = first == last  # within one layer
+        k = np.mod(first, 8)
+        slab = one & np.isin(k, (1, 6))
+        tube_layers = one & np.isin(k, (7, 0))
+        in_tube = np.all((lo[:, :2] >= self.centre - self.half) & (hi[:, :2] <= self.centre + self.half), axis=1)
+        off_tube = np.any((hi[:, :2] < self.centre - self.half) | (lo[:, :2] > self.centre + self.half), axis=1)
+        off_all = one & ~np.isin(k, (1, 6, 7, 0))
+        status = np.where(slab | (tube_layers & in_tube), ALL, PARTIAL)
+        return np.where(off_all | (tube_layers & off_tube), NONE, status).astype(np.int8)
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, mode=()) -> CellEnclosure:
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        k = len(lo)
+        return CellEnclosure(
+            np.full((k, 1), ALL, dtype=np.int8), self._status(lo, hi)[:, None], np.ones(k, dtype=np.int8)
+        )
+
+    def inverse_kinematics(self, points: np.ndarray, mode=(), tol: float = 0.0):
+        from region_engine.mechanisms.mechanism import IKResult
+
+        p = np.asarray(points, dtype=float)
+        ok = self._status(p, p) == ALL
+        return IKResult(np.zeros((len(p), 1)), np.ones((len(p), 1), dtype=bool), ok[:, None])
+
+    def det_a(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        return np.ones(len(np.asarray(points)))
+
+
+def test_a_neck_across_the_seam_is_joined():
+    """The cells see two components (the tube's cells are boundary); no segment between cell
+    centres stays in the tube (its centres are off the tube, but (4, 4, .)); the neck joins link them
+    through refined children that touch across phi = +-pi."""
+    mech = NeckAcrossTheSeam()
+    tree = build_tree(lambda a, b: label_cells(mech.enclose(a, b)), np.array([0.0, 0.0, -PI]),
+                      np.array([1.0, 1.0, PI]), 3, mech.periodic)  # fmt: skip
+    inside, comp, _ = _components(tree)
+    assert len(np.unique(comp)) == 2
+    assert len(aspects._joins(mech, (), tree, inside, comp)) == 0
+    joins = aspects.neck_joins(mech, (), tree, inside, comp)
+    assert len(joins) and (comp[joins[:, 0]] != comp[joins[:, 1]]).all()
+    assert len(aspects.sheet_components(mech, (), tree)) == 1
+
+
 def test_neighbourhood_wraps_the_periodic_axis():
     """Against brute force: every leaf holding a deepest cell within `reach` cells of the given
     cells, the distance along phi taken around the circle."""
