@@ -35,7 +35,7 @@ from .regions.pictures import model_geometry
 from .regions.transitions import Transition
 from .regions.volumes import aspect_parts, compute_volumes, seed_parts
 
-FORMAT = 3
+FORMAT = 4  # 4: aspects joined across the phi seam and by more candidate segments; parts saved
 META = "meta.json"
 
 
@@ -230,16 +230,23 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         precomputed_volumes=meta.get("volumes"),
         volumes_fn=compute_volumes,
     )
-    if "parts_outer" in z:  # models saved before the parts were: computed again when needed
-        seed_parts(model, _pieces(z["parts_outer"], z["parts_outer_len"], n_a),
-                   _pieces(z["parts_sub"], z["parts_sub_len"], n_a))  # fmt: skip
+    if "parts_outer" in z:  # absent: computed again when needed
+        outer = _pieces(z["parts_outer"], z["parts_outer_len"], n_a)
+        sub = _pieces(z["parts_sub"], z["parts_sub_len"], n_a)
+        for a, o, u in zip(aspects, outer, sub, strict=True):
+            leaves, cells = len(trees[a.sheet].label), 2 ** (depth + 1)  # sub-cells: at most depth + 1
+            if (len(o) and not 0 <= int(o.min()) <= int(o.max()) < leaves) or u.shape[1:] != (mech.dim,):
+                raise ValueError("aspect parts out of range")
+            if len(u) and not 0 <= int(u.min()) <= int(u.max()) < cells:
+                raise ValueError("aspect parts out of range")
+        seed_parts(model, outer, sub)
     return model
 
 
 def _pieces(flat: np.ndarray, lengths: np.ndarray, n: int) -> list[np.ndarray]:
     """`flat` cut into n consecutive pieces of the given lengths (ValueError if they do not add up)."""
     ends = np.cumsum(lengths)
-    if len(lengths) != n or (n and int(ends[-1]) != len(flat)) or (lengths < 0).any():
+    if len(lengths) != n or int(ends[-1] if n else 0) != len(flat) or (lengths < 0).any():
         raise ValueError("aspect parts do not match the aspects")
     return [flat[e - k : e] for e, k in zip(ends.tolist(), lengths.tolist(), strict=True)]
 

@@ -138,3 +138,20 @@ def test_saved_aspect_parts_equal_the_recomputed_ones(paper_model, tmp_path, whi
     assert old not in volumes._PARTS
     again = volumes.aspect_parts(old)
     assert all(np.array_equal(a.outer, b.outer) for a, b in zip(again, fresh, strict=True))
+
+
+def test_aspect_parts_out_of_range_are_a_cache_error(split_model, tmp_path):
+    """Parts files that pass their checksum but point outside the model (written by a broken
+    build) are refused like any untrustworthy cache, never served as an IndexError later."""
+    from region_engine.persistence import _sha256
+
+    save(split_model, tmp_path)
+    folder, meta_path = paths(tmp_path, split_model.mechanism, split_model.depth)
+    meta = json.loads(meta_path.read_text())
+    outer = np.load(folder / "parts_outer.npy")
+    assert len(outer) > 0
+    np.save(folder / "parts_outer.npy", outer + 10**9)
+    meta["files"]["parts_outer.npy"] = _sha256(folder / "parts_outer.npy")
+    meta_path.write_text(json.dumps(meta))
+    with pytest.raises(CacheError, match="out of range"):
+        load(tmp_path, split_model.mechanism, split_model.depth)
