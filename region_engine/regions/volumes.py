@@ -84,16 +84,25 @@ def _groups(key: np.ndarray, values: np.ndarray) -> list[tuple[int, np.ndarray]]
 
 
 _PARTS: weakref.WeakKeyDictionary[RegionModel, list[AspectParts]] = weakref.WeakKeyDictionary()
-_PARTS_LOCK = threading.Lock()
+_COMPUTING: weakref.WeakKeyDictionary[RegionModel, threading.Lock] = weakref.WeakKeyDictionary()
+_PARTS_LOCK = threading.Lock()  # held only to read or write the two maps, never while computing
 
 
 def aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectParts]:
     """The parts of every aspect, computed once per model (volumes and pictures share them);
-    `progress(fraction)` while they are computed (not called when they were already)."""
+    `progress(fraction)` while they are computed (not called when they were already). One lock
+    per model: computing one model's parts (tens of seconds in 3-D) holds up no other model."""
     with _PARTS_LOCK:
-        if model not in _PARTS:
-            _PARTS[model] = _aspect_parts(model, progress)
-        return _PARTS[model]
+        if model in _PARTS:
+            return _PARTS[model]
+        mine = _COMPUTING.setdefault(model, threading.Lock())
+    with mine:
+        with _PARTS_LOCK:
+            if model in _PARTS:  # computed (or seeded) meanwhile
+                return _PARTS[model]
+        parts = _aspect_parts(model, progress)
+        with _PARTS_LOCK:
+            return _PARTS.setdefault(model, parts)
 
 
 def seed_parts(model: RegionModel, outer: list[np.ndarray], sub: list[np.ndarray]) -> None:
