@@ -109,7 +109,8 @@ def _grid_pairs(idx: np.ndarray, wrap: dict[int, int] | None = None) -> np.ndarr
     """Pairs (i, j) of integer cells idx[i], idx[j] that touch (sharing a face, edge or corner);
     `wrap` {axis: cells along it}: periodic axes, whose first and last cells touch."""
     n = idx.shape[1]
-    bits = int(idx.max()).bit_length() + 2 if len(idx) else 1
+    top = max([int(idx.max()) if len(idx) else 0, *(wrap or {}).values()])  # wrapped indices stay below it
+    bits = top.bit_length() + 2
 
     def keys(a: np.ndarray) -> np.ndarray:
         k = np.zeros(len(a), dtype=np.int64)
