@@ -151,9 +151,10 @@ def freeze_startup_objects() -> None:
     """Leave the objects that live as long as the server (imported code, the default model) out of
     the garbage collector's full collections: with them a full collection takes 60-180 ms on this
     machine (about 100,000 objects, mostly modules and functions), and under load one comes every
-    few tens of seconds, stalling every request in flight. Frozen objects are still freed by
-    reference counting (a model holds no reference cycle), and objects created later are collected
-    as before; shutdown unfreezes them."""
+    few tens of seconds, stalling every request in flight. Called once, before serving (the model
+    of a start-up build that ends later is left to the collector: a handful of objects). Frozen
+    objects are still freed by reference counting (a model holds no reference cycle), objects
+    created later are collected as before; shutdown unfreezes them."""
     gc.collect()
     gc.freeze()
 
@@ -176,8 +177,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         app.state.service = service
 
         def loaded(built: Service) -> None:  # the start-up build's model, once the child has saved it
-            app.state.service = built
-            freeze_startup_objects()
+            app.state.service = built  # not frozen: a collection now would stall the requests in flight
 
         mech = default_mechanism(settings) if service is None else None
         app.state.registry = Registry(settings, service, mech, mech and settings.depth(mech), on_ready=loaded)
