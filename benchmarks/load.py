@@ -1,6 +1,7 @@
 """Load figures for the service, measured with wrk (a C load generator, not the bottleneck):
 
-    python benchmarks/load.py [--seconds 3] [--connections 16] [--workers 2] [--rounds 3] [--http h11 httptools]
+    python benchmarks/load.py [--seconds 3] [--connections 16] [--workers 2] [--rounds 3]
+                               [--http h11 httptools] [--compare-http 4]
 
 1. Start-up of one uvicorn worker: empty cache, then from cache.
 2. Per request kind beside GET /health on the same server in the same run: requests/s at
@@ -152,6 +153,39 @@ def table(base: str, pid: int, second: str, seconds: float, connections: int, ro
     print("load average after the table: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
 
 
+def compare_http(cache: str, seconds: float, connections: int, rounds: int) -> None:
+    """uvicorn with h11 and with httptools side by side, the runs interleaved (a shared machine's
+    load drifts between tables): rate and server CPU per request of /health and the 10-point task."""
+    servers = {}
+    for http in ("h11", "httptools"):
+        proc, base, _ = start_server(cache, http)
+        servers[http] = (proc, base)
+    ten = scenarios("", "0" * 16)["point-to-point, 10 points"][2]
+    runs = {"GET /health": ("/health", lua("GET", None, {})),
+            "point-to-point, 10 points": ("/feasible/point-to-point", lua("POST", ten, {}))}  # fmt: skip
+    got: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    try:
+        for _ in range(rounds):
+            for http, (proc, base) in servers.items():
+                for name, (path, script) in runs.items():
+                    c0 = _cpu(proc.pid)
+                    rate = wrk(base + path, script, connections, seconds)["rate"]
+                    cpu = (_cpu(proc.pid) - c0) / max(rate * max(1, round(seconds)), 1.0) * 1e6
+                    got.setdefault((http, name), []).append((rate, cpu))
+    finally:
+        for proc, _ in servers.values():
+            stop(proc)
+    print(f"\nh11 against httptools, {rounds} interleaved rounds of wrk -t1 -c{connections} (medians)")
+    print(f"{'http':10} {'request':28} {'req/s':>7} {'us/req':>7}  ratio to /health per round")
+    for http in servers:
+        for name in runs:
+            rows = got[(http, name)]
+            ratios = [p[0] / h[0] for h, p in zip(got[(http, "GET /health")], rows, strict=True)]
+            shown = " ".join(f"{x:.2f}" for x in ratios) if name != "GET /health" else ""
+            print(f"{http:10} {name:28} {np.median([r for r, _ in rows]):7.0f} {np.median([c for _, c in rows]):7.0f}  "
+                  f"{shown}")  # fmt: skip
+
+
 # ---------------------------------------------------------------------------- several workers
 def _boottime() -> float:
     return time.clock_gettime(time.CLOCK_BOOTTIME)
@@ -234,6 +268,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--http", nargs="+", default=["auto"], choices=["auto", "h11", "httptools"],
                     help="uvicorn's HTTP implementation(s): one table each, in this order")  # fmt: skip
+    ap.add_argument("--compare-http", type=int, default=0, metavar="ROUNDS",
+                    help="then h11 and httptools side by side, this many interleaved rounds")  # fmt: skip
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as cache:
         proc, base, cold = start_server(cache)
@@ -247,6 +283,8 @@ def main() -> None:
                 table(base, proc.pid, register(base), args.seconds, args.connections, args.rounds, http)
             finally:
                 stop(proc)
+        if args.compare_http:
+            compare_http(cache, args.seconds, args.connections, args.compare_http)
         for kind in ("gunicorn", "uvicorn"):
             workers(cache, args.workers, min(args.seconds, 3), kind)
 

@@ -52,18 +52,25 @@ def run(base: str, baseline: float, resolution: int, n: int) -> dict[str, np.nda
 
     loader = threading.Thread(target=load)
     loader.start()
-    while len(samples) < 10:
+    deadline = time.monotonic() + 60
+    while len(samples) < 10 and loader.is_alive() and time.monotonic() < deadline:
         time.sleep(0.01)
     time.sleep(baseline)
     t_post = time.perf_counter()
     design = {**DESIGN, "distal": [2.2 + 0.01 * n, 2.5], "resolution": resolution}  # a new design each run
-    r = httpx.post(f"{base}/manipulators", json=design, headers={"Authorization": f"Bearer {KEY}"})
-    mid = r.json()["id"]
-    while httpx.get(f"{base}/manipulators/{mid}").json()["status"] not in ("ready", "failed"):
-        time.sleep(0.1)
-    t_ready = time.perf_counter()
-    stop_load.set()
-    loader.join()
+    try:
+        r = httpx.post(f"{base}/manipulators", json=design, headers={"Authorization": f"Bearer {KEY}"})
+        r.raise_for_status()
+        mid, status, deadline = r.json()["id"], "queued", time.monotonic() + 600
+        while status not in ("ready", "failed") and loader.is_alive() and time.monotonic() < deadline:
+            time.sleep(0.1)
+            status = httpx.get(f"{base}/manipulators/{mid}").json()["status"]
+        t_ready = time.perf_counter()
+    finally:
+        stop_load.set()
+        loader.join()
+    if status != "ready" or len(samples) < 10:
+        raise SystemExit(f"run {n + 1}: the design is {status}, {len(samples)} requests measured")
     return {
         "baseline": np.asarray([ms for t, ms in samples if t < t_post]),
         "build": np.asarray([ms for t, ms in samples if t_post <= t <= t_ready]),
