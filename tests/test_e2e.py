@@ -106,7 +106,7 @@ def test_sigterm_drains_in_flight_requests(tmp_path):
 
     def slow() -> None:
         with httpx.Client(timeout=60) as client:
-            for _ in range(6):  # back-to-back heavy requests; one is in flight at the signal
+            for _ in range(500):  # back-to-back heavy requests until the drain: one is in flight at the signal
                 t0 = time.monotonic()
                 try:
                     r = client.post(f"{base}/feasible/point-to-point", json={"points": pts})
