@@ -46,3 +46,22 @@ def test_a_build_reports_within_the_volumes_phase():
     assert min(volumes) == pytest.approx(start) and max(volumes) == pytest.approx(end)
     assert end - start == pytest.approx(report.share["volumes"]) and PHASES.index("volumes") < PHASES.index("geometry")
     assert model.volumes == compute_volumes(build_model(mech, depth=5))
+
+
+def test_a_planar_build_reports_within_the_geometry_phase():
+    """The geometry is two thirds of a planar build: its phase moves too, and the shapes are those
+    computed without a callback (the areas of every aspect and region)."""
+    mech = paper_design()
+    calls: list[tuple[float, str]] = []
+    report = BuildProgress(lambda fraction, cells, phase: calls.append((fraction, phase)), mech.dim)
+    model = build_model(mech, depth=7, progress=report)
+    finish_model(model, report)
+    fractions = [f for f, _ in calls]
+    assert all(0.0 <= f <= 1.0 for f in fractions) and np.all(np.diff(fractions) >= 0), calls
+    geometry = [f for f, phase in calls if phase == "geometry"]
+    start = report.start["geometry"]
+    assert len(set(geometry)) >= 5, geometry
+    assert min(geometry) == pytest.approx(start) and max(geometry) == pytest.approx(start + report.share["geometry"])
+    plain = build_model(mech, depth=7).geometry  # another model, no callback
+    assert [s.areas for s in model.geometry.aspects] == [s.areas for s in plain.aspects]
+    assert [s.areas for s in model.geometry.regions] == [s.areas for s in plain.regions]

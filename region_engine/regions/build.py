@@ -227,6 +227,6 @@ def finish_model(model: RegionModel, progress: Callable[..., None] | BuildProgre
     report("volumes")
     model.compute_volumes(None if report.callback is None else lambda f: report("volumes", f))
     report("geometry")
-    model.geometry  # noqa: B018
+    model.compute_geometry(None if report.callback is None else lambda f: report("geometry", f))
     report("geometry", 1.0)
     return model

@@ -14,6 +14,7 @@ shapely assembles the polygons (build_area). Much faster than a union of boxes.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -29,6 +30,9 @@ from .model import RegionModel
 SUB = 2  # sub-cells per axis of a boundary cell, for the estimate
 BOUNDS = ("inner", "estimate", "outer")
 WORKERS = min(4, os.cpu_count() or 1)
+# shares of the time (paper's five-bar, depth 11): the sheets' cells, the workspace pieces, the
+# aspects' shapes; the rest (0.15) the unions
+CELLS_SHARE, PIECES_SHARE, SHAPES_SHARE = 0.3, 0.3, 0.25
 
 
 @dataclass(frozen=True)
@@ -126,9 +130,12 @@ class _Grid:
 OWNER_STEPS = 64  # boundary cells this many cells from an aspect's inside cells count in its estimate
 
 
-def compute_geometry(model: RegionModel) -> RegionGeometry:
+def compute_geometry(model: RegionModel, progress: Callable[[float], None] | None = None) -> RegionGeometry:
+    """The shapes; `progress(fraction)` after each sheet's cells, the workspace pieces and each
+    aspect's shape, then at the end (the unions)."""
     mech = model.mechanism
     k = len(model.aspects)
+    report = progress or (lambda fraction: None)
     boxes: dict[str, list[list[np.ndarray]]] = {b: [[] for _ in range(k)] for b in BOUNDS}
     ws_jobs: list[tuple[str, _Grid, np.ndarray]] = []
     for s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
@@ -169,6 +176,7 @@ def compute_geometry(model: RegionModel) -> RegionGeometry:
                 reach = np.isin(comp, np.unique(comp[brow[basp == a]])) & maybe
                 boxes["outer"][a].append(bnd[reach])
                 boxes["estimate"][a].append(sub[(owner[rows] == a) & (sub_sign == sign)])
+        report(CELLS_SHARE * (s + 1) / len(model.trees))
 
     def aspect_shape(a: int) -> Shape:
         tree = model.trees[model.aspects[a].sheet]
@@ -183,11 +191,16 @@ def compute_geometry(model: RegionModel) -> RegionGeometry:
     # GEOS releases the GIL: the shapes are independent, build them side by side
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
         sheet_parts = list(pool.map(lambda job: job[1].shape(job[2]), ws_jobs))
-        aspects = list(pool.map(aspect_shape, range(k)))
+        report(CELLS_SHARE + PIECES_SHARE)
+        aspects = []
+        for i, shape in enumerate(pool.map(aspect_shape, range(k))):  # in order, as they come back
+            aspects.append(shape)
+            report(CELLS_SHARE + PIECES_SHARE + SHAPES_SHARE * (i + 1) / k)
         ws = {b: [g for (bound, _, _), g in zip(ws_jobs, sheet_parts, strict=True) if bound == b] for b in BOUNDS}
         jobs = [[aspects[i].get(b) for i in r.aspects] for r in model.regions for b in BOUNDS]
         jobs += [ws[b] for b in BOUNDS]
         unions = list(pool.map(shapely.union_all, jobs))
+    report(1.0)
     regions = tuple(Shape(*unions[3 * r : 3 * r + 3]) for r in range(len(model.regions)))
     workspace = Shape(*unions[-3:])
     return RegionGeometry(workspace=workspace, aspects=tuple(aspects), regions=regions)

@@ -89,12 +89,17 @@ class RegionModel:
     def geometry(self) -> Any:
         """Shapes of the workspace, aspects and N-regions (a `RegionGeometry`); computed
         once, on first use, by the function the builder passed in (`geometry_fn`)."""
+        return self.compute_geometry()
+
+    def compute_geometry(self, progress: Callable[[float], None] | None = None) -> Any:
+        """`geometry`, computed now if not yet; `progress(fraction 0..1)` is passed to the
+        builder's `geometry_fn` (two thirds of a planar build: a build's progress moves within it)."""
         with self._lock:
             if not self._geometry:
                 if self.geometry_fn is None:
                     raise ValueError("this model was built without a geometry function")
                 t0 = time.perf_counter()
-                self._geometry.append(self.geometry_fn(self))
+                self._geometry.append(self.geometry_fn(self) if progress is None else self.geometry_fn(self, progress))
                 self.stats["geometry_seconds"] = time.perf_counter() - t0
             return self._geometry[0]
 

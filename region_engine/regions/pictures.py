@@ -4,6 +4,8 @@ orientations a picture of a 3-DOF model slices it at."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from .geometry import RegionGeometry, compute_geometry
 from .geometry3 import projection_geometry, slice_geometry
 from .model import RegionModel
@@ -11,8 +13,15 @@ from .model import RegionModel
 SLICES = 4  # orientations drawn beside the projection
 
 
-def model_geometry(model: RegionModel) -> RegionGeometry:
-    return projection_geometry(model) if model.mechanism.dim == 3 else compute_geometry(model)
+def model_geometry(model: RegionModel, progress: Callable[[float], None] | None = None) -> RegionGeometry:
+    """The model's shapes; `progress(fraction)` while the planar ones are built (the projection
+    of a 3-DOF model takes a fraction of a second: reported at its end only)."""
+    if model.mechanism.dim == 3:
+        out = projection_geometry(model)
+        if progress is not None:
+            progress(1.0)
+        return out
+    return compute_geometry(model, progress)
 
 
 def slice_orientations(model: RegionModel, count: int = SLICES) -> tuple[float, ...]:
