@@ -30,17 +30,23 @@ def test_the_volumes_report_increasing_fractions_and_do_not_change(name):
     assert seen[-1] == pytest.approx(1.0)
 
 
+def _built_reporting(mech, depth: int, phase: str) -> tuple:
+    """(model, its BuildProgress, the fractions reported in `phase`) of a build and finish_model,
+    after checking every fraction reported is in [0, 1] and none goes back."""
+    calls: list[tuple[float, str]] = []
+    report = BuildProgress(lambda fraction, cells, phase: calls.append((fraction, phase)), mech.dim)
+    model = build_model(mech, depth=depth, progress=report)
+    finish_model(model, report)
+    fractions = [f for f, _ in calls]
+    assert all(0.0 <= f <= 1.0 for f in fractions) and np.all(np.diff(fractions) >= 0), calls
+    return model, report, [f for f, p in calls if p == phase]
+
+
 def test_a_build_reports_within_the_volumes_phase():
     """What /ready's progress and the CLI bar show: several steps between the start of the
     volumes phase and the start of the geometry phase, not one value for the whole phase."""
     mech = design_from_dict(ref.INNOCENTI_3RPR)
-    calls: list[tuple[float, str]] = []
-    report = BuildProgress(lambda fraction, cells, phase: calls.append((fraction, phase)), mech.dim)
-    model = build_model(mech, depth=5, progress=report)
-    finish_model(model, report)
-    fractions = [f for f, _ in calls]
-    assert all(0.0 <= f <= 1.0 for f in fractions) and np.all(np.diff(fractions) >= 0), calls
-    volumes = [f for f, phase in calls if phase == "volumes"]
+    model, report, volumes = _built_reporting(mech, 5, "volumes")
     start, end = report.start["volumes"], report.start["geometry"]
     assert len(set(volumes)) >= 5, volumes
     assert min(volumes) == pytest.approx(start) and max(volumes) == pytest.approx(end)
@@ -52,13 +58,7 @@ def test_a_planar_build_reports_within_the_geometry_phase():
     """The geometry is two thirds of a planar build: its phase moves too, and the shapes are those
     computed without a callback (the areas of every aspect and region)."""
     mech = paper_design()
-    calls: list[tuple[float, str]] = []
-    report = BuildProgress(lambda fraction, cells, phase: calls.append((fraction, phase)), mech.dim)
-    model = build_model(mech, depth=7, progress=report)
-    finish_model(model, report)
-    fractions = [f for f, _ in calls]
-    assert all(0.0 <= f <= 1.0 for f in fractions) and np.all(np.diff(fractions) >= 0), calls
-    geometry = [f for f, phase in calls if phase == "geometry"]
+    model, report, geometry = _built_reporting(mech, 7, "geometry")
     start = report.start["geometry"]
     assert len(set(geometry)) >= 5, geometry
     assert min(geometry) == pytest.approx(start) and max(geometry) == pytest.approx(start + report.share["geometry"])

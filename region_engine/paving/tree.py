@@ -127,6 +127,13 @@ class CellTree:
             p[:, d] = self.box_lo[d] + np.mod(p[:, d] - self.box_lo[d], width)
         return p
 
+    def wrap_cells(self, index: np.ndarray, level: int) -> np.ndarray:
+        """Integer cell indices at `level`, periodic axes taken modulo 2^level (the first and last
+        cells of such an axis touch); `index` is changed in place and returned."""
+        for d in np.flatnonzero(self.periodic):
+            index[:, d] %= 2**level
+        return index
+
     def cell_index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(inside-the-box mask, deepest-level cell index of the points inside)."""
         p = self.wrap(points) if any(self.periodic) else np.asarray(points, dtype=float).reshape(-1, self.dim)
@@ -162,9 +169,7 @@ class CellTree:
         off = np.asarray(offsets, dtype=np.int64)
         nb = (np.asarray(index, dtype=np.int64)[:, None, :] + off[None]).reshape(-1, self.dim)
         rows = np.repeat(np.arange(len(index)), len(off))
-        for d in np.flatnonzero(self.periodic):  # the first and last cells of a periodic axis touch
-            nb[:, d] %= 2**level
-        ok = np.all((nb >= 0) & (nb < 2**level), axis=1)
+        ok = np.all((self.wrap_cells(nb, level) >= 0) & (nb < 2**level), axis=1)
         found = self.containing(level, nb[ok])
         hit = found >= 0
         return np.stack([rows[ok][hit], found[hit]], axis=1)

@@ -56,8 +56,7 @@ def _joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarra
         mine = small[tree.level[inside[small]] == lev]
         nb = (tree.index[inside[mine]][:, None, :] + offs[None]).reshape(-1, tree.dim)
         src = np.repeat(mine, len(offs))
-        for d in np.flatnonzero(tree.periodic):  # the first and last cells of a periodic axis touch
-            nb[:, d] %= 2 ** int(lev)
+        tree.wrap_cells(nb, int(lev))
         keep = np.all((nb >= 0) & (nb < 2 ** int(lev)), axis=1)
         leaf = tree.containing(int(lev), nb[keep])
         other = np.where(leaf >= 0, local[np.maximum(leaf, 0)], -1)
@@ -176,8 +175,7 @@ def _refined_joins(
             steps = np.asarray([o for o in itertools.product((-1, 0, 1), repeat=tree.dim) if any(o)])
             nb = (kids[:, None, :] + steps[None]).reshape(-1, tree.dim)
             row = np.repeat(np.arange(len(kids)), len(steps))
-            for d in wrap:
-                nb[:, d] %= wrap[d]
+            tree.wrap_cells(nb, depth + EXTRA)
             ok = np.all((nb >= 0) & (nb < 2 ** (depth + EXTRA)), axis=1)
             lf = tree.containing(depth, nb[ok] >> EXTRA)
             row = row[ok]

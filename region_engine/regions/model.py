@@ -50,7 +50,8 @@ class RegionModel:
     regions: tuple[NRegion, ...]
     stats: dict[str, Any] = field(default_factory=dict)
     precomputed_geometry: Any = field(default=None, repr=False)
-    geometry_fn: Callable[[RegionModel], Any] | None = field(default=None, repr=False, compare=False)
+    # geometry_fn(model) or geometry_fn(model, progress): see compute_geometry
+    geometry_fn: Callable[..., Any] | None = field(default=None, repr=False, compare=False)
     precomputed_volumes: dict[str, Any] | None = field(default=None, repr=False)
     # volumes_fn(model) or volumes_fn(model, progress): see compute_volumes
     volumes_fn: Callable[..., dict[str, Any]] | None = field(default=None, repr=False, compare=False)
@@ -94,14 +95,7 @@ class RegionModel:
     def compute_geometry(self, progress: Callable[[float], None] | None = None) -> Any:
         """`geometry`, computed now if not yet; `progress(fraction 0..1)` is passed to the
         builder's `geometry_fn` (two thirds of a planar build: a build's progress moves within it)."""
-        with self._lock:
-            if not self._geometry:
-                if self.geometry_fn is None:
-                    raise ValueError("this model was built without a geometry function")
-                t0 = time.perf_counter()
-                self._geometry.append(self.geometry_fn(self) if progress is None else self.geometry_fn(self, progress))
-                self.stats["geometry_seconds"] = time.perf_counter() - t0
-            return self._geometry[0]
+        return self._computed(self._geometry, self.geometry_fn, "geometry", progress)
 
     @property
     def volumes(self) -> dict[str, Any]:
@@ -112,14 +106,20 @@ class RegionModel:
     def compute_volumes(self, progress: Callable[[float], None] | None = None) -> dict[str, Any]:
         """`volumes`, computed now if not yet; `progress(fraction 0..1)` is passed to the
         builder's `volumes_fn` (a long part of a 3-D build: a build's progress moves within it)."""
+        return self._computed(self._volumes, self.volumes_fn, "volumes", progress)
+
+    def _computed(
+        self, store: list[Any], fn: Callable[..., Any] | None, name: str, progress: Callable[[float], None] | None
+    ) -> Any:
+        """The value kept in `store`, computed once by the builder's `fn(self[, progress])`."""
         with self._lock:
-            if not self._volumes:
-                if self.volumes_fn is None:
-                    raise ValueError("this model was built without a volumes function")
+            if not store:
+                if fn is None:
+                    raise ValueError(f"this model was built without a {name} function")
                 t0 = time.perf_counter()
-                self._volumes.append(self.volumes_fn(self) if progress is None else self.volumes_fn(self, progress))
-                self.stats["volumes_seconds"] = time.perf_counter() - t0
-            return self._volumes[0]
+                store.append(fn(self) if progress is None else fn(self, progress))
+                self.stats[f"{name}_seconds"] = time.perf_counter() - t0
+            return store[0]
 
     @property
     def has_geometry(self) -> bool:

@@ -72,8 +72,7 @@ def _neighbourhood(tree: CellTree, index: np.ndarray, reach: int, with_self: boo
     off = np.asarray(offs, dtype=np.int64)
     nb = (index[:, None, :] + off[None]).reshape(-1, tree.dim)
     rows = np.repeat(np.arange(len(index)), len(off))
-    for d in np.flatnonzero(tree.periodic):
-        nb[:, d] %= 2**tree.depth
+    tree.wrap_cells(nb, tree.depth)
     ok = np.all((nb >= 0) & (nb < 2**tree.depth), axis=1)
     leaf = tree.containing(tree.depth, nb[ok])
     hit = leaf >= 0

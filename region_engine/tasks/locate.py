@@ -118,9 +118,7 @@ def _candidates(
     for r2 in np.unique(ring):
         at = np.flatnonzero(ring == r2)
         raw = (idx[active][:, None, :] + offs[at][None]).reshape(-1, tree.dim)
-        nb = raw.copy()
-        for d in np.flatnonzero(tree.periodic):  # the first and last cells of a periodic axis touch
-            nb[:, d] %= n
+        nb = tree.wrap_cells(raw.copy(), tree.depth)
         row = np.repeat(active, len(at))
         pos = np.tile(at, len(active))
         ok = np.all((nb >= 0) & (nb < n), axis=1)
