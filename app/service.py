@@ -18,6 +18,7 @@ import numpy as np
 
 from region_engine import Mechanism, RegionModel, load, load_design, load_or_build, paper_design
 from region_engine.persistence import CacheError, model_dir, model_key
+from region_engine.tasks.point_to_point import warm
 
 from .geojson import GEOJSON_VERSION, features
 from .settings import Settings
@@ -61,6 +62,9 @@ class Service:
     cache_dir: Path | None = None
     _cache: dict[tuple[str, str | None, str], Body | None] = field(default_factory=dict)
     _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def __post_init__(self) -> None:
+        warm(self.model)  # the small-task lookup table and compiled kernels, before any request needs them
 
     @classmethod
     def start(cls, settings: Settings, background: bool = True) -> Service:

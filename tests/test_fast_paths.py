@@ -79,17 +79,19 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
 
 
-def test_all_modes_lists_are_all_modes_bit_for_bit():
+def test_compiled_all_modes_is_all_modes_bit_for_bit():
+    """Batches of 1 to 300 points (numpy's SIMD loops treat short arrays and tails apart)."""
     rng = np.random.default_rng(4)
     for mech in (paper_design(), design_from_dict(SPLIT_DESIGN), design_from_dict(FULL_TURN_DESIGN)):
         lo, hi = mech.workspace_box()
-        pts = rng.uniform(lo - 2, hi + 2, size=(300, 2))
-        pts[0] = mech.bases[1]  # r = 0 at a base
-        valid, joints, det = mech.all_modes_lists(pts.tolist())
-        iks, ref_det = mech.all_modes(pts)
-        assert _same(np.array(valid), np.stack([ik.valid for ik in iks], axis=1))
-        assert _same(np.array(joints), np.stack([ik.joints for ik in iks], axis=1))
-        assert _same(np.array(det), np.asarray(ref_det).T)
+        for k in (1, 2, 3, 7, 10, 16, 300):
+            pts = rng.uniform(lo - 2, hi + 2, size=(k, 2))
+            pts[0] = mech.bases[k % 2]  # r = 0 at a base
+            valid, joints, det = mech.all_modes_small(pts)
+            iks, ref_det = mech.all_modes(pts)
+            assert _same(valid, np.stack([ik.valid for ik in iks], axis=1))
+            assert _same(joints, np.stack([ik.joints for ik in iks], axis=1))
+            assert _same(det, np.asarray(ref_det).T)
 
 
 def test_few_point_location_is_locate(paper_model, split_model):

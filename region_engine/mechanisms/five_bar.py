@@ -12,6 +12,7 @@ cell enclosures tight (design-notes.md).
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -21,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 from . import constraints as free
 from . import five_bar_folds
 from .fields import Finite, Positive, check_joint_limits
+from .five_bar_small import all_modes_small
 from .intervals import LIMIT_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 
@@ -194,69 +196,19 @@ class FiveBar:
         ]
         return iks, det
 
-    def all_modes_lists(
-        self, points: list[list[float]]
-    ) -> tuple[list[list[bool]], list[list[Any]], list[list[float]]] | None:
-        """`all_modes` of a few points on Python lists: (valid, joints, det A), each [point][mode].
-
-        For a handful of points numpy's per-call cost is most of `all_modes`; here the arithmetic
-        is Python's (IEEE doubles, rounded as numpy's elementwise operations) and the functions
-        numpy's, four calls (its SIMD arccos and arctan2 may differ from libm's in the last bit),
-        so every value is `all_modes`'s. None with free-configuration constraints."""
+    def all_modes_small(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """`all_modes` of a few points as arrays (valid, joints, det A), each [point, mode]:
+        compiled (five_bar_small.py), bit for bit the same values. None with free-configuration
+        constraints."""
         if self.free_constraints is not None:
             return None
-        k, two_pi, nan = len(points), 2.0 * math.pi, math.nan
-        (a0, a1), (b0, b1) = self.proximal.tolist(), self.distal.tolist()
-        (x0, y0), (x1, y1) = self.bases.tolist()
-        dx = [p[0] - x0 for p in points] + [p[0] - x1 for p in points]  # leg 1's points, then leg 2's
-        dy = [p[1] - y0 for p in points] + [p[1] - y1 for p in points]
-        r, phi = np.hypot(dx, dy).tolist(), np.arctan2(dy, dx).tolist()
-        cos_g, clipped_g, clipped_e = [], [], []
-        for n, ri in enumerate(r):
-            a, b = (a0, b0) if n < k else (a1, b1)
-            den_g, den_e = 2 * a * ri, 2 * b * ri
-            cg = (a * a + ri * ri - b * b) / den_g if den_g else nan  # r = 0: unreachable
-            ce = (b * b + ri * ri - a * a) / den_e if den_e else nan
-            cos_g.append(cg)
-            clipped_g.append(-1.0 if cg < -1.0 else 1.0 if cg > 1.0 else cg)  # np.clip (NaN stays NaN)
-            clipped_e.append(-1.0 if ce < -1.0 else 1.0 if ce > 1.0 else ce)
-        reach = [ri > 0 and abs(c) < 1 for ri, c in zip(r, cos_g, strict=True)]
-        ang = np.arccos(clipped_g + clipped_e).tolist()
-        gamma, eps = ang[: 2 * k], ang[2 * k :]
-        branch = []  # per leg, per branch sign: (joint or NaN, within limits, distal direction psi) per point
-        for j, (lo, hi) in enumerate(self.joint_limits.tolist()):
-            full, per_sign = is_full_turn(lo, hi), {}
-            for sign in (1, -1):
-                out = []
-                for n in range(j * k, j * k + k):
-                    raw = phi[n] - sign * gamma[n]
-                    if full:  # the arithmetic of joint_in_limits
-                        off = (raw - lo) % two_pi
-                        theta, within = lo + (0.0 if off >= two_pi else off), math.isfinite(raw)
-                    else:
-                        off = (raw - lo + LIMIT_TOL) % two_pi - LIMIT_TOL
-                        off = -LIMIT_TOL if off >= two_pi - LIMIT_TOL else off
-                        theta, within = lo + off, off <= (hi - lo) + LIMIT_TOL
-                    out.append((theta if reach[n] else nan, reach[n] and within, phi[n] + sign * eps[n]))
-                per_sign[sign] = out
-            branch.append(per_sign)
-        valid, joints, psi_d = [], [], []
-        for i in range(k):
-            both = reach[i] and reach[k + i]
-            v_i, q_i, d_i = [], [], []
-            for s0, s1 in self.modes:
-                t0, w0, p0 = branch[0][s0][i]
-                t1, w1, p1 = branch[1][s1][i]
-                v_i.append(both and w0 and w1)
-                q_i.append([t0, t1])
-                d_i.append(p1 - p0)
-            valid.append(v_i)
-            joints.append(q_i)
-            psi_d.append(d_i)
-        scale = 4 * b0 * b1
-        sines = np.sin(psi_d).tolist()
-        det = [[scale * s if reach[i] and reach[k + i] else nan for s in row] for i, row in enumerate(sines)]
-        return valid, joints, det
+        return all_modes_small(points, *self._small_args)
+
+    @cached_property
+    def _small_args(self) -> tuple[np.ndarray, ...]:
+        full = np.array([is_full_turn(lo, hi) for lo, hi in self.joint_limits.tolist()])
+        modes = np.asarray(self.modes, dtype=np.int64)
+        return self.bases, self.proximal, self.distal, self.joint_limits, full, modes
 
     # ------------------------------------------------------- free configurations
     def _violated(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray | None:

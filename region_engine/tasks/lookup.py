@@ -4,8 +4,10 @@
 its numpy calls cost more than the work, chiefly the descent below the coarse raster in
 every sheet that has finer leaves there. Here each sheet's raster cell that is finer than
 the raster points to a dense block of the deepest cells under it, each holding its leaf:
-a point's leaf in every working mode is one or two reads. The inverse kinematics and the
-local exact check are locate's own calls, so the answer is locate's, array for array.
+a point's leaf in every working mode is one or two reads, done by one compiled kernel
+(numba) over the whole batch. The inverse kinematics (the mechanism's compiled form where
+it has one, bit for bit its `all_modes`) and the local exact check are locate's, so the
+answer is locate's, array for array (tests/test_fast_paths.py).
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ import math
 import threading
 import weakref
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ..regions.model import RegionModel
 from .locate import Location, _resolve, _sheets, locate
@@ -34,8 +36,9 @@ class Table:
     shift: int  # depth - raster level: deepest cell index >> shift = raster cell
     certified: np.ndarray  # (leaves + 1, 3) [leaf, det sign + 1] -> aspect if the leaf proves it, else -1
     region_of: list[int]  # aspect -> N-region index
-    distance: list[list[float]]  # aspect-graph distance (number of branch changes)
-    flat: tuple[memoryview, memoryview, memoryview]  # the three arrays above, flat: Python ints per read
+    distance: np.ndarray  # aspect-graph distance (number of branch changes), C-contiguous float
+    flat: tuple[np.ndarray, np.ndarray, np.ndarray]  # the three arrays above, flat (views)
+    box: np.ndarray  # (3, dim): the trees' low corner, high corner and width
 
 
 _TABLES: weakref.WeakKeyDictionary[RegionModel, Table | None] = weakref.WeakKeyDictionary()
@@ -43,8 +46,8 @@ _LOCK = threading.Lock()
 
 
 def _build(model: RegionModel) -> Table | None:
-    sheets = _sheets(model)
-    dim, depth = model.trees[0].dim, model.trees[0].depth
+    sheets, tree0 = _sheets(model), model.trees[0]
+    dim, depth = tree0.dim, tree0.depth
     lev0 = sheets.raster.shape[1].bit_length() - 1
     shift = depth - lev0
     finer = sheets.raster < 0
@@ -77,8 +80,9 @@ def _build(model: RegionModel) -> Table | None:
         shift=shift,
         certified=certified,
         region_of=model.region_of.tolist(),
-        distance=model.distance.tolist(),
-        flat=(memoryview(cells.reshape(-1)), memoryview(blocks.reshape(-1)), memoryview(certified.reshape(-1))),
+        distance=np.ascontiguousarray(model.distance, dtype=float),
+        flat=(cells.reshape(-1), blocks.reshape(-1), certified.reshape(-1)),
+        box=np.stack([tree0.box_lo, tree0.box_hi, tree0.box_hi - tree0.box_lo]).astype(float),
     )
 
 
@@ -112,16 +116,61 @@ class FewLocation:
         )
 
 
-def _inverse_kinematics(model: RegionModel, p: np.ndarray) -> tuple[list[Any], list[Any], list[Any]]:
-    """(valid, joints, det A) per [point][mode]: the mechanism's list form when it has one."""
+def _inverse_kinematics(model: RegionModel, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(valid, joints, det A) arrays [point, mode]: the mechanism's compiled form when it has one."""
     mech = model.mechanism
-    few = getattr(mech, "all_modes_lists", None)
-    out = few(p.tolist()) if few is not None else None
+    few = getattr(mech, "all_modes_small", None)
+    out = few(p) if few is not None else None
     if out is not None:
         return out
     iks, dets = mech.all_modes(p)
     valid = np.stack([ik.valid for ik in iks], axis=1)
-    return valid.tolist(), np.stack([ik.joints for ik in iks], axis=1).tolist(), np.asarray(dets).T.tolist()
+    return valid, np.stack([ik.joints for ik in iks], axis=1), np.ascontiguousarray(np.asarray(dets).T)
+
+
+@njit(cache=True, nogil=True)
+def _read(
+    q: np.ndarray,
+    valid: np.ndarray,
+    det: np.ndarray,
+    joints: np.ndarray,
+    tol: float,
+    box: np.ndarray,
+    n: int,
+    cells: np.ndarray,
+    blocks: np.ndarray,
+    certified: np.ndarray,
+    side: int,
+    shift: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(usable, det sign, aspect the table certifies or -1) per point and mode; joints of the
+    unusable configurations set to NaN. `box`: (3, dim) low corner, high corner, width."""
+    k, w = valid.shape
+    dim = q.shape[1]
+    no_leaf, fine, block = certified.shape[0] // 3 - 1, (1 << shift) - 1, 1 << shift
+    ok, sign, aspect = np.empty((k, w), dtype=np.bool_), np.zeros((k, w), dtype=np.int8), np.full((k, w), -1)
+    for i in range(k):
+        for s in range(w):
+            ok[i, s] = valid[i, s] and abs(det[i, s]) > tol  # NaN compares False
+            if ok[i, s]:
+                sign[i, s] = 1 if det[i, s] > 0 else -1
+            else:
+                joints[i, s, :] = math.nan
+        inside = True
+        for a in range(dim):
+            inside = inside and box[0, a] <= q[i, a] <= box[1, a]
+        if not inside:
+            continue
+        flat_c = flat_f = 0  # the cell of tree.cell_index: raster cell, deepest cell within its block
+        for a in range(dim):
+            index = min(max(math.floor((q[i, a] - box[0, a]) / box[2, a] * n), 0), n - 1)
+            flat_c, flat_f = flat_c * side + (index >> shift), flat_f * block + (index & fine)
+        for s in range(w):
+            leaf = cells[s * side**dim + flat_c]
+            if leaf < 0:  # finer than the raster: the deepest cell in its block
+                leaf = blocks[(-2 - leaf) * block**dim + flat_f]
+            aspect[i, s] = certified[(leaf if leaf >= 0 else no_leaf) * 3 + sign[i, s] + 1]
+    return ok, sign, aspect
 
 
 def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocation:
@@ -133,46 +182,13 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
         p = tree0.wrap(p)
         q = tree0.wrap(p)
     valid, joints, det = _inverse_kinematics(model, p)
-    tol, legs, w = mech.det_tolerance, mech.n_legs, len(model.modes)
-    lo, hi = tree0.box_lo.tolist(), tree0.box_hi.tolist()
-    width, n = (tree0.box_hi - tree0.box_lo).tolist(), 2**tree0.depth
-    cells, blocks, certified = tab.flat
-    no_leaf, shift, fine = len(tab.certified) - 1, tab.shift, (1 << tab.shift) - 1
-    side, block = tab.cells.shape[1], 1 << tab.shift
-    sheet = [s * side ** len(lo) for s in range(w)]  # first flat raster cell of each sheet
-    nan = [math.nan] * legs
-    ok_all, joints_all, sign_all, aspect_all, cert_all = [], [], [], [], []
-    todo: dict[int, list[int]] = {}
-    for i, (x, v_i, q_i, d_i) in enumerate(zip(q.tolist(), valid, joints, det, strict=True)):
-        ok = [v and abs(d) > tol for v, d in zip(v_i, d_i, strict=True)]  # NaN compares False
-        sign = [(1 if d > 0 else -1) if o else 0 for o, d in zip(ok, d_i, strict=True)]
-        row_a = [-1] * w
-        if all(a <= c <= b for a, c, b in zip(lo, x, hi, strict=True)):  # the cell of tree.cell_index
-            flat_c = flat_f = 0
-            for c, a, d in zip(x, lo, width, strict=True):
-                index = min(max(math.floor((c - a) / d * n), 0), n - 1)
-                flat_c, flat_f = flat_c * side + (index >> shift), flat_f * block + (index & fine)
-            for s in range(w):
-                leaf = cells[sheet[s] + flat_c]
-                if leaf < 0:  # finer than the raster: the deepest cell in its block
-                    leaf = blocks[(-2 - leaf) * block ** len(lo) + flat_f]
-                row_a[s] = certified[(leaf if leaf >= 0 else no_leaf) * 3 + sign[s] + 1]
-        for s in range(w):
-            if ok[s] and row_a[s] < 0:
-                todo.setdefault(s, []).append(i)
-        ok_all.append(ok)
-        joints_all.append([qq if o else nan for qq, o in zip(q_i, ok, strict=True)])
-        sign_all.append(sign)
-        aspect_all.append(row_a)
-        cert_all.append([a >= 0 for a in row_a])
-    if todo:  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
-        pairs = sorted((i, s) for s, rows in todo.items() for i in rows)  # locate's order (np.nonzero)
-        rows = np.array([i for i, _ in pairs], dtype=np.int64)
-        cols = np.array([s for _, s in pairs], dtype=np.int64)
-        signs = np.array([sign_all[i][s] for i, s in pairs], dtype=np.int8)
-        for (i, s), a in zip(pairs, _resolve(model, _sheets(model), rows, cols, p, signs).tolist(), strict=True):
-            aspect_all[i][s] = a
-    return FewLocation(ok_all, joints_all, sign_all, aspect_all, cert_all, legs)
+    ok, sign, aspect = _read(q, valid, det, joints, mech.det_tolerance, tab.box, 2**tree0.depth, *tab.flat,
+                             tab.cells.shape[1], tab.shift)  # fmt: skip
+    certified = (aspect >= 0).tolist()
+    rows, cols = np.nonzero(ok & (aspect < 0))
+    if len(rows):  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
+        aspect[rows, cols] = _resolve(model, _sheets(model), rows, cols, p, sign[rows, cols])
+    return FewLocation(ok.tolist(), joints.tolist(), sign.tolist(), aspect.tolist(), certified, mech.n_legs)
 
 
 def locate_few(model: RegionModel, points: np.ndarray, tab: Table | None = None) -> Location:

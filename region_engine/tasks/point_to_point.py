@@ -4,7 +4,7 @@ of every point; witnesses chosen so the total number of branch changes is minima
 The cost between consecutive configurations is the aspect-graph distance (number of
 serial singularities crossed), so the choice is a shortest path through the layered
 graph of candidate configurations: dynamic programming along the sequence, each step a
-vectorised min-plus product over the working modes.
+vectorised min-plus product over the working modes (compiled for small tasks).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import itertools
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import mode_name, sign_name
@@ -63,45 +64,54 @@ def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarra
 
 
 def _layered_shortest_path_small(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The same dynamic programming in plain Python, for the small tasks where numpy's per-call
+    """The same dynamic programming compiled, for the small tasks where numpy's per-call
     overhead dominates: the same float sums, ties broken the same way (first index wins)."""
-    dl, (n_r, p, _) = dist.tolist(), asp.shape
+    n_r, p, _ = asp.shape
     costs, choices = np.empty(n_r), np.empty((n_r, p), dtype=np.int64)
-    for r, layer in enumerate(asp.tolist()):
-        cands = [[(j, a) for j, a in enumerate(row) if a >= 0] for row in layer]
-        costs[r], choices[r] = _shortest_path_lists(dl, cands)
+    dist, asp = np.ascontiguousarray(dist, dtype=float), np.ascontiguousarray(asp, dtype=np.int64)
+    for r in range(n_r):
+        costs[r], choices[r] = _shortest_path(dist, asp[r])
     return costs, choices
 
 
-def _shortest_path_lists(dl: list[list[float]], layers: list[list[tuple[int, int]]]) -> tuple[float, list[int]]:
-    """One R_j: per point its candidates (column, aspect) in column order; the least total
+@njit(cache=True, nogil=True)
+def _shortest_path(dist: np.ndarray, layer: np.ndarray) -> tuple[float, np.ndarray]:
+    """One R_j: `layer` (p, W) the aspect of each candidate (-1: none); the least total
     distance and the column chosen per point.
 
     Only the finite partial costs are carried: an infinite term never beats the running best
     (strict <, first index wins), so every sum and every tie is that of the full min-plus
     product over all columns; a column without a finite cost keeps back-pointer 0, as there."""
-    inf = float("inf")
-    live = [(j, a, 0.0) for j, a in layers[0]]  # (column, aspect, cost so far)
-    backs = []
-    for cands in layers[1:]:
-        new, back = [], {}
-        for col, b in cands:
-            best, arg = inf, 0
-            for j, a, dj in live:
-                total = dj + dl[a][b]
-                if total < best:
-                    best, arg = total, j
-            back[col] = arg
-            if best < inf:
-                new.append((col, b, best))
-        live = new
-        backs.append(back)
-    end, cost = min(((j, dj) for j, _, dj in live), key=lambda t: t[1]) if live else (0, inf)  # first minimum
-    choice = [end]
-    for back in reversed(backs):
-        end = back.get(end, 0)
-        choice.append(end)
-    return cost, choice[::-1]
+    p, w = layer.shape
+    cost, live = np.full(w, np.inf), layer[0] >= 0
+    cost[live] = 0.0
+    back = np.zeros((max(p - 1, 0), w), dtype=np.int64)
+    for i in range(1, p):
+        new_cost, new_live = np.full(w, np.inf), np.zeros(w, dtype=np.bool_)
+        for col in range(w):
+            b = layer[i, col]
+            if b < 0:
+                continue
+            best, arg = np.inf, 0
+            for j in range(w):
+                if live[j]:
+                    total = cost[j] + dist[layer[i - 1, j], b]
+                    if total < best:
+                        best, arg = total, j
+            back[i - 1, col] = arg
+            if best < np.inf:
+                new_cost[col], new_live[col] = best, True
+        cost, live = new_cost, new_live
+    end, least = 0, np.inf
+    for j in range(w):  # the first minimum
+        if live[j] and (least == np.inf or cost[j] < least):
+            end, least = j, cost[j]
+    choice = np.empty(p, dtype=np.int64)
+    choice[p - 1] = end
+    for i in range(p - 2, -1, -1):
+        end = back[i, end]
+        choice[i] = end
+    return least, choice
 
 
 def _witnesses(model: RegionModel, loc: Location, pts: np.ndarray, choice: np.ndarray) -> list[dict[str, Any]]:
@@ -140,6 +150,17 @@ def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
             }
         )
     return out
+
+
+def warm(model: RegionModel) -> None:
+    """Build the model's lookup table and compile the small-task kernels (or load them from
+    numba's disk cache) now, so that the first request does not wait for them."""
+    tab = table(model)
+    if tab is None:
+        return
+    lo, hi = model.box
+    _point_to_point_few(model, tab, np.stack([lo + (hi - lo) * f for f in (0.5, 0.25)]), None)
+    _shortest_path(tab.distance, np.zeros((2, len(model.modes)), dtype=np.int64))
 
 
 def point_to_point(model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS) -> dict[str, Any]:
@@ -266,11 +287,11 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     if not holding:
         k = len(reg)
         return _not_feasible(diag, max([h.index(False) if not all(h) else k for h in has], default=0))
-    cands = [[(j, a, g) for j, (a, g) in enumerate(zip(row_a, row_r, strict=True)) if a >= 0]
-             for row_a, row_r in zip(asp, reg, strict=True)]  # fmt: skip
-    paths = [_shortest_path_lists(tab.distance, [[(j, a) for j, a, g in c if g == r] for c in cands]) for r in holding]
+    layers = np.array(asp, dtype=np.int64), np.array(reg, dtype=np.int64)
+    paths = [_shortest_path(tab.distance, np.where(layers[1] == r, layers[0], -1)) for r in holding]
     best = min(range(len(paths)), key=lambda i: paths[i][0])  # fewest changes; ties: the first R_j
-    (cost, choice), r = paths[best], holding[best]
+    cost, r = float(paths[best][0]), holding[best]
+    choice = paths[best][1].tolist()
     modes = [mode_name(m) for m in model.modes]
     joints, signs, certified = loc.joints, loc.det_sign, loc.certified
     witnesses = [
