@@ -30,6 +30,7 @@ from region_engine.tasks.point_to_point import point_to_point
 
 from . import metrics, problems
 from .bodies import body_schema, declare_bodies, parse_body
+from .fast_lane import FastLane
 from .guard import BodyGuard
 from .metrics import MetricsMiddleware
 from .poses import check_curve, check_poses
@@ -196,7 +197,6 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         lifespan=lifespan,
     )
     app.state.settings = settings
-    app.add_middleware(MetricsMiddleware)
     problems.install(app)
     max_points = settings.max_points
     mid = Path(description="design id (GET /manipulators lists them)", pattern="^[0-9a-f]{16}$")
@@ -323,6 +323,22 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         check_poses(body.points, service.model.mechanism.dim, "points")
         start = body.start.joints if body.start else None
         return partial(point_to_point, service.model, body.points, start=start, max_points=max_points)
+
+    def p2p_lane(manipulator_id: str | None, raw: bytes) -> bytes | None:
+        """The fast lane's answer (app/fast_lane.py): a small task on a model in memory, else None."""
+        state = app.state
+        service = getattr(state, "service", None)
+        if manipulator_id is not None:
+            registry = getattr(state, "registry", None)
+            if registry is None:
+                return None
+            service = service if manipulator_id == registry.default_id else registry.loaded(manipulator_id)
+        if service is None:
+            return None
+        body = parse_body(PointToPointRequest, raw)
+        if len(body.points) > INLINE_POINTS:
+            return None
+        return orjson.dumps(p2p(service, body)())
 
     async def run_p2p(service: Service, request: Request) -> Response:
         body = parse_body(PointToPointRequest, await request.body())
@@ -514,6 +530,8 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
 
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     declare_bodies(app, [PointToPointRequest])
+    app.add_middleware(FastLane, answer=p2p_lane, routes=app.router.routes)
+    app.add_middleware(MetricsMiddleware)  # outside the lane: it counts and times the lane's answers too
     return BodyGuard(app, max_bytes=200 * max_points + 65_536)
 
 
