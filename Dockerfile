@@ -6,7 +6,8 @@ FROM python:3.11-slim
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
-    FEASIBILITY_CACHE_DIR=/home/app/.cache/trajectory-feasibility
+    FEASIBILITY_CACHE_DIR=/home/app/.cache/trajectory-feasibility \
+    NUMBA_CACHE_DIR=/home/app/.cache/numba
 
 RUN useradd --create-home --uid 1000 app
 WORKDIR /home/app/src
@@ -26,7 +27,8 @@ ENV FEASIBILITY_MANIPULATOR=/home/app/design.json \
     FEASIBILITY_RESOLUTION=${RESOLUTION}
 
 USER app
-# precompute the model into the cache (the progress goes to the build log, a line per 10%)
+# precompute the model into the cache (the progress goes to the build log, a line per 10%), and
+# compile the small-task kernels into numba's cache (site-packages is not the app user's to write)
 RUN python -m app build
 
 EXPOSE 8000
