@@ -23,12 +23,13 @@ def when_ready(server: Any) -> None:
     """In the master, after the app is imported and before any worker exists."""
     from app.main import app as guarded
     from app.service import Service
+    from region_engine.tasks.point_to_point import warm
 
     fastapi_app = guarded.app
     service = Service.start(fastapi_app.state.settings, background=False)
     service.model.geometry  # noqa: B018  (shapes computed once, here, not in every worker)
     service.home  # noqa: B018
-    # Service warmed the few-point lookup table (7 MB at depth 11) and the compiled kernels: shared, not per worker
+    warm(service.model)  # the few-point lookup table (7 MB at depth 11) and compiled kernels, shared by the workers
     fastapi_app.state.service = service
     gc.collect()
     gc.freeze()  # collections in the workers leave these objects (and their pages) alone

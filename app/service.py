@@ -64,7 +64,7 @@ class Service:
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def __post_init__(self) -> None:
-        warm(self.model)  # the small-task lookup table and compiled kernels, before any request needs them
+        warm(self.model, background=True)  # the small-task lookup table and compiled kernels, while it serves
 
     @classmethod
     def start(cls, settings: Settings, background: bool = True) -> Service:

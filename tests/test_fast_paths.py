@@ -168,3 +168,21 @@ def test_few_point_location_is_locate_on_3dof_designs_and_across_the_seam():
                 assert _same(getattr(few, name), getattr(want, name)), (design["kind"], name)
             checked += int((want.valid & ~want.certified).sum())
         assert checked > 0  # the local check was exercised
+
+
+def test_small_tasks_take_the_compiled_path_once_the_model_is_warm(monkeypatch):
+    """Before `warm` a small task takes the vectorised path, after it the compiled one; the
+    background warm-up and a blocking call to it do the work once."""
+    model = build_model(paper_design(), depth=7)
+    pts = [[3.5, 8.0], [2.0, 9.0], [4.0, 7.5]]
+    cold = orjson.dumps(p2p.point_to_point(model, pts))
+    calls = []
+    few = p2p._point_to_point_few
+    monkeypatch.setattr(p2p, "_point_to_point_few", lambda *a: calls.append(1) or few(*a))
+    p2p.point_to_point(model, pts)
+    assert calls == []  # not warm: vectorised
+    p2p.warm(model, background=True)
+    p2p.warm(model)  # waits for the background warm-up, does not repeat it
+    warmed = len(calls)  # the warm-up's own task
+    assert orjson.dumps(p2p.point_to_point(model, pts)) == cold
+    assert warmed == 1 and len(calls) == 2

@@ -10,6 +10,9 @@ vectorised min-plus product over the working modes (compiled for small tasks).
 from __future__ import annotations
 
 import itertools
+import threading
+import weakref
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -152,20 +155,54 @@ def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
     return out
 
 
-def warm(model: RegionModel) -> None:
+@dataclass
+class _Warmth:
+    done: threading.Event = field(default_factory=threading.Event)
+    ok: bool = False
+
+
+_WARM: weakref.WeakKeyDictionary[RegionModel, _Warmth] = weakref.WeakKeyDictionary()
+_WARM_LOCK = threading.Lock()
+
+
+def warm(model: RegionModel, background: bool = False) -> None:
     """Build the model's lookup table and compile the small-task kernels (or load them from
-    numba's disk cache) now, so that the first request does not wait for them."""
-    tab = table(model)
-    if tab is None:
-        return
-    lo, hi = model.box
-    _point_to_point_few(model, tab, np.stack([lo + (hi - lo) * f for f in (0.5, 0.25)]), None)
-    _shortest_path(tab.distance, np.zeros((2, len(model.modes)), dtype=np.int64))
+    numba's disk cache: about 0.6 s in a fresh process). Until that is done the model's small
+    tasks take the vectorised path (the same answers), so a server can warm in the background
+    while it serves; `background=False` returns when it is done (by this call or another)."""
+    with _WARM_LOCK:
+        state = _WARM.get(model)
+        mine = state is None
+        if mine:
+            state = _WARM[model] = _Warmth()
+    if mine and background:
+        threading.Thread(target=_warm, args=(model, state), name="warm-small-tasks", daemon=True).start()
+    elif mine:
+        _warm(model, state)
+    elif not background:
+        state.done.wait()
+
+
+def _warm(model: RegionModel, state: _Warmth) -> None:
+    try:
+        tab = table(model)
+        if tab is not None:
+            lo, hi = model.box
+            _point_to_point_few(model, tab, np.stack([lo + (hi - lo) * f for f in (0.5, 0.25)]), None)
+            _shortest_path(tab.distance, np.zeros((2, len(model.modes)), dtype=np.int64))
+            state.ok = True
+    finally:
+        state.done.set()
+
+
+def _warmed(model: RegionModel) -> bool:
+    state = _WARM.get(model)
+    return state is not None and state.ok
 
 
 def point_to_point(model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS) -> dict[str, Any]:
     pts = check_points(points, model.mechanism.dim, max_points=max_points)
-    tab = table(model) if len(pts) <= SMALL_TASK else None
+    tab = table(model) if len(pts) <= SMALL_TASK and _warmed(model) else None
     if tab is not None:
         return _point_to_point_few(model, tab, pts, start)
     return _point_to_point(model, pts, start)
