@@ -35,7 +35,7 @@ class Table:
     blocks: np.ndarray  # (blocks, B, ..., B) global leaf id of each deepest cell, -1 if none
     shift: int  # depth - raster level: deepest cell index >> shift = raster cell
     certified: np.ndarray  # (leaves + 1, 3) [leaf, det sign + 1] -> aspect if the leaf proves it, else -1
-    region_of: list[int]  # aspect -> N-region index
+    region_of: np.ndarray  # aspect -> N-region index (int64)
     distance: np.ndarray  # aspect-graph distance (number of branch changes), C-contiguous float
     flat: tuple[np.ndarray, np.ndarray, np.ndarray]  # the three arrays above, flat (views)
     box: np.ndarray  # (3, dim): the trees' low corner, high corner and width
@@ -79,7 +79,7 @@ def _build(model: RegionModel) -> Table | None:
         blocks=blocks,
         shift=shift,
         certified=certified,
-        region_of=model.region_of.tolist(),
+        region_of=np.ascontiguousarray(model.region_of, dtype=np.int64),
         distance=np.ascontiguousarray(model.distance, dtype=float),
         flat=(cells.reshape(-1), blocks.reshape(-1), certified.reshape(-1)),
         box=np.stack([tree0.box_lo, tree0.box_hi, tree0.box_hi - tree0.box_lo]).astype(float),
@@ -104,6 +104,7 @@ class FewLocation:
     aspect: list[list[int]]
     certified: list[list[bool]]
     legs: int
+    aspect_array: np.ndarray  # `aspect` as an int64 array
 
     def location(self) -> Location:
         k, w = len(self.valid), len(self.valid[0]) if self.valid else 0
@@ -188,7 +189,7 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
     rows, cols = np.nonzero(ok & (aspect < 0))
     if len(rows):  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
         aspect[rows, cols] = _resolve(model, _sheets(model), rows, cols, p, sign[rows, cols])
-    return FewLocation(ok.tolist(), joints.tolist(), sign.tolist(), aspect.tolist(), certified, mech.n_legs)
+    return FewLocation(ok.tolist(), joints.tolist(), sign.tolist(), aspect.tolist(), certified, mech.n_legs, aspect)
 
 
 def locate_few(model: RegionModel, points: np.ndarray, tab: Table | None = None) -> Location:

@@ -26,7 +26,7 @@ from .locate import Location, locate, match_start
 from .lookup import Table, locate_lists, table
 
 MAX_POINTS = 10_000
-SMALL_DP = 4096  # layers x points x modes^2 up to which the plain-Python DP is faster
+SMALL_DP = 4096  # layers x points x modes^2 up to which the compiled DP is used
 SMALL_TASK = 16  # points up to which the task is answered from Python lists (numpy's per-call cost dominates)
 
 
@@ -36,14 +36,16 @@ def check_points(points: Any, dim: int, field: str = "points", max_points: int =
     return as_points(points, field, dim, at_most=max_points)
 
 
-def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray, compiled: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """asp: (R, p, W) aspect per candidate, one layer stack per R_j (-1: none).
 
     Returns (cost per R_j, chosen column per R_j and point): dynamic programming along the
     sequence, each step a min-plus product over the working modes, for all R_j at once.
+    `compiled`: small cases by the compiled kernel (false until the model is warm, so that
+    a request never waits for numba).
     """
     n_r, p, w = asp.shape
-    if n_r * p * w * w <= SMALL_DP:
+    if compiled and n_r * p * w * w <= SMALL_DP:
         return _layered_shortest_path_small(dist, asp)
     valid = asp >= 0
     safe = np.maximum(asp, 0)
@@ -115,6 +117,37 @@ def _shortest_path(dist: np.ndarray, layer: np.ndarray) -> tuple[float, np.ndarr
         end = back[i, end]
         choice[i] = end
     return least, choice
+
+
+@njit(cache=True, nogil=True)
+def _few_task(
+    aspect: np.ndarray, region_of: np.ndarray, n_regions: int, dist: np.ndarray
+) -> tuple[np.ndarray, int, float, np.ndarray, int]:
+    """A few-point task's regions and path: (R_j per candidate (-1: none), the R_j of the
+    fewest branch changes (ties: the first; -1 when none holds every point), their number,
+    the column chosen per point, the longest prefix some R_j holds)."""
+    k, w = aspect.shape
+    reg = np.full((k, w), -1, dtype=np.int64)
+    has = np.zeros((n_regions, k), dtype=np.bool_)
+    for i in range(k):
+        for s in range(w):
+            if aspect[i, s] >= 0:
+                reg[i, s] = region_of[aspect[i, s]]
+                has[reg[i, s], i] = True
+    best, least, choice, prefix = -1, np.inf, np.zeros(k, dtype=np.int64), 0
+    for g in range(n_regions):
+        missing = k
+        for i in range(k):
+            if not has[g, i]:
+                missing = i
+                break
+        prefix = max(prefix, missing)
+        if missing < k:
+            continue
+        cost, path = _shortest_path(dist, np.where(reg == g, aspect, -1))
+        if best < 0 or cost < least:
+            best, least, choice = g, cost, path
+    return reg, best, least, choice, prefix
 
 
 def _witnesses(model: RegionModel, loc: Location, pts: np.ndarray, choice: np.ndarray) -> list[dict[str, Any]]:
@@ -227,7 +260,7 @@ def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str
     if not holding:
         return _infeasible(model, pts, loc, reg)
     layers = np.stack([np.where(reg == r, asp, -1) for r in holding])
-    costs, choices = _layered_shortest_path(model.distance, layers)
+    costs, choices = _layered_shortest_path(model.distance, layers, compiled=_warmed(model))  # never compiles here
     k = int(np.argmin(costs))  # fewest changes; ties: the first R_j
     cost, r, choice = float(costs[k]), holding[k], choices[k]
     witnesses = _witnesses(model, loc, pts, choice)
@@ -297,20 +330,20 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     (tests/test_fast_paths.py compares the two), without a numpy call per step."""
     loc = locate_lists(model, pts, tab)
     aspect, valid = loc.aspect, loc.valid
-    asp = aspect
+    asp = loc.aspect_array
     if start is not None:
         start_mode = match_start(model, loc.location(), start)
-        asp = [[a if j == start_mode else -1 for j, a in enumerate(aspect[0])], *aspect[1:]]
-        if asp[0][start_mode] < 0:
+        asp = asp.copy()
+        asp[0, np.arange(asp.shape[1]) != start_mode] = -1
+        if asp[0, start_mode] < 0:
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
-    region_of = tab.region_of
-    reg = [[region_of[a] if a >= 0 else -1 for a in row] for row in asp]
     names = [r.id for r in model.regions]
+    reg_a, r, cost, choice_a, prefix = _few_task(asp, tab.region_of, len(names), tab.distance)
     diag = {
         "outside_workspace": [i for i, row in enumerate(valid) if not any(row)],
-        "regions_per_point": [sorted({names[r] for r in row if r >= 0}) for row in reg],
+        "regions_per_point": [sorted({names[g] for g in row if g >= 0}) for row in reg_a.tolist()],
         "unresolved_configurations": [
             i
             for i, (ok, a) in enumerate(zip(valid, aspect, strict=True))
@@ -319,16 +352,9 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
         "longest_feasible_prefix": None,
         "reason": None,
     }
-    has = [[r in row for row in reg] for r in range(len(names))]
-    holding = [r for r in range(len(names)) if all(has[r])]
-    if not holding:
-        k = len(reg)
-        return _not_feasible(diag, max([h.index(False) if not all(h) else k for h in has], default=0))
-    layers = np.array(asp, dtype=np.int64), np.array(reg, dtype=np.int64)
-    paths = [_shortest_path(tab.distance, np.where(layers[1] == r, layers[0], -1)) for r in holding]
-    best = min(range(len(paths)), key=lambda i: paths[i][0])  # fewest changes; ties: the first R_j
-    cost, r = float(paths[best][0]), holding[best]
-    choice = paths[best][1].tolist()
+    if r < 0:
+        return _not_feasible(diag, prefix)
+    choice = choice_a.tolist()
     modes = [mode_name(m) for m in model.modes]
     joints, signs, certified = loc.joints, loc.det_sign, loc.certified
     witnesses = [
@@ -342,5 +368,5 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
         }
         for i, (point, c) in enumerate(zip(pts.tolist(), choice, strict=True))
     ]
-    chosen = [row[c] for row, c in zip(asp, choice, strict=True)]
+    chosen = [row[c] for row, c in zip(asp.tolist(), choice, strict=True)]
     return _feasible(model, r, witnesses, chosen, cost, diag)
