@@ -32,6 +32,7 @@ class MetricsMiddleware:
     def __init__(self, app: Any) -> None:
         self.app = app
         self._children: dict[tuple[str, str], Any] = {}
+        self._counters: dict[tuple[str, str, int], Any] = {}
 
     async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
         if scope["type"] != "http":
@@ -57,4 +58,7 @@ class MetricsMiddleware:
             if child is None:
                 child = self._children[key] = LATENCY.labels(*key)
             child.observe(time.perf_counter() - t0)
-            REQUESTS.labels(scope["method"], route, str(status[0])).inc()
+            counter = self._counters.get((*key, status[0]))
+            if counter is None:
+                counter = self._counters[(*key, status[0])] = REQUESTS.labels(*key, str(status[0]))
+            counter.inc()

@@ -44,9 +44,9 @@ def as_points(value: Any, field: str, dim: int, at_least: int = 1, at_most: int 
         raise QueryError(field, f"needs at least {at_least} points")
     if at_most is not None and len(arr) > at_most:
         raise QueryError(field, f"more than {at_most} points")
-    if not np.isfinite(arr).all():
-        raise QueryError(field, "coordinates must be finite numbers (no NaN or infinity)")
-    if np.abs(arr).max() > MAX_COORDINATE:
+    if not np.abs(arr).max() <= MAX_COORDINATE:  # one reduction; NaN and infinity fail it too
+        if not np.isfinite(arr).all():
+            raise QueryError(field, "coordinates must be finite numbers (no NaN or infinity)")
         raise QueryError(field, f"coordinates beyond +-{MAX_COORDINATE:g}")
     return arr
 

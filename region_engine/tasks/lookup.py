@@ -88,13 +88,16 @@ def _build(model: RegionModel) -> Table | None:
 
 def table(model: RegionModel) -> Table | None:
     """The model's lookup table (None when its fine blocks would exceed MAX_BLOCK_CELLS)."""
+    tab = _TABLES.get(model, False)  # built: no lock (a dict read is atomic)
+    if tab is not False:
+        return tab
     with _LOCK:
         if model not in _TABLES:
             _TABLES[model] = _build(model)
         return _TABLES[model]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class FewLocation:
     """`Location`'s fields as Python lists [point][mode] (joints [point][mode][leg])."""
 
@@ -143,9 +146,10 @@ def _read(
     certified: np.ndarray,
     side: int,
     shift: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(usable, det sign, aspect the table certifies or -1) per point and mode; joints of the
-    unusable configurations set to NaN. `box`: (3, dim) low corner, high corner, width."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """(usable, det sign, aspect the table certifies or -1) per point and mode, and how many
+    usable configurations it does not certify; joints of the unusable configurations set to
+    NaN. `box`: (3, dim) low corner, high corner, width."""
     k, w = valid.shape
     dim = q.shape[1]
     no_leaf, fine, block = certified.shape[0] // 3 - 1, (1 << shift) - 1, 1 << shift
@@ -171,7 +175,11 @@ def _read(
             if leaf < 0:  # finer than the raster: the deepest cell in its block
                 leaf = blocks[(-2 - leaf) * block**dim + flat_f]
             aspect[i, s] = certified[(leaf if leaf >= 0 else no_leaf) * 3 + sign[i, s] + 1]
-    return ok, sign, aspect
+    todo = 0
+    for i in range(k):
+        for s in range(w):
+            todo += ok[i, s] and aspect[i, s] < 0
+    return ok, sign, aspect, todo
 
 
 def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocation:
@@ -183,11 +191,11 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
         p = tree0.wrap(p)
         q = tree0.wrap(p)
     valid, joints, det = _inverse_kinematics(model, p)
-    ok, sign, aspect = _read(q, valid, det, joints, mech.det_tolerance, tab.box, 2**tree0.depth, *tab.flat,
+    ok, sign, aspect, todo = _read(q, valid, det, joints, mech.det_tolerance, tab.box, 2**tree0.depth, *tab.flat,
                              tab.cells.shape[1], tab.shift)  # fmt: skip
     certified = (aspect >= 0).tolist()
-    rows, cols = np.nonzero(ok & (aspect < 0))
-    if len(rows):  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
+    if todo:  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
+        rows, cols = np.nonzero(ok & (aspect < 0))
         aspect[rows, cols] = _resolve(model, _sheets(model), rows, cols, p, sign[rows, cols])
     return FewLocation(ok.tolist(), joints.tolist(), sign.tolist(), aspect.tolist(), certified, mech.n_legs, aspect)
 
