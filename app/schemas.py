@@ -217,6 +217,10 @@ class Ready(BaseModel):
     aspects: int
     regions: int
     geometry_ready: bool = Field(description="region shapes computed (GET /regions waits for them otherwise)")
+    small_tasks_compiled: bool = Field(
+        description="the compiled few-point path is warm (lookup table built, kernels loaded: within about a second "
+        "of start-up); until then small tasks take the vectorised path, with the same answers"
+    )
     warnings: list[str]
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from region_engine import Mechanism, RegionModel, load, load_design, load_or_build, paper_design
 from region_engine.persistence import CacheError, model_dir, model_key
-from region_engine.tasks.point_to_point import warm
+from region_engine.tasks.point_to_point import warm, warmed
 
 from .geojson import GEOJSON_VERSION, features
 from .settings import Settings
@@ -198,5 +198,6 @@ class Service:
             "aspects": len(self.model.aspects),
             "regions": len(self.model.regions),
             "geometry_ready": self.model.has_geometry,
+            "small_tasks_compiled": warmed(self.model),
             "warnings": self.warnings,
         }

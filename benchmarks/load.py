@@ -47,7 +47,11 @@ def start_server(cache: str, http: str = "auto") -> tuple[subprocess.Popen, str,
     proc = start({"FEASIBILITY_CACHE_DIR": cache}, port, http)
     base = f"http://127.0.0.1:{port}"
     wait_ready(proc, base, timeout=120)
-    return proc, base, time.perf_counter() - t0
+    took = time.perf_counter() - t0
+    deadline = time.monotonic() + 60  # measure the compiled path (it warms within about a second of /ready)
+    while not httpx.get(f"{base}/ready").json().get("small_tasks_compiled", True) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return proc, base, took
 
 
 def scenarios(base: str, second: str) -> dict[str, tuple[str, str, dict | None, dict]]:

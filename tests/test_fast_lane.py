@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import re
+import time
 
 import numpy as np
 import orjson
@@ -14,7 +15,8 @@ from fastapi.testclient import TestClient
 from app.fast_lane import FastLane
 from app.main import INLINE_POINTS, create_app
 from app.settings import Settings
-from region_engine.tasks.point_to_point import point_to_point
+from region_engine.tasks import lookup
+from region_engine.tasks.point_to_point import point_to_point, warmed
 
 PROBLEM = "application/problem+json"
 
@@ -143,3 +145,12 @@ def test_metrics_count_the_lanes_answers_under_the_route(client):
     for _ in range(3):
         assert client.post("/feasible/point-to-point", json={"points": [[3.5, 8.0]]}).status_code == 200
     assert count() == before + 3
+
+
+def test_ready_says_when_the_small_task_path_is_compiled(client):
+    deadline = time.monotonic() + 60
+    while not client.get("/ready").json()["small_tasks_compiled"]:
+        assert time.monotonic() < deadline, "the background warm-up never finished"
+        time.sleep(0.05)
+    model = client.app.app.state.service.model
+    assert warmed(model) and lookup.table(model) is not None

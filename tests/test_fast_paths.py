@@ -180,9 +180,10 @@ def test_small_tasks_take_the_compiled_path_once_the_model_is_warm(monkeypatch):
     few = p2p._point_to_point_few
     monkeypatch.setattr(p2p, "_point_to_point_few", lambda *a: calls.append(1) or few(*a))
     p2p.point_to_point(model, pts)
-    assert calls == []  # not warm: vectorised
+    assert calls == [] and not p2p.warmed(model)  # not warm: vectorised
     p2p.warm(model, background=True)
     p2p.warm(model)  # waits for the background warm-up, does not repeat it
+    assert p2p.warmed(model)
     warmed = len(calls)  # the warm-up's own task
     assert orjson.dumps(p2p.point_to_point(model, pts)) == cold
     assert warmed == 1 and len(calls) == 2

@@ -5,6 +5,16 @@ continuous task follows and the expression parser of parametric curves.
 from .continuous import continuous
 from .curves import make_curve
 from .locate import Location, locate, region_of, resolution
-from .point_to_point import point_to_point, warm
+from .point_to_point import point_to_point, warm, warmed
 
-__all__ = ["Location", "continuous", "locate", "make_curve", "point_to_point", "region_of", "resolution", "warm"]
+__all__ = [
+    "Location",
+    "continuous",
+    "locate",
+    "make_curve",
+    "point_to_point",
+    "region_of",
+    "resolution",
+    "warm",
+    "warmed",
+]

@@ -228,14 +228,15 @@ def _warm(model: RegionModel, state: _Warmth) -> None:
         state.done.set()
 
 
-def _warmed(model: RegionModel) -> bool:
+def warmed(model: RegionModel) -> bool:
+    """Whether `warm(model)` is done: small tasks take the compiled path."""
     state = _WARM.get(model)
     return state is not None and state.ok
 
 
 def point_to_point(model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS) -> dict[str, Any]:
     pts = check_points(points, model.mechanism.dim, max_points=max_points)
-    tab = table(model) if len(pts) <= SMALL_TASK and _warmed(model) else None
+    tab = table(model) if len(pts) <= SMALL_TASK and warmed(model) else None
     if tab is not None:
         return _point_to_point_few(model, tab, pts, start)
     return _point_to_point(model, pts, start)
@@ -260,7 +261,7 @@ def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str
     if not holding:
         return _infeasible(model, pts, loc, reg)
     layers = np.stack([np.where(reg == r, asp, -1) for r in holding])
-    costs, choices = _layered_shortest_path(model.distance, layers, compiled=_warmed(model))  # never compiles here
+    costs, choices = _layered_shortest_path(model.distance, layers, compiled=warmed(model))  # never compiles here
     k = int(np.argmin(costs))  # fewest changes; ties: the first R_j
     cost, r, choice = float(costs[k]), holding[k], choices[k]
     witnesses = _witnesses(model, loc, pts, choice)
