@@ -4,15 +4,19 @@ of every point; witnesses chosen so the total number of branch changes is minima
 The cost between consecutive configurations is the aspect-graph distance (number of
 serial singularities crossed), so the choice is a shortest path through the layered
 graph of candidate configurations: dynamic programming along the sequence, each step a
-vectorised min-plus product over the working modes.
+vectorised min-plus product over the working modes (compiled for small tasks).
 """
 
 from __future__ import annotations
 
 import itertools
+import threading
+import weakref
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import mode_name, sign_name
@@ -22,7 +26,7 @@ from .locate import Location, locate, match_start
 from .lookup import Table, locate_lists, table
 
 MAX_POINTS = 10_000
-SMALL_DP = 4096  # layers x points x modes^2 up to which the plain-Python DP is faster
+SMALL_DP = 4096  # layers x points x modes^2 up to which the compiled DP is used
 SMALL_TASK = 16  # points up to which the task is answered from Python lists (numpy's per-call cost dominates)
 
 
@@ -32,14 +36,16 @@ def check_points(points: Any, dim: int, field: str = "points", max_points: int =
     return as_points(points, field, dim, at_most=max_points)
 
 
-def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray, compiled: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """asp: (R, p, W) aspect per candidate, one layer stack per R_j (-1: none).
 
     Returns (cost per R_j, chosen column per R_j and point): dynamic programming along the
     sequence, each step a min-plus product over the working modes, for all R_j at once.
+    `compiled`: small cases by the compiled kernel (false until the model is warm, so that
+    a request never waits for numba).
     """
     n_r, p, w = asp.shape
-    if n_r * p * w * w <= SMALL_DP:
+    if compiled and n_r * p * w * w <= SMALL_DP:
         return _layered_shortest_path_small(dist, asp)
     valid = asp >= 0
     safe = np.maximum(asp, 0)
@@ -63,45 +69,85 @@ def _layered_shortest_path(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarra
 
 
 def _layered_shortest_path_small(dist: np.ndarray, asp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The same dynamic programming in plain Python, for the small tasks where numpy's per-call
+    """The same dynamic programming compiled, for the small tasks where numpy's per-call
     overhead dominates: the same float sums, ties broken the same way (first index wins)."""
-    dl, (n_r, p, _) = dist.tolist(), asp.shape
+    n_r, p, _ = asp.shape
     costs, choices = np.empty(n_r), np.empty((n_r, p), dtype=np.int64)
-    for r, layer in enumerate(asp.tolist()):
-        cands = [[(j, a) for j, a in enumerate(row) if a >= 0] for row in layer]
-        costs[r], choices[r] = _shortest_path_lists(dl, cands)
+    dist, asp = np.ascontiguousarray(dist, dtype=float), np.ascontiguousarray(asp, dtype=np.int64)
+    for r in range(n_r):
+        costs[r], choices[r] = _shortest_path(dist, asp[r])
     return costs, choices
 
 
-def _shortest_path_lists(dl: list[list[float]], layers: list[list[tuple[int, int]]]) -> tuple[float, list[int]]:
-    """One R_j: per point its candidates (column, aspect) in column order; the least total
+@njit(cache=True, nogil=True)
+def _shortest_path(dist: np.ndarray, layer: np.ndarray) -> tuple[float, np.ndarray]:
+    """One R_j: `layer` (p, W) the aspect of each candidate (-1: none); the least total
     distance and the column chosen per point.
 
     Only the finite partial costs are carried: an infinite term never beats the running best
     (strict <, first index wins), so every sum and every tie is that of the full min-plus
     product over all columns; a column without a finite cost keeps back-pointer 0, as there."""
-    inf = float("inf")
-    live = [(j, a, 0.0) for j, a in layers[0]]  # (column, aspect, cost so far)
-    backs = []
-    for cands in layers[1:]:
-        new, back = [], {}
-        for col, b in cands:
-            best, arg = inf, 0
-            for j, a, dj in live:
-                total = dj + dl[a][b]
-                if total < best:
-                    best, arg = total, j
-            back[col] = arg
-            if best < inf:
-                new.append((col, b, best))
-        live = new
-        backs.append(back)
-    end, cost = min(((j, dj) for j, _, dj in live), key=lambda t: t[1]) if live else (0, inf)  # first minimum
-    choice = [end]
-    for back in reversed(backs):
-        end = back.get(end, 0)
-        choice.append(end)
-    return cost, choice[::-1]
+    p, w = layer.shape
+    cost, live = np.full(w, np.inf), layer[0] >= 0
+    cost[live] = 0.0
+    back = np.zeros((max(p - 1, 0), w), dtype=np.int64)
+    for i in range(1, p):
+        new_cost, new_live = np.full(w, np.inf), np.zeros(w, dtype=np.bool_)
+        for col in range(w):
+            b = layer[i, col]
+            if b < 0:
+                continue
+            best, arg = np.inf, 0
+            for j in range(w):
+                if live[j]:
+                    total = cost[j] + dist[layer[i - 1, j], b]
+                    if total < best:
+                        best, arg = total, j
+            back[i - 1, col] = arg
+            if best < np.inf:
+                new_cost[col], new_live[col] = best, True
+        cost, live = new_cost, new_live
+    end, least = 0, np.inf
+    for j in range(w):  # the first minimum
+        if live[j] and (least == np.inf or cost[j] < least):
+            end, least = j, cost[j]
+    choice = np.empty(p, dtype=np.int64)
+    choice[p - 1] = end
+    for i in range(p - 2, -1, -1):
+        end = back[i, end]
+        choice[i] = end
+    return least, choice
+
+
+@njit(cache=True, nogil=True)
+def _few_task(
+    aspect: np.ndarray, region_of: np.ndarray, n_regions: int, dist: np.ndarray
+) -> tuple[np.ndarray, int, float, np.ndarray, int]:
+    """A few-point task's regions and path: (R_j per candidate (-1: none), the R_j of the
+    fewest branch changes (ties: the first; -1 when none holds every point), their number,
+    the column chosen per point, the longest prefix some R_j holds)."""
+    k, w = aspect.shape
+    reg = np.full((k, w), -1, dtype=np.int64)
+    has = np.zeros((n_regions, k), dtype=np.bool_)
+    for i in range(k):
+        for s in range(w):
+            if aspect[i, s] >= 0:
+                reg[i, s] = region_of[aspect[i, s]]
+                has[reg[i, s], i] = True
+    best, least, choice, prefix = -1, np.inf, np.zeros(k, dtype=np.int64), 0
+    for g in range(n_regions):
+        missing = k
+        for i in range(k):
+            if not has[g, i]:
+                missing = i
+                break
+        prefix = max(prefix, missing)
+        if missing < k:
+            continue
+        cost, path = _shortest_path(dist, np.where(reg == g, aspect, -1))
+        if best < 0 or cost < least:
+            best, least, choice = g, cost, path
+    return reg, best, least, choice, prefix
 
 
 def _witnesses(model: RegionModel, loc: Location, pts: np.ndarray, choice: np.ndarray) -> list[dict[str, Any]]:
@@ -142,9 +188,55 @@ def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
     return out
 
 
+@dataclass
+class _Warmth:
+    done: threading.Event = field(default_factory=threading.Event)
+    ok: bool = False
+
+
+_WARM: weakref.WeakKeyDictionary[RegionModel, _Warmth] = weakref.WeakKeyDictionary()
+_WARM_LOCK = threading.Lock()
+
+
+def warm(model: RegionModel, background: bool = False) -> None:
+    """Build the model's lookup table and compile the small-task kernels (or load them from
+    numba's disk cache: about 0.6 s in a fresh process). Until that is done the model's small
+    tasks take the vectorised path (the same answers), so a server can warm in the background
+    while it serves; `background=False` returns when it is done (by this call or another)."""
+    with _WARM_LOCK:
+        state = _WARM.get(model)
+        mine = state is None
+        if mine:
+            state = _WARM[model] = _Warmth()
+    if mine and background:
+        threading.Thread(target=_warm, args=(model, state), name="warm-small-tasks", daemon=True).start()
+    elif mine:
+        _warm(model, state)
+    elif not background:
+        state.done.wait()
+
+
+def _warm(model: RegionModel, state: _Warmth) -> None:
+    try:
+        tab = table(model)
+        if tab is not None:
+            lo, hi = model.box
+            _point_to_point_few(model, tab, np.stack([lo + (hi - lo) * f for f in (0.5, 0.25)]), None)
+            _shortest_path(tab.distance, np.zeros((2, len(model.modes)), dtype=np.int64))
+            state.ok = True
+    finally:
+        state.done.set()
+
+
+def warmed(model: RegionModel) -> bool:
+    """Whether `warm(model)` is done: small tasks take the compiled path."""
+    state = _WARM.get(model)
+    return state is not None and state.ok
+
+
 def point_to_point(model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS) -> dict[str, Any]:
     pts = check_points(points, model.mechanism.dim, max_points=max_points)
-    tab = table(model) if len(pts) <= SMALL_TASK else None
+    tab = table(model) if len(pts) <= SMALL_TASK and warmed(model) else None
     if tab is not None:
         return _point_to_point_few(model, tab, pts, start)
     return _point_to_point(model, pts, start)
@@ -169,7 +261,7 @@ def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str
     if not holding:
         return _infeasible(model, pts, loc, reg)
     layers = np.stack([np.where(reg == r, asp, -1) for r in holding])
-    costs, choices = _layered_shortest_path(model.distance, layers)
+    costs, choices = _layered_shortest_path(model.distance, layers, compiled=warmed(model))  # never compiles here
     k = int(np.argmin(costs))  # fewest changes; ties: the first R_j
     cost, r, choice = float(costs[k]), holding[k], choices[k]
     witnesses = _witnesses(model, loc, pts, choice)
@@ -239,20 +331,20 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     (tests/test_fast_paths.py compares the two), without a numpy call per step."""
     loc = locate_lists(model, pts, tab)
     aspect, valid = loc.aspect, loc.valid
-    asp = aspect
+    asp = loc.aspect_array
     if start is not None:
         start_mode = match_start(model, loc.location(), start)
-        asp = [[a if j == start_mode else -1 for j, a in enumerate(aspect[0])], *aspect[1:]]
-        if asp[0][start_mode] < 0:
+        asp = asp.copy()
+        asp[0, np.arange(asp.shape[1]) != start_mode] = -1
+        if asp[0, start_mode] < 0:
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
-    region_of = tab.region_of
-    reg = [[region_of[a] if a >= 0 else -1 for a in row] for row in asp]
     names = [r.id for r in model.regions]
+    reg_a, r, cost, choice_a, prefix = _few_task(asp, tab.region_of, len(names), tab.distance)
     diag = {
         "outside_workspace": [i for i, row in enumerate(valid) if not any(row)],
-        "regions_per_point": [sorted({names[r] for r in row if r >= 0}) for row in reg],
+        "regions_per_point": [sorted({names[g] for g in row if g >= 0}) for row in reg_a.tolist()],
         "unresolved_configurations": [
             i
             for i, (ok, a) in enumerate(zip(valid, aspect, strict=True))
@@ -261,16 +353,9 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
         "longest_feasible_prefix": None,
         "reason": None,
     }
-    has = [[r in row for row in reg] for r in range(len(names))]
-    holding = [r for r in range(len(names)) if all(has[r])]
-    if not holding:
-        k = len(reg)
-        return _not_feasible(diag, max([h.index(False) if not all(h) else k for h in has], default=0))
-    cands = [[(j, a, g) for j, (a, g) in enumerate(zip(row_a, row_r, strict=True)) if a >= 0]
-             for row_a, row_r in zip(asp, reg, strict=True)]  # fmt: skip
-    paths = [_shortest_path_lists(tab.distance, [[(j, a) for j, a, g in c if g == r] for c in cands]) for r in holding]
-    best = min(range(len(paths)), key=lambda i: paths[i][0])  # fewest changes; ties: the first R_j
-    (cost, choice), r = paths[best], holding[best]
+    if r < 0:
+        return _not_feasible(diag, prefix)
+    choice = choice_a.tolist()
     modes = [mode_name(m) for m in model.modes]
     joints, signs, certified = loc.joints, loc.det_sign, loc.certified
     witnesses = [
@@ -284,5 +369,5 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
         }
         for i, (point, c) in enumerate(zip(pts.tolist(), choice, strict=True))
     ]
-    chosen = [row[c] for row, c in zip(asp, choice, strict=True)]
+    chosen = [row[c] for row, c in zip(asp.tolist(), choice, strict=True)]
     return _feasible(model, r, witnesses, chosen, cost, diag)
