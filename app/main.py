@@ -176,8 +176,11 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         if service is None and (settings.wait_for_model or not cache_writable(settings.cache_dir)):
             service = await run_in_threadpool(Service.start, settings)  # built here, before serving
         app.state.service = service
+        if service is not None:
+            service.warm_soon()
 
         def loaded(built: Service) -> None:  # the start-up build's model, once the child has saved it
+            built.warm_soon()
             app.state.service = built  # not frozen: a collection now would stall the requests in flight
 
         mech = default_mechanism(settings) if service is None else None
@@ -318,6 +321,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     # orjson, skipping FastAPI's generic parse, re-validation and jsonable_encoder (about half the
     # request's time for a 10-point task). The request schema is declared for OpenAPI below.
     def p2p(service: Service, body: PointToPointRequest) -> Any:
+        service.warm_soon()
         if len(body.points) > max_points:
             raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
         check_poses(body.points, service.model.mechanism.dim, "points")

@@ -63,8 +63,13 @@ class Service:
     _cache: dict[tuple[str, str | None, str], Body | None] = field(default_factory=dict)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def __post_init__(self) -> None:
-        warm(self.model, background=True)  # the small-task lookup table and compiled kernels, while it serves
+    def warm_soon(self) -> None:
+        """Start building the small-task lookup table and loading the compiled kernels in the
+        background, unless done or under way (cheap: called by every point-to-point request).
+        The default design warms at start-up; a registered one at its first query, not when its
+        build lands (its table build would contend with the requests being served then)."""
+        if not warmed(self.model):
+            warm(self.model, background=True)
 
     @classmethod
     def start(cls, settings: Settings, background: bool = True) -> Service:

@@ -14,9 +14,11 @@ from fastapi.testclient import TestClient
 
 from app.fast_lane import FastLane
 from app.main import INLINE_POINTS, create_app
+from app.service import Service
 from app.settings import Settings
+from region_engine import build_model, paper_design
 from region_engine.tasks import lookup
-from region_engine.tasks.point_to_point import point_to_point, warmed
+from region_engine.tasks.point_to_point import point_to_point, warm, warmed
 
 PROBLEM = "application/problem+json"
 
@@ -154,3 +156,14 @@ def test_ready_says_when_the_small_task_path_is_compiled(client):
         time.sleep(0.05)
     model = client.app.app.state.service.model
     assert warmed(model) and lookup.table(model) is not None
+
+
+def test_a_service_warms_at_its_first_query_not_when_created(tmp_path):
+    """A registered design's model lands while other requests are served: its table is built
+    when it is first queried (in the background), not then."""
+    model = build_model(paper_design(), depth=6)
+    service = Service(model, Settings(cache_dir=tmp_path), "built", [], 0.0)
+    assert not warmed(model) and not service.ready()["small_tasks_compiled"]
+    service.warm_soon()
+    warm(model)  # waits for the background warm-up
+    assert warmed(model) and service.ready()["small_tasks_compiled"]
