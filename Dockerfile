@@ -28,7 +28,8 @@ ENV FEASIBILITY_MANIPULATOR=/home/app/design.json \
 
 USER app
 # precompute the model into the cache (the progress goes to the build log, a line per 10%), and
-# compile the small-task kernels into numba's cache (site-packages is not the app user's to write)
+# compile the small-task kernels into numba's cache (NUMBA_CACHE_DIR: the app user's, whichever copy
+# of the sources is imported)
 RUN python -m app build
 
 EXPOSE 8000

@@ -60,7 +60,7 @@ def cmd_build(args: argparse.Namespace) -> None:
           f"{sum(len(t.label) for t in model.trees)} leaves, depth {model.depth}")  # fmt: skip
     if "build_seconds" in s:
         print(f"build {s['build_seconds']:.3f} s, {s['cells_evaluated']} cells evaluated")
-    from region_engine.tasks.point_to_point import warm
+    from region_engine.tasks.warm import warm
 
     warm(model)  # compiles the small-task kernels into numba's disk cache too (a baked image starts warm)
 

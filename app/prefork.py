@@ -23,7 +23,7 @@ def when_ready(server: Any) -> None:
     """In the master, after the app is imported and before any worker exists."""
     from app.main import app as guarded
     from app.service import Service
-    from region_engine.tasks.point_to_point import warm
+    from region_engine.tasks.warm import warm
 
     fastapi_app = guarded.app
     service = Service.start(fastapi_app.state.settings, background=False)

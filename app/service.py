@@ -18,7 +18,7 @@ import numpy as np
 
 from region_engine import Mechanism, RegionModel, load, load_design, load_or_build, paper_design
 from region_engine.persistence import CacheError, model_dir, model_key
-from region_engine.tasks.point_to_point import warm, warmed
+from region_engine.tasks.warm import warm, warmed
 
 from .geojson import GEOJSON_VERSION, features
 from .settings import Settings

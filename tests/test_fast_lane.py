@@ -4,6 +4,7 @@ and hands everything else to the router unchanged."""
 from __future__ import annotations
 
 import asyncio
+import importlib
 import re
 import time
 
@@ -18,9 +19,11 @@ from app.service import Service
 from app.settings import Settings
 from region_engine import build_model, paper_design
 from region_engine.tasks import lookup
-from region_engine.tasks.point_to_point import point_to_point, warm, warmed
+from region_engine.tasks.point_to_point import point_to_point
+from region_engine.tasks.warm import warm, warmed
 
 PROBLEM = "application/problem+json"
+p2p = importlib.import_module("region_engine.tasks.point_to_point")  # the package re-exports the function
 
 
 class _Route:
@@ -96,7 +99,9 @@ def client(tmp_path_factory):
 
 
 def test_lane_answers_are_the_engines(client):
+    """The lane on the compiled path (the model warm) against the vectorised engine."""
     model = client.app.app.state.service.model
+    warm(model)
     default_id = client.app.app.state.registry.default_id
     lo, hi = model.box
     rng = np.random.default_rng(3)
@@ -108,6 +113,7 @@ def test_lane_answers_are_the_engines(client):
         r = client.post(path, json={"points": pts})
         assert r.status_code == 200 and r.headers["content-type"] == "application/json"
         assert r.content == orjson.dumps(point_to_point(model, pts))
+        assert r.content == orjson.dumps(p2p._point_to_point(model, np.asarray(pts), None))
         assert int(r.headers["content-length"]) == len(r.content) and "server-timing" in r.headers
         kinds.add(r.json()["feasible"])
     assert kinds == {True, False}

@@ -12,6 +12,9 @@ from region_engine import build_model, design_from_dict, locate, paper_design
 from region_engine.errors import QueryError
 from region_engine.paving.labels import label_sign
 from region_engine.tasks import lookup
+from region_engine.tasks.warm import warm, warmed
+
+warm_module = importlib.import_module("region_engine.tasks.warm")
 
 p2p = importlib.import_module("region_engine.tasks.point_to_point")  # the package re-exports the function
 
@@ -115,9 +118,10 @@ def _answer(fn, *args) -> bytes | tuple[str, str]:
         return exc.field, str(exc)
 
 
-def test_few_point_task_answers_as_the_vectorised_one(split_model):
+def test_few_point_task_answers_as_the_vectorised_one(split_model, monkeypatch):
     """Byte for byte: feasible tasks with branch changes, infeasible ones, start configurations
     (valid and not), points outside the workspace."""
+    monkeypatch.setattr(p2p, "warmed", lambda model: False)  # the reference: numpy's DP, not the kernel
     rng = np.random.default_rng(6)
     model, tab = split_model, lookup.table(split_model)
     cand = _random_points(rng, model.box, 400)
@@ -180,10 +184,45 @@ def test_small_tasks_take_the_compiled_path_once_the_model_is_warm(monkeypatch):
     few = p2p._point_to_point_few
     monkeypatch.setattr(p2p, "_point_to_point_few", lambda *a: calls.append(1) or few(*a))
     p2p.point_to_point(model, pts)
-    assert calls == [] and not p2p.warmed(model)  # not warm: vectorised
-    p2p.warm(model, background=True)
-    p2p.warm(model)  # waits for the background warm-up, does not repeat it
-    assert p2p.warmed(model)
-    warmed = len(calls)  # the warm-up's own task
+    assert calls == [] and not warmed(model)  # not warm: vectorised
+    runs = []
+    inner = warm_module._warm
+    monkeypatch.setattr(warm_module, "_warm", lambda *a: runs.append(1) or inner(*a))
+    warm(model, background=True)
+    warm(model)  # waits for the background warm-up, does not repeat it
+    warm(model, background=True)
+    assert warmed(model) and runs == [1]
+    assert calls == []
     assert orjson.dumps(p2p.point_to_point(model, pts)) == cold
-    assert warmed == 1 and len(calls) == 2
+    assert len(calls) == 1
+
+
+def test_kernels_compile_without_a_writable_cache(monkeypatch):
+    """numba refuses cache=True where no cache directory is writable (a read-only install):
+    the kernel is then compiled per process, and it still runs."""
+    import region_engine.compiled as compiled
+
+    real = compiled.njit
+
+    def njit(**options):
+        if options.get("cache"):
+            raise RuntimeError("cannot cache function 'f': no locator available for file 'f.py'")
+        return real(**options)
+
+    monkeypatch.setattr(compiled, "njit", njit)
+
+    def f(x):
+        return x + 1
+
+    assert compiled.kernel(f)(41) == 42
+
+
+def test_importing_the_engine_or_the_app_does_not_load_numba():
+    """numba and LLVM (about 0.3 s, 65 MB) load with the first kernel, not with the package:
+    build processes, the CLI and study workers that never answer a small task skip them."""
+    import subprocess
+    import sys
+
+    code = "import sys, region_engine, region_engine.tasks, app.main; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    assert out.stdout.strip() == "False", out.stderr

@@ -12,7 +12,17 @@ from pathlib import Path
 import networkx as nx
 
 ROOT = Path(__file__).resolve().parent.parent / "region_engine"
-LAYER = {"errors": 0, "mechanisms": 1, "paving": 2, "regions": 3, "tasks": 4, "persistence": 5, "studies": 5, "": 6}
+LAYER = {
+    "errors": 0,
+    "compiled": 0,
+    "mechanisms": 1,
+    "paving": 2,
+    "regions": 3,
+    "tasks": 4,
+    "persistence": 5,
+    "studies": 5,
+    "": 6,
+}
 WEB = {"fastapi", "starlette", "uvicorn", "app", "httpx"}
 
 

@@ -22,7 +22,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 from . import constraints as free
 from . import five_bar_folds
 from .fields import Finite, Positive, check_joint_limits
-from .five_bar_small import all_modes_small
 from .intervals import LIMIT_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 
@@ -202,6 +201,8 @@ class FiveBar:
         constraints."""
         if self.free_constraints is not None:
             return None
+        from .five_bar_small import all_modes_small  # numba, loaded on first use
+
         return all_modes_small(points, *self._small_args)
 
     @cached_property

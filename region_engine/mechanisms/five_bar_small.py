@@ -2,11 +2,11 @@
 
 A point-to-point request of ten points is bound by per-call costs: numpy's (~1 us per
 operation on a 20-element array, some 40 operations in `FiveBar.all_modes`) or the
-interpreter's (a plain-Python loop is no faster). Here the arithmetic runs in three numba
+interpreter's (a plain-Python loop is no faster). Here the arithmetic runs in four numba
 kernels and the four transcendental functions stay numpy's (its SIMD arctan2, arccos and
 sin may differ from libm's in the last bit), each called once on the whole batch, so every
-value is `all_modes`'s bit for bit (tests/test_fast_paths.py). Compiled on first use and
-cached on disk (numba's cache=True).
+value is `all_modes`'s bit for bit (tests/test_fast_paths.py). Imported on first use;
+compiled once and cached on disk (`region_engine.compiled`).
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ..compiled import kernel
 from .intervals import LIMIT_TOL
 
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _offsets(points: np.ndarray, bases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(dx, dy) of every point from each base: leg 1's points, then leg 2's (contiguous)."""
     k = points.shape[0]
@@ -33,7 +33,7 @@ def _offsets(points: np.ndarray, bases: np.ndarray) -> tuple[np.ndarray, np.ndar
     return dx, dy
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _triangles(r: np.ndarray, proximal: np.ndarray, distal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(clipped cosines: the proximal angles' then the distal angles', reach) per leg and point."""
     n = r.shape[0]
@@ -50,7 +50,7 @@ def _triangles(r: np.ndarray, proximal: np.ndarray, distal: np.ndarray) -> tuple
     return clipped, reach
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _branches(
     phi: np.ndarray, ang: np.ndarray, reach: np.ndarray, limits: np.ndarray, full: np.ndarray, modes: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -85,7 +85,7 @@ def _branches(
     return valid, joints, psi_d
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _det(sines: np.ndarray, reach: np.ndarray, scale: float) -> np.ndarray:
     k, w = sines.shape
     det = np.empty((k, w))

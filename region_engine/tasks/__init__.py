@@ -5,7 +5,8 @@ continuous task follows and the expression parser of parametric curves.
 from .continuous import continuous
 from .curves import make_curve
 from .locate import Location, locate, region_of, resolution
-from .point_to_point import point_to_point, warm, warmed
+from .point_to_point import point_to_point
+from .warm import warm, warmed
 
 __all__ = [
     "Location",

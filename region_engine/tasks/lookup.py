@@ -13,13 +13,11 @@ answer is locate's, array for array (tests/test_fast_paths.py).
 from __future__ import annotations
 
 import itertools
-import math
 import threading
 import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from ..regions.model import RegionModel
 from .locate import Location, _resolve, _sheets, locate
@@ -132,56 +130,6 @@ def _inverse_kinematics(model: RegionModel, p: np.ndarray) -> tuple[np.ndarray, 
     return valid, np.stack([ik.joints for ik in iks], axis=1), np.ascontiguousarray(np.asarray(dets).T)
 
 
-@njit(cache=True, nogil=True)
-def _read(
-    q: np.ndarray,
-    valid: np.ndarray,
-    det: np.ndarray,
-    joints: np.ndarray,
-    tol: float,
-    box: np.ndarray,
-    n: int,
-    cells: np.ndarray,
-    blocks: np.ndarray,
-    certified: np.ndarray,
-    side: int,
-    shift: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """(usable, det sign, aspect the table certifies or -1) per point and mode, and how many
-    usable configurations it does not certify; joints of the unusable configurations set to
-    NaN. `box`: (3, dim) low corner, high corner, width."""
-    k, w = valid.shape
-    dim = q.shape[1]
-    no_leaf, fine, block = certified.shape[0] // 3 - 1, (1 << shift) - 1, 1 << shift
-    ok, sign, aspect = np.empty((k, w), dtype=np.bool_), np.zeros((k, w), dtype=np.int8), np.full((k, w), -1)
-    for i in range(k):
-        for s in range(w):
-            ok[i, s] = valid[i, s] and abs(det[i, s]) > tol  # NaN compares False
-            if ok[i, s]:
-                sign[i, s] = 1 if det[i, s] > 0 else -1
-            else:
-                joints[i, s, :] = math.nan
-        inside = True
-        for a in range(dim):
-            inside = inside and box[0, a] <= q[i, a] <= box[1, a]
-        if not inside:
-            continue
-        flat_c = flat_f = 0  # the cell of tree.cell_index: raster cell, deepest cell within its block
-        for a in range(dim):
-            index = min(max(math.floor((q[i, a] - box[0, a]) / box[2, a] * n), 0), n - 1)
-            flat_c, flat_f = flat_c * side + (index >> shift), flat_f * block + (index & fine)
-        for s in range(w):
-            leaf = cells[s * side**dim + flat_c]
-            if leaf < 0:  # finer than the raster: the deepest cell in its block
-                leaf = blocks[(-2 - leaf) * block**dim + flat_f]
-            aspect[i, s] = certified[(leaf if leaf >= 0 else no_leaf) * 3 + sign[i, s] + 1]
-    todo = 0
-    for i in range(k):
-        for s in range(w):
-            todo += ok[i, s] and aspect[i, s] < 0
-    return ok, sign, aspect, todo
-
-
 def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocation:
     """`locate(model, points)` for a few points, as lists: the same values, step for step."""
     mech, tree0 = model.mechanism, model.trees[0]
@@ -191,7 +139,9 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
         p = tree0.wrap(p)
         q = tree0.wrap(p)
     valid, joints, det = _inverse_kinematics(model, p)
-    ok, sign, aspect, todo = _read(q, valid, det, joints, mech.det_tolerance, tab.box, 2**tree0.depth, *tab.flat,
+    from .few_kernels import read_table  # numba, loaded on first use
+
+    ok, sign, aspect, todo = read_table(q, valid, det, joints, mech.det_tolerance, tab.box, 2**tree0.depth, *tab.flat,
                              tab.cells.shape[1], tab.shift)  # fmt: skip
     certified = (aspect >= 0).tolist()
     if todo:  # near a boundary: locate's local exact check, every sheet in one call as locate makes it

@@ -10,13 +10,9 @@ vectorised min-plus product over the working modes (compiled for small tasks).
 from __future__ import annotations
 
 import itertools
-import threading
-import weakref
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import mode_name, sign_name
@@ -24,10 +20,11 @@ from ..regions.model import RegionModel
 from .curves import as_points
 from .locate import Location, locate, match_start
 from .lookup import Table, locate_lists, table
+from .warm import warmed
 
 MAX_POINTS = 10_000
 SMALL_DP = 4096  # layers x points x modes^2 up to which the compiled DP is used
-SMALL_TASK = 16  # points up to which the task is answered from Python lists (numpy's per-call cost dominates)
+SMALL_TASK = 16  # points up to which a warm model answers by the compiled kernels (numpy's per-call cost dominates)
 
 
 def check_points(points: Any, dim: int, field: str = "points", max_points: int = MAX_POINTS) -> np.ndarray:
@@ -74,80 +71,11 @@ def _layered_shortest_path_small(dist: np.ndarray, asp: np.ndarray) -> tuple[np.
     n_r, p, _ = asp.shape
     costs, choices = np.empty(n_r), np.empty((n_r, p), dtype=np.int64)
     dist, asp = np.ascontiguousarray(dist, dtype=float), np.ascontiguousarray(asp, dtype=np.int64)
+    from .few_kernels import shortest_path  # numba, loaded on first use
+
     for r in range(n_r):
-        costs[r], choices[r] = _shortest_path(dist, asp[r])
+        costs[r], choices[r] = shortest_path(dist, asp[r])
     return costs, choices
-
-
-@njit(cache=True, nogil=True)
-def _shortest_path(dist: np.ndarray, layer: np.ndarray) -> tuple[float, np.ndarray]:
-    """One R_j: `layer` (p, W) the aspect of each candidate (-1: none); the least total
-    distance and the column chosen per point.
-
-    Only the finite partial costs are carried: an infinite term never beats the running best
-    (strict <, first index wins), so every sum and every tie is that of the full min-plus
-    product over all columns; a column without a finite cost keeps back-pointer 0, as there."""
-    p, w = layer.shape
-    cost, live = np.full(w, np.inf), layer[0] >= 0
-    cost[live] = 0.0
-    back = np.zeros((max(p - 1, 0), w), dtype=np.int64)
-    for i in range(1, p):
-        new_cost, new_live = np.full(w, np.inf), np.zeros(w, dtype=np.bool_)
-        for col in range(w):
-            b = layer[i, col]
-            if b < 0:
-                continue
-            best, arg = np.inf, 0
-            for j in range(w):
-                if live[j]:
-                    total = cost[j] + dist[layer[i - 1, j], b]
-                    if total < best:
-                        best, arg = total, j
-            back[i - 1, col] = arg
-            if best < np.inf:
-                new_cost[col], new_live[col] = best, True
-        cost, live = new_cost, new_live
-    end, least = 0, np.inf
-    for j in range(w):  # the first minimum
-        if live[j] and (least == np.inf or cost[j] < least):
-            end, least = j, cost[j]
-    choice = np.empty(p, dtype=np.int64)
-    choice[p - 1] = end
-    for i in range(p - 2, -1, -1):
-        end = back[i, end]
-        choice[i] = end
-    return least, choice
-
-
-@njit(cache=True, nogil=True)
-def _few_task(
-    aspect: np.ndarray, region_of: np.ndarray, n_regions: int, dist: np.ndarray
-) -> tuple[np.ndarray, int, float, np.ndarray, int]:
-    """A few-point task's regions and path: (R_j per candidate (-1: none), the R_j of the
-    fewest branch changes (ties: the first; -1 when none holds every point), their number,
-    the column chosen per point, the longest prefix some R_j holds)."""
-    k, w = aspect.shape
-    reg = np.full((k, w), -1, dtype=np.int64)
-    has = np.zeros((n_regions, k), dtype=np.bool_)
-    for i in range(k):
-        for s in range(w):
-            if aspect[i, s] >= 0:
-                reg[i, s] = region_of[aspect[i, s]]
-                has[reg[i, s], i] = True
-    best, least, choice, prefix = -1, np.inf, np.zeros(k, dtype=np.int64), 0
-    for g in range(n_regions):
-        missing = k
-        for i in range(k):
-            if not has[g, i]:
-                missing = i
-                break
-        prefix = max(prefix, missing)
-        if missing < k:
-            continue
-        cost, path = _shortest_path(dist, np.where(reg == g, aspect, -1))
-        if best < 0 or cost < least:
-            best, least, choice = g, cost, path
-    return reg, best, least, choice, prefix
 
 
 def _witnesses(model: RegionModel, loc: Location, pts: np.ndarray, choice: np.ndarray) -> list[dict[str, Any]]:
@@ -186,52 +114,6 @@ def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
             }
         )
     return out
-
-
-@dataclass
-class _Warmth:
-    done: threading.Event = field(default_factory=threading.Event)
-    ok: bool = False
-
-
-_WARM: weakref.WeakKeyDictionary[RegionModel, _Warmth] = weakref.WeakKeyDictionary()
-_WARM_LOCK = threading.Lock()
-
-
-def warm(model: RegionModel, background: bool = False) -> None:
-    """Build the model's lookup table and compile the small-task kernels (or load them from
-    numba's disk cache: about 0.6 s in a fresh process). Until that is done the model's small
-    tasks take the vectorised path (the same answers), so a server can warm in the background
-    while it serves; `background=False` returns when it is done (by this call or another)."""
-    with _WARM_LOCK:
-        state = _WARM.get(model)
-        mine = state is None
-        if mine:
-            state = _WARM[model] = _Warmth()
-    if mine and background:
-        threading.Thread(target=_warm, args=(model, state), name="warm-small-tasks", daemon=True).start()
-    elif mine:
-        _warm(model, state)
-    elif not background:
-        state.done.wait()
-
-
-def _warm(model: RegionModel, state: _Warmth) -> None:
-    try:
-        tab = table(model)
-        if tab is not None:
-            lo, hi = model.box
-            _point_to_point_few(model, tab, np.stack([lo + (hi - lo) * f for f in (0.5, 0.25)]), None)
-            _shortest_path(tab.distance, np.zeros((2, len(model.modes)), dtype=np.int64))
-            state.ok = True
-    finally:
-        state.done.set()
-
-
-def warmed(model: RegionModel) -> bool:
-    """Whether `warm(model)` is done: small tasks take the compiled path."""
-    state = _WARM.get(model)
-    return state is not None and state.ok
 
 
 def point_to_point(model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS) -> dict[str, Any]:
@@ -327,8 +209,8 @@ def _not_feasible(diag: dict[str, Any], prefix: int) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------- few points
 def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: Any) -> dict[str, Any]:
-    """`_point_to_point` for a few points, on Python lists: the same steps, the same answer
-    (tests/test_fast_paths.py compares the two), without a numpy call per step."""
+    """`_point_to_point` for a few points: the same steps, the same answer (tests/test_fast_paths.py
+    compares the two), location and R_j by the compiled kernels, the answer built from lists."""
     loc = locate_lists(model, pts, tab)
     aspect, valid = loc.aspect, loc.valid
     asp = loc.aspect_array
@@ -341,7 +223,9 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
     names = [r.id for r in model.regions]
-    reg_a, r, cost, choice_a, prefix = _few_task(asp, tab.region_of, len(names), tab.distance)
+    from .few_kernels import few_task  # numba, loaded on first use
+
+    reg_a, r, cost, choice_a, prefix = few_task(asp, tab.region_of, len(names), tab.distance)
     diag = {
         "outside_workspace": [i for i, row in enumerate(valid) if not any(row)],
         "regions_per_point": [sorted({names[g] for g in row if g >= 0}) for row in reg_a.tolist()],
