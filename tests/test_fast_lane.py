@@ -4,6 +4,7 @@ and hands everything else to the router unchanged."""
 from __future__ import annotations
 
 import asyncio
+import importlib
 import re
 import time
 
@@ -14,11 +15,15 @@ from fastapi.testclient import TestClient
 
 from app.fast_lane import FastLane
 from app.main import INLINE_POINTS, create_app
+from app.service import Service
 from app.settings import Settings
+from region_engine import build_model, paper_design
 from region_engine.tasks import lookup
-from region_engine.tasks.point_to_point import point_to_point, warmed
+from region_engine.tasks.point_to_point import point_to_point
+from region_engine.tasks.warm import warm, warmed
 
 PROBLEM = "application/problem+json"
+p2p = importlib.import_module("region_engine.tasks.point_to_point")  # the package re-exports the function
 
 
 class _Route:
@@ -94,7 +99,9 @@ def client(tmp_path_factory):
 
 
 def test_lane_answers_are_the_engines(client):
+    """The lane on the compiled path (the model warm) against the vectorised engine."""
     model = client.app.app.state.service.model
+    warm(model)
     default_id = client.app.app.state.registry.default_id
     lo, hi = model.box
     rng = np.random.default_rng(3)
@@ -106,6 +113,7 @@ def test_lane_answers_are_the_engines(client):
         r = client.post(path, json={"points": pts})
         assert r.status_code == 200 and r.headers["content-type"] == "application/json"
         assert r.content == orjson.dumps(point_to_point(model, pts))
+        assert r.content == orjson.dumps(p2p._point_to_point(model, np.asarray(pts), None))
         assert int(r.headers["content-length"]) == len(r.content) and "server-timing" in r.headers
         kinds.add(r.json()["feasible"])
     assert kinds == {True, False}
@@ -154,3 +162,14 @@ def test_ready_says_when_the_small_task_path_is_compiled(client):
         time.sleep(0.05)
     model = client.app.app.state.service.model
     assert warmed(model) and lookup.table(model) is not None
+
+
+def test_a_service_warms_at_its_first_query_not_when_created(tmp_path):
+    """A registered design's model lands while other requests are served: its table is built
+    when it is first queried (in the background), not then."""
+    model = build_model(paper_design(), depth=6)
+    service = Service(model, Settings(cache_dir=tmp_path), "built", [], 0.0)
+    assert not warmed(model) and not service.ready()["small_tasks_compiled"]
+    service.warm_soon()
+    warm(model)  # waits for the background warm-up
+    assert warmed(model) and service.ready()["small_tasks_compiled"]
