@@ -15,6 +15,8 @@ import re
 from collections.abc import Callable
 from typing import Any
 
+from .guard import replay
+
 # (design id, or None for the default design; raw body) -> the JSON answer, or None: let the app answer
 Answer = Callable[[str | None, bytes], bytes | None]
 
@@ -56,22 +58,9 @@ class FastLane:
         except Exception:
             out = None
         if out is None:
-            await self.app(scope, _replay(body, receive), send)
+            await self.app(scope, replay(body, receive), send)
             return
         scope["route"] = route  # as the router sets it: the metrics' route label
         headers = [(b"content-length", b"%d" % len(out)), (b"content-type", b"application/json")]  # as Response
         await send({"type": "http.response.start", "status": 200, "headers": headers})
         await send({"type": "http.response.body", "body": out})
-
-
-def _replay(body: bytes, receive: Any) -> Callable[[], Any]:
-    sent = False
-
-    async def replay() -> dict:
-        nonlocal sent
-        if sent:
-            return await receive()
-        sent = True
-        return {"type": "http.request", "body": body, "more_body": False}
-
-    return replay

@@ -33,6 +33,20 @@ def nesting_depth(body: bytes) -> int:
     return int(np.cumsum(_STEP[np.frombuffer(body, dtype=np.uint8)]).max(initial=0))
 
 
+def replay(body: bytes, receive: Any) -> Any:
+    """An ASGI `receive` that gives the body already read, in one message, then defers to `receive`."""
+    sent = False
+
+    async def again() -> dict:
+        nonlocal sent
+        if sent:
+            return await receive()
+        sent = True
+        return {"type": "http.request", "body": body, "more_body": False}
+
+    return again
+
+
 class BodyGuard:
     """Wraps the FastAPI app (`.app`)."""
 
@@ -77,16 +91,7 @@ class BodyGuard:
         if nesting_depth(body) > MAX_DEPTH:
             await self._reply(send, *_problem(422, "Invalid request", f"JSON nested deeper than {MAX_DEPTH}", "body"))
             return
-        sent = False
-
-        async def replay() -> dict:
-            nonlocal sent
-            if sent:
-                return await receive()
-            sent = True
-            return {"type": "http.request", "body": body, "more_body": False}
-
-        await self.app(scope, replay, send)
+        await self.app(scope, replay(body, receive), send)
 
     @staticmethod
     async def _reply(send: Any, status: int, body: bytes) -> None:

@@ -16,9 +16,7 @@ import math
 import numpy as np
 
 from ..compiled import kernel
-from .intervals import LIMIT_TOL
-
-TWO_PI = 2.0 * math.pi
+from .intervals import LIMIT_TOL, TWO_PI
 
 
 @kernel
