@@ -1,21 +1,27 @@
 """What a stronger boundary certificate could save (issue 11's 50x target), measured:
 
-    python benchmarks/boundary_cells.py [--design innocenti] [--levels 0 7]
+    python benchmarks/boundary_cells.py [--design innocenti] [--depth 8]
 
-For each level L, every cell of the uniform 2^L-per-axis grid over the design's box is enclosed
-once (`mech.enclose`, working mode by working mode) and sorted: inside (certified, one det A
-sign), outside, and the undecided (boundary) cells split by why they are undecided: exactly one
-leg's limits crossed with det A's sign proven ("one leg surface"), only det A's sign unproven
-("det surface"), or more ("other"). A tree that stopped at cells crossed by one smooth
-surface (a certificate no consumer of the tree reads today) would refine only "other": its
-evaluations are about 8 x (the sum over levels of the cells still to refine), printed as a
-bound against the uniform grid at depth 8. The bound ignores what aspects, necks, volumes and
-slices would need inside such leaves, which is the redesign's hard part.
+Walks the design's tree level by level, as `paving.tree.build_tree` does (one `mech.enclose`
+call per level and working mode), under three rules for when an undecided (boundary) cell
+stops being split:
+- "depth": at the deepest level only (the engine's tree);
+- "surface": also when one smooth surface alone crosses it: one joint's limit with det A's sign
+  proven, or det A = 0 with every joint within its limits (every leg reaching);
+- "monotone" (3-RPR only): "surface", and the surface's function is proven monotone along each
+  of x, y and phi over the cell (interval enclosures of its partial derivatives: for a leg
+  limit, of rho_i^2; for det A = 0, of g through the chain rule). Only there is the valid part
+  of the cell a connected lower set, decided pose by pose from two corner values: the
+  certificate a consumer could read instead of finer cells.
+For each rule: the cells evaluated (against the uniform grid of that depth), the boundary
+leaves per level, and the certified inside volume the consumers of today's tree would see
+(they read undecided leaves as unresolved bands, so a coarse leaf loses its valid part).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 from pathlib import Path
@@ -26,51 +32,122 @@ sys.path[:0] = [str(Path(__file__).resolve().parent.parent), str(Path(__file__).
 import reference3 as ref3  # noqa: E402
 
 from region_engine import design_from_dict  # noqa: E402
-from region_engine.mechanisms.mechanism import ALL, NONE, PARTIAL  # noqa: E402
+from region_engine.mechanisms.mechanism import ALL, NONE, PARTIAL, CellEnclosure  # noqa: E402
+from region_engine.mechanisms.planar3 import (  # noqa: E402
+    cos_range,
+    direction_range,
+    distance_range,
+    g_gradient,
+    imul,
+    sin_range,
+)
+from region_engine.mechanisms.three_rpr import ThreeRPR  # noqa: E402
 
 DESIGNS = {"innocenti": ref3.INNOCENTI_3RPR, "rrr-symmetric": ref3.RRR_SYMMETRIC, "rrr-limited": ref3.RRR_LIMITED}
+RULES = ("depth", "surface", "monotone")
 
 
-def classify(mech, lo: np.ndarray, hi: np.ndarray, level: int) -> dict[str, int]:
-    n = 2**level
-    idx = np.stack(np.meshgrid(*(np.arange(n),) * len(lo), indexing="ij"), -1).reshape(-1, len(lo))
-    width = (hi - lo) / n
-    out = dict.fromkeys(("cells", "inside", "outside", "boundary", "one leg surface", "det surface", "other"), 0)
+def _signed(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return (lo > 0) | (hi < 0)
+
+
+def surface_kind(enc: CellEnclosure) -> np.ndarray:
+    """-1: not crossed by one surface alone; leg i's limit: i; det A = 0 alone: 3."""
+    reach = (enc.reach == ALL).all(axis=1)
+    crossed = enc.limits == PARTIAL
+    none = (enc.limits == NONE).any(axis=1)
+    one_leg = reach & ~none & (crossed.sum(axis=1) == 1) & (enc.det_sign != 0)
+    det_only = reach & ~none & (crossed.sum(axis=1) == 0) & (enc.det_sign == 0)
+    return np.where(one_leg, np.argmax(crossed, axis=1), np.where(det_only, 3, -1))
+
+
+def monotone(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """Cells whose surface function (kind, as surface_kind) has every partial derivative in
+    (x, y, phi) of one proven sign over the cell (3-RPR kinematics, planar3's enclosures)."""
+    plat, k = mech.plat, len(lo)
+    boxes = plat.attachment_boxes(lo, hi)
+    leg_ok = np.zeros((k, 3), dtype=bool)
+    dx, dy, dp = ([np.zeros(k), np.zeros(k)] for _ in range(3))  # dg/dx, dg/dy, dg/dphi
+    psi = [direction_range(b_lo, b_hi, mech.bases[i])[:2] for i, (b_lo, b_hi) in enumerate(boxes)]
+    grads = g_gradient(psi, lo[:, 2], hi[:, 2], plat)
+    dp[0], dp[1] = grads[3][0].copy(), grads[3][1].copy()
+    for i, (b_lo, b_hi) in enumerate(boxes):
+        u_lo, u_hi = b_lo - mech.bases[i], b_hi - mech.bases[i]
+        a_lo, a_hi = lo[:, 2] + plat.c_angle[i], hi[:, 2] + plat.c_angle[i]
+        rx = [plat.c_norm[i] * v for v in cos_range(a_lo, a_hi)]  # R(phi) c_i
+        ry = [plat.c_norm[i] * v for v in sin_range(a_lo, a_hi)]
+        # d rho_i^2 = 2 u . du: du/dx = (1, 0), du/dy = (0, 1), du/dphi = J R(phi) c_i
+        t1, t2 = imul(*rx, u_lo[:, 1], u_hi[:, 1]), imul(*ry, u_lo[:, 0], u_hi[:, 0])
+        leg_ok[:, i] = _signed(u_lo[:, 0], u_hi[:, 0]) & _signed(u_lo[:, 1], u_hi[:, 1])
+        leg_ok[:, i] &= _signed(t1[0] - t2[1], t1[1] - t2[0])
+        # psi_i = atan2(u): dpsi = (u x du) / rho^2
+        r_lo, r_hi = distance_range(b_lo, b_hi, mech.bases[i])
+        inv = (1.0 / r_hi**2, 1.0 / np.maximum(r_lo, 1e-300) ** 2)
+        d1, d2 = imul(u_lo[:, 0], u_hi[:, 0], *rx), imul(u_lo[:, 1], u_hi[:, 1], *ry)
+        for acc, part in (
+            (dx, imul(-u_hi[:, 1], -u_lo[:, 1], *inv)),
+            (dy, imul(u_lo[:, 0], u_hi[:, 0], *inv)),
+            (dp, imul(d1[0] + d2[0], d1[1] + d2[1], *inv)),
+        ):
+            term = imul(grads[i][0], grads[i][1], *part)
+            acc[0] += term[0]
+            acc[1] += term[1]
+    det_ok = _signed(*dx) & _signed(*dy) & _signed(*dp)
+    ok = np.zeros(k, dtype=bool)
+    legs = (kind >= 0) & (kind < 3)
+    ok[legs] = leg_ok[np.flatnonzero(legs), kind[legs]]
+    ok[kind == 3] = det_ok[kind == 3]
+    return ok
+
+
+def walk(mech, depth: int, rule: str) -> dict[str, object]:
+    lo0, hi0 = (np.asarray(b, dtype=float) for b in mech.workspace_box())
+    n = len(lo0)
+    kids = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
+    evaluations, inside, per_level = 0, 0.0, np.zeros(depth + 1, dtype=np.int64)
     for mode in mech.modes:
-        e = mech.enclose(lo + idx * width, lo + (idx + 1) * width, mode)
-        det_proven = e.det_sign != 0
-        outside = (e.reach == NONE).any(1) | (e.limits == NONE).any(1)
-        inside = (e.reach == ALL).all(1) & (e.limits == ALL).all(1) & det_proven
-        boundary = ~inside & ~outside
-        crossed = ((e.reach == PARTIAL) | (e.limits == PARTIAL)).sum(1)
-        one_leg = boundary & det_proven & (crossed == 1)
-        det_only = boundary & ~det_proven & (crossed == 0)
-        for key, mask in (("inside", inside), ("outside", outside), ("boundary", boundary),
-                          ("one leg surface", one_leg), ("det surface", det_only)):  # fmt: skip
-            out[key] += int(mask.sum())
-        out["other"] += int((boundary & ~one_leg & ~det_only).sum())
-        out["cells"] += len(idx)
-    return out
+        index = np.zeros((1, n), dtype=np.int64)
+        for lev in range(depth + 1):
+            size = (hi0 - lo0) / 2**lev
+            lo = lo0 + index * size
+            enc = mech.enclose(lo, lo + size, mode)
+            evaluations += len(index)
+            empty = (enc.reach == NONE).any(axis=1) | (enc.limits == NONE).any(axis=1)
+            full = (enc.reach == ALL).all(axis=1) & (enc.limits == ALL).all(axis=1) & (enc.det_sign != 0)
+            inside += float(full.sum() * np.prod(size))
+            undecided = ~empty & ~full
+            stop = np.zeros(len(index), dtype=bool) if lev < depth else undecided.copy()
+            if rule != "depth" and lev < depth:
+                kind = surface_kind(enc)
+                stop = undecided & (kind >= 0)
+                if rule == "monotone":
+                    stop[stop] = monotone(mech, lo[stop], lo[stop] + size, kind[stop])
+            per_level[lev] += int(stop.sum())
+            split = undecided & ~stop
+            index = (2 * index[split][:, None, :] + kids[None]).reshape(-1, n)
+            if len(index) == 0:
+                break
+    return {"evaluations": evaluations, "boundary leaves per level": per_level.tolist(), "inside volume": inside}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--design", choices=sorted(DESIGNS), default="innocenti")
-    ap.add_argument("--levels", type=int, nargs=2, default=[0, 7], metavar=("FIRST", "LAST"))
+    ap.add_argument("--depth", type=int, default=8)
     args = ap.parse_args()
     mech = design_from_dict(DESIGNS[args.design])
-    lo, hi = (np.asarray(b, dtype=float) for b in mech.workspace_box())
-    print(f"{args.design}: {len(mech.modes)} working mode(s), box {lo.round(3).tolist()} .. {hi.round(3).tolist()}")
-    still = 0  # cells to refine, over the levels
-    for level in range(args.levels[0], args.levels[1] + 1):
+    grid = len(mech.modes) * 8**args.depth
+    print(f"{args.design}: {len(mech.modes)} working mode(s), depth {args.depth}, uniform grid {grid} cells")
+    for rule in RULES:
+        if rule == "monotone" and not isinstance(mech, ThreeRPR):
+            print("monotone: the 3-RPR's certificate only")
+            continue
         t = time.perf_counter()
-        c = classify(mech, lo, hi, level)
-        still += c["other"]
-        print(f"L{level}: " + "  ".join(f"{k} {v}" for k, v in c.items()) + f"  ({time.perf_counter() - t:.1f} s)")
-    grid = len(mech.modes) * 8 ** (args.levels[1] + 1)
-    evals = len(mech.modes) + 8 * still  # the roots, and the children of every cell refined
-    print(f"refining only 'other' down to depth {args.levels[1] + 1}: about {evals} evaluations, "
-          f"{grid / evals:.0f}x fewer than the uniform grid of that depth ({grid})")  # fmt: skip
+        out = walk(mech, args.depth, rule)
+        ev = int(out["evaluations"])  # type: ignore[call-overload]
+        print(f"{rule}: {ev} cells evaluated ({grid / ev:.1f}x fewer than the grid), "
+              f"boundary leaves per level {out['boundary leaves per level']}, "
+              f"inside volume {out['inside volume']:.1f} ({time.perf_counter() - t:.1f} s)")  # fmt: skip
 
 
 if __name__ == "__main__":

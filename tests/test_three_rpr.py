@@ -234,3 +234,35 @@ def test_a_full_turn_from_elsewhere_is_another_model_key():
     assert model_key(shifted, 6) != model_key(plain, 6)
     assert shifted.describe()["orientation_limits"] == [0.0, 2 * np.pi]
     assert design_from_dict(shifted.describe()).workspace_box()[0][2] == 0.0  # the description rebuilds it
+
+
+def test_g_gradient_encloses_the_derivatives_of_g(mech):
+    """planar3.g_gradient (the centred form's derivative enclosure, and the monotonicity
+    certificate of benchmarks/boundary_cells.py) against central differences of g written out
+    from its formula, g = sum_i |c_i| sin(psi_i - phi - alpha_i) sin(psi_k - psi_j)."""
+    from region_engine.mechanisms.planar3 import g_gradient
+
+    plat = mech.plat
+    n, al = plat.c_norm, plat.c_angle
+
+    def g(v: np.ndarray) -> np.ndarray:
+        psi, phi = v[:, :3], v[:, 3]
+        cyc = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
+        return sum(n[i] * np.sin(psi[:, i] - phi - al[i]) * np.sin(psi[:, k] - psi[:, j]) for i, j, k in cyc)
+
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(-4, 4, (2000, 4))
+    hi = lo + rng.uniform(0, 0.3, (2000, 4))
+    grads = g_gradient([(lo[:, i], hi[:, i]) for i in range(3)], lo[:, 3], hi[:, 3], plat)
+    h = 1e-6
+    misses = 0
+    for _ in range(5):
+        v = lo + rng.random(lo.shape) * (hi - lo)
+        for d in range(4):
+            e = np.zeros(4)
+            e[d] = h
+            fd = (g(v + e) - g(v - e)) / (2 * h)
+            misses += int(((fd < grads[d][0] - 1e-6) | (fd > grads[d][1] + 1e-6)).sum())
+    assert misses == 0
+    widths = np.asarray([grads[d][1] - grads[d][0] for d in range(4)])
+    assert np.median(widths) < 10 * n.sum()  # an interval, not the whole real line

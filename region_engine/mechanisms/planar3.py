@@ -244,40 +244,32 @@ def det_rows(u: np.ndarray, r: np.ndarray) -> np.ndarray:
     return sum(m[:, i] * cross(u[:, j], u[:, k]) for i, j, k in CYCLIC)
 
 
-def g_enclosure(
-    psi: list[tuple[np.ndarray, np.ndarray]], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform
-) -> tuple[np.ndarray, np.ndarray]:
-    """Enclosure of g(psi_1, psi_2, psi_3, phi) (module docstring) over the boxes of the
-    leg directions psi_i and the platform angle: centred form intersected with the natural one."""
-    n, al = plat.c_norm, plat.c_angle
-    vlo = [p[0] for p in psi] + [phi_lo]
-    vhi = [p[1] for p in psi] + [phi_hi]
-    mid = [0.5 * (a + b) for a, b in zip(vlo, vhi, strict=True)]
-    half = [0.5 * (b - a) for a, b in zip(vlo, vhi, strict=True)]
+Interval = tuple[np.ndarray, np.ndarray]
 
-    def d_range(i: int, j: int, off: float) -> tuple[np.ndarray, np.ndarray]:
+
+def _g_terms(vlo: list[np.ndarray], vhi: list[np.ndarray], plat: Platform) -> tuple[list[Interval], ...]:
+    """s_i = sin(psi_i - phi - alpha_i) and t_i = sin(psi_k - psi_j) over the boxes, with their
+    cosines cs_i, ct_i (v = psi_1, psi_2, psi_3, phi)."""
+
+    def d_range(i: int, j: int, off: float) -> Interval:
         """Range of v_i - v_j - off."""
         return vlo[i] - vhi[j] - off, vhi[i] - vlo[j] - off
 
-    # s_i = sin(psi_i - phi - alpha_i) and t_i = sin(psi_k - psi_j), with their cosines
     s, cs, t, ct = [], [], [], []
     for i, j, k in CYCLIC:
-        lo_i, hi_i = d_range(i, 3, al[i])
+        lo_i, hi_i = d_range(i, 3, plat.c_angle[i])
         s.append(sin_range(lo_i, hi_i))
         cs.append(cos_range(lo_i, hi_i))
         lo_t, hi_t = d_range(k, j, 0.0)
         t.append(sin_range(lo_t, hi_t))
         ct.append(cos_range(lo_t, hi_t))
-    # natural extension
-    nat_lo = np.zeros_like(phi_lo)
-    nat_hi = np.zeros_like(phi_lo)
-    for i in range(3):
-        a, b = imul(n[i] * s[i][0], n[i] * s[i][1], *t[i])
-        nat_lo, nat_hi = nat_lo + a, nat_hi + b
-    # value at the centre
-    centre = sum(n[i] * np.sin(mid[i] - mid[3] - al[i]) * np.sin(mid[k] - mid[j]) for i, (_, j, k) in enumerate(CYCLIC))
-    # partial derivatives, as intervals: dg/dpsi_m and dg/dphi
-    grads = [[np.zeros_like(phi_lo), np.zeros_like(phi_lo)] for _ in range(4)]
+    return s, cs, t, ct
+
+
+def _g_gradient(terms: tuple[list[Interval], ...], n: np.ndarray) -> list[list[np.ndarray]]:
+    """Intervals of dg/dpsi_1, dg/dpsi_2, dg/dpsi_3 and dg/dphi from _g_terms."""
+    s, cs, t, ct = terms
+    grads = [[np.zeros_like(s[0][0]), np.zeros_like(s[0][0])] for _ in range(4)]
 
     def add(v: int, lo: np.ndarray, hi: np.ndarray, sign: float) -> None:
         if sign > 0:
@@ -296,6 +288,36 @@ def g_enclosure(
         b = imul(n[i] * s[i][0], n[i] * s[i][1], *ct[i])
         add(k, *b, 1.0)
         add(j, *b, -1.0)
+    return grads
+
+
+def g_gradient(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform) -> list[list[np.ndarray]]:
+    """Intervals of g's partial derivatives in (psi_1, psi_2, psi_3, phi) over the boxes."""
+    vlo = [p[0] for p in psi] + [phi_lo]
+    vhi = [p[1] for p in psi] + [phi_hi]
+    return _g_gradient(_g_terms(vlo, vhi, plat), plat.c_norm)
+
+
+def g_enclosure(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform) -> Interval:
+    """Enclosure of g(psi_1, psi_2, psi_3, phi) (module docstring) over the boxes of the
+    leg directions psi_i and the platform angle: centred form intersected with the natural one."""
+    n, al = plat.c_norm, plat.c_angle
+    vlo = [p[0] for p in psi] + [phi_lo]
+    vhi = [p[1] for p in psi] + [phi_hi]
+    mid = [0.5 * (a + b) for a, b in zip(vlo, vhi, strict=True)]
+    half = [0.5 * (b - a) for a, b in zip(vlo, vhi, strict=True)]
+    terms = _g_terms(vlo, vhi, plat)
+    s, _, t, _ = terms
+    # natural extension
+    nat_lo = np.zeros_like(phi_lo)
+    nat_hi = np.zeros_like(phi_lo)
+    for i in range(3):
+        a, b = imul(n[i] * s[i][0], n[i] * s[i][1], *t[i])
+        nat_lo, nat_hi = nat_lo + a, nat_hi + b
+    # value at the centre
+    centre = sum(n[i] * np.sin(mid[i] - mid[3] - al[i]) * np.sin(mid[k] - mid[j]) for i, (_, j, k) in enumerate(CYCLIC))
+    # partial derivatives, as intervals: dg/dpsi_m and dg/dphi
+    grads = _g_gradient(terms, n)
     spread = sum(np.maximum(np.abs(g[0]), np.abs(g[1])) * h for g, h in zip(grads, half, strict=True))
     scale = n.sum()
     c_lo = centre - spread - PAD * scale
