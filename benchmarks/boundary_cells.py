@@ -3,7 +3,7 @@
     python benchmarks/boundary_cells.py [--design innocenti] [--depth 8]
 
 Walks the design's tree level by level, as `paving.tree.build_tree` does (one `mech.enclose`
-call per level and working mode), under three rules for when an undecided (boundary) cell
+call per level and working mode), under four rules for when an undecided (boundary) cell
 stops being split:
 - "depth": at the deepest level only (the engine's tree);
 - "surface": also when one smooth surface alone crosses it: one joint's limit with det A's sign
@@ -12,7 +12,10 @@ stops being split:
   of x, y and phi over the cell (interval enclosures of its partial derivatives: for a leg
   limit, of rho_i^2; for det A = 0, of g through the chain rule). Only there is the valid part
   of the cell a connected lower set, decided pose by pose from two corner values: the
-  certificate a consumer could read instead of finer cells.
+  certificate a consumer could read instead of finer cells;
+- "nested" (3-RPR only): "surface", and monotone along one axis over the cell, a second over
+  the face its part slides to, the third over that face's edge (`nested` says why that is
+  enough for a connected part).
 For each rule: the cells evaluated (against the uniform grid of that depth), the boundary
 leaves per level, and the certified inside volume the consumers of today's tree would see
 (they read undecided leaves as unresolved bands, so a coarse leaf loses its valid part).
@@ -32,6 +35,7 @@ sys.path[:0] = [str(Path(__file__).resolve().parent.parent), str(Path(__file__).
 import reference3 as ref3  # noqa: E402
 
 from region_engine import design_from_dict  # noqa: E402
+from region_engine.mechanisms.intervals import sine_sign  # noqa: E402
 from region_engine.mechanisms.mechanism import ALL, NONE, PARTIAL, CellEnclosure  # noqa: E402
 from region_engine.mechanisms.planar3 import (  # noqa: E402
     cos_range,
@@ -44,11 +48,7 @@ from region_engine.mechanisms.planar3 import (  # noqa: E402
 from region_engine.mechanisms.three_rpr import ThreeRPR  # noqa: E402
 
 DESIGNS = {"innocenti": ref3.INNOCENTI_3RPR, "rrr-symmetric": ref3.RRR_SYMMETRIC, "rrr-limited": ref3.RRR_LIMITED}
-RULES = ("depth", "surface", "monotone")
-
-
-def _signed(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    return (lo > 0) | (hi < 0)
+RULES = ("depth", "surface", "monotone", "nested")
 
 
 def surface_kind(enc: CellEnclosure) -> np.ndarray:
@@ -61,43 +61,81 @@ def surface_kind(enc: CellEnclosure) -> np.ndarray:
     return np.where(one_leg, np.argmax(crossed, axis=1), np.where(det_only, 3, -1))
 
 
-def monotone(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> np.ndarray:
-    """Cells whose surface function (kind, as surface_kind) has every partial derivative in
-    (x, y, phi) of one proven sign over the cell (3-RPR kinematics, planar3's enclosures)."""
+def pose_gradients(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Intervals (k, 4, 3, 2) of the partial derivatives in (x, y, phi) of rho_1^2, rho_2^2,
+    rho_3^2 and g over pose boxes (3-RPR kinematics, planar3's enclosures); for d rho_i^2 / dphi
+    only its sign is kept: [1, 1], [-1, -1], or [-1, 1] when unproven. (Checked once against
+    central differences at 10 random poses in each of 20,000 random boxes: no sign claimed
+    wrongly, no value outside its interval.)"""
     plat, k = mech.plat, len(lo)
+    out = np.zeros((k, 4, 3, 2))
     boxes = plat.attachment_boxes(lo, hi)
-    leg_ok = np.zeros((k, 3), dtype=bool)
-    dx, dy, dp = ([np.zeros(k), np.zeros(k)] for _ in range(3))  # dg/dx, dg/dy, dg/dphi
     psi = [direction_range(b_lo, b_hi, mech.bases[i])[:2] for i, (b_lo, b_hi) in enumerate(boxes)]
     grads = g_gradient(psi, lo[:, 2], hi[:, 2], plat)
-    dp[0], dp[1] = grads[3][0].copy(), grads[3][1].copy()
+    out[:, 3, 2] = np.stack(grads[3], axis=1)
     for i, (b_lo, b_hi) in enumerate(boxes):
         u_lo, u_hi = b_lo - mech.bases[i], b_hi - mech.bases[i]
         a_lo, a_hi = lo[:, 2] + plat.c_angle[i], hi[:, 2] + plat.c_angle[i]
         rx = [plat.c_norm[i] * v for v in cos_range(a_lo, a_hi)]  # R(phi) c_i
         ry = [plat.c_norm[i] * v for v in sin_range(a_lo, a_hi)]
-        # d rho_i^2 = 2 u . du: du/dx = (1, 0), du/dy = (0, 1), du/dphi = J R(phi) c_i
-        t1, t2 = imul(*rx, u_lo[:, 1], u_hi[:, 1]), imul(*ry, u_lo[:, 0], u_hi[:, 0])
-        leg_ok[:, i] = _signed(u_lo[:, 0], u_hi[:, 0]) & _signed(u_lo[:, 1], u_hi[:, 1])
-        leg_ok[:, i] &= _signed(t1[0] - t2[1], t1[1] - t2[0])
+        # d rho_i^2 = 2 u . du, u = O - A_i + R c_i: du/dx = (1, 0), du/dy = (0, 1), and
+        # u . (J R c_i) = (R c_i) x (O - A_i) = |c_i| |O - A_i| sin(theta - phi - alpha_i)
+        out[:, i, 0] = np.stack([2 * u_lo[:, 0], 2 * u_hi[:, 0]], axis=1)
+        out[:, i, 1] = np.stack([2 * u_lo[:, 1], 2 * u_hi[:, 1]], axis=1)
+        t_lo, t_hi, holds = direction_range(lo[:, :2], hi[:, :2], mech.bases[i])
+        s = sine_sign(t_lo - a_hi, t_hi - a_lo)
+        s[holds] = 0
+        out[:, i, 2] = np.where(s[:, None] > 0, [1.0, 1.0], np.where(s[:, None] < 0, [-1.0, -1.0], [-1.0, 1.0]))
         # psi_i = atan2(u): dpsi = (u x du) / rho^2
         r_lo, r_hi = distance_range(b_lo, b_hi, mech.bases[i])
         inv = (1.0 / r_hi**2, 1.0 / np.maximum(r_lo, 1e-300) ** 2)
         d1, d2 = imul(u_lo[:, 0], u_hi[:, 0], *rx), imul(u_lo[:, 1], u_hi[:, 1], *ry)
-        for acc, part in (
-            (dx, imul(-u_hi[:, 1], -u_lo[:, 1], *inv)),
-            (dy, imul(u_lo[:, 0], u_hi[:, 0], *inv)),
-            (dp, imul(d1[0] + d2[0], d1[1] + d2[1], *inv)),
+        for axis, part in enumerate(
+            (
+                imul(-u_hi[:, 1], -u_lo[:, 1], *inv),
+                imul(u_lo[:, 0], u_hi[:, 0], *inv),
+                imul(d1[0] + d2[0], d1[1] + d2[1], *inv),
+            )
         ):
             term = imul(grads[i][0], grads[i][1], *part)
-            acc[0] += term[0]
-            acc[1] += term[1]
-    det_ok = _signed(*dx) & _signed(*dy) & _signed(*dp)
-    ok = np.zeros(k, dtype=bool)
-    legs = (kind >= 0) & (kind < 3)
-    ok[legs] = leg_ok[np.flatnonzero(legs), kind[legs]]
-    ok[kind == 3] = det_ok[kind == 3]
-    return ok
+            out[:, 3, axis] += np.stack(term, axis=1)
+    return out
+
+
+def _signed(g: np.ndarray) -> np.ndarray:
+    return np.where(g[..., 0] > 0, 1, np.where(g[..., 1] < 0, -1, 0))
+
+
+def monotone(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """Cells whose surface function (kind: leg 0-2's rho^2, or 3 for g) has each partial
+    derivative in (x, y, phi) of one proven sign over the cell."""
+    g = pose_gradients(mech, lo, hi)[np.arange(len(lo)), kind]
+    return (_signed(g) != 0).all(axis=1)
+
+
+def nested(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """Weaker, and enough for a connected valid part decided from corner values: for some
+    order of the axes, the function is monotone along the first over the cell, along the second
+    over the face its part retracts to (the valid part of a leg limit toward smaller rho^2;
+    for det A = 0, the g > 0 part toward larger g and the g < 0 part toward smaller), and
+    along the third over that face's edge. Each retraction slides the part along a monotone
+    axis, so the part is connected if its image on the face is, down to an interval on the edge."""
+    k = len(lo)
+    rows = np.arange(k)
+    found = np.zeros(k, dtype=bool)
+    for order in itertools.permutations(range(3)):
+        ok = np.ones(k, dtype=bool)
+        for toward in (-1, 1):  # -1: the part where the function is smaller; +1: larger (det only)
+            need = np.ones(k, dtype=bool) if toward < 0 else kind == 3
+            b_lo, b_hi = lo.copy(), hi.copy()
+            for stage, axis in enumerate(order):
+                s = _signed(pose_gradients(mech, b_lo, b_hi)[rows, kind, axis])
+                ok &= ~need | (s != 0)
+                if stage < 2:
+                    end = np.where((s > 0) == (toward < 0), b_lo[:, axis], b_hi[:, axis])
+                    b_lo[:, axis] = b_hi[:, axis] = end
+        found |= ok
+    return found
 
 
 def walk(mech, depth: int, rule: str) -> dict[str, object]:
@@ -120,8 +158,9 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
             if rule != "depth" and lev < depth:
                 kind = surface_kind(enc)
                 stop = undecided & (kind >= 0)
-                if rule == "monotone":
-                    stop[stop] = monotone(mech, lo[stop], lo[stop] + size, kind[stop])
+                if rule in ("monotone", "nested"):
+                    certify = monotone if rule == "monotone" else nested
+                    stop[stop] = certify(mech, lo[stop], lo[stop] + size, kind[stop])
             per_level[lev] += int(stop.sum())
             split = undecided & ~stop
             index = (2 * index[split][:, None, :] + kids[None]).reshape(-1, n)
@@ -139,8 +178,8 @@ def main() -> None:
     grid = len(mech.modes) * 8**args.depth
     print(f"{args.design}: {len(mech.modes)} working mode(s), depth {args.depth}, uniform grid {grid} cells")
     for rule in RULES:
-        if rule == "monotone" and not isinstance(mech, ThreeRPR):
-            print("monotone: the 3-RPR's certificate only")
+        if rule in ("monotone", "nested") and not isinstance(mech, ThreeRPR):
+            print(f"{rule}: the 3-RPR's certificate only")
             continue
         t = time.perf_counter()
         out = walk(mech, args.depth, rule)
