@@ -15,7 +15,9 @@ stops being split:
   certificate a consumer could read instead of finer cells;
 - "nested" (3-RPR only): "surface", and monotone along one axis over the cell, a second over
   the face its part slides to, the third over that face's edge (`nested` says why that is
-  enough for a connected part).
+  enough for a connected part);
+- "nested, det ideal" (a bound, not a certificate): "nested" for the leg limits, and every
+  det-only cell counted as certified, as a perfect enclosure of g's derivatives could at best.
 For each rule: the cells evaluated (against the uniform grid of that depth), the boundary
 leaves per level, and the certified inside volume the consumers of today's tree would see
 (they read undecided leaves as unresolved bands, so a coarse leaf loses its valid part).
@@ -48,7 +50,7 @@ from region_engine.mechanisms.planar3 import (  # noqa: E402
 from region_engine.mechanisms.three_rpr import ThreeRPR  # noqa: E402
 
 DESIGNS = {"innocenti": ref3.INNOCENTI_3RPR, "rrr-symmetric": ref3.RRR_SYMMETRIC, "rrr-limited": ref3.RRR_LIMITED}
-RULES = ("depth", "surface", "monotone", "nested")
+RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal")
 
 
 def surface_kind(enc: CellEnclosure) -> np.ndarray:
@@ -158,9 +160,10 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
             if rule != "depth" and lev < depth:
                 kind = surface_kind(enc)
                 stop = undecided & (kind >= 0)
-                if rule in ("monotone", "nested"):
+                if rule != "surface":
                     certify = monotone if rule == "monotone" else nested
-                    stop[stop] = certify(mech, lo[stop], lo[stop] + size, kind[stop])
+                    got = certify(mech, lo[stop], lo[stop] + size, kind[stop])
+                    stop[stop] = got | (kind[stop] == 3) if rule == "nested, det ideal" else got
             per_level[lev] += int(stop.sum())
             split = undecided & ~stop
             index = (2 * index[split][:, None, :] + kids[None]).reshape(-1, n)
@@ -178,7 +181,7 @@ def main() -> None:
     grid = len(mech.modes) * 8**args.depth
     print(f"{args.design}: {len(mech.modes)} working mode(s), depth {args.depth}, uniform grid {grid} cells")
     for rule in RULES:
-        if rule in ("monotone", "nested") and not isinstance(mech, ThreeRPR):
+        if rule not in ("depth", "surface") and not isinstance(mech, ThreeRPR):
             print(f"{rule}: the 3-RPR's certificate only")
             continue
         t = time.perf_counter()
