@@ -14,9 +14,10 @@ shapely assembles the polygons (build_area). Much faster than a union of boxes.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -130,6 +131,16 @@ class _Grid:
 OWNER_STEPS = 64  # boundary cells this many cells from an aspect's inside cells count in its estimate
 
 
+def _map(pool: Executor, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
+    """pool.map, or the built-in map where the pool takes no more work: a geometry computed in
+    a background thread while the interpreter exits (a script that loaded a model and ended)
+    finishes in its own thread instead of dying with "cannot schedule new futures"."""
+    try:
+        return pool.map(fn, items)
+    except RuntimeError:  # raised by submit, before any item runs
+        return map(fn, items)
+
+
 def compute_geometry(model: RegionModel, progress: Callable[[float], None] | None = None) -> RegionGeometry:
     """The shapes; `progress(fraction)` after each sheet's cells, the workspace pieces and each
     aspect's shape, then at the end (the unions)."""
@@ -190,16 +201,16 @@ def compute_geometry(model: RegionModel, progress: Callable[[float], None] | Non
 
     # GEOS releases the GIL: the shapes are independent, build them side by side
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
-        sheet_parts = list(pool.map(lambda job: job[1].shape(job[2]), ws_jobs))
+        sheet_parts = list(_map(pool, lambda job: job[1].shape(job[2]), ws_jobs))
         report(CELLS_SHARE + PIECES_SHARE)
         aspects = []
-        for i, shape in enumerate(pool.map(aspect_shape, range(k))):  # in order, as they come back
+        for i, shape in enumerate(_map(pool, aspect_shape, range(k))):  # in order, as they come back
             aspects.append(shape)
             report(CELLS_SHARE + PIECES_SHARE + SHAPES_SHARE * (i + 1) / k)
         ws = {b: [g for (bound, _, _), g in zip(ws_jobs, sheet_parts, strict=True) if bound == b] for b in BOUNDS}
         jobs = [[aspects[i].get(b) for i in r.aspects] for r in model.regions for b in BOUNDS]
         jobs += [ws[b] for b in BOUNDS]
-        unions = list(pool.map(shapely.union_all, jobs))
+        unions = list(_map(pool, shapely.union_all, jobs))
     report(1.0)
     regions = tuple(Shape(*unions[3 * r : 3 * r + 3]) for r in range(len(model.regions)))
     workspace = Shape(*unions[-3:])
