@@ -17,7 +17,11 @@ stops being split:
   the face its part slides to, the third over that face's edge (`nested` says why that is
   enough for a connected part);
 - "nested, det ideal" (a bound, not a certificate): "nested" for the leg limits, and every
-  det-only cell counted as certified, as a perfect enclosure of g's derivatives could at best.
+  det-only cell counted as certified, as a perfect enclosure of g's derivatives could at best;
+- "nested, det sampled" (an estimate, not a certificate): "nested" for the leg limits, and a
+  det-only cell counted as certified where g's derivatives sampled on a 5^3 grid of the cell
+  (faces and edges: its end planes and lines) satisfy "nested": what g's own shape allows, so
+  an upper estimate of any enclosure's success (the samples can miss a sign change).
 For each rule: the cells evaluated (against the uniform grid of that depth), the boundary
 leaves per level, and the certified inside volume the consumers of today's tree would see
 (they read undecided leaves as unresolved bands, so a coarse leaf loses its valid part).
@@ -50,7 +54,8 @@ from region_engine.mechanisms.planar3 import (  # noqa: E402
 from region_engine.mechanisms.three_rpr import ThreeRPR  # noqa: E402
 
 DESIGNS = {"innocenti": ref3.INNOCENTI_3RPR, "rrr-symmetric": ref3.RRR_SYMMETRIC, "rrr-limited": ref3.RRR_LIMITED}
-RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal")
+RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal", "nested, det sampled")
+SAMPLES = 5  # per axis, for "nested, det sampled"
 
 
 def surface_kind(enc: CellEnclosure) -> np.ndarray:
@@ -66,7 +71,7 @@ def surface_kind(enc: CellEnclosure) -> np.ndarray:
 def pose_gradients(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Intervals (k, 4, 3, 2) of the partial derivatives in (x, y, phi) of rho_1^2, rho_2^2,
     rho_3^2 and g over pose boxes (3-RPR kinematics, planar3's enclosures); for d rho_i^2 / dphi
-    only its sign is kept: [1, 1], [-1, -1], or [-1, 1] when unproven. (Checked once against
+    only its sign is kept: [1, 1], [-1, -1], [0, 0] when c_i = 0, or [-1, 1] when unproven. (Checked once against
     central differences at 10 random poses in each of 20,000 random boxes: no sign claimed
     wrongly, no value outside its interval.)"""
     plat, k = mech.plat, len(lo)
@@ -87,7 +92,8 @@ def pose_gradients(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
         t_lo, t_hi, holds = direction_range(lo[:, :2], hi[:, :2], mech.bases[i])
         s = sine_sign(t_lo - a_hi, t_hi - a_lo)
         s[holds] = 0
-        out[:, i, 2] = np.where(s[:, None] > 0, [1.0, 1.0], np.where(s[:, None] < 0, [-1.0, -1.0], [-1.0, 1.0]))
+        s = np.where(plat.c_norm[i] == 0, 0.0, s)  # c_i = 0: rho_i does not depend on phi
+        out[:, i, 2] = np.where(plat.c_norm[i] == 0, 0.0, np.where(s[:, None] == 0, [-1.0, 1.0], s[:, None]))
         # psi_i = atan2(u): dpsi = (u x du) / rho^2
         r_lo, r_hi = distance_range(b_lo, b_hi, mech.bases[i])
         inv = (1.0 / r_hi**2, 1.0 / np.maximum(r_lo, 1e-300) ** 2)
@@ -105,7 +111,9 @@ def pose_gradients(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
 
 
 def _signed(g: np.ndarray) -> np.ndarray:
-    return np.where(g[..., 0] > 0, 1, np.where(g[..., 1] < 0, -1, 0))
+    """+1 / -1 where a derivative's interval proves it >= 0 / <= 0 (a weakly monotone function
+    keeps a lower set a lower set), else 0."""
+    return np.where(g[..., 0] >= 0, 1, np.where(g[..., 1] <= 0, -1, 0))
 
 
 def monotone(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> np.ndarray:
@@ -140,6 +148,48 @@ def nested(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> 
     return found
 
 
+def _g_values(mech: ThreeRPR, poses: np.ndarray) -> np.ndarray:
+    _, u, _ = mech._legs(poses)
+    rho = np.hypot(u[..., 0], u[..., 1])
+    return mech.det_a(poses, rho) / rho.prod(axis=1)
+
+
+def _take_end(samples: np.ndarray, dim: int, end: np.ndarray) -> np.ndarray:
+    """samples (k, 3, q, ...) at index end[k] along grid dimension `dim`."""
+    ax = 2 + dim
+    shape = (*samples.shape[:ax], 1, *samples.shape[ax + 1 :])
+    idx = np.broadcast_to(end.reshape((-1,) + (1,) * (samples.ndim - 1)), shape)
+    return np.take_along_axis(samples, idx, axis=ax).squeeze(ax)
+
+
+def nested_sampled_det(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, chunk: int = 2000) -> np.ndarray:
+    """`nested` for g, judged from central differences on a SAMPLES^3 grid of each cell."""
+    t = np.linspace(0.0, 1.0, SAMPLES)
+    off = np.stack(np.meshgrid(t, t, t, indexing="ij"), -1).reshape(-1, 3)
+    out = np.zeros(len(lo), dtype=bool)
+    for start in range(0, len(lo), chunk):
+        c_lo, width = lo[start : start + chunk], (hi - lo)[start : start + chunk]
+        k = len(c_lo)
+        poses = (c_lo[:, None, :] + off[None] * width[:, None, :]).reshape(-1, 3)
+        step = np.repeat(1e-7 * width, len(off), axis=0)
+        grid = (k,) + (SAMPLES,) * 3
+        diffs = [_g_values(mech, poses + step * e) - _g_values(mech, poses - step * e) for e in np.eye(3)]
+        d = np.stack([v.reshape(grid) for v in diffs], axis=1)
+        for order in itertools.permutations(range(3)):
+            ok = np.ones(k, dtype=bool)
+            for toward in (-1, 1):
+                part, dims = d, [0, 1, 2]
+                for stage, axis in enumerate(order):
+                    v = part[:, axis].reshape(k, -1)
+                    pos, neg = (v >= 0).all(axis=1), (v <= 0).all(axis=1)
+                    ok &= pos | neg
+                    if stage < 2:
+                        part = _take_end(part, dims.index(axis), np.where(pos == (toward > 0), SAMPLES - 1, 0))
+                        dims.remove(axis)
+            out[start : start + chunk] |= ok
+    return out
+
+
 def walk(mech, depth: int, rule: str) -> dict[str, object]:
     lo0, hi0 = (np.asarray(b, dtype=float) for b in mech.workspace_box())
     n = len(lo0)
@@ -163,7 +213,12 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
                 if rule != "surface":
                     certify = monotone if rule == "monotone" else nested
                     got = certify(mech, lo[stop], lo[stop] + size, kind[stop])
-                    stop[stop] = got | (kind[stop] == 3) if rule == "nested, det ideal" else got
+                    det = kind[stop] == 3
+                    if rule == "nested, det ideal":
+                        got |= det
+                    elif rule == "nested, det sampled":
+                        got[det] = nested_sampled_det(mech, lo[stop][det], lo[stop][det] + size)
+                    stop[stop] = got
             per_level[lev] += int(stop.sum())
             split = undecided & ~stop
             index = (2 * index[split][:, None, :] + kids[None]).reshape(-1, n)
