@@ -47,3 +47,25 @@ def test_octree_locate_matches_cell_bounds():
     lo, hi = tree.bounds(leaf)
     assert np.all((pts >= lo) & (pts <= hi))
     assert (tree.locate(np.array([[2.0, 0, 0]])) == -1).all()
+
+
+def test_neighbours_from_the_dense_raster_are_containings():
+    """touching() of many cells looks neighbours up in a transient raster of the deepest cells;
+    it must find exactly the leaves the level-by-level descent (`containing`) finds, on a tree
+    whose last axis is periodic (neighbours wrap) and whose leaves lie at many levels."""
+    tree = build_tree(balls, np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]), depth=6, periodic=(False, False, True))
+    dense = tree.deepest_raster()
+    assert dense is not None and dense.shape == (64, 64, 64) and (dense >= 0).all()
+    # every deepest cell maps to the leaf that holds it
+    rng = np.random.default_rng(0)
+    cells = rng.integers(0, 64, (5000, 3))
+    assert np.array_equal(dense[tuple(cells.T)], tree.containing(6, cells))
+    levels = np.unique(tree.level)
+    assert len(levels) >= 4
+    for lev in levels:
+        ids = np.flatnonzero(tree.level == lev)
+        for diagonal in (False, True):
+            slow = tree.around(int(lev), tree.index[ids], diagonal)
+            fast = tree.around(int(lev), tree.index[ids], diagonal, dense)
+            assert np.array_equal(slow, fast)
+    assert len(tree.touching(np.arange(len(tree.label)), diagonal=True)) > 0

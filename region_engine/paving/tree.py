@@ -25,6 +25,7 @@ RASTER_LEVEL = 9  # level of the dense lookup table for locate (2^(9 n) entries)
 RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
 INDEX = np.int32  # per-axis cell index: enough for any depth below 31
 TOUCH_CHUNK = 32_768  # cells whose neighbours are looked up together
+DENSE_BITS = 24  # touching() looks neighbours up in a transient raster of the deepest cells up to 2^24 entries
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -158,10 +159,28 @@ class CellTree:
         out[inside] = found
         return out
 
-    def around(self, level: int, index: np.ndarray, diagonal: bool = False) -> np.ndarray:
+    def deepest_raster(self) -> np.ndarray | None:
+        """Dense leaf id of every deepest-level cell (int32), or None above 2^DENSE_BITS cells:
+        one gather per lookup, where `containing` descends the levels; built per use (64 MB at
+        2^24 cells), not kept with the tree."""
+        if self.dim * self.depth > DENSE_BITS:
+            return None
+        out = np.full((1,) * self.dim, -1, dtype=np.int32)
+        for lev in range(self.depth + 1):
+            if lev:
+                for ax in range(self.dim):
+                    out = np.repeat(out, 2, axis=ax)
+            ids = np.flatnonzero(self.level == lev)
+            out[tuple(self.index[ids].T)] = ids
+        return out
+
+    def around(
+        self, level: int, index: np.ndarray, diagonal: bool = False, dense: np.ndarray | None = None
+    ) -> np.ndarray:
         """Pairs (row, leaf) of leaves at `level` or coarser touching cell `index[row]`.
 
         With diagonal=True, cells sharing only an edge or a corner count as touching.
+        `dense`: this tree's deepest_raster, to look the neighbours up in.
         """
         offsets = [o for o in itertools.product((-1, 0, 1), repeat=self.dim) if any(o)]
         if not diagonal:
@@ -170,7 +189,11 @@ class CellTree:
         nb = (np.asarray(index, dtype=np.int64)[:, None, :] + off[None]).reshape(-1, self.dim)
         rows = np.repeat(np.arange(len(index)), len(off))
         ok = np.all((self.wrap_cells(nb, level) >= 0) & (nb < 2**level), axis=1)
-        found = self.containing(level, nb[ok])
+        if dense is None:
+            found = self.containing(level, nb[ok])
+        else:  # the leaf over the cell's first deepest sub-cell, if it is that cell or holds it
+            found = dense[tuple((nb[ok] << (self.depth - level)).T)].astype(np.int64)
+            found[self.level[np.maximum(found, 0)] > level] = -1
         hit = found >= 0
         return np.stack([rows[ok][hit], found[hit]], axis=1)
 
@@ -182,11 +205,12 @@ class CellTree:
         """
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
+        dense = self.deepest_raster() if len(ids) > TOUCH_CHUNK else None
         for lev in np.unique(self.level[ids]):
             level_ids = ids[self.level[ids] == lev]
             for start in range(0, len(level_ids), TOUCH_CHUNK):  # bounded temporaries
                 mine = level_ids[start : start + TOUCH_CHUNK]
-                rp = self.around(int(lev), self.index[mine], diagonal)
+                rp = self.around(int(lev), self.index[mine], diagonal, dense)
                 pairs.append(np.stack([mine[rp[:, 0]], rp[:, 1]], axis=1))
         return np.concatenate(pairs)
 

@@ -165,14 +165,13 @@ def _aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectP
         for i in starts:
             sub_sign[i : i + CHUNK] = _exact_sign(mech, centre[i : i + CHUNK], mode)
             step("centres", 1 / len(starts))
-        bb_all = pairs[row_of[pairs[:, 1]] >= 0]
-        bb_all = np.concatenate([bb_all, bb_all[:, ::-1]])
+        # boundary-boundary pairs: both cells are deepest, so each pair is found from both sides
+        bb_all = row_of[pairs[row_of[pairs[:, 1]] >= 0]]
         ab_all = pairs[asp[pairs[:, 1]] >= 0]
         for sign in (1, -1):
             maybe = (det == 0) | (det == sign)
-            bb = row_of[bb_all]
-            bb = bb[maybe[bb[:, 0]] & maybe[bb[:, 1]]]
-            comp = connected_components(len(bnd), bb)
+            bb = bb_all[maybe[bb_all[:, 0]] & maybe[bb_all[:, 1]]]
+            comp = connected_components(len(bnd), bb[bb[:, 0] < bb[:, 1]])  # one direction suffices
             step("components")
             ab = ab_all[(label_sign(tree.label[ab_all[:, 1]]) == sign) & maybe[row_of[ab_all[:, 0]]]]
             brow, basp = row_of[ab[:, 0]], asp[ab[:, 1]]
