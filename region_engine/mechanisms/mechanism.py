@@ -78,6 +78,12 @@ class CellEnclosure:
     free: np.ndarray | None = None
     culprit: np.ndarray | None = None
 
+    def take(self, rows: np.ndarray) -> CellEnclosure:
+        """The enclosure of the cells `rows` (indices or a mask)."""
+        free = None if self.free is None else self.free[rows]
+        culprit = None if self.culprit is None else self.culprit[rows]
+        return CellEnclosure(self.reach[rows], self.limits[rows], self.det_sign[rows], free, culprit)
+
 
 @dataclass(frozen=True)
 class JointBridge:

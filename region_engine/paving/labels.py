@@ -33,6 +33,22 @@ def label_cells(enc: CellEnclosure) -> np.ndarray:
     return out
 
 
+def _limits_and_free(enc: CellEnclosure) -> np.ndarray:
+    ok = (enc.limits == ALL).all(axis=1)
+    if enc.free is not None:
+        ok &= enc.free == ALL
+    return ok
+
+
+def transition_candidates(enc_w: CellEnclosure, leg: int) -> np.ndarray:
+    """Cells that sheet w's enclosure alone lets be transition cells across `leg` (the part of
+    transition_sign's test on w): only that leg's reach undecided, joints within limits, free,
+    det A of a strict sign. Only these need enclosing in the other sheet."""
+    others = np.delete(np.arange(enc_w.reach.shape[1]), leg)
+    ok = (enc_w.reach[:, leg] == PARTIAL) & (enc_w.reach[:, others] == ALL).all(axis=1)
+    return ok & _limits_and_free(enc_w) & (enc_w.det_sign != 0)
+
+
 def transition_sign(enc_w: CellEnclosure, enc_v: CellEnclosure, leg: int) -> np.ndarray:
     """Sign of cells that join sheet w to sheet v (v = w with `leg` flipped), else 0.
 
@@ -40,11 +56,5 @@ def transition_sign(enc_w: CellEnclosure, enc_v: CellEnclosure, leg: int) -> np.
     other leg reaches, every joint is in its limits over the reachable part, and det A
     has the same strict sign there in both sheets.
     """
-    others = np.delete(np.arange(enc_w.reach.shape[1]), leg)
-    ok = (enc_w.reach[:, leg] == PARTIAL) & (enc_w.reach[:, others] == ALL).all(axis=1)
-    for enc in (enc_w, enc_v):
-        ok &= (enc.limits == ALL).all(axis=1)
-        if enc.free is not None:
-            ok &= enc.free == ALL
-    same = (enc_w.det_sign == enc_v.det_sign) & (enc_w.det_sign != 0)
-    return np.where(ok & same, enc_w.det_sign, 0).astype(np.int8)
+    ok = transition_candidates(enc_w, leg) & _limits_and_free(enc_v) & (enc_w.det_sign == enc_v.det_sign)
+    return np.where(ok, enc_w.det_sign, 0).astype(np.int8)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
-from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_sign
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_candidates, transition_sign
 from ..paving.tree import CellTree
 from .folds import fold_transitions
 
@@ -46,8 +46,11 @@ def singular_points(mech: Mechanism, lo: np.ndarray, hi: np.ndarray, leg: int) -
     for _ in range(60):
         mid = 0.5 * (good + bad)
         pos = mech.reach_margin(mid)[:, leg] > 0
-        good = np.where(pos[:, None], mid, good)
-        bad = np.where(pos[:, None], bad, mid)
+        new_good = np.where(pos[:, None], mid, good)
+        new_bad = np.where(pos[:, None], bad, mid)
+        if np.array_equal(new_good, good) and np.array_equal(new_bad, bad):
+            break  # every pair is down to neighbouring floats: more halvings change nothing
+        good, bad = new_good, new_bad
     return good, has
 
 
@@ -106,17 +109,20 @@ def find_transitions(
     """All aspect pairs joined by some transition cell, each with one verified witness."""
     best: dict[tuple[int, int], tuple[float, Transition]] = {}
     for w, mode in enumerate(modes):
+        tw = trees[w]
+        finest = np.flatnonzero((tw.label == BOUNDARY) & (tw.level == tw.depth))
+        enc_w = None  # the finest boundary cells enclosed in sheet w, once for all its legs
         for leg in range(mech.n_legs):
             flipped = tuple(-s if i == leg else s for i, s in enumerate(mode))
             v = modes.index(flipped)
-            if v <= w:  # v == w: a leg with one branch only (no serial singularity to cross)
+            if v <= w or len(finest) == 0:  # v == w: a leg with one branch only (no singularity)
                 continue
-            tw, tv = trees[w], trees[v]
-            cells = np.flatnonzero((tw.label == BOUNDARY) & (tw.level == tw.depth))
-            if len(cells) == 0:
-                continue
+            tv = trees[v]
+            enc_w = mech.enclose(*tw.bounds(finest), mode) if enc_w is None else enc_w
+            cand = transition_candidates(enc_w, leg)
+            cells = finest[cand]
             lo, hi = tw.bounds(cells)
-            sign = transition_sign(mech.enclose(lo, hi, mode), mech.enclose(lo, hi, flipped), leg)
+            sign = transition_sign(enc_w.take(cand), mech.enclose(lo, hi, flipped), leg)
             keep = sign != 0
             cells, lo, hi, sign = cells[keep], lo[keep], hi[keep], sign[keep]
             if len(cells) == 0:
