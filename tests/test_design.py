@@ -49,3 +49,31 @@ def test_unreadable_and_malformed_files(tmp_path):
     bad.write_text("{oops")
     with pytest.raises(DesignError, match="not valid JSON"):
         load_design(bad)
+
+
+@pytest.mark.parametrize("kind", ["five-bar", "3-RPR", "3-RRR"])
+def test_one_legs_reach_margin_is_its_column(kind):
+    """reach_margin(points, leg) (the transitions' bisection asks for one leg) is the leg's
+    column of reach_margin(points), bit for bit, and is > 0 exactly where the leg reaches
+    strictly by the distance from its base."""
+    import reference3 as ref3
+
+    design = {"five-bar": PAPER_DESIGN, "3-RPR": ref3.INNOCENTI_3RPR, "3-RRR": ref3.RRR_LIMITED}[kind]
+    mech = design_from_dict(design)
+    lo, hi = (np.asarray(b, dtype=float) for b in mech.workspace_box())
+    points = lo + np.random.default_rng(1).random((20_000, len(lo))) * (hi - lo)
+    full = mech.reach_margin(points)
+    for leg in range(full.shape[1]):
+        one = mech.reach_margin(points, leg)
+        assert one.shape == (len(points), 1) and np.array_equal(one[:, 0], full[:, leg])
+    if kind == "3-RRR":  # reaches iff |a - b| < |B_i - A_i| < a + b, B_i from the pose by hand
+        c, s = np.cos(points[:, 2]), np.sin(points[:, 2])
+        for leg in range(3):
+            px, py = np.asarray(design["platform"][leg])
+            bx = points[:, 0] + c * px - s * py - design["bases"][leg][0]
+            by = points[:, 1] + s * px + c * py - design["bases"][leg][1]
+            r = np.hypot(bx, by)
+            a, b = design["proximal"][leg], design["distal"][leg]
+            reach = (r > abs(a - b) + 1e-9) & (r < a + b - 1e-9)
+            far = (np.abs(r - (a + b)) > 1e-9) & (np.abs(r - abs(a - b)) > 1e-9)
+            assert np.array_equal((full[:, leg] > 0)[far], reach[far])

@@ -316,13 +316,14 @@ class FiveBar:
         scale = self.proximal * self.distal
         return np.where(np.abs(c) > 1e-12 * scale, np.sign(c), 0).astype(int)
 
-    def reach_margin(self, points: np.ndarray) -> np.ndarray:
+    def reach_margin(self, points: np.ndarray, leg: int | None = None) -> np.ndarray:
         p = np.asarray(points, dtype=float).reshape(-1, 2)
-        out = np.empty((len(p), 2))
-        for j in range(2):
+        legs = range(2) if leg is None else [leg]
+        out = np.empty((len(p), len(legs)))
+        for col, j in enumerate(legs):
             r = np.hypot(*(p - self.bases[j]).T)
             a, b = self.proximal[j], self.distal[j]
-            out[:, j] = np.minimum(a + b - r, r - abs(a - b))
+            out[:, col] = np.minimum(a + b - r, r - abs(a - b))
         return out
 
     def forward_kinematics(self, joints: np.ndarray, sign: int) -> np.ndarray:

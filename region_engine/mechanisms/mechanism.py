@@ -146,8 +146,9 @@ class Mechanism(Protocol):
         """The working mode a configuration is in, as (k, legs) of +1/-1 (0 if singular)."""
         ...
 
-    def reach_margin(self, points: np.ndarray) -> np.ndarray:
-        """(k, legs): > 0 where leg j reaches strictly, 0 on its serial singularity."""
+    def reach_margin(self, points: np.ndarray, leg: int | None = None) -> np.ndarray:
+        """(k, legs): > 0 where leg j reaches strictly, 0 on its serial singularity; with `leg`,
+        (k, 1): that leg's column alone, the same values (bisections ask for one leg only)."""
         ...
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:

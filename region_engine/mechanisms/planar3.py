@@ -134,6 +134,12 @@ class Platform:
         r = self.c_norm[None, :, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
         return p[:, None, :2] + r, r
 
+    def attachment_of(self, poses: np.ndarray, leg: int) -> np.ndarray:
+        """B_leg (k, 2) alone: `attachment`'s arithmetic for one leg."""
+        p = np.asarray(poses, dtype=float).reshape(-1, 3)
+        ang = p[:, 2] + self.c_angle[leg]
+        return p[:, :2] + self.c_norm[leg] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
     def orientation_ok(self, phi: np.ndarray) -> np.ndarray:
         if self.orientation_periodic:
             return np.ones(np.shape(phi), dtype=bool)

@@ -101,7 +101,10 @@ class ThreeRPR:
         """One branch per leg: the working mode has no signs."""
         return np.zeros((len(np.asarray(points).reshape(-1, 3)), 0), dtype=int)
 
-    def reach_margin(self, points: np.ndarray) -> np.ndarray:
+    def reach_margin(self, points: np.ndarray, leg: int | None = None) -> np.ndarray:
+        if leg is not None:
+            u = self.plat.attachment_of(points, leg) - self.bases[leg]
+            return np.hypot(u[:, 0], u[:, 1])[:, None]
         _, u, _ = self._legs(points)
         return np.hypot(u[..., 0], u[..., 1])
 

@@ -181,7 +181,12 @@ class ThreeRRR:
         c = cross(e - self.bases[None], b - e)
         return np.where(np.abs(c) > 1e-12 * self.proximal * self.distal, np.sign(c), 0).astype(int)
 
-    def reach_margin(self, points: np.ndarray) -> np.ndarray:
+    def reach_margin(self, points: np.ndarray, leg: int | None = None) -> np.ndarray:
+        if leg is not None:
+            d = self.plat.attachment_of(points, leg) - self.bases[leg]
+            dist = np.hypot(d[:, 0], d[:, 1])[:, None]
+            a, b = self.proximal[leg : leg + 1][None], self.distal[leg : leg + 1][None]
+            return np.minimum(a + b - dist, dist - np.abs(a - b))
         b, _ = self.plat.attachment(points)
         d = b - self.bases[None]
         dist = np.hypot(d[..., 0], d[..., 1])

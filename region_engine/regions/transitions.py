@@ -38,14 +38,14 @@ def singular_points(mech: Mechanism, lo: np.ndarray, hi: np.ndarray, leg: int) -
     n = lo.shape[1]
     grid = np.asarray(list(itertools.product(np.linspace(0, 1, 5), repeat=n)))
     pts = lo[:, None, :] + grid[None] * (hi - lo)[:, None, :]
-    margin = mech.reach_margin(pts.reshape(-1, n))[:, leg].reshape(len(lo), -1)
+    margin = mech.reach_margin(pts.reshape(-1, n), leg)[:, 0].reshape(len(lo), -1)
     has = (margin > 0).any(axis=1) & (margin < 0).any(axis=1)
     rows = np.arange(len(lo))
     good = pts[rows, np.argmax(margin, axis=1)]
     bad = pts[rows, np.argmin(margin, axis=1)]
     for _ in range(60):
         mid = 0.5 * (good + bad)
-        pos = mech.reach_margin(mid)[:, leg] > 0
+        pos = mech.reach_margin(mid, leg)[:, 0] > 0
         new_good = np.where(pos[:, None], mid, good)
         new_bad = np.where(pos[:, None], bad, mid)
         if np.array_equal(new_good, good) and np.array_equal(new_bad, bad):
