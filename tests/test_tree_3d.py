@@ -53,7 +53,20 @@ def test_neighbours_from_the_dense_raster_are_containings():
     """touching() of many cells looks neighbours up in a transient raster of the deepest cells;
     it must find exactly the leaves the level-by-level descent (`containing`) finds, on a tree
     whose last axis is periodic (neighbours wrap) and whose leaves lie at many levels."""
-    tree = build_tree(balls, np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]), depth=6, periodic=(False, False, True))
+
+    def seam_ball(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # crosses z = +-1, the seam
+        out = np.full(len(lo), OUTSIDE, dtype=np.int8)
+        for c in ([0.0, 0.0, 0.9], [0.0, 0.0, -1.1]):  # the ball and its image one period down
+            near = np.clip(c, lo, hi) - c
+            far = np.maximum(np.abs(lo - c), np.abs(hi - c))
+            d_lo, d_hi = (near**2).sum(1), (far**2).sum(1)
+            out = np.where(d_hi < R * R, INSIDE_POS, np.where((d_lo <= R * R) & (out != INSIDE_POS), BOUNDARY, out))
+        return out
+
+    box = np.array([-1.0, -1, -1]), np.array([1.0, 1, 1])
+    tree = build_tree(seam_ball, *box, depth=6, periodic=(False, False, True))
+    deepest = tree.index[tree.level == tree.depth]
+    assert (deepest[:, 2] == 63).any() and (deepest[:, 2] == 0).any()  # deepest cells on both sides of the seam
     dense = tree.deepest_raster()
     assert dense is not None and dense.shape == (64, 64, 64) and (dense >= 0).all()
     # every deepest cell maps to the leaf that holds it
@@ -68,4 +81,6 @@ def test_neighbours_from_the_dense_raster_are_containings():
             slow = tree.around(int(lev), tree.index[ids], diagonal)
             fast = tree.around(int(lev), tree.index[ids], diagonal, dense)
             assert np.array_equal(slow, fast)
+            if lev == tree.depth:  # deepest cells: one flat gather in the padded raster
+                assert np.array_equal(slow, tree._around_deepest(tree.index[ids], diagonal, tree._padded(dense)))
     assert len(tree.touching(np.arange(len(tree.label)), diagonal=True)) > 0

@@ -182,10 +182,7 @@ class CellTree:
         With diagonal=True, cells sharing only an edge or a corner count as touching.
         `dense`: this tree's deepest_raster, to look the neighbours up in.
         """
-        offsets = [o for o in itertools.product((-1, 0, 1), repeat=self.dim) if any(o)]
-        if not diagonal:
-            offsets = [o for o in offsets if sum(map(abs, o)) == 1]
-        off = np.asarray(offsets, dtype=np.int64)
+        off = self._offsets(diagonal)
         nb = (np.asarray(index, dtype=np.int64)[:, None, :] + off[None]).reshape(-1, self.dim)
         rows = np.repeat(np.arange(len(index)), len(off))
         ok = np.all((self.wrap_cells(nb, level) >= 0) & (nb < 2**level), axis=1)
@@ -197,6 +194,32 @@ class CellTree:
         hit = found >= 0
         return np.stack([rows[ok][hit], found[hit]], axis=1)
 
+    def _offsets(self, diagonal: bool) -> np.ndarray:
+        offsets = [o for o in itertools.product((-1, 0, 1), repeat=self.dim) if any(o)]
+        if not diagonal:
+            offsets = [o for o in offsets if sum(map(abs, o)) == 1]
+        return np.asarray(offsets, dtype=np.int64)
+
+    def _padded(self, dense: np.ndarray) -> np.ndarray:
+        """deepest_raster with one more cell on each side: the wrapped cells along a periodic
+        axis, -1 (no leaf) elsewhere, so a deepest cell's neighbours are one flat gather."""
+        out = dense
+        for ax in range(self.dim):
+            pad = [(0, 0)] * self.dim
+            pad[ax] = (1, 1)
+            out = np.pad(out, pad, mode="wrap") if self.periodic[ax] else np.pad(out, pad, constant_values=-1)
+        return out
+
+    def _around_deepest(self, index: np.ndarray, diagonal: bool, padded: np.ndarray) -> np.ndarray:
+        """`around` for deepest-level cells, from the padded raster (same pairs, same order)."""
+        stride = np.asarray(padded.strides, dtype=np.int64) // padded.itemsize
+        off = self._offsets(diagonal) @ stride
+        lin = ((np.asarray(index, dtype=np.int64) + 1) @ stride)[:, None] + off[None]
+        found = padded.ravel()[lin.ravel()].astype(np.int64)
+        rows = np.repeat(np.arange(len(index)), len(off))
+        hit = found >= 0
+        return np.stack([rows[hit], found[hit]], axis=1)
+
     def touching(self, ids: np.ndarray, diagonal: bool = False) -> np.ndarray:
         """Pairs (i, j) of touching leaves, i in `ids`, found from i's side.
 
@@ -206,11 +229,15 @@ class CellTree:
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
         dense = self.deepest_raster() if len(ids) > TOUCH_CHUNK else None
+        padded = None if dense is None else self._padded(dense)
         for lev in np.unique(self.level[ids]):
             level_ids = ids[self.level[ids] == lev]
             for start in range(0, len(level_ids), TOUCH_CHUNK):  # bounded temporaries
                 mine = level_ids[start : start + TOUCH_CHUNK]
-                rp = self.around(int(lev), self.index[mine], diagonal, dense)
+                if padded is not None and lev == self.depth:
+                    rp = self._around_deepest(self.index[mine], diagonal, padded)
+                else:
+                    rp = self.around(int(lev), self.index[mine], diagonal, dense)
                 pairs.append(np.stack([mine[rp[:, 0]], rp[:, 1]], axis=1))
         return np.concatenate(pairs)
 
