@@ -73,14 +73,15 @@ def test_neighbours_from_the_dense_raster_are_containings():
     rng = np.random.default_rng(0)
     cells = rng.integers(0, 64, (5000, 3))
     assert np.array_equal(dense[tuple(cells.T)], tree.containing(6, cells))
+    padded = tree._padded(dense)
     levels = np.unique(tree.level)
     assert len(levels) >= 4
     for lev in levels:
         ids = np.flatnonzero(tree.level == lev)
         for diagonal in (False, True):
             slow = tree.around(int(lev), tree.index[ids], diagonal)
-            fast = tree.around(int(lev), tree.index[ids], diagonal, dense)
+            fast = tree.around(int(lev), tree.index[ids], diagonal, padded)
             assert np.array_equal(slow, fast)
             if lev == tree.depth:  # deepest cells: one flat gather in the padded raster
-                assert np.array_equal(slow, tree._around_deepest(tree.index[ids], diagonal, tree._padded(dense)))
+                assert np.array_equal(slow, tree._around_deepest(tree.index[ids], diagonal, padded))
     assert len(tree.touching(np.arange(len(tree.label)), diagonal=True)) > 0

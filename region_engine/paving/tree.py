@@ -175,21 +175,21 @@ class CellTree:
         return out
 
     def around(
-        self, level: int, index: np.ndarray, diagonal: bool = False, dense: np.ndarray | None = None
+        self, level: int, index: np.ndarray, diagonal: bool = False, padded: np.ndarray | None = None
     ) -> np.ndarray:
         """Pairs (row, leaf) of leaves at `level` or coarser touching cell `index[row]`.
 
         With diagonal=True, cells sharing only an edge or a corner count as touching.
-        `dense`: this tree's deepest_raster, to look the neighbours up in.
+        `padded`: this tree's deepest raster padded by a cell (`_padded`), to look them up in.
         """
         off = self._offsets(diagonal)
         nb = (np.asarray(index, dtype=np.int64)[:, None, :] + off[None]).reshape(-1, self.dim)
         rows = np.repeat(np.arange(len(index)), len(off))
         ok = np.all((self.wrap_cells(nb, level) >= 0) & (nb < 2**level), axis=1)
-        if dense is None:
+        if padded is None:
             found = self.containing(level, nb[ok])
         else:  # the leaf over the cell's first deepest sub-cell, if it is that cell or holds it
-            found = dense[tuple((nb[ok] << (self.depth - level)).T)].astype(np.int64)
+            found = padded[tuple(((nb[ok] << (self.depth - level)) + 1).T)].astype(np.int64)
             found[self.level[np.maximum(found, 0)] > level] = -1
         hit = found >= 0
         return np.stack([rows[ok][hit], found[hit]], axis=1)
@@ -230,6 +230,7 @@ class CellTree:
         pairs = [np.zeros((0, 2), dtype=np.int64)]
         dense = self.deepest_raster() if len(ids) > TOUCH_CHUNK else None
         padded = None if dense is None else self._padded(dense)
+        del dense
         for lev in np.unique(self.level[ids]):
             level_ids = ids[self.level[ids] == lev]
             for start in range(0, len(level_ids), TOUCH_CHUNK):  # bounded temporaries
@@ -237,7 +238,7 @@ class CellTree:
                 if padded is not None and lev == self.depth:
                     rp = self._around_deepest(self.index[mine], diagonal, padded)
                 else:
-                    rp = self.around(int(lev), self.index[mine], diagonal, dense)
+                    rp = self.around(int(lev), self.index[mine], diagonal, padded)
                 pairs.append(np.stack([mine[rp[:, 0]], rp[:, 1]], axis=1))
         return np.concatenate(pairs)
 
