@@ -120,6 +120,8 @@ def find_transitions(
             tv = trees[v]
             enc_w = mech.enclose(*tw.bounds(finest), mode) if enc_w is None else enc_w
             cand = transition_candidates(enc_w, leg)
+            if not cand.any():
+                continue
             cells = finest[cand]
             lo, hi = tw.bounds(cells)
             sign = transition_sign(enc_w.take(cand), mech.enclose(lo, hi, flipped), leg)
