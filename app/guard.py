@@ -10,6 +10,7 @@ import json
 from typing import Any
 
 import numpy as np
+from starlette.routing import Match
 
 MAX_DEPTH = 32
 
@@ -60,6 +61,9 @@ class BodyGuard:
         headers = dict(scope.get("headers", []))
         media = headers.get(b"content-type", b"").split(b";")[0].strip().lower()
         if media != b"application/json" and not media.endswith(b"+json"):
+            if not self._routed(scope):  # no route takes this method here: the router's 404 or 405
+                await self.app(scope, receive, send)
+                return
             shown = media.decode("latin-1") or "none"
             await self._reply(
                 send, *_problem(415, "Unsupported media type", f"send application/json, not {shown}", "body")
@@ -92,6 +96,10 @@ class BodyGuard:
             await self._reply(send, *_problem(422, "Invalid request", f"JSON nested deeper than {MAX_DEPTH}", "body"))
             return
         await self.app(scope, replay(body, receive), send)
+
+    def _routed(self, scope: dict) -> bool:
+        """Some route takes this method at this path (asked only on the way to a 415)."""
+        return any(route.matches(scope)[0] == Match.FULL for route in getattr(self.app, "routes", ()))
 
     @staticmethod
     async def _reply(send: Any, status: int, body: bytes) -> None:

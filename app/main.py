@@ -24,6 +24,7 @@ from fastapi.staticfiles import StaticFiles
 
 from region_engine import mode_name
 from region_engine.mechanisms.five_bar import PAPER_DESIGN
+from region_engine.mechanisms.mechanism import angular_joints
 from region_engine.tasks.continuous import continuous
 from region_engine.tasks.curves import make_curve
 from region_engine.tasks.point_to_point import point_to_point
@@ -73,14 +74,7 @@ def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
     return {c: {"model": Problem, "description": text[c], "content": {problems.PROBLEM: {}}} for c in codes}
 
 
-SIGN_CONVENTIONS = {
-    "branch_sign": "leg j: sign of the z component of (E_j - A_j) x (P - E_j), E_j its elbow, A_j its base; "
-    "'+' means the distal link turns counter-clockwise from the proximal one",
-    "working_mode": "the branch signs of the legs, leg 1 (first base) first, e.g. '+-'",
-    "det_a_sign": "sign of the z component of (P - C) x (P - D), C and D the elbows; det A = 4 times it",
-    "b_jj": "B_jj = -2 (E_j - A_j) x (P - E_j): opposite sign to the branch sign; 0 on leg j's serial singularity",
-    "coordinates": "workspace units of the design, not longitude/latitude (RFC 7946 prior arrangement)",
-}
+COORDINATES = "workspace units of the design, not longitude/latitude (RFC 7946 prior arrangement)"
 
 
 STARTING_RETRY = "2"  # seconds: Retry-After while the default model is being built at start-up
@@ -242,8 +236,8 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
         return {
             "design": mech.describe(),
             "joints": [
-                {"name": n, "limits": lim.tolist(), "unit": "rad"}
-                for n, lim in zip(mech.joint_names, mech.joint_limits, strict=True)
+                {"name": n, "limits": lim.tolist(), "unit": "rad" if angular else "length (the design's unit)"}
+                for n, lim, angular in zip(mech.joint_names, mech.joint_limits, angular_joints(mech), strict=True)
             ],
             "working_modes": [mode_name(m) for m in service.model.modes],
             "pose": {"dim": mech.dim, "axes": ["x", "y", "phi"][: mech.dim], "periodic": list(mech.periodic)},
@@ -252,7 +246,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
                 "depth": service.model.depth,
                 "smallest_cell": ((hi - lo) / 2**service.model.depth).tolist(),
             },
-            "sign_conventions": SIGN_CONVENTIONS,
+            "sign_conventions": {**mech.sign_conventions, "coordinates": COORDINATES},
             "home": service.home,
             "limits": {"max_points": max_points},
         }

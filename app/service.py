@@ -174,13 +174,16 @@ class Service:
         return f'"{self.key}-png-r{RENDER_VERSION}"'
 
     @cached_property
-    def home(self) -> dict[str, Any]:
-        """A configuration to draw the mechanism in: centre of the largest aspect's largest cell."""
+    def home(self) -> dict[str, Any] | None:
+        """A configuration to draw the mechanism in: centre of the largest aspect's largest cell
+        (None for a model without aspects)."""
         import numpy as np
 
         from region_engine import locate, mode_name
 
         model = self.model
+        if not model.aspects:
+            return None
         a = max(range(len(model.aspects)), key=lambda i: model.aspects[i].area_inner)
         sheet = model.aspects[a].sheet
         tree = model.trees[sheet]

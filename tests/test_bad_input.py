@@ -85,3 +85,12 @@ def test_repeated_vertices_among_others_are_harmless(client):
     b = client.post("/feasible/continuous", json={"curve": {"type": "segment", "start": [3.5, 8], "end": [1, 10]}})
     assert a.status_code == b.status_code == 200
     assert a.json()["feasible"] == b.json()["feasible"] and a.json()["aspect"] == b.json()["aspect"]
+
+
+@pytest.mark.parametrize(("url", "status"), [("/regions", 405), ("/health", 405), ("/no/such/route", 404)])
+def test_a_post_where_no_route_takes_one_is_the_routers_answer(client, url, status):
+    """Without a JSON content type, a POST to a GET-only route is 405 and to no route 404 (the
+    router's problem documents), not 415: the media type matters only where a body is read."""
+    r = client.post(url, content=b"x", headers={"content-type": "text/plain"})
+    assert r.status_code == status and r.headers["content-type"] == PROBLEM
+    assert client.post("/feasible/point-to-point", content=b"x").status_code == 415

@@ -191,3 +191,21 @@ def test_malformed_curves(spec, field):
     with pytest.raises(QueryError) as exc:
         make_curve(spec)
     assert exc.value.field == field and exc.value.reason
+
+
+@pytest.mark.parametrize("inside", ["t*t - 0.6*t + 0.0899999999", "(t - 0.3)^2 - 1e-10"])
+def test_a_curve_undefined_just_past_a_regular_pose_says_so(paper_model, inside):
+    """sqrt((t - 0.3)^2 - 1e-10) has no value on (0.29999, 0.30001); written expanded, its
+    enclosure stays possibly undefined a while before (dependency), so the proof stops early,
+    at a regular pose. The reason must be the curve's (undefined), never a parallel
+    singularity that is not there; 'at' only where the proven undefined stretch starts."""
+    curve = make_curve({"type": "parametric", "x": f"3.5 + sqrt({inside})", "y": "8"}, 2)
+    got = continuous(paper_model, curve)
+    assert got["feasible"] is False and got["diagnostics"]["proven"] is True
+    edge = 0.3 - 1e-5  # where the curve stops having a value
+    assert {m["reason"] for m in got["modes"]} == {"undefined"}
+    assert all(0.299 < m["fails_at"] <= edge + 1e-9 for m in got["modes"])
+    reason = got["diagnostics"]["reason"]
+    assert reason.startswith("the curve is undefined")
+    t = float(reason.rsplit("=", 1)[1])
+    assert (" near t = " in reason) == (t < edge - 1e-8)  # "at" only where the stretch starts

@@ -110,11 +110,40 @@ def test_manipulator_describes_the_design(client, model):
     assert m["working_modes"] == [""]
     assert m["pose"] == {"dim": 3, "axes": ["x", "y", "phi"], "periodic": [False, False, True]}
     assert len(m["workspace_box"][0]) == 3 and len(m["resolution"]["smallest_cell"]) == 3
+    assert {j["unit"] for j in m["joints"]} == {"length (the design's unit)"}  # leg lengths, not angles
+    conventions = m["sign_conventions"]  # the 3-RPR's, not the five-bar's elbows
+    assert "B_i - A_i" in conventions["det_a_sign"] and "elbow" not in json.dumps(conventions)
     home = m["home"]
     check = client.post(
         "/feasible/point-to-point", json={"points": [home["point"]], "start": {"joints": home["joints"]}}
     )
     assert check.status_code == 200 and check.json()["witnesses"][0]["aspect"] == home["aspect"]
+
+
+def test_a_model_without_aspects_answers_infeasible_with_the_reason(tmp_path):
+    """Collinear bases (allowed) leave this 3-RPR no certified inside cell at depth 4: the
+    model has no aspect. Its routes answer (home null, point-to-point infeasible, saying why)
+    instead of failing with a 500, on the vectorised path and on the compiled one alike."""
+    from region_engine.tasks.point_to_point import NO_ASPECT
+    from region_engine.tasks.warm import warm
+
+    design = tmp_path / "flat.json"
+    design.write_text(json.dumps({**ref.INNOCENTI_3RPR, "bases": [[0, 0], [1, 0], [2, 0]]}))
+    app = create_app(Settings(manipulator=design, resolution=4, cache_dir=tmp_path / "cache"))
+    with TestClient(app) as c:
+        model = c.app.app.state.service.model
+        assert len(model.aspects) == 0
+        m = c.get("/manipulator")
+        assert m.status_code == 200 and m.json()["home"] is None
+        pose = [-25.0, -17.0, 0.687]  # a reachable pose: rho within [10, 32] on every leg
+        for compiled in (False, True):
+            if compiled:
+                warm(model, background=False)
+            r = c.post("/feasible/point-to-point", json={"points": [pose, pose]})
+            assert r.status_code == 200, r.text
+            body = r.json()
+            assert body["feasible"] is False and body["diagnostics"]["reason"] == NO_ASPECT
+            assert body["diagnostics"]["unresolved_configurations"] == [0, 1]
 
 
 def _features(client, url: str) -> dict[str, dict]:

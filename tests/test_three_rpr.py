@@ -150,6 +150,14 @@ def test_persistence_round_trip(model, mech, tmp_path):
         ({"orientation_limits": [1, 0]}, "orientation_limits", "empty"),
         ({"orientation_limits": [0, 7]}, "orientation_limits", "full turn"),
         ({"platform": [[0, 0], [1, 0]]}, "platform", ""),
+        # lengths and coordinates within 1e5 (workspace within the queries' 1e6; no overflow)
+        ({"leg_limits": [[10, 1e12], [10, 32], [10, 32]]}, "leg_limits.0.1", "less than or equal to 100000"),
+        ({"bases": [[0, 0], [2e6, 0], [0, 10]]}, "bases.1.0", "less than or equal to 100000"),
+        ({"bases": [[0, 0], [1e300, 0], [0, 10]]}, "bases.1.0", "less than or equal to 100000"),
+        ({"platform": [[0, 0], [1e300, 0], [0, 1e300]]}, "platform.1.0", "less than or equal to 100000"),
+        # orientation: within +-1000 rad (the slices' phi bound), at most a turn within 1e-9
+        ({"orientation_limits": [5000, 5001]}, "orientation_limits", "within [-1000, 1000] rad"),
+        ({"orientation_limits": [0, 6.2832]}, "orientation_limits", "full turn"),
     ],
 )
 def test_bad_designs_name_the_field(change, field, words):
@@ -157,6 +165,13 @@ def test_bad_designs_name_the_field(change, field, words):
         design_from_dict({**DESIGN, **change})
     assert exc.value.field.startswith(field)
     assert words in exc.value.reason
+
+
+def test_a_full_turn_within_its_tolerance_is_periodic():
+    """A width within 1e-9 of 2 pi is a full turn (periodic phi), as for full-turn joints."""
+    for hi in (2 * np.pi, 2 * np.pi + 5e-10, 2 * np.pi - 5e-10):
+        assert design_from_dict({**DESIGN, "orientation_limits": [0.0, hi]}).periodic == (False, False, True)
+    assert design_from_dict({**DESIGN, "orientation_limits": [0.0, 6.28]}).periodic == (False, False, False)
 
 
 def test_orientation_limits_make_phi_non_periodic():
@@ -266,3 +281,27 @@ def test_g_gradient_encloses_the_derivatives_of_g(mech):
     assert misses == 0
     widths = np.asarray([grads[d][1] - grads[d][0] for d in range(4)])
     assert np.median(widths) < 10 * n.sum()  # an interval, not the whole real line
+
+
+def test_poses_a_few_cells_from_an_inside_cell_are_placed_in_their_aspect(model):
+    """A pose in a boundary cell whose nearest inside cells of its sign are 2 or 3 cells away
+    is placed by a certified segment to one of them (the rings beyond the first), not left
+    unresolved. The segment's end below was unresolved before; the continuous check proves the
+    whole segment in one aspect, which location must agree with."""
+    from region_engine.tasks.continuous import continuous
+    from region_engine.tasks.curves import make_curve
+
+    start = [9.069161788929392, -29.57675613325644, 1.0743907150358911]
+    end = [5.51663424228353, -24.983453712167005, 1.1744840209106537]
+    got = continuous(model, make_curve({"type": "segment", "start": start, "end": end}, 3))
+    assert got["feasible"] is True
+    loc = locate(model, np.array([start, end]))
+    assert [model.aspects[a].id for a in loc.aspect[:, 0]] == [got["aspect"]] * 2
+    # random poses: few valid configurations stay unresolved, and every placed one has its sign
+    lo, hi = model.trees[0].box_lo, model.trees[0].box_hi
+    poses = lo + np.random.default_rng(2).random((40_000, 3)) * (hi - lo)
+    loc = locate(model, poses)
+    placed = loc.valid & (loc.aspect >= 0)
+    assert (loc.valid & (loc.aspect < 0)).sum() < 0.01 * loc.valid.sum()
+    signs = np.asarray([a.sign for a in model.aspects])
+    assert np.array_equal(signs[loc.aspect[placed]], loc.det_sign[placed])

@@ -12,9 +12,13 @@ from pydantic import Field
 from .intervals import FULL_TURN_TOL
 
 MAX_LIMIT = 1000.0  # rad: joint limits beyond this are refused (an angle that large is a units error)
+# design lengths and coordinates beyond this are refused: the workspace box stays within the
+# queries' coordinate bound (1e6) and its squares far from overflow
+MAX_LENGTH = 1e5
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Coordinate = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, le=MAX_LENGTH, allow_inf_nan=False)]
 
 
 def check_joint_limits(limits: Sequence[Sequence[float]]) -> None:

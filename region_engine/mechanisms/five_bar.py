@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from functools import cached_property
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import shapely
@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 
 from . import constraints as free
 from . import five_bar_folds
-from .fields import Finite, Positive, check_joint_limits
+from .fields import MAX_LENGTH, Coordinate, Finite, Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
 
@@ -71,6 +71,13 @@ class FiveBar:
     dim = 2
     n_legs = 2
     joint_names = ("theta1", "theta2")
+    sign_conventions: ClassVar[dict[str, str]] = {
+        "branch_sign": "leg j: sign of the z component of (E_j - A_j) x (P - E_j), E_j its elbow, A_j its base; "
+        "'+' means the distal link turns counter-clockwise from the proximal one",
+        "working_mode": "the branch signs of the legs, leg 1 (first base) first, e.g. '+-'",
+        "det_a_sign": "sign of the z component of (P - C) x (P - D), C and D the elbows; det A = 4 times it",
+        "b_jj": "B_jj = -2 (E_j - A_j) x (P - E_j): opposite sign to the branch sign; 0 on leg j's serial singularity",
+    }
     periodic = (False, False)
 
     # joint points: A_1, E_1, A_2, E_2, P; links between them (constraints.py)
@@ -377,13 +384,13 @@ PAPER_DESIGN: dict[str, Any] = {
 }
 
 
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, le=MAX_LENGTH, allow_inf_nan=False)]
 
 
 class CircleObstacle(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["circle"]
-    center: tuple[Finite, Finite]
+    center: tuple[Coordinate, Coordinate]
     radius: NonNegative
 
 
@@ -392,7 +399,7 @@ class PolygonObstacle(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     type: Literal["polygon"]
-    points: list[tuple[Finite, Finite]]
+    points: list[tuple[Coordinate, Coordinate]]
 
     @field_validator("points")
     @classmethod
@@ -416,7 +423,7 @@ class FiveBarDesign(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     kind: Literal["five-bar"] = "five-bar"
-    bases: tuple[tuple[Finite, Finite], tuple[Finite, Finite]]
+    bases: tuple[tuple[Coordinate, Coordinate], tuple[Coordinate, Coordinate]]
     proximal: tuple[Positive, Positive]
     distal: tuple[Positive, Positive]
     joint_limits: tuple[tuple[Finite, Finite], tuple[Finite, Finite]]

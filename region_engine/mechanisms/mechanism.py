@@ -115,6 +115,8 @@ class Mechanism(Protocol):
     joint_limits: np.ndarray  # (legs, 2), closed intervals in radians
     det_tolerance: float  # |det A| at or below this is a parallel singularity (rounding noise)
     periodic: tuple[bool, ...]  # per pose axis: a full-turn angle (the tree joins its two ends)
+    # what the signs it reports mean (branch_sign, working_mode, det_a_sign, b_jj), in words
+    sign_conventions: dict[str, str]
     # optional: `angular_joints: tuple[bool, ...]`, per joint: an angle (compared modulo 2 pi) or
     # not (a length); absent means every joint is an angle (see `angular_joints` below)
 

@@ -20,13 +20,13 @@ overestimate shrinks with the square of the cell, the naive 3x3 determinant's on
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, field_validator
 
-from .fields import Finite
+from .fields import MAX_LIMIT, Coordinate
+from .intervals import FULL_TURN_TOL
 
 PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
 CHUNK = 65_536  # cells per enclosure pass: bounds the temporaries' memory (tens of arrays per cell)
@@ -113,7 +113,7 @@ class Platform:
             self.orientation = np.array([-np.pi, np.pi])
         else:
             self.orientation = np.asarray(orientation_limits, dtype=float).reshape(2)
-        self.orientation_periodic = bool(self.orientation[1] - self.orientation[0] >= TWO_PI - 1e-12)
+        self.orientation_periodic = bool(self.orientation[1] - self.orientation[0] >= TWO_PI - FULL_TURN_TOL)
         if self.orientation_periodic:
             self.orientation = np.array([self.orientation[0], self.orientation[0] + TWO_PI])
         self.periodic = (False, False, self.orientation_periodic)
@@ -210,12 +210,14 @@ def check_orientation(v: Any) -> Any:
     lo, hi = v
     if not lo < hi:
         raise ValueError(f"empty orientation limits: lower {lo} is not below upper {hi}")
-    if hi - lo > TWO_PI + 1e-12:
+    if hi - lo > TWO_PI + FULL_TURN_TOL:
         raise ValueError("orientation limits span more than a full turn")
+    if max(abs(lo), abs(hi)) > MAX_LIMIT:
+        raise ValueError(f"orientation limits must lie within [-{MAX_LIMIT:g}, {MAX_LIMIT:g}] rad")
     return v
 
 
-Point = tuple[Finite, Finite]
+Point = tuple[Coordinate, Coordinate]
 
 
 class Planar3Design(BaseModel):
@@ -333,10 +335,6 @@ def g_enclosure(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, pla
 
 def g_sign(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.where(lo > 0, 1, np.where(hi < 0, -1, 0)).astype(np.int8)
-
-
-def full_turn(lo: float, hi: float) -> bool:
-    return hi - lo >= 2 * math.pi - 1e-12
 
 
 NOTHING_REACHABLE = "no pose is reachable within these limits (none of 50000 sampled poses of the workspace box)"

@@ -10,7 +10,7 @@ g's, enclosed by a centred form.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import field_validator, model_validator
@@ -41,6 +41,12 @@ class ThreeRPR:
     n_legs = 3
     joint_names = ("rho1", "rho2", "rho3")
     angular_joints = (False, False, False)  # leg lengths: rho and rho + 2 pi are different joints
+    sign_conventions: ClassVar[dict[str, str]] = {
+        "branch_sign": "none: one inverse-kinematic solution per leg, rho_i = |B_i - A_i|",
+        "working_mode": "'', the only one",
+        "det_a_sign": "sign of det A, one row per leg [u_x, u_y, (B_i - O) x u], u = B_i - A_i, O = (x, y)",
+        "b_jj": "B_jj = -2 rho_j: never 0 (rho_j > 0 within the limits: no serial singularity)",
+    }
 
     def __init__(self, bases: Any, platform: Any, leg_limits: Any, orientation_limits: Any = None) -> None:
         self.plat = Platform(bases, platform, orientation_limits)

@@ -12,7 +12,7 @@ needs only the distal directions, which stay bounded through the serial singular
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import field_validator, model_validator
@@ -64,6 +64,14 @@ class ThreeRRR:
     dim = 3
     n_legs = 3
     joint_names = ("theta1", "theta2", "theta3")
+    sign_conventions: ClassVar[dict[str, str]] = {
+        "branch_sign": "leg i: sign of (E_i - A_i) x (B_i - E_i), E_i its elbow, A_i its base, B_i its platform "
+        "point; '+' means the distal link turns counter-clockwise from the proximal one",
+        "working_mode": "the three branch signs, leg 1 first, e.g. '+-+'",
+        "det_a_sign": "sign of det A, one row per leg [u_x, u_y, (B_i - O) x u], u = B_i - E_i, O = (x, y)",
+        "b_jj": "B_jj = -2 (E_j - A_j) x (B_j - E_j): opposite sign to the branch sign; 0 on leg j's serial "
+        "singularity",
+    }
 
     def __init__(
         self, bases: Any, platform: Any, proximal: Any, distal: Any, joint_limits: Any, orientation_limits: Any = None

@@ -233,15 +233,18 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
 def _give_up(
     model: RegionModel, curve: Curve, mode: np.ndarray, t0: np.ndarray, t1: np.ndarray
 ) -> tuple[np.ndarray, ...]:
-    """Failures for intervals left unproven: a reason and a proof where 5 points show one."""
+    """Failures for intervals left unproven: a reason and a proof where 5 points show one; else
+    undefined where the curve's enclosure may be (a curve close to where it has no value, as
+    sqrt near 0, needs ever finer pieces), a parallel singularity otherwise."""
     reason = np.full(len(mode), _P)
     leg = np.full(len(mode), -1)
     exact = np.zeros(len(mode), dtype=bool)
     proven = np.zeros(len(mode), dtype=bool)
+    guess = np.where(curve.enclose(t0, t1).maybe_undefined, _D, _P) if len(mode) else reason
     for s in np.unique(mode):
         g = np.flatnonzero(mode == s)
         r, lg, sure = _exact_reasons(model, curve, int(s), np.linspace(t0[g], t1[g], 5, axis=1))
-        reason[g] = np.where(r >= 0, r, _P)
+        reason[g] = np.where(r >= 0, r, guess[g])
         leg[g], exact[g], proven[g] = lg, r >= 0, sure
     return mode, t0, t1, reason, leg, exact, proven
 
@@ -357,7 +360,11 @@ def continuous(
         return result
     undefined = [m for m in modes if m["reason"] == UNDEFINED and m["proven"]]
     if undefined:
-        reason = f"the curve is undefined at t = {undefined[0]['fails_at']:.9f}"
+        at = undefined[0]["fails_at"]
+        # exactly there when a piece starting there is proven undefined; else the proof only
+        # stops there, close to where the curve has no value
+        sure = bool((failures.proven & (failures.reason == REASONS.index(UNDEFINED)) & (failures.t0 == at)).any())
+        reason = f"the curve is undefined {'at' if sure else 'near'} t = {at:.9f}"
     elif uncovered is None:
         reason = "no single aspect tracks the whole curve"
     else:

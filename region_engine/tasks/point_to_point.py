@@ -138,7 +138,7 @@ def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
-    reg = np.where(asp >= 0, model.region_of[np.maximum(asp, 0)], -1)
+    reg = np.where(asp >= 0, model.region_of[np.maximum(asp, 0)], -1) if model.aspects else np.full(asp.shape, -1)
     holding = [r for r in range(len(model.regions)) if (reg == r).any(axis=1).all()]
     if not holding:
         return _infeasible(model, pts, loc, reg)
@@ -187,14 +187,22 @@ def _infeasible(model: RegionModel, pts: np.ndarray, loc: Location, reg: np.ndar
     for r in range(len(model.regions)):
         has = (reg == r).any(axis=1)
         prefix = max(prefix, int(np.argmin(has)) if not has.all() else len(pts))
-    return _not_feasible(diag, prefix)
+    return _not_feasible(model, diag, prefix)
 
 
-def _not_feasible(diag: dict[str, Any], prefix: int) -> dict[str, Any]:
+NO_ASPECT = (
+    "the model has no aspect (no cell is certified inside at its resolution): no task can be "
+    "proven feasible on it; build it at a higher resolution"
+)
+
+
+def _not_feasible(model: RegionModel, diag: dict[str, Any], prefix: int) -> dict[str, Any]:
     """The answer when no R_j holds every point: the longest feasible prefix and the reason."""
     diag["longest_feasible_prefix"] = prefix
     if diag["outside_workspace"]:
         diag["reason"] = f"{len(diag['outside_workspace'])} point(s) outside the workspace"
+    elif not model.aspects:
+        diag["reason"] = NO_ASPECT
     else:
         diag["reason"] = "no single N-connected region holds a configuration of every point"
     return {
@@ -238,7 +246,7 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
         "reason": None,
     }
     if r < 0:
-        return _not_feasible(diag, prefix)
+        return _not_feasible(model, diag, prefix)
     choice = choice_a.tolist()
     modes = [mode_name(m) for m in model.modes]
     joints, signs, certified = loc.joints, loc.det_sign, loc.certified
