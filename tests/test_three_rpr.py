@@ -151,7 +151,7 @@ def test_persistence_round_trip(model, mech, tmp_path):
         ({"orientation_limits": [0, 7]}, "orientation_limits", "full turn"),
         ({"platform": [[0, 0], [1, 0]]}, "platform", ""),
         # lengths and coordinates within 1e5 (workspace within the queries' 1e6; no overflow)
-        ({"leg_limits": [[10, 1e12], [10, 32], [10, 32]]}, "leg_limits.0.1", "less than or equal to 100000"),
+        ({"leg_limits": [[10, 1e12], [10, 32], [10, 32]]}, "leg_limits", "within (0, 100000]"),
         ({"bases": [[0, 0], [2e6, 0], [0, 10]]}, "bases.1.0", "less than or equal to 100000"),
         ({"bases": [[0, 0], [1e300, 0], [0, 10]]}, "bases.1.0", "less than or equal to 100000"),
         ({"platform": [[0, 0], [1e300, 0], [0, 1e300]]}, "platform.1.0", "less than or equal to 100000"),

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, field_validator
 
-from .fields import MAX_LIMIT, Coordinate
+from .fields import MAX_LIMIT, Coordinate, Finite
 from .intervals import FULL_TURN_TOL
 
 PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
@@ -217,7 +217,8 @@ def check_orientation(v: Any) -> Any:
     return v
 
 
-Point = tuple[Coordinate, Coordinate]
+Point = tuple[Coordinate, Coordinate]  # a place in the plane, within +-MAX_LENGTH
+Limits = tuple[Finite, Finite]  # [lo, hi]; each design's checks bound them
 
 
 class Planar3Design(BaseModel):
@@ -227,7 +228,7 @@ class Planar3Design(BaseModel):
     model_config = ConfigDict(extra="forbid")
     bases: tuple[Point, Point, Point]
     platform: tuple[Point, Point, Point]
-    orientation_limits: Point | None = None
+    orientation_limits: Limits | None = None
 
     @field_validator("orientation_limits")
     @classmethod

@@ -16,13 +16,14 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
+from .fields import MAX_LENGTH
 from .intervals import LIMIT_TOL
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, ik_all_modes
 from .planar3 import (
     NOTHING_REACHABLE,
+    Limits,
     Planar3Design,
     Platform,
-    Point,
     chunked,
     det_rows,
     direction_range,
@@ -153,7 +154,7 @@ class ThreeRPRDesign(Planar3Design):
     """Three bases, three platform points (platform frame), leg length limits [lo, hi], lo > 0."""
 
     kind: Literal["3-RPR"] = "3-RPR"
-    leg_limits: tuple[Point, Point, Point]
+    leg_limits: tuple[Limits, Limits, Limits]
 
     @field_validator("leg_limits")
     @classmethod
@@ -161,6 +162,8 @@ class ThreeRPRDesign(Planar3Design):
         for j, (lo, hi) in enumerate(v):
             if not 0 < lo < hi:
                 raise ValueError(f"leg {j + 1}: need 0 < lower < upper, got [{lo}, {hi}]")
+            if hi > MAX_LENGTH:
+                raise ValueError(f"leg {j + 1}: limits must lie within (0, {MAX_LENGTH:g}]")
         return v
 
     @model_validator(mode="after")

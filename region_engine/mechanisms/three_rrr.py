@@ -25,9 +25,9 @@ from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge,
 from .planar3 import (
     NOTHING_REACHABLE,
     PAD,
+    Limits,
     Planar3Design,
     Platform,
-    Point,
     chunked,
     cross,
     det_rows,
@@ -283,7 +283,7 @@ class ThreeRRRDesign(Planar3Design):
     kind: Literal["3-RRR"] = "3-RRR"
     proximal: tuple[Positive, Positive, Positive]
     distal: tuple[Positive, Positive, Positive]
-    joint_limits: tuple[Point, Point, Point]
+    joint_limits: tuple[Limits, Limits, Limits]
 
     @field_validator("joint_limits")
     @classmethod
