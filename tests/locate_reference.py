@@ -2,8 +2,7 @@
 every candidate certified, one halving per enclosure call): a frozen reference that the fast
 path (region_engine/tasks/locate.py, paving/certify.py) must answer exactly like.
 
-`wrap_seam=False` is the version before the local check wrapped across a periodic axis. In 3-D,
-what the cells one out leave unresolved tries the ring of cells 2 out, then 3 out."""
+`wrap_seam=False` is the version before the local check wrapped across a periodic axis."""
 
 from __future__ import annotations
 
@@ -12,7 +11,7 @@ import itertools
 import numpy as np
 
 from region_engine.paving.labels import BOUNDARY, label_cells, label_sign
-from region_engine.tasks.locate import CANDIDATES, REACH, REACH_3D, REACH_3D_AGAIN
+from region_engine.tasks.locate import CANDIDATES, REACH, REACH_3D
 
 MAX_HALVINGS = 24
 MAX_PIECES = 200_000
@@ -46,7 +45,7 @@ def certify_segments(mech, mode, sign, p0, p1) -> np.ndarray:
     return ok
 
 
-def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: bool, ring=None) -> np.ndarray:
+def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: bool) -> np.ndarray:
     tree = model.trees[s]
     out = np.full(len(points), -1, dtype=np.int64)
     if len(points) == 0:
@@ -54,9 +53,9 @@ def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: boo
     n = 2**tree.depth
     rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
     idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
-    first, reach = ring if ring is not None else (1, REACH if tree.dim <= 2 else REACH_3D)
+    reach = REACH if tree.dim <= 2 else REACH_3D
     offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
-    offs = np.asarray([o for o in offs if max(map(abs, o)) >= first])
+    offs = np.asarray(offs[1:])
     raw = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
     nb = raw.copy()
     if wrap_seam:
@@ -102,9 +101,6 @@ def reference_locate(model, points: np.ndarray, wrap_seam: bool = True) -> dict[
         aspect[certified[:, s], s] = asp[certified[:, s]]
         rows = np.flatnonzero(ok[:, s] & ~certified[:, s])
         aspect[rows, s] = _resolve(model, s, p[rows], sign[rows, s], wrap_seam)
-        for r in REACH_3D_AGAIN if tree.dim == 3 else ():
-            rows = rows[aspect[rows, s] < 0]
-            aspect[rows, s] = _resolve(model, s, p[rows], sign[rows, s], wrap_seam, (r, r))
     joints = np.stack([ik.joints for ik in iks], axis=1)
     joints[~ok] = np.nan
     return {"valid": ok, "joints": joints, "det_sign": sign, "aspect": aspect, "certified": certified}

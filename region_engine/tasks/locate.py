@@ -25,8 +25,7 @@ from ..paving.tree import CellTree
 from ..regions.model import RegionModel
 
 REACH = 3  # cells around a point searched for an inside cell to link to (in the plane) ...
-REACH_3D = 1  # ... and in 3-D, where (2 REACH + 1)^3 neighbours per point cost too much; so in
-REACH_3D_AGAIN = (2, 3)  # 3-D what is left unresolved tries the ring of cells 2 out, then 3 out
+REACH_3D = 1  # ... and in 3-D, where (2 REACH + 1)^3 neighbours per point cost too much
 CANDIDATES = 3  # nearest such cells tried
 CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
 
@@ -101,24 +100,17 @@ def _sheets(model: RegionModel) -> _Sheets:
 
 
 def _candidates(
-    tree: CellTree,
-    sheets: _Sheets,
-    cols: np.ndarray,
-    idx: np.ndarray,
-    sign: np.ndarray,
-    need: int,
-    reach: tuple[int, int] | None = None,
+    tree: CellTree, sheets: _Sheets, cols: np.ndarray, idx: np.ndarray, sign: np.ndarray, need: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(configuration, global leaf, rank, periods crossed per axis): the `need` nearest distinct
     inside leaves of the configuration's sheet and sign among the cells around deepest-level
     cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a ring (one
     squared length) at a time, only for the configurations with fewer than `need` so far: the
-    same leaves as one search of all. `reach` (first, last): the rings of offsets searched, by
-    their largest coordinate (default: all up to REACH, or REACH_3D in 3-D)."""
+    same leaves as one search of all."""
     n = 2**tree.depth
-    first, last = reach if reach is not None else (1, REACH if tree.dim <= 2 else REACH_3D)
-    offs = sorted(itertools.product(range(-last, last + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
-    offs = np.asarray([o for o in offs if max(map(abs, o)) >= first])
+    reach = REACH if tree.dim <= 2 else REACH_3D
+    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    offs = np.asarray(offs[1:])
     ring = (offs**2).sum(axis=1)
     active = np.arange(len(idx))
     found_row, found_leaf, found_at, found_turns = [], [], [], []
@@ -170,30 +162,11 @@ def _resolve(
     n = 2**tree.depth
     rel = (points[rows] - tree.box_lo) / (tree.box_hi - tree.box_lo)
     idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
-    rings = [None] if tree.dim <= 2 else [None, *((r, r) for r in REACH_3D_AGAIN)]
-    for ring in rings:  # in 3-D, the next ring for what the first left unresolved
-        _link(model, sheets, rows, cols, points, sign, idx, np.flatnonzero(out < 0), ring, out)
-    return out
-
-
-def _link(
-    model: RegionModel,
-    sheets: _Sheets,
-    rows: np.ndarray,
-    cols: np.ndarray,
-    points: np.ndarray,
-    sign: np.ndarray,
-    idx: np.ndarray,
-    todo: np.ndarray,
-    ring: tuple[int, int] | None,
-    out: np.ndarray,
-) -> None:
-    """_resolve's search among the cells of `ring` around the configurations `todo` (into out)."""
-    tree = model.trees[0]
+    todo = np.arange(len(rows))
     for r in range(CANDIDATES):  # the r-th nearest candidate, where the nearer ones all failed
         if len(todo) == 0:
             break
-        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1, ring)
+        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1)
         row, leaf, turns = todo[row[rank == r]], leaf[rank == r], turns[rank == r]
         if len(row) == 0:
             break
@@ -207,6 +180,7 @@ def _link(
         good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], centre)
         out[row[good]] = sheets.aspect[leaf[good]]
         todo = row[~good]
+    return out
 
 
 def locate(model: RegionModel, points: np.ndarray) -> Location:
