@@ -213,9 +213,16 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     return Location(valid=ok, joints=joints, det_sign=sign, aspect=aspect, certified=certified)
 
 
+def regions_of_aspects(model: RegionModel, aspect: np.ndarray) -> np.ndarray:
+    """N-region index of each aspect index, -1 where it is -1 (a model may have no aspect)."""
+    if not model.aspects:
+        return np.full(np.shape(aspect), -1)
+    return np.where(aspect >= 0, model.region_of[np.maximum(aspect, 0)], -1)
+
+
 def region_of(model: RegionModel, loc: Location) -> np.ndarray:
     """(k, modes) N-region index of each configuration, -1 where it has no aspect."""
-    return np.where(loc.aspect >= 0, model.region_of[np.maximum(loc.aspect, 0)], -1)
+    return regions_of_aspects(model, loc.aspect)
 
 
 def resolution(loc: Location) -> np.ndarray:

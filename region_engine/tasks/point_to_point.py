@@ -18,7 +18,7 @@ from ..errors import QueryError
 from ..mechanisms.mechanism import mode_name, sign_name
 from ..regions.model import RegionModel
 from .curves import as_points
-from .locate import Location, locate, match_start
+from .locate import Location, locate, match_start, regions_of_aspects
 from .lookup import Table, locate_lists, table
 from .warm import warmed
 
@@ -138,7 +138,7 @@ def _point_to_point(model: RegionModel, pts: np.ndarray, start: Any) -> dict[str
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
-    reg = np.where(asp >= 0, model.region_of[np.maximum(asp, 0)], -1) if model.aspects else np.full(asp.shape, -1)
+    reg = regions_of_aspects(model, asp)
     holding = [r for r in range(len(model.regions)) if (reg == r).any(axis=1).all()]
     if not holding:
         return _infeasible(model, pts, loc, reg)
