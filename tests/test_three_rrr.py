@@ -55,6 +55,24 @@ def test_modes_and_kinematics_agree_with_the_reference(mech):
         assert np.abs(diff).max() < 1e-9
 
 
+def test_all_modes_at_once_is_each_mode_s_kinematics(mech):
+    """all_modes (one pass for the eight modes, distal directions by the angle sum) against the
+    per-mode inverse kinematics and det A of the joints it gives, on both 3-RRR designs."""
+    rng = np.random.default_rng(3)
+    for m in (mech, design_from_dict(ref.RRR_SYMMETRIC)):
+        lo, hi = m.workspace_box()
+        pts = lo - 1 + rng.random((3000, 3)) * (hi - lo + 2)
+        pts[0, :2] = m.bases[0] - m.plat.attachment(pts[:1])[0][0, 0] + pts[0, :2]  # B_1 = A_1: r = 0
+        iks, dets = m.all_modes(pts)
+        for ik, mode, d in zip(iks, m.modes, dets, strict=True):
+            one = m.inverse_kinematics(pts, mode)
+            assert np.array_equal(ik.reach, one.reach) and np.array_equal(ik.valid, one.valid)
+            assert np.array_equal(ik.joints, one.joints, equal_nan=True)
+            ok = ik.reach.all(axis=1)
+            assert np.allclose(d[ok], m.det_a(pts[ok], ik.joints[ok]), rtol=1e-9, atol=1e-9 * m.det_tolerance)
+            assert np.isnan(d[~ok]).all()
+
+
 def test_enclosures_are_sound(mech):
     assert enclosure_errors(mech, DESIGN, np.random.default_rng(1), k=800) == 0
 

@@ -155,12 +155,16 @@ class ThreeRRR:
         gamma = np.arccos(np.clip(cg, -1.0, 1.0))
         eps = np.arccos(np.clip(ce, -1.0, 1.0))
         o_ok = self.plat.orientation_ok(p[:, 2])[:, None]
+        # psi = delta + s eps: its cosine and sine by the angle sum, two trig calls for all modes
+        bc, bs = self.distal * np.cos(eps), self.distal * np.sin(eps)
+        cd, sd = np.cos(delta), np.sin(delta)
+        even = np.stack([cd * bc, sd * bc], axis=-1)  # b (cos delta cos eps, sin delta cos eps)
+        odd = np.stack([-sd * bs, cd * bs], axis=-1)  # b (-sin delta sin eps, cos delta sin eps)
         iks, dets = [], []
         for mode in self.modes:
             s = np.asarray(mode, dtype=float)[None]
             theta = self._theta(delta, gamma, s)
-            psi = delta + s * eps
-            u = self.distal[None, :, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+            u = even + s[..., None] * odd
             iks.append(IKResult(np.where(reach, theta, np.nan), reach, reach & self._in_limits(theta) & o_ok))
             dets.append(np.where(reach.all(axis=1), det_rows(u, r), np.nan))
         return iks, np.stack(dets)
