@@ -2,7 +2,9 @@
 every candidate certified, one halving per enclosure call): a frozen reference that the fast
 path (region_engine/tasks/locate.py, paving/certify.py) must answer exactly like.
 
-`wrap_seam=False` is the version before the local check wrapped across a periodic axis."""
+`wrap_seam=False` is the version before the local check wrapped across a periodic axis. Segments
+end in their candidate leaf at its point nearest to the point located (INSET inside), and the
+search reaches REACH cells out in 3-D as in the plane."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import itertools
 import numpy as np
 
 from region_engine.paving.labels import BOUNDARY, label_cells, label_sign
-from region_engine.tasks.locate import CANDIDATES, REACH, REACH_3D
+from region_engine.tasks.locate import CANDIDATES, INSET, REACH
 
 MAX_HALVINGS = 24
 MAX_PIECES = 200_000
@@ -53,8 +55,7 @@ def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: boo
     n = 2**tree.depth
     rel = (points - tree.box_lo) / (tree.box_hi - tree.box_lo)
     idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
-    reach = REACH if tree.dim <= 2 else REACH_3D
-    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
+    offs = sorted(itertools.product(range(-REACH, REACH + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
     offs = np.asarray(offs[1:])
     raw = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
     nb = raw.copy()
@@ -76,8 +77,9 @@ def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: boo
     if len(row) == 0:
         return out
     lo, hi = tree.bounds(leaf)
-    centre = 0.5 * (lo + hi) + turns * (tree.box_hi - tree.box_lo)  # across the seam: its near copy
-    good = certify_segments(model.mechanism, model.modes[s], sign[row], points[row], centre)
+    lo, hi = lo + turns * (tree.box_hi - tree.box_lo), hi + turns * (tree.box_hi - tree.box_lo)  # its near copy
+    end = np.clip(points[row], lo + INSET * (hi - lo), hi - INSET * (hi - lo))  # the leaf's point nearest to it
+    good = certify_segments(model.mechanism, model.modes[s], sign[row], points[row], end)
     for r, lf in zip(row[good][::-1], leaf[good][::-1], strict=True):  # nearest success wins
         out[r] = model.aspect_of[s][lf]
     return out

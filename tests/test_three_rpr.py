@@ -281,3 +281,27 @@ def test_g_gradient_encloses_the_derivatives_of_g(mech):
     assert misses == 0
     widths = np.asarray([grads[d][1] - grads[d][0] for d in range(4)])
     assert np.median(widths) < 10 * n.sum()  # an interval, not the whole real line
+
+
+def test_poses_a_few_cells_from_an_inside_cell_are_placed_in_their_aspect(model):
+    """A pose in a boundary cell whose nearest inside cells of its sign are 2 or 3 cells away
+    is placed by a certified segment to one of them, not left unresolved. The segment's end
+    below was unresolved when location searched one cell out; the continuous check proves the
+    whole segment in one aspect, which location must agree with."""
+    from region_engine.tasks.continuous import continuous
+    from region_engine.tasks.curves import make_curve
+
+    start = [9.069161788929392, -29.57675613325644, 1.0743907150358911]
+    end = [5.51663424228353, -24.983453712167005, 1.1744840209106537]
+    got = continuous(model, make_curve({"type": "segment", "start": start, "end": end}, 3))
+    assert got["feasible"] is True
+    loc = locate(model, np.array([start, end]))
+    assert [model.aspects[a].id for a in loc.aspect[:, 0]] == [got["aspect"]] * 2
+    # random poses: few valid configurations stay unresolved, and every placed one has its sign
+    lo, hi = model.trees[0].box_lo, model.trees[0].box_hi
+    poses = lo + np.random.default_rng(2).random((40_000, 3)) * (hi - lo)
+    loc = locate(model, poses)
+    placed = loc.valid & (loc.aspect >= 0)
+    assert (loc.valid & (loc.aspect < 0)).sum() < 0.01 * loc.valid.sum()
+    signs = np.asarray([a.sign for a in model.aspects])
+    assert np.array_equal(signs[loc.aspect[placed]], loc.det_sign[placed])

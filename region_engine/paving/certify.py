@@ -26,7 +26,7 @@ from .labels import BOUNDARY, label_cells
 MAX_HALVINGS = 24
 MAX_PIECES = 200_000  # open pieces of one working mode at one level: beyond, its open segments fail
 LOOKAHEAD_PIECES = 64  # boxes per mode per call up to which further halvings are enclosed ahead
-CHAIN_PIECES = 256  # ... and up to which the start's piece is halved further ahead
+CHAIN_PIECES = 16  # ... and up to which the start's piece is halved further ahead
 
 
 def certify_segments(

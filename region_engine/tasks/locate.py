@@ -3,13 +3,15 @@
 A configuration is certified when its point's cell is an inside cell of its sheet.
 Near a boundary it is resolved by a local exact check instead: a certified straight
 segment (certify.py) from the point to a nearby inside cell of the same sheet and sign
-proves that both lie in one aspect. What neither settles is reported unresolved.
+(ending just inside that cell, at its point nearest to the point: the shortest segment is
+proven soonest) proves that both lie in one aspect. What neither settles is reported unresolved.
 Neighbours wrap across a periodic axis (the platform angle phi over a full turn): a cell
 on the other side of the seam is reached by a segment to its copy shifted by the period.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 import threading
 import weakref
@@ -24,9 +26,11 @@ from ..paving.labels import label_sign
 from ..paving.tree import CellTree
 from ..regions.model import RegionModel
 
-REACH = 3  # cells around a point searched for an inside cell to link to (in the plane) ...
-REACH_3D = 1  # ... and in 3-D, where (2 REACH + 1)^3 neighbours per point cost too much
+REACH = 3  # cells around a point searched for an inside cell to link to (nearest first: farther
+# rings are searched only for the configurations the nearer ones leave without one)
 CANDIDATES = 3  # nearest such cells tried
+GROUP_LOOKUPS = 32_768  # neighbour lookups per call of the candidates' search, when rings are merged
+INSET = 0.05  # a segment ends this far (in widths of its cell) inside the cell it links to
 CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
 
 
@@ -44,36 +48,110 @@ class Location:
 @dataclass(frozen=True)
 class _Sheets:
     """Every sheet's leaves in one numbering (sheet s's leaf i is offset[s] + i), so a few
-    vectorised lookups serve all working modes at once (small queries are numpy-call bound)."""
+    vectorised lookups serve all working modes at once (small queries are numpy-call bound).
+
+    A leaf is found by reads, not searches (a binary search of millions of keys costs a cache
+    miss a step): a coarse raster at level lev0 and, under each of its cells that is finer, a
+    dense block of the cells of level lev1 (the deepest level for which all blocks fit in
+    MAX_BLOCK_CELLS); only leaves deeper still are searched, level by level."""
 
     offset: np.ndarray  # (W,) first global id of each sheet
     aspect: np.ndarray  # (leaves,) aspect index, -1 if none
     sign: np.ndarray  # (leaves,) +1 / -1 for inside(+/-) leaves, else 0
-    raster: np.ndarray  # (W, R, ..., R) global leaf id at the coarse raster level, -1 where finer
-    trees: tuple[CellTree, ...] = ()  # the sheets' trees (their per-level lookups, below the raster)
+    raster: np.ndarray  # (W, R, ..., R) at level lev0: global leaf id, or -2 - block where finer
+    blocks: np.ndarray  # (blocks or 1, 2^(dim (lev1 - lev0))) global leaf id at level lev1, -1 finer
+    deeper: dict[int, tuple[np.ndarray, np.ndarray]]  # below lev1: sorted (sheet, cell) keys, global ids
+    depth: int  # every sheet's tree's
+    lev1: int
 
     def containing(self, sheet: np.ndarray, index: np.ndarray) -> np.ndarray:
         """Global id of the leaf of sheet[i] holding deepest-level cell index[i] (CellTree.containing
         for many sheets at once); -1 if none."""
-        depth = self.trees[0].depth
+        depth, lev1 = self.depth, self.lev1
         lev0 = self.raster.shape[1].bit_length() - 1
-        out = self.raster[(sheet, *(index >> (depth - lev0)).T)]
-        for lev in range(depth, lev0, -1):
+        top = index >> (depth - lev0)
+        out = self.raster.reshape(-1).take(_flat(top, lev0, sheet)).astype(np.int64)
+        fine = np.flatnonzero(out < 0)
+        if len(fine):
+            cell = (index[fine] >> (depth - lev1)) - (top[fine] << (lev1 - lev0))  # within its block
+            at = (-2 - out[fine]) * self.blocks.shape[1] + _flat(cell, lev1 - lev0)
+            out[fine] = self.blocks.reshape(-1).take(at)
+        for lev in range(depth, lev1, -1):
             todo = np.flatnonzero(out < 0)
             if len(todo) == 0:
                 break
-            cell = index[todo] >> (depth - lev)
-            key = sheet[todo].astype(np.int64)
-            for d in range(cell.shape[1] - 1, -1, -1):  # the trees' key order (last axis highest)
-                key = key * 2 ** (depth + 1) + cell[:, d]
-            order = np.argsort(key)  # grouped by sheet, sorted: searchsorted walks the keys in order
-            todo, cell = todo[order], cell[order]
-            cut = np.searchsorted(sheet[todo], np.arange(len(self.trees) + 1))
-            for s in np.flatnonzero(np.diff(cut)):
-                mine = slice(cut[s], cut[s + 1])
-                local = self.trees[s].find(lev, cell[mine])
-                out[todo[mine]] = np.where(local >= 0, local + self.offset[s], -1)
+            keys, ids = self.deeper[lev]
+            want = _sheet_keys(sheet[todo], index[todo] >> (depth - lev), depth)
+            pos = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+            hit = keys[pos] == want
+            out[todo[hit]] = ids[pos[hit]]
         return out
+
+
+MAX_BLOCK_CELLS = 1 << 22  # cells in all blocks of a model at most (int32: 16 MB)
+
+
+def _flat(cell: np.ndarray, levels: int, lead: np.ndarray | None = None) -> np.ndarray:
+    """Row-major offset of cell indices within a block of side 2^levels (after a leading index)."""
+    out = np.zeros(len(cell), dtype=np.int64) if lead is None else lead.astype(np.int64)
+    for d in range(cell.shape[1]):
+        out = out * 2**levels + cell[:, d]
+    return out
+
+
+def _sheet_keys(sheet: np.ndarray, cell: np.ndarray, depth: int) -> np.ndarray:
+    """One int64 key per (sheet, cell index at any level), as the trees' keys (last axis highest)
+    with the sheet above them."""
+    key = sheet.astype(np.int64)
+    for d in range(cell.shape[1] - 1, -1, -1):
+        key = key * 2 ** (depth + 1) + cell[:, d]
+    return key
+
+
+def _sheets_of(model: RegionModel) -> _Sheets:
+    trees = model.trees
+    sizes = [len(t.label) for t in trees]
+    offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    kind = np.int32 if sum(sizes) < 2**31 else np.int64
+    raster = np.stack([np.where(t._raster[0] >= 0, t._raster[0] + o, -1) for t, o in zip(trees, offset, strict=True)])
+    depth, dim = trees[0].depth, trees[0].dim
+    lev0 = raster.shape[1].bit_length() - 1
+    finer = raster < 0
+    n_blocks = int(finer.sum())
+    lev1 = lev0
+    while lev1 < depth and n_blocks * 2 ** (dim * (lev1 + 1 - lev0)) <= MAX_BLOCK_CELLS:
+        lev1 += 1
+    raster[finer] = -2 - np.arange(n_blocks)
+    blocks = np.full((max(n_blocks, 1), 2 ** (dim * (lev1 - lev0))), -1, dtype=kind)  # one spare: no block
+    deeper = {}
+    for lev in range(lev0 + 1, depth + 1):
+        keys, ids = [], []
+        for s, t in enumerate(trees):
+            mine = np.flatnonzero(t.level == lev)
+            if lev > lev1:
+                keys.append(_sheet_keys(np.full(len(mine), s), t.index[mine], depth))
+                ids.append(mine + offset[s])
+                continue
+            n = 2 ** (lev1 - lev)  # the leaf covers n^dim cells of level lev1
+            off = np.asarray(list(itertools.product(range(n), repeat=dim)), dtype=np.int64)
+            cell = ((t.index[mine].astype(np.int64) << (lev1 - lev))[:, None, :] + off[None]).reshape(-1, dim)
+            top = cell >> (lev1 - lev0)
+            row = -2 - raster[(np.full(len(cell), s), *top.T)]
+            blocks[row, _flat(cell - (top << (lev1 - lev0)), lev1 - lev0)] = np.repeat(mine + offset[s], len(off))
+        if lev > lev1:
+            k, i = np.concatenate(keys), np.concatenate(ids)
+            order = np.argsort(k)
+            deeper[lev] = (k[order], i[order])
+    return _Sheets(
+        offset=offset,
+        aspect=np.concatenate(model.aspect_of),
+        sign=np.concatenate([label_sign(t.label) for t in trees]).astype(np.int8),
+        raster=raster.astype(kind),
+        blocks=blocks,
+        deeper=deeper,
+        depth=depth,
+        lev1=lev1,
+    )
 
 
 _SHEETS: weakref.WeakKeyDictionary[RegionModel, _Sheets] = weakref.WeakKeyDictionary()
@@ -84,19 +162,17 @@ def _sheets(model: RegionModel) -> _Sheets:
     with _SHEETS_LOCK:
         found = _SHEETS.get(model)
         if found is None:
-            sizes = [len(t.label) for t in model.trees]
-            offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-            raster = np.stack(
-                [np.where(t._raster[0] >= 0, t._raster[0] + o, -1) for t, o in zip(model.trees, offset, strict=True)]
-            )
-            found = _SHEETS[model] = _Sheets(
-                offset=offset,
-                aspect=np.concatenate(model.aspect_of),
-                sign=np.concatenate([label_sign(t.label) for t in model.trees]).astype(np.int8),
-                raster=raster,
-                trees=tuple(model.trees),
-            )
+            found = _SHEETS[model] = _sheets_of(model)
         return found
+
+
+@functools.cache
+def _offsets(dim: int, reach: int) -> np.ndarray:
+    """Offsets to the cells at most `reach` out (the cell itself left out), nearest first."""
+    cube = sorted(itertools.product(range(-reach, reach + 1), repeat=dim), key=lambda o: sum(x * x for x in o))
+    out = np.asarray(cube[1:])
+    out.setflags(write=False)  # shared by every call
+    return out
 
 
 def _candidates(
@@ -104,19 +180,21 @@ def _candidates(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(configuration, global leaf, rank, periods crossed per axis): the `need` nearest distinct
     inside leaves of the configuration's sheet and sign among the cells around deepest-level
-    cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a ring (one
-    squared length) at a time, only for the configurations with fewer than `need` so far: the
-    same leaves as one search of all."""
+    cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a few rings
+    (squared lengths) at a time, up to GROUP_LOOKUPS lookups a call, only for the configurations
+    with fewer than `need` so far: the same leaves as one search of all."""
     n = 2**tree.depth
-    reach = REACH if tree.dim <= 2 else REACH_3D
-    offs = sorted(itertools.product(range(-reach, reach + 1), repeat=tree.dim), key=lambda o: sum(x * x for x in o))
-    offs = np.asarray(offs[1:])
-    ring = (offs**2).sum(axis=1)
+    offs = _offsets(tree.dim, REACH)
+    ring = (offs**2).sum(axis=1)  # ascending
+    ends = np.flatnonzero(np.diff(np.append(ring, -1)))  # last offset of each ring
     active = np.arange(len(idx))
     found_row, found_leaf, found_at, found_turns = [], [], [], []
-    seen = np.zeros(0, dtype=np.int64)
-    for r2 in np.unique(ring):
-        at = np.flatnonzero(ring == r2)
+    seen, count = np.zeros(0, dtype=np.int64), np.zeros(len(idx), dtype=np.int64)
+    start = 0
+    while start < len(offs):
+        fits = ends[(ends + 1 - start) * len(active) <= GROUP_LOOKUPS]
+        stop = int(fits[-1]) + 1 if len(fits) and fits[-1] >= start else int(ends[ends >= start][0]) + 1
+        at, start = np.arange(start, stop), stop
         raw = (idx[active][:, None, :] + offs[at][None]).reshape(-1, tree.dim)
         nb = tree.wrap_cells(raw.copy(), tree.depth)
         row = np.repeat(active, len(at))
@@ -129,8 +207,11 @@ def _candidates(
         found_leaf.append(leaf[hit])
         found_at.append(pos[hit])
         found_turns.append((raw[hit] - nb[hit]) // n)  # periods crossed to reach the cell
-        seen = np.unique(np.concatenate([found_row[-1] * len(sheets.sign) + found_leaf[-1], seen]))
-        count = np.bincount(seen // len(sheets.sign), minlength=len(idx))  # distinct leaves found
+        if need == 1:  # any leaf found will do
+            count = count + np.bincount(row[hit], minlength=len(idx))
+        else:
+            seen = np.unique(np.concatenate([found_row[-1] * len(sheets.sign) + found_leaf[-1], seen]))
+            count = np.bincount(seen // len(sheets.sign), minlength=len(idx))  # distinct leaves found
         active = active[count[active] < need]
         if len(active) == 0:
             break
@@ -171,16 +252,29 @@ def _resolve(
         if len(row) == 0:
             break
         sheet = cols[row]
-        centre = np.empty((len(row), tree.dim))
-        for s in np.unique(sheet):
-            mine = sheet == s
-            lo, hi = model.trees[s].bounds(leaf[mine] - sheets.offset[s])
-            centre[mine] = 0.5 * (lo + hi)
-        centre += turns * (tree.box_hi - tree.box_lo)  # a cell across a periodic seam: its near copy
-        good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], centre)
+        end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
+        good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], end)
         out[row[good]] = sheets.aspect[leaf[good]]
         todo = row[~good]
     return out
+
+
+def _near_ends(
+    model: RegionModel, sheets: _Sheets, sheet: np.ndarray, leaf: np.ndarray, turns: np.ndarray, points: np.ndarray
+) -> np.ndarray:
+    """Where each segment from points[i] ends in its inside leaf: the leaf's point nearest to
+    it, kept INSET of a cell width inside (the short segment is the one a certificate proves
+    soonest, and its last pieces lie in the inside leaf); a leaf across a periodic seam is
+    taken as its copy shifted by the period."""
+    tree = model.trees[0]
+    lo, hi = np.empty((2, len(leaf), tree.dim))
+    for s in np.unique(sheet):
+        mine = sheet == s
+        lo[mine], hi[mine] = model.trees[s].bounds(leaf[mine] - sheets.offset[s])
+    shift = turns * (tree.box_hi - tree.box_lo)
+    lo, hi = lo + shift, hi + shift
+    pad = INSET * (hi - lo)
+    return np.clip(points, lo + pad, hi - pad)
 
 
 def locate(model: RegionModel, points: np.ndarray) -> Location:

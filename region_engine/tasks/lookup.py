@@ -1,18 +1,17 @@
 """Point location for a few points: one table read per configuration, no tree descent.
 
 `locate` is vectorised for many points; for a handful (a typical point-to-point request)
-its numpy calls cost more than the work, chiefly the descent below the coarse raster in
-every sheet that has finer leaves there. Here each sheet's raster cell that is finer than
-the raster points to a dense block of the deepest cells under it, each holding its leaf:
-a point's leaf in every working mode is one or two reads, done by one compiled kernel
-(numba) over the whole batch. The inverse kinematics (the mechanism's compiled form where
-it has one, bit for bit its `all_modes`) and the local exact check are locate's, so the
-answer is locate's, array for array (tests/test_fast_paths.py).
+its numpy calls cost more than the work. Here locate's raster and dense blocks (`_Sheets`:
+under each raster cell finer than the raster, the leaf of each deepest cell) are read by one
+compiled kernel (numba) over the whole batch: a point's leaf in every working mode is one or
+two reads. When the blocks stop above the deepest cells (too many), small requests use `locate`.
+The inverse kinematics (the mechanism's compiled form where it has one, bit for bit its
+`all_modes`) and the local exact check are locate's, so the answer is locate's, array for array
+(tests/test_fast_paths.py).
 """
 
 from __future__ import annotations
 
-import itertools
 import threading
 import weakref
 from dataclasses import dataclass
@@ -21,8 +20,6 @@ import numpy as np
 
 from ..regions.model import RegionModel
 from .locate import Location, _resolve, _sheets, locate
-
-MAX_BLOCK_CELLS = 1 << 22  # deepest cells kept in blocks per model (int32: 16 MB); beyond: locate()
 
 
 @dataclass(frozen=True)
@@ -46,32 +43,16 @@ _LOCK = threading.Lock()
 def _build(model: RegionModel) -> Table | None:
     sheets, tree0 = _sheets(model), model.trees[0]
     dim, depth = tree0.dim, tree0.depth
-    lev0 = sheets.raster.shape[1].bit_length() - 1
-    shift = depth - lev0
-    finer = sheets.raster < 0
-    n_blocks = int(finer.sum())
-    if n_blocks * 2 ** (shift * dim) > MAX_BLOCK_CELLS:
+    if sheets.lev1 < depth:  # locate's blocks stop above the deepest cells (too many to keep)
         return None
-    block_of = np.full(sheets.raster.shape, -1, dtype=np.int64)
-    block_of[finer] = np.arange(n_blocks)
-    kind = np.int32 if len(sheets.aspect) < 2**31 else np.int64
-    blocks = np.full((max(n_blocks, 1), *(2**shift,) * dim), -1, dtype=kind)  # one spare: no block
-    for s, tree in enumerate(model.trees):
-        for lev in range(lev0 + 1, depth + 1):
-            ids = np.flatnonzero(tree.level == lev)
-            if len(ids) == 0:
-                continue
-            index = tree.index[ids].astype(np.int64)
-            cell = index >> (lev - lev0)
-            b = block_of[(s, *cell.T)]
-            base = (index << (depth - lev)) - (cell << shift)  # first deepest cell inside the block
-            for off in itertools.product(range(2 ** (depth - lev)), repeat=dim):
-                blocks[(b, *(base + np.asarray(off)).T)] = ids + sheets.offset[s]
+    shift = depth - (sheets.raster.shape[1].bit_length() - 1)
+    kind = sheets.blocks.dtype
+    cells = sheets.raster
+    blocks = sheets.blocks.reshape(len(sheets.blocks), *(2**shift,) * dim)
     # what locate certifies: an inside leaf of the configuration's det A sign gives its aspect
     certified = np.full((len(sheets.aspect) + 1, 3), -1, dtype=kind)  # the last row: no leaf (index -1)
     for sign in (-1, 1):
         certified[:-1, sign + 1] = np.where((sheets.aspect >= 0) & (sheets.sign == sign), sheets.aspect, -1)
-    cells = np.where(finer, -2 - block_of, sheets.raster).astype(kind)
     return Table(
         cells=cells,
         blocks=blocks,
