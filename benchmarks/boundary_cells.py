@@ -3,7 +3,7 @@
     python benchmarks/boundary_cells.py [--design innocenti] [--depth 8]
 
 Walks the design's tree level by level, as `paving.tree.build_tree` does (one `mech.enclose`
-call per level and working mode), under four rules for when an undecided (boundary) cell
+call per level and working mode), under these rules for when an undecided (boundary) cell
 stops being split:
 - "depth": at the deepest level only (the engine's tree);
 - "surface": also when one smooth surface alone crosses it: one joint's limit with det A's sign
@@ -21,10 +21,17 @@ stops being split:
 - "nested, det sampled" (an estimate, not a certificate): "nested" for the leg limits, and a
   det-only cell counted as certified where g's derivatives sampled on a 5^3 grid of the cell
   (faces and edges: its end planes and lines) satisfy "nested": what g's own shape allows, so
-  an upper estimate of any enclosure's success (the samples can miss a sign change).
+  an upper estimate of any enclosure's success (the samples can miss a sign change);
+- "multi" (3-RPR only): any undecided cell with every leg reaching, where every constraint
+  active over it (rho_i >= lo_i, rho_i <= hi_i, s g > 0) passes `nested_multi` for each sign s
+  of det A present: cells crossed by two or three surfaces too, not only by one;
+- "multi, det sampled" (an estimate, not a certificate): "multi" with g's derivative signs
+  judged from the 5^3 samples as for "nested, det sampled", the legs' from intervals.
 For each rule: the cells evaluated (against the uniform grid of that depth), the boundary
 leaves per level, and the certified inside volume the consumers of today's tree would see
 (they read undecided leaves as unresolved bands, so a coarse leaf loses its valid part).
+`--check N` then flood-fills a 6^3 pose grid in N random cells certified by each "multi" rule,
+and in N undecided cells it split (a control: the fill does find several parts there).
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 sys.path[:0] = [str(Path(__file__).resolve().parent.parent), str(Path(__file__).resolve().parent.parent / "tests")]
 import reference3 as ref3  # noqa: E402
@@ -47,15 +55,20 @@ from region_engine.mechanisms.planar3 import (  # noqa: E402
     cos_range,
     direction_range,
     distance_range,
+    g_enclosure,
     g_gradient,
+    g_sign,
     imul,
     sin_range,
 )
 from region_engine.mechanisms.three_rpr import ThreeRPR  # noqa: E402
 
 DESIGNS = {"innocenti": ref3.INNOCENTI_3RPR, "rrr-symmetric": ref3.RRR_SYMMETRIC, "rrr-limited": ref3.RRR_LIMITED}
-RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal", "nested, det sampled")
-SAMPLES = 5  # per axis, for "nested, det sampled"
+RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal", "nested, det sampled", "multi",
+         "multi, det sampled")  # fmt: skip
+SAMPLES = 5  # per axis, for "nested, det sampled" and "multi, det sampled"
+CHECK_SAMPLES = 6  # per axis, for --check
+DET = 6  # constraint columns: 2i rho_i >= lo_i, 2i + 1 rho_i <= hi_i (legs i = 0-2), 6 s g > 0
 
 
 def surface_kind(enc: CellEnclosure) -> np.ndarray:
@@ -162,19 +175,28 @@ def _take_end(samples: np.ndarray, dim: int, end: np.ndarray) -> np.ndarray:
     return np.take_along_axis(samples, idx, axis=ax).squeeze(ax)
 
 
+def _grid_offsets(n: int) -> np.ndarray:
+    t = np.linspace(0.0, 1.0, n)
+    return np.stack(np.meshgrid(t, t, t, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _g_derivative_samples(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(k, 3, S, S, S): central differences of g along x, y, phi on a SAMPLES^3 grid of each
+    cell (ends included, so a face's samples are the grid's end plane)."""
+    off, width = _grid_offsets(SAMPLES), hi - lo
+    poses = (lo[:, None, :] + off[None] * width[:, None, :]).reshape(-1, 3)
+    step = np.repeat(1e-7 * width, len(off), axis=0)
+    grid = (len(lo),) + (SAMPLES,) * 3
+    diffs = [_g_values(mech, poses + step * e) - _g_values(mech, poses - step * e) for e in np.eye(3)]
+    return np.stack([v.reshape(grid) for v in diffs], axis=1)
+
+
 def nested_sampled_det(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, chunk: int = 2000) -> np.ndarray:
     """`nested` for g, judged from central differences on a SAMPLES^3 grid of each cell."""
-    t = np.linspace(0.0, 1.0, SAMPLES)
-    off = np.stack(np.meshgrid(t, t, t, indexing="ij"), -1).reshape(-1, 3)
     out = np.zeros(len(lo), dtype=bool)
     for start in range(0, len(lo), chunk):
-        c_lo, width = lo[start : start + chunk], (hi - lo)[start : start + chunk]
-        k = len(c_lo)
-        poses = (c_lo[:, None, :] + off[None] * width[:, None, :]).reshape(-1, 3)
-        step = np.repeat(1e-7 * width, len(off), axis=0)
-        grid = (k,) + (SAMPLES,) * 3
-        diffs = [_g_values(mech, poses + step * e) - _g_values(mech, poses - step * e) for e in np.eye(3)]
-        d = np.stack([v.reshape(grid) for v in diffs], axis=1)
+        d = _g_derivative_samples(mech, lo[start : start + chunk], hi[start : start + chunk])
+        k = len(d)
         for order in itertools.permutations(range(3)):
             ok = np.ones(k, dtype=bool)
             for toward in (-1, 1):
@@ -190,11 +212,147 @@ def nested_sampled_det(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, chunk: in
     return out
 
 
+def constraint_status(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(legs, det_sign, reach) over pose boxes, as `ThreeRPR.enclose` proves them but per limit:
+    legs (k, 6) ALL / PARTIAL / NONE for rho_i >= lo_i (column 2i) and rho_i <= hi_i (2i + 1),
+    since `enclose`'s PARTIAL does not say which limit crosses; det_sign g's proven sign (0:
+    undecided); reach: every leg proven away from its base. (Cells lie within the orientation
+    range, so orientation limits never cross them.)"""
+    legs = np.empty((len(lo), 6), dtype=np.int8)
+    reach, psi = np.ones(len(lo), dtype=bool), []
+    for i, (b_lo, b_hi) in enumerate(mech.plat.attachment_boxes(lo, hi)):
+        r_lo, r_hi = distance_range(b_lo, b_hi, mech.bases[i])
+        d_lo, d_hi, holds = direction_range(b_lo, b_hi, mech.bases[i])
+        psi.append((d_lo, d_hi))
+        reach &= ~holds & (r_lo > 0)
+        l_lo, l_hi = mech.joint_limits[i]
+        legs[:, 2 * i] = np.where(r_lo >= l_lo, ALL, np.where(r_hi < l_lo, NONE, PARTIAL))
+        legs[:, 2 * i + 1] = np.where(r_hi <= l_hi, ALL, np.where(r_lo > l_hi, NONE, PARTIAL))
+    return legs, g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], mech.plat)), reach
+
+
+def _status(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """(k, 7) ALL / PARTIAL / NONE of the 6 leg limits and of sign * g > 0."""
+    legs, det, _ = constraint_status(mech, lo, hi)
+    det_status = np.where(det == 0, PARTIAL, np.where(det == sign, ALL, NONE)).astype(np.int8)
+    return np.concatenate([legs, det_status[:, None]], axis=1)
+
+
+def _valid_side(grad: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """Intervals (k, 7, 2) of the derivatives, along one axis, of functions f_c valid where
+    f_c <= 0 (< 0 for g): lo_i^2 - rho_i^2, rho_i^2 - hi_i^2 and -sign g, from `pose_gradients`'
+    (k, 4, 2) along that axis."""
+    out = np.empty((len(grad), 7, 2))
+    out[:, 0:6:2] = -grad[:, :3, ::-1]
+    out[:, 1:6:2] = grad[:, :3]
+    out[:, DET] = np.where(sign[:, None] > 0, -grad[:, 3, ::-1], grad[:, 3])
+    return out
+
+
+def nested_multi(
+    mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, active: np.ndarray, sign: np.ndarray, d_g: np.ndarray | None = None
+) -> np.ndarray:
+    """`nested` for the valid part {f_c <= 0 for every constraint c active over the cell} of
+    sign `sign` (k,) of det A, `active` (k, 7) as `_status`'s PARTIAL. For some axis order: along
+    the first axis every active f_c is monotone over the cell with the same sign, so moving toward
+    the face where all decrease keeps every valid pose valid and the part retracts (along segments
+    within it) onto that face; the same along the second axis over the face, for the constraints
+    still active there (an interval enclosure on the face may prove one satisfied, or one violated:
+    then the part is empty); on the face's edge, each still active f_c monotone along the third,
+    in either direction, makes each valid set a prefix or suffix of the edge and their
+    intersection an interval. Each retraction is a deformation within the part, so the part is
+    connected. d_g: g's derivative samples (`_g_derivative_samples`), judged in place of its
+    intervals (an estimate, not a certificate)."""
+    k = len(lo)
+    found = np.zeros(k, dtype=bool)
+    grad0 = pose_gradients(mech, lo, hi)
+    for order in itertools.permutations(range(3)):
+        b_lo, b_hi, act, part, dims = lo.copy(), hi.copy(), active.copy(), d_g, [0, 1, 2]
+        ok, empty = np.ones(k, dtype=bool), np.zeros(k, dtype=bool)
+        for stage, axis in enumerate(order):
+            if stage:
+                status = _status(mech, b_lo, b_hi, sign)
+                empty |= ok & (act & (status == NONE)).any(axis=1)
+                act &= status != ALL
+            grad = grad0 if stage == 0 else pose_gradients(mech, b_lo, b_hi)
+            d = _valid_side(grad[:, :, axis], sign)
+            if part is not None:
+                v = part[:, axis].reshape(k, -1)
+                g_lo, g_hi = v.min(axis=1), v.max(axis=1)
+                d[:, DET] = np.where(sign[:, None] > 0, np.stack([-g_hi, -g_lo], 1), np.stack([g_lo, g_hi], 1))
+            up, down = (~act | (d[..., 0] >= 0)), (~act | (d[..., 1] <= 0))  # f_c weakly increasing / decreasing
+            if stage == 2:
+                ok &= (up | down).all(axis=1)
+                break
+            to_lo = up.all(axis=1)  # every active f_c decreases toward the low face
+            ok &= to_lo | down.all(axis=1)
+            b_lo[:, axis] = b_hi[:, axis] = np.where(to_lo, b_lo[:, axis], b_hi[:, axis])
+            if part is not None:
+                part = _take_end(part, dims.index(axis), np.where(to_lo, 0, SAMPLES - 1))
+                dims.remove(axis)
+        found |= ok | empty
+    return found
+
+
+def certify_multi(
+    mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, sampled: bool = False, chunk: int = 4000
+) -> np.ndarray:
+    """Undecided cells with every leg reaching whose valid part of each sign of det A present
+    passes `nested_multi` (both signs where det A's sign is undecided: two parts)."""
+    out = np.zeros(len(lo), dtype=bool)
+    for start in range(0, len(lo), chunk):
+        c_lo, c_hi = lo[start : start + chunk], hi[start : start + chunk]
+        legs, det, reach = constraint_status(mech, c_lo, c_hi)
+        d_g = None
+        if sampled:  # where g is undecided (elsewhere it is not active: left 0)
+            d_g, g_rows = np.zeros((len(c_lo), 3) + (SAMPLES,) * 3), reach & (det == 0)
+            d_g[g_rows] = _g_derivative_samples(mech, c_lo[g_rows], c_hi[g_rows])
+        ok = reach.copy()
+        for s in (1, -1):
+            rows = np.flatnonzero(reach & (det != -s))
+            if len(rows) == 0:
+                continue
+            sign = np.full(len(rows), s)
+            active = np.concatenate([legs[rows] == PARTIAL, (det[rows] == 0)[:, None]], axis=1)
+            got = nested_multi(mech, c_lo[rows], c_hi[rows], active, sign, None if d_g is None else d_g[rows])
+            ok[rows] &= got
+        out[start : start + chunk] = ok
+    return out
+
+
+def _sampled(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """rho (k, n^3, 3) and det A (k, n^3) on an n^3 grid of each cell (ends included)."""
+    poses = (lo[:, None, :] + _grid_offsets(n)[None] * (hi - lo)[:, None, :]).reshape(-1, 3)
+    _, u, _ = mech._legs(poses)
+    rho = np.hypot(u[..., 0], u[..., 1])
+    return rho.reshape(len(lo), n**3, 3), mech.det_a(poses, rho).reshape(len(lo), n**3)
+
+
+def valid_parts(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, n: int = CHECK_SAMPLES) -> np.ndarray:
+    """(k, 2): how many 6-connected parts the valid poses of det A > 0 and of det A < 0 form on
+    an n^3 grid of each cell. Where `nested_multi` holds, each axis line of the grid toward the
+    chosen face (then edge) stays valid from a valid sample on, so the grid's valid set is
+    connected too: more than one part in a certified cell is a bug."""
+    rho, det = _sampled(mech, lo, hi, n)
+    inside = ((rho >= mech.joint_limits[:, 0]) & (rho <= mech.joint_limits[:, 1])).all(axis=2)
+    cells = (np.sign(det) * inside).reshape((len(lo),) + (n,) * 3)
+    return np.array([[ndimage.label(cell == s)[1] for s in (1, -1)] for cell in cells])
+
+
+def crossed_constraints(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, n: int = CHECK_SAMPLES) -> np.ndarray:
+    """(k,): how many of the 7 constraints (6 leg limits, det A's sign) both hold and fail among
+    the n^3 samples of each cell."""
+    rho, det = _sampled(mech, lo, hi, n)
+    held = np.concatenate([rho >= mech.joint_limits[:, 0], rho <= mech.joint_limits[:, 1], (det > 0)[..., None]], 2)
+    return (held.any(axis=1) & ~held.all(axis=1)).sum(axis=1)
+
+
 def walk(mech, depth: int, rule: str) -> dict[str, object]:
     lo0, hi0 = (np.asarray(b, dtype=float) for b in mech.workspace_box())
     n = len(lo0)
     kids = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
     evaluations, inside, per_level = 0, 0.0, np.zeros(depth + 1, dtype=np.int64)
+    kept: dict[str, list[np.ndarray]] = {"certified": [], "split": []}  # boxes (k, 2, 3), "multi" rules
     for mode in mech.modes:
         index = np.zeros((1, n), dtype=np.int64)
         for lev in range(depth + 1):
@@ -207,7 +365,12 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
             inside += float(full.sum() * np.prod(size))
             undecided = ~empty & ~full
             stop = np.zeros(len(index), dtype=bool) if lev < depth else undecided.copy()
-            if rule != "depth" and lev < depth:
+            if rule.startswith("multi") and lev < depth:
+                rows = np.flatnonzero(undecided)
+                stop[rows] = certify_multi(mech, lo[rows], lo[rows] + size, sampled=rule.endswith("sampled"))
+                kept["certified"].append(np.stack([lo[stop], lo[stop] + size], axis=1))
+                kept["split"].append(np.stack([lo[undecided & ~stop], lo[undecided & ~stop] + size], axis=1))
+            elif rule != "depth" and lev < depth:
                 kind = surface_kind(enc)
                 stop = undecided & (kind >= 0)
                 if rule != "surface":
@@ -224,13 +387,29 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
             index = (2 * index[split][:, None, :] + kids[None]).reshape(-1, n)
             if len(index) == 0:
                 break
-    return {"evaluations": evaluations, "boundary leaves per level": per_level.tolist(), "inside volume": inside}
+    out: dict[str, object] = {"evaluations": evaluations, "boundary leaves per level": per_level.tolist(),
+                              "inside volume": inside}  # fmt: skip
+    if rule.startswith("multi"):
+        out.update({key: np.concatenate(v) if v else np.zeros((0, 2, 3)) for key, v in kept.items()})
+    return out
+
+
+def check(mech: ThreeRPR, boxes: np.ndarray, n: int, seed: int = 0) -> str:
+    """`valid_parts` over n random boxes (k, 2, 3): how many have a sign whose valid samples form
+    more than one part, and how many are crossed (samples valid and invalid) by two or more
+    constraints, so that the check is not vacuous."""
+    pick = boxes[np.random.default_rng(seed).choice(len(boxes), size=min(n, len(boxes)), replace=False)]
+    parts = valid_parts(mech, pick[:, 0], pick[:, 1])
+    crossed = crossed_constraints(mech, pick[:, 0], pick[:, 1])
+    return (f"{int((parts > 1).any(axis=1).sum())} of {len(pick)} with a sign in more than one part "
+            f"({int((crossed >= 2).sum())} crossed by two or more constraints in the samples)")  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--design", choices=sorted(DESIGNS), default="innocenti")
     ap.add_argument("--depth", type=int, default=8)
+    ap.add_argument("--check", type=int, default=2000, help="cells flood-filled per 'multi' rule (0: none)")
     args = ap.parse_args()
     mech = design_from_dict(DESIGNS[args.design])
     grid = len(mech.modes) * 8**args.depth
@@ -245,6 +424,14 @@ def main() -> None:
         print(f"{rule}: {ev} cells evaluated ({grid / ev:.1f}x fewer than the grid), "
               f"boundary leaves per level {out['boundary leaves per level']}, "
               f"inside volume {out['inside volume']:.1f} ({time.perf_counter() - t:.1f} s)")  # fmt: skip
+        if rule.startswith("multi"):
+            cert, split = np.asarray(out["certified"]), np.asarray(out["split"])
+            legs, det, _ = constraint_status(mech, cert[:, 0], cert[:, 1])
+            several = int(((legs == PARTIAL).sum(axis=1) + (det == 0) >= 2).sum())
+            print(f"  {len(cert)} certified leaves, {several} with two or more constraints undecided")
+            if args.check:
+                print(f"  flood fill of {CHECK_SAMPLES}^3 samples, certified: {check(mech, cert, args.check)}")
+                print(f"  control, undecided cells split: {check(mech, split, args.check)}")
 
 
 if __name__ == "__main__":
