@@ -30,8 +30,11 @@ stops being split:
 For each rule: the cells evaluated (against the uniform grid of that depth), the boundary
 leaves per level, and the certified inside volume the consumers of today's tree would see
 (they read undecided leaves as unresolved bands, so a coarse leaf loses its valid part).
-`--check N` then flood-fills a 6^3 pose grid in N random cells certified by each "multi" rule,
-and in N undecided cells it split (a control: the fill does find several parts there).
+`--check N` then flood-fills a 6^3 pose grid in N random cells certified by each rule from
+"monotone" on (but "nested, det ideal", a bound), and in N undecided cells it split (a control:
+the fill does find several parts there); `counterexample` runs "nested" on a depth-5 cell crossed
+by leg 3's lower limit whose valid part is in two pieces (certified before "nested" knew which
+limit crosses).
 """
 
 from __future__ import annotations
@@ -66,6 +69,7 @@ from region_engine.mechanisms.three_rpr import ThreeRPR  # noqa: E402
 DESIGNS = {"innocenti": ref3.INNOCENTI_3RPR, "rrr-symmetric": ref3.RRR_SYMMETRIC, "rrr-limited": ref3.RRR_LIMITED}
 RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal", "nested, det sampled", "multi",
          "multi, det sampled")  # fmt: skip
+CHECKED = ("monotone", "nested", "nested, det sampled", "multi", "multi, det sampled")  # --check ("det ideal": a bound)
 SAMPLES = 5  # per axis, for "nested, det sampled" and "multi, det sampled"
 CHECK_SAMPLES = 6  # per axis, for --check
 DET = 6  # constraint columns: 2i rho_i >= lo_i, 2i + 1 rho_i <= hi_i (legs i = 0-2), 6 s g > 0
@@ -139,24 +143,28 @@ def monotone(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -
 def nested(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> np.ndarray:
     """Weaker, and enough for a connected valid part decided from corner values: for some
     order of the axes, the function is monotone along the first over the cell, along the second
-    over the face its part retracts to (the valid part of a leg limit toward smaller rho^2;
-    for det A = 0, the g > 0 part toward larger g and the g < 0 part toward smaller), and
-    along the third over that face's edge. Each retraction slides the part along a monotone
-    axis, so the part is connected if its image on the face is, down to an interval on the edge."""
+    over the face its part retracts to, and along the third over that face's edge. The part is
+    {f_c <= 0} for `_valid_side`'s f_c: for a leg, of the one limit crossing the cell (rho_i >=
+    lo_i retracts toward larger rho_i^2, rho_i <= hi_i toward smaller; a cell crossed by both
+    limits of its leg is not certified); for det A = 0, both parts, g > 0 toward larger g and
+    g < 0 toward smaller. Each retraction slides the part along a monotone axis, so the part is
+    connected if its image on the face is, down to an interval on the edge."""
     k = len(lo)
-    rows = np.arange(k)
+    rows, leg = np.arange(k), np.minimum(kind, 2)
+    legs, _, _ = constraint_status(mech, lo, hi)
+    lower, upper = legs[rows, 2 * leg] == PARTIAL, legs[rows, 2 * leg + 1] == PARTIAL
+    column = np.where(kind == 3, DET, 2 * leg + upper)
     found = np.zeros(k, dtype=bool)
     for order in itertools.permutations(range(3)):
-        ok = np.ones(k, dtype=bool)
-        for toward in (-1, 1):  # -1: the part where the function is smaller; +1: larger (det only)
-            need = np.ones(k, dtype=bool) if toward < 0 else kind == 3
+        ok = (kind == 3) | (lower != upper)
+        for s in (1, -1):  # the part where s g > 0 (det only; a leg's f_c does not depend on s)
+            need, sign = (np.ones(k, dtype=bool) if s > 0 else kind == 3), np.full(k, s)
             b_lo, b_hi = lo.copy(), hi.copy()
             for stage, axis in enumerate(order):
-                s = _signed(pose_gradients(mech, b_lo, b_hi)[rows, kind, axis])
-                ok &= ~need | (s != 0)
-                if stage < 2:
-                    end = np.where((s > 0) == (toward < 0), b_lo[:, axis], b_hi[:, axis])
-                    b_lo[:, axis] = b_hi[:, axis] = end
+                d = _signed(_valid_side(pose_gradients(mech, b_lo, b_hi)[:, :, axis], sign)[rows, column])
+                ok &= ~need | (d != 0)
+                if stage < 2:  # toward smaller f_c
+                    b_lo[:, axis] = b_hi[:, axis] = np.where(d > 0, b_lo[:, axis], b_hi[:, axis])
         found |= ok
     return found
 
@@ -330,9 +338,9 @@ def _sampled(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, n: int) -> tuple[np
 
 def valid_parts(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, n: int = CHECK_SAMPLES) -> np.ndarray:
     """(k, 2): how many 6-connected parts the valid poses of det A > 0 and of det A < 0 form on
-    an n^3 grid of each cell. Where `nested_multi` holds, each axis line of the grid toward the
-    chosen face (then edge) stays valid from a valid sample on, so the grid's valid set is
-    connected too: more than one part in a certified cell is a bug."""
+    an n^3 grid of each cell. Where `nested` or `nested_multi` holds, each axis line of the grid
+    toward the chosen face (then edge) stays valid from a valid sample on, so the grid's valid set
+    is connected too: more than one part in a certified cell is a bug."""
     rho, det = _sampled(mech, lo, hi, n)
     inside = ((rho >= mech.joint_limits[:, 0]) & (rho <= mech.joint_limits[:, 1])).all(axis=2)
     cells = (np.sign(det) * inside).reshape((len(lo),) + (n,) * 3)
@@ -352,7 +360,7 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
     n = len(lo0)
     kids = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
     evaluations, inside, per_level = 0, 0.0, np.zeros(depth + 1, dtype=np.int64)
-    kept: dict[str, list[np.ndarray]] = {"certified": [], "split": []}  # boxes (k, 2, 3), "multi" rules
+    kept: dict[str, list[np.ndarray]] = {"certified": [], "split": []}  # boxes (k, 2, 3), rules in CHECKED
     for mode in mech.modes:
         index = np.zeros((1, n), dtype=np.int64)
         for lev in range(depth + 1):
@@ -368,8 +376,6 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
             if rule.startswith("multi") and lev < depth:
                 rows = np.flatnonzero(undecided)
                 stop[rows] = certify_multi(mech, lo[rows], lo[rows] + size, sampled=rule.endswith("sampled"))
-                kept["certified"].append(np.stack([lo[stop], lo[stop] + size], axis=1))
-                kept["split"].append(np.stack([lo[undecided & ~stop], lo[undecided & ~stop] + size], axis=1))
             elif rule != "depth" and lev < depth:
                 kind = surface_kind(enc)
                 stop = undecided & (kind >= 0)
@@ -382,6 +388,9 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
                     elif rule == "nested, det sampled":
                         got[det] = nested_sampled_det(mech, lo[stop][det], lo[stop][det] + size)
                     stop[stop] = got
+            if rule in CHECKED and lev < depth:
+                kept["certified"].append(np.stack([lo[stop], lo[stop] + size], axis=1))
+                kept["split"].append(np.stack([lo[undecided & ~stop], lo[undecided & ~stop] + size], axis=1))
             per_level[lev] += int(stop.sum())
             split = undecided & ~stop
             index = (2 * index[split][:, None, :] + kids[None]).reshape(-1, n)
@@ -389,7 +398,7 @@ def walk(mech, depth: int, rule: str) -> dict[str, object]:
                 break
     out: dict[str, object] = {"evaluations": evaluations, "boundary leaves per level": per_level.tolist(),
                               "inside volume": inside}  # fmt: skip
-    if rule.startswith("multi"):
+    if rule in CHECKED:
         out.update({key: np.concatenate(v) if v else np.zeros((0, 2, 3)) for key, v in kept.items()})
     return out
 
@@ -405,11 +414,25 @@ def check(mech: ThreeRPR, boxes: np.ndarray, n: int, seed: int = 0) -> str:
             f"({int((crossed >= 2).sum())} crossed by two or more constraints in the samples)")  # fmt: skip
 
 
+def counterexample(mech: ThreeRPR) -> str:
+    """`nested` on the Innocenti design's depth-5 cell [-22, -20] x [-2, 0] x [-pi/4, -3 pi/16]
+    (leg 3's lower limit alone crosses it), and the pieces of its valid part on n^3 grids."""
+    lo0, hi0 = (np.asarray(b, dtype=float) for b in mech.workspace_box())
+    lo = lo0 + np.array([[5, 15, 12]]) * (hi0 - lo0) / 32
+    hi = lo + (hi0 - lo0) / 32
+    kind = surface_kind(mech.enclose(lo, hi, mech.modes[0]))
+    limit = ("lower", "upper")[int(constraint_status(mech, lo, hi)[0][0, 2 * kind[0] + 1] == PARTIAL)]
+    pieces = [int(valid_parts(mech, lo, hi, n).max()) for n in (6, 12, 24, 48)]
+    return (f"depth-5 cell {np.round(lo[0], 3).tolist()} to {np.round(hi[0], 3).tolist()}, crossed by leg "
+            f"{int(kind[0]) + 1}'s {limit} limit: certified {bool(nested(mech, lo, hi, kind)[0])}, valid part in "
+            f"{pieces} pieces at 6^3, 12^3, 24^3, 48^3")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--design", choices=sorted(DESIGNS), default="innocenti")
     ap.add_argument("--depth", type=int, default=8)
-    ap.add_argument("--check", type=int, default=2000, help="cells flood-filled per 'multi' rule (0: none)")
+    ap.add_argument("--check", type=int, default=2000, help="cells flood-filled per rule in CHECKED (0: none)")
     args = ap.parse_args()
     mech = design_from_dict(DESIGNS[args.design])
     grid = len(mech.modes) * 8**args.depth
@@ -424,7 +447,9 @@ def main() -> None:
         print(f"{rule}: {ev} cells evaluated ({grid / ev:.1f}x fewer than the grid), "
               f"boundary leaves per level {out['boundary leaves per level']}, "
               f"inside volume {out['inside volume']:.1f} ({time.perf_counter() - t:.1f} s)")  # fmt: skip
-        if rule.startswith("multi"):
+        if rule == "nested" and args.design == "innocenti":
+            print(f"  counterexample: {counterexample(mech)}")
+        if rule in CHECKED:
             cert, split = np.asarray(out["certified"]), np.asarray(out["split"])
             legs, det, _ = constraint_status(mech, cert[:, 0], cert[:, 1])
             several = int(((legs == PARTIAL).sum(axis=1) + (det == 0) >= 2).sum())
