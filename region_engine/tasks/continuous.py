@@ -185,9 +185,12 @@ def track(model: RegionModel, curve: Curve, seconds: float = BUDGET) -> tuple[li
         lo, hi = np.where(formed[:, None], boxes.lo, 0.0), np.where(formed[:, None], boxes.hi, 0.0)
         no_proof = boxes.maybe_undefined | ~formed
         split = np.zeros(len(mode), dtype=bool)
-        for s in np.unique(mode):
+        present = np.unique(mode)
+        per_box = getattr(mech, "enclose_modes", None)  # optional: every mode's boxes in one call
+        every = per_box(lo, hi, np.asarray(model.modes)[mode]) if per_box is not None and len(present) > 1 else None
+        for s in present:
             g = np.flatnonzero(mode == s)
-            enc = mech.enclose(lo[g], hi[g], model.modes[s])
+            enc = every.take(g) if every is not None else mech.enclose(lo[g], hi[g], model.modes[s])
             lab = label_cells(enc)
             lab[no_proof[g] & (lab != OUTSIDE)] = BOUNDARY
             lab[~formed[g] | boxes.undefined[g]] = BOUNDARY
