@@ -106,3 +106,30 @@ def reference_locate(model, points: np.ndarray, wrap_seam: bool = True) -> dict[
     joints = np.stack([ik.joints for ik in iks], axis=1)
     joints[~ok] = np.nan
     return {"valid": ok, "joints": joints, "det_sign": sign, "aspect": aspect, "certified": certified}
+
+
+def block_read_mismatches(model, monkeypatch, cells: int = 100_000, seed: int = 0) -> dict[int, int]:
+    """For each level lev1 locate's dense blocks can stop at (forced through MAX_BLOCK_CELLS, from
+    the raster's level to the depth), how many of `cells` random deepest cells per sheet
+    `_Sheets.containing` places in another leaf than the sheet's own `CellTree.containing`."""
+    import importlib
+
+    loc = importlib.import_module("region_engine.tasks.locate")
+    tree0 = model.trees[0]
+    lev0 = tree0._raster[0].shape[0].bit_length() - 1
+    n_blocks = sum(int((t._raster[0] < 0).sum()) for t in model.trees)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, 2**tree0.depth, size=(cells, tree0.dim))
+    idx[0], idx[1] = 0, 2**tree0.depth - 1  # the box's corners
+    out = {}
+    for lev1 in range(lev0, tree0.depth + 1):
+        monkeypatch.setattr(loc, "MAX_BLOCK_CELLS", max(n_blocks, 1) * 2 ** (tree0.dim * (lev1 - lev0)))
+        sheets = loc._sheets_of(model)
+        assert sheets.lev1 == lev1
+        bad = 0
+        for s, tree in enumerate(model.trees):
+            mine = tree.containing(tree.depth, idx)
+            got = sheets.containing(np.full(len(idx), s), idx)
+            bad += int((got != np.where(mine >= 0, mine + sheets.offset[s], -1)).sum())
+        out[lev1] = bad
+    return out

@@ -7,6 +7,7 @@ import importlib
 import numpy as np
 import orjson
 from conftest import SPLIT_DESIGN
+from locate_reference import block_read_mismatches
 
 from region_engine import build_model, design_from_dict, locate, paper_design
 from region_engine.errors import QueryError
@@ -226,3 +227,26 @@ def test_importing_the_engine_or_the_app_does_not_load_numba():
     code = "import sys, region_engine, region_engine.tasks, app.main; print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_block_reads_are_each_sheets_tree_at_every_block_depth(split_model, monkeypatch):
+    """locate's raster + dense blocks + deeper search against CellTree.containing, with the blocks
+    stopping at every level from the raster's (split_model: depth 10, raster level 9)."""
+    assert block_read_mismatches(split_model, monkeypatch) == {9: 0, 10: 0}
+
+
+def test_block_reads_with_a_level_that_holds_no_leaf(monkeypatch):
+    """A level below the blocks with no leaf in any sheet (a build stops once no cell is undecided):
+    the search finds nothing there and goes on, as CellTree.containing."""
+    import itertools
+    import types
+
+    from region_engine.paving.tree import CellTree
+
+    idx9 = np.array([c for c in itertools.product(range(512), repeat=2) if c != (0, 0)])
+    idx10 = np.array(list(itertools.product(range(2), repeat=2)))
+    tree = CellTree(box_lo=np.zeros(2), box_hi=np.ones(2), depth=11,
+                    level=np.r_[np.full(len(idx9), 9), np.full(4, 10)], index=np.r_[idx9, idx10],
+                    label=np.full(len(idx9) + 4, 1, dtype=np.int8))  # fmt: skip
+    model = types.SimpleNamespace(trees=[tree], aspect_of=[np.zeros(len(tree.level), dtype=np.int64)])
+    assert block_read_mismatches(model, monkeypatch, cells=20_000) == {9: 0, 10: 0, 11: 0}

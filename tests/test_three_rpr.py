@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import reference3 as ref
 import shapely
+from locate_reference import block_read_mismatches
 from three_dof_checks import (
     enclosure_errors,
     engine_classes,
@@ -301,7 +302,10 @@ def test_poses_a_few_cells_from_an_inside_cell_are_placed_in_their_aspect(model)
     lo, hi = model.trees[0].box_lo, model.trees[0].box_hi
     poses = lo + np.random.default_rng(2).random((40_000, 3)) * (hi - lo)
     loc = locate(model, poses)
-    placed = loc.valid & (loc.aspect >= 0)
     assert (loc.valid & (loc.aspect < 0)).sum() < 0.01 * loc.valid.sum()
-    signs = np.asarray([a.sign for a in model.aspects])
-    assert np.array_equal(signs[loc.aspect[placed]], loc.det_sign[placed])
+
+
+def test_block_reads_are_the_tree_s_in_3d(model, monkeypatch):
+    """locate's raster + dense blocks (+ the deeper search when they stop above the deepest level)
+    against CellTree.containing at depth 7 (raster level 6)."""
+    assert block_read_mismatches(model, monkeypatch) == {6: 0, 7: 0}

@@ -53,38 +53,37 @@ class _Sheets:
     A leaf is found by reads, not searches (a binary search of millions of keys costs a cache
     miss a step): a coarse raster at level lev0 and, under each of its cells that is finer, a
     dense block of the cells of level lev1 (the deepest level for which all blocks fit in
-    MAX_BLOCK_CELLS); only leaves deeper still are searched, level by level."""
+    MAX_BLOCK_CELLS); only leaves deeper still are searched, in their own tree's lookups."""
 
     offset: np.ndarray  # (W,) first global id of each sheet
     aspect: np.ndarray  # (leaves,) aspect index, -1 if none
     sign: np.ndarray  # (leaves,) +1 / -1 for inside(+/-) leaves, else 0
     raster: np.ndarray  # (W, R, ..., R) at level lev0: global leaf id, or -2 - block where finer
     blocks: np.ndarray  # (blocks or 1, 2^(dim (lev1 - lev0))) global leaf id at level lev1, -1 finer
-    deeper: dict[int, tuple[np.ndarray, np.ndarray]]  # below lev1: sorted (sheet, cell) keys, global ids
-    depth: int  # every sheet's tree's
+    trees: tuple[CellTree, ...]  # the sheets' trees: their per-level lookups below lev1
     lev1: int
 
     def containing(self, sheet: np.ndarray, index: np.ndarray) -> np.ndarray:
         """Global id of the leaf of sheet[i] holding deepest-level cell index[i] (CellTree.containing
         for many sheets at once); -1 if none."""
-        depth, lev1 = self.depth, self.lev1
+        depth, lev1 = self.trees[0].depth, self.lev1
         lev0 = self.raster.shape[1].bit_length() - 1
         top = index >> (depth - lev0)
         out = self.raster.reshape(-1).take(_flat(top, lev0, sheet)).astype(np.int64)
         fine = np.flatnonzero(out < 0)
-        if len(fine):
+        if len(fine) and lev1 > lev0:
             cell = (index[fine] >> (depth - lev1)) - (top[fine] << (lev1 - lev0))  # within its block
             at = (-2 - out[fine]) * self.blocks.shape[1] + _flat(cell, lev1 - lev0)
             out[fine] = self.blocks.reshape(-1).take(at)
-        for lev in range(depth, lev1, -1):
+        out[out < -1] = -1
+        for lev in range(depth, lev1, -1):  # below the blocks (models too large for them): search
             todo = np.flatnonzero(out < 0)
             if len(todo) == 0:
                 break
-            keys, ids = self.deeper[lev]
-            want = _sheet_keys(sheet[todo], index[todo] >> (depth - lev), depth)
-            pos = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
-            hit = keys[pos] == want
-            out[todo[hit]] = ids[pos[hit]]
+            for s in np.unique(sheet[todo]):
+                mine = todo[sheet[todo] == s]
+                local = self.trees[s].find(lev, index[mine] >> (depth - lev))
+                out[mine] = np.where(local >= 0, local + self.offset[s], -1)
         return out
 
 
@@ -97,15 +96,6 @@ def _flat(cell: np.ndarray, levels: int, lead: np.ndarray | None = None) -> np.n
     for d in range(cell.shape[1]):
         out = out * 2**levels + cell[:, d]
     return out
-
-
-def _sheet_keys(sheet: np.ndarray, cell: np.ndarray, depth: int) -> np.ndarray:
-    """One int64 key per (sheet, cell index at any level), as the trees' keys (last axis highest)
-    with the sheet above them."""
-    key = sheet.astype(np.int64)
-    for d in range(cell.shape[1] - 1, -1, -1):
-        key = key * 2 ** (depth + 1) + cell[:, d]
-    return key
 
 
 def _sheets_of(model: RegionModel) -> _Sheets:
@@ -122,34 +112,24 @@ def _sheets_of(model: RegionModel) -> _Sheets:
     while lev1 < depth and n_blocks * 2 ** (dim * (lev1 + 1 - lev0)) <= MAX_BLOCK_CELLS:
         lev1 += 1
     raster[finer] = -2 - np.arange(n_blocks)
-    blocks = np.full((max(n_blocks, 1), 2 ** (dim * (lev1 - lev0))), -1, dtype=kind)  # one spare: no block
-    deeper = {}
-    for lev in range(lev0 + 1, depth + 1):
-        keys, ids = [], []
+    rows = max(n_blocks, 1) if lev1 > lev0 else 1  # one spare: no block
+    blocks = np.full((rows, 2 ** (dim * (lev1 - lev0))), -1, dtype=kind)
+    for lev in range(lev0 + 1, lev1 + 1):
         for s, t in enumerate(trees):
             mine = np.flatnonzero(t.level == lev)
-            if lev > lev1:
-                keys.append(_sheet_keys(np.full(len(mine), s), t.index[mine], depth))
-                ids.append(mine + offset[s])
-                continue
             n = 2 ** (lev1 - lev)  # the leaf covers n^dim cells of level lev1
             off = np.asarray(list(itertools.product(range(n), repeat=dim)), dtype=np.int64)
             cell = ((t.index[mine].astype(np.int64) << (lev1 - lev))[:, None, :] + off[None]).reshape(-1, dim)
             top = cell >> (lev1 - lev0)
             row = -2 - raster[(np.full(len(cell), s), *top.T)]
             blocks[row, _flat(cell - (top << (lev1 - lev0)), lev1 - lev0)] = np.repeat(mine + offset[s], len(off))
-        if lev > lev1:
-            k, i = np.concatenate(keys), np.concatenate(ids)
-            order = np.argsort(k)
-            deeper[lev] = (k[order], i[order])
     return _Sheets(
         offset=offset,
         aspect=np.concatenate(model.aspect_of),
         sign=np.concatenate([label_sign(t.label) for t in trees]).astype(np.int8),
         raster=raster.astype(kind),
         blocks=blocks,
-        deeper=deeper,
-        depth=depth,
+        trees=tuple(trees),
         lev1=lev1,
     )
 
@@ -159,11 +139,15 @@ _SHEETS_LOCK = threading.Lock()
 
 
 def _sheets(model: RegionModel) -> _Sheets:
+    """The model's _Sheets, built on first use outside the lock (a build takes up to a second and
+    must not hold up other models' first calls; two threads may both build one, the first kept)."""
     with _SHEETS_LOCK:
         found = _SHEETS.get(model)
-        if found is None:
-            found = _SHEETS[model] = _sheets_of(model)
-        return found
+    if found is None:
+        built = _sheets_of(model)
+        with _SHEETS_LOCK:
+            found = _SHEETS.setdefault(model, built)
+    return found
 
 
 @functools.cache

@@ -27,7 +27,7 @@ class Table:
     """Per model, read by every small request (built once, shared read-only)."""
 
     cells: np.ndarray  # (W, R, ..., R) per raster cell: global leaf id, or -2 - block where leaves are finer
-    blocks: np.ndarray  # (blocks, B, ..., B) global leaf id of each deepest cell, -1 if none
+    blocks: np.ndarray  # (blocks, B, ..., B) global leaf id of each deepest cell (locate's, at lev1 = depth)
     shift: int  # depth - raster level: deepest cell index >> shift = raster cell
     certified: np.ndarray  # (leaves + 1, 3) [leaf, det sign + 1] -> aspect if the leaf proves it, else -1
     region_of: np.ndarray  # aspect -> N-region index (int64)
@@ -66,7 +66,8 @@ def _build(model: RegionModel) -> Table | None:
 
 
 def table(model: RegionModel) -> Table | None:
-    """The model's lookup table (None when its fine blocks would exceed MAX_BLOCK_CELLS)."""
+    """The model's lookup table (None when locate's blocks stop above the deepest cells:
+    `locate.MAX_BLOCK_CELLS`)."""
     tab = _TABLES.get(model, False)  # built: no lock (a dict read is atomic)
     if tab is not False:
         return tab
