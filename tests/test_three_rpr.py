@@ -309,3 +309,24 @@ def test_block_reads_are_the_tree_s_in_3d(model, monkeypatch):
     """locate's raster + dense blocks (+ the deeper search when they stop above the deepest level)
     against CellTree.containing at depth 7 (raster level 6)."""
     assert block_read_mismatches(model, monkeypatch) == {6: 0, 7: 0}
+
+
+def test_chunked_enclosures_keep_every_field(monkeypatch):
+    """planar3.chunked joins the chunks of a large call field by field, the free-configuration
+    fields too (None stays None), in the boxes' order."""
+    from region_engine.mechanisms import planar3
+    from region_engine.mechanisms.mechanism import CellEnclosure
+
+    monkeypatch.setattr(planar3, "CHUNK", 7)
+
+    def enclose(lo, hi, mode, free=True):
+        col = lo[:, :1].astype(np.int8)
+        return CellEnclosure(np.repeat(col, 3, 1), np.repeat(col, 3, 1), col[:, 0],
+                             col[:, 0] if free else None, lo[:, 0].astype(np.int64) if free else None)  # fmt: skip
+
+    lo = np.arange(30, dtype=float)[:, None] * np.ones((1, 3))
+    got = planar3.chunked(enclose, lo, lo, None)
+    assert np.array_equal(got.free, np.arange(30, dtype=np.int8)) and np.array_equal(got.culprit, np.arange(30))
+    assert np.array_equal(got.reach[:, 2], np.arange(30, dtype=np.int8))
+    plain = planar3.chunked(lambda a, b, m: enclose(a, b, m, free=False), lo, lo, None)
+    assert plain.free is None and plain.culprit is None and len(plain.det_sign) == 30

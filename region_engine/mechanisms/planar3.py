@@ -97,7 +97,9 @@ def chunked(enclose: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> Any:
              for i in range(0, len(lo), CHUNK)]  # fmt: skip
     if len(parts) == 1:
         return parts[0]
-    return type(parts[0])(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("reach", "limits", "det_sign")))
+    fields = ("reach", "limits", "det_sign", "free", "culprit")  # the last two: None without constraints
+    joined = (None if getattr(parts[0], f) is None else np.concatenate([getattr(p, f) for p in parts]) for f in fields)
+    return type(parts[0])(*joined)
 
 
 # ----------------------------------------------------------------------- platform
