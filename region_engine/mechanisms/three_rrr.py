@@ -194,15 +194,11 @@ class ThreeRRR:
         return np.where(np.abs(c) > 1e-12 * self.proximal * self.distal, np.sign(c), 0).astype(int)
 
     def reach_margin(self, points: np.ndarray, leg: int | None = None) -> np.ndarray:
-        if leg is not None:
-            d = self.plat.attachment_of(points, leg) - self.bases[leg]
-            dist = np.hypot(d[:, 0], d[:, 1])[:, None]
-            a, b = self.proximal[leg : leg + 1][None], self.distal[leg : leg + 1][None]
-            return np.minimum(a + b - dist, dist - np.abs(a - b))
-        b, _ = self.plat.attachment(points)
-        d = b - self.bases[None]
+        legs = slice(None) if leg is None else slice(leg, leg + 1)
+        b = self.plat.attachment(points)[0] if leg is None else self.plat.attachment_of(points, leg)[:, None]
+        d = b - self.bases[legs][None]
         dist = np.hypot(d[..., 0], d[..., 1])
-        a, b = self.proximal[None], self.distal[None]
+        a, b = self.proximal[legs][None], self.distal[legs][None]
         return np.minimum(a + b - dist, dist - np.abs(a - b))
 
     # ------------------------------------------------------------- enclosures

@@ -270,15 +270,10 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     det = np.asarray(dets).T  # (k, W)
     ok = np.stack([ik.valid for ik in iks], axis=1) & (np.abs(det) > mech.det_tolerance)  # NaN compares False
     sign = np.where(ok, np.sign(det), 0).astype(np.int8)
-    # every sheet's tree spans the same box and depth: one cell index, one raster lookup for all
-    tree0 = model.trees[0]
-    inside, idx = tree0.cell_index(p)
-    shift = tree0.depth - (sheets.raster.shape[1].bit_length() - 1)
-    leaf = np.full((w, k), -1, dtype=np.int64)
-    leaf[:, inside] = sheets.raster[(slice(None), *(idx >> shift).T)]
-    fine_sheet, fine_row = np.nonzero(leaf[:, inside] < 0)  # leaves finer than the raster
-    leaf[fine_sheet, np.flatnonzero(inside)[fine_row]] = sheets.containing(fine_sheet, idx[fine_row])
-    leaf = leaf.T  # (k, W)
+    # every sheet's tree spans the same box and depth: one cell index, one lookup for all sheets
+    inside, idx = model.trees[0].cell_index(p)
+    leaf = np.full((k, w), -1, dtype=np.int64)
+    leaf[inside] = sheets.containing(np.tile(np.arange(w), len(idx)), np.repeat(idx, w, axis=0)).reshape(-1, w)
     safe = np.maximum(leaf, 0)
     asp = np.where(leaf >= 0, sheets.aspect[safe], -1)
     certified = ok & (asp >= 0) & (sheets.sign[safe] == sign)
