@@ -311,3 +311,18 @@ def test_depth_defaults_per_dimension_and_a_planar_depth_is_refused(tmp_path, mo
         load_settings()
     monkeypatch.setenv("FEASIBILITY_RESOLUTION", "8")
     assert load_settings().depth(load_design(design)) == 8
+
+
+def test_union_of_cells_keeps_a_hole_pinched_at_a_corner():
+    """A 2 x 2 hole whose corners touch the outside, under a bar touching the rest at corners only
+    (a slice of the Innocenti 3-RPR at depth 6 has one): the polygon's area is the boxes' own,
+    not the hole filled in."""
+    import numpy as np
+
+    from region_engine.regions.geometry import union_of_cells
+
+    rows = ("1000000", "1000000", "1001100", "1110011", "1110011", "1111111")
+    grid = np.array([[c == "1" for c in r] for r in rows])
+    cells = np.argwhere(grid)
+    shape = union_of_cells(np.concatenate([cells, cells + 1], axis=1), np.zeros(2), np.ones(2))
+    assert shape.area == pytest.approx(grid.sum())

@@ -93,6 +93,10 @@ def union_of_cells(cells: np.ndarray, origin: np.ndarray, step: np.ndarray) -> B
     v = _boundary_runs(*ver)
     segs = np.concatenate([h[:, [1, 0, 2, 0]], v[:, [0, 1, 0, 2]]]).astype(float).reshape(-1, 2, 2)
     area = shapely.build_area(shapely.GeometryCollection(list(shapely.linestrings(segs))))
+    if not np.isclose(area.area, float(((x1 - x0) * (y1 - y0)).sum()), rtol=0, atol=0.5):
+        # rings pinched at a vertex (a hole touching the outside at a corner): build_area may fill
+        # the hole; the union of the boxes themselves is slower but exact
+        area = shapely.union_all(shapely.box(x0, y0, x1, y1))
     return affinity.affine_transform(area, [step[0], 0, 0, step[1], origin[0], origin[1]])
 
 
