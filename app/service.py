@@ -176,7 +176,7 @@ class Service:
     @cached_property
     def home(self) -> dict[str, Any] | None:
         """A configuration to draw the mechanism in: centre of the largest aspect's largest cell
-        (None for a model without aspects)."""
+        (None for a model without an inside cell)."""
         import numpy as np
 
         from region_engine import locate, mode_name
@@ -188,6 +188,8 @@ class Service:
         sheet = model.aspects[a].sheet
         tree = model.trees[sheet]
         cells = np.flatnonzero(model.aspect_of[sheet] == a)
+        if len(cells) == 0:  # no aspect holds an inside cell (only connected leaves' parts)
+            return None
         lo, hi = tree.bounds(cells[np.argmax(tree.volume(cells))][None])
         point = 0.5 * (lo + hi)
         loc = locate(model, point)

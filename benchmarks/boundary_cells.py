@@ -52,19 +52,15 @@ sys.path[:0] = [str(Path(__file__).resolve().parent.parent), str(Path(__file__).
 import reference3 as ref3  # noqa: E402
 
 from region_engine import design_from_dict  # noqa: E402
-from region_engine.mechanisms.intervals import sine_sign  # noqa: E402
 from region_engine.mechanisms.mechanism import ALL, NONE, PARTIAL, CellEnclosure  # noqa: E402
-from region_engine.mechanisms.planar3 import (  # noqa: E402
-    cos_range,
-    direction_range,
-    distance_range,
-    g_enclosure,
-    g_gradient,
-    g_sign,
-    imul,
-    sin_range,
-)
 from region_engine.mechanisms.three_rpr import ThreeRPR  # noqa: E402
+from region_engine.mechanisms.three_rpr_parts import (  # noqa: E402
+    DET,
+    constraint_status,
+    pose_gradients,
+    status_of,
+    valid_side,
+)
 
 DESIGNS = {"innocenti": ref3.INNOCENTI_3RPR, "rrr-symmetric": ref3.RRR_SYMMETRIC, "rrr-limited": ref3.RRR_LIMITED}
 RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal", "nested, det sampled", "multi",
@@ -72,7 +68,6 @@ RULES = ("depth", "surface", "monotone", "nested", "nested, det ideal", "nested,
 CHECKED = ("monotone", "nested", "nested, det sampled", "multi", "multi, det sampled")  # --check ("det ideal": a bound)
 SAMPLES = 5  # per axis, for "nested, det sampled" and "multi, det sampled"
 CHECK_SAMPLES = 6  # per axis, for --check
-DET = 6  # constraint columns: 2i rho_i >= lo_i, 2i + 1 rho_i <= hi_i (legs i = 0-2), 6 s g > 0
 
 
 def surface_kind(enc: CellEnclosure) -> np.ndarray:
@@ -83,48 +78,6 @@ def surface_kind(enc: CellEnclosure) -> np.ndarray:
     one_leg = reach & ~none & (crossed.sum(axis=1) == 1) & (enc.det_sign != 0)
     det_only = reach & ~none & (crossed.sum(axis=1) == 0) & (enc.det_sign == 0)
     return np.where(one_leg, np.argmax(crossed, axis=1), np.where(det_only, 3, -1))
-
-
-def pose_gradients(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Intervals (k, 4, 3, 2) of the partial derivatives in (x, y, phi) of rho_1^2, rho_2^2,
-    rho_3^2 and g over pose boxes (3-RPR kinematics, planar3's enclosures); for d rho_i^2 / dphi
-    only its sign is kept: [1, 1], [-1, -1], [0, 0] when c_i = 0, or [-1, 1] when unproven. (Checked once against
-    central differences at 10 random poses in each of 20,000 random boxes: no sign claimed
-    wrongly, no value outside its interval.)"""
-    plat, k = mech.plat, len(lo)
-    out = np.zeros((k, 4, 3, 2))
-    boxes = plat.attachment_boxes(lo, hi)
-    psi = [direction_range(b_lo, b_hi, mech.bases[i])[:2] for i, (b_lo, b_hi) in enumerate(boxes)]
-    grads = g_gradient(psi, lo[:, 2], hi[:, 2], plat)
-    out[:, 3, 2] = np.stack(grads[3], axis=1)
-    for i, (b_lo, b_hi) in enumerate(boxes):
-        u_lo, u_hi = b_lo - mech.bases[i], b_hi - mech.bases[i]
-        a_lo, a_hi = lo[:, 2] + plat.c_angle[i], hi[:, 2] + plat.c_angle[i]
-        rx = [plat.c_norm[i] * v for v in cos_range(a_lo, a_hi)]  # R(phi) c_i
-        ry = [plat.c_norm[i] * v for v in sin_range(a_lo, a_hi)]
-        # d rho_i^2 = 2 u . du, u = O - A_i + R c_i: du/dx = (1, 0), du/dy = (0, 1), and
-        # u . (J R c_i) = (R c_i) x (O - A_i) = |c_i| |O - A_i| sin(theta - phi - alpha_i)
-        out[:, i, 0] = np.stack([2 * u_lo[:, 0], 2 * u_hi[:, 0]], axis=1)
-        out[:, i, 1] = np.stack([2 * u_lo[:, 1], 2 * u_hi[:, 1]], axis=1)
-        t_lo, t_hi, holds = direction_range(lo[:, :2], hi[:, :2], mech.bases[i])
-        s = sine_sign(t_lo - a_hi, t_hi - a_lo)
-        s[holds] = 0
-        s = np.where(plat.c_norm[i] == 0, 0.0, s)  # c_i = 0: rho_i does not depend on phi
-        out[:, i, 2] = np.where(plat.c_norm[i] == 0, 0.0, np.where(s[:, None] == 0, [-1.0, 1.0], s[:, None]))
-        # psi_i = atan2(u): dpsi = (u x du) / rho^2
-        r_lo, r_hi = distance_range(b_lo, b_hi, mech.bases[i])
-        inv = (1.0 / r_hi**2, 1.0 / np.maximum(r_lo, 1e-300) ** 2)
-        d1, d2 = imul(u_lo[:, 0], u_hi[:, 0], *rx), imul(u_lo[:, 1], u_hi[:, 1], *ry)
-        for axis, part in enumerate(
-            (
-                imul(-u_hi[:, 1], -u_lo[:, 1], *inv),
-                imul(u_lo[:, 0], u_hi[:, 0], *inv),
-                imul(d1[0] + d2[0], d1[1] + d2[1], *inv),
-            )
-        ):
-            term = imul(grads[i][0], grads[i][1], *part)
-            out[:, 3, axis] += np.stack(term, axis=1)
-    return out
 
 
 def _signed(g: np.ndarray) -> np.ndarray:
@@ -144,7 +97,7 @@ def nested(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> 
     """Weaker, and enough for a connected valid part decided from corner values: for some
     order of the axes, the function is monotone along the first over the cell, along the second
     over the face its part retracts to, and along the third over that face's edge. The part is
-    {f_c <= 0} for `_valid_side`'s f_c: for a leg, of the one limit crossing the cell (rho_i >=
+    {f_c <= 0} for `valid_side`'s f_c: for a leg, of the one limit crossing the cell (rho_i >=
     lo_i retracts toward larger rho_i^2, rho_i <= hi_i toward smaller; a cell crossed by both
     limits of its leg is not certified); for det A = 0, both parts, g > 0 toward larger g and
     g < 0 toward smaller. Each retraction slides the part along a monotone axis, so the part is
@@ -161,7 +114,7 @@ def nested(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, kind: np.ndarray) -> 
             need, sign = (np.ones(k, dtype=bool) if s > 0 else kind == 3), np.full(k, s)
             b_lo, b_hi = lo.copy(), hi.copy()
             for stage, axis in enumerate(order):
-                d = _signed(_valid_side(pose_gradients(mech, b_lo, b_hi)[:, :, axis], sign)[rows, column])
+                d = _signed(valid_side(pose_gradients(mech, b_lo, b_hi)[:, :, axis], sign)[rows, column])
                 ok &= ~need | (d != 0)
                 if stage < 2:  # toward smaller f_c
                     b_lo[:, axis] = b_hi[:, axis] = np.where(d > 0, b_lo[:, axis], b_hi[:, axis])
@@ -220,48 +173,11 @@ def nested_sampled_det(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, chunk: in
     return out
 
 
-def constraint_status(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(legs, det_sign, reach) over pose boxes, as `ThreeRPR.enclose` proves them but per limit:
-    legs (k, 6) ALL / PARTIAL / NONE for rho_i >= lo_i (column 2i) and rho_i <= hi_i (2i + 1),
-    since `enclose`'s PARTIAL does not say which limit crosses; det_sign g's proven sign (0:
-    undecided); reach: every leg proven away from its base. (Cells lie within the orientation
-    range, so orientation limits never cross them.)"""
-    legs = np.empty((len(lo), 6), dtype=np.int8)
-    reach, psi = np.ones(len(lo), dtype=bool), []
-    for i, (b_lo, b_hi) in enumerate(mech.plat.attachment_boxes(lo, hi)):
-        r_lo, r_hi = distance_range(b_lo, b_hi, mech.bases[i])
-        d_lo, d_hi, holds = direction_range(b_lo, b_hi, mech.bases[i])
-        psi.append((d_lo, d_hi))
-        reach &= ~holds & (r_lo > 0)
-        l_lo, l_hi = mech.joint_limits[i]
-        legs[:, 2 * i] = np.where(r_lo >= l_lo, ALL, np.where(r_hi < l_lo, NONE, PARTIAL))
-        legs[:, 2 * i + 1] = np.where(r_hi <= l_hi, ALL, np.where(r_lo > l_hi, NONE, PARTIAL))
-    return legs, g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], mech.plat)), reach
-
-
-def _status(mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray) -> np.ndarray:
-    """(k, 7) ALL / PARTIAL / NONE of the 6 leg limits and of sign * g > 0."""
-    legs, det, _ = constraint_status(mech, lo, hi)
-    det_status = np.where(det == 0, PARTIAL, np.where(det == sign, ALL, NONE)).astype(np.int8)
-    return np.concatenate([legs, det_status[:, None]], axis=1)
-
-
-def _valid_side(grad: np.ndarray, sign: np.ndarray) -> np.ndarray:
-    """Intervals (k, 7, 2) of the derivatives, along one axis, of functions f_c valid where
-    f_c <= 0 (< 0 for g): lo_i^2 - rho_i^2, rho_i^2 - hi_i^2 and -sign g, from `pose_gradients`'
-    (k, 4, 2) along that axis."""
-    out = np.empty((len(grad), 7, 2))
-    out[:, 0:6:2] = -grad[:, :3, ::-1]
-    out[:, 1:6:2] = grad[:, :3]
-    out[:, DET] = np.where(sign[:, None] > 0, -grad[:, 3, ::-1], grad[:, 3])
-    return out
-
-
 def nested_multi(
     mech: ThreeRPR, lo: np.ndarray, hi: np.ndarray, active: np.ndarray, sign: np.ndarray, d_g: np.ndarray | None = None
 ) -> np.ndarray:
     """`nested` for the valid part {f_c <= 0 for every constraint c active over the cell} of
-    sign `sign` (k,) of det A, `active` (k, 7) as `_status`'s PARTIAL. For some axis order: along
+    sign `sign` (k,) of det A, `active` (k, 7) as `status_of`'s PARTIAL. For some axis order: along
     the first axis every active f_c is monotone over the cell with the same sign, so moving toward
     the face where all decrease keeps every valid pose valid and the part retracts (along segments
     within it) onto that face; the same along the second axis over the face, for the constraints
@@ -279,11 +195,11 @@ def nested_multi(
         ok, empty = np.ones(k, dtype=bool), np.zeros(k, dtype=bool)
         for stage, axis in enumerate(order):
             if stage:
-                status = _status(mech, b_lo, b_hi, sign)
+                status = status_of(mech, b_lo, b_hi, sign)
                 empty |= ok & (act & (status == NONE)).any(axis=1)
                 act &= status != ALL
             grad = grad0 if stage == 0 else pose_gradients(mech, b_lo, b_hi)
-            d = _valid_side(grad[:, :, axis], sign)
+            d = valid_side(grad[:, :, axis], sign)
             if part is not None:
                 v = part[:, axis].reshape(k, -1)
                 g_lo, g_hi = v.min(axis=1), v.max(axis=1)

@@ -35,7 +35,7 @@ from .regions.pictures import model_geometry
 from .regions.transitions import Transition
 from .regions.volumes import aspect_parts, compute_volumes, seed_parts
 
-FORMAT = 4  # 4: aspects joined across the phi seam and by more candidate segments; parts saved
+FORMAT = 5  # 5: connected leaves and the aspects of their parts (4: aspects joined across the phi seam)
 META = "meta.json"
 
 
@@ -76,6 +76,7 @@ def _arrays(model: RegionModel) -> dict[str, np.ndarray]:
     for s, t in enumerate(model.trees):
         arrays[f"s{s}_level"], arrays[f"s{s}_index"], arrays[f"s{s}_label"] = t.level, t.index, t.label
         arrays[f"s{s}_aspect"] = model.aspect_of[s]
+        arrays[f"s{s}_part"] = model.part_of[s]
     wkb = [shapely.to_wkb(sh.get(b)) for sh in _shapes(model.geometry) for b in BOUNDS]
     arrays["wkb"] = np.frombuffer(b"".join(wkb), dtype=np.uint8)
     arrays["wkb_len"] = np.asarray([len(w) for w in wkb], dtype=np.int64)
@@ -182,7 +183,7 @@ def load(cache_dir: str | Path, mech: Mechanism, depth: int) -> RegionModel | No
 
 def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str, np.ndarray]) -> RegionModel:
     lo, hi = (np.asarray(v, dtype=float) for v in meta["box"])
-    trees, aspect_of = [], []
+    trees, aspect_of, part_of = [], [], []
     for s in range(len(mech.modes)):
         trees.append(
             CellTree(
@@ -197,6 +198,10 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
             )
         )
         aspect_of.append(z[f"s{s}_aspect"])
+        part = z[f"s{s}_part"]
+        if part.ndim != 2 or part.shape[1] != 2 or len(part) not in (0, len(trees[-1].label)):
+            raise ValueError(f"sheet {s}: connected parts do not match its leaves")
+        part_of.append(part)
     aspects = tuple(
         Aspect(a["id"], tuple(a["mode"]), a["sign"], a["sheet"], a["area"], a["region"]) for a in meta["aspects"]
     )
@@ -221,6 +226,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         modes=mech.modes,
         trees=tuple(trees),
         aspect_of=tuple(aspect_of),
+        part_of=tuple(part_of),
         aspects=aspects,
         transitions=transitions,
         regions=regions,

@@ -101,6 +101,11 @@ def reference_locate(model, points: np.ndarray, wrap_seam: bool = True) -> dict[
         asp = np.where(leaf >= 0, model.aspect_of[s][safe], -1)
         certified[:, s] = ok[:, s] & (asp >= 0) & (label_sign(tree.label[safe]) == sign[:, s])
         aspect[certified[:, s], s] = asp[certified[:, s]]
+        if len(model.part_of[s]):  # a connected leaf: its part of the configuration's sign
+            part = np.where(leaf >= 0, model.part_of[s][safe, np.where(sign[:, s] > 0, 0, 1)], -1)
+            got = ok[:, s] & (part >= 0)
+            aspect[got, s] = part[got]
+            certified[:, s] |= got
         rows = np.flatnonzero(ok[:, s] & ~certified[:, s])
         aspect[rows, s] = _resolve(model, s, p[rows], sign[rows, s], wrap_seam)
     joints = np.stack([ik.joints for ik in iks], axis=1)

@@ -248,5 +248,7 @@ def test_block_reads_with_a_level_that_holds_no_leaf(monkeypatch):
     tree = CellTree(box_lo=np.zeros(2), box_hi=np.ones(2), depth=11,
                     level=np.r_[np.full(len(idx9), 9), np.full(4, 10)], index=np.r_[idx9, idx10],
                     label=np.full(len(idx9) + 4, 1, dtype=np.int8))  # fmt: skip
-    model = types.SimpleNamespace(trees=[tree], aspect_of=[np.zeros(len(tree.level), dtype=np.int64)])
+    model = types.SimpleNamespace(
+        trees=[tree], aspect_of=[np.zeros(len(tree.level), dtype=np.int64)], part_of=[np.zeros((0, 2), np.int64)]
+    )
     assert block_read_mismatches(model, monkeypatch, cells=20_000) == {9: 0, 10: 0, 11: 0}

@@ -151,6 +151,6 @@ def test_thin_tails_join_their_aspect_at_depth_11():
     tree = build_tree(lambda a, b: label_cells(mech.enclose(a, b, mode)), lo, hi, 11)
     comps = sheet_components(mech, mode, tree)
     ref = joint_space_classes(Design.of(des), n=600)
-    mine = {s: sum(1 for sign, _ in comps if sign == s) for s in (1, -1)}
+    mine = {s: sum(1 for sign, _, _ in comps if sign == s) for s in (1, -1)}
     assert mine == {1: ref[(1, mode)], -1: ref[(-1, mode)]}
-    assert min(len(ids) for _, ids in comps) > 100
+    assert min(len(ids) for _, ids, _ in comps) > 100

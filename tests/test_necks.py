@@ -29,7 +29,9 @@ def sheet():
 
 
 def _big(tree, comps, sign: int, total: float) -> list[float]:
-    return sorted((tree.volume(ids).sum() for s, ids in comps if s == sign and tree.volume(ids).sum() >= 0.01 * total))
+    return sorted(
+        (tree.volume(ids).sum() for s, ids, _ in comps if s == sign and tree.volume(ids).sum() >= 0.01 * total)
+    )
 
 
 def test_neck_joins_give_the_grid_count(sheet, monkeypatch):

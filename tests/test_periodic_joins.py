@@ -46,7 +46,7 @@ def _classes(mech, trees) -> dict:
     """(mode, sign) -> sorted volumes of the components sheet_components gives."""
     out: dict = {}
     for mode, tree in zip(mech.modes, trees, strict=True):
-        for sign, ids in aspects.sheet_components(mech, mode, tree):
+        for sign, ids, _ in aspects.sheet_components(mech, mode, tree):
             out.setdefault((mode, sign), []).append(float(tree.volume(ids).sum()))
     return {k: sorted(v) for k, v in out.items()}
 

@@ -7,7 +7,15 @@ import numpy as np
 import reference3 as ref
 
 from region_engine.mechanisms.mechanism import mode_name, sign_name
-from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cells, label_sign
+from region_engine.paving.labels import (
+    INSIDE_NEG,
+    INSIDE_POS,
+    OUTSIDE,
+    connected_signs,
+    is_connected,
+    label_cells,
+    label_sign,
+)
 
 
 def enclosure_errors(mech, design: dict, rng: np.random.Generator, k: int = 1500, samples: int = 16) -> int:
@@ -73,14 +81,31 @@ def false_inside(model, design: dict, rng: np.random.Generator, k: int = 20_000)
     """Random poses in random inside cells (by volume): the reference must find each valid in the
     cell's working mode with the cell's det A sign."""
     bad = 0
-    for _s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
-        ids = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
+    for _mode, tree, pick, sign in _sampled_leaves(model, design, rng, k, lambda t: label_sign(t.label) != 0):
+        bad += int((sign != label_sign(tree.label[pick])).sum())
+    return bad
+
+
+def _sampled_leaves(model, design: dict, rng: np.random.Generator, k: int, which):
+    """Per sheet with leaves `which(tree)` (a mask): (mode, tree, leaves, reference det A sign of
+    a random pose in each), k poses in all, leaves drawn by volume."""
+    for mode, tree in zip(model.modes, model.trees, strict=True):
+        ids = np.flatnonzero(which(tree))
         if len(ids) == 0:
             continue
         vol = tree.volume(ids)
         pick = rng.choice(ids, size=k // len(model.modes), p=vol / vol.sum())
         lo, hi = tree.bounds(pick)
         pts = lo + rng.random(lo.shape) * (hi - lo)
-        sign = ref.exact_sign(design, pts, mode_name(mode))
-        bad += int((sign != label_sign(tree.label[pick])).sum())
+        yield mode, tree, pick, ref.exact_sign(design, pts, mode_name(mode))
+
+
+def false_connected(model, design: dict, rng: np.random.Generator, k: int = 20_000) -> int:
+    """Random poses in random connected leaves (labels.py; by volume): where the reference finds
+    one valid with a det A sign, the leaf's label must name a part of that sign (a part it calls
+    empty has no valid pose). Returns the number of violations."""
+    bad = 0
+    for _mode, tree, pick, sign in _sampled_leaves(model, design, rng, k, lambda t: is_connected(t.label)):
+        has = connected_signs(tree.label[pick])
+        bad += int(((sign > 0) & ~has[:, 0]).sum() + ((sign < 0) & ~has[:, 1]).sum())
     return bad

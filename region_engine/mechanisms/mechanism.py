@@ -163,6 +163,10 @@ class Mechanism(Protocol):
 
     # optional: `fold_bridges(self, max_gap) -> list[JointBridge]`, joins that the workspace cells
     # cannot see (a leg whose singularity is a point, or a circle at most max_gap across)
+    # optional: `connected_parts(self, lo, hi, mode, corners=False) -> (k, 2) int8`, per det A sign
+    # (+, -): 1 when the cell's valid part of that sign is proven connected and non-empty, 0 when
+    # proven empty, -1 unproven; with corners=True also (k, 2, 3), a valid pose of each non-empty
+    # part. Undecided cells with both signs proven stay leaves (labels.py: connected(...)).
     # optional: `enclose_modes(self, lo, hi, modes) -> CellEnclosure`, `enclose` with one working
     # mode per box (modes: (k, n_legs) signs), so certified segments of all modes take one call
 

@@ -32,6 +32,7 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
+from .three_rpr_parts import connected_parts
 
 
 class ThreeRPR:
@@ -140,6 +141,16 @@ class ThreeRPR:
             limits[:, i] = st
         det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
         return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+
+    def connected_parts(
+        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = (), corners: bool = False
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """(k, 2) per det A sign (+, -): 1 valid part proven connected and non-empty, 0 proven
+        empty, -1 unproven (three_rpr_parts.py): cells with both proven stay leaves. With
+        `corners`, also (k, 2, 3): a valid pose of each non-empty part (NaN elsewhere)."""
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        status, at = connected_parts(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3))
+        return (status, at) if corners else status
 
 
 INNOCENTI_DESIGN: dict[str, Any] = {

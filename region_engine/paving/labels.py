@@ -3,7 +3,10 @@
 inside(+) / inside(-): every point of the cell has a configuration in this working
 mode, within joint limits, free (when the mechanism has obstacles, link collisions or
 passive limits), with det A strictly of that sign. outside: no point has
-one. boundary: undecided at this size.
+one. boundary: undecided at this size. connected(+), connected(-), connected(+-): undecided,
+but the valid part of each sign is proven connected (non-empty for the signs named, empty for
+the others) by the mechanism's `connected_parts`: such a cell stays a leaf above the deepest
+level, and which part a point lies in is decided point by point (exact IK).
 """
 
 from __future__ import annotations
@@ -13,11 +16,44 @@ import numpy as np
 from ..mechanisms.mechanism import ALL, NONE, PARTIAL, CellEnclosure
 
 OUTSIDE, INSIDE_POS, INSIDE_NEG, BOUNDARY = 0, 1, 2, 3
-LABEL_NAMES = {OUTSIDE: "outside", INSIDE_POS: "inside(+)", INSIDE_NEG: "inside(-)", BOUNDARY: "boundary"}
+CONNECTED_POS, CONNECTED_NEG, CONNECTED_BOTH = 4, 5, 6
+LABEL_NAMES = {
+    OUTSIDE: "outside",
+    INSIDE_POS: "inside(+)",
+    INSIDE_NEG: "inside(-)",
+    BOUNDARY: "boundary",
+    CONNECTED_POS: "connected(+)",
+    CONNECTED_NEG: "connected(-)",
+    CONNECTED_BOTH: "connected(+-)",
+}
 
 
 def label_sign(label: np.ndarray) -> np.ndarray:
     return np.where(label == INSIDE_POS, 1, np.where(label == INSIDE_NEG, -1, 0))
+
+
+def is_connected(label: np.ndarray) -> np.ndarray:
+    """Leaves whose valid parts are proven connected (labels connected(+), (-), (+-))."""
+    return label >= CONNECTED_POS
+
+
+def connected_signs(label: np.ndarray) -> np.ndarray:
+    """(k, 2) bool: the leaf has a connected valid part of det A sign + (column 0) / - (1)."""
+    label = np.asarray(label)
+    return np.stack([(label == CONNECTED_POS) | (label == CONNECTED_BOTH), label >= CONNECTED_NEG], axis=1)
+
+
+def connected_label(parts: np.ndarray) -> np.ndarray:
+    """Label of cells from `Mechanism.connected_parts`' (k, 2): connected(...) when both signs are
+    proven (outside when both parts are empty), boundary when either is not."""
+    pos, neg = parts[:, 0], parts[:, 1]
+    out = np.full(len(parts), BOUNDARY, dtype=np.int8)
+    proven = (pos >= 0) & (neg >= 0)
+    out[proven & (pos == 1) & (neg == 1)] = CONNECTED_BOTH
+    out[proven & (pos == 1) & (neg == 0)] = CONNECTED_POS
+    out[proven & (pos == 0) & (neg == 1)] = CONNECTED_NEG
+    out[proven & (pos == 0) & (neg == 0)] = OUTSIDE
+    return out
 
 
 def label_cells(enc: CellEnclosure) -> np.ndarray:

@@ -250,8 +250,13 @@ def build_tree(
     depth: int,
     periodic: tuple[bool, ...] = (),
     progress: Callable[[float, int], None] | None = None,
+    settle: Classifier | None = None,
 ) -> CellTree:
     """Classify level by level; split BOUNDARY cells until `depth`.
+
+    `settle(lo, hi)`, if given, is asked for a label of the BOUNDARY cells above the deepest
+    level (a stronger certificate than the classifier's, e.g. connected(...)); the cells it
+    leaves BOUNDARY are split. It adds no cell evaluation: the cells were evaluated.
 
     `progress(fraction, cells evaluated)` is called after each level; the fraction weights
     level l by 2^((n-1) l), the growth of a boundary's cell count (it may raise to stop)."""
@@ -267,6 +272,10 @@ def build_tree(
         lo = box_lo + index * size
         lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
         evaluations += len(index)
+        if settle is not None and lev < depth:
+            rows = np.flatnonzero(lab == BOUNDARY)
+            if len(rows):
+                lab[rows] = np.asarray(settle(lo[rows], lo[rows] + size), dtype=np.int8)
         if progress is not None:
             progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), evaluations)
         split = (lab == BOUNDARY) if lev < depth else np.zeros(len(lab), dtype=bool)

@@ -18,9 +18,10 @@ import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
-from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, label_sign
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, is_connected, label_cells, label_sign
 from ..paving.tree import CellTree, connected_components
 from .necks import neck_joins
+from .parts import part_edges, part_joins
 from .refine import _neighbourhood
 
 SMALL = 64  # components of at most this many cells look for a certified join
@@ -192,33 +193,44 @@ def _refined_joins(
     return np.asarray(out, dtype=np.int64).reshape(-1, 2)
 
 
-def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list[tuple[int, np.ndarray]]:
-    """(sign, leaf ids) of each aspect of one sheet."""
+def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """(sign, inside leaf ids, connected leaf ids) of each aspect of one sheet: components of
+    its inside leaves and of its connected leaves' parts of that sign (parts.py)."""
     inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
-    if len(inside) == 0:
+    conn = np.flatnonzero(is_connected(tree.label))
+    if len(inside) == 0 and len(conn) == 0:
         return []
-    pairs = tree.touching(inside, diagonal=True)
-    pairs = pairs[tree.label[pairs[:, 0]] == tree.label[pairs[:, 1]]]
+    pairs = tree.touching(np.concatenate([inside, conn]), diagonal=True)
+    same = pairs[(tree.label[pairs[:, 0]] == tree.label[pairs[:, 1]]) & (label_sign(tree.label[pairs[:, 0]]) != 0)]
     local = np.full(len(tree.label), -1, dtype=np.int64)
     local[inside] = np.arange(len(inside))
-    pairs = local[pairs]
-    comp = connected_components(len(inside), pairs)
-    joins = _joins(mech, mode, tree, inside, comp)
+    edges = local[same]
+    part_leaf, part_sign = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if len(conn):
+        part_leaf, part_sign, extra = part_edges(mech, mode, tree, inside, pairs)
+        edges = np.concatenate([edges, extra])
+    n = len(inside) + len(part_leaf)
+    comp = connected_components(n, edges)
+    joins = _joins(mech, mode, tree, inside, comp[: len(inside)])
+    if len(part_leaf):
+        joins = np.concatenate([joins, part_joins(mech, mode, tree, inside, comp, part_leaf, part_sign)])
     if len(joins):
-        pairs = np.concatenate([pairs, joins])
-        comp = connected_components(len(inside), pairs)
+        edges = np.concatenate([edges, joins])
+        comp = connected_components(n, edges)
     # refined joins split a cell into 2^(dim EXTRA) children: affordable in the plane only (in
     # 3-D, 4096 per cell); in 3-D only corridors of boundary cells along sampled necks are refined
     if tree.dim == 2:
-        joins = _refined_joins(mech, mode, tree, inside, comp)
+        joins = _refined_joins(mech, mode, tree, inside, comp[: len(inside)])
     else:
-        joins = neck_joins(mech, mode, tree, inside, comp)
+        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)])
     if len(joins):
-        comp = connected_components(len(inside), np.concatenate([pairs, joins]))
+        comp = connected_components(n, np.concatenate([edges, joins]))
+    sign = np.concatenate([label_sign(tree.label[inside]), part_sign])
     out = []
     for r in np.unique(comp):
-        ids = inside[comp == r]
-        out.append((1 if tree.label[ids[0]] == INSIDE_POS else -1, ids))
+        members = np.flatnonzero(comp == r)
+        mine, theirs = members[members < len(inside)], members[members >= len(inside)] - len(inside)
+        out.append((int(sign[r]), inside[mine], part_leaf[theirs]))
     return out
 
 

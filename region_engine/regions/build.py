@@ -12,11 +12,11 @@ import networkx as nx
 import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
-from ..paving.labels import label_cells
+from ..paving.labels import connected_label, label_cells
 from ..paving.tree import CellTree, build_tree
 from .aspects import Aspect, order_key, sheet_components
 from .graph import aspect_graph
-from .model import NRegion, RegionModel
+from .model import NRegion, RegionModel, connected_aspect_array
 from .pictures import model_geometry
 from .refine import refined_transitions
 from .transitions import find_transitions
@@ -114,14 +114,16 @@ def assemble(
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
     for s, tree in enumerate(trees):
-        for sign, ids in sheet_components(mech, modes[s], tree):
+        for sign, ids, part_ids in sheet_components(mech, modes[s], tree):
             area = float(tree.volume(ids).sum())
-            first = int(min(ids))
-            found.append((order_key(sign, s, area, first), s, sign, ids, area))
+            first = int(min(ids)) if len(ids) else len(tree.label) + int(min(part_ids))  # inside leaves first
+            found.append((order_key(sign, s, area, first), s, sign, (ids, part_ids), area))
     found.sort(key=lambda f: f[0])
     aspect_of = [np.full(len(t.label), -1, dtype=np.int64) for t in trees]
-    for i, (_, s, _, ids, _) in enumerate(found):
+    part_of = [connected_aspect_array(t) for t in trees]
+    for i, (_, s, sign, (ids, part_ids), _) in enumerate(found):
         aspect_of[s][ids] = i
+        part_of[s][part_ids, 0 if sign > 0 else 1] = i
     report("transitions")
     transitions = find_transitions(mech, trees, modes, aspect_of)
     g = aspect_graph(len(found), transitions)
@@ -155,7 +157,7 @@ def assemble(
         Aspect(id=f"T{i + 1}", mode=modes[s], sign=sign, sheet=s, area_inner=area, region=region_name[i])
         for i, (_, s, sign, _, area) in enumerate(found)
     )
-    for a in aspect_of:
+    for a in (*aspect_of, *part_of):
         a.setflags(write=False)
     return RegionModel(
         mechanism=mech,
@@ -163,6 +165,7 @@ def assemble(
         modes=modes,
         trees=tuple(trees),
         aspect_of=tuple(aspect_of),
+        part_of=tuple(part_of),
         aspects=aspects,
         transitions=tuple(transitions),
         regions=tuple(regions),
@@ -181,6 +184,11 @@ def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], N
     def classifier(mode: WorkingMode):
         return lambda a, b: label_cells(mech.enclose(a, b, mode))
 
+    parts = getattr(mech, "connected_parts", None)  # optional: crossed cells proven connected stay leaves
+
+    def settler(mode: WorkingMode):
+        return None if parts is None else lambda a, b: connected_label(parts(a, b, mode))
+
     periodic = tuple(getattr(mech, "periodic", ()))
 
     def sheet_progress(s: int) -> Callable[[float, int], None] | None:
@@ -190,7 +198,7 @@ def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], N
 
     trees = []
     for s, mode in enumerate(mech.modes):
-        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, sheet_progress(s)))
+        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, sheet_progress(s), settler(mode)))
         done[0] += trees[-1].evaluations
     return trees
 

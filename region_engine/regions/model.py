@@ -20,6 +20,7 @@ import networkx as nx
 import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.labels import is_connected
 from ..paving.tree import CellTree
 from .aspects import Aspect
 from .graph import aspect_graph
@@ -38,17 +39,27 @@ class NRegion:
     area_inner: float
 
 
+def connected_aspect_array(tree: CellTree) -> np.ndarray:
+    """A sheet's empty `RegionModel.part_of` entry: (leaves, 2) of -1 when its tree has connected
+    leaves, else (0, 2) (most trees have none: no memory for them)."""
+    rows = len(tree.label) if is_connected(tree.label).any() else 0
+    return np.full((rows, 2), -1, dtype=np.int64)
+
+
 @dataclass(frozen=True, eq=False)
 class RegionModel:
     mechanism: Mechanism
     depth: int
     modes: tuple[WorkingMode, ...]
     trees: tuple[CellTree, ...]
-    aspect_of: tuple[np.ndarray, ...]  # per sheet: leaf -> aspect index, -1 if none
+    aspect_of: tuple[np.ndarray, ...]  # per sheet: inside leaf -> aspect index, -1 if none
     aspects: tuple[Aspect, ...]
     transitions: tuple[Transition, ...]
     regions: tuple[NRegion, ...]
     stats: dict[str, Any] = field(default_factory=dict)
+    # per sheet: connected leaf -> aspect of its + part (column 0) and - part (1), -1 if none;
+    # (leaves, 2) when the tree has connected leaves, else (0, 2) (connected_aspect_array)
+    part_of: tuple[np.ndarray, ...] = ()
     precomputed_geometry: Any = field(default=None, repr=False)
     # geometry_fn(model) or geometry_fn(model, progress): see compute_geometry
     geometry_fn: Callable[..., Any] | None = field(default=None, repr=False, compare=False)
@@ -65,6 +76,8 @@ class RegionModel:
     _lock: threading.Lock = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        if not self.part_of:
+            object.__setattr__(self, "part_of", tuple(connected_aspect_array(t) for t in self.trees))
         g = aspect_graph(len(self.aspects), self.transitions)
         k = len(self.aspects)
         dist = np.full((k, k), np.inf)

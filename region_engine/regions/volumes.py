@@ -3,10 +3,12 @@
 Per aspect, three bounds, as for the planar geometry:
 - inner: its inside cells (certified);
 - outer: inner plus every boundary cell an aspect path could reach through boundary cells
-  whose det A sign is not refuted (the true aspect is connected, so it lies within);
+  whose det A sign is not refuted (the true aspect is connected, so it lies within), plus the
+  connected leaves (labels.py) whose part of its sign is the aspect's, whole;
 - estimate: inner plus the sub-cells (SUB per axis) of the boundary cells attributed to the
-  aspect (nearest aspect through that band) whose centre is exactly valid with its sign: the
-  count a uniform grid of cell centres at the sub-cell resolution would give.
+  aspect (nearest aspect through that band) whose centre is exactly valid with its sign, and
+  the same sub-cells of its connected leaves: the count a uniform grid of cell centres at the
+  sub-cell resolution would give.
 An N-region is the union of its aspects' projections onto the pose space; they lie in
 different sheets and overlap, so its volumes are those of unions, on a raster of the
 deepest cells (and keys of sub-cells), not sums.
@@ -48,8 +50,8 @@ def sub_factor(dim: int) -> int:
 
 @dataclass(frozen=True)
 class AspectParts:
-    """The cells of one aspect: inside leaves, reachable boundary leaves (outer), and the
-    estimate's sub-cells as integer indices at depth + log2(sub)."""
+    """The cells of one aspect: inside leaves, reachable boundary leaves and connected leaves
+    (outer), and the estimate's sub-cells as integer indices at depth + log2(sub)."""
 
     sheet: int
     inner: np.ndarray
@@ -145,6 +147,8 @@ def _aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectP
     sub = sub_factor(mech.dim)
     for s, (mode, tree) in enumerate(zip(model.modes, model.trees, strict=True)):
         asp = model.aspect_of[s]
+        if len(model.part_of[s]):
+            _connected_cells(model, s, outer, subs)
         bnd = np.flatnonzero(tree.label == BOUNDARY)
         if len(bnd) == 0:
             for name in SHEET_STEPS:
@@ -167,14 +171,17 @@ def _aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectP
             step("centres", 1 / len(starts))
         # boundary-boundary pairs: both cells are deepest, so each pair is found from both sides
         bb_all = row_of[pairs[row_of[pairs[:, 1]] >= 0]]
-        ab_all = pairs[asp[pairs[:, 1]] >= 0]
         for sign in (1, -1):
+            # the aspect of each leaf's valid set of this sign: inside leaves, connected leaves' parts
+            asp_s = np.where(label_sign(tree.label) == sign, asp, -1)
+            if len(model.part_of[s]):
+                asp_s = np.where(asp_s >= 0, asp_s, model.part_of[s][:, 0 if sign > 0 else 1])
             maybe = (det == 0) | (det == sign)
             bb = bb_all[maybe[bb_all[:, 0]] & maybe[bb_all[:, 1]]]
             comp = connected_components(len(bnd), bb[bb[:, 0] < bb[:, 1]])  # one direction suffices
             step("components")
-            ab = ab_all[(label_sign(tree.label[ab_all[:, 1]]) == sign) & maybe[row_of[ab_all[:, 0]]]]
-            brow, basp = row_of[ab[:, 0]], asp[ab[:, 1]]
+            ab = pairs[(asp_s[pairs[:, 1]] >= 0) & maybe[row_of[pairs[:, 0]]]]
+            brow, basp = row_of[ab[:, 0]], asp_s[ab[:, 1]]
             # owner: the aspect nearest through the band (breadth first; ties to the first aspect)
             owner = np.full(len(bnd), k, dtype=np.int64)
             np.minimum.at(owner, brow, basp)
@@ -208,6 +215,31 @@ def _aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectP
             )
         )
     return out
+
+
+def _connected_cells(model: RegionModel, s: int, outer: list[list[np.ndarray]], subs: list[list[np.ndarray]]) -> None:
+    """Sheet s's connected leaves (labels.py) in the parts of the aspects of their valid parts:
+    outer, each whole leaf; estimate, its deepest cells (at the sub-cell level) whose centre is
+    exactly valid with the part's sign, as a grid of those centres would count them."""
+    tree, mode, sub = model.trees[s], model.modes[s], sub_factor(model.mechanism.dim)
+    part = model.part_of[s]
+    conn = np.flatnonzero((part >= 0).any(axis=1))
+    for col in (0, 1):
+        for a, ids in _groups(part[conn, col], conn):
+            outer[a].append(ids)
+    size = (tree.box_hi - tree.box_lo) / (2**tree.depth * sub)
+    for lev in np.unique(tree.level[conn]):
+        mine = conn[tree.level[conn] == lev]
+        n = 2 ** (tree.depth - int(lev)) * sub  # sub-cells per axis of such a leaf
+        off = np.asarray(list(itertools.product(range(n), repeat=tree.dim)), dtype=np.int64)
+        for start in range(0, len(mine), max(1, CHUNK // len(off))):
+            ids = mine[start : start + max(1, CHUNK // len(off))]
+            cells = (tree.index[ids].astype(np.int64)[:, None, :] * n + off[None]).reshape(-1, tree.dim)
+            sign = _exact_sign(model.mechanism, tree.box_lo + (cells + 0.5) * size, mode)
+            owner = part[np.repeat(ids, len(off)), np.where(sign > 0, 0, 1)]
+            owner[sign == 0] = -1
+            for a, got in _groups(owner, cells):
+                subs[a].append(got)
 
 
 def _raster(tree: CellTree, ids_by_sheet: list[tuple[CellTree, np.ndarray]]) -> np.ndarray:
@@ -263,7 +295,7 @@ def compute_volumes(model: RegionModel, progress: Progress = None) -> dict[str, 
             {
                 "inner": inner,
                 "estimate": inner + len(p.sub) * cell / sub**tree.dim,
-                "outer": inner + len(p.outer) * cell,
+                "outer": inner + (float(tree.volume(p.outer).sum()) if len(p.outer) else 0.0),
             }
         )
     unions = [list(r.aspects) for r in model.regions] + [list(range(len(parts)))]  # the workspace last

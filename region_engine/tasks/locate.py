@@ -1,6 +1,8 @@
 """Point location: every configuration of each point, with its aspect and R_j.
 
-A configuration is certified when its point's cell is an inside cell of its sheet.
+A configuration is certified when its point's cell is an inside cell of its sheet, or a
+connected cell (labels.py), whose valid part of the configuration's det A sign is connected
+and so lies in one aspect.
 Near a boundary it is resolved by a local exact check instead: a certified straight
 segment (certify.py) from the point to a nearby inside cell of the same sheet and sign
 (ending just inside that cell, at its point nearest to the point: the shortest segment is
@@ -58,6 +60,7 @@ class _Sheets:
     offset: np.ndarray  # (W,) first global id of each sheet
     aspect: np.ndarray  # (leaves,) aspect index, -1 if none
     sign: np.ndarray  # (leaves,) +1 / -1 for inside(+/-) leaves, else 0
+    part: np.ndarray | None  # (leaves, 2) aspect of a connected leaf's + / - part, -1 if none; None: no such leaf
     raster: np.ndarray  # (W, R, ..., R) at level lev0: global leaf id, or -2 - block where finer
     blocks: np.ndarray  # (blocks or 1, 2^(dim (lev1 - lev0))) global leaf id at level lev1, -1 finer
     trees: tuple[CellTree, ...]  # the sheets' trees: their per-level lookups below lev1
@@ -123,8 +126,14 @@ def _sheets_of(model: RegionModel) -> _Sheets:
             top = cell >> (lev1 - lev0)
             row = -2 - raster[(np.full(len(cell), s), *top.T)]
             blocks[row, _flat(cell - (top << (lev1 - lev0)), lev1 - lev0)] = np.repeat(mine + offset[s], len(off))
+    part = None
+    if any(len(p) for p in model.part_of):
+        part = np.concatenate(
+            [p if len(p) else np.full((len(t.label), 2), -1) for p, t in zip(model.part_of, trees, strict=True)]
+        )
     return _Sheets(
         offset=offset,
+        part=part,
         aspect=np.concatenate(model.aspect_of),
         sign=np.concatenate([label_sign(t.label) for t in trees]).astype(np.int8),
         raster=raster.astype(kind),
@@ -277,6 +286,10 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     safe = np.maximum(leaf, 0)
     asp = np.where(leaf >= 0, sheets.aspect[safe], -1)
     certified = ok & (asp >= 0) & (sheets.sign[safe] == sign)
+    if sheets.part is not None:  # a connected leaf: the part of the configuration's sign (parts.py)
+        part = np.where(leaf >= 0, sheets.part[safe, np.where(sign > 0, 0, 1)], -1)
+        asp = np.where(ok & (part >= 0), part, asp)
+        certified |= ok & (part >= 0)
     aspect = np.where(certified, asp, -1)
     todo = ok & ~certified
     rows, cols = np.nonzero(todo)

@@ -29,7 +29,8 @@ class Table:
     cells: np.ndarray  # (W, R, ..., R) per raster cell: global leaf id, or -2 - block where leaves are finer
     blocks: np.ndarray  # (blocks, B, ..., B) global leaf id of each deepest cell (locate's, at lev1 = depth)
     shift: int  # depth - raster level: deepest cell index >> shift = raster cell
-    certified: np.ndarray  # (leaves + 1, 3) [leaf, det sign + 1] -> aspect if the leaf proves it, else -1
+    certified: np.ndarray  # (leaves + 1, 3) [leaf, det sign + 1] -> aspect if the leaf proves it (inside or
+    # connected), else -1
     region_of: np.ndarray  # aspect -> N-region index (int64)
     distance: np.ndarray  # aspect-graph distance (number of branch changes), C-contiguous float
     flat: tuple[np.ndarray, np.ndarray, np.ndarray]  # the three arrays above, flat (views)
@@ -53,6 +54,9 @@ def _build(model: RegionModel) -> Table | None:
     certified = np.full((len(sheets.aspect) + 1, 3), -1, dtype=kind)  # the last row: no leaf (index -1)
     for sign in (-1, 1):
         certified[:-1, sign + 1] = np.where((sheets.aspect >= 0) & (sheets.sign == sign), sheets.aspect, -1)
+        if sheets.part is not None:  # a connected leaf's part of that sign (locate's rule)
+            part = sheets.part[:, 0 if sign > 0 else 1]
+            certified[:-1, sign + 1] = np.where(part >= 0, part, certified[:-1, sign + 1])
     return Table(
         cells=cells,
         blocks=blocks,

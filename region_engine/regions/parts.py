@@ -1,0 +1,212 @@
+"""Connected parts as aspect nodes: the leaves labelled connected(...) (labels.py).
+
+Each non-empty valid part of a connected leaf, one per det A sign, is a node of its sheet's
+aspect graph beside the inside leaves. A part joins every inside leaf of its sign that it
+touches with no check: that leaf is valid over its closed box, so the shared face (edge,
+corner) lies in the part, and the union of two connected sets sharing a point is connected.
+Two parts join when a valid pose of that sign lies on their shared face: the face's own part
+proven non-empty by `connected_parts` over the face (a degenerate box), or, where that proof
+fails, a pose of a FACE_SAMPLES grid on it found valid. A missed join splits an aspect (the grid
+comparisons would show it); a join is never a guess.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.certify import certify_segments
+from ..paving.labels import connected_signs, is_connected, label_sign
+from ..paving.tree import CellTree
+
+FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its own certificate fails
+
+
+def part_nodes(tree: CellTree) -> tuple[np.ndarray, np.ndarray]:
+    """(leaf, sign) of every connected part: the + parts first, then the - parts."""
+    conn = np.flatnonzero(is_connected(tree.label))
+    has = connected_signs(tree.label[conn])
+    leaf = np.concatenate([conn[has[:, 0]], conn[has[:, 1]]])
+    sign = np.concatenate([np.ones(int(has[:, 0].sum()), np.int64), -np.ones(int(has[:, 1].sum()), np.int64)])
+    return leaf, sign
+
+
+def exact_sign(mech: Mechanism, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
+    """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none."""
+    ik = mech.inverse_kinematics(poses, mode)
+    d = mech.det_a(poses, np.nan_to_num(ik.joints))
+    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
+
+
+def shared_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the intersection of the closed leaves a[i], b[i] (touching), b taken as its
+    copy across a periodic seam when that is the one touching a."""
+    lo_a, hi_a = tree.bounds(a)
+    lo_b, hi_b = tree.bounds(b)
+    for d in np.flatnonzero(tree.periodic):
+        width = tree.box_hi[d] - tree.box_lo[d]
+        shift = width * np.round(((lo_a[:, d] + hi_a[:, d]) - (lo_b[:, d] + hi_b[:, d])) / (2 * width))
+        lo_b[:, d] += shift
+        hi_b[:, d] += shift
+    return np.maximum(lo_a, lo_b), np.minimum(hi_a, hi_b)
+
+
+def face_joins(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, a: np.ndarray, b: np.ndarray, sign: np.ndarray
+) -> np.ndarray:
+    """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: a
+    corner of the shared face valid, else the face's own part proven non-empty, else, where
+    that proof fails, a pose of a FACE_SAMPLES grid on the face valid (cheapest first)."""
+    lo, hi = shared_faces(tree, a, b)
+    out = _sampled(mech, mode, lo, hi, sign, 2)
+    todo = np.flatnonzero(~out)
+    if len(todo) == 0:
+        return out
+    proven = mech.connected_parts(lo[todo], hi[todo], mode)[np.arange(len(todo)), np.where(sign[todo] > 0, 0, 1)]
+    out[todo[proven == 1]] = True
+    rest = todo[proven < 0]
+    out[rest] = _sampled(mech, mode, lo[rest], hi[rest], sign[rest], FACE_SAMPLES)
+    return out
+
+
+def _sampled(
+    mech: Mechanism, mode: WorkingMode, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray, n: int
+) -> np.ndarray:
+    """Boxes [lo, hi] in which a pose of an n-per-axis grid (ends included) is valid with det A
+    of the sign."""
+    out = np.zeros(len(lo), dtype=bool)
+    grid = np.asarray(list(itertools.product(np.linspace(0.0, 1.0, n), repeat=lo.shape[1])))
+    for start in range(0, len(lo), 8192):
+        s = slice(start, start + 8192)
+        poses = lo[s, None, :] + grid[None] * (hi[s] - lo[s])[:, None, :]
+        got = exact_sign(mech, poses.reshape(-1, lo.shape[1]), mode).reshape(len(poses), -1)
+        out[s] = (got == sign[s, None]).any(axis=1)
+    return out
+
+
+def part_edges(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarray, pairs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(leaf, sign, edges) of the sheet's connected parts: nodes numbered after the inside
+    leaves (node len(inside) + p is part p), edges between nodes (inside-part and part-part)
+    from `pairs`, touching leaf pairs holding every pair among inside and connected leaves."""
+    leaf, sign = part_nodes(tree)
+    n_in = len(inside)
+    node = np.full((len(tree.label), 2), -1, dtype=np.int64)  # [leaf, + / -] -> node
+    s_in = label_sign(tree.label[inside])
+    node[inside, np.where(s_in > 0, 0, 1)] = np.arange(n_in)
+    node[leaf, np.where(sign > 0, 0, 1)] = n_in + np.arange(len(leaf))
+    edges = [np.zeros((0, 2), dtype=np.int64)]
+    conn = is_connected(tree.label)
+    for col, s in enumerate((1, -1)):
+        i, j = node[pairs[:, 0], col], node[pairs[:, 1], col]
+        both = (i >= 0) & (j >= 0)
+        mixed = both & (conn[pairs[:, 0]] != conn[pairs[:, 1]])
+        edges.append(np.stack([i[mixed], j[mixed]], axis=1))
+        twin = pairs[both & conn[pairs[:, 0]] & conn[pairs[:, 1]]]
+        twin = np.unique(np.sort(twin, axis=1), axis=0)
+        ok = face_joins(mech, mode, tree, twin[:, 0], twin[:, 1], np.full(len(twin), s))
+        edges.append(node[twin[ok], col].reshape(-1, 2))
+    return leaf, sign, np.concatenate(edges)
+
+
+SMALL = 64  # components of at most this many inside leaves link their parts by segments ...
+REACH = 8  # ... to inside leaves of other components within this many deepest cells of the part's pose
+CANDIDATES = 3  # nearest such leaves tried per part
+INSET = 0.05  # a segment ends this far (in widths of its leaf) inside the leaf
+
+
+def _corners(
+    mech: Mechanism,
+    mode: WorkingMode,
+    tree: CellTree,
+    part_leaf: np.ndarray,
+    part_sign: np.ndarray,
+    out: np.ndarray,
+    parts: np.ndarray,
+) -> None:
+    """Fill out[p] for the parts p not yet filled: the valid pose each part retracts to."""
+    parts = parts[np.isnan(out[parts]).any(axis=1)]
+    if len(parts):
+        _, at = mech.connected_parts(*tree.bounds(part_leaf[parts]), mode, corners=True)
+        out[parts] = at[np.arange(len(parts)), np.where(part_sign[parts] > 0, 0, 1)]
+
+
+def part_joins(
+    mech: Mechanism,
+    mode: WorkingMode,
+    tree: CellTree,
+    inside: np.ndarray,
+    comp: np.ndarray,
+    part_leaf: np.ndarray,
+    part_sign: np.ndarray,
+) -> np.ndarray:
+    """Node pairs that a certified segment links (certify.py): from the valid pose a part of a
+    small component retracts to (`connected_parts`' corner, in the part) to a nearby inside leaf
+    of its sign (ending INSET inside it) or to another part's corner, in another component. A
+    part crossed by a boundary band may touch no node of its aspect, only boundary leaves."""
+    n_in = len(inside)
+    sizes = np.bincount(comp[:n_in], minlength=len(comp))
+    small = np.flatnonzero(sizes[comp[n_in:]] <= SMALL)
+    if len(small) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    part_corner = np.full((len(part_leaf), tree.dim), np.nan)  # filled for segment ends only
+    _corners(mech, mode, tree, part_leaf, part_sign, part_corner, small)
+    small = small[np.isfinite(part_corner[small]).all(axis=1)]
+    if len(small) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    node = np.full((len(tree.label), 2), -1, dtype=np.int64)  # [leaf, + / -] -> node
+    s_in = label_sign(tree.label[inside])
+    node[inside, np.where(s_in > 0, 0, 1)] = np.arange(n_in)
+    node[part_leaf, np.where(part_sign > 0, 0, 1)] = n_in + np.arange(len(part_leaf))
+    pose = part_corner[small]
+    n = 2**tree.depth
+    width = tree.box_hi - tree.box_lo
+    rel = (tree.wrap(pose) - tree.box_lo) / width
+    idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+    offs = np.asarray(list(itertools.product(range(-REACH, REACH + 1), repeat=tree.dim)))
+    nb = (idx[:, None, :] + offs[None]).reshape(-1, tree.dim)
+    row = np.repeat(np.arange(len(small)), len(offs))
+    tree.wrap_cells(nb, tree.depth)
+    ok = np.all((nb >= 0) & (nb < n), axis=1)
+    leaf, row = tree.containing(tree.depth, nb[ok]), row[ok]
+    col = np.where(part_sign[small[row]] > 0, 0, 1)
+    other = np.where(leaf >= 0, node[np.maximum(leaf, 0), col], -1)
+    hit = other >= 0
+    hit[hit] = comp[other[hit]] != comp[n_in + small[row[hit]]]
+    pair = np.unique(np.stack([row[hit], other[hit]], axis=1), axis=0)
+    if len(pair) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    row, other = pair[:, 0], pair[:, 1]
+    start = pose[row]
+    is_part = other >= n_in
+    _corners(mech, mode, tree, part_leaf, part_sign, part_corner, np.unique(other[is_part] - n_in))
+    is_part_ok = ~is_part | np.isfinite(part_corner[np.maximum(other - n_in, 0)]).all(axis=1)
+    row, other, start, is_part = row[is_part_ok], other[is_part_ok], start[is_part_ok], is_part[is_part_ok]
+    end = np.empty_like(start)
+    end[is_part] = part_corner[other[is_part] - n_in]
+    l_lo, l_hi = tree.bounds(inside[other[~is_part]])
+    pad = INSET * (l_hi - l_lo)
+    mid = 0.5 * (l_lo + l_hi)
+    end[~is_part] = mid
+    for d in np.flatnonzero(tree.periodic):  # the target's copy nearest the pose
+        shift = width[d] * np.round((end[:, d] - start[:, d]) / width[d])
+        end[:, d] -= shift
+        l_lo[:, d] -= shift[~is_part]
+        l_hi[:, d] -= shift[~is_part]
+    end[~is_part] = np.clip(start[~is_part], l_lo + pad, l_hi - pad)
+    dist = np.linalg.norm((end - start) / width, axis=1)
+    order = np.lexsort((dist, row))
+    row, other, start, end = row[order], other[order], start[order], end[order]
+    rank = np.arange(len(row)) - np.searchsorted(row, row)
+    out, done = [], np.zeros(len(small), dtype=bool)
+    for r in range(CANDIDATES):
+        now = np.flatnonzero((rank == r) & ~done[row])
+        if len(now) == 0:
+            break
+        good = now[certify_segments(mech, mode, part_sign[small[row[now]]], start[now], end[now])]
+        done[row[good]] = True
+        out.append(np.stack([n_in + small[row[good]], other[good]], axis=1))
+    return np.concatenate(out) if out else np.zeros((0, 2), dtype=np.int64)

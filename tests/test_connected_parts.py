@@ -1,0 +1,141 @@
+"""Connected leaves (labels.py, three_rpr_parts.py): cells crossed by the boundary that stay
+leaves because each det A sign's valid part is proven connected. Checked against the
+independent reference kinematics (tests/reference3.py): a flood fill of a pose grid per cell
+finds each part in one piece (and, as a control, several pieces in cells the proof rejects), no
+part called empty holds a valid pose, and location puts poses of one part in one aspect of the
+grid reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference3 as ref
+from scipy import ndimage
+from three_dof_checks import false_connected
+
+from region_engine import build_model, design_from_dict
+from region_engine.paving.labels import connected_signs, is_connected
+from region_engine.tasks.locate import locate
+
+DESIGN = ref.INNOCENTI_3RPR
+DEPTH = 6
+N = 9  # poses per axis of a cell's flood-fill grid, ends included
+
+
+@pytest.fixture(scope="module")
+def mech():
+    return design_from_dict(DESIGN)
+
+
+@pytest.fixture(scope="module")
+def model(mech):
+    return build_model(mech, DEPTH)
+
+
+def _pieces(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(k, 2): 6-connected pieces of the valid poses of det A > 0 and < 0 on an N^3 grid of each
+    box, by the reference. The retraction the proof uses moves along grid lines toward a face,
+    an edge, a corner, so a proven part is one piece on the grid too."""
+    t = np.linspace(0.0, 1.0, N)
+    grid = np.stack(np.meshgrid(t, t, t, indexing="ij"), -1).reshape(-1, 3)
+    poses = (lo[:, None, :] + grid[None] * (hi - lo)[:, None, :]).reshape(-1, 3)
+    sign = ref.exact_sign(DESIGN, poses, "").reshape((len(lo),) + (N,) * 3)
+    return np.array([[ndimage.label(cell == s)[1] for s in (1, -1)] for cell in sign])
+
+
+def test_each_part_of_a_connected_leaf_is_one_piece(model):
+    tree = model.trees[0]
+    ids = np.flatnonzero(is_connected(tree.label))
+    assert len(ids) > 1000  # the 3-RPR tree has them at every level from 4 to depth - 1
+    pick = np.random.default_rng(0).choice(ids, size=1500, replace=False)
+    pieces = _pieces(*tree.bounds(pick))
+    assert (pieces <= 1).all()
+    has = connected_signs(tree.label[pick])
+    assert not ((pieces > 0) & ~has).any()  # no valid pose in a part called empty
+    assert (pieces[has] == 1).mean() > 0.9  # the grid sees most parts the label names
+
+
+def test_the_flood_fill_finds_split_parts_where_the_proof_fails(mech):
+    """Control: cells at level 3 to 5 that the proof rejects, with both valid and invalid poses;
+    some have a part in several pieces, so the fill above could have failed."""
+    lo0, hi0 = mech.workspace_box()
+    rng = np.random.default_rng(1)
+    split = 0
+    for lev in (3, 4, 5):
+        size = (hi0 - lo0) / 2**lev
+        idx = rng.integers(0, 2**lev, size=(1500, 3))
+        lo = lo0 + idx * size
+        status = mech.connected_parts(lo, lo + size)
+        rejected = (status < 0).any(axis=1)
+        split += int((_pieces(lo[rejected], lo[rejected] + size) > 1).any(axis=1).sum())
+    assert split >= 5
+
+
+def test_no_valid_pose_in_a_part_called_empty(model):
+    assert false_connected(model, DESIGN, np.random.default_rng(2), k=50_000) == 0
+
+
+def test_corners_are_valid_poses_of_their_part(mech, model):
+    tree = model.trees[0]
+    ids = np.flatnonzero(is_connected(tree.label))[:3000]
+    status, corner = mech.connected_parts(*tree.bounds(ids), corners=True)
+    assert (status >= 0).all()  # the leaves' own certificate, asked again, holds
+    assert np.array_equal(status == 1, connected_signs(tree.label[ids]))
+    for col, s in enumerate((1, -1)):
+        got = status[:, col] == 1
+        assert (ref.exact_sign(DESIGN, corner[got, col], "") == s).all()
+
+
+def test_poses_of_connected_leaves_are_placed_in_the_grid_component_they_lie_in(model):
+    """Valid poses drawn in connected leaves are certified by their leaf (no local check), and
+    two such poses share an engine aspect exactly when they share a component of the 128^3
+    grid reference (at cell centres; poses whose grid cell's centre is invalid or of the other
+    det A sign are left out: these leaves lie on the boundary, where the two may differ)."""
+    tree = model.trees[0]
+    ids = np.flatnonzero(is_connected(tree.label))
+    rng = np.random.default_rng(3)
+    pick = rng.choice(ids, size=20_000, p=tree.volume(ids) / tree.volume(ids).sum())
+    lo, hi = tree.bounds(pick)
+    pts = lo + rng.random(lo.shape) * (hi - lo)
+    loc = locate(model, pts)
+    valid = loc.valid[:, 0]
+    assert valid.sum() > 2000
+    assert loc.certified[valid, 0].all() and (loc.aspect[valid, 0] >= 0).all()
+    signs = np.asarray([a.sign for a in model.aspects])
+    assert np.array_equal(signs[loc.aspect[valid, 0]], loc.det_sign[valid, 0])
+    n = 128
+    grid = ref.pose_grid(DESIGN, tuple((model.box[1] - model.box[0]) / n), box=model.box)
+    label, big = _grid_components(grid.sign[""])
+    cell = np.clip(((pts - grid.lo) / (grid.hi - grid.lo) * n).astype(int), 0, n - 1)
+    theirs = label[tuple(cell.T)]
+    same = grid.sign[""][tuple(cell.T)] == loc.det_sign[:, 0]  # the cell centre has the pose's sign
+    keep = valid & same & np.isin(theirs, big)  # in a component over 1% of the grid's workspace
+    assert keep.sum() > 0.5 * valid.sum()
+    pairs = np.unique(np.stack([loc.aspect[keep, 0], theirs[keep]], axis=1), axis=0)
+    assert len(np.unique(pairs[:, 0])) == len(pairs) == len(np.unique(pairs[:, 1]))  # one-to-one
+
+
+def _grid_components(sign: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Component label per grid cell (face-connected per det A sign, periodic in phi; 0 where
+    invalid) and the labels of the components over 1% of the valid cells."""
+    out = np.zeros(sign.shape, dtype=np.int64)
+    top = 0
+    for s in (1, -1):
+        lab, k = ndimage.label(sign == s, structure=ref.FACE)
+        parent = np.arange(k + 1)
+        a, b = lab[:, :, 0], lab[:, :, -1]
+        for i, j in np.unique(np.stack([a[(a > 0) & (b > 0)], b[(a > 0) & (b > 0)]], -1), axis=0):
+            ri, rj = _root(parent, i), _root(parent, j)
+            parent[max(ri, rj)] = min(ri, rj)
+        roots = np.array([_root(parent, i) for i in range(k + 1)])
+        out = np.where(lab > 0, top + roots[lab], out)
+        top += k + 1
+    counts = np.bincount(out.ravel())
+    big = np.flatnonzero(counts >= 0.01 * (sign != 0).sum())
+    return out, big[big > 0]
+
+
+def _root(parent: np.ndarray, i: int) -> int:
+    while parent[i] != i:
+        i = parent[i]
+    return int(i)
