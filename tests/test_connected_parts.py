@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 import reference3 as ref
 from scipy import ndimage
-from three_dof_checks import false_connected
+from three_dof_checks import engine_classes, false_connected, reference_classes
 
 from region_engine import build_model, design_from_dict
 from region_engine.paving.labels import connected_signs, is_connected
+from region_engine.regions import aspects
 from region_engine.tasks.locate import locate
 
 DESIGN = ref.INNOCENTI_3RPR
@@ -69,6 +70,19 @@ def test_the_flood_fill_finds_split_parts_where_the_proof_fails(mech):
         rejected = (status < 0).any(axis=1)
         split += int((_pieces(lo[rejected], lo[rejected] + size) > 1).any(axis=1).sum())
     assert split >= 5
+
+
+def test_aspects_through_connected_leaves_match_the_grid(mech, model, monkeypatch):
+    """At depth 6 the aspects are the grid's (counts at 64^3 and 128^3, volumes within 1%); the
+    segments from parts of small components are needed (without them: extra aspects)."""
+    mine = engine_classes(model)
+    for n in (64, 128):
+        theirs, _ = reference_classes(DESIGN, n)
+        assert {k: len(v) for k, v in mine.items()} == {k: len(v) for k, v in theirs.items()}, n
+    for k, vols in mine.items():
+        assert np.allclose(vols, theirs[k], rtol=0.01), (k, vols, theirs[k])
+    monkeypatch.setattr(aspects, "part_joins", lambda *a: np.zeros((0, 2), dtype=np.int64))
+    assert len(build_model(mech, DEPTH).aspects) > len(model.aspects)
 
 
 def test_no_valid_pose_in_a_part_called_empty(model):

@@ -23,7 +23,7 @@ from region_engine.regions.geometry3 import slice_geometry
 from region_engine.tasks.locate import locate
 
 DESIGN = ref.INNOCENTI_3RPR
-DEPTH = 7  # 128 cells per axis: the two aspects are resolved (at depth 6 a neck splits one)
+DEPTH = 7  # 128 cells per axis (the two aspects are resolved at depth 6 too: test_connected_parts.py)
 
 
 @pytest.fixture(scope="module")
