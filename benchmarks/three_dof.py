@@ -16,12 +16,14 @@ other jobs: see `load average` printed at the start).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -29,10 +31,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 import reference3 as ref
+from three_dof_checks import false_connected, false_inside
 
 from region_engine import build_model, design_from_dict, load, save
+from region_engine.mechanisms import three_rpr_parts as parts
 from region_engine.mechanisms.mechanism import mode_name, sign_name
-from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, label_sign
+from region_engine.paving.labels import is_connected
 from region_engine.regions.geometry3 import slice_geometry
 from region_engine.regions.pictures import slice_orientations
 from region_engine.regions.volumes import aspect_parts
@@ -50,18 +54,25 @@ def _classes(model, fraction: float) -> dict:
     return {k: sorted(v, reverse=True) for k, v in out.items()}
 
 
-def _false_inside(model, design: dict, k: int, rng: np.random.Generator) -> tuple[int, int]:
-    bad = total = 0
-    for mode, tree in zip(model.modes, model.trees, strict=True):
-        ids = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
-        vol = tree.volume(ids)
-        for _ in range(4):
-            pick = rng.choice(ids, size=k // (4 * len(model.modes)), p=vol / vol.sum())
-            lo, hi = tree.bounds(pick)
-            pts = lo + rng.random(lo.shape) * (hi - lo)
-            bad += int((ref.exact_sign(design, pts, mode_name(mode)) != label_sign(tree.label[pick])).sum())
-            total += len(pts)
-    return bad, total
+@contextlib.contextmanager
+def _counting_certificate() -> Iterator[list[int]]:
+    """Counts the boxes three_rpr_parts encloses (constraint status, gradients) meanwhile."""
+    counts = [0, 0]
+    status, grads = parts.constraint_status, parts.pose_gradients
+
+    def counted_status(mech, lo, hi):
+        counts[0] += len(lo)
+        return status(mech, lo, hi)
+
+    def counted_grads(mech, lo, hi):
+        counts[1] += len(lo)
+        return grads(mech, lo, hi)
+
+    parts.constraint_status, parts.pose_gradients = counted_status, counted_grads
+    try:
+        yield counts
+    finally:
+        parts.constraint_status, parts.pose_gradients = status, grads
 
 
 def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: tuple[int, ...] = ()) -> None:
@@ -69,7 +80,8 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
     mech = design_from_dict(design)
     print(f"# {name} ({mech.kind}), depth {depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     t = time.perf_counter()
-    model = build_model(mech, depth)
+    with _counting_certificate() as boxes:
+        model = build_model(mech, depth)
     build = time.perf_counter() - t
     st = model.stats
     uniform = len(mech.modes) * 8**depth
@@ -80,6 +92,13 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
         f"  cells evaluated {st['cells_evaluated']} vs uniform grid {uniform} ({uniform / st['cells_evaluated']:.1f}x"
         f" fewer); leaves {leaves} ({leaf_bytes / 2**20:.1f} MB as arrays)"
     )
+    connected = sum(int(is_connected(tr.label).sum()) for tr in model.trees)
+    print(f"  connected leaves {connected} (valid parts proven connected, stopped above the deepest level)")
+    if boxes[0]:
+        print(
+            f"  the connectedness proof enclosed {boxes[0]} boxes (undecided cells, their faces and edges; "
+            f"gradients {boxes[1]}), in the tree and in the aspects' face checks"
+        )
     print(f"  aspects {len(model.aspects)}, N-regions {len(model.regions)}, transitions {len(model.transitions)}")
     t = time.perf_counter()
     vols = model.volumes
@@ -117,8 +136,11 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
     exports(back)
     if not reference:
         return
-    bad, total = _false_inside(model, design, 1_000_000, rng)
-    print(f"  false inside: {bad} of {total} sampled poses in inside cells (reference IK)")
+    bad = false_inside(model, design, rng, 1_000_000)
+    print(f"  false inside: {bad} of 1000000 sampled poses in inside cells (reference IK)")
+    if any(is_connected(t.label).any() for t in model.trees):
+        bad = false_connected(model, design, rng, 1_000_000)
+        print(f"  false empty parts: {bad} of 1000000 sampled poses in connected cells (reference IK)")
     mine = _classes(model, fraction)
     for n in grids or (2 ** (depth - 1), 2**depth):
         r_lo, r_hi = ref.default_box(design)
