@@ -10,8 +10,10 @@ second axis toward one common edge; and every one still undecided on the edge al
 toward one common end K. Sliding a valid pose toward the face, then the edge, then K keeps it
 valid (the constraints proven over a face stay proven there), so the part retracts onto the
 point K within itself: it is connected, and non-empty exactly when K is valid, one exact pose
-evaluation. Monotonicity comes from interval enclosures of the partial derivatives of rho_i^2
-and of g (det A = rho_1 rho_2 rho_3 g), `pose_gradients`.
+evaluation (`_corner_status`: K must be valid, or invalid, by more than the IK's tolerances;
+a K on a limit surface or on det A = 0 leaves the cell unproven, since the part could be
+flat). Monotonicity comes from interval enclosures of the partial derivatives of rho_i^2 and
+of g (det A = rho_1 rho_2 rho_3 g), `pose_gradients`.
 """
 
 from __future__ import annotations
@@ -21,9 +23,19 @@ from typing import Any
 
 import numpy as np
 
-from .intervals import sine_sign
+from .intervals import LIMIT_TOL, sine_sign
 from .mechanism import ALL, NONE, PARTIAL
-from .planar3 import cos_range, direction_range, distance_range, g_enclosure, g_gradient, g_sign, imul, sin_range
+from .planar3 import (
+    cos_range,
+    det_rows,
+    direction_range,
+    distance_range,
+    g_enclosure,
+    g_gradient,
+    g_sign,
+    imul,
+    sin_range,
+)
 
 DET = 6  # constraint columns: 2i rho_i >= lo_i, 2i + 1 rho_i <= hi_i (legs i = 0-2), 6 s g > 0
 CHUNK = 4000  # cells per certificate call (bounded temporaries)
@@ -158,17 +170,26 @@ def connected_parts(mech: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
                 continue
             active = np.concatenate([legs[rows] == PARTIAL, (det[rows] == 0)[:, None]], axis=1)
             proven, empty, corner = retracting_corner(mech, c_lo[rows], c_hi[rows], active, np.full(len(rows), s))
-            check = proven & ~empty
-            valid = np.zeros(len(rows), dtype=bool)
-            if check.any():
-                valid[check] = _exact_sign(mech, corner[check]) == s
-            block[rows[proven], col] = valid[proven].astype(np.int8)
-            at[rows[valid], col] = corner[valid]
+            status = np.where(proven, 0, -1).astype(np.int8)
+            check = np.flatnonzero(proven & ~empty)
+            if len(check):
+                status[check] = _corner_status(mech, corner[check], s)
+            block[rows, col] = status
+            got = status == 1
+            at[rows[got], col] = corner[got]
     return out, corners
 
 
-def _exact_sign(mech: Any, poses: np.ndarray) -> np.ndarray:
-    """+1 / -1: a configuration within limits with det A of that strict sign; 0: none."""
-    ik = mech.inverse_kinematics(poses)
-    d = mech.det_a(poses, np.nan_to_num(ik.joints))
-    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
+def _corner_status(mech: Any, poses: np.ndarray, s: int) -> np.ndarray:
+    """Per retraction corner K: 1 when K is valid with margins (every leg beyond LIMIT_TOL inside
+    its limits, s det A above det_tolerance): the part then holds a neighbourhood of K in the
+    cell, a set of positive volume; 0 when K is invalid beyond them (each undecided constraint is
+    smallest at K over the whole cell, so no pose of the cell is valid, even to the IK's
+    tolerances); -1 in between (K on a limit or on det A = 0: the cell is split)."""
+    _, u, r = mech._legs(poses)
+    rho = np.hypot(u[..., 0], u[..., 1])
+    margin = np.minimum(rho - mech.joint_limits[:, 0], mech.joint_limits[:, 1] - rho)
+    d = s * det_rows(u, r)
+    strict = (margin > LIMIT_TOL).all(axis=1) & (d > mech.det_tolerance)
+    out = (margin < -LIMIT_TOL).any(axis=1) | (d <= 0)
+    return np.where(strict, 1, np.where(out, 0, -1)).astype(np.int8)
