@@ -15,7 +15,7 @@ from three_dof_checks import engine_classes, false_connected, reference_classes
 
 from region_engine import build_model, design_from_dict
 from region_engine.paving.labels import connected_signs, is_connected
-from region_engine.regions import aspects
+from region_engine.regions import aspects, build
 from region_engine.tasks.locate import locate
 
 DESIGN = ref.INNOCENTI_3RPR
@@ -73,8 +73,9 @@ def test_the_flood_fill_finds_split_parts_where_the_proof_fails(mech):
 
 
 def test_aspects_through_connected_leaves_match_the_grid(mech, model, monkeypatch):
-    """At depth 6 the aspects are the grid's (counts at 64^3 and 128^3, volumes within 1%); the
-    segments from parts of small components are needed (without them: extra aspects)."""
+    """At depth 6 the aspects are the grid's (counts at 64^3 and 128^3, volumes within 1%). Parts
+    that no touching leaf links are linked by segments from their corner, or else their leaves
+    split finer; with neither, they would be aspects of their own."""
     mine = engine_classes(model)
     for n in (64, 128):
         theirs, _ = reference_classes(DESIGN, n)
@@ -82,6 +83,10 @@ def test_aspects_through_connected_leaves_match_the_grid(mech, model, monkeypatc
     for k, vols in mine.items():
         assert np.allclose(vols, theirs[k], rtol=0.01), (k, vols, theirs[k])
     monkeypatch.setattr(aspects, "part_joins", lambda *a: np.zeros((0, 2), dtype=np.int64))
+    unjoined = build_model(mech, DEPTH)  # parts left alone are split to the deepest cells instead
+    assert len(unjoined.aspects) == len(model.aspects)
+    assert unjoined.stats["cells_evaluated"] > model.stats["cells_evaluated"]
+    monkeypatch.setattr(build, "ORPHAN_ROUNDS", 0)  # neither: part-only components become aspects
     assert len(build_model(mech, DEPTH).aspects) > len(model.aspects)
 
 
@@ -153,3 +158,17 @@ def _root(parent: np.ndarray, i: int) -> int:
     while parent[i] != i:
         i = parent[i]
     return int(i)
+
+
+@pytest.mark.parametrize(("limits", "depth"), [((0.0, 3.0), 7), ((0.3, 2.2), 6)])
+def test_aspects_with_orientation_limits_match_the_grid(limits, depth):
+    """Orientation limits cut the aspects into pieces the grid counts (64^3 and 128^3). Here some
+    parts reach no inside leaf (split finer, not aspects of their own) and some retraction
+    corners lie on a leg limit (parts without volume: the cells are split, not certified)."""
+    design = {**DESIGN, "orientation_limits": list(limits)}
+    model = build_model(design_from_dict(design), depth)
+    mine = engine_classes(model)
+    for n in (64, 128):
+        theirs, _ = reference_classes(design, n)
+        assert {k: len(v) for k, v in mine.items()} == {k: len(v) for k, v in theirs.items()}, n
+    assert all(a.area_inner > 0 for a in model.aspects)

@@ -298,6 +298,43 @@ def build_tree(
     )
 
 
+def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellTree:
+    """The tree with leaves `ids` split as `build_tree` without `settle` would have: down to the
+    deepest level, BOUNDARY children split again (e.g. connected leaves whose parts the region
+    layer could not link: finer cells may). Their evaluations are added to the tree's."""
+    ids = np.unique(np.asarray(ids, dtype=np.int64))
+    keep = np.ones(len(tree.label), dtype=bool)
+    keep[ids] = False
+    n = tree.dim
+    children = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
+    levels, indices, labels = [tree.level[keep]], [tree.index[keep]], [tree.label[keep]]
+    evaluations = tree.evaluations
+    index = np.zeros((0, n), dtype=np.int64)
+    for lev in range(int(tree.level[ids].min()) + 1 if len(ids) else tree.depth + 1, tree.depth + 1):
+        parents = tree.index[ids[tree.level[ids] == lev - 1]].astype(np.int64)
+        index = np.concatenate([index, parents])
+        index = (2 * index[:, None, :] + children[None]).reshape(-1, n)
+        size = (tree.box_hi - tree.box_lo) / 2**lev
+        lo = tree.box_lo + index * size
+        lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
+        evaluations += len(index)
+        split = (lab == BOUNDARY) if lev < tree.depth else np.zeros(len(lab), dtype=bool)
+        levels.append(np.full(int((~split).sum()), lev, dtype=np.int8))
+        indices.append(index[~split])
+        labels.append(lab[~split])
+        index = index[split]
+    return CellTree(
+        box_lo=tree.box_lo,
+        box_hi=tree.box_hi,
+        depth=tree.depth,
+        level=np.concatenate(levels),
+        index=np.concatenate(indices),
+        label=np.concatenate(labels),
+        evaluations=evaluations,
+        periodic=tree.periodic,
+    )
+
+
 def connected_components(n: int, pairs: np.ndarray) -> np.ndarray:
     """Component label (smallest member id) of n nodes joined by `pairs`, vectorised.
 

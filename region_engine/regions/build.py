@@ -13,7 +13,7 @@ import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import connected_label, label_cells
-from ..paving.tree import CellTree, build_tree
+from ..paving.tree import CellTree, build_tree, split_leaves
 from .aspects import Aspect, order_key, sheet_components
 from .graph import aspect_graph
 from .model import NRegion, RegionModel, connected_aspect_array
@@ -33,6 +33,7 @@ __all__ = [
     "finish_model",
 ]
 
+ORPHAN_ROUNDS = 3  # rounds of splitting connected leaves whose parts reach no inside leaf
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
 # a design's depth when none is asked for, by workspace dimension: a 3-D tree at depth 11 would
 # have 8^11 cells; depth 7 (1/128 of the box per axis) builds a 3-RRR in about 30 s here
@@ -108,13 +109,24 @@ def assemble(
     refine: bool | None = None,
     progress: Callable[..., None] | BuildProgress | None = None,
 ) -> RegionModel:
-    """Aspects, transitions and regions from the sheets' trees (`progress` as for build_model)."""
+    """Aspects, transitions and regions from the sheets' trees (`progress` as for build_model). A
+    component of connected leaves' parts with no inside leaf is not an aspect: its leaves are split
+    to the deepest level (`split_leaves`) and the sheet's components found again (the model keeps
+    those trees)."""
     report = _reporter(progress, mech.dim, MODEL_PHASES[1:])
     report("aspects")
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
+    trees = list(trees)
     for s, tree in enumerate(trees):
-        for sign, ids, part_ids in sheet_components(mech, modes[s], tree):
+        comps = sheet_components(mech, modes[s], tree)
+        for _ in range(ORPHAN_ROUNDS):  # parts linked to no inside leaf: their leaves split finer
+            orphans = [part_ids for _, ids, part_ids in comps if len(ids) == 0]
+            if not orphans:
+                break
+            tree = trees[s] = split_leaves(tree, np.concatenate(orphans), _classifier(mech, modes[s]))
+            comps = sheet_components(mech, modes[s], tree)
+        for sign, ids, part_ids in comps:
             area = float(tree.volume(ids).sum())
             first = int(min(ids)) if len(ids) else len(tree.label) + int(min(part_ids))  # inside leaves first
             found.append((order_key(sign, s, area, first), s, sign, (ids, part_ids), area))
@@ -175,6 +187,10 @@ def assemble(
     )
 
 
+def _classifier(mech: Mechanism, mode: WorkingMode) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    return lambda a, b: label_cells(mech.enclose(a, b, mode))
+
+
 def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], None] | None = None) -> list[CellTree]:
     """One tree per working mode; `progress(fraction, cells evaluated)` over all of them."""
     lo, hi = mech.workspace_box()
@@ -182,7 +198,7 @@ def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], N
     done = [0]
 
     def classifier(mode: WorkingMode):
-        return lambda a, b: label_cells(mech.enclose(a, b, mode))
+        return _classifier(mech, mode)
 
     parts = getattr(mech, "connected_parts", None)  # optional: crossed cells proven connected stay leaves
 
@@ -224,6 +240,8 @@ def build_model(
         "tree_seconds": t1 - t0,
     }
     model = assemble(mech, depth, trees, stats, progress=report)
+    stats["cells_evaluated"] = int(sum(t.evaluations for t in model.trees))  # with leaves split in assemble
+    stats["leaves"] = int(sum(len(t.label) for t in model.trees))
     stats["build_seconds"] = time.perf_counter() - t0
     report("regions", 1.0)
     return model
