@@ -3,8 +3,9 @@ every candidate certified, one halving per enclosure call): a frozen reference t
 path (region_engine/tasks/locate.py, paving/certify.py) must answer exactly like.
 
 `wrap_seam=False` is the version before the local check wrapped across a periodic axis. Segments
-end in their candidate leaf at its point nearest to the point located (INSET inside), and the
-search reaches REACH cells out in 3-D as in the plane."""
+end in their candidate leaf at its point nearest to the point located (INSET inside), the
+search reaches REACH cells out in 3-D as in the plane, and a connected leaf with a part of the
+configuration's sign is a candidate too (the segment's end lies in that part)."""
 
 from __future__ import annotations
 
@@ -66,7 +67,8 @@ def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: boo
     ok = np.all((nb >= 0) & (nb < n), axis=1)
     nb, row, turns = nb[ok], row[ok], (raw[ok] - nb[ok]) // n
     leaf = tree.containing(tree.depth, nb)
-    hit = (leaf >= 0) & (label_sign(tree.label[np.maximum(leaf, 0)]) == sign[row])
+    target = _target_aspect(model, s, leaf, sign[row])  # an inside leaf of the sign, or a connected leaf's part
+    hit = (leaf >= 0) & (target >= 0)
     row, leaf, turns = row[hit], leaf[hit], turns[hit]
     _, first = np.unique(np.stack([row, leaf], 1), axis=0, return_index=True)
     first = np.sort(first)
@@ -80,9 +82,20 @@ def _resolve(model, s: int, points: np.ndarray, sign: np.ndarray, wrap_seam: boo
     lo, hi = lo + turns * (tree.box_hi - tree.box_lo), hi + turns * (tree.box_hi - tree.box_lo)  # its near copy
     end = np.clip(points[row], lo + INSET * (hi - lo), hi - INSET * (hi - lo))  # the leaf's point nearest to it
     good = certify_segments(model.mechanism, model.modes[s], sign[row], points[row], end)
-    for r, lf in zip(row[good][::-1], leaf[good][::-1], strict=True):  # nearest success wins
-        out[r] = model.aspect_of[s][lf]
+    aspect = _target_aspect(model, s, leaf, sign[row])
+    for r, a in zip(row[good][::-1], aspect[good][::-1], strict=True):  # nearest success wins
+        out[r] = a
     return out
+
+
+def _target_aspect(model, s: int, leaf: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """The aspect a certified segment of this det A sign ending in the leaf reaches: the leaf's,
+    if inside of that sign; its part's of that sign, if connected; else -1."""
+    safe = np.maximum(leaf, 0)
+    out = np.where(label_sign(model.trees[s].label[safe]) == sign, model.aspect_of[s][safe], -1)
+    if len(model.part_of[s]):
+        out = np.where(out >= 0, out, model.part_of[s][safe, np.where(sign > 0, 0, 1)])
+    return np.where(leaf >= 0, out, -1)
 
 
 def reference_locate(model, points: np.ndarray, wrap_seam: bool = True) -> dict[str, np.ndarray]:

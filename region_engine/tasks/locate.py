@@ -4,7 +4,8 @@ A configuration is certified when its point's cell is an inside cell of its shee
 connected cell (labels.py), whose valid part of the configuration's det A sign is connected
 and so lies in one aspect.
 Near a boundary it is resolved by a local exact check instead: a certified straight
-segment (certify.py) from the point to a nearby inside cell of the same sheet and sign
+segment (certify.py) from the point to a nearby inside cell of the same sheet and sign (or a
+connected cell with a part of that sign: the segment's end lies in the part)
 (ending just inside that cell, at its point nearest to the point: the shortest segment is
 proven soonest) proves that both lie in one aspect. What neither settles is reported unresolved.
 Neighbours wrap across a periodic axis (the platform angle phi over a full turn): a cell
@@ -65,6 +66,16 @@ class _Sheets:
     blocks: np.ndarray  # (blocks or 1, 2^(dim (lev1 - lev0))) global leaf id at level lev1, -1 finer
     trees: tuple[CellTree, ...]  # the sheets' trees: their per-level lookups below lev1
     lev1: int
+
+    def target(self, leaf: np.ndarray, sign: np.ndarray) -> np.ndarray:
+        """The aspect a certified segment of det A sign sign[i] ending in global leaf leaf[i] reaches:
+        the leaf's, if inside of that sign; its part's of that sign, if connected; else -1."""
+        safe = np.maximum(leaf, 0)
+        out = np.where((leaf >= 0) & (self.sign[safe] == sign), self.aspect[safe], -1)
+        if self.part is not None:
+            part = self.part[safe, np.where(sign > 0, 0, 1)]
+            out = np.where((out < 0) & (leaf >= 0), part, out)
+        return out
 
     def containing(self, sheet: np.ndarray, index: np.ndarray) -> np.ndarray:
         """Global id of the leaf of sheet[i] holding deepest-level cell index[i] (CellTree.containing
@@ -195,7 +206,7 @@ def _candidates(
         ok = np.all((nb >= 0) & (nb < n), axis=1)
         nb, row, pos, raw = nb[ok], row[ok], pos[ok], raw[ok]
         leaf = sheets.containing(cols[row], nb)
-        hit = (leaf >= 0) & (sheets.sign[np.maximum(leaf, 0)] == sign[row])
+        hit = sheets.target(leaf, sign[row]) >= 0
         found_row.append(row[hit])
         found_leaf.append(leaf[hit])
         found_at.append(pos[hit])
@@ -247,7 +258,7 @@ def _resolve(
         sheet = cols[row]
         end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
         good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], end)
-        out[row[good]] = sheets.aspect[leaf[good]]
+        out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         todo = row[~good]
     return out
 
