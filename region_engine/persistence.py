@@ -27,6 +27,7 @@ import numpy as np
 import shapely
 
 from .mechanisms.mechanism import Mechanism
+from .paving.labels import is_connected
 from .paving.tree import CellTree
 from .regions.aspects import Aspect
 from .regions.geometry import BOUNDS, RegionGeometry, Shape
@@ -199,7 +200,8 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         )
         aspect_of.append(z[f"s{s}_aspect"])
         part = z[f"s{s}_part"]
-        if part.ndim != 2 or part.shape[1] != 2 or len(part) not in (0, len(trees[-1].label)):
+        rows = len(trees[-1].label) if is_connected(trees[-1].label).any() else 0
+        if part.shape != (rows, 2):
             raise ValueError(f"sheet {s}: connected parts do not match its leaves")
         part_of.append(part)
     aspects = tuple(

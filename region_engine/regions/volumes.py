@@ -231,15 +231,18 @@ def _connected_cells(model: RegionModel, s: int, outer: list[list[np.ndarray]], 
     for lev in np.unique(tree.level[conn]):
         mine = conn[tree.level[conn] == lev]
         n = 2 ** (tree.depth - int(lev)) * sub  # sub-cells per axis of such a leaf
-        off = np.asarray(list(itertools.product(range(n), repeat=tree.dim)), dtype=np.int64)
-        for start in range(0, len(mine), max(1, CHUNK // len(off))):
-            ids = mine[start : start + max(1, CHUNK // len(off))]
-            cells = (tree.index[ids].astype(np.int64)[:, None, :] * n + off[None]).reshape(-1, tree.dim)
-            sign = _exact_sign(model.mechanism, tree.box_lo + (cells + 0.5) * size, mode)
-            owner = part[np.repeat(ids, len(off)), np.where(sign > 0, 0, 1)]
-            owner[sign == 0] = -1
-            for a, got in _groups(owner, cells):
-                subs[a].append(got)
+        all_off = np.asarray(list(itertools.product(range(n), repeat=tree.dim)), dtype=np.int64)
+        per = max(1, CHUNK // len(all_off))  # leaves per exact check (a coarse leaf: its cells in pieces)
+        for o in range(0, len(all_off), CHUNK):
+            off = all_off[o : o + CHUNK]
+            for start in range(0, len(mine), per):
+                ids = mine[start : start + per]
+                cells = (tree.index[ids].astype(np.int64)[:, None, :] * n + off[None]).reshape(-1, tree.dim)
+                sign = _exact_sign(model.mechanism, tree.box_lo + (cells + 0.5) * size, mode)
+                owner = part[np.repeat(ids, len(off)), np.where(sign > 0, 0, 1)]
+                owner[sign == 0] = -1
+                for a, got in _groups(owner, cells):
+                    subs[a].append(got)
 
 
 def _raster(tree: CellTree, ids_by_sheet: list[tuple[CellTree, np.ndarray]]) -> np.ndarray:
