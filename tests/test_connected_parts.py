@@ -172,3 +172,21 @@ def test_aspects_with_orientation_limits_match_the_grid(limits, depth):
         theirs, _ = reference_classes(design, n)
         assert {k: len(v) for k, v in mine.items()} == {k: len(v) for k, v in theirs.items()}, n
     assert all(a.area_inner > 0 for a in model.aspects)
+
+
+def test_a_corner_within_the_tolerances_proves_nothing():
+    """Two cells a review found: a 2e-6-wide box whose corner K of the det A < 0 part has |det A|
+    below det_tolerance (839 of 1000 poses in it are valid with det A < 0: the part must not be
+    called empty), and a cell whose corner lies exactly on rho_1 = 10 (every pose inside it is
+    invalid: the part has no volume and must not be called non-empty). Both stay unproven."""
+    o11 = design_from_dict({**DESIGN, "orientation_limits": [-1.0, 1.0]})
+    lo = np.array([[-11.625642557510547, -24.112310937681166, 0.4141425739104305]])
+    hi = np.array([[-11.625640202057808, -24.1123097969738, 0.41414276036683784]])
+    pts = lo + np.random.default_rng(0).random((1000, 3)) * (hi - lo)
+    assert (ref.exact_sign({**DESIGN, "orientation_limits": [-1.0, 1.0]}, pts, "") < 0).sum() > 500
+    assert o11.connected_parts(lo, hi)[0, 1] == -1
+    o03 = design_from_dict({**DESIGN, "orientation_limits": [0.3, 2.2]})
+    lo, hi = np.array([[4.0, 6.0, 2.140625]]), np.array([[6.0, 8.0, 2.2]])
+    pts = lo + np.random.default_rng(1).random((4000, 3)) * (hi - lo)
+    assert (ref.exact_sign({**DESIGN, "orientation_limits": [0.3, 2.2]}, pts, "") == 0).all()
+    assert (o03.connected_parts(lo, hi)[0] != 1).all()
