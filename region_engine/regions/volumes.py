@@ -231,10 +231,11 @@ def _connected_cells(model: RegionModel, s: int, outer: list[list[np.ndarray]], 
     for lev in np.unique(tree.level[conn]):
         mine = conn[tree.level[conn] == lev]
         n = 2 ** (tree.depth - int(lev)) * sub  # sub-cells per axis of such a leaf
-        all_off = np.asarray(list(itertools.product(range(n), repeat=tree.dim)), dtype=np.int64)
-        per = max(1, CHUNK // len(all_off))  # leaves per exact check (a coarse leaf: its cells in pieces)
-        for o in range(0, len(all_off), CHUNK):
-            off = all_off[o : o + CHUNK]
+        cells_per_leaf = n**tree.dim
+        per = max(1, CHUNK // cells_per_leaf)  # leaves per exact check (a coarse leaf: its cells in pieces)
+        for o in range(0, cells_per_leaf, CHUNK):
+            at = np.arange(o, min(o + CHUNK, cells_per_leaf))
+            off = np.stack(np.unravel_index(at, (n,) * tree.dim), axis=1).astype(np.int64)
             for start in range(0, len(mine), per):
                 ids = mine[start : start + per]
                 cells = (tree.index[ids].astype(np.int64)[:, None, :] * n + off[None]).reshape(-1, tree.dim)
