@@ -162,9 +162,10 @@ def _root(parent: np.ndarray, i: int) -> int:
 
 @pytest.mark.parametrize(("limits", "depth"), [((0.0, 3.0), 7), ((0.3, 2.2), 6)])
 def test_aspects_with_orientation_limits_match_the_grid(limits, depth):
-    """Orientation limits cut the aspects into pieces the grid counts (64^3 and 128^3). Here some
-    parts reach no inside leaf (split finer, not aspects of their own) and some retraction
-    corners lie on a leg limit (parts without volume: the cells are split, not certified)."""
+    """Orientation limits cut the aspects into pieces the grid counts (64^3 and 128^3). With [0, 3]
+    at depth 7 some parts reach no inside leaf (their leaves are split finer, not aspects of their
+    own); with [0.3, 2.2] at depth 6 a retraction corner lies on a leg limit (a part without
+    volume: the cell is split, not certified)."""
     design = {**DESIGN, "orientation_limits": list(limits)}
     model = build_model(design_from_dict(design), depth)
     mine = engine_classes(model)
@@ -190,3 +191,32 @@ def test_a_corner_within_the_tolerances_proves_nothing():
     pts = lo + np.random.default_rng(1).random((4000, 3)) * (hi - lo)
     assert (ref.exact_sign({**DESIGN, "orientation_limits": [0.3, 2.2]}, pts, "") == 0).all()
     assert (o03.connected_parts(lo, hi)[0] != 1).all()
+
+
+def test_splitting_every_connected_leaf_gives_the_tree_without_them(mech):
+    """split_leaves on all connected leaves gives build_tree without `settle`: the same leaves and
+    labels, and the same evaluations (those of the nodes below the split leaves are added); a
+    deepest leaf passed to it is kept."""
+    from region_engine.paving.labels import BOUNDARY, OUTSIDE, connected_label, label_cells
+    from region_engine.paving.tree import build_tree, split_leaves
+
+    lo, hi = mech.workspace_box()
+
+    def classify(a, b):
+        return label_cells(mech.enclose(a, b, ()))
+
+    def settle(a, b):  # connected leaves only (a cell proven empty is split here, as without settle)
+        lab = connected_label(mech.connected_parts(a, b))
+        return np.where(lab == OUTSIDE, BOUNDARY, lab)
+
+    coarse = build_tree(classify, lo, hi, 6, mech.periodic, settle=settle)
+    plain = build_tree(classify, lo, hi, 6, mech.periodic)
+    conn = np.flatnonzero(is_connected(coarse.label))
+    deepest = np.flatnonzero(coarse.level == coarse.depth)[:3]
+    split = split_leaves(coarse, np.concatenate([conn, deepest]), classify)
+
+    def leaves(t):
+        return sorted(zip(t.level.tolist(), map(tuple, t.index.tolist()), t.label.tolist(), strict=True))
+
+    assert len(conn) > 100 and leaves(split) == leaves(plain)
+    assert split.evaluations == plain.evaluations and split.periodic == plain.periodic

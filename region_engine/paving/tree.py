@@ -301,8 +301,10 @@ def build_tree(
 def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellTree:
     """The tree with leaves `ids` split as `build_tree` without `settle` would have: down to the
     deepest level, BOUNDARY children split again (e.g. connected leaves whose parts the region
-    layer could not link: finer cells may). Their evaluations are added to the tree's."""
+    layer could not link: finer cells may). Their evaluations are added to the tree's. Leaves
+    at the deepest level cannot split: they are kept as they are."""
     ids = np.unique(np.asarray(ids, dtype=np.int64))
+    ids = ids[tree.level[ids] < tree.depth]
     keep = np.ones(len(tree.label), dtype=bool)
     keep[ids] = False
     n = tree.dim
