@@ -201,12 +201,15 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         aspect_of.append(z[f"s{s}_aspect"])
         part = z[f"s{s}_part"]
         rows = len(trees[-1].label) if is_connected(trees[-1].label).any() else 0
-        if part.shape != (rows, 2):
-            raise ValueError(f"sheet {s}: connected parts do not match its leaves")
+        if part.shape != (rows, 2) or aspect_of[-1].shape != (len(trees[-1].label),):
+            raise ValueError(f"sheet {s}: aspects or connected parts do not match its leaves")
         part_of.append(part)
     aspects = tuple(
         Aspect(a["id"], tuple(a["mode"]), a["sign"], a["sheet"], a["area"], a["region"]) for a in meta["aspects"]
     )
+    for arr in (*aspect_of, *part_of):
+        if len(arr) and not -1 <= int(arr.min()) <= int(arr.max()) < len(aspects):
+            raise ValueError("a leaf's aspect out of range")
     transitions = tuple(
         Transition(t["a"], t["b"], t["leg"], tuple(t["point"]), tuple(t["joints"])) for t in meta["transitions"]
     )
