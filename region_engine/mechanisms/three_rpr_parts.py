@@ -183,13 +183,16 @@ def connected_parts(mech: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
 def _corner_status(mech: Any, poses: np.ndarray, s: int) -> np.ndarray:
     """Per retraction corner K: 1 when K is valid with margins (every leg beyond LIMIT_TOL inside
     its limits, s det A above det_tolerance): the part then holds a neighbourhood of K in the
-    cell, a set of positive volume; 0 when K is invalid beyond them (each undecided constraint is
-    smallest at K over the whole cell, so no pose of the cell is valid, even to the IK's
-    tolerances); -1 in between (K on a limit or on det A = 0: the cell is split)."""
+    cell, a set of positive volume; 0 when K is invalid beyond them (a constraint violated at K
+    was undecided through all three retractions, since K lies on every face and edge where one
+    was proven, so it is smallest at K over the whole cell: no pose of the cell is valid, even to
+    the IK's tolerances; for det A, s g is largest at K and the rho_i are positive); -1 in
+    between (K on a limit or on det A = 0: the cell is split). The IK rounds rho on its own, so
+    the empty side keeps twice LIMIT_TOL."""
     _, u, r = mech._legs(poses)
     rho = np.hypot(u[..., 0], u[..., 1])
     margin = np.minimum(rho - mech.joint_limits[:, 0], mech.joint_limits[:, 1] - rho)
     d = s * det_rows(u, r)
     strict = (margin > LIMIT_TOL).all(axis=1) & (d > mech.det_tolerance)
-    out = (margin < -LIMIT_TOL).any(axis=1) | (d <= 0)
+    out = (margin < -2 * LIMIT_TOL).any(axis=1) | (d <= 0)
     return np.where(strict, 1, np.where(out, 0, -1)).astype(np.int8)

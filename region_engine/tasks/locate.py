@@ -29,7 +29,7 @@ from ..paving.labels import label_sign
 from ..paving.tree import CellTree
 from ..regions.model import RegionModel
 
-REACH = 3  # cells around a point searched for an inside cell to link to (nearest first: farther
+REACH = 3  # cells around a point searched for a cell to link to (nearest first: farther
 # rings are searched only for the configurations the nearer ones leave without one)
 CANDIDATES = 3  # nearest such cells tried
 GROUP_LOOKUPS = 32_768  # neighbour lookups per call of the candidates' search, when rings are merged
@@ -183,7 +183,8 @@ def _candidates(
     tree: CellTree, sheets: _Sheets, cols: np.ndarray, idx: np.ndarray, sign: np.ndarray, need: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(configuration, global leaf, rank, periods crossed per axis): the `need` nearest distinct
-    inside leaves of the configuration's sheet and sign among the cells around deepest-level
+    target leaves (`_Sheets.target`: inside of the configuration's sign, or connected with a part
+    of it) of the configuration's sheet among the cells around deepest-level
     cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a few rings
     (squared lengths) at a time, up to GROUP_LOOKUPS lookups a call, only for the configurations
     with fewer than `need` so far: the same leaves as one search of all."""
@@ -235,7 +236,8 @@ def _resolve(
     model: RegionModel, sheets: _Sheets, rows: np.ndarray, cols: np.ndarray, points: np.ndarray, sign: np.ndarray
 ) -> np.ndarray:
     """Aspect of each uncertified, valid configuration (point rows[i], sheet cols[i]) by a certified
-    segment to an inside cell of its sheet and sign, -1 where none is proven.
+    segment to an inside cell of its sheet and sign (or a connected cell's part of that sign), -1
+    where none is proven.
 
     All sheets at once: neighbours looked up in the sheets' common leaf numbering, candidates
     certified nearest first (the nearest success wins, so the next candidate is tried only
@@ -266,9 +268,9 @@ def _resolve(
 def _near_ends(
     model: RegionModel, sheets: _Sheets, sheet: np.ndarray, leaf: np.ndarray, turns: np.ndarray, points: np.ndarray
 ) -> np.ndarray:
-    """Where each segment from points[i] ends in its inside leaf: the leaf's point nearest to
+    """Where each segment from points[i] ends in its target leaf: the leaf's point nearest to
     it, kept INSET of a cell width inside (the short segment is the one a certificate proves
-    soonest, and its last pieces lie in the inside leaf); a leaf across a periodic seam is
+    soonest, and its last pieces lie in the leaf); a leaf across a periodic seam is
     taken as its copy shifted by the period."""
     tree = model.trees[0]
     lo, hi = np.empty((2, len(leaf), tree.dim))
