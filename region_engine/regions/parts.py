@@ -33,6 +33,15 @@ def part_nodes(tree: CellTree) -> tuple[np.ndarray, np.ndarray]:
     return leaf, sign
 
 
+def _node_of(tree: CellTree, inside: np.ndarray, part_leaf: np.ndarray, part_sign: np.ndarray) -> np.ndarray:
+    """(leaves, 2) [leaf, + / -] -> aspect-graph node: inside leaf i is node i, part p is node
+    len(inside) + p; -1 where a leaf has no valid set of that sign."""
+    node = np.full((len(tree.label), 2), -1, dtype=np.int64)
+    node[inside, np.where(label_sign(tree.label[inside]) > 0, 0, 1)] = np.arange(len(inside))
+    node[part_leaf, np.where(part_sign > 0, 0, 1)] = len(inside) + np.arange(len(part_leaf))
+    return node
+
+
 def exact_sign(mech: Mechanism, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
     """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none."""
     ik = mech.inverse_kinematics(poses, mode)
@@ -93,11 +102,7 @@ def part_edges(
     leaves (node len(inside) + p is part p), edges between nodes (inside-part and part-part)
     from `pairs`, touching leaf pairs holding every pair among inside and connected leaves."""
     leaf, sign = part_nodes(tree)
-    n_in = len(inside)
-    node = np.full((len(tree.label), 2), -1, dtype=np.int64)  # [leaf, + / -] -> node
-    s_in = label_sign(tree.label[inside])
-    node[inside, np.where(s_in > 0, 0, 1)] = np.arange(n_in)
-    node[leaf, np.where(sign > 0, 0, 1)] = n_in + np.arange(len(leaf))
+    node = _node_of(tree, inside, leaf, sign)
     edges = [np.zeros((0, 2), dtype=np.int64)]
     conn = is_connected(tree.label)
     for col, s in enumerate((1, -1)):
@@ -157,10 +162,7 @@ def part_joins(
     small = small[np.isfinite(part_corner[small]).all(axis=1)]
     if len(small) == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    node = np.full((len(tree.label), 2), -1, dtype=np.int64)  # [leaf, + / -] -> node
-    s_in = label_sign(tree.label[inside])
-    node[inside, np.where(s_in > 0, 0, 1)] = np.arange(n_in)
-    node[part_leaf, np.where(part_sign > 0, 0, 1)] = n_in + np.arange(len(part_leaf))
+    node = _node_of(tree, inside, part_leaf, part_sign)
     pose = part_corner[small]
     n = 2**tree.depth
     width = tree.box_hi - tree.box_lo

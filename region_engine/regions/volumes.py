@@ -31,6 +31,7 @@ import numpy as np
 from ..paving.labels import BOUNDARY, label_sign
 from ..paving.tree import CellTree, connected_components
 from .model import RegionModel
+from .parts import exact_sign
 
 BOUNDS = ("inner", "estimate", "outer")
 CHUNK = 65_536  # poses per exact check
@@ -57,13 +58,6 @@ class AspectParts:
     inner: np.ndarray
     outer: np.ndarray
     sub: np.ndarray
-
-
-def _exact_sign(mech: Any, poses: np.ndarray, mode: Any) -> np.ndarray:
-    """+1 / -1: a configuration in `mode`, within limits, det A of that sign; 0: none."""
-    ik = mech.inverse_kinematics(poses, mode)
-    d = mech.det_a(poses, np.nan_to_num(ik.joints))
-    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
 
 
 def _sub_index(tree: CellTree, ids: np.ndarray, sub: int) -> tuple[np.ndarray, np.ndarray]:
@@ -167,7 +161,7 @@ def _aspect_parts(model: RegionModel, progress: Progress = None) -> list[AspectP
         starts = range(0, len(centre), CHUNK)
         sub_sign = np.zeros(len(centre), dtype=np.int8)
         for i in starts:
-            sub_sign[i : i + CHUNK] = _exact_sign(mech, centre[i : i + CHUNK], mode)
+            sub_sign[i : i + CHUNK] = exact_sign(mech, centre[i : i + CHUNK], mode)
             step("centres", 1 / len(starts))
         # boundary-boundary pairs: both cells are deepest, so each pair is found from both sides
         bb_all = row_of[pairs[row_of[pairs[:, 1]] >= 0]]
@@ -239,7 +233,7 @@ def _connected_cells(model: RegionModel, s: int, outer: list[list[np.ndarray]], 
             for start in range(0, len(mine), per):
                 ids = mine[start : start + per]
                 cells = (tree.index[ids].astype(np.int64)[:, None, :] * n + off[None]).reshape(-1, tree.dim)
-                sign = _exact_sign(model.mechanism, tree.box_lo + (cells + 0.5) * size, mode)
+                sign = exact_sign(model.mechanism, tree.box_lo + (cells + 0.5) * size, mode)
                 owner = part[np.repeat(ids, len(off)), np.where(sign > 0, 0, 1)]
                 owner[sign == 0] = -1
                 for a, got in _groups(owner, cells):

@@ -68,8 +68,9 @@ class _Sheets:
     lev1: int
 
     def target(self, leaf: np.ndarray, sign: np.ndarray) -> np.ndarray:
-        """The aspect a certified segment of det A sign sign[i] ending in global leaf leaf[i] reaches:
-        the leaf's, if inside of that sign; its part's of that sign, if connected; else -1."""
+        """The aspect global leaf leaf[i] proves for a valid pose of det A sign sign[i] in it (the
+        pose located, or a certified segment's end): the leaf's, if inside of that sign; its
+        part's of that sign, if connected (parts.py); else -1."""
         safe = np.maximum(leaf, 0)
         out = np.where((leaf >= 0) & (self.sign[safe] == sign), self.aspect[safe], -1)
         if self.part is not None:
@@ -296,13 +297,8 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     inside, idx = model.trees[0].cell_index(p)
     leaf = np.full((k, w), -1, dtype=np.int64)
     leaf[inside] = sheets.containing(np.tile(np.arange(w), len(idx)), np.repeat(idx, w, axis=0)).reshape(-1, w)
-    safe = np.maximum(leaf, 0)
-    asp = np.where(leaf >= 0, sheets.aspect[safe], -1)
-    certified = ok & (asp >= 0) & (sheets.sign[safe] == sign)
-    if sheets.part is not None:  # a connected leaf: the part of the configuration's sign (parts.py)
-        part = np.where(leaf >= 0, sheets.part[safe, np.where(sign > 0, 0, 1)], -1)
-        asp = np.where(ok & (part >= 0), part, asp)
-        certified |= ok & (part >= 0)
+    asp = sheets.target(leaf, sign)  # inside of the configuration's sign, or a connected leaf's part
+    certified = ok & (asp >= 0)
     aspect = np.where(certified, asp, -1)
     todo = ok & ~certified
     rows, cols = np.nonzero(todo)

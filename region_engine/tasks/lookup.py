@@ -50,13 +50,11 @@ def _build(model: RegionModel) -> Table | None:
     kind = sheets.blocks.dtype
     cells = sheets.raster
     blocks = sheets.blocks.reshape(len(sheets.blocks), *(2**shift,) * dim)
-    # what locate certifies: an inside leaf of the configuration's det A sign gives its aspect
+    # what locate certifies (`_Sheets.target`): the aspect a leaf proves for a configuration's det A sign
     certified = np.full((len(sheets.aspect) + 1, 3), -1, dtype=kind)  # the last row: no leaf (index -1)
+    leaves = np.arange(len(sheets.aspect))
     for sign in (-1, 1):
-        certified[:-1, sign + 1] = np.where((sheets.aspect >= 0) & (sheets.sign == sign), sheets.aspect, -1)
-        if sheets.part is not None:  # a connected leaf's part of that sign (locate's rule)
-            part = sheets.part[:, 0 if sign > 0 else 1]
-            certified[:-1, sign + 1] = np.where(part >= 0, part, certified[:-1, sign + 1])
+        certified[:-1, sign + 1] = sheets.target(leaves, np.full(len(leaves), sign))
     return Table(
         cells=cells,
         blocks=blocks,
