@@ -34,7 +34,6 @@ import reference3 as ref
 from three_dof_checks import false_connected, false_inside
 
 from region_engine import build_model, design_from_dict, load, save
-from region_engine.mechanisms import three_rpr_parts as parts
 from region_engine.mechanisms.mechanism import mode_name, sign_name
 from region_engine.paving.labels import is_connected
 from region_engine.regions.geometry3 import slice_geometry
@@ -55,24 +54,24 @@ def _classes(model, fraction: float) -> dict:
 
 
 @contextlib.contextmanager
-def _counting_certificate() -> Iterator[list[int]]:
-    """Counts the boxes three_rpr_parts encloses (constraint status, gradients) meanwhile."""
+def _counting_certificate(mech) -> Iterator[list[int]]:
+    """Counts the boxes the connectedness proof (paving/retraction.py) has the mechanism enclose
+    meanwhile (`constraint_boxes`: cells, faces, edges; with gradients / values only)."""
     counts = [0, 0]
-    status, grads = parts.constraint_status, parts.pose_gradients
+    boxes = getattr(mech, "constraint_boxes", None)
+    if boxes is None:
+        yield counts
+        return
 
-    def counted_status(mech, lo, hi):
-        counts[0] += len(lo)
-        return status(mech, lo, hi)
+    def counted(lo, hi, mode=(), gradients=False):
+        counts[0 if gradients else 1] += len(lo)
+        return boxes(lo, hi, mode, gradients)
 
-    def counted_grads(mech, lo, hi):
-        counts[1] += len(lo)
-        return grads(mech, lo, hi)
-
-    parts.constraint_status, parts.pose_gradients = counted_status, counted_grads
+    mech.constraint_boxes = counted
     try:
         yield counts
     finally:
-        parts.constraint_status, parts.pose_gradients = status, grads
+        del mech.constraint_boxes
 
 
 def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: tuple[int, ...] = ()) -> None:
@@ -80,7 +79,7 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
     mech = design_from_dict(design)
     print(f"# {name} ({mech.kind}), depth {depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     t = time.perf_counter()
-    with _counting_certificate() as boxes:
+    with _counting_certificate(mech) as boxes:
         model = build_model(mech, depth)
     build = time.perf_counter() - t
     st = model.stats
@@ -96,8 +95,8 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
     print(f"  connected leaves {connected} (valid parts proven connected, stopped above the deepest level)")
     if boxes[0]:
         print(
-            f"  the connectedness proof enclosed {boxes[0]} boxes (undecided cells, their faces and edges; "
-            f"gradients {boxes[1]}), in the tree and in the aspects' face checks"
+            f"  the connectedness proof enclosed {boxes[0]} boxes with gradients (undecided cells, their faces and "
+            f"edges) and {boxes[1]} without, in the tree and in the aspects' face checks"
         )
     print(f"  aspects {len(model.aspects)}, N-regions {len(model.regions)}, transitions {len(model.transitions)}")
     t = time.perf_counter()

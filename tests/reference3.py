@@ -86,7 +86,30 @@ RRR_LIMITED = {
 }
 
 
-DESIGNS3 = {"innocenti": INNOCENTI_3RPR, "rrr-symmetric": RRR_SYMMETRIC, "rrr-limited": RRR_LIMITED}
+# The two held-out designs of issue 23: equilateral bases (side 10) and platform (side 4), every
+# leg with a = b = 5, so each leg folds through B_i = A_i (where it turns freely) besides
+# stretching at r_i = 10; phi periodic. Full-turn actuated joints, or each limited to half a turn.
+RRR_FOLDING = {
+    "kind": "3-RRR",
+    "bases": [[0.0, 0.0], [10.0, 0.0], [5.0, 8.660254037844386]],
+    "platform": [[0.0, 0.0], [4.0, 0.0], [2.0, 3.4641016151377544]],
+    "proximal": [5.0, 5.0, 5.0],
+    "distal": [5.0, 5.0, 5.0],
+    "joint_limits": [[-np.pi, np.pi]] * 3,
+}
+RRR_FOLDING_LIMITED = {
+    **RRR_FOLDING,
+    "joint_limits": [[-np.pi / 2, np.pi / 2], [0.0, np.pi], [np.pi / 2, 3 * np.pi / 2]],
+}
+
+
+DESIGNS3 = {
+    "innocenti": INNOCENTI_3RPR,
+    "rrr-symmetric": RRR_SYMMETRIC,
+    "rrr-limited": RRR_LIMITED,
+    "rrr-folding": RRR_FOLDING,
+    "rrr-folding-limited": RRR_FOLDING_LIMITED,
+}
 
 # ---------------------------------------------------------------- kinematics
 

@@ -1,4 +1,4 @@
-"""Connected leaves (labels.py, three_rpr_parts.py): cells crossed by the boundary that stay
+"""Connected leaves (labels.py, paving/retraction.py): cells crossed by the boundary that stay
 leaves because each det A sign's valid part is proven connected. Checked against the
 independent reference kinematics (tests/reference3.py): a flood fill of a pose grid per cell
 finds each part in one piece (and, as a control, several pieces in cells the proof rejects), no
@@ -15,6 +15,7 @@ from three_dof_checks import engine_classes, false_connected, reference_classes
 
 from region_engine import build_model, design_from_dict
 from region_engine.paving.labels import connected_signs, is_connected
+from region_engine.paving.retraction import connected_parts
 from region_engine.regions import aspects, build
 from region_engine.tasks.locate import locate
 
@@ -66,7 +67,7 @@ def test_the_flood_fill_finds_split_parts_where_the_proof_fails(mech):
         size = (hi0 - lo0) / 2**lev
         idx = rng.integers(0, 2**lev, size=(1500, 3))
         lo = lo0 + idx * size
-        status = mech.connected_parts(lo, lo + size)
+        status = connected_parts(mech, lo, lo + size, ())
         rejected = (status < 0).any(axis=1)
         split += int((_pieces(lo[rejected], lo[rejected] + size) > 1).any(axis=1).sum())
     assert split >= 5
@@ -97,7 +98,7 @@ def test_no_valid_pose_in_a_part_called_empty(model):
 def test_corners_are_valid_poses_of_their_part(mech, model):
     tree = model.trees[0]
     ids = np.flatnonzero(is_connected(tree.label))[:3000]
-    status, corner = mech.connected_parts(*tree.bounds(ids), corners=True)
+    status, corner = connected_parts(mech, *tree.bounds(ids), (), corners=True)
     assert (status >= 0).all()  # the leaves' own certificate, asked again, holds
     assert np.array_equal(status == 1, connected_signs(tree.label[ids]))
     for col, s in enumerate((1, -1)):
@@ -185,12 +186,12 @@ def test_a_corner_within_the_tolerances_proves_nothing():
     hi = np.array([[-11.625640202057808, -24.1123097969738, 0.41414276036683784]])
     pts = lo + np.random.default_rng(0).random((1000, 3)) * (hi - lo)
     assert (ref.exact_sign({**DESIGN, "orientation_limits": [-1.0, 1.0]}, pts, "") < 0).sum() > 500
-    assert o11.connected_parts(lo, hi)[0, 1] == -1
+    assert connected_parts(o11, lo, hi, ())[0, 1] == -1
     o03 = design_from_dict({**DESIGN, "orientation_limits": [0.3, 2.2]})
     lo, hi = np.array([[4.0, 6.0, 2.140625]]), np.array([[6.0, 8.0, 2.2]])
     pts = lo + np.random.default_rng(1).random((4000, 3)) * (hi - lo)
     assert (ref.exact_sign({**DESIGN, "orientation_limits": [0.3, 2.2]}, pts, "") == 0).all()
-    assert (o03.connected_parts(lo, hi)[0] != 1).all()
+    assert (connected_parts(o03, lo, hi, ())[0] != 1).all()
 
 
 def test_splitting_every_connected_leaf_gives_the_tree_without_them(mech):
@@ -206,7 +207,7 @@ def test_splitting_every_connected_leaf_gives_the_tree_without_them(mech):
         return label_cells(mech.enclose(a, b, ()))
 
     def settle(a, b):  # connected leaves only (a cell proven empty is split here, as without settle)
-        lab = connected_label(mech.connected_parts(a, b))
+        lab = connected_label(connected_parts(mech, a, b, ()))
         return np.where(lab == OUTSIDE, BOUNDARY, lab)
 
     coarse = build_tree(classify, lo, hi, 6, mech.periodic, settle=settle)

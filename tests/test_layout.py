@@ -78,3 +78,19 @@ def test_layers_point_down_and_no_cycle() -> None:
     assert graph.number_of_edges() > 30  # the walk saw the real imports
     cycles = list(nx.simple_cycles(graph))
     assert not cycles, f"import cycles: {cycles}"
+
+
+def test_the_cells_regions_and_tasks_name_no_mechanism() -> None:
+    """Below mechanisms/ (the tree, labels, proofs, regions, tasks), engine modules reach mechanisms
+    only through the interface (mechanisms.mechanism): the connectedness proof, transitions and
+    joins read what a mechanism supplies, never a mechanism's own module."""
+    seen = 0
+    for p in sorted(ROOT.rglob("*.py")):
+        mod = _module(p)
+        if _layer(mod) <= LAYER["mechanisms"] or _layer(mod) > LAYER["tasks"]:
+            continue
+        inner, _ = _imports(p)
+        named = {t for t in inner if t.startswith("region_engine.mechanisms")}
+        seen += len(named)
+        assert all(t.startswith("region_engine.mechanisms.mechanism") for t in named), (mod, named)
+    assert seen > 10

@@ -86,6 +86,27 @@ class CellEnclosure:
 
 
 @dataclass(frozen=True)
+class ConstraintBoxes:
+    """Interval enclosures, over k boxes of one working mode, of the functions whose signs make a
+    configuration valid (paving/retraction.py reads them to prove a cell's valid parts connected).
+
+    value (k, m, 2): intervals of f_c, c < m - 1, each valid where f_c >= 0 (`closed[c]`) or > 0;
+    the last column is a positive multiple of det A (det A sign s: valid where s f > 0). grad
+    (k, m, dim, 2) or None: intervals of the partial derivatives of each f_c, each up to a positive
+    factor per box, column and axis (only their signs are read: a sign-only [1, 1] is fine; an
+    unbounded or NaN bound means "not monotone"); over a degenerate box (a face), those of the
+    restriction. extra (k,): ALL / PARTIAL / NONE of the validity conditions outside the columns
+    (orientation limits, free configurations, what the columns assume, e.g. a leg away from its
+    base); PARTIAL leaves the box unproven. A constraint a design does not have is a column with
+    value [1, 1] and zero gradient (always satisfied)."""
+
+    value: np.ndarray
+    grad: np.ndarray | None
+    extra: np.ndarray
+    closed: np.ndarray
+
+
+@dataclass(frozen=True)
 class JointBridge:
     """A proven path of configurations through one leg's serial singularity, found in joint space.
 
@@ -163,10 +184,12 @@ class Mechanism(Protocol):
 
     # optional: `fold_bridges(self, max_gap) -> list[JointBridge]`, joins that the workspace cells
     # cannot see (a leg whose singularity is a point, or a circle at most max_gap across)
-    # optional: `connected_parts(self, lo, hi, mode, corners=False) -> (k, 2) int8`, per det A sign
-    # (+, -): 1 when the cell's valid part of that sign is proven connected and non-empty, 0 when
-    # proven empty, -1 unproven; with corners=True also (k, 2, 3), a valid pose of each non-empty
-    # part. Undecided cells with both signs proven stay leaves (labels.py: connected(...)).
+    # optional: `constraint_boxes(self, lo, hi, mode, gradients=False) -> ConstraintBoxes` and
+    # `constraint_margins(self, points, mode) -> (margin (k, m), valid_above (m,), invalid_below (m,))`:
+    # each f_c at exact poses, as a function with the sign of f_c (the last column: det A itself),
+    # a configuration valid for the IK where every margin exceeds valid_above and invalid where one is
+    # at or below invalid_below. With them, paving/retraction.py proves undecided cells' valid parts
+    # connected (labels.py: connected(...)), and such cells stay leaves.
     # optional: `enclose_modes(self, lo, hi, modes) -> CellEnclosure`, `enclose` with one working
     # mode per box (modes: (k, n_legs) signs), so certified segments of all modes take one call
 

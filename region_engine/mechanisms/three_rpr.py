@@ -18,7 +18,7 @@ from pydantic import field_validator, model_validator
 from ..errors import DesignError
 from .fields import MAX_LENGTH
 from .intervals import LIMIT_TOL
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, ik_all_modes
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, ConstraintBoxes, IKResult, WorkingMode, ik_all_modes
 from .planar3 import (
     NOTHING_REACHABLE,
     Limits,
@@ -32,7 +32,7 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-from .three_rpr_parts import connected_parts
+from .planar3_constraints import PRISMATIC_CLOSED, prismatic_boxes, prismatic_margins
 
 
 class ThreeRPR:
@@ -142,15 +142,17 @@ class ThreeRPR:
         det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
         return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
 
-    def connected_parts(
-        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = (), corners: bool = False
-    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-        """(k, 2) per det A sign (+, -): 1 valid part proven connected and non-empty, 0 proven
-        empty, -1 unproven (three_rpr_parts.py): cells with both proven stay leaves. With
-        `corners`, also (k, 2, 3): a valid pose of each non-empty part (NaN elsewhere)."""
+    def constraint_boxes(
+        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = (), gradients: bool = False
+    ) -> ConstraintBoxes:
+        """Leg-length limits and g over pose boxes, with gradients (planar3_constraints): what the
+        connectedness proof (paving/retraction.py) reads."""
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
-        status, at = connected_parts(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3))
-        return (status, at) if corners else status
+        value, grad, extra = prismatic_boxes(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3), gradients)
+        return ConstraintBoxes(value, grad, extra, PRISMATIC_CLOSED)
+
+    def constraint_margins(self, points: np.ndarray, mode: WorkingMode = ()) -> tuple[np.ndarray, ...]:
+        return prismatic_margins(self, points, mode)
 
 
 INNOCENTI_DESIGN: dict[str, Any] = {

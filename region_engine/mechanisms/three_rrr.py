@@ -21,7 +21,17 @@ from ..errors import DesignError
 from . import three_rrr_folds
 from .fields import Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, wrap_into
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
+from .mechanism import (
+    ALL,
+    NONE,
+    PARTIAL,
+    CellEnclosure,
+    ConstraintBoxes,
+    IKResult,
+    JointBridge,
+    WorkingMode,
+    working_modes,
+)
 from .planar3 import (
     NOTHING_REACHABLE,
     PAD,
@@ -37,24 +47,8 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-
-
-def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0)."""
-    k = (a * a - b * b) / (2.0 * a)
-
-    def f(r: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.copysign(np.inf, k) if k else 0.0)
-        return head + r / (2.0 * a)
-
-    r_lo = np.maximum(r_lo, 0.0)
-    f_lo, f_hi = f(r_lo), f(r_hi)
-    lo, hi = np.minimum(f_lo, f_hi), np.maximum(f_lo, f_hi)
-    if k > 0:  # one interior minimum at r* = sqrt(a^2 - b^2), value r*/a
-        r_star = np.sqrt(a * a - b * b)
-        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a, lo)
-    return lo - PAD, hi + PAD
+from .planar3_constraints import REVOLUTE_CLOSED, revolute_boxes, revolute_margins
+from .planar3_constraints import triangle_cos_range as _cos_range
 
 
 class ThreeRRR:
@@ -258,6 +252,17 @@ class ThreeRRR:
             st = np.where(o_none, NONE, np.where(o_all, st, np.minimum(st, PARTIAL)))
             limits[:, j] = st
         return reach, limits, psi
+
+    def constraint_boxes(
+        self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False
+    ) -> ConstraintBoxes:
+        """Reach, actuated-angle limits and g over pose boxes, with gradients (planar3_constraints)."""
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        value, grad, extra = revolute_boxes(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3), mode, gradients)
+        return ConstraintBoxes(value, grad, extra, REVOLUTE_CLOSED)
+
+    def constraint_margins(self, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return revolute_margins(self, points, mode)
 
     def fold_path_enclosure(
         self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode, leg: int, psi_lo: np.ndarray, psi_hi: np.ndarray

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import connected_label, label_cells
+from ..paving.retraction import connected_parts, has_certificate
 from ..paving.tree import CellTree, build_tree, split_leaves
 from .aspects import Aspect, order_key, sheet_components
 from .graph import aspect_graph
@@ -200,10 +201,10 @@ def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], N
     def classifier(mode: WorkingMode):
         return _classifier(mech, mode)
 
-    parts = getattr(mech, "connected_parts", None)  # optional: crossed cells proven connected stay leaves
+    proof = has_certificate(mech)  # optional: crossed cells proven connected stay leaves
 
     def settler(mode: WorkingMode):
-        return None if parts is None else lambda a, b: connected_label(parts(a, b, mode))
+        return (lambda a, b: connected_label(connected_parts(mech, a, b, mode))) if proof else None
 
     periodic = tuple(getattr(mech, "periodic", ()))
 

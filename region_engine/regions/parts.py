@@ -5,7 +5,7 @@ aspect graph beside the inside leaves. A part joins every inside leaf of its sig
 touches with no check: that leaf is valid over its closed box, so the shared face (edge,
 corner) lies in the part, and the union of two connected sets sharing a point is connected.
 Two parts join when a valid pose of that sign lies on their shared face: the face's own part
-proven non-empty by `connected_parts` over the face (a degenerate box), or, where that proof
+proven non-empty by `retraction.connected_parts` over the face (a degenerate box), or, where that proof
 fails, a pose of a FACE_SAMPLES grid on it found valid. A missed join splits an aspect (the grid
 comparisons would show it); a join is never a guess.
 """
@@ -19,6 +19,7 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import connected_signs, is_connected, label_sign
+from ..paving.retraction import connected_parts
 from ..paving.tree import CellTree
 
 FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its own certificate fails
@@ -73,7 +74,7 @@ def face_joins(
     todo = np.flatnonzero(~out)
     if len(todo) == 0:
         return out
-    proven = mech.connected_parts(lo[todo], hi[todo], mode)[np.arange(len(todo)), np.where(sign[todo] > 0, 0, 1)]
+    proven = connected_parts(mech, lo[todo], hi[todo], mode)[np.arange(len(todo)), np.where(sign[todo] > 0, 0, 1)]
     out[todo[proven == 1]] = True
     rest = todo[proven < 0]
     out[rest] = _sampled(mech, mode, lo[rest], hi[rest], sign[rest], FACE_SAMPLES)
@@ -135,7 +136,7 @@ def _corners(
     """Fill out[p] for the parts p not yet filled: the valid pose each part retracts to."""
     parts = parts[np.isnan(out[parts]).any(axis=1)]
     if len(parts):
-        _, at = mech.connected_parts(*tree.bounds(part_leaf[parts]), mode, corners=True)
+        _, at = connected_parts(mech, *tree.bounds(part_leaf[parts]), mode, corners=True)
         out[parts] = at[np.arange(len(parts)), np.where(part_sign[parts] > 0, 0, 1)]
 
 

@@ -1,0 +1,174 @@
+"""Connected valid parts of a cell: the certificate that lets a crossed cell stay a leaf.
+
+A cell the enclosures leave undecided is a leaf all the same when, for each sign s of det A,
+its valid part {f_c >= 0 for every constraint c, s det A > 0} is proven connected and whether it
+is empty is known. The mechanism supplies interval enclosures of its constraint functions and
+of their gradients over boxes (`Mechanism.constraint_boxes`, mechanism.py), and their exact
+margins at poses; nothing here names a mechanism.
+
+The proof (`_retract`): for some order of the axes, every constraint undecided over the cell is
+monotone along the first axis with its valid side growing toward one common face; every one
+still undecided on that face is monotone along the second axis toward one common edge; and
+every one still undecided on the edge along the third toward one common end K (in n dimensions,
+n such stages). Sliding a valid pose toward the face, then the edge, then K keeps it valid (the
+constraints proven over a face stay proven there), so the part retracts onto the point K within
+itself: it is connected, and non-empty exactly when K is valid, one exact evaluation
+(`_corner_status`: K must be valid, or invalid, by more than the IK's tolerances; a K on a limit
+surface or on det A = 0 leaves the cell unproven, since the part could be flat). A constraint
+proven violated over the face or edge means the part is empty. Where a gradient enclosure is
+unbounded (a serial singularity in the cell), no order is monotone and the cell is split.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..mechanisms.mechanism import ALL, NONE, PARTIAL, ConstraintBoxes, WorkingMode
+
+CHUNK = 4000  # cells per certificate call (bounded temporaries)
+SIGNS = (1, -1)  # columns of the result: det A > 0, det A < 0
+
+
+def has_certificate(mech: Any) -> bool:
+    """The mechanism supplies what the proof reads (constraint enclosures and margins)."""
+    return hasattr(mech, "constraint_boxes") and hasattr(mech, "constraint_margins")
+
+
+def signed(value: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """value (k, m, ...) with the det column (the last) multiplied by sign (k,): the functions
+    valid where >= 0 (> 0) for that det A sign; an interval's ends are swapped where negated."""
+    out = value.copy()
+    neg = sign < 0
+    out[neg, -1] = -value[neg, -1, ..., ::-1]
+    return out
+
+
+def status(value: np.ndarray, closed: np.ndarray) -> np.ndarray:
+    """(k, m) ALL / PARTIAL / NONE of f_c >= 0 (closed) or > 0 over the boxes, value (k, m, 2)."""
+    lo, hi = value[..., 0], value[..., 1]
+    full = np.where(closed, lo >= 0, lo > 0)
+    return np.where(full, ALL, np.where(hi < 0, NONE, PARTIAL)).astype(np.int8)
+
+
+def connected_parts(
+    mech: Any, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode, corners: bool = False
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """(k, 2) int8 per det A sign (+, -): 1 when the cell's valid part of that sign is proven
+    connected and non-empty, 0 when proven empty, -1 when unproven. With `corners`, also
+    (k, 2, dim): where 1, the valid pose K the part retracts to (NaN elsewhere)."""
+    lo = np.asarray(lo, dtype=float).reshape(len(lo), -1)
+    hi = np.asarray(hi, dtype=float).reshape(lo.shape)
+    out = np.full((len(lo), 2), -1, dtype=np.int8)
+    at = np.full((len(lo), 2, lo.shape[1]), np.nan)
+    for start in range(0, len(lo), CHUNK):
+        rows = slice(start, start + CHUNK)
+        out[rows], at[rows] = _chunk(mech, lo[rows], hi[rows], mode)
+    return (out, at) if corners else out
+
+
+def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> tuple[np.ndarray, np.ndarray]:
+    k, n = lo.shape
+    enc = mech.constraint_boxes(lo, hi, mode, gradients=True)
+    out = np.full((k, 2), -1, dtype=np.int8)
+    at = np.full((k, 2, n), np.nan)
+    cells = np.repeat(np.arange(k), 2)  # one row per (cell, sign)
+    sign = np.tile(np.asarray(SIGNS), k)
+    col = np.tile(np.arange(2), k)
+    st = status(signed(enc.value[cells], sign), enc.closed)
+    extra = enc.extra[cells]
+    empty = (extra == NONE) | (st == NONE).any(axis=1)
+    out[cells[empty], col[empty]] = 0
+    todo = np.flatnonzero(~empty & (extra == ALL))
+    if len(todo):
+        enc0 = ConstraintBoxes(enc.value[cells[todo]], enc.grad[cells[todo]], extra[todo], enc.closed)
+        res, corner = _retract(mech, lo[cells[todo]], hi[cells[todo]], mode, sign[todo], st[todo] == PARTIAL, enc0)
+        check = np.flatnonzero(res == 1)
+        if len(check):
+            res[check] = _corner_status(mech, corner[check], mode, sign[todo[check]])
+        out[cells[todo], col[todo]] = res
+        got = res == 1
+        at[cells[todo[got]], col[todo[got]]] = corner[got]
+    return out, at
+
+
+def _retract(
+    mech: Any,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mode: WorkingMode,
+    sign: np.ndarray,
+    active: np.ndarray,
+    enc0: ConstraintBoxes,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(result, corner) per box and sign: 1 the retraction holds for some axis order (corner K
+    found, still to be checked), 0 a constraint proven violated on the face or edge it retracts to
+    (empty), -1 no order works. Orders are tried as itertools.permutations lists them, the first
+    that decides wins; orders sharing their first axes share those faces' enclosures."""
+    k, n = lo.shape
+    result = np.full(k, -1, dtype=np.int8)
+    corner = np.full((k, n), np.nan)
+    grad0 = signed(enc0.grad, sign)
+
+    def descend(rows: np.ndarray, b_lo: np.ndarray, b_hi: np.ndarray, act: np.ndarray, grad: np.ndarray,
+                axes: tuple[int, ...]) -> None:  # fmt: skip
+        """Cells `rows` with box [b_lo, b_hi] (axes already fixed), undecided constraints act and
+        their gradients over the box: try every order of the remaining `axes`."""
+        for axis in axes:
+            live = np.flatnonzero(result[rows] < 0)  # decided by an earlier order: skip
+            if len(live) == 0:
+                return
+            d = grad[live][:, :, axis]  # (j, m, 2)
+            a = act[live]
+            inc = (~a | (d[..., 0] >= 0)).all(axis=1)  # every undecided f_c grows with x_axis
+            dec = (~a | (d[..., 1] <= 0)).all(axis=1)
+            ok = np.flatnonzero(inc | dec)
+            if len(ok) == 0:
+                continue
+            live = live[ok]
+            to_lo = dec[ok]  # as the first version: the low end when both hold
+            f_lo, f_hi = b_lo[live].copy(), b_hi[live].copy()
+            end = np.where(to_lo, f_lo[:, axis], f_hi[:, axis])
+            f_lo[:, axis] = f_hi[:, axis] = end
+            rest = tuple(x for x in axes if x != axis)
+            if not rest:
+                result[rows[live]] = 1
+                corner[rows[live]] = f_lo
+                continue
+            enc = mech.constraint_boxes(f_lo, f_hi, mode, gradients=True)
+            st = status(signed(enc.value, sign[rows[live]]), enc0.closed)
+            a = act[live]
+            gone = (a & (st == NONE)).any(axis=1)  # nothing valid on the face: the part is empty
+            result[rows[live[gone]]] = 0
+            keep = ~gone
+            descend(rows[live[keep]], f_lo[keep], f_hi[keep], a[keep] & (st[keep] != ALL),
+                    signed(enc.grad[keep], sign[rows[live[keep]]]), rest)  # fmt: skip
+
+    descend(np.arange(k), lo, hi, active, grad0, tuple(range(n)))
+    return result, corner
+
+
+def _corner_status(mech: Any, poses: np.ndarray, mode: WorkingMode, sign: np.ndarray) -> np.ndarray:
+    """Per retraction corner K: 1 when K is valid with margins (every margin above the IK's
+    tolerance, s det A above det_tolerance, and the IK itself finds it valid of sign s): the part
+    then holds a neighbourhood of K in the cell, a set of positive volume; 0 when K is invalid
+    beyond them (a constraint violated at K was undecided through every retraction, since K lies
+    on every face and edge where one was proven, so it is smallest at K over the whole cell: no
+    pose of the cell is valid, even to the IK's tolerances); -1 in between (K on a limit or on
+    det A = 0: the cell is split)."""
+    margin, valid_above, invalid_below = mech.constraint_margins(poses, mode)
+    margin = margin.copy()
+    margin[:, -1] *= sign
+    strict = (margin > valid_above).all(axis=1)
+    if strict.any():
+        strict[strict] = _exact_sign(mech, poses[strict], mode) == sign[strict]
+    out = (margin <= invalid_below).any(axis=1)
+    return np.where(strict, 1, np.where(out, 0, -1)).astype(np.int8)
+
+
+def _exact_sign(mech: Any, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
+    """+1 / -1: the IK finds a configuration in `mode`, within limits, det A of that strict sign."""
+    ik = mech.inverse_kinematics(poses, mode)
+    d = mech.det_a(poses, np.nan_to_num(ik.joints))
+    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
