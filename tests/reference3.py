@@ -509,6 +509,187 @@ def exact_path(grid: PoseGrid, mode: str, a: list[float], b: list[float], sample
     return True
 
 
+def component_labels(grid: PoseGrid) -> tuple[dict[str, np.ndarray], list[dict]]:
+    """Per mode an int32 map of component ids (0: invalid; ids unique over modes and signs),
+    components face-connected and merged across a periodic seam as in `components`; and the
+    components by id - 1: {id, mode, sign (+1 / -1), cells, volume}."""
+    maps, comps = {}, []
+    for mode, smap in grid.sign.items():
+        out = np.zeros(smap.shape, np.int32)
+        for sign in (1, -1):
+            lab, k = ndimage.label(smap == sign, structure=FACE)
+            if k == 0:
+                continue
+            root = np.arange(k + 1)
+            if grid.periodic and smap.shape[2] > 1:
+                a, b = lab[:, :, 0], lab[:, :, -1]
+                touch = (a > 0) & (b > 0)
+                root = _union_find(k + 1, np.unique(np.stack([a[touch], b[touch]], -1), axis=0))
+            roots, ids = np.unique(root[1:], return_inverse=True)
+            first = len(comps) + 1
+            renum = np.concatenate([[0], first + ids.ravel()]).astype(np.int32)
+            out = np.where(lab > 0, renum[lab], out)
+            counts = np.bincount(renum[lab].ravel(), minlength=first + len(roots))[first:]
+            comps.extend(
+                {"id": first + j, "mode": mode, "sign": sign, "cells": int(c), "volume": float(c * grid.cell_volume)}
+                for j, c in enumerate(counts)
+            )
+        maps[mode] = out
+    return maps, comps
+
+
+def _leg_angles(design: dict, poses: np.ndarray, leg: int, s: int) -> np.ndarray:
+    """theta of leg `leg` on branch s at the poses (NaN where it does not reach)."""
+    base = np.asarray(design["bases"], float)[leg]
+    e, ok = elbow(base, design["proximal"][leg], platform_points(design, poses)[:, leg], design["distal"][leg], s)
+    return np.where(ok, np.arctan2(e[:, 1] - base[1], e[:, 0] - base[0]), np.nan)
+
+
+def n_regions(grid: PoseGrid, tau: float = 0.5, chunk: int = 1_000_000) -> list[dict]:
+    """N-regions on the grid: components (`component_labels`) of working modes w and v that differ
+    in one leg's branch are one R_j when a cell of one and the same cell or a face neighbour of the
+    other are valid with the same det A sign and their joints differ by less than `tau` rad in
+    every leg (modulo 2 pi): the two configurations are next to each other in joint space, across
+    that leg's serial singularity (a stretched or folded leg, or a leg with a = b passing B_i
+    through A_i). Each: {sign, members (component ids), volume (of the union of their cells)},
+    largest first. The 3-RPR has one mode: its N-regions are its components."""
+    maps, comps = component_labels(grid)
+    design = grid.design
+    modes_ = tuple(grid.sign)
+    parent = np.arange(len(comps) + 1)
+    nx_, ny_, nphi = grid.shape
+    per = max(1, chunk // (nx_ * ny_))
+    gx, gy = np.meshgrid(grid.centres(0), grid.centres(1), indexing="ij")
+    pairs = [(w, v, i) for w in modes_ for v in modes_ for i in range(3)
+             if w < v and sum(a != b for a, b in zip(w, v, strict=True)) == 1 and w[i] != v[i]]  # fmt: skip
+    offsets = [(0, 0, 0), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+    found = set()
+    for k0 in range(0, nphi if pairs else 0, per):
+        k1 = min(nphi, k0 + per)
+        ks = np.arange(k0 - 1, k1 + 1)  # one slice either side for the phi neighbours
+        inside = (ks >= 0) & (ks < nphi)
+        if grid.periodic:
+            ks, inside = ks % nphi, np.ones(len(ks), bool)
+        ks = np.clip(ks, 0, nphi - 1)
+        ph = grid.centres(2)[ks]
+        poses = np.stack([np.repeat(gx[..., None], len(ks), -1), np.repeat(gy[..., None], len(ks), -1),
+                          np.broadcast_to(ph, gx.shape + ph.shape)], -1).reshape(-1, 3)  # fmt: skip
+        shape = (nx_, ny_, len(ks))
+        angle = {(i, s): _leg_angles(design, poses, i, s).reshape(shape) for i in range(3) for s in (1, -1)}
+        lab = {m: np.where(inside, maps[m][:, :, ks], 0) for m in modes_}
+        sgn = {m: grid.sign[m][:, :, ks] for m in modes_}
+        for w, v, _ in pairs:
+            tw = np.stack([angle[i, s] for i, s in enumerate(_mode_signs(w))], -1)
+            tv = np.stack([angle[i, s] for i, s in enumerate(_mode_signs(v))], -1)
+            for o in offsets:
+                src = tuple(slice(max(0, -d), n - max(0, d)) for d, n in zip(o, shape, strict=True))
+                dst = tuple(slice(max(0, d), n - max(0, -d)) for d, n in zip(o, shape, strict=True))
+                a, b = lab[w][src], lab[v][dst]
+                hit = (a > 0) & (b > 0) & (sgn[w][src] == sgn[v][dst])
+                if not hit.any():
+                    continue
+                diff = np.abs(np.mod(tw[src][hit] - tv[dst][hit] + np.pi, TWO_PI) - np.pi).max(axis=-1)
+                close = diff < tau
+                found.update(zip(a[hit][close].tolist(), b[hit][close].tolist(), strict=True))
+    found |= _fold_joins(grid, maps, tau)
+    if found:
+        parent = _union_find(len(comps) + 1, np.array(sorted(found)))
+    groups: dict[int, list[int]] = {}
+    for c in comps:
+        groups.setdefault(int(parent[c["id"]]), []).append(c["id"])
+    out = []
+    for members in groups.values():
+        upper = sum(comps[m - 1]["volume"] for m in members)
+        out.append({"sign": comps[members[0] - 1]["sign"], "members": members, "volume_bound": upper})
+    total = workspace_volume(grid)
+    for r in out:  # the union's volume, for regions that may matter (0.1% of the workspace)
+        if r["volume_bound"] < 1e-3 * total:
+            r["volume"] = r["volume_bound"]
+            continue
+        mask = np.zeros(grid.shape, bool)
+        for m in modes_:
+            mask |= np.isin(maps[m], r["members"])
+        r["volume"] = float(mask.sum() * grid.cell_volume)
+    return sorted(out, key=lambda r: -r["volume"])
+
+
+def _fold_joins(grid: PoseGrid, maps: dict[str, np.ndarray], tau: float, turns: int = 1440) -> set[tuple[int, int]]:
+    """Joins through a folded leg (a_i = b_i): at a pose with B_i = A_i the leg turns freely
+    (theta_i any value, the platform still), so on one phi slice's fold pose X_f every arc of
+    theta_i (sampled `turns` per turn) within limits, the other legs valid in their branches,
+    det A of one strict sign, is one connected set of configurations. Each arc joins the
+    components it leads to: near X_f a configuration of branch s_i with theta_i = t lies at
+    B_i = A_i + rho e(t + s_i pi / 2) (the elbow triangle is right-angled at the fold), so the
+    cell at X_f + rho e(t + s_i pi / 2), rho three cells, joins when it is valid with that sign
+    and its own theta_i is within tau of t."""
+    design = grid.design
+    if design["kind"] != "3-RRR":
+        return set()
+    bases = np.asarray(design["bases"], float)
+    c = np.asarray(design["platform"], float)
+    a_len, b_len = np.asarray(design["proximal"], float), np.asarray(design["distal"], float)
+    phis = grid.centres(2)
+    rho = 3 * float(np.hypot(*grid.steps[:2]))
+    t = -np.pi + (np.arange(turns) + 0.5) * TWO_PI / turns
+    phi_ok = in_angle_interval(phis, *orientation_interval(design))
+    found: set[tuple[int, int]] = set()
+    for i in range(3):
+        if abs(a_len[i] - b_len[i]) > 1e-12 * a_len[i]:
+            continue
+        cos, sin = np.cos(phis), np.sin(phis)
+        rc = np.stack([cos * c[i, 0] - sin * c[i, 1], sin * c[i, 0] + cos * c[i, 1]], -1)  # R(phi) c_i
+        fold = np.concatenate([bases[i] - rc, phis[:, None]], -1)  # (nphi, 3): B_i = A_i
+        others = [j for j in range(3) if j != i]
+        rows_i = np.stack([-a_len[i] * np.cos(t), -a_len[i] * np.sin(t)], -1)  # u_i = A_i - E_i, (turns, 2)
+        in_lim = in_angle_interval(t, *design["joint_limits"][i])
+        for signs in itertools.product((1, -1), repeat=2):
+            rows, ok = [], phi_ok.copy()
+            for j, s in zip(others, signs, strict=True):
+                okj, row = _leg_row(design, fold, platform_points(design, fold), j, s)
+                ok &= okj
+                rows.append(row)
+            w_i = rc[:, None, 0] * rows_i[None, :, 1] - rc[:, None, 1] * rows_i[None, :, 0]  # (B_i - O) x u_i
+            r_i = np.concatenate([np.broadcast_to(rows_i, (len(phis), turns, 2)), w_i[..., None]], -1)
+            r_j, r_l = (np.broadcast_to(r[:, None, :], r_i.shape) for r in rows)
+            m = np.zeros((*r_i.shape[:2], 3, 3))
+            m[..., i, :], m[..., others[0], :], m[..., others[1], :] = r_i, r_j, r_l
+            det = np.linalg.det(m)
+            sign = np.where(ok[:, None] & in_lim[None] & (np.abs(det) > _det_tol(design)), np.sign(det), 0)
+            for k in np.flatnonzero(ok):
+                _arc_joins(grid, maps, design, fold[k], sign[k], t, i, others, signs, rho, tau, found)
+    return found
+
+
+def _arc_joins(grid, maps, design, pose, sign, t, i, others, signs, rho, tau, found) -> None:
+    """The joins of one fold pose's arcs (`_fold_joins`), added to `found` as label pairs."""
+    run = np.concatenate([[True], (sign[1:] != sign[:-1])])
+    arc = np.cumsum(run) - 1
+    if sign[0] != 0 and sign[-1] == sign[0] and _full_turn(*design["joint_limits"][i]):
+        arc[arc == arc[-1]] = 0  # the turn closes: first and last runs are one arc
+    hits: dict[int, set[int]] = {}
+    for s_i in (1, -1):
+        delta = t + s_i * np.pi / 2
+        pts = np.stack([pose[0] + rho * np.cos(delta), pose[1] + rho * np.sin(delta), np.full(len(t), pose[2])], -1)
+        idx = np.floor((pts - grid.lo) / grid.steps).astype(int)
+        inside = np.all((idx >= 0) & (idx < np.array(grid.shape)), axis=1) & (sign != 0)
+        mode = ["+" if s > 0 else "-" for s in signs]
+        mode.insert(i, "+" if s_i > 0 else "-")
+        mode = "".join(mode)
+        keep = np.flatnonzero(inside)
+        keep = keep[grid.sign[mode][tuple(idx[keep].T)] == sign[keep]]
+        if len(keep) == 0:
+            continue
+        cells = tuple(idx[keep].T)
+        centre = np.stack([grid.centres(d)[cells[d]] for d in range(3)], -1)
+        theta = _leg_angles(design, centre, i, s_i)
+        close = np.abs(np.mod(theta - t[keep] + np.pi, TWO_PI) - np.pi) < tau
+        for a_id, lab in zip(arc[keep][close].tolist(), maps[mode][cells][close].tolist(), strict=True):
+            hits.setdefault(a_id, set()).add(lab)
+    for labels in hits.values():
+        first, *rest = sorted(labels)
+        found.update((first, other) for other in rest)
+
+
 def workspace_volume(grid: PoseGrid) -> float:
     """Volume (units^2 x rad) of the poses valid in some working mode."""
     any_mode = np.zeros(grid.shape, bool)

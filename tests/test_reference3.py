@@ -15,6 +15,7 @@ from reference3 import (
     DESIGNS3,
     INNOCENTI_3RPR,
     MODES_3RRR,
+    RRR_FOLDING_LIMITED,
     RRR_LIMITED,
     PoseGrid,
     components,
@@ -29,6 +30,7 @@ from reference3 import (
     in_angle_interval,
     inverse_kinematics,
     modes,
+    n_regions,
     platform_points,
     pose_grid,
     significant,
@@ -300,3 +302,35 @@ def test_exact_path_confirms_real_joins_and_rejects_false_ones():
             c[axis] += np.sign(b[axis] - c[axis])
             forged.sign[""][tuple(c)] = 1
     assert exact_path(forged, "", plus["pose"], minus["pose"]) is False
+
+
+def test_n_regions_of_one_working_mode_are_its_components():
+    g = _grid(INNOCENTI_3RPR, 32)
+    regs = n_regions(g)
+    comps = components(g, samples=False)
+    assert sorted(r["volume"] for r in regs) == pytest.approx(sorted(c["volume"] for c in comps))
+    assert all(len(r["members"]) == 1 for r in regs)
+
+
+def test_n_regions_join_across_serial_singularities_and_folds(monkeypatch):
+    """The held-out limited design (issue 23): two N-regions over 0.5% of the workspace, one per
+    det A sign. Without joins of configurations next to each other across a serial singularity
+    each component stays alone; without the joins through a folded leg (B_i = A_i, where it turns
+    freely) a det A < 0 component of 0.8% stays apart; the regions' volumes are those of the
+    union of their cells, below the sum over members (working modes overlap in pose space)."""
+    import reference3
+
+    g = _grid(RRR_FOLDING_LIMITED, 48)
+    total = workspace_volume(g)
+
+    def big(regs):
+        return sorted((r["sign"], round(r["volume"] / total, 3)) for r in regs if r["volume"] >= 0.005 * total)
+
+    regs = n_regions(g)
+    assert [s for s, _ in big(regs)] == [-1, 1]
+    assert all(r["volume"] <= r["volume_bound"] + 1e-9 for r in regs)
+    assert all(r["volume"] < r["volume_bound"] for r in regs if r["volume"] >= 0.005 * total)
+    comps = [c for c in components(g, samples=False) if c["volume"] >= 0.005 * total]
+    assert len(big(n_regions(g, tau=0.0))) >= len(comps) > 2
+    monkeypatch.setattr(reference3, "_fold_joins", lambda *a: set())
+    assert len(big(n_regions(g))) == 3
