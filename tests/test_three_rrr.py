@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import reference3 as ref
-from fold_paths import held_leg_ok
 from three_dof_checks import (
+    assert_transition_holds,
     enclosure_errors,
     engine_classes,
     false_inside,
@@ -106,34 +106,10 @@ def test_aspects_against_the_grid(model):
 
 
 def test_transitions_are_on_the_serial_singularity(model):
-    """Each transition configuration, checked with the reference's kinematics: the leg is
-    stretched or folded, both branches give the same elbow, the other legs reach within limits,
-    and det A has the sign of both aspects."""
+    """Each transition configuration, checked with the reference's kinematics (three_dof_checks)."""
     assert model.transitions
-    a_len, b_len = np.asarray(DESIGN["proximal"]), np.asarray(DESIGN["distal"])
     for t in model.transitions:
-        pa, pb = model.aspects[t.a], model.aspects[t.b]
-        assert pa.sign == pb.sign
-        assert [i for i in range(3) if pa.mode[i] != pb.mode[i]] == [t.leg]
-        pose = np.asarray(t.point)[None]
-        b_pt = ref.platform_points(DESIGN, pose)[0, t.leg]
-        r = np.hypot(*(b_pt - np.asarray(DESIGN["bases"][t.leg])))
-        gap = min(abs(r - (a_len[t.leg] + b_len[t.leg])), abs(r - abs(a_len[t.leg] - b_len[t.leg])))
-        assert gap < 1e-6
-        ik_a = ref.inverse_kinematics(DESIGN, pose, mode_name(pa.mode))
-        ik_b = ref.inverse_kinematics(DESIGN, pose, mode_name(pb.mode))
-        if r < 1e-9:  # B_i = A_i with a_i = b_i: the leg turns freely, its elbow is the joint's
-            elbow = np.asarray(DESIGN["bases"][t.leg]) + a_len[t.leg] * np.array(
-                [np.cos(t.joints[t.leg]), np.sin(t.joints[t.leg])]
-            )
-            assert abs(np.hypot(*(b_pt - elbow)) - b_len[t.leg]) < 1e-9
-            assert held_leg_ok(DESIGN, pose, t.leg, t.joints[t.leg], mode_name(pa.mode), pa.sign)[0]
-        else:
-            assert np.allclose(ik_a["elbows"][0, t.leg], ik_b["elbows"][0, t.leg], atol=1e-3)
-            assert np.sign(ref.det_a(DESIGN, pose, mode_name(pa.mode), unit=True)[0]) == pa.sign
-        others = [i for i in range(3) if i != t.leg]
-        assert ik_a["in_limits"][0, others].all()
-        assert np.abs(np.angle(np.exp(1j * (np.asarray(t.joints) - ik_a["joints"][0]))))[others].max() < 1e-6
+        assert_transition_holds(model, DESIGN, t)
 
 
 def test_point_to_point_changes_branch_through_verified_transitions(model):

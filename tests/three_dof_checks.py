@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import reference3 as ref
+from fold_paths import held_leg_ok
 
 from region_engine.mechanisms.mechanism import mode_name, sign_name
 from region_engine.paving.labels import (
@@ -109,3 +110,33 @@ def false_connected(model, design: dict, rng: np.random.Generator, k: int = 20_0
         has = connected_signs(tree.label[pick])
         bad += int(((sign > 0) & ~has[:, 0]).sum() + ((sign < 0) & ~has[:, 1]).sum())
     return bad
+
+
+def assert_transition_holds(model, design: dict, t) -> None:
+    """A transition configuration, checked with the reference's kinematics: the leg is stretched
+    or folded, both branches give the same elbow, the other legs reach within limits, and det A
+    has the sign of both aspects (through B_i = A_i with a_i = b_i: the held leg's elbow is the
+    joint's, and the configuration is valid with that sign)."""
+    a_len, b_len = np.asarray(design["proximal"]), np.asarray(design["distal"])
+    pa, pb = model.aspects[t.a], model.aspects[t.b]
+    assert pa.sign == pb.sign
+    assert [i for i in range(3) if pa.mode[i] != pb.mode[i]] == [t.leg]
+    pose = np.asarray(t.point)[None]
+    b_pt = ref.platform_points(design, pose)[0, t.leg]
+    r = np.hypot(*(b_pt - np.asarray(design["bases"][t.leg])))
+    gap = min(abs(r - (a_len[t.leg] + b_len[t.leg])), abs(r - abs(a_len[t.leg] - b_len[t.leg])))
+    assert gap < 1e-6
+    ik_a = ref.inverse_kinematics(design, pose, mode_name(pa.mode))
+    ik_b = ref.inverse_kinematics(design, pose, mode_name(pb.mode))
+    if r < 1e-9:  # B_i = A_i with a_i = b_i: the leg turns freely, its elbow is the joint's
+        elbow = np.asarray(design["bases"][t.leg]) + a_len[t.leg] * np.array(
+            [np.cos(t.joints[t.leg]), np.sin(t.joints[t.leg])]
+        )
+        assert abs(np.hypot(*(b_pt - elbow)) - b_len[t.leg]) < 1e-9
+        assert held_leg_ok(design, pose, t.leg, t.joints[t.leg], mode_name(pa.mode), pa.sign)[0]
+    else:
+        assert np.allclose(ik_a["elbows"][0, t.leg], ik_b["elbows"][0, t.leg], atol=1e-3)
+        assert np.sign(ref.det_a(design, pose, mode_name(pa.mode), unit=True)[0]) == pa.sign
+    others = [i for i in range(3) if i != t.leg]
+    assert ik_a["in_limits"][0, others].all()
+    assert np.abs(np.angle(np.exp(1j * (np.asarray(t.joints) - ik_a["joints"][0]))))[others].max() < 1e-6

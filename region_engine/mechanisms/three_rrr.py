@@ -79,6 +79,7 @@ class ThreeRRR:
         for arr in (self.proximal, self.distal, self.joint_limits):
             arr.setflags(write=False)
         self.det_tolerance = 1e-9 * float(np.prod(self.distal) * self.plat.c_norm.sum())
+        self.serial_columns = ((0, 1), (4, 5), (8, 9))  # constraint_boxes' reach columns of each leg
 
     @property
     def modes(self) -> tuple[WorkingMode, ...]:

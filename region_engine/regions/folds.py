@@ -18,7 +18,7 @@ import numpy as np
 
 from ..mechanisms.mechanism import JointBridge, Mechanism, WorkingMode
 from ..paving.certify import certify_segments
-from ..paving.labels import label_sign
+from ..paving.labels import is_connected, label_sign
 from ..paving.tree import CellTree
 
 REACH = 3  # cells around an end searched for an inside cell to link to by a certified segment
@@ -33,8 +33,11 @@ def _place(
     p: np.ndarray,
     q: np.ndarray,
     sign: np.ndarray,
+    part_of: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Aspect of each configuration (p[i], q[i]) of sheet `mode` with det A sign sign[i], proven, else -1."""
+    """Aspect of each configuration (p[i], q[i]) of sheet `mode` with det A sign sign[i], proven, else -1:
+    its point in an inside leaf of the sign, or in a connected leaf with a part of the sign (the
+    valid configuration is in that part), or a certified segment away from an inside leaf."""
     ik = mech.inverse_kinematics(p, mode)
     same = np.all(np.abs(np.angle(np.exp(1j * (ik.joints - q)))) < 1e-9, axis=1)
     out = np.full(len(p), -1, dtype=np.int64)
@@ -42,6 +45,13 @@ def _place(
     hit = ik.valid & same & (leaf >= 0)
     hit[hit] &= label_sign(tree.label[leaf[hit]]) == sign[hit]
     out[hit] = aspect_of[leaf[hit]]
+    if part_of is not None and len(part_of):
+        d = mech.det_a(p, np.nan_to_num(ik.joints))
+        in_part = ik.valid & same & (leaf >= 0) & (out < 0) & (np.sign(d) == sign) & (np.abs(d) > mech.det_tolerance)
+        rows = np.flatnonzero(in_part)
+        rows = rows[is_connected(tree.label[leaf[rows]])]
+        col = np.where(sign[rows] > 0, 0, 1)
+        out[rows] = part_of[leaf[rows], col]
     todo = np.flatnonzero(ik.valid & same & (out < 0))
     if len(todo) == 0:
         return out
@@ -73,7 +83,11 @@ def _place(
 
 
 def fold_transitions(
-    mech: Mechanism, trees: list[CellTree], modes: tuple[WorkingMode, ...], aspect_of: list[np.ndarray]
+    mech: Mechanism,
+    trees: list[CellTree],
+    modes: tuple[WorkingMode, ...],
+    aspect_of: list[np.ndarray],
+    part_of: list[np.ndarray] | None = None,
 ) -> list[tuple[int, int, int, tuple[float, ...], tuple[float, ...]]]:
     """(aspect a < b, leg, via point, via joints) per pair of aspects that some bridge joins,
     with its via farthest from a parallel singularity (largest |det A|)."""
@@ -93,7 +107,7 @@ def fold_transitions(
         p = np.asarray([bridges[i].ends[e][1] for i, e in rows])
         q = np.asarray([bridges[i].ends[e][2] for i, e in rows])
         sign = np.asarray([bridges[i].sign for i, _ in rows])
-        got = _place(mech, trees[s], mode, aspect_of[s], p, q, sign)
+        got = _place(mech, trees[s], mode, aspect_of[s], p, q, sign, None if part_of is None else part_of[s])
         for (i, e), a in zip(rows, got, strict=True):
             placed[i, e] = a
     via_p = np.asarray([br.via_point for br in bridges])

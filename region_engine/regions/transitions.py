@@ -18,6 +18,7 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_candidates, transition_sign
 from ..paving.tree import CellTree
 from .folds import fold_transitions
+from .part_transitions import part_transitions
 
 SNAP = 1e-9  # how far past the singularity a bisected point may be snapped onto it
 
@@ -104,9 +105,15 @@ def _joins(
 
 
 def find_transitions(
-    mech: Mechanism, trees: list[CellTree], modes: tuple[WorkingMode, ...], aspect_of: list[np.ndarray]
+    mech: Mechanism,
+    trees: list[CellTree],
+    modes: tuple[WorkingMode, ...],
+    aspect_of: list[np.ndarray],
+    part_of: list[np.ndarray] | None = None,
 ) -> list[Transition]:
-    """All aspect pairs joined by some transition cell, each with one verified witness."""
+    """All aspect pairs joined by some transition cell, connected part crossed by a serial
+    singularity (part_transitions.py, with `part_of`) or fold bridge, each with one verified
+    witness."""
     best: dict[tuple[int, int], tuple[float, Transition]] = {}
     for w, mode in enumerate(modes):
         tw = trees[w]
@@ -142,6 +149,12 @@ def find_transitions(
                     j = int(np.searchsorted(rows, row))
                     t = Transition(key[0], key[1], leg, tuple(points[j].tolist()), tuple(joints[j].tolist()))
                     best[key] = (float(score[i]), t)
-    for a, b, leg, point, joints in fold_transitions(mech, trees, modes, aspect_of):  # proven in joint space
+    configurations = transition_configurations
+    parts = [] if part_of is None else part_transitions(mech, trees, modes, aspect_of, part_of, configurations)
+    for a, b, leg, point, joints, score in parts:
+        key = (min(a, b), max(a, b))
+        if key not in best or score > best[key][0]:
+            best[key] = (score, Transition(key[0], key[1], leg, tuple(point.tolist()), tuple(joints.tolist())))
+    for a, b, leg, point, joints in fold_transitions(mech, trees, modes, aspect_of, part_of):  # proven in joint space
         best.setdefault((a, b), (0.0, Transition(a, b, leg, point, joints)))
     return [best[k][1] for k in sorted(best)]
