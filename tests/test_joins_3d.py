@@ -58,3 +58,63 @@ def test_connected_parts_carry_transitions_the_cells_miss(model):
         assert hit
     for t in model.transitions:
         assert_transition_holds(model, DESIGN, t)
+
+
+# issue 23's missed join: at S the `-+-` configuration moves along the ray from A_3 through B_3
+# (phi held) until leg 3 is stretched, where it is also the `-++` one, which comes back to S and
+# goes straight to P2 (certified in a `-++` aspect at depth 8)
+S = np.array([2.4279430485072986, 0.5698879467236164, 1.9334781808263832])
+P2 = np.array([3.50376033, 1.333782, 1.95945623])
+
+
+def _stretched(pose: np.ndarray) -> np.ndarray:
+    """The pose at which the ray from A_3 through B_3 (phi held) stretches leg 3 (|B_3 - A_3| = 10)."""
+    b = ref.platform_points(DESIGN, pose[None])[0, 2]
+    a = np.asarray(DESIGN["bases"][2])
+    r = np.linalg.norm(b - a)
+    out = pose.copy()
+    out[:2] += (b - a) / r * (DESIGN["proximal"][2] + DESIGN["distal"][2] - r)
+    return out
+
+
+def test_the_issue_path_is_valid_by_the_reference():
+    """The path of the issue, sampled with the reference's kinematics: valid with det A > 0 all
+    the way in `-+-` then `-++` along the ray (|det A| >= 23), and in `-++` from S to P2."""
+    x = _stretched(S)
+    t = np.linspace(0.0, 1.0, 20_001)[:-1, None]  # up to (not on) the singularity
+    ray = S + t * (x - S)
+    for mode in ("-+-", "-++"):
+        assert (ref.exact_sign(DESIGN, ray, mode) == 1).all()
+        assert np.abs(ref.det_a(DESIGN, ray, mode)).min() >= 23
+    seg = S + np.linspace(0.0, 1.0, 4001)[:, None] * (P2 - S)
+    assert (ref.exact_sign(DESIGN, seg, "-++") == 1).all()
+    e = [ref.inverse_kinematics(DESIGN, x[None], m)["elbows"] for m in ("-+-", "-++")]
+    assert np.allclose(e[0], e[1], atol=1e-6)  # one configuration at the stretched pose
+
+
+def test_refined_corridors_join_the_aspect_at_s_across_leg_3(model):
+    """The aspect holding S's `-+-` configuration is joined, across leg 3 with det A > 0, to a
+    `-++` aspect by a transition that only a corridor refined below the cells proves (the cells,
+    the connected parts and the folds leave it apart from the large N-region of its sign); the
+    transitions hold by the reference's kinematics."""
+    from region_engine.mechanisms.mechanism import mode_name
+    from region_engine.tasks.locate import locate
+
+    names = [mode_name(m) for m in model.modes]
+    a = int(locate(model, S[None]).aspect[0, names.index("-+-")])
+    assert a >= 0 and model.aspects[a].sign == 1
+    mech, trees = model.mechanism, list(model.trees)
+    cells = find_transitions(mech, trees, model.modes, list(model.aspect_of), list(model.part_of))
+    have = {(t.a, t.b) for t in cells}
+    below = [t for t in model.transitions if (t.a, t.b) not in have]
+    across = [t for t in below if a in (t.a, t.b) and t.leg == 2]
+    assert across
+    other = next(t.b if t.a == a else t.a for t in across)
+    assert mode_name(model.aspects[other].mode) == "-++"
+    for t in below:
+        assert_transition_holds(model, DESIGN, t)
+    vols = model.volumes["regions"]
+    big = max((r for r in model.regions if r.sign == 1), key=lambda r: vols[model.regions.index(r)]["estimate"])
+    assert a in big.aspects
+    apart = _groups(len(model.aspects), cells)
+    assert not any(a in grp and set(big.aspects) <= grp for grp in apart)

@@ -12,7 +12,7 @@ from three_dof_checks import reference_classes
 from region_engine import design_from_dict
 from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, label_cells
 from region_engine.paving.tree import build_tree, connected_components
-from region_engine.regions import aspects, necks
+from region_engine.regions import aspects, corridors
 from region_engine.regions.necks import neck_joins
 
 DESIGN = ref.RRR_LIMITED
@@ -71,13 +71,13 @@ def test_refined_pieces_are_valid_by_the_reference(sheet, monkeypatch):
     each, a configuration of the sheet with the piece's det A sign by the reference's IK."""
     mech, tree = sheet
     seen = []
-    real = necks.CellTree
+    real = corridors.CellTree
 
     def capture(*args):
         seen.append(real(*args))
         return seen[-1]
 
-    monkeypatch.setattr(necks, "CellTree", capture)
+    monkeypatch.setattr(corridors, "CellTree", capture)
     comps = aspects.sheet_components(mech, MODE, tree)
     assert seen and len(comps)
     rng = np.random.default_rng(4)

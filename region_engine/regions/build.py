@@ -16,6 +16,7 @@ from ..paving.labels import connected_label, label_cells
 from ..paving.retraction import connected_parts, has_certificate
 from ..paving.tree import CellTree, build_tree, split_leaves
 from .aspects import Aspect, order_key, sheet_components
+from .crossings import crossing_transitions
 from .graph import aspect_graph
 from .model import NRegion, RegionModel, connected_aspect_array
 from .pictures import model_geometry
@@ -39,7 +40,7 @@ DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
 # a design's depth when none is asked for, by workspace dimension: a 3-D tree at depth 11 would
 # have 8^11 cells; depth 7 (1/128 of the box per axis) builds a 3-RRR in about 30 s here
 DEFAULT_DEPTHS = {2: DEFAULT_DEPTH, 3: 7}
-REFINE_DIMS = {2: True, 3: False}  # local refinement of joins below the deepest cells, by dimension
+REFINE_DIMS = {2: True, 3: True}  # joins below the deepest cells (2-D: refine.py, 3-D: crossings.py)
 
 # The phases of a build-and-save, in order, and the share of its time each takes, by workspace
 # dimension (measured: the paper's five-bar at depth 11, the Innocenti 3-RPR at depth 7; the
@@ -144,12 +145,13 @@ def assemble(
     joined = np.empty(len(found), dtype=np.int64)
     for c, comp in enumerate(nx.connected_components(g)):
         joined[list(comp)] = c
-    # some same-sign aspects not joined yet: look below the deepest cells (in the plane only; in
-    # 3-D a cluster of finest cells costs too much and the tree's transition cells must do)
+    # some same-sign aspects not joined yet: look below the deepest cells (in the plane, clusters of
+    # finest cells refined whole; in 3-D, where that costs 2^15 children a cell, refined corridors)
     refine = REFINE_DIMS.get(mech.dim, False) if refine is None else refine
     if refine and any(len(set(joined[sign == s])) > 1 for s in (1, -1)):
         have = {(t.a, t.b) for t in transitions}
-        extra = [t for t in refined_transitions(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
+        below = refined_transitions if mech.dim == 2 else _crossings(part_of)
+        extra = [t for t in below(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
         g = aspect_graph(len(found), transitions)
     report("regions")
@@ -185,6 +187,13 @@ def assemble(
         stats=stats or {},
         geometry_fn=model_geometry,
         volumes_fn=compute_volumes,
+    )
+
+
+def _crossings(part_of: list[np.ndarray]) -> Callable[..., list]:
+    """crossings.crossing_transitions in refined_transitions' signature (3-D: refined corridors)."""
+    return lambda mech, trees, modes, aspect_of, sign, joined: crossing_transitions(
+        mech, trees, modes, aspect_of, part_of, sign, joined
     )
 
 

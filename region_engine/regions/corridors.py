@@ -1,0 +1,218 @@
+"""Corridors of finest boundary cells refined below the deepest level: joins a cell is too coarse
+to see, within one sheet (a neck, necks.py) or across two sheets that differ in one leg's branch
+(a transition thinner than a cell, crossings.py).
+
+The corridor is FOUND by sampling (never a proof): "hot" cells, finest boundary cells whose centre
+has a configuration of the sheet with det A of the sign, link the nodes where a join may be. The
+join is PROVEN by refinement (`prove`): the corridor cells are split level by level in their sheet,
+only boundary children split again, within a budget of children. Inside(sign) children are pieces
+of their sheet; across two sheets, children that are transition cells of both (labels.transition_sign:
+only the leg's reach undecided, everything else proven in both sheets) are pieces of both, where the
+configurations of the two sheets meet on the leg's serial singularity. Pieces that touch as closed
+boxes, and the terminals (the nodes of aspects around the corridor: inside leaves, connected leaves'
+parts of the sign), are linked, as certain as any cell label (a shared point of two certified closed
+boxes is a valid configuration), except two transition pieces, or a transition piece and a part,
+whose shared face may lie wholly beyond the singularity. Adjacency wraps across periodic axes (the
+tree's own `touching`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
+from ..paving.tree import CellTree, connected_components
+
+LEVELS = 6  # levels below the deepest cells a corridor is refined at most
+
+
+def hot(mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, sign: int) -> np.ndarray:
+    """Cells whose centre has a configuration of sheet `mode` with det A strictly of `sign`."""
+    lo, hi = tree.bounds(cells)
+    c = 0.5 * (lo + hi)
+    ik = mech.inverse_kinematics(c, mode)
+    det = mech.det_a(c, np.nan_to_num(ik.joints))
+    return ik.valid & (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
+
+
+def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, dst): the neighbours of node i are dst[first[i]:first[i + 1]] (edges both ways)."""
+    both = np.concatenate([edges, edges[:, ::-1]])
+    order = np.argsort(both[:, 0], kind="stable")
+    return np.searchsorted(both[order, 0], np.arange(n + 1)), both[order, 1]
+
+
+def distances(adj: tuple[np.ndarray, np.ndarray], start: np.ndarray) -> np.ndarray:
+    """Breadth-first hop counts from the `start` nodes (-1: unreached)."""
+    first, dst = adj
+    dist = np.full(len(first) - 1, -1, dtype=np.int64)
+    dist[start] = 0
+    front = np.unique(start)
+    step = 0
+    while len(front):
+        step += 1
+        counts = first[front + 1] - first[front]
+        at = np.repeat(first[front], counts) + np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        nxt = np.unique(dst[at])
+        nxt = nxt[dist[nxt] < 0]
+        dist[nxt] = step
+        front = nxt
+    return dist
+
+
+@dataclass
+class Side:
+    """One sheet of a corridor: its finest boundary leaves to refine (`cells`), and the terminals
+    around them (`terminals`: leaf ids; `group` per terminal, what it belongs to; `part`: the
+    terminal is a connected leaf's part, not an inside leaf)."""
+
+    mode: WorkingMode
+    tree: CellTree
+    cells: np.ndarray
+    terminals: np.ndarray
+    group: np.ndarray
+    part: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __post_init__(self) -> None:
+        if len(self.part) != len(self.terminals):
+            self.part = np.zeros(len(self.terminals), dtype=bool)
+
+
+@dataclass(frozen=True)
+class Proof:
+    """What a corridor proof linked: pairs (side, terminal) x 2 of different groups now in one
+    component, a transition piece on the way for each cross-sheet pair (its box; NaN when none),
+    and the children labelled."""
+
+    links: list[tuple[int, int, int, int]]
+    witness: list[tuple[np.ndarray, np.ndarray]]
+    spent: int
+
+
+def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
+    """Refine the sides' corridor cells (module docstring) until some terminals of different
+    groups are linked, within LEVELS levels and `budget` children. With two sides, `leg` is the
+    leg their modes differ in: children of cells both sides refine are also tried as transition
+    pieces."""
+    tree0 = sides[0].tree
+    depth, n = tree0.depth, tree0.dim
+    want = INSIDE_POS if sign > 0 else INSIDE_NEG
+    kids_of = np.asarray(np.meshgrid(*[[0, 1]] * n, indexing="ij")).reshape(n, -1).T
+    # pieces per side: terminals first; a global node per piece (transition pieces: one node, both sides)
+    idx = [[s.tree.index[s.terminals].astype(np.int64)] for s in sides]
+    lev = [[s.tree.level[s.terminals].astype(np.int64)] for s in sides]
+    node = []
+    kind = []  # per global node: 0 inside / terminal leaf, 1 part terminal, 2 transition piece
+    group = []
+    for s in sides:
+        node.append([np.arange(len(kind), len(kind) + len(s.terminals))])
+        kind.extend(np.where(s.part, 1, 0).tolist())
+        group.extend(s.group.tolist())
+    edges = [np.zeros((0, 2), dtype=np.int64)]
+    cur = [s.tree.index[s.cells].astype(np.int64) for s in sides]
+    spent = 0
+    for k in range(1, LEVELS + 1):
+        kids = [(2 * c[:, None, :] + kids_of[None]).reshape(-1, n) for c in cur]
+        total = sum(map(len, kids))
+        if total == 0 or spent + total > budget:
+            break
+        spent += total
+        size = (tree0.box_hi - tree0.box_lo) / 2 ** (depth + k)
+        encs = []
+        for kd, s in zip(kids, sides, strict=True):
+            lo = tree0.box_lo + kd * size
+            encs.append(mech.enclose(lo, lo + size, s.mode))
+        labs = [label_cells(e) for e in encs]
+        trans = [np.zeros(len(kd), dtype=bool) for kd in kids]
+        new_t = np.zeros((0, n), dtype=np.int64)
+        if len(sides) == 2 and leg is not None and len(kids[0]) and len(kids[1]):
+            bits = depth + k + 1
+            keys = [_keys(kd, bits) for kd in kids]
+            common, ia, ib = np.intersect1d(keys[0], keys[1], return_indices=True)
+            if len(common):
+                ts = transition_sign(encs[0].take(ia), encs[1].take(ib), leg) == sign
+                trans[0][ia[ts]] = trans[1][ib[ts]] = True
+                new_t = kids[0][ia[ts]]
+        t_nodes = np.arange(len(kind), len(kind) + len(new_t))
+        kind.extend([2] * len(new_t))
+        group.extend([-1] * len(new_t))
+        grew = False
+        for j in range(len(sides)):
+            new_in = kids[j][labs[j] == want]
+            in_nodes = np.arange(len(kind), len(kind) + len(new_in))
+            kind.extend([0] * len(new_in))
+            group.extend([-1] * len(new_in))
+            pieces = np.concatenate([new_in, new_t]) if len(new_t) else new_in
+            cur[j] = kids[j][(labs[j] == BOUNDARY) & ~trans[j]]
+            if len(pieces) == 0:
+                continue
+            grew = True
+            start = sum(map(len, idx[j]))
+            idx[j].append(pieces)
+            lev[j].append(np.full(len(pieces), depth + k))
+            node[j].append(np.concatenate([in_nodes, t_nodes]) if len(new_t) else in_nodes)
+            level = np.concatenate(lev[j])
+            label = np.zeros(len(level), dtype=np.int8)
+            pt = CellTree(tree0.box_lo, tree0.box_hi, depth + k, level, np.concatenate(idx[j]), label, 0,
+                          tree0.periodic)  # fmt: skip
+            glob = np.concatenate(node[j])
+            edges.append(glob[pt.touching(np.arange(start, len(level)), diagonal=True)])
+        if not grew:
+            continue
+        e = np.concatenate(edges)
+        kd = np.asarray(kind)
+        bad = ((kd[e[:, 0]] == 2) & (kd[e[:, 1]] >= 1)) | ((kd[e[:, 1]] == 2) & (kd[e[:, 0]] >= 1))
+        root = connected_components(len(kind), e[~bad])
+        links = _links(sides, root, np.asarray(group))
+        if links:
+            return Proof(links, _witnesses(sides, links, root, kd, idx, lev, node, tree0), spent)
+    return Proof([], [], spent)
+
+
+def _keys(index: np.ndarray, bits: int) -> np.ndarray:
+    key = np.zeros(len(index), dtype=np.int64)
+    for d in range(index.shape[1]):
+        key |= index[:, d] << (bits * d)
+    return key
+
+
+def _links(sides: list[Side], root: np.ndarray, group: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """(side a, terminal a, side b, terminal b): per component, its first terminal paired with the
+    first terminal of every other group in it (groups are shared by the sides)."""
+    first: dict[int, dict[int, tuple[int, int]]] = {}
+    at = 0
+    for j, s in enumerate(sides):
+        for t in range(len(s.terminals)):
+            first.setdefault(int(root[at + t]), {}).setdefault(int(group[at + t]), (j, t))
+        at += len(s.terminals)
+    out = []
+    for by_group in first.values():
+        items = sorted(by_group.values())
+        out.extend((*items[0], *other) for other in items[1:])
+    return out
+
+
+def _witnesses(sides, links, root, kind, idx, lev, node, tree0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per link, the box of a transition piece in the linked component (cross-sheet links; NaN
+    boxes for links within one side)."""
+    out = []
+    n = tree0.dim
+    offsets = np.cumsum([0] + [len(s.terminals) for s in sides])
+    t_nodes = np.flatnonzero(kind == 2)
+    for ja, ta, jb, _ in links:
+        box = (np.full(n, np.nan), np.full(n, np.nan))
+        if ja != jb and len(t_nodes):
+            r = root[offsets[ja] + ta]
+            mine = t_nodes[root[t_nodes] == r]
+            if len(mine):
+                glob = np.concatenate(node[0])
+                pos = np.flatnonzero(glob == mine[0])[0]
+                index, level = np.concatenate(idx[0])[pos], np.concatenate(lev[0])[pos]
+                size = (tree0.box_hi - tree0.box_lo) / 2.0**level
+                lo = tree0.box_lo + index * size
+                box = (lo, lo + size)
+        out.append(box)
+    return out

@@ -1,0 +1,208 @@
+"""Transitions thinner than a cell in 3-D: corridors across two sheets refined below the deepest level.
+
+Two aspects of one sign in sheets w and v (w with one leg's branch flipped) may meet across that
+leg's serial singularity only where no finest cell is a transition cell: the part of a sheet that
+carries the transition is thinner than a cell (near a joint limit, say), or det A is undecided at
+the cell size next to the singularity, where the leg's direction varies fast. The corridor is FOUND
+by sampling, as for necks (corridors.py): hot cells of each sheet (centre valid with the sign), and
+crossing cells, finest boundary cells of both sheets where the leg's reach is undecided, holding a
+verified transition configuration (valid in both sheets, every other constraint beyond the IK's
+tolerances) and touching hot cells or nodes of both sheets. The shortest path from an aspect of w
+through a crossing to an unjoined aspect of v is refined in each sheet (the crossing cells in both);
+the join is PROVEN by the refined pieces (corridors.prove): inside children of each sheet and
+transition children of both. Budgets bound the children labelled; a join beyond them is missed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mechanisms.mechanism import PARTIAL, Mechanism, WorkingMode
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, connected_signs, is_connected
+from ..paving.tree import CellTree, connected_components
+from .corridors import Side, adjacency, distances, hot, prove
+from .part_transitions import margins_hold
+from .transitions import Transition, transition_configurations
+
+BUDGET = 200_000  # children labelled per corridor at most ...
+TOTAL_BUDGET = 1_500_000  # ... and per build
+MAX_CORRIDOR = 256  # corridor cells at most (a longer one is left alone: conservative)
+MAX_PAIRS = 16  # aspect pairs tried per pair of sheets and sign
+
+
+def _nodes(tree: CellTree, sign: int, aspect_of: np.ndarray, part_of: np.ndarray) -> np.ndarray:
+    """Aspect of each leaf's node of the sign (inside leaf or connected part), else -1."""
+    out = np.where(tree.label == (INSIDE_POS if sign > 0 else INSIDE_NEG), aspect_of, -1)
+    conn = np.flatnonzero(is_connected(tree.label))
+    col = 0 if sign > 0 else 1
+    if len(conn) and len(part_of):
+        has = connected_signs(tree.label[conn])[:, col]
+        out[conn[has]] = part_of[conn[has], col]
+    return out
+
+
+class _Sheet:
+    """One sheet's finest boundary leaves, their hot subset per sign and enclosure (cached)."""
+
+    def __init__(self, mech: Mechanism, mode: WorkingMode, tree: CellTree) -> None:
+        self.mech, self.mode, self.tree = mech, mode, tree
+        self.bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
+        self._hot: dict[int, np.ndarray] = {}
+        self._enc = None
+
+    def hot(self, sign: int) -> np.ndarray:
+        if sign not in self._hot:
+            self._hot[sign] = self.bd[hot(self.mech, self.mode, self.tree, self.bd, sign)] if len(self.bd) else self.bd
+        return self._hot[sign]
+
+    @property
+    def enc(self):
+        if self._enc is None:
+            self._enc = self.mech.enclose(*self.tree.bounds(self.bd), self.mode)
+        return self._enc
+
+
+def crossing_transitions(
+    mech: Mechanism,
+    trees: list[CellTree],
+    modes: tuple[WorkingMode, ...],
+    aspect_of: list[np.ndarray],
+    part_of: list[np.ndarray],
+    aspect_sign: np.ndarray,
+    joined: np.ndarray,
+) -> list[Transition]:
+    """Transitions proven by refined corridors between aspects whose components (`joined`, a
+    component label per aspect) differ."""
+    sheets = [_Sheet(mech, m, t) for m, t in zip(modes, trees, strict=True)]
+    first = {}
+    joined = np.asarray([first.setdefault(int(c), a) for a, c in enumerate(joined)], dtype=np.int64)  # union-find
+    out: list[Transition] = []
+    left = TOTAL_BUDGET
+    for w, mode in enumerate(modes):
+        for leg in range(mech.n_legs):
+            flipped = tuple(-s if i == leg else s for i, s in enumerate(mode))
+            v = modes.index(flipped)
+            if v <= w:
+                continue
+            for sign in (1, -1):
+                if left <= 0:
+                    return out
+                nodes = [_nodes(trees[s], sign, aspect_of[s], part_of[s]) for s in (w, v)]
+                a_set = np.unique(nodes[0][nodes[0] >= 0])
+                b_set = np.unique(nodes[1][nodes[1] >= 0])
+                if not any(_root(joined, a) != _root(joined, b) for a in a_set for b in b_set):
+                    continue
+                found, spent = _pair(mech, sheets[w], sheets[v], leg, sign, nodes, joined, min(BUDGET, left))
+                left -= spent
+                out.extend(found)
+    return out
+
+
+def _root(joined: np.ndarray, a: int) -> int:
+    while joined[a] != a:
+        a = int(joined[a])
+    return a
+
+
+def _pair(
+    mech: Mechanism, sw: _Sheet, sv: _Sheet, leg: int, sign: int, nodes: list[np.ndarray], joined: np.ndarray,
+    budget: int,
+) -> tuple[list[Transition], int]:  # fmt: skip
+    tw, tv = sw.tree, sv.tree
+    depth = tw.depth
+    if len(sw.bd) == 0 or len(sv.bd) == 0:
+        return [], 0
+    # crossing cells: finest boundary in both sheets, the leg's reach undecided
+    cand = sw.bd[sw.enc.reach[:, leg] == PARTIAL]
+    in_v = tv.find(depth, tw.index[cand])
+    ok = in_v >= 0
+    ok[ok] = tv.label[in_v[ok]] == BOUNDARY
+    cand, in_v = cand[ok], in_v[ok]
+    hw, hv = sw.hot(sign), sv.hot(sign)
+    near = [_touches(t, cells, hot_, nd) for t, cells, hot_, nd in ((tw, cand, hw, nodes[0]), (tv, in_v, hv, nodes[1]))]
+    keep = near[0] & near[1]
+    cand, in_v = cand[keep], in_v[keep]
+    if len(cand) == 0:
+        return [], 0
+    lo, hi = tw.bounds(cand)
+    points, _, score = transition_configurations(mech, lo, hi, sw.mode, sv.mode, leg, sign)
+    good = score > 0
+    for m in (sw.mode, sv.mode):
+        good[good] = margins_hold(mech, points[good], m, leg, sign)
+    cand, in_v = cand[good], in_v[good]
+    if len(cand) == 0:
+        return [], 0
+    # graph: hot cells of w, hot cells of v, crossings, then one node per aspect
+    n_w, n_v, n_x = len(hw), len(hv), len(cand)
+    aspects = np.unique(np.concatenate([nodes[0][nodes[0] >= 0], nodes[1][nodes[1] >= 0]]))
+    base = n_w + n_v + n_x
+    edges = []
+    for t, cells, cross, nd, off in ((tw, hw, cand, nodes[0], 0), (tv, hv, in_v, nodes[1], n_w)):
+        local = np.full(len(t.label), -1, dtype=np.int64)
+        local[cells] = off + np.arange(len(cells))
+        local[cross] = n_w + n_v + np.arange(n_x)
+        has = nd >= 0
+        local[has] = base + np.searchsorted(aspects, nd[has])
+        pairs = local[t.touching(np.concatenate([cells, cross]), diagonal=True)]
+        edges.append(pairs[(pairs >= 0).all(axis=1)])
+    edges = np.concatenate(edges)
+    edges = edges[~((edges >= base).all(axis=1))]  # aspect to aspect: not a corridor
+    adj = adjacency(base + len(aspects), edges)
+    group = connected_components(base + len(aspects), edges)
+    out, spent, tried = [], 0, 0
+    for a in np.unique(nodes[0][nodes[0] >= 0]):
+        na = base + int(np.searchsorted(aspects, a))
+        d_a = None
+        for b in np.unique(nodes[1][nodes[1] >= 0]):
+            if tried >= MAX_PAIRS or spent >= budget:
+                return out, spent
+            nb = base + int(np.searchsorted(aspects, b))
+            if _root(joined, a) == _root(joined, b) or group[na] != group[nb]:
+                continue
+            d_a = distances(adj, np.array([na])) if d_a is None else d_a
+            d_b = distances(adj, np.array([nb]))
+            both = (d_a[:base] >= 0) & (d_b[:base] >= 0)
+            if not both.any():
+                continue
+            total = d_a[:base] + d_b[:base]
+            path = np.flatnonzero(both & (total == total[both].min()))
+            if len(path) > MAX_CORRIDOR:
+                continue
+            tried += 1
+            cross = path[path >= n_w + n_v] - n_w - n_v
+            w_cells = np.concatenate([hw[path[path < n_w]], cand[cross]])
+            v_cells = np.concatenate([hv[path[(path >= n_w) & (path < n_w + n_v)] - n_w], in_v[cross]])
+            sides = [_side(sw, w_cells, nodes[0], joined, sign), _side(sv, v_cells, nodes[1], joined, sign)]
+            proof = prove(mech, sides, sign, budget - spent, leg)
+            spent += proof.spent
+            for (ja, ta, jb, tb), (b_lo, b_hi) in zip(proof.links, proof.witness, strict=True):
+                if ja == jb or not np.isfinite(b_lo).all():  # within one sheet: a neck, not a transition
+                    continue
+                x, y = nodes[0][sides[0].terminals[ta]], nodes[1][sides[1].terminals[tb]]
+                pts, jts, sc = transition_configurations(mech, b_lo[None], b_hi[None], sw.mode, sv.mode, leg, sign)
+                if sc[0] <= 0:
+                    continue
+                key = (int(min(x, y)), int(max(x, y)))
+                out.append(Transition(key[0], key[1], leg, tuple(pts[0].tolist()), tuple(jts[0].tolist())))
+                joined[_root(joined, int(x))] = _root(joined, int(y))
+    return out, spent
+
+
+def _touches(tree: CellTree, cells: np.ndarray, hot_: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Cells that are hot, or touch a hot cell or a node of the sign (diagonals included)."""
+    out = np.isin(cells, hot_)
+    near = tree.around(tree.depth, tree.index[cells], diagonal=True)
+    good = np.isin(near[:, 1], hot_) | (nodes[near[:, 1]] >= 0)
+    out[np.unique(near[good, 0])] = True
+    return out
+
+
+def _side(sheet: _Sheet, cells: np.ndarray, nodes: np.ndarray, joined: np.ndarray, sign: int) -> Side:
+    """The corridor's side in one sheet: its cells and the aspect nodes touching them, grouped by
+    their component in `joined`."""
+    tree = sheet.tree
+    cells = np.unique(cells)
+    near = np.unique(tree.around(tree.depth, tree.index[cells], diagonal=True)[:, 1])
+    term = near[nodes[near] >= 0]
+    group = np.asarray([_root(joined, int(a)) for a in nodes[term]], dtype=np.int64)
+    return Side(sheet.mode, tree, cells, term, group, is_connected(tree.label[term]))
