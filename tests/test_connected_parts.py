@@ -221,3 +221,30 @@ def test_splitting_every_connected_leaf_gives_the_tree_without_them(mech):
 
     assert len(conn) > 100 and leaves(split) == leaves(plain)
     assert split.evaluations == plain.evaluations and split.periodic == plain.periodic
+
+
+def test_the_tree_keeps_each_parts_corner_and_the_joins_do_not_depend_on_it(mech, model):
+    """The corners the tree keeps (CellTree.corner, from its own proof) are the certificate's
+    corners asked again; the parts' face joins are the same with them as without (a tree loaded
+    from a cache keeps none: the joins then sample and prove the faces)."""
+    from region_engine.paving.retraction import corner_poses
+    from region_engine.paving.tree import CellTree
+    from region_engine.regions.parts import face_joins
+
+    tree = model.trees[0]
+    ids = np.flatnonzero(is_connected(tree.label))
+    status, corner = connected_parts(mech, *tree.bounds(ids), (), corners=True)
+    for col in (0, 1):
+        kept = corner_poses(*tree.bounds(ids), tree.corner[ids, col])
+        assert np.array_equal(np.isnan(kept), np.isnan(corner[:, col]))
+        assert np.array_equal(kept[status[:, col] == 1], corner[status[:, col] == 1, col])
+    pairs = tree.touching(ids, diagonal=True)
+    pairs = pairs[is_connected(tree.label[pairs[:, 1]])][:4000]
+    for col, s in enumerate((1, -1)):
+        has = connected_signs(tree.label[pairs[:, 0]])[:, col] & connected_signs(tree.label[pairs[:, 1]])[:, col]
+        a, b = pairs[has, 0], pairs[has, 1]
+        sign = np.full(len(a), s)
+        with_corners = face_joins(mech, (), tree, a, b, sign)
+        assert with_corners.mean() > 0.5
+        bare = CellTree(tree.box_lo, tree.box_hi, tree.depth, tree.level, tree.index, tree.label, 0, tree.periodic)
+        assert np.array_equal(with_corners, face_joins(mech, (), bare, a, b, sign))

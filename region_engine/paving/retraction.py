@@ -68,6 +68,21 @@ def connected_parts(
     return (out, at) if corners else out
 
 
+def corner_codes(lo: np.ndarray, hi: np.ndarray, corner: np.ndarray) -> np.ndarray:
+    """(k, 2) int8: each part's corner K (k, 2, n) as the vertex of its box [lo, hi] (bit d set:
+    K_d = hi_d); -1 where there is none."""
+    up = corner == hi[:, None, :]
+    code = (up * (1 << np.arange(lo.shape[1]))).sum(axis=-1)
+    return np.where(np.isnan(corner).any(axis=-1), -1, code).astype(np.int8)
+
+
+def corner_poses(lo: np.ndarray, hi: np.ndarray, code: np.ndarray) -> np.ndarray:
+    """The vertices (k, n) of boxes [lo, hi] named by `code` (k,) (corner_codes); NaN where -1."""
+    bits = (code[:, None] >> np.arange(lo.shape[1])) & 1
+    out = np.where(bits == 1, hi, lo)
+    return np.where((code < 0)[:, None], np.nan, out)
+
+
 def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> tuple[np.ndarray, np.ndarray]:
     k, n = lo.shape
     enc = mech.constraint_boxes(lo, hi, mode, gradients=True)

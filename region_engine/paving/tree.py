@@ -47,6 +47,10 @@ class CellTree:
     label: np.ndarray  # (k,) int8
     evaluations: int = 0
     periodic: tuple[bool, ...] = ()  # per axis; empty: none periodic
+    # (k, 2) int8 or None: per det A sign (+, -), the vertex of a connected leaf onto which its
+    # part retracts (bit d set: the high end on axis d; -1: none), as `settle` proved it; transient
+    # (not saved): the region layer's joins read it instead of proving the leaf again
+    corner: np.ndarray | None = None
     _lookup: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
     _raster: list[np.ndarray] = field(default_factory=list, repr=False)
 
@@ -256,7 +260,8 @@ def build_tree(
 
     `settle(lo, hi)`, if given, is asked for a label of the BOUNDARY cells above the deepest
     level (a stronger certificate than the classifier's, e.g. connected(...)); the cells it
-    leaves BOUNDARY are split. It adds no cell evaluation: the cells were evaluated.
+    leaves BOUNDARY are split. It adds no cell evaluation: the cells were evaluated. It may return
+    (labels, corner codes (k, 2)), kept as the tree's `corner`.
 
     `progress(fraction, cells evaluated)` is called after each level; the fraction weights
     level l by 2^((n-1) l), the growth of a boundary's cell count (it may raise to stop)."""
@@ -265,17 +270,21 @@ def build_tree(
     n = len(box_lo)
     children = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
     index = np.zeros((1, n), dtype=np.int64)
-    levels, indices, labels = [], [], []
+    levels, indices, labels, corners = [], [], [], []
     evaluations = 0
     for lev in range(depth + 1):
         size = (box_hi - box_lo) / 2**lev
         lo = box_lo + index * size
         lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
         evaluations += len(index)
+        code = np.full((len(lab), 2), -1, dtype=np.int8)
         if settle is not None and lev < depth:
             rows = np.flatnonzero(lab == BOUNDARY)
             if len(rows):
-                lab[rows] = np.asarray(settle(lo[rows], lo[rows] + size), dtype=np.int8)
+                got = settle(lo[rows], lo[rows] + size)
+                if isinstance(got, tuple):
+                    got, code[rows] = got
+                lab[rows] = np.asarray(got, dtype=np.int8)
         if progress is not None:
             progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), evaluations)
         split = (lab == BOUNDARY) if lev < depth else np.zeros(len(lab), dtype=bool)
@@ -283,6 +292,7 @@ def build_tree(
         levels.append(np.full(keep.sum(), lev, dtype=np.int8))
         indices.append(index[keep])
         labels.append(lab[keep])
+        corners.append(code[keep])
         index = (2 * index[split][:, None, :] + children[None]).reshape(-1, n)
         if len(index) == 0:
             break
@@ -295,6 +305,7 @@ def build_tree(
         label=np.concatenate(labels),
         evaluations=evaluations,
         periodic=tuple(periodic),
+        corner=np.concatenate(corners) if settle is not None else None,
     )
 
 
@@ -310,6 +321,7 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
     n = tree.dim
     children = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
     levels, indices, labels = [tree.level[keep]], [tree.index[keep]], [tree.label[keep]]
+    corners = [] if tree.corner is None else [tree.corner[keep]]
     evaluations = tree.evaluations
     index = np.zeros((0, n), dtype=np.int64)
     for lev in range(int(tree.level[ids].min()) + 1 if len(ids) else tree.depth + 1, tree.depth + 1):
@@ -324,6 +336,8 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
         levels.append(np.full(int((~split).sum()), lev, dtype=np.int8))
         indices.append(index[~split])
         labels.append(lab[~split])
+        if tree.corner is not None:
+            corners.append(np.full((int((~split).sum()), 2), -1, dtype=np.int8))
         index = index[split]
     return CellTree(
         box_lo=tree.box_lo,
@@ -334,6 +348,7 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
         label=np.concatenate(labels),
         evaluations=evaluations,
         periodic=tree.periodic,
+        corner=np.concatenate(corners) if tree.corner is not None else None,
     )
 
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import connected_label, label_cells
-from ..paving.retraction import connected_parts, has_certificate
+from ..paving.retraction import connected_parts, corner_codes, has_certificate
 from ..paving.tree import CellTree, build_tree, split_leaves
 from .aspects import Aspect, order_key, sheet_components
 from .crossings import crossing_transitions
@@ -213,7 +213,11 @@ def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], N
     proof = has_certificate(mech)  # optional: crossed cells proven connected stay leaves
 
     def settler(mode: WorkingMode):
-        return (lambda a, b: connected_label(connected_parts(mech, a, b, mode))) if proof else None
+        def settle(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            status, corner = connected_parts(mech, a, b, mode, corners=True)
+            return connected_label(status), corner_codes(a, b, corner)
+
+        return settle if proof else None
 
     periodic = tuple(getattr(mech, "periodic", ()))
 

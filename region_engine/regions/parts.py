@@ -4,10 +4,11 @@ Each non-empty valid part of a connected leaf, one per det A sign, is a node of 
 aspect graph beside the inside leaves. A part joins every inside leaf of its sign that it
 touches with no check: that leaf is valid over its closed box, so the shared face (edge,
 corner) lies in the part, and the union of two connected sets sharing a point is connected.
-Two parts join when a valid pose of that sign lies on their shared face: the face's own part
-proven non-empty by `retraction.connected_parts` over the face (a degenerate box), or, where that proof
-fails, a pose of a FACE_SAMPLES grid on it found valid. A missed join splits an aspect (the grid
-comparisons would show it); a join is never a guess.
+Two parts join when a valid pose of that sign lies on their shared face (both parts then hold
+it): the corner K either part retracts to (kept with the tree, CellTree.corner) on the face, a
+pose of a grid on it found valid, or the face's own part proven non-empty by
+`retraction.connected_parts` over the face (a degenerate box). A missed join splits an aspect
+(the grid comparisons would show it); a join is never a guess.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import connected_signs, is_connected, label_sign
-from ..paving.retraction import connected_parts
+from ..paving.retraction import connected_parts, corner_poses
 from ..paving.tree import CellTree
 
 FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its own certificate fails
@@ -52,47 +53,87 @@ def exact_sign(mech: Mechanism, poses: np.ndarray, mode: WorkingMode) -> np.ndar
 
 def shared_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) of the intersection of the closed leaves a[i], b[i] (touching), b taken as its
-    copy across a periodic seam when that is the one touching a."""
-    lo_a, hi_a = tree.bounds(a)
-    lo_b, hi_b = tree.bounds(b)
+    copy across a periodic seam when that is the one touching a; exactly flat along an axis
+    where the face is (computed on the deepest cells' integer grid, then scaled)."""
+    lo, hi = _integer_faces(tree, a, b)
+    step = (tree.box_hi - tree.box_lo) / 2**tree.depth
+    return tree.box_lo + lo * step, tree.box_lo + hi * step
+
+
+def _integer_boxes(tree: CellTree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Leaves as integer boxes of the deepest cells' grid (exact)."""
+    span = (np.int64(1) << (tree.depth - tree.level[ids].astype(np.int64)))[:, None]
+    lo = tree.index[ids].astype(np.int64) * span
+    return lo, lo + span
+
+
+def _integer_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    lo_a, hi_a = _integer_boxes(tree, a)
+    lo_b, hi_b = _integer_boxes(tree, b)
+    shift = _seam_shift(tree, a, b)
+    return np.maximum(lo_a, lo_b + shift), np.minimum(hi_a, hi_b + shift)
+
+
+def _seam_shift(tree: CellTree, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k, n) integer shift taking leaf b to its copy touching leaf a (whole periods on periodic axes)."""
+    lo_a, hi_a = _integer_boxes(tree, a)
+    lo_b, hi_b = _integer_boxes(tree, b)
+    out = np.zeros_like(lo_a)
+    n = np.int64(1) << tree.depth
     for d in np.flatnonzero(tree.periodic):
-        width = tree.box_hi[d] - tree.box_lo[d]
-        shift = width * np.round(((lo_a[:, d] + hi_a[:, d]) - (lo_b[:, d] + hi_b[:, d])) / (2 * width))
-        lo_b[:, d] += shift
-        hi_b[:, d] += shift
-    return np.maximum(lo_a, lo_b), np.minimum(hi_a, hi_b)
+        out[:, d] = n * np.round(((lo_a[:, d] + hi_a[:, d]) - (lo_b[:, d] + hi_b[:, d])) / (2.0 * n)).astype(np.int64)
+    return out
 
 
 def face_joins(
     mech: Mechanism, mode: WorkingMode, tree: CellTree, a: np.ndarray, b: np.ndarray, sign: np.ndarray
 ) -> np.ndarray:
-    """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: a
-    corner of the shared face valid, else the face's own part proven non-empty, else, where
-    that proof fails, a pose of a FACE_SAMPLES grid on the face valid (cheapest first)."""
+    """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: the
+    corner K a part retracts to on the shared face, else a corner of the face valid, else a pose
+    of a FACE_SAMPLES grid on it, else the face's own part proven non-empty (cheapest first)."""
     lo, hi = shared_faces(tree, a, b)
-    out = _sampled(mech, mode, lo, hi, sign, 2)
+    out = np.zeros(len(a), dtype=bool)
+    if tree.corner is not None:  # a part's own corner K (a valid pose) on the face: no more to do
+        f_lo, f_hi = _integer_faces(tree, a, b)
+        col = np.where(sign > 0, 0, 1)
+        for leaf, shift in ((a, 0), (b, _seam_shift(tree, a, b))):  # the face is in a's frame
+            code = tree.corner[leaf, col]
+            l_lo, l_hi = _integer_boxes(tree, leaf)
+            k = np.where((code[:, None] >> np.arange(tree.dim)) & 1, l_hi, l_lo) + shift
+            out |= (code >= 0) & np.all((k >= f_lo) & (k <= f_hi), axis=1)
+    for n in (2, FACE_SAMPLES):
+        todo = np.flatnonzero(~out)
+        out[todo] = _sampled(mech, mode, lo[todo], hi[todo], sign[todo], n)
     todo = np.flatnonzero(~out)
-    if len(todo) == 0:
-        return out
-    proven = connected_parts(mech, lo[todo], hi[todo], mode)[np.arange(len(todo)), np.where(sign[todo] > 0, 0, 1)]
-    out[todo[proven == 1]] = True
-    rest = todo[proven < 0]
-    out[rest] = _sampled(mech, mode, lo[rest], hi[rest], sign[rest], FACE_SAMPLES)
+    if len(todo):
+        proven = connected_parts(mech, lo[todo], hi[todo], mode)[np.arange(len(todo)), np.where(sign[todo] > 0, 0, 1)]
+        out[todo[proven == 1]] = True
     return out
+
+
+def leaf_corners(tree: CellTree, leaf: np.ndarray, col: np.ndarray) -> np.ndarray:
+    """The poses (k, n) onto which the parts (leaf[i], sign column col[i]) retract, as the tree's
+    `settle` proved them (CellTree.corner); NaN where the tree does not keep them."""
+    if tree.corner is None:
+        return np.full((len(leaf), tree.dim), np.nan)
+    return corner_poses(*tree.bounds(leaf), tree.corner[leaf, col])
 
 
 def _sampled(
     mech: Mechanism, mode: WorkingMode, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray, n: int
 ) -> np.ndarray:
-    """Boxes [lo, hi] in which a pose of an n-per-axis grid (ends included) is valid with det A
-    of the sign."""
+    """Boxes [lo, hi] in which a pose of an n-per-axis grid (ends included; one value along an
+    axis where a box is flat) is valid with det A of the sign."""
     out = np.zeros(len(lo), dtype=bool)
-    grid = np.asarray(list(itertools.product(np.linspace(0.0, 1.0, n), repeat=lo.shape[1])))
-    for start in range(0, len(lo), 8192):
-        s = slice(start, start + 8192)
-        poses = lo[s, None, :] + grid[None] * (hi[s] - lo[s])[:, None, :]
-        got = exact_sign(mech, poses.reshape(-1, lo.shape[1]), mode).reshape(len(poses), -1)
-        out[s] = (got == sign[s, None]).any(axis=1)
+    flat = lo == hi
+    for axes in np.unique(flat, axis=0):
+        rows = np.flatnonzero((flat == axes).all(axis=1))
+        grid = np.asarray(list(itertools.product(*[[0.0] if f else np.linspace(0.0, 1.0, n) for f in axes])))
+        for start in range(0, len(rows), 8192):
+            s = rows[start : start + 8192]
+            poses = lo[s, None, :] + grid[None] * (hi[s] - lo[s])[:, None, :]
+            got = exact_sign(mech, poses.reshape(-1, lo.shape[1]), mode).reshape(len(poses), -1)
+            out[s] = (got == sign[s, None]).any(axis=1)
     return out
 
 
@@ -136,6 +177,9 @@ def _corners(
     """Fill out[p] for the parts p not yet filled: the valid pose each part retracts to."""
     parts = parts[np.isnan(out[parts]).any(axis=1)]
     if len(parts):
+        out[parts] = leaf_corners(tree, part_leaf[parts], np.where(part_sign[parts] > 0, 0, 1))
+        parts = parts[np.isnan(out[parts]).any(axis=1)]
+    if len(parts):  # not kept with the tree (a tree loaded from a cache): prove the leaves again
         _, at = connected_parts(mech, *tree.bounds(part_leaf[parts]), mode, corners=True)
         out[parts] = at[np.arange(len(parts)), np.where(part_sign[parts] > 0, 0, 1)]
 
