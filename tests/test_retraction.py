@@ -144,3 +144,24 @@ def test_boxes_across_a_fold_are_never_proven_non_empty(mech):
     for mode in MODES:
         st = connected_parts(mech, centre - half, centre + half, mode)
         assert not (st == 1).any()
+
+
+def test_all_working_modes_built_together_give_each_modes_own_tree(mech):
+    """The sheets built level by level together (regions.build: one enclosure call per level with a
+    mode per box, legs worked out once per box, the proof over all sheets' cells at once) are the
+    trees build_tree gives each working mode alone, and each box is enclosed once."""
+    from region_engine.regions.build import _build_sheets
+
+    trees, boxes = _build_sheets(mech, 4)
+    lo, hi = mech.workspace_box()
+    for mode, tree in zip(mech.modes, trees, strict=True):
+
+        def classify(a, b, mode=mode):
+            return label_cells(mech.enclose(a, b, mode))
+
+        def settle(a, b, mode=mode):
+            return connected_label(connected_parts(mech, a, b, mode))
+
+        alone = build_tree(classify, lo, hi, 4, mech.periodic, settle=settle)
+        assert np.array_equal(tree.index, alone.index) and np.array_equal(tree.label, alone.label)
+    assert boxes < sum(t.evaluations for t in trees) / 2

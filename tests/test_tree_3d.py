@@ -85,3 +85,32 @@ def test_neighbours_from_the_dense_raster_are_containings():
             if lev == tree.depth:  # deepest cells: one flat gather in the padded raster
                 assert np.array_equal(slow, tree._around_deepest(tree.index[ids], diagonal, padded))
     assert len(tree.touching(np.arange(len(tree.label)), diagonal=True)) > 0
+
+
+def test_trees_built_together_are_the_trees_built_one_by_one():
+    """build_trees classifies every sheet's cells of a level in one call: each sheet's tree is the
+    one build_tree gives alone, and the distinct boxes are counted once (here two sheets: the two
+    balls of `balls`, and one of them alone)."""
+    from region_engine.paving.tree import build_trees
+
+    def one(lo, hi):
+        near = np.clip(CENTRES[0], lo, hi) - CENTRES[0]
+        far = np.maximum(np.abs(lo - CENTRES[0]), np.abs(hi - CENTRES[0]))
+        return np.where((far**2).sum(1) < R * R, INSIDE_POS, np.where((near**2).sum(1) <= R * R, BOUNDARY, OUTSIDE))
+
+    calls = []
+
+    def classify(lo, hi, sheet):
+        calls.append(len(lo))
+        return np.where(sheet == 0, balls(lo, hi), one(lo, hi)).astype(np.int8)
+
+    box = np.array([-1.0, -1, -1]), np.array([1.0, 1, 1])
+    trees, boxes = build_trees(classify, *box, 5, 2)
+    alone = [build_tree(balls, *box, depth=5), build_tree(one, *box, depth=5)]
+    for t, a in zip(trees, alone, strict=True):
+        assert np.array_equal(t.level, a.level) and np.array_equal(t.index, a.index)
+        assert np.array_equal(t.label, a.label)
+        assert t.evaluations == a.evaluations
+    assert len(calls) == 6  # one call per level for both sheets
+    # every box the one ball asks is one the two balls ask too (its boundary is part of theirs)
+    assert boxes == trees[0].evaluations < sum(t.evaluations for t in trees)

@@ -309,9 +309,12 @@ def g_gradient(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat
     return _g_gradient(_g_terms(vlo, vhi, plat), plat.c_norm)
 
 
-def g_enclosure(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform) -> Interval:
+def g_enclosure(
+    psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform, with_gradient: bool = False
+) -> Any:
     """Enclosure of g(psi_1, psi_2, psi_3, phi) (module docstring) over the boxes of the
-    leg directions psi_i and the platform angle: centred form intersected with the natural one."""
+    leg directions psi_i and the platform angle: centred form intersected with the natural one.
+    With `with_gradient`, (enclosure, g_gradient's intervals), from the same terms."""
     n, al = plat.c_norm, plat.c_angle
     vlo = [p[0] for p in psi] + [phi_lo]
     vhi = [p[1] for p in psi] + [phi_hi]
@@ -333,7 +336,8 @@ def g_enclosure(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, pla
     scale = n.sum()
     c_lo = centre - spread - PAD * scale
     c_hi = centre + spread + PAD * scale
-    return np.maximum(c_lo, nat_lo - PAD * scale), np.minimum(c_hi, nat_hi + PAD * scale)
+    out = np.maximum(c_lo, nat_lo - PAD * scale), np.minimum(c_hi, nat_hi + PAD * scale)
+    return (out, grads) if with_gradient else out
 
 
 def g_sign(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ import numpy as np
 
 from .intervals import LIMIT_TOL, REL_PAD, TWO_PI, is_full_turn, sine_sign
 from .mechanism import ALL, NONE, PARTIAL
-from .planar3 import PAD, cos_range, direction_range, distance_range, g_enclosure, g_gradient, imul, sin_range
+from .planar3 import PAD, cos_range, det_rows, direction_range, distance_range, g_enclosure, imul, sin_range
 
 Interval = tuple[np.ndarray, np.ndarray]
 UNBOUNDED = (-np.inf, np.inf)
@@ -47,6 +47,18 @@ class LegBox:
     holds: np.ndarray
     dr2: np.ndarray
     ddelta: np.ndarray
+
+
+def unique_boxes(lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(first, inverse): where boxes come with a working mode each (`signs` (k, legs)) and some box
+    repeats (one box asked in several modes), the rows of the distinct boxes and, per box, its
+    distinct box; else (all rows, None). What depends on the box alone is worked out once."""
+    if len(lo) < 2 or not (signs != signs[:1]).any():
+        return np.arange(len(lo)), None
+    _, first, inv = np.unique(np.concatenate([lo, hi], axis=1), axis=0, return_index=True, return_inverse=True)
+    if len(first) == len(lo):
+        return np.arange(len(lo)), None
+    return first, inv.ravel()
 
 
 def _stack(*parts: Interval) -> np.ndarray:
@@ -150,10 +162,10 @@ def det_column(
     (`centre`, NaN where unknown), with the mean-value form in the pose: g(c) + grad g . (X - c).
     The first ignores how psi_i and phi vary together over the box; the second follows them, so
     it is the tighter one over cells large against the legs (and wherever psi_i varies fast)."""
-    g = np.stack(g_enclosure(psi, lo[:, 2], hi[:, 2], plat), axis=1)
     if not gradients:
-        return g, None
-    grads = g_gradient(psi, lo[:, 2], hi[:, 2], plat)
+        return np.stack(g_enclosure(psi, lo[:, 2], hi[:, 2], plat), axis=1), None
+    g, grads = g_enclosure(psi, lo[:, 2], hi[:, 2], plat, with_gradient=True)
+    g = np.stack(g, axis=1)
     out = np.zeros((len(lo), 3, 2))
     out[:, 2] = np.stack(grads[3], axis=1)
     for i in range(3):
@@ -179,14 +191,19 @@ def mean_value(
     return np.maximum(lo, m_lo), np.minimum(hi, m_hi)
 
 
-def centre_g(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, lengths: Any) -> np.ndarray:
-    """g at the box centres, exactly: det A / (l_1 l_2 l_3), `lengths(joints)` the l_i (k, 3);
-    NaN where a leg does not reach there (g is not defined) or the centre is not finite."""
+def centre_g(plat: Any, lo: np.ndarray, hi: np.ndarray, eps: Any = None) -> np.ndarray:
+    """g at the box centres, exactly: det A with unit leg directions u_i = (cos psi_i, sin psi_i),
+    psi_i = delta_i (+ s_i eps_i: `eps(r)` (k, 3) gives s_i eps_i from the distances r, NaN where a
+    leg does not reach), delta_i the direction of B_i - A_i at the centre."""
     c = 0.5 * (lo + hi)
-    ik = mech.inverse_kinematics(c, mode)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        g = mech.det_a(c, np.nan_to_num(ik.joints)) / np.prod(lengths(ik.joints), axis=1)
-    return np.where(ik.reach.all(axis=1) & np.isfinite(g), g, np.nan)
+    b, r = plat.attachment(c)
+    d = b - plat.bases[None]
+    delta = np.arctan2(d[..., 1], d[..., 0])
+    dist = np.hypot(d[..., 0], d[..., 1])
+    psi = delta if eps is None else delta + eps(dist)
+    u = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+    g = det_rows(u, r)
+    return np.where(np.isfinite(g) & (dist > 0).all(axis=1), g, np.nan)
 
 
 def angle_columns(t_lo: np.ndarray, t_hi: np.ndarray, lim_lo: float, lim_hi: float) -> tuple[np.ndarray, np.ndarray]:
@@ -248,7 +265,7 @@ def prismatic_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, gradients: bool) 
         if gradients:
             grad[:, 2 * i] = leg.dr2
             grad[:, 2 * i + 1] = -leg.dr2[..., ::-1]
-    centre = centre_g(mech, lo, hi, (), lambda q: q) if gradients else None
+    centre = centre_g(mech.plat, lo, hi) if gradients else None
     g, dg = det_column(mech.plat, legs, [leg.delta for leg in legs], [leg.ddelta for leg in legs], lo, hi, gradients,
                        centre)  # fmt: skip
     value[:, 6] = g
@@ -298,7 +315,11 @@ def revolute_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradien
     and g's, are unbounded where the triangle's height h may vanish."""
     k = len(lo)
     signs = np.broadcast_to(np.asarray(mode, dtype=float), (k, 3))
-    legs = leg_boxes(mech.plat, lo, hi)
+    first, inv = unique_boxes(lo, hi, signs)  # boxes asked in several modes: the legs once each
+    legs = leg_boxes(mech.plat, lo[first], hi[first])
+    if inv is not None:
+        legs = [LegBox((leg.r[0][inv], leg.r[1][inv]), (leg.delta[0][inv], leg.delta[1][inv]), leg.holds[inv],
+                       leg.dr2[inv], leg.ddelta[inv]) for leg in legs]  # fmt: skip
     value = np.empty((k, 13, 2))
     grad = np.zeros((k, 13, 3, 2)) if gradients else None
     psi, dpsi = [], []
@@ -348,13 +369,16 @@ def revolute_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradien
 
 
 def _revolute_centres(mech: Any, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> np.ndarray:
-    """centre_g for boxes each in its own working mode (signs (k, 3)): one IK call per mode."""
-    out = np.full(len(lo), np.nan)
-    modes, which = np.unique(signs, axis=0, return_inverse=True)
-    for m, mode in enumerate(modes):
-        rows = np.flatnonzero(which.ravel() == m)
-        out[rows] = centre_g(mech, lo[rows], hi[rows], tuple(int(x) for x in mode), lambda q: mech.distal[None])
-    return out
+    """centre_g for boxes each in its own working mode (signs (k, 3)): s_i eps_i from the elbow
+    triangle at the centre's distances (NaN where a leg does not reach strictly)."""
+    a, b = mech.proximal[None], mech.distal[None]
+
+    def eps(r: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ce = (b * b + r * r - a * a) / (2 * b * r)
+        return np.where((r > np.abs(a - b)) & (r < a + b), signs * np.arccos(np.clip(ce, -1, 1)), np.nan)
+
+    return centre_g(mech.plat, lo, hi, eps)
 
 
 def revolute_margins(mech: Any, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -47,7 +47,7 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-from .planar3_constraints import REVOLUTE_CLOSED, revolute_boxes, revolute_margins
+from .planar3_constraints import REVOLUTE_CLOSED, revolute_boxes, revolute_margins, unique_boxes
 from .planar3_constraints import triangle_cos_range as _cos_range
 
 
@@ -225,7 +225,8 @@ class ThreeRRR:
         limits = np.empty((k, 3), dtype=np.int8)
         psi = []
         o_all, o_none = self.plat.orientation_status(lo[:, 2], hi[:, 2])
-        for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo, hi)):
+        first, inv = unique_boxes(lo, hi, signs)  # boxes asked in several modes: the legs once each
+        for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo[first], hi[first])):
             a, b, up = self.proximal[j], self.distal[j], signs[:, j] > 0
             base = self.bases[j]
             r_lo, r_hi = distance_range(b_lo, b_hi, base)
@@ -235,11 +236,15 @@ class ThreeRRR:
             ce_lo, ce_hi = _cos_range(r_lo, r_hi, b, a)
             strict = (cg_lo > -1) & (cg_hi < 1) & (ce_lo > -1) & (ce_hi < 1) & ~holds
             never = (cg_lo > 1) | (cg_hi < -1) | (ce_lo > 1) | (ce_hi < -1)
-            reach[:, j] = np.where(strict, ALL, np.where(never, NONE, PARTIAL))
             g_lo = np.arccos(np.clip(cg_hi, -1, 1)) - PAD
             g_hi = np.arccos(np.clip(cg_lo, -1, 1)) + PAD
             e_lo = np.arccos(np.clip(ce_hi, -1, 1)) - PAD
             e_hi = np.arccos(np.clip(ce_lo, -1, 1)) + PAD
+            if inv is not None:
+                b_lo, b_hi, r_lo, d_lo, d_hi, strict, never, g_lo, g_hi, e_lo, e_hi = (
+                    x[inv] for x in (b_lo, b_hi, r_lo, d_lo, d_hi, strict, never, g_lo, g_hi, e_lo, e_hi)
+                )
+            reach[:, j] = np.where(strict, ALL, np.where(never, NONE, PARTIAL))
             t_lo = np.where(up, d_lo - g_hi, d_lo + g_lo)
             t_hi = np.where(up, d_hi - g_lo, d_hi + g_hi)
             psi.append((np.where(up, d_lo + e_lo, d_lo - e_hi), np.where(up, d_hi + e_hi, d_hi - e_lo)))

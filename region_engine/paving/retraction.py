@@ -57,14 +57,16 @@ def connected_parts(
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(k, 2) int8 per det A sign (+, -): 1 when the cell's valid part of that sign is proven
     connected and non-empty, 0 when proven empty, -1 when unproven. With `corners`, also
-    (k, 2, dim): where 1, the valid pose K the part retracts to (NaN elsewhere)."""
+    (k, 2, dim): where 1, the valid pose K the part retracts to (NaN elsewhere). `mode`: one
+    working mode, or an array (k, legs) of one per cell (the mechanism's constraint_boxes then
+    takes one per box: all sheets' cells of a tree level in one call)."""
     lo = np.asarray(lo, dtype=float).reshape(len(lo), -1)
     hi = np.asarray(hi, dtype=float).reshape(lo.shape)
     out = np.full((len(lo), 2), -1, dtype=np.int8)
     at = np.full((len(lo), 2, lo.shape[1]), np.nan)
     for start in range(0, len(lo), CHUNK):
         rows = slice(start, start + CHUNK)
-        out[rows], at[rows] = _chunk(mech, lo[rows], hi[rows], mode)
+        out[rows], at[rows] = _chunk(mech, lo[rows], hi[rows], _take(mode, rows))
     return (out, at) if corners else out
 
 
@@ -83,7 +85,30 @@ def corner_poses(lo: np.ndarray, hi: np.ndarray, code: np.ndarray) -> np.ndarray
     return np.where((code < 0)[:, None], np.nan, out)
 
 
-def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> tuple[np.ndarray, np.ndarray]:
+def _per_box(mode: Any) -> bool:
+    return isinstance(mode, np.ndarray) and mode.ndim == 2
+
+
+def _take(mode: Any, rows: Any) -> Any:
+    """The modes of boxes `rows`: one working mode for all, or rows of a per-box array."""
+    return mode[rows] if _per_box(mode) else mode
+
+
+def _by_mode(fn: Any, points: np.ndarray, mode: Any) -> list[tuple[np.ndarray, Any]]:
+    """fn(points, m) per working mode m of the points (one call when `mode` is one mode):
+    [(rows, result)]."""
+    if not _per_box(mode):
+        return [(np.arange(len(points)), fn(points, mode))]
+    modes, which = np.unique(mode, axis=0, return_inverse=True)
+    which = which.ravel()
+    out = []
+    for m, row in enumerate(modes):
+        rows = np.flatnonzero(which == m)
+        out.append((rows, fn(points[rows], tuple(int(x) for x in row))))
+    return out
+
+
+def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray]:
     k, n = lo.shape
     enc = mech.constraint_boxes(lo, hi, mode, gradients=True)
     out = np.full((k, 2), -1, dtype=np.int8)
@@ -98,10 +123,11 @@ def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> tupl
     todo = np.flatnonzero(~empty & (extra == ALL))
     if len(todo):
         enc0 = ConstraintBoxes(enc.value[cells[todo]], enc.grad[cells[todo]], extra[todo], enc.closed)
-        res, corner = _retract(mech, lo[cells[todo]], hi[cells[todo]], mode, sign[todo], st[todo] == PARTIAL, enc0)
+        row_mode = _take(mode, cells[todo])
+        res, corner = _retract(mech, lo[cells[todo]], hi[cells[todo]], row_mode, sign[todo], st[todo] == PARTIAL, enc0)
         check = np.flatnonzero(res == 1)
         if len(check):
-            res[check] = _corner_status(mech, corner[check], mode, sign[todo[check]])
+            res[check] = _corner_status(mech, corner[check], _take(row_mode, check), sign[todo[check]])
         out[cells[todo], col[todo]] = res
         got = res == 1
         at[cells[todo[got]], col[todo[got]]] = corner[got]
@@ -112,7 +138,7 @@ def _retract(
     mech: Any,
     lo: np.ndarray,
     hi: np.ndarray,
-    mode: WorkingMode,
+    mode: Any,
     sign: np.ndarray,
     active: np.ndarray,
     enc0: ConstraintBoxes,
@@ -151,7 +177,7 @@ def _retract(
                 result[rows[live]] = 1
                 corner[rows[live]] = f_lo
                 continue
-            enc = mech.constraint_boxes(f_lo, f_hi, mode, gradients=True)
+            enc = mech.constraint_boxes(f_lo, f_hi, _take(mode, rows[live]), gradients=True)
             st = status(signed(enc.value, sign[rows[live]]), enc0.closed)
             a = act[live]
             gone = (a & (st == NONE)).any(axis=1)  # nothing valid on the face: the part is empty
@@ -164,7 +190,7 @@ def _retract(
     return result, corner
 
 
-def _corner_status(mech: Any, poses: np.ndarray, mode: WorkingMode, sign: np.ndarray) -> np.ndarray:
+def _corner_status(mech: Any, poses: np.ndarray, mode: Any, sign: np.ndarray) -> np.ndarray:
     """Per retraction corner K: 1 when K is valid with margins (every margin above the IK's
     tolerance, s det A above det_tolerance, and the IK itself finds it valid of sign s): the part
     then holds a neighbourhood of K in the cell, a set of positive volume; 0 when K is invalid
@@ -172,18 +198,27 @@ def _corner_status(mech: Any, poses: np.ndarray, mode: WorkingMode, sign: np.nda
     on every face and edge where one was proven, so it is smallest at K over the whole cell: no
     pose of the cell is valid, even to the IK's tolerances); -1 in between (K on a limit or on
     det A = 0: the cell is split)."""
-    margin, valid_above, invalid_below = mech.constraint_margins(poses, mode)
-    margin = margin.copy()
-    margin[:, -1] *= sign
-    strict = (margin > valid_above).all(axis=1)
-    if strict.any():
-        strict[strict] = _exact_sign(mech, poses[strict], mode) == sign[strict]
-    out = (margin <= invalid_below).any(axis=1)
-    return np.where(strict, 1, np.where(out, 0, -1)).astype(np.int8)
+    out = np.full(len(poses), -1, dtype=np.int8)
+    for rows, (margin, valid_above, invalid_below) in _by_mode(mech.constraint_margins, poses, mode):
+        margin = margin.copy()
+        margin[:, -1] *= sign[rows]
+        strict = (margin > valid_above).all(axis=1)
+        if strict.any():
+            strict[strict] = _exact_sign(mech, poses[rows[strict]], _take(mode, rows[strict])) == sign[rows[strict]]
+        empty = (margin <= invalid_below).any(axis=1)
+        out[rows] = np.where(strict, 1, np.where(empty, 0, -1))
+    return out
 
 
-def _exact_sign(mech: Any, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
+def _exact_sign(mech: Any, poses: np.ndarray, mode: Any) -> np.ndarray:
     """+1 / -1: the IK finds a configuration in `mode`, within limits, det A of that strict sign."""
-    ik = mech.inverse_kinematics(poses, mode)
-    d = mech.det_a(poses, np.nan_to_num(ik.joints))
-    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
+    out = np.zeros(len(poses), dtype=np.int8)
+
+    def one(p: np.ndarray, m: WorkingMode) -> np.ndarray:
+        ik = mech.inverse_kinematics(p, m)
+        d = mech.det_a(p, np.nan_to_num(ik.joints))
+        return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
+
+    for rows, got in _by_mode(one, poses, mode):
+        out[rows] = got
+    return out

@@ -265,48 +265,90 @@ def build_tree(
 
     `progress(fraction, cells evaluated)` is called after each level; the fraction weights
     level l by 2^((n-1) l), the growth of a boundary's cell count (it may raise to stop)."""
+    trees, _ = build_trees(
+        lambda lo, hi, _: classify(lo, hi),
+        box_lo,
+        box_hi,
+        depth,
+        1,
+        periodic,
+        progress,
+        None if settle is None else (lambda lo, hi, _: settle(lo, hi)),
+    )
+    return trees[0]
+
+
+SheetClassifier = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def build_trees(
+    classify: SheetClassifier,
+    box_lo: np.ndarray,
+    box_hi: np.ndarray,
+    depth: int,
+    sheets: int,
+    periodic: tuple[bool, ...] = (),
+    progress: Callable[[float, int], None] | None = None,
+    settle: SheetClassifier | None = None,
+) -> tuple[list[CellTree], int]:
+    """`build_tree` for several sheets over one box at once, level by level: each level's cells of
+    every sheet go to one `classify(lo, hi, sheet)` call (sheet: (k,) the sheet of each box), and
+    the boundary ones to one `settle` call, so that a classifier may enclose a box once for all the
+    sheets that ask for it (a mechanism's working modes share their legs). Returns the trees and
+    the number of distinct boxes classified (a box asked by several sheets counted once); each
+    tree's `evaluations` counts its own."""
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     n = len(box_lo)
     children = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
-    index = np.zeros((1, n), dtype=np.int64)
-    levels, indices, labels, corners = [], [], [], []
-    evaluations = 0
+    index = [np.zeros((1, n), dtype=np.int64) for _ in range(sheets)]
+    levels, indices, labels, corners = ([[] for _ in range(sheets)] for _ in range(4))
+    evaluations = [0] * sheets
+    boxes = 0
     for lev in range(depth + 1):
         size = (box_hi - box_lo) / 2**lev
-        lo = box_lo + index * size
-        lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
-        evaluations += len(index)
+        sheet = np.repeat(np.arange(sheets), [len(i) for i in index])
+        idx = np.concatenate(index)
+        if len(idx) == 0:
+            break
+        boxes += len(np.unique(_keys(idx, lev + 1))) if sheets > 1 else len(idx)
+        lo = box_lo + idx * size
+        lab = np.asarray(classify(lo, lo + size, sheet), dtype=np.int8)
         code = np.full((len(lab), 2), -1, dtype=np.int8)
         if settle is not None and lev < depth:
             rows = np.flatnonzero(lab == BOUNDARY)
             if len(rows):
-                got = settle(lo[rows], lo[rows] + size)
+                got = settle(lo[rows], lo[rows] + size, sheet[rows])
                 if isinstance(got, tuple):
                     got, code[rows] = got
                 lab[rows] = np.asarray(got, dtype=np.int8)
+        for s in range(sheets):
+            mine = sheet == s
+            evaluations[s] += int(mine.sum())
+            split = (lab[mine] == BOUNDARY) if lev < depth else np.zeros(int(mine.sum()), dtype=bool)
+            keep = ~split
+            levels[s].append(np.full(int(keep.sum()), lev, dtype=np.int8))
+            indices[s].append(idx[mine][keep])
+            labels[s].append(lab[mine][keep])
+            corners[s].append(code[mine][keep])
+            index[s] = (2 * idx[mine][split][:, None, :] + children[None]).reshape(-1, n)
         if progress is not None:
-            progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), evaluations)
-        split = (lab == BOUNDARY) if lev < depth else np.zeros(len(lab), dtype=bool)
-        keep = ~split
-        levels.append(np.full(keep.sum(), lev, dtype=np.int8))
-        indices.append(index[keep])
-        labels.append(lab[keep])
-        corners.append(code[keep])
-        index = (2 * index[split][:, None, :] + children[None]).reshape(-1, n)
-        if len(index) == 0:
-            break
-    return CellTree(
-        box_lo=box_lo,
-        box_hi=box_hi,
-        depth=depth,
-        level=np.concatenate(levels),
-        index=np.concatenate(indices),
-        label=np.concatenate(labels),
-        evaluations=evaluations,
-        periodic=tuple(periodic),
-        corner=np.concatenate(corners) if settle is not None else None,
-    )
+            progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), sum(evaluations))
+    trees = [
+        CellTree(
+            box_lo=box_lo,
+            box_hi=box_hi,
+            depth=depth,
+            level=np.concatenate(levels[s]),
+            index=np.concatenate(indices[s]),
+            label=np.concatenate(labels[s]),
+            evaluations=evaluations[s],
+            periodic=tuple(periodic),
+            corner=np.concatenate(corners[s]) if settle is not None else None,
+        )
+        for s in range(sheets)
+    ]
+    return trees, boxes
 
 
 def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellTree:

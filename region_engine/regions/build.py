@@ -14,7 +14,7 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import connected_label, label_cells
 from ..paving.retraction import connected_parts, corner_codes, has_certificate
-from ..paving.tree import CellTree, build_tree, split_leaves
+from ..paving.tree import CellTree, build_trees, split_leaves
 from .aspects import Aspect, order_key, sheet_components
 from .crossings import crossing_transitions
 from .graph import aspect_graph
@@ -203,34 +203,53 @@ def _classifier(mech: Mechanism, mode: WorkingMode) -> Callable[[np.ndarray, np.
 
 def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], None] | None = None) -> list[CellTree]:
     """One tree per working mode; `progress(fraction, cells evaluated)` over all of them."""
+    return _build_sheets(mech, depth, progress)[0]
+
+
+def _rows(mode: Any, rows: np.ndarray) -> Any:
+    return mode[rows] if isinstance(mode, np.ndarray) else mode
+
+
+def _build_sheets(
+    mech: Mechanism, depth: int, progress: Callable[[float, int], None] | None = None
+) -> tuple[list[CellTree], int]:
+    """(trees, distinct boxes enclosed): all working modes' trees built level by level together
+    (paving.tree.build_trees), each level's boxes enclosed in one call with a mode per box where
+    the mechanism takes one (`enclose_modes`): its legs, the same in every mode, are then worked
+    out once per box."""
     lo, hi = mech.workspace_box()
-    k = len(mech.modes)
-    done = [0]
+    modes = np.asarray(mech.modes, dtype=np.int64).reshape(len(mech.modes), -1)
+    shared = len(mech.modes) > 1 and hasattr(mech, "enclose_modes")
 
-    def classifier(mode: WorkingMode):
-        return _classifier(mech, mode)
+    def classify(a: np.ndarray, b: np.ndarray, sheet: np.ndarray) -> np.ndarray:
+        if shared:  # the modes of one box next to each other: one chunk of the enclosure holds them
+            order = np.lexsort(a.T[::-1])
+            out = np.empty(len(a), dtype=np.int8)
+            out[order] = label_cells(mech.enclose_modes(a[order], b[order], modes[sheet[order]]))
+            return out
+        out = np.empty(len(a), dtype=np.int8)
+        for s in np.unique(sheet):
+            rows = np.flatnonzero(sheet == s)
+            out[rows] = label_cells(mech.enclose(a[rows], b[rows], mech.modes[s]))
+        return out
 
-    proof = has_certificate(mech)  # optional: crossed cells proven connected stay leaves
-
-    def settler(mode: WorkingMode):
-        def settle(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            status, corner = connected_parts(mech, a, b, mode, corners=True)
-            return connected_label(status), corner_codes(a, b, corner)
-
-        return settle if proof else None
+    def settle(a: np.ndarray, b: np.ndarray, sheet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        mode = modes[sheet] if shared else mech.modes[0] if len(mech.modes) == 1 else None
+        if mode is None:  # one call per mode
+            status = np.empty((len(a), 2), dtype=np.int8)
+            corner = np.empty((len(a), 2, a.shape[1]))
+            for s in np.unique(sheet):
+                rows = np.flatnonzero(sheet == s)
+                status[rows], corner[rows] = connected_parts(mech, a[rows], b[rows], mech.modes[s], corners=True)
+        else:
+            order = np.lexsort(a.T[::-1])
+            status, corner = np.empty((len(a), 2), dtype=np.int8), np.empty((len(a), 2, a.shape[1]))
+            status[order], corner[order] = connected_parts(mech, a[order], b[order], _rows(mode, order), corners=True)
+        return connected_label(status), corner_codes(a, b, corner)
 
     periodic = tuple(getattr(mech, "periodic", ()))
-
-    def sheet_progress(s: int) -> Callable[[float, int], None] | None:
-        if progress is None:
-            return None
-        return lambda f, cells: progress((s + f) / k, done[0] + cells)
-
-    trees = []
-    for s, mode in enumerate(mech.modes):
-        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, sheet_progress(s), settler(mode)))
-        done[0] += trees[-1].evaluations
-    return trees
+    proof = has_certificate(mech)  # optional: crossed cells proven connected stay leaves
+    return build_trees(classify, lo, hi, depth, len(mech.modes), periodic, progress, settle if proof else None)
 
 
 def build_model(
@@ -245,16 +264,19 @@ def build_model(
     t0 = time.perf_counter()
     depth = default_depth(mech) if depth is None else depth
     report = _reporter(progress, mech.dim, MODEL_PHASES)
-    trees = build_sheets(mech, depth, None if report.callback is None else lambda f, c: report("trees", f, c))
+    trees, boxes = _build_sheets(mech, depth, None if report.callback is None else lambda f, c: report("trees", f, c))
     t1 = time.perf_counter()
     stats = {
         "depth": depth,
+        "boxes_enclosed": int(boxes),  # distinct boxes the trees enclosed, each once for every mode asking
         "cells_evaluated": int(sum(t.evaluations for t in trees)),
         "leaves": int(sum(len(t.label) for t in trees)),
         "tree_seconds": t1 - t0,
     }
     model = assemble(mech, depth, trees, stats, progress=report)
-    stats["cells_evaluated"] = int(sum(t.evaluations for t in model.trees))  # with leaves split in assemble
+    split = int(sum(t.evaluations for t in model.trees)) - stats["cells_evaluated"]
+    stats["cells_evaluated"] += split  # with leaves split in assemble (each box in its own mode)
+    stats["boxes_enclosed"] += split
     stats["leaves"] = int(sum(len(t.label) for t in model.trees))
     stats["build_seconds"] = time.perf_counter() - t0
     report("regions", 1.0)
