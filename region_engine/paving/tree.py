@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -392,6 +393,26 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
         periodic=tree.periodic,
         corner=np.concatenate(corners) if tree.corner is not None else None,
     )
+
+
+def unique_rows(rows: np.ndarray, return_index: bool = False, return_inverse: bool = False) -> Any:
+    """np.unique(rows, axis=0) for integer rows of non-negative entries (pairs of ids, cell
+    indices), through one int64 key per row: a 1-D sort, where axis=0 sorts rows as bytes (several
+    times slower). Same results, rows in the same (lexicographic) order."""
+    rows = np.asarray(rows, dtype=np.int64)
+    if rows.ndim != 2 or rows.shape[1] == 0 or len(rows) == 0:
+        return np.unique(rows, axis=0, return_index=return_index, return_inverse=return_inverse)
+    top = rows.max(axis=0).astype(np.int64) + 1
+    bits = [int(t - 1).bit_length() for t in top]
+    if sum(bits) > 62 or rows.min() < 0:
+        return np.unique(rows, axis=0, return_index=return_index, return_inverse=return_inverse)
+    key = np.zeros(len(rows), dtype=np.int64)
+    for d, b in enumerate(bits):
+        key = (key << b) | rows[:, d]
+    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    out = rows[first]
+    extra = ([first] if return_index else []) + ([inv.ravel()] if return_inverse else [])
+    return (out, *extra) if extra else out
 
 
 def connected_components(n: int, pairs: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, is_connected, label_cells, label_sign
-from ..paving.tree import CellTree, connected_components
+from ..paving.tree import CellTree, connected_components, unique_rows
 from .necks import neck_joins
 from .parts import part_edges, part_joins
 from .refine import _neighbourhood
@@ -75,7 +75,7 @@ def _joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarra
     cand, start, end = cand[order], start[order], end[order]
     # per pair of components, the closest candidate first, then (pair still unjoined) the next
     # ones in rounds of growing size: the closest segment may graze a singularity the next avoids
-    _, group = np.unique(np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1), axis=0, return_inverse=True)
+    _, group = unique_rows(np.stack([comp[cand[:, 0]], comp[cand[:, 1]]], axis=1), return_inverse=True)
     group = group.ravel()
     by_group = np.argsort(group, kind="stable")  # within a group: by distance
     rank = np.empty(len(group), dtype=np.int64)

@@ -19,7 +19,7 @@ import numpy as np
 from ..mechanisms.mechanism import JointBridge, Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import is_connected, label_sign
-from ..paving.tree import CellTree
+from ..paving.tree import CellTree, unique_rows
 
 REACH = 3  # cells around an end searched for an inside cell to link to by a certified segment
 MAX_GAP_CELLS = 64  # bridges for singular circles up to this many finest cells across (larger: cells see them)
@@ -68,7 +68,7 @@ def _place(
     row, lf = row[good], lf[good]
     good = (label_sign(tree.label[lf]) == sign[todo][row]) & (aspect_of[lf] >= 0)
     row, lf = row[good], lf[good]
-    _, first = np.unique(np.stack([row, lf], 1), axis=0, return_index=True)
+    _, first = unique_rows(np.stack([row, lf], 1), return_index=True)
     first = np.sort(first)
     row, lf = row[first], lf[first]
     keep = (np.arange(len(row)) - np.searchsorted(row, row)) < 4  # the 4 nearest per end

@@ -19,7 +19,7 @@ import numpy as np
 from ..mechanisms.mechanism import PARTIAL, Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, connected_signs, is_connected, transition_sign
 from ..paving.retraction import has_certificate
-from ..paving.tree import CellTree
+from ..paving.tree import CellTree, unique_rows
 
 INTERIOR = 1e-9  # X* at least this far (in widths of its leaf) inside the leaf
 
@@ -79,7 +79,7 @@ def _holders(
             keep = tree.label[near[:, 1]] == (INSIDE_POS if sign > 0 else INSIDE_NEG)
             out.append(np.stack([rows[cell[near[keep, 0]]], aspect_of[near[keep, 1]]], axis=1))
     pairs = np.concatenate(out)
-    return np.unique(pairs[pairs[:, 1] >= 0], axis=0)
+    return unique_rows(pairs[pairs[:, 1] >= 0])
 
 
 def part_transitions(

@@ -5,10 +5,10 @@ aspect graph beside the inside leaves. A part joins every inside leaf of its sig
 touches with no check: that leaf is valid over its closed box, so the shared face (edge,
 corner) lies in the part, and the union of two connected sets sharing a point is connected.
 Two parts join when a valid pose of that sign lies on their shared face (both parts then hold
-it): the corner K either part retracts to (kept with the tree, CellTree.corner) on the face, a
-pose of a grid on it found valid, or the face's own part proven non-empty by
-`retraction.connected_parts` over the face (a degenerate box). A missed join splits an aspect
-(the grid comparisons would show it); a join is never a guess.
+it): the corner K either part retracts to (kept with the tree, CellTree.corner) on the face, or a
+pose of a grid on it (its corners first) found valid. (The face's own certificate, over the face
+as a degenerate box, would only add its K, a corner of the face: the grid has it.) A missed join
+splits an aspect (the grid comparisons would show it); a join is never a guess.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import connected_signs, is_connected, label_sign
 from ..paving.retraction import connected_parts, corner_poses
-from ..paving.tree import CellTree
+from ..paving.tree import CellTree, unique_rows
 
 FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its own certificate fails
 
@@ -90,7 +90,7 @@ def face_joins(
 ) -> np.ndarray:
     """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: the
     corner K a part retracts to on the shared face, else a corner of the face valid, else a pose
-    of a FACE_SAMPLES grid on it, else the face's own part proven non-empty (cheapest first)."""
+    of a FACE_SAMPLES grid on it (cheapest first)."""
     lo, hi = shared_faces(tree, a, b)
     out = np.zeros(len(a), dtype=bool)
     if tree.corner is not None:  # a part's own corner K (a valid pose) on the face: no more to do
@@ -101,13 +101,9 @@ def face_joins(
             l_lo, l_hi = _integer_boxes(tree, leaf)
             k = np.where((code[:, None] >> np.arange(tree.dim)) & 1, l_hi, l_lo) + shift
             out |= (code >= 0) & np.all((k >= f_lo) & (k <= f_hi), axis=1)
-    for n in (2, FACE_SAMPLES):
+    for n in (2, FACE_SAMPLES):  # (the face's own certificate would add nothing: its K is a corner)
         todo = np.flatnonzero(~out)
         out[todo] = _sampled(mech, mode, lo[todo], hi[todo], sign[todo], n)
-    todo = np.flatnonzero(~out)
-    if len(todo):
-        proven = connected_parts(mech, lo[todo], hi[todo], mode)[np.arange(len(todo)), np.where(sign[todo] > 0, 0, 1)]
-        out[todo[proven == 1]] = True
     return out
 
 
@@ -153,7 +149,7 @@ def part_edges(
         mixed = both & (conn[pairs[:, 0]] != conn[pairs[:, 1]])
         edges.append(np.stack([i[mixed], j[mixed]], axis=1))
         twin = pairs[both & conn[pairs[:, 0]] & conn[pairs[:, 1]]]
-        twin = np.unique(np.sort(twin, axis=1), axis=0)
+        twin = unique_rows(np.sort(twin, axis=1))
         ok = face_joins(mech, mode, tree, twin[:, 0], twin[:, 1], np.full(len(twin), s))
         edges.append(node[twin[ok], col].reshape(-1, 2))
     return leaf, sign, np.concatenate(edges)
@@ -223,7 +219,7 @@ def part_joins(
     other = np.where(leaf >= 0, node[np.maximum(leaf, 0), col], -1)
     hit = other >= 0
     hit[hit] = comp[other[hit]] != comp[n_in + small[row[hit]]]
-    pair = np.unique(np.stack([row[hit], other[hit]], axis=1), axis=0)
+    pair = unique_rows(np.stack([row[hit], other[hit]], axis=1))
     if len(pair) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     row, other = pair[:, 0], pair[:, 1]

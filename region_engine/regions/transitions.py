@@ -16,7 +16,7 @@ import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_candidates, transition_sign
-from ..paving.tree import CellTree
+from ..paving.tree import CellTree, unique_rows
 from .folds import fold_transitions
 from .part_transitions import part_transitions
 
@@ -85,7 +85,7 @@ def _touching_aspects(tree: CellTree, cells_index: np.ndarray, sign: np.ndarray,
     near = tree.around(tree.depth, cells_index, diagonal=True)
     keep = tree.label[near[:, 1]] == np.where(sign[near[:, 0]] > 0, INSIDE_POS, INSIDE_NEG)
     pairs = np.stack([near[keep, 0], aspect_of[near[keep, 1]]], axis=1)
-    return np.unique(pairs, axis=0) if len(pairs) else pairs
+    return unique_rows(pairs) if len(pairs) else pairs
 
 
 def _joins(

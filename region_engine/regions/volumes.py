@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..paving.labels import BOUNDARY, label_sign
-from ..paving.tree import CellTree, connected_components
+from ..paving.tree import CellTree, connected_components, unique_rows
 from .model import RegionModel
 from .parts import exact_sign
 
@@ -270,7 +270,7 @@ def union_volumes(model: RegionModel, parts: list[AspectParts], members: list[in
     fine = np.concatenate([parts[a].sub for a in members]) if members else np.zeros((0, n), np.int64)
     fine = fine[~inner[tuple((fine // sub).T)]] if len(fine) else fine
     if len(fine):
-        fine = np.unique(fine, axis=0)
+        fine = unique_rows(fine)
     n_in = float(inner.sum())
     return {
         "inner": n_in * cell,
