@@ -1,8 +1,14 @@
 """Benchmarks of the 3-DOF designs (3-RPR, 3-RRR); prints its figures (README holds the last run).
 
     python benchmarks/three_dof.py --design innocenti --depth 8
-    python benchmarks/three_dof.py --design rrr-limited --depth 7
+    python benchmarks/three_dof.py --design rrr-folding-limited --depth 8   # issue 23's held-out designs
+    python benchmarks/three_dof.py --design rrr-folding --depth 8
     python benchmarks/three_dof.py --design rrr-limited --depth 8 --no-reference
+
+The uniform grid at the tree's resolution (2^depth cells per axis, tests/reference3.py: each
+pose classified once for every working mode) is the baseline, timed in the same run: its
+classification alone, and with its components and N-regions, against the tree's build and
+volumes (what the service needs before it is ready), CPU time and wall time.
 
 Each run is one process, so the peak memory printed (ru_maxrss, taken before the exports and the
 reference grid) is that build's. Then the pictures and exports of the service: slices at the
@@ -74,22 +80,24 @@ def _counting_certificate(mech) -> Iterator[list[int]]:
         del mech.constraint_boxes
 
 
-def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: tuple[int, ...] = ()) -> None:
+def run(name: str, depth: int, reference: bool, fraction: float = 0.005, grids: tuple[int, ...] = ()) -> None:
     design = ref.DESIGNS3[name]
     mech = design_from_dict(design)
     print(f"# {name} ({mech.kind}), depth {depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     with _counting_certificate(mech) as boxes:
         model = build_model(mech, depth)
-    build = time.perf_counter() - t
+    build, build_cpu = time.perf_counter() - t, time.process_time() - c
     st = model.stats
-    uniform = len(mech.modes) * 8**depth
+    poses = 8**depth
     leaves = sum(len(tr.label) for tr in model.trees)
     leaf_bytes = sum(tr.level.nbytes + tr.index.nbytes + tr.label.nbytes for tr in model.trees)
-    print(f"  build {build:.1f} s (trees {st['tree_seconds']:.1f} s), {len(mech.modes)} sheets")
+    print(f"  build {build:.1f} s, CPU {build_cpu:.1f} s (trees {st['tree_seconds']:.1f} s), {len(mech.modes)} sheets")
     print(
-        f"  cells evaluated {st['cells_evaluated']} vs uniform grid {uniform} ({uniform / st['cells_evaluated']:.1f}x"
-        f" fewer); leaves {leaves} ({leaf_bytes / 2**20:.1f} MB as arrays)"
+        f"  boxes enclosed {st['boxes_enclosed']} (each once for every working mode asking) vs the uniform grid's "
+        f"{poses} poses ({poses / st['boxes_enclosed']:.1f}x fewer); box-mode evaluations {st['cells_evaluated']} vs "
+        f"{len(mech.modes) * poses} ({len(mech.modes) * poses / st['cells_evaluated']:.1f}x fewer); leaves {leaves} "
+        f"({leaf_bytes / 2**20:.1f} MB as arrays)"
     )
     connected = sum(int(is_connected(tr.label).sum()) for tr in model.trees)
     print(f"  connected leaves {connected} (valid parts proven connected, stopped above the deepest level)")
@@ -99,9 +107,11 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
             f"edges) and {boxes[1]} without, in the tree and in the aspects' face checks"
         )
     print(f"  aspects {len(model.aspects)}, N-regions {len(model.regions)}, transitions {len(model.transitions)}")
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     vols = model.volumes
-    print(f"  volumes {time.perf_counter() - t:.1f} s; workspace {vols['workspace']}")
+    vol_wall, vol_cpu = time.perf_counter() - t, time.process_time() - c
+    print(f"  volumes {vol_wall:.1f} s (CPU {vol_cpu:.1f} s); workspace {vols['workspace']}")
+    print(f"  peak memory after build and volumes {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     t = time.perf_counter()
     _ = model.geometry
     print(f"  xy projection {time.perf_counter() - t:.1f} s")
@@ -131,8 +141,9 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
     t = time.perf_counter()
     res = continuous(back, curve)
     print(f"  1000-vertex polyline {1000 * (time.perf_counter() - t):.0f} ms (feasible {res['feasible']})")
-    print(f"  peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     exports(back)
+    if name == "rrr-folding-limited":
+        missed_join(model)
     if not reference:
         return
     bad = false_inside(model, design, rng, 1_000_000)
@@ -141,32 +152,68 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
         bad = false_connected(model, design, rng, 1_000_000)
         print(f"  false empty parts: {bad} of 1000000 sampled poses in connected cells (reference IK)")
     mine = _classes(model, fraction)
-    for n in grids or (2 ** (depth - 1), 2**depth):
+    total_mine = vols["workspace"]["estimate"]
+    my_regions = sorted(
+        ((r.sign, v["estimate"]) for r, v in zip(model.regions, vols["regions"], strict=True)
+         if v["estimate"] >= fraction * total_mine), key=lambda x: (x[0], -x[1]))  # fmt: skip
+    for n in grids or (2**depth,):
         r_lo, r_hi = ref.default_box(design)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         grid = ref.pose_grid(design, tuple((r_hi - r_lo) / n))
+        g_wall, g_cpu = time.perf_counter() - t, time.process_time() - c
         comps = ref.components(grid, samples=False)
         total = ref.workspace_volume(grid)
+        l_wall = time.perf_counter() - t
+        regions = ref.n_regions(grid)
+        n_wall, n_cpu = time.perf_counter() - t, time.process_time() - c
         theirs: dict = {}
-        for c in ref.significant(comps, total, fraction):
-            theirs.setdefault((c["mode"], c["sign"]), []).append(c["volume"])
+        for comp in ref.significant(comps, total, fraction):
+            theirs.setdefault((comp["mode"], comp["sign"]), []).append(comp["volume"])
         theirs = {k: sorted(v, reverse=True) for k, v in theirs.items()}
         same = {k: len(v) for k, v in mine.items()} == {k: len(v) for k, v in theirs.items()}
-        print(
-            f"  reference grid {n}^3 ({time.perf_counter() - t:.0f} s): workspace {total:.6g}; aspects over "
-            f"{fraction:.0%}: engine {sum(map(len, mine.values()))}, grid {sum(map(len, theirs.values()))}, "
-            f"counts per class equal: {same}"
-        )
+        print(f"  reference grid {n}^3: workspace {total:.6g} (engine {total_mine:.6g}); aspects over {fraction:.1%}: "
+              f"engine {sum(map(len, mine.values()))}, grid {sum(map(len, theirs.values()))}, "
+              f"counts per class equal: {same}")  # fmt: skip
         worst, where = 0.0, None
         for k in sorted(set(mine) | set(theirs)):
             e, g = mine.get(k, []), theirs.get(k, [])
             if len(e) == len(g):
-                rel = [x / y - 1 for x, y in zip(e, g, strict=True)]
+                rel = [x / y - 1 for x, y in zip(e, g, strict=True) if y >= 0.01 * total]
                 if max(map(abs, rel), default=0.0) > worst:
                     worst, where = max(map(abs, rel)), k
             else:
                 print(f"    {k}: engine {np.round(e, 3).tolist()} vs grid {np.round(g, 3).tolist()}")
-        print(f"    largest volume difference over matched aspects: {100 * worst:.2f}% ({where})")
+        print(f"    largest volume difference over matched aspects over 1%: {100 * worst:.2f}% ({where})")
+        grid_regions = sorted(((r["sign"], r["volume"]) for r in regions if r["volume"] >= fraction * total),
+                              key=lambda x: (x[0], -x[1]))  # fmt: skip
+        print(f"    N-regions over {fraction:.1%}: engine {len(my_regions)} {_fmt(my_regions)}, "
+              f"grid {len(grid_regions)} {_fmt(grid_regions)}")  # fmt: skip
+        if n == 2**depth:
+            print(f"  uniform grid at the tree's resolution ({n}^3): classify {g_wall:.1f} s (CPU {g_cpu:.1f} s), with "
+                  f"components {l_wall:.1f} s, with N-regions {n_wall:.1f} s (CPU {n_cpu:.1f} s); the tree's build and "
+                  f"volumes {build + vol_wall:.1f} s (CPU {build_cpu + vol_cpu:.1f} s): the tree takes "
+                  f"{(build_cpu + vol_cpu) / g_cpu:.2f}x the CPU of the grid's classification alone, "
+                  f"{(build_cpu + vol_cpu) / n_cpu:.2f}x that of the grid with its regions")  # fmt: skip
+
+
+def _fmt(regions: list) -> str:
+    return "[" + ", ".join(f"{'+' if s > 0 else '-'} {v:.2f}" for s, v in regions) + "]"
+
+
+# issue 23's missed join (held-out limited 3-RRR): S's `-+-` configuration and P2's `-++` one
+S_POSE = [2.4279430485072986, 0.5698879467236164, 1.9334781808263832]
+P2_POSE = [3.50376033, 1.333782, 1.95945623]
+
+
+def missed_join(model) -> None:
+    """Where the model puts S's `-+-` configuration and P2's `-++` one: one N-region (the issue's
+    join, through leg 3 stretched) or two."""
+    names = [mode_name(m) for m in model.modes]
+    loc = locate(model, np.asarray([S_POSE, P2_POSE]))
+    a, b = int(loc.aspect[0, names.index("-+-")]), int(loc.aspect[1, names.index("-++")])
+    got = [(model.aspects[x].id, model.aspects[x].region) if x >= 0 else None for x in (a, b)]
+    joined = a >= 0 and b >= 0 and model.aspects[a].region == model.aspects[b].region
+    print(f"  the issue's join: S (-+-) in {got[0]}, P2 (-++) in {got[1]}: one N-region {joined}")
 
 
 def exports(model) -> None:
@@ -219,7 +266,7 @@ def main() -> None:
     p.add_argument("--design", choices=sorted(ref.DESIGNS3), default="innocenti")
     p.add_argument("--depth", type=int, default=8)
     p.add_argument("--no-reference", action="store_true", help="skip the reference grid and sampling checks")
-    p.add_argument("--grid", type=int, nargs="*", default=[], help="reference resolutions (2^(depth-1) 2^depth)")
+    p.add_argument("--grid", type=int, nargs="*", default=[], help="reference resolutions (default 2^depth)")
     a = p.parse_args()
     run(a.design, a.depth, not a.no_reference, grids=tuple(a.grid))
 

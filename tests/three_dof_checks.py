@@ -53,6 +53,8 @@ def kinematics_errors(mech, design: dict, rng: np.random.Generator, k: int = 400
         bad += int((mine != theirs).sum())
         both = np.where(iks[s].valid, np.sign(dets[s]), 0)
         bad += int((both != mine).sum())
+        if hasattr(mech, "valid_sign"):  # the fast path gives the IK's answers
+            bad += int((mech.valid_sign(pts, mode) != mine).sum())
         res = mech.constraints(pts[ik.valid], ik.joints[ik.valid])
         bad += int((np.abs(res) > 1e-8 * (1 + np.abs(pts).max()) ** 2).sum())
     return bad

@@ -190,6 +190,9 @@ class Mechanism(Protocol):
     # a configuration valid for the IK where every margin exceeds valid_above and invalid where one is
     # at or below invalid_below. With them, paving/retraction.py proves undecided cells' valid parts
     # connected (labels.py: connected(...)), and such cells stay leaves.
+    # optional: `valid_sign(self, points, mode) -> (k,) int8`, +1 / -1 where `mode` has a configuration
+    # within limits (and free) with det A of that sign beyond det_tolerance, 0 else: what
+    # inverse_kinematics and det_a give, worked out faster (the region layer checks poses with it)
     # optional: `enclose_modes(self, lo, hi, modes) -> CellEnclosure`, `enclose` with one working
     # mode per box (modes: (k, n_legs) signs), so certified segments of all modes take one call
 

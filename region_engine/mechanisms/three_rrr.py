@@ -164,6 +164,20 @@ class ThreeRRR:
             dets.append(np.where(reach.all(axis=1), det_rows(u, r), np.nan))
         return iks, np.stack(dets)
 
+    def valid_sign(self, points: np.ndarray, mode: WorkingMode) -> np.ndarray:
+        """+1 / -1 where `mode` has a configuration of the point within limits with det A of that
+        strict sign (beyond det_tolerance), else 0: the IK and det A of `all_modes` for one mode
+        (the leg triangles once; the same answers as inverse_kinematics and det_a)."""
+        p, _, r, dist, delta, cg, ce = self._triangles(points)
+        reach = (dist > 0) & (np.abs(cg) < 1)
+        s = np.asarray(mode, dtype=float)[None]
+        theta = self._theta(delta, np.arccos(np.clip(cg, -1.0, 1.0)), s)
+        ok = (reach & self._in_limits(theta)).all(axis=1) & self.plat.orientation_ok(p[:, 2])
+        psi = delta + s * np.arccos(np.clip(ce, -1.0, 1.0))
+        u = self.distal[None, :, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+        det = det_rows(u, r)
+        return np.where(ok & (np.abs(det) > self.det_tolerance), np.sign(det), 0).astype(np.int8)
+
     def elbows(self, joints: np.ndarray) -> np.ndarray:
         q = np.asarray(joints, dtype=float).reshape(-1, 3)
         return self.bases[None] + self.proximal[None, :, None] * np.stack([np.cos(q), np.sin(q)], axis=-1)

@@ -177,7 +177,7 @@ def _retract(
                 result[rows[live]] = 1
                 corner[rows[live]] = f_lo
                 continue
-            enc = mech.constraint_boxes(f_lo, f_hi, _take(mode, rows[live]), gradients=True)
+            enc = _boxes_once(mech, f_lo, f_hi, _take(mode, rows[live]))
             st = status(signed(enc.value, sign[rows[live]]), enc0.closed)
             a = act[live]
             gone = (a & (st == NONE)).any(axis=1)  # nothing valid on the face: the part is empty
@@ -188,6 +188,18 @@ def _retract(
 
     descend(np.arange(k), lo, hi, active, grad0, tuple(range(n)))
     return result, corner
+
+
+def _boxes_once(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> ConstraintBoxes:
+    """constraint_boxes with gradients over boxes some of which repeat with their mode (the faces
+    of both det A signs' retractions, or of several sheets, often coincide): each once."""
+    key = np.concatenate([lo, hi] + ([np.asarray(mode, dtype=float)] if _per_box(mode) else []), axis=1)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    if len(first) == len(lo):
+        return mech.constraint_boxes(lo, hi, mode, gradients=True)
+    enc = mech.constraint_boxes(lo[first], hi[first], _take(mode, first), gradients=True)
+    inv = inv.ravel()
+    return ConstraintBoxes(enc.value[inv], enc.grad[inv], enc.extra[inv], enc.closed)
 
 
 def _corner_status(mech: Any, poses: np.ndarray, mode: Any, sign: np.ndarray) -> np.ndarray:
@@ -215,6 +227,9 @@ def _exact_sign(mech: Any, poses: np.ndarray, mode: Any) -> np.ndarray:
     out = np.zeros(len(poses), dtype=np.int8)
 
     def one(p: np.ndarray, m: WorkingMode) -> np.ndarray:
+        fast = getattr(mech, "valid_sign", None)
+        if fast is not None:
+            return fast(p, m)
         ik = mech.inverse_kinematics(p, m)
         d = mech.det_a(p, np.nan_to_num(ik.joints))
         return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)

@@ -13,6 +13,8 @@ along such an axis touch, and points are taken modulo the period (the box's widt
 from __future__ import annotations
 
 import itertools
+import threading
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -27,6 +29,8 @@ RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
 INDEX = np.int32  # per-axis cell index: enough for any depth below 31
 TOUCH_CHUNK = 32_768  # cells whose neighbours are looked up together
 DENSE_BITS = 24  # touching() looks neighbours up in a transient raster of the deepest cells up to 2^24 entries
+_LAST_PADDED: list = [None, None]  # (weak reference to a tree, its padded deepest raster): the last one built
+_LAST_LOCK = threading.Lock()
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -215,6 +219,20 @@ class CellTree:
             out = np.pad(out, pad, mode="wrap") if self.periodic[ax] else np.pad(out, pad, constant_values=-1)
         return out
 
+    def _padded_raster(self) -> np.ndarray | None:
+        """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last one
+        built is kept for the next call on the same tree (a build asks for one sheet's several times
+        in a row; one at a time, 64 MB at 2^24 cells)."""
+        with _LAST_LOCK:
+            tree, padded = _LAST_PADDED
+            if tree is not None and tree() is self:
+                return padded
+        dense = self.deepest_raster()
+        padded = None if dense is None else self._padded(dense)
+        with _LAST_LOCK:
+            _LAST_PADDED[:] = [weakref.ref(self), padded]
+        return padded
+
     def _around_deepest(self, index: np.ndarray, diagonal: bool, padded: np.ndarray) -> np.ndarray:
         """`around` for deepest-level cells, from the padded raster (same pairs, same order)."""
         stride = np.asarray(padded.strides, dtype=np.int64) // padded.itemsize
@@ -233,9 +251,7 @@ class CellTree:
         """
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
-        dense = self.deepest_raster() if len(ids) > TOUCH_CHUNK else None
-        padded = None if dense is None else self._padded(dense)
-        del dense
+        padded = self._padded_raster() if len(ids) > TOUCH_CHUNK else None
         for lev in np.unique(self.level[ids]):
             level_ids = ids[self.level[ids] == lev]
             for start in range(0, len(level_ids), TOUCH_CHUNK):  # bounded temporaries

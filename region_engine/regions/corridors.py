@@ -25,6 +25,7 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
 from ..paving.tree import CellTree, connected_components
+from .parts import exact_sign
 
 LEVELS = 6  # levels below the deepest cells a corridor is refined at most
 
@@ -32,10 +33,7 @@ LEVELS = 6  # levels below the deepest cells a corridor is refined at most
 def hot(mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, sign: int) -> np.ndarray:
     """Cells whose centre has a configuration of sheet `mode` with det A strictly of `sign`."""
     lo, hi = tree.bounds(cells)
-    c = 0.5 * (lo + hi)
-    ik = mech.inverse_kinematics(c, mode)
-    det = mech.det_a(c, np.nan_to_num(ik.joints))
-    return ik.valid & (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
+    return exact_sign(mech, 0.5 * (lo + hi), mode) == sign
 
 
 def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -23,7 +23,7 @@ from ..paving.labels import connected_signs, is_connected, label_sign
 from ..paving.retraction import connected_parts, corner_poses
 from ..paving.tree import CellTree, unique_rows
 
-FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its own certificate fails
+FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its corners are invalid
 
 
 def part_nodes(tree: CellTree) -> tuple[np.ndarray, np.ndarray]:
@@ -45,19 +45,14 @@ def _node_of(tree: CellTree, inside: np.ndarray, part_leaf: np.ndarray, part_sig
 
 
 def exact_sign(mech: Mechanism, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
-    """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none."""
+    """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none
+    (the mechanism's own `valid_sign` where it has one: the same answer, worked out faster)."""
+    fast = getattr(mech, "valid_sign", None)
+    if fast is not None:
+        return fast(poses, mode)
     ik = mech.inverse_kinematics(poses, mode)
     d = mech.det_a(poses, np.nan_to_num(ik.joints))
     return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
-
-
-def shared_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of the intersection of the closed leaves a[i], b[i] (touching), b taken as its
-    copy across a periodic seam when that is the one touching a; exactly flat along an axis
-    where the face is (computed on the deepest cells' integer grid, then scaled)."""
-    lo, hi = _integer_faces(tree, a, b)
-    step = (tree.box_hi - tree.box_lo) / 2**tree.depth
-    return tree.box_lo + lo * step, tree.box_lo + hi * step
 
 
 def _integer_boxes(tree: CellTree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,10 +86,9 @@ def face_joins(
     """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: the
     corner K a part retracts to on the shared face, else a corner of the face valid, else a pose
     of a FACE_SAMPLES grid on it (cheapest first)."""
-    lo, hi = shared_faces(tree, a, b)
+    f_lo, f_hi = _integer_faces(tree, a, b)
     out = np.zeros(len(a), dtype=bool)
     if tree.corner is not None:  # a part's own corner K (a valid pose) on the face: no more to do
-        f_lo, f_hi = _integer_faces(tree, a, b)
         col = np.where(sign > 0, 0, 1)
         for leaf, shift in ((a, 0), (b, _seam_shift(tree, a, b))):  # the face is in a's frame
             code = tree.corner[leaf, col]
@@ -103,7 +97,36 @@ def face_joins(
             out |= (code >= 0) & np.all((k >= f_lo) & (k <= f_hi), axis=1)
     for n in (2, FACE_SAMPLES):  # (the face's own certificate would add nothing: its K is a corner)
         todo = np.flatnonzero(~out)
-        out[todo] = _sampled(mech, mode, lo[todo], hi[todo], sign[todo], n)
+        out[todo] = _lattice_sampled(mech, mode, tree, f_lo[todo], f_hi[todo], sign[todo], n)
+    return out
+
+
+def _lattice_sampled(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, f_lo: np.ndarray, f_hi: np.ndarray, sign: np.ndarray, n: int
+) -> np.ndarray:
+    """Faces [f_lo, f_hi] (on the deepest cells' integer grid) on which a pose of an n-per-axis grid
+    (ends included; one value along a flat axis) is valid with det A of the sign. The grid's poses
+    lie on a lattice of n - 1 points per deepest cell, where neighbouring faces share many (corners,
+    edges): each lattice pose is checked once (across a periodic seam, as its copy in the box)."""
+    out = np.zeros(len(f_lo), dtype=bool)
+    if len(f_lo) == 0:
+        return out
+    scale = np.int64(max(n - 1, 1))  # lattice units per deepest cell, so that the grid is integral
+    flat = f_lo == f_hi
+    period = (np.int64(1) << tree.depth) * scale
+    wrap = np.asarray(tree.periodic)
+    for axes in np.unique(flat, axis=0):
+        rows = np.flatnonzero((flat == axes).all(axis=1))
+        frac = np.asarray(list(itertools.product(*[[0] if f else range(n) for f in axes])), dtype=np.int64)
+        pts = f_lo[rows, None, :] * scale + frac[None] * (f_hi - f_lo)[rows, None, :]
+        pts = np.where(wrap, np.mod(pts, period), pts).reshape(-1, tree.dim)
+        uniq, inv = unique_rows(pts - pts.min(axis=0), return_inverse=True)
+        uniq = uniq + pts.min(axis=0)
+        size = (tree.box_hi - tree.box_lo) / (2**tree.depth * scale)
+        got = np.empty(len(uniq), dtype=np.int8)
+        for start in range(0, len(uniq), 65536):
+            got[start : start + 65536] = exact_sign(mech, tree.box_lo + uniq[start : start + 65536] * size, mode)
+        out[rows] = (got[inv].reshape(len(rows), -1) == sign[rows, None]).any(axis=1)
     return out
 
 
@@ -113,24 +136,6 @@ def leaf_corners(tree: CellTree, leaf: np.ndarray, col: np.ndarray) -> np.ndarra
     if tree.corner is None:
         return np.full((len(leaf), tree.dim), np.nan)
     return corner_poses(*tree.bounds(leaf), tree.corner[leaf, col])
-
-
-def _sampled(
-    mech: Mechanism, mode: WorkingMode, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray, n: int
-) -> np.ndarray:
-    """Boxes [lo, hi] in which a pose of an n-per-axis grid (ends included; one value along an
-    axis where a box is flat) is valid with det A of the sign."""
-    out = np.zeros(len(lo), dtype=bool)
-    flat = lo == hi
-    for axes in np.unique(flat, axis=0):
-        rows = np.flatnonzero((flat == axes).all(axis=1))
-        grid = np.asarray(list(itertools.product(*[[0.0] if f else np.linspace(0.0, 1.0, n) for f in axes])))
-        for start in range(0, len(rows), 8192):
-            s = rows[start : start + 8192]
-            poses = lo[s, None, :] + grid[None] * (hi[s] - lo[s])[:, None, :]
-            got = exact_sign(mech, poses.reshape(-1, lo.shape[1]), mode).reshape(len(poses), -1)
-            out[s] = (got == sign[s, None]).any(axis=1)
-    return out
 
 
 def part_edges(
