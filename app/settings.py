@@ -22,7 +22,7 @@ class Settings(BaseSettings):
         None,
         ge=4,
         le=13,
-        description="tree depth: smallest cell = box / 2^resolution; default 11 for a planar (x, y) design, 7 for a "
+        description="tree depth: smallest cell = box / 2^resolution; default 11 for a planar (x, y) design, 8 for a "
         "3-DOF (x, y, phi) one",
     )
     cache_dir: Path | None = Field(default_factory=default_cache_dir, description="where built models are kept")

@@ -294,7 +294,7 @@ def test_slice_outside_orientation_limits_is_refused(tmp_path):
 
 
 def test_depth_defaults_per_dimension_and_a_planar_depth_is_refused(tmp_path, monkeypatch):
-    """Without FEASIBILITY_RESOLUTION a 3-DOF design gets depth 7 (a planar one 11); a planar depth
+    """Without FEASIBILITY_RESOLUTION a 3-DOF design gets depth 8 (a planar one 11); a planar depth
     for a 3-DOF design (8^11 cells: a build that never ends) stops start-up naming the setting."""
     from app.settings import load_settings
     from region_engine import default_depth, load_design, paper_design
@@ -304,8 +304,8 @@ def test_depth_defaults_per_dimension_and_a_planar_depth_is_refused(tmp_path, mo
     monkeypatch.setenv("FEASIBILITY_MANIPULATOR", str(design))
     monkeypatch.delenv("FEASIBILITY_RESOLUTION", raising=False)
     settings = load_settings()
-    assert settings.depth(load_design(design)) == 7 and settings.depth(paper_design()) == 11
-    assert default_depth(load_design(design)) == 7  # build_model(mech) without a depth uses it too
+    assert settings.depth(load_design(design)) == 8 and settings.depth(paper_design()) == 11
+    assert default_depth(load_design(design)) == 8  # build_model(mech) without a depth uses it too
     monkeypatch.setenv("FEASIBILITY_RESOLUTION", "11")
     with pytest.raises(SystemExit, match="FEASIBILITY_RESOLUTION: at most 8 for a 3-DOF design"):
         load_settings()

@@ -38,8 +38,10 @@ __all__ = [
 ORPHAN_ROUNDS = 3  # rounds of splitting connected leaves whose parts reach no inside leaf
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
 # a design's depth when none is asked for, by workspace dimension: a 3-D tree at depth 11 would
-# have 8^11 cells; depth 7 (1/128 of the box per axis) builds a 3-RRR in about 30 s here
-DEFAULT_DEPTHS = {2: DEFAULT_DEPTH, 3: 7}
+# have 8^11 cells; depth 8 (1/256 of the box per axis) is the first at which every held-out 3-DOF
+# design (issue 23) gives the reference grid's aspect and N-region counts and volumes within 2%
+# (at depth 7 the limited 3-RRR has one aspect too many and a volume 3.7% off)
+DEFAULT_DEPTHS = {2: DEFAULT_DEPTH, 3: 8}
 REFINE_DIMS = {2: True, 3: True}  # joins below the deepest cells (2-D: refine.py, 3-D: crossings.py)
 
 # The phases of a build-and-save, in order, and the share of its time each takes, by workspace
