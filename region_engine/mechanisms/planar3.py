@@ -130,17 +130,20 @@ class Platform:
         return {"orientation_limits": self.orientation.tolist()}
 
     def attachment(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(B, r): platform points B_i and r_i = R(phi) c_i, each (k, 3, 2)."""
+        """(B, r): platform points B_i and r_i = R(phi) c_i, each (k, 3, 2) (one cosine and one
+        sine per pose: the rotation's matrix times c_i)."""
         p = np.asarray(poses, dtype=float).reshape(-1, 3)
-        ang = p[:, 2:3] + self.c_angle[None]
-        r = self.c_norm[None, :, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
+        cx, cy = self.platform[None, :, 0], self.platform[None, :, 1]
+        r = np.stack([c * cx - s * cy, s * cx + c * cy], axis=-1)
         return p[:, None, :2] + r, r
 
     def attachment_of(self, poses: np.ndarray, leg: int) -> np.ndarray:
         """B_leg (k, 2) alone: `attachment`'s arithmetic for one leg."""
         p = np.asarray(poses, dtype=float).reshape(-1, 3)
-        ang = p[:, 2] + self.c_angle[leg]
-        return p[:, :2] + self.c_norm[leg] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+        cx, cy = self.platform[leg]
+        return p[:, :2] + np.stack([c * cx - s * cy, s * cx + c * cy], axis=-1)
 
     def orientation_ok(self, phi: np.ndarray) -> np.ndarray:
         if self.orientation_periodic:

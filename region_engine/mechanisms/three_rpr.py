@@ -93,6 +93,17 @@ class ThreeRPR:
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
         return ik_all_modes(self, points)
 
+    def valid_sign(self, points: np.ndarray, mode: WorkingMode = ()) -> np.ndarray:
+        """+1 / -1 where the pose is reachable within the leg limits with det A of that strict sign
+        (beyond det_tolerance), else 0: inverse_kinematics and det_a with the legs worked out once."""
+        p, u, r = self._legs(points)
+        rho = np.hypot(u[..., 0], u[..., 1])
+        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        ok = ((rho > 0) & (rho >= lo - LIMIT_TOL) & (rho <= hi + LIMIT_TOL)).all(axis=1)
+        ok &= self.plat.orientation_ok(p[:, 2])
+        det = det_rows(u, r)
+        return np.where(ok & (np.abs(det) > self.det_tolerance), np.sign(det), 0).astype(np.int8)
+
     def det_a(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
         _, u, r = self._legs(points)
         return det_rows(u, r)
