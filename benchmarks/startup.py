@@ -1,6 +1,7 @@
-"""Start-up on an empty cache while the model is built in a child process (issue 11):
+"""Start-up on an empty cache while the model is built in a child process (issues 11, 23):
 
-    python benchmarks/startup.py [--depth3 7] [--depth2 11]
+    python benchmarks/startup.py [--depth3 8] [--depth2 11]
+    python benchmarks/startup.py --designs innocenti rrr-folding rrr-folding-limited --depth3 8 --no-planar
 
 For the paper's five-bar and the Innocenti 3-RPR: one uvicorn worker started on an empty
 cache (FEASIBILITY_WAIT_FOR_MODEL=0): time to the first answer (/health), the /ready progress
@@ -23,7 +24,7 @@ import httpx
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
-from reference3 import INNOCENTI_3RPR  # noqa: E402
+from reference3 import DESIGNS3  # noqa: E402
 from server import free_port, start, stop  # noqa: E402
 
 
@@ -80,11 +81,15 @@ def run(name: str, design: dict | None, depth: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--depth2", type=int, default=11)
-    ap.add_argument("--depth3", type=int, default=7)
+    ap.add_argument("--depth3", type=int, default=8)
+    ap.add_argument("--designs", nargs="*", default=["innocenti"], choices=sorted(DESIGNS3), help="3-DOF designs")
+    ap.add_argument("--no-planar", action="store_true", help="skip the paper's five-bar")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    run("five-bar (paper)", None, args.depth2)
-    run("3-RPR (Innocenti)", INNOCENTI_3RPR, args.depth3)
+    if not args.no_planar:
+        run("five-bar (paper)", None, args.depth2)
+    for name in args.designs:
+        run(f"{DESIGNS3[name]['kind']} ({name})", DESIGNS3[name], args.depth3)
 
 
 if __name__ == "__main__":

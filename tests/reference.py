@@ -103,25 +103,29 @@ def joint_space_classes(design: Design, n: int = 1200) -> dict[tuple[int, tuple[
     return out
 
 
+def exact_sign(design: Design, p: np.ndarray, w: tuple[int, int]) -> np.ndarray:
+    """Per point (..., 2): det A's sign where working mode w has a configuration within limits, 0
+    where it has none."""
+    elbows, ok = [], np.ones(p.shape[:-1], bool)
+    for j in range(2):
+        # elbow on the right of A->P for branch +, as the documented convention says
+        e, okj = _circle_meet(design.bases[j], design.proximal[j], p, design.distal[j], -w[j])
+        theta = np.arctan2(e[..., 1] - design.bases[j][1], e[..., 0] - design.bases[j][0])
+        lo, hi = design.limits[j]
+        theta = lo + np.mod(theta - lo, 2 * np.pi)
+        ok &= okj & ((theta <= hi) | full_turn(lo, hi))
+        elbows.append(e)
+    det = np.sign(_cross(p - elbows[0], p - elbows[1]))
+    return np.where(ok, det, 0)
+
+
 def workspace_grid(design: Design, box: tuple[np.ndarray, np.ndarray], step: float) -> dict:
     """Pointwise exact classification on a grid of cell centres, per working mode."""
     xs = np.arange(box[0][0] + step / 2, box[1][0], step)
     ys = np.arange(box[0][1] + step / 2, box[1][1], step)
     px, py = np.meshgrid(xs, ys, indexing="ij")
     p = np.stack([px, py], -1)
-    result = {}
-    for w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-        elbows, ok = [], np.ones(px.shape, bool)
-        for j in range(2):
-            # elbow on the right of A->P for branch +, as the documented convention says
-            e, okj = _circle_meet(design.bases[j], design.proximal[j], p, design.distal[j], -w[j])
-            theta = np.arctan2(e[..., 1] - design.bases[j][1], e[..., 0] - design.bases[j][0])
-            lo, hi = design.limits[j]
-            theta = lo + np.mod(theta - lo, 2 * np.pi)
-            ok &= okj & ((theta <= hi) | full_turn(lo, hi))
-            elbows.append(e)
-        det = np.sign(_cross(p - elbows[0], p - elbows[1]))
-        result[w] = np.where(ok, det, 0)
+    result = {w: exact_sign(design, p, w) for w in ((1, 1), (1, -1), (-1, 1), (-1, -1))}
     return {"x": xs, "y": ys, "step": step, "sign": result}
 
 

@@ -165,3 +165,44 @@ def test_all_working_modes_built_together_give_each_modes_own_tree(mech):
         alone = build_tree(classify, lo, hi, 4, mech.periodic, settle=settle)
         assert np.array_equal(tree.index, alone.index) and np.array_equal(tree.label, alone.label)
     assert boxes < sum(t.evaluations for t in trees) / 2
+
+
+def test_the_five_bar_is_one_more_instance_of_the_proof():
+    """The five-bar's columns (mechanisms/five_bar_constraints.py: two revolute arms with a rod at
+    P, det A's sine) read by the same proof: on random cells of the paper's design and of a variant
+    whose joints turn fully, each proven part is one piece of an 17 x 17 grid of reference poses
+    (tests/reference.py's own kinematics), none lies in a part called empty, the corners are valid
+    with their sign, and the proof decides most undecided cells of the finest sizes."""
+    import reference as ref2
+
+    from region_engine import paper_design
+
+    mech = paper_design()
+    for limits in (None, [[-np.pi, np.pi]] * 2):
+        design = mech.describe() if limits is None else {**mech.describe(), "joint_limits": limits}
+        m = design_from_dict(design)
+        d = ref2.Design.of(design)
+        lo0, hi0 = m.workspace_box()
+        rng = np.random.default_rng(5)
+        t = np.linspace(0.0, 1.0, 17)
+        grid = np.stack(np.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)
+        proven = undecided = 0
+        for mode in m.modes:
+            for lev in (6, 8, 10):
+                size = (hi0 - lo0) / 2**lev
+                lo = lo0 + rng.integers(0, 2**lev, size=(3000, 2)) * size
+                hi = lo + size
+                crossed = label_cells(m.enclose(lo, hi, mode)) == 3
+                lo, hi = lo[crossed], hi[crossed]
+                st, corner = connected_parts(m, lo, hi, mode, corners=True)
+                undecided += len(lo)
+                proven += int((st >= 0).all(axis=1).sum())
+                pts = lo[:, None, :] + grid[None] * (hi - lo)[:, None, :]
+                sign = ref2.exact_sign(d, pts, mode).reshape(len(lo), 17, 17)
+                for col, s in enumerate((1, -1)):
+                    assert not ((st[:, col] == 0)[:, None, None] & (sign == s)).any()  # empty: no valid pose
+                    for r in np.flatnonzero(st[:, col] == 1):
+                        assert ndimage.label(sign[r] == s)[1] <= 1
+                    got = st[:, col] == 1
+                    assert (ref2.exact_sign(d, corner[got, col], mode) == s).all()
+        assert proven > 0.5 * undecided

@@ -22,8 +22,19 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 from . import constraints as free
 from . import five_bar_folds
 from .fields import MAX_LENGTH, Coordinate, Finite, Positive, check_joint_limits
+from .five_bar_constraints import FIVE_BAR_CLOSED, five_bar_boxes, five_bar_margins
 from .intervals import LIMIT_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
+from .mechanism import (
+    ALL,
+    NONE,
+    PARTIAL,
+    CellEnclosure,
+    ConstraintBoxes,
+    IKResult,
+    JointBridge,
+    WorkingMode,
+    working_modes,
+)
 
 PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
 
@@ -110,6 +121,7 @@ class FiveBar:
             arr.setflags(write=False)
         # det A = 4 b1 b2 sin(psi2 - psi1): below 1e-9 of its scale it is rounding noise around 0
         self.det_tolerance = 1e-9 * 4.0 * float(self.distal[0] * self.distal[1])
+        self.serial_columns = ((0, 1), (4, 5))  # constraint_boxes' reach columns of each leg
 
     @property
     def modes(self) -> tuple[WorkingMode, ...]:
@@ -336,6 +348,18 @@ class FiveBar:
     def forward_kinematics(self, joints: np.ndarray, sign: int) -> np.ndarray:
         """P of each joint vector with det A of sign `sign` (NaN where the distal circles miss)."""
         return five_bar_folds.forward_kinematics(self, np.asarray(joints, dtype=float).reshape(-1, 2), sign)
+
+    def constraint_boxes(
+        self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False
+    ) -> ConstraintBoxes:
+        """Both legs' reach and joint limits and det A's sine over boxes of P, with gradients
+        (five_bar_constraints.py): what the connectedness proof reads."""
+        lo = np.asarray(lo, dtype=float).reshape(-1, 2)
+        value, grad, extra = five_bar_boxes(self, lo, np.asarray(hi, dtype=float).reshape(-1, 2), mode, gradients)
+        return ConstraintBoxes(value, grad, extra, FIVE_BAR_CLOSED)
+
+    def constraint_margins(self, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return five_bar_margins(self, points, mode)
 
     def fold_bridges(self, max_gap: float) -> list[JointBridge]:
         """Joins through legs folded on a singular circle of radius <= max_gap about their base,

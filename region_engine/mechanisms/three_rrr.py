@@ -21,6 +21,8 @@ from ..errors import DesignError
 from . import three_rrr_folds
 from .fields import Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, wrap_into
+from .leg_constraints import triangle_cos_range as _cos_range
+from .leg_constraints import unique_boxes
 from .mechanism import (
     ALL,
     NONE,
@@ -47,8 +49,7 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-from .planar3_constraints import REVOLUTE_CLOSED, revolute_boxes, revolute_margins, unique_boxes
-from .planar3_constraints import triangle_cos_range as _cos_range
+from .planar3_constraints import REVOLUTE_CLOSED, revolute_boxes, revolute_margins
 
 
 class ThreeRRR:

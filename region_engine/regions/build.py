@@ -250,7 +250,10 @@ def _build_sheets(
         return connected_label(status), corner_codes(a, b, corner)
 
     periodic = tuple(getattr(mech, "periodic", ()))
-    proof = has_certificate(mech)  # optional: crossed cells proven connected stay leaves
+    # optional: crossed cells proven connected stay leaves; asked in 3-D, where the cells are what
+    # costs (in the plane a depth-11 tree builds in under a second, and the planar geometry,
+    # regions/geometry.py, draws cells: it does not cut connected leaves' parts yet)
+    proof = has_certificate(mech) and mech.dim >= 3
     return build_trees(classify, lo, hi, depth, len(mech.modes), periodic, progress, settle if proof else None)
 
 

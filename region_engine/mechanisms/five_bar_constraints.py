@@ -1,0 +1,98 @@
+"""The five-bar's constraint enclosures over boxes of P, with their gradients: two revolute arms
+with a rod (leg_constraints.revolute_columns) whose platform point is the pose itself, and det A =
+4 b_1 b_2 sin(psi_2 - psi_1). What the connectedness proof (paving/retraction.py) reads through
+`constraint_boxes`: the five-bar is one more instance of the generic proof.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .leg_constraints import (
+    LegBox,
+    add,
+    mean_value,
+    point_leg,
+    revolute_columns,
+    revolute_margins,
+    scale,
+    triangle_eps,
+    unique_boxes,
+)
+from .mechanism import ALL, NONE, PARTIAL
+from .planar3 import cos_range, sin_range
+
+FIVE_BAR_CLOSED = np.array([False, False, True, True] * 2 + [False])  # strict reach, closed limits, det A != 0
+
+
+def five_bar_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool) -> tuple[np.ndarray, ...]:
+    """(value (k, 9, 2), grad (k, 9, 2, 2) or None, extra): per leg r - |a - b|, a + b - r, theta -
+    L, U - theta, then sin(psi_2 - psi_1) (det A / (4 b_1 b_2)), intersected with its mean-value
+    form in P. extra: every leg's box away from its base, and, with free-configuration
+    constraints, every configuration of the box free (`enclose`'s free status)."""
+    k = len(lo)
+    signs = np.broadcast_to(np.asarray(mode, dtype=float), (k, 2))
+    first, inv = unique_boxes(lo, hi, signs)
+    legs = [point_leg(lo[first], hi[first], mech.bases[j]) for j in range(2)]
+    if inv is not None:
+        legs = [LegBox((g.r[0][inv], g.r[1][inv]), (g.delta[0][inv], g.delta[1][inv]), g.holds[inv], g.dr2[inv],
+                       g.ddelta[inv]) for g in legs]  # fmt: skip
+    value = np.empty((k, 9, 2))
+    grad = np.zeros((k, 9, 2, 2)) if gradients else None
+    psi, dpsi = [], []
+    for j, leg in enumerate(legs):
+        value[:, 4 * j : 4 * j + 4], g_j, psi_j, dpsi_j = revolute_columns(
+            leg, mech.proximal[j], mech.distal[j], signs[:, j], mech.joint_limits[j], gradients
+        )
+        psi.append(psi_j)
+        if gradients:
+            grad[:, 4 * j : 4 * j + 4] = g_j
+            dpsi.append(dpsi_j)
+    d_lo, d_hi = psi[1][0] - psi[0][1], psi[1][1] - psi[0][0]
+    g = np.stack(sin_range(d_lo, d_hi), axis=1)
+    if gradients:
+        diff = add(dpsi[1], -dpsi[0][..., ::-1])
+        grad[:, 8] = scale(diff, *cos_range(d_lo, d_hi))
+        g = np.stack(mean_value(g[:, 0], g[:, 1], _centre(mech, lo, hi, signs), grad[:, 8], 0.5 * (hi - lo), 1.0), 1)
+    value[:, 8] = g
+    extra = np.where(legs[0].holds | legs[1].holds, PARTIAL, ALL).astype(np.int8)
+    if mech.free_constraints is not None:
+        free = _free(mech, lo, hi, signs)
+        extra = np.where(free == NONE, NONE, np.where(free == ALL, extra, PARTIAL)).astype(np.int8)
+    return value, grad, extra
+
+
+def _centre(mech: Any, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> np.ndarray:
+    """sin(psi_2 - psi_1) at the box centres (NaN where a leg does not reach strictly)."""
+    c = 0.5 * (lo + hi)
+    d = c[:, None, :] - mech.bases[None]
+    r = np.hypot(d[..., 0], d[..., 1])
+    psi = np.arctan2(d[..., 1], d[..., 0]) + triangle_eps(r, mech.proximal[None], mech.distal[None], signs)
+    return np.sin(psi[:, 1] - psi[:, 0])
+
+
+def _free(mech: Any, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> np.ndarray:
+    """`enclose`'s free status of each box in its mode (ALL where it proves none is needed)."""
+    out = np.full(len(lo), ALL, dtype=np.int8)
+    modes, which = np.unique(signs, axis=0, return_inverse=True)
+    for m, row in enumerate(modes):
+        rows = np.flatnonzero(which.ravel() == m)
+        enc = mech.enclose(lo[rows], hi[rows], tuple(int(x) for x in row))
+        if enc.free is not None:
+            out[rows] = enc.free
+    return out
+
+
+def five_bar_margins(mech: Any, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact margins of five_bar_boxes' columns (leg_constraints.revolute_margins per leg) and det
+    A (NaN where a leg does not reach) valid beyond det_tolerance, invalid at or below 0."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    ik = mech.inverse_kinematics(p, mode)
+    d = p[:, None, :] - mech.bases[None]
+    r = np.hypot(d[..., 0], d[..., 1])
+    legs, above, below = revolute_margins(r, ik.joints, mech.proximal, mech.distal, mech.joint_limits)
+    det = np.where(ik.reach.all(axis=1), mech.det_a(p, np.nan_to_num(ik.joints)), np.nan)
+    return (np.concatenate([legs, det[:, None]], axis=1), np.append(above, mech.det_tolerance),
+            np.append(below, 0.0))  # fmt: skip
