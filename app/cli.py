@@ -19,8 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from region_engine import load_design, load_or_build, paper_design
-from region_engine.errors import QueryError
+from region_engine import QueryError, load_design, load_or_build, paper_design
 
 from .progress_bar import BuildProgress
 from .settings import Settings, load_settings
@@ -60,13 +59,13 @@ def cmd_build(args: argparse.Namespace) -> None:
           f"{sum(len(t.label) for t in model.trees)} leaves, depth {model.depth}")  # fmt: skip
     if "build_seconds" in s:
         print(f"build {s['build_seconds']:.3f} s, {s['cells_evaluated']} cells evaluated")
-    from region_engine.tasks.warm import warm
+    from region_engine import warm
 
     warm(model)  # compiles the small-task kernels into numba's disk cache too (a baked image starts warm)
 
 
 def cmd_regions(args: argparse.Namespace) -> None:
-    from .geojson import features
+    from .formats.geojson import features
 
     model, _ = _model(load_settings())
     body = {"type": "FeatureCollection", "features": features(model, args.kind, args.bound)}
@@ -74,7 +73,7 @@ def cmd_regions(args: argparse.Namespace) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> None:
-    from .vtu import region_mesh, write_vtu
+    from .formats.vtu import region_mesh, write_vtu
 
     model, _ = _model(load_settings())
     try:
@@ -86,9 +85,7 @@ def cmd_export(args: argparse.Namespace) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> None:
-    from region_engine.tasks.continuous import continuous
-    from region_engine.tasks.curves import make_curve
-    from region_engine.tasks.point_to_point import point_to_point
+    from region_engine import continuous, make_curve, point_to_point
 
     try:
         task: Any = json.loads(Path(args.task).read_text())
@@ -109,7 +106,7 @@ def cmd_check(args: argparse.Namespace) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> None:
-    from .render import render_png
+    from .formats.render import render_png
 
     model, _ = _model(load_settings())
     Path(args.out).write_bytes(render_png(model))

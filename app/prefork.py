@@ -22,14 +22,14 @@ accesslog = None
 def when_ready(server: Any) -> None:
     """In the master, after the app is imported and before any worker exists."""
     from app.main import app as guarded
-    from app.service import Service
-    from region_engine.tasks.warm import warm
+    from app.registry.service import Service
+    from region_engine import warm
 
     fastapi_app = guarded.app
     service = Service.start(fastapi_app.state.settings, background=False)
     service.model.geometry  # noqa: B018  (shapes computed once, here, not in every worker)
     service.home  # noqa: B018
     warm(service.model)  # the few-point lookup table (7 MB at depth 11) and compiled kernels, shared by the workers
-    fastapi_app.state.service = service
+    fastapi_app.state.preloaded = service  # the lifespan hands it to the registry
     gc.collect()
     gc.freeze()  # collections in the workers leave these objects (and their pages) alone

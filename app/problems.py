@@ -9,9 +9,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from region_engine import DesignError
-from region_engine.errors import QueryError
-from region_engine.tasks.curves import CURVE_TYPES
+from region_engine import CURVE_TYPES, DesignError, QueryError
 
 PROBLEM = "application/problem+json"
 TITLES = {
@@ -112,3 +110,18 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(Exception)
     async def _crash(_: Request, exc: Exception) -> JSONResponse:  # never expected: a bug
         return problem(500, f"internal error: {type(exc).__name__}")
+
+
+ERROR_TEXT = {
+    401: "missing or wrong Bearer key (FEASIBILITY_API_KEY)", 404: "unknown id",
+    409: "the design is still building, failed, or is the default one",
+    413: "more points than the limit, or a body too large", 415: "body is not JSON", 422: "invalid request",
+    429: "build queue full (Retry-After)", 503: "model not loaded yet",
+}  # fmt: skip
+
+
+def responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI `responses` of a route that may answer these problem statuses."""
+    from .schemas import Problem
+
+    return {c: {"model": Problem, "description": ERROR_TEXT[c], "content": {PROBLEM: {}}} for c in codes}

@@ -1,4 +1,5 @@
-"""Service settings from the environment (FEASIBILITY_*)."""
+"""Service settings from the environment (FEASIBILITY_*), and the depth bounds they are checked
+against. A leaf: it imports nothing of the app."""
 
 from __future__ import annotations
 
@@ -8,6 +9,13 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from region_engine import Mechanism, default_depth
+
+MAX_RESOLUTION = {2: 12, 3: 8}  # per workspace dimension: beyond it a 2^n-tree is too big to build here
+MIN_RESOLUTION = 4
+
+
+def max_resolution(mech: Mechanism) -> int:
+    return MAX_RESOLUTION.get(mech.dim, 6)
 
 
 def default_cache_dir() -> Path:
@@ -59,8 +67,6 @@ def load_settings() -> Settings:
     from pydantic import ValidationError
 
     from region_engine import DesignError, load_design, paper_design
-
-    from .registry import max_resolution
 
     try:
         settings = Settings()

@@ -50,7 +50,7 @@ async def main(n: int, top: int) -> None:
 
     inner = app.app
     async with inner.router.lifespan_context(inner):
-        inner.state.service.model.geometry  # noqa: B018
+        inner.state.registry.default_service.model.geometry  # noqa: B018
         while any(t.name != "MainThread" and t.daemon for t in threading.enumerate()):
             await asyncio.sleep(0.1)  # a fresh build saves in the background: CPU time counts every thread
         cases = (("GET /health", ("GET", "/health")), ("point-to-point, 10 points", ("POST", P2P, raw)))
@@ -61,7 +61,7 @@ async def main(n: int, top: int) -> None:
             for _ in range(n):
                 await call(*args)
             print(f"{name:28} {(time.process_time() - t) / n * 1e3:.3f} ms CPU per request (in process, no HTTP)")
-        model = inner.state.service.model
+        model = inner.state.registry.default_service.model
         for _ in range(200):
             point_to_point(model, TEN)
         t = time.process_time()

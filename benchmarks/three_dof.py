@@ -172,9 +172,9 @@ def run(name: str, depth: int, reference: bool, fraction: float = 0.01, grids: t
 
 def exports(model) -> None:
     """Slices, a slice's GeoJSON body, regions.png and the largest N-region's VTU file, timed."""
-    from app.geojson import features
-    from app.render import render_png
-    from app.vtu import region_mesh, write_vtu
+    from app.formats.geojson import features
+    from app.formats.render import render_png
+    from app.formats.vtu import region_mesh, write_vtu
 
     t = time.perf_counter()
     aspect_parts(model)  # once per model (the service: at start-up, with the projection); slices reuse it

@@ -74,7 +74,7 @@ def test_bad_input(client, name, url, body, headers, status, field):
     p = r.json()
     assert p["status"] == status and p["field"] == field and p["detail"] and p["title"] and p["type"]
     after = client.post("/feasible/point-to-point", json=VALID)
-    model = client.app.app.state.service.model
+    model = client.app.app.state.registry.default_service.model
     assert after.status_code == 200 and after.json() == json.loads(json.dumps(point_to_point(model, VALID["points"])))
 
 

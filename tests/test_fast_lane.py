@@ -1,4 +1,4 @@
-"""The ASGI fast lane (app/fast_lane.py) answers small point-to-point tasks as the router would,
+"""The ASGI fast lane (app/routes/fast_lane.py) answers small point-to-point tasks as the router would,
 and hands everything else to the router unchanged."""
 
 from __future__ import annotations
@@ -13,9 +13,10 @@ import orjson
 import pytest
 from fastapi.testclient import TestClient
 
-from app.fast_lane import FastLane
-from app.main import INLINE_POINTS, create_app
-from app.service import Service
+from app.main import create_app
+from app.registry.service import Service
+from app.routes.fast_lane import ROUTES, FastLane
+from app.routes.feasibility import INLINE_POINTS
 from app.settings import Settings
 from region_engine import build_model, paper_design
 from region_engine.tasks import lookup
@@ -24,14 +25,6 @@ from region_engine.tasks.warm import warm, warmed
 
 PROBLEM = "application/problem+json"
 p2p = importlib.import_module("region_engine.tasks.point_to_point")  # the package re-exports the function
-
-
-class _Route:
-    def __init__(self, path: str) -> None:
-        self.path, self.methods = path, {"POST"}
-
-
-ROUTES = [_Route("/feasible/point-to-point"), _Route("/manipulators/{manipulator_id}/feasible/point-to-point")]
 
 
 def _call(lane: FastLane, path: str, chunks: list[bytes], method: str = "POST") -> tuple[dict, list[dict]]:
@@ -67,7 +60,7 @@ def test_lane_answers_or_hands_the_request_over_with_its_body():
             raise ValueError("an engine error: the router maps it")
         return None if raw == b"large" else orjson.dumps({"mid": mid, "raw": raw.decode()})
 
-    lane = FastLane(router, answer, ROUTES)
+    lane = FastLane(router, answer)
     scope, sent = _call(lane, "/feasible/point-to-point", [b"ab", b"c"])
     assert sent[0]["status"] == 200 and orjson.loads(sent[1]["body"]) == {"mid": None, "raw": "abc"}
     assert dict(sent[0]["headers"]) == {
@@ -100,7 +93,7 @@ def client(tmp_path_factory):
 
 def test_lane_answers_are_the_engines(client):
     """The lane on the compiled path (the model warm) against the vectorised engine."""
-    model = client.app.app.state.service.model
+    model = client.app.app.state.registry.default_service.model
     warm(model)
     default_id = client.app.app.state.registry.default_id
     lo, hi = model.box
@@ -160,7 +153,7 @@ def test_ready_says_when_the_small_task_path_is_compiled(client):
     while not client.get("/ready").json()["small_tasks_compiled"]:
         assert time.monotonic() < deadline, "the background warm-up never finished"
         time.sleep(0.05)
-    model = client.app.app.state.service.model
+    model = client.app.app.state.registry.default_service.model
     assert warmed(model) and lookup.table(model) is not None
 
 

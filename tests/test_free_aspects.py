@@ -283,8 +283,8 @@ def test_full_turn_joints_with_link_collisions_match_the_reference():
 
 # ------------------------------------------------------------ app: GeoJSON, picture, CLI
 def test_geojson_and_picture_show_the_obstacles(two_model):
-    from app.geojson import features
-    from app.render import render_png
+    from app.formats.geojson import features
+    from app.formats.render import render_png
 
     obst = [f for f in features(two_model, None, "estimate") if f["properties"]["kind"] == "obstacle"]
     assert [f["id"] for f in obst] == ["O1", "O2"]

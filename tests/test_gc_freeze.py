@@ -25,7 +25,7 @@ def test_startup_objects_are_frozen_while_serving_and_released_at_shutdown(tmp_p
     guarded = create_app(settings)
     with TestClient(guarded) as client:
         assert client.post("/feasible/point-to-point", json={"points": [[3.5, 8.0]]}).status_code == 200
-        service = guarded.app.state.service
+        service = guarded.app.state.registry.default_service
         assert gc.get_freeze_count() > 1000
         assert not _tracked(service) and not _tracked(guarded.app.state.registry)
         created_later = {"a": [1]}  # a new object: collected as before

@@ -9,8 +9,8 @@ import io
 import matplotlib.pyplot as plt
 import pytest
 
-import app.render as render
-from app.service import Service
+import app.formats.render as render
+from app.registry.service import Service
 from app.settings import Settings
 from region_engine import build_model, paper_design
 from region_engine.persistence import load, model_dir, save

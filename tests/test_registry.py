@@ -11,7 +11,7 @@ from conftest import SPLIT_DESIGN
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.registry import design_id
+from app.registry.entry import design_id
 from app.settings import Settings
 from region_engine import build_model, design_from_dict
 from region_engine.persistence import model_dir
@@ -171,7 +171,7 @@ def test_a_model_loads_once_and_outside_the_registry_lock(tmp_path, monkeypatch)
     loads, another design in memory is served at once (the load holds no registry-wide lock)."""
     import threading
 
-    import app.registry as reg
+    import app.registry.registry as reg
 
     app = create_app(Settings(cache_dir=tmp_path, resolution=6, max_models=2))  # the default + one
     with TestClient(app) as c:
@@ -208,7 +208,7 @@ def test_a_model_loads_once_and_outside_the_registry_lock(tmp_path, monkeypatch)
 def test_geojson_tags_change_with_the_geojson_version(tmp_path, monkeypatch):
     """After an upgrade that changes the features (GEOJSON_VERSION bumped), a client revalidating
     the older server's body with its tag gets the new body, not 304; the same version still 304s."""
-    import app.service as service_module
+    import app.registry.service as service_module
 
     with TestClient(create_app(Settings(cache_dir=tmp_path, resolution=7))) as c:
         old = c.get("/regions").headers["etag"]

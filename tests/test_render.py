@@ -13,7 +13,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from app.render import COLOURS, COLUMNS, PANEL_PX, panels, render_png, size
+from app.formats.render import COLOURS, COLUMNS, PANEL_PX, panels, render_png, size
 from region_engine import build_model, load_design
 from region_engine.regions.geometry3 import slice_geometry
 from region_engine.regions.pictures import slice_orientations

@@ -16,7 +16,8 @@ from schemathesis.specs.openapi.checks import (
 )
 
 from app.main import create_app
-from app.service import Service
+from app.registry.registry import Registry
+from app.registry.service import Service
 from app.settings import Settings
 
 SETTINGS = Settings(cache_dir=tempfile.mkdtemp(prefix="fuzz-cache-"), resolution=9, max_points=200)
@@ -28,8 +29,11 @@ CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
 
 @pytest.fixture(scope="module", autouse=True)
 def _service():
-    APP.app.state.service = Service.start(SETTINGS)  # the lifespan's work, without a server
-    APP.app.state.service.model.geometry  # noqa: B018
+    service = Service.start(SETTINGS)  # the lifespan's work, without a server
+    service.model.geometry  # noqa: B018
+    APP.app.state.registry = Registry(SETTINGS, service)
+    yield
+    APP.app.state.registry.close()
 
 
 @schema.parametrize()

@@ -32,7 +32,7 @@ def client(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def model(client):
-    return client.app.app.state.service.model
+    return client.app.app.state.registry.default_service.model
 
 
 def test_health_ready_manipulator(client):

@@ -32,7 +32,7 @@ def client(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def model(client):
-    return client.app.app.state.service.model
+    return client.app.app.state.registry.default_service.model
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +131,7 @@ def test_a_model_without_aspects_answers_infeasible_with_the_reason(tmp_path):
     design.write_text(json.dumps({**ref.INNOCENTI_3RPR, "bases": [[0, 0], [1, 0], [2, 0]]}))
     app = create_app(Settings(manipulator=design, resolution=4, cache_dir=tmp_path / "cache"))
     with TestClient(app) as c:
-        model = c.app.app.state.service.model
+        model = c.app.app.state.registry.default_service.model
         assert len(model.aspects) == 0
         m = c.get("/manipulator")
         assert m.status_code == 200 and m.json()["home"] is None

@@ -137,7 +137,7 @@ def test_continuous_in_the_page(browser, base):
 
 
 def test_regions_png_is_served(base, paper_model):
-    from app.render import size
+    from app.formats.render import size
 
     r = httpx.get(base + "/regions.png", timeout=60)
     assert r.status_code == 200 and r.headers["content-type"] == "image/png"

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from .guard import replay
+from ..guard import replay
 
 # (design id, or None for the default design; raw body) -> the JSON answer, or None: let the app answer
 Answer = Callable[[str | None, bytes], bytes | None]
@@ -24,14 +25,22 @@ DEFAULT = "/feasible/point-to-point"
 PER_DESIGN = re.compile(r"/manipulators/([0-9a-f]{16})/feasible/point-to-point")
 
 
-class FastLane:
-    """Starlette middleware: `app.add_middleware(FastLane, answer=..., routes=app.router.routes)`."""
+@dataclass(frozen=True)
+class Template:
+    """What the lane puts in scope["route"] for the metrics: the route's path template, as the router does."""
 
-    def __init__(self, app: Any, answer: Answer, routes: list[Any]) -> None:
+    path: str
+
+
+ROUTES = (Template(DEFAULT), Template("/manipulators/{manipulator_id}/feasible/point-to-point"))
+
+
+class FastLane:
+    """Starlette middleware: `app.add_middleware(FastLane, answer=...)`."""
+
+    def __init__(self, app: Any, answer: Answer) -> None:
         self.app, self.answer = app, answer
-        templates = {getattr(r, "path", None): r for r in routes if "POST" in getattr(r, "methods", ())}
-        self.default_route = templates[DEFAULT]
-        self.design_route = templates["/manipulators/{manipulator_id}/feasible/point-to-point"]
+        self.default_route, self.design_route = ROUTES
 
     async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
         if scope["type"] != "http" or scope["method"] != "POST":

@@ -13,8 +13,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon, mapping
 from shapely.geometry.polygon import orient
 
-from region_engine import RegionModel, mode_name
-from region_engine.regions.geometry3 import slice_geometry
+from region_engine import RegionModel, mode_name, slice_geometry
 
 KINDS = ("workspace", "n-connected", "t-connected", "obstacle")
 # Part of every GeoJSON entity tag: bump it whenever the features a model gives change (properties,

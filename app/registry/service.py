@@ -16,12 +16,24 @@ from typing import Any
 
 import numpy as np
 
-from region_engine import Mechanism, RegionModel, load, load_design, load_or_build, paper_design
-from region_engine.persistence import CacheError, model_dir, model_key
-from region_engine.tasks.warm import warm, warmed
+from region_engine import (
+    CacheError,
+    Mechanism,
+    RegionModel,
+    load,
+    load_design,
+    load_or_build,
+    locate,
+    mode_name,
+    model_dir,
+    model_key,
+    paper_design,
+    warm,
+    warmed,
+)
 
-from .geojson import GEOJSON_VERSION, features
-from .settings import Settings
+from ..formats.geojson import GEOJSON_VERSION, features
+from ..settings import Settings
 
 SLICES = 32  # orientation slices kept per design (each a few GeoJSON bodies)
 
@@ -137,7 +149,7 @@ class Service:
         """The picture of the regions (render.py), drawn once per model and renderer version: kept
         in memory and in the model's cache directory, where other workers and later starts find it.
         A file there drawn by another RENDER_VERSION (an older renderer) is drawn again and replaced."""
-        from .render import RENDER_VERSION, render_png, render_version
+        from ..formats.render import RENDER_VERSION, render_png, render_version
 
         with self._lock:
             hit = self._cache.get(("png", None, ""))
@@ -169,7 +181,7 @@ class Service:
     def png_etag(self) -> str:
         """The picture's entity tag: the model and the renderer's version (a client holding an
         older renderer's picture gets the new one, not 304)."""
-        from .render import RENDER_VERSION
+        from ..formats.render import RENDER_VERSION
 
         return f'"{self.key}-png-r{RENDER_VERSION}"'
 
@@ -177,10 +189,6 @@ class Service:
     def home(self) -> dict[str, Any] | None:
         """A configuration to draw the mechanism in: centre of the largest aspect's largest cell
         (None for a model without an inside cell)."""
-        import numpy as np
-
-        from region_engine import locate, mode_name
-
         model = self.model
         if not model.aspects:
             return None

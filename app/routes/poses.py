@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .problems import ProblemError
+from ..problems import ProblemError
 
 POSE_FIELDS = ("points", "control_points")
 

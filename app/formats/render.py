@@ -26,8 +26,7 @@ from matplotlib.path import Path
 from PIL import Image
 from shapely.geometry.base import BaseGeometry
 
-from region_engine import RegionModel, mode_name
-from region_engine.regions.pictures import model_slices, slice_orientations
+from region_engine import RegionModel, mode_name, model_slices, slice_orientations
 
 RENDER_VERSION = 2  # 1: the panels of regions and aspects; 2: a 3-DOF design's slices (issue 11)
 VERSION_KEY = "regions-render-version"

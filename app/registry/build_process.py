@@ -17,8 +17,7 @@ def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: 
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):
         pass
-    from region_engine import design_from_dict, load_or_build
-    from region_engine.persistence import model_dir
+    from region_engine import design_from_dict, load_or_build, model_dir
 
     class TooManyCells(Exception):
         pass
