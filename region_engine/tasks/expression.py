@@ -110,6 +110,10 @@ class _Parser:
         return left
 
     def unary(self, d: int) -> Node:
+        # every recursion of the grammar passes here: bound it before descending, since
+        # parentheses and signs nest without making a node (a node checks its own depth)
+        if d > MAX_DEPTH:
+            raise self.fail(f"expression nested too deeply (more than {MAX_DEPTH} levels)")
         if self.take("-"):
             return self.node("neg", (self.unary(d + 1),), depth=d)
         if self.take("+"):
