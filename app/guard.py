@@ -26,12 +26,20 @@ _STEP[list(b"[{")], _STEP[list(b"]}")] = 1, -1
 
 
 def nesting_depth(body: bytes) -> int:
-    """How deep the JSON nests; for a body that opens at most MAX_DEPTH brackets, that count
-    (a bound on the depth) without scanning."""
+    """How deep the JSON nests (brackets inside strings do not count); for a body that holds at
+    most MAX_DEPTH opening brackets, that count (a bound on the depth) without scanning."""
     opening = body.count(b"[") + body.count(b"{")
     if opening <= MAX_DEPTH:  # cannot nest deeper than it opens: skip the scan (most bodies)
         return opening
-    return int(np.cumsum(_STEP[np.frombuffer(body, dtype=np.uint8)]).max(initial=0))
+    data = np.frombuffer(body, dtype=np.uint8)
+    index = np.arange(len(data))
+    # a quote is escaped when an odd run of backslashes stands right before it
+    last_plain = np.maximum.accumulate(np.where(data != ord("\\"), index, -1))
+    run = np.empty(len(data), dtype=np.int64)
+    run[0], run[1:] = 0, index[:-1] - last_plain[:-1]
+    quotes = (data == ord('"')) & (run % 2 == 0)
+    in_string = (np.cumsum(quotes) - quotes) % 2 == 1  # after an opening quote, up to its closing one
+    return int(np.cumsum(np.where(in_string, 0, _STEP[data])).max(initial=0))
 
 
 def replay(body: bytes, receive: Any) -> Any:
