@@ -45,6 +45,13 @@ CATALOGUE = [
     ("exp(exp(exp(t)))", "/feasible/continuous", curve(type="parametric", x="exp(exp(exp(t)))", y="t"), JSON, 422,
      "curve.x"),
     ("1/0", "/feasible/continuous", curve(type="parametric", x="t", y="1/0"), JSON, 422, "curve.y"),
+    ("200 nested parentheses", "/feasible/continuous", curve(type="parametric", x="(" * 200 + "t" + ")" * 200,
+     y="t"), JSON, 422, "curve.x"),
+    ("200 nested signs", "/feasible/continuous", curve(type="parametric", x="t", y="-(" * 200 + "t" + ")" * 200),
+     JSON, 422, "curve.y"),
+    ("900 signs", "/feasible/continuous", curve(type="parametric", x="-" * 900 + "t", y="t"), JSON, 422, "curve.x"),
+    ("brackets in a string", "/feasible/continuous", curve(type="parametric", x="[" * 40 + "t", y="t"), JSON, 422,
+     "curve.x"),
     ("sqrt(-1)", "/feasible/continuous", curve(type="parametric", x="sqrt(-1)", y="t"), JSON, 422, "curve.x"),
     ("zero radius", "/feasible/continuous", curve(type="arc", center=[3, 8], radius=0, start_angle=0, end_angle=1),
      JSON,
@@ -94,3 +101,17 @@ def test_a_post_where_no_route_takes_one_is_the_routers_answer(client, url, stat
     r = client.post(url, content=b"x", headers={"content-type": "text/plain"})
     assert r.status_code == status and r.headers["content-type"] == PROBLEM
     assert client.post("/feasible/point-to-point", content=b"x").status_code == 415
+
+
+@pytest.mark.parametrize(
+    ("method", "url", "allow"),
+    [("TRACE", "/health", "GET"), ("DELETE", "/regions", "GET"), ("GET", "/feasible/point-to-point", "POST"),
+     ("PUT", "/manipulators", "GET, POST"), ("PATCH", "/manipulators/0123456789abcdef", "GET, DELETE"),
+     ("POST", "/manipulators/0123456789abcdef/regions/T1.vtu", "GET")],
+)  # fmt: skip
+def test_a_405_lists_every_method_of_the_resource(client, method, url, allow):
+    """RFC 9110: a 405 carries Allow with the methods the target resource supports (a path
+    served by one route per method lists them all)."""
+    r = client.request(method, url, headers={"content-type": "text/plain"})
+    assert r.status_code == 405 and r.headers["content-type"] == PROBLEM
+    assert r.headers["allow"] == allow
