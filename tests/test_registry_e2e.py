@@ -66,6 +66,11 @@ def test_post_and_delete_need_the_key(server):
     assert httpx.delete(f"{server}/manipulators/{default['id']}").status_code == 401
     assert httpx.delete(f"{server}/manipulators/{default['id']}", headers=AUTH).status_code == 409  # the default
     assert httpx.get(f"{server}/manipulators").status_code == 200  # reads stay open
+    unknown = f"{server}/manipulators/0123456789abcdef"
+    for almost in (f"Bearer {KEY}\xa0".encode("latin-1"), f"Bearer  {KEY}", f"Bearer {KEY}x", f"Bearer\t{KEY}"):
+        assert httpx.delete(unknown, headers={"Authorization": almost}).status_code == 401, almost
+    for exact in (f"Bearer {KEY}", f"bearer {KEY}"):
+        assert httpx.delete(unknown, headers={"Authorization": exact}).status_code == 404, exact
 
 
 @pytest.mark.parametrize(

@@ -25,12 +25,14 @@ DesignId = Annotated[str, ID]
 
 
 def _authorised(request: Request) -> None:
-    """POST and DELETE /manipulators need `Authorization: Bearer <key>` when a key is set."""
+    """POST and DELETE /manipulators need `Authorization: Bearer <key>` when a key is set: the
+    scheme (any case), one space, the exact key (RFC 6750; the server strips only the value's
+    surrounding spaces and tabs, so nothing else around the key passes)."""
     key = request.app.state.settings.api_key
     if key is None:
         return
     scheme, _, given = request.headers.get("authorization", "").partition(" ")
-    if scheme.lower() != "bearer" or not hmac.compare_digest(given.strip().encode(), key.encode()):
+    if scheme.lower() != "bearer" or not hmac.compare_digest(given.encode("latin-1"), key.encode()):
         raise ProblemError(401, "send Authorization: Bearer <FEASIBILITY_API_KEY>", "Authorization",
                            "unauthorized", headers={"WWW-Authenticate": "Bearer"})  # fmt: skip
 
