@@ -50,7 +50,7 @@ def cmd_build(args: argparse.Namespace) -> None:
         try:
             load_design(args.design)
         except DesignError as exc:
-            raise SystemExit(f"invalid design file {args.design}: {exc.field}: {exc.reason}") from None
+            raise SystemExit(f"invalid design file {args.design}: {exc}") from None
         settings = settings.model_copy(update={"manipulator": Path(args.design)})
     # the build's progress on stderr: a live bar on a terminal, a line per 10% elsewhere
     model, source = _model(settings, progress=BuildProgress())

@@ -106,7 +106,8 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(DesignError)
     async def _design(_: Request, exc: DesignError) -> JSONResponse:
-        return problem(422, f"{exc.field}: {exc.reason}", exc.field, "invalid-design")
+        errors = [{"field": f, "reason": r} for f, r in exc.errors]
+        return problem(422, f"{exc.field}: {exc.reason}", exc.field, "invalid-design", errors=errors)
 
     @app.exception_handler(ProblemError)
     async def _problem(_: Request, exc: ProblemError) -> JSONResponse:

@@ -13,9 +13,11 @@ class QueryError(ValueError):
 
 
 class DesignError(ValueError):
-    """A design file the engine refuses: `field` names the entry, `reason` says why."""
+    """A design file the engine refuses: `field` names the entry, `reason` says why; `errors`
+    lists every (field, reason) found, this one first."""
 
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
+    def __init__(self, field: str, reason: str, errors: list[tuple[str, str]] | None = None) -> None:
+        self.errors = errors or [(field, reason)]
+        super().__init__("; ".join(f"{f}: {r}" for f, r in self.errors))
         self.field = field
         self.reason = reason

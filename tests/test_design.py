@@ -31,7 +31,7 @@ def test_design_file_round_trip(tmp_path):
         ({"bases": [[0, 0]]}, "bases", ""),
         ({"bases": [[0, 0], [70, 0]]}, "design", "workspace is empty"),
         ({"kind": "hexapod"}, "kind", "unknown mechanism kind"),
-        ({"colour": "red"}, "colour", "Extra inputs"),
+        ({"colour": "red"}, "colour", "unknown field (known: kind, bases, proximal"),
         ({"proximal": [8, float("nan")]}, "proximal", "finite"),
     ],
 )
@@ -40,6 +40,18 @@ def test_bad_designs_name_the_field(change, field, words):
         design_from_dict({**PAPER_DESIGN, **change})
     assert exc.value.field.startswith(field)
     assert words in exc.value.reason
+
+
+def test_a_misspelt_field_is_named_with_the_closest_known_one_and_every_error_listed():
+    design = {k: v for k, v in PAPER_DESIGN.items() if k != "proximal"}
+    with pytest.raises(DesignError) as exc:
+        design_from_dict({**design, "proximl": [8, 8], "distal": [5, -5]})
+    err = exc.value
+    assert (err.field, err.reason) == ("proximl", "unknown field; did you mean 'proximal'?")
+    fields = [f for f, _ in err.errors]
+    assert fields[0] == "proximl" and "proximal" in fields and any(f.startswith("distal") for f in fields)
+    assert "misspelt" in dict(err.errors)["proximal"]
+    assert "proximl: unknown field" in str(err) and "distal" in str(err)  # a CLI shows them all
 
 
 def test_unreadable_and_malformed_files(tmp_path):

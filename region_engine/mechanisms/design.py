@@ -8,6 +8,7 @@ the service can refuse to start with a message instead of a traceback.
 
 from __future__ import annotations
 
+import difflib
 import json
 from pathlib import Path
 from typing import Any
@@ -40,12 +41,34 @@ def design_from_dict(data: Any) -> Mechanism:
     try:
         return schema.model_validate(data).build()  # type: ignore[attr-defined]
     except ValidationError as exc:
-        err = exc.errors()[0]
+        errors = _errors(exc, schema, data)
+        raise DesignError(*errors[0], errors=errors) from None
+
+
+def _errors(exc: ValidationError, schema: type[BaseModel], data: dict[str, Any]) -> list[tuple[str, str]]:
+    """Every (field, reason) of a refused design, unknown keys first (most often a misspelling:
+    the closest known field is suggested, and a required field missing beside a key that looks
+    like it says so)."""
+    known = [*schema.model_fields]
+    unknown = [k for k in data if isinstance(k, str) and k not in known]
+    found: list[tuple[str, str]] = []
+    for err in exc.errors():
         cause = err.get("ctx", {}).get("error")
         if isinstance(cause, DesignError):  # a validator that knows which field is at fault
-            raise DesignError(cause.field, cause.reason) from None
-        field = ".".join(str(p) for p in err["loc"]) or "design"
-        raise DesignError(field, err["msg"]) from None
+            found.append((cause.field, cause.reason))
+            continue
+        loc = [str(p) for p in err["loc"]]
+        field, reason = ".".join(loc) or "design", err["msg"]
+        if err["type"] == "extra_forbidden" and len(loc) == 1:
+            near = difflib.get_close_matches(loc[0], known, n=1, cutoff=0.6)
+            hint = f"; did you mean {near[0]!r}?" if near else f" (known: {', '.join(known)})"
+            reason = f"unknown field{hint}"
+        elif err["type"] == "missing" and len(loc) == 1:
+            near = difflib.get_close_matches(loc[0], unknown, n=1, cutoff=0.6)
+            reason += f" (the design has {near[0]!r}: misspelt?)" if near else ""
+        found.append((field, reason))
+    found.sort(key=lambda e: not e[1].startswith("unknown field"))
+    return found
 
 
 def load_design(path: str | Path) -> Mechanism:
