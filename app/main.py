@@ -23,7 +23,7 @@ from .registry.service import Service, cache_writable, default_mechanism
 from .routes import feasibility, include_routes
 from .routes.bodies import declare_bodies
 from .routes.fast_lane import FastLane
-from .schemas import PointToPointRequest
+from .schemas import DesignRegistration, PointToPointRequest
 from .settings import Settings, load_settings
 
 VERSION = "0.1.0"
@@ -73,7 +73,7 @@ def create_app(settings: Settings | None = None) -> BodyGuard:
     app.state.settings = settings
     problems.install(app)
     include_routes(app)
-    declare_bodies(app, [PointToPointRequest])
+    declare_bodies(app, [PointToPointRequest, DesignRegistration])
     app.add_middleware(FastLane, answer=partial(feasibility.lane, app.state))
     app.add_middleware(MetricsMiddleware)  # outside the lane: it counts and times the lane's answers too
     return BodyGuard(app, max_bytes=200 * settings.max_points + 65_536)

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, RootModel, create_model
+
+from region_engine import DESIGNS
+
+from .settings import MAX_RESOLUTION, MIN_RESOLUTION
 
 MAX_COORDINATE = 1e6
 Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 Angle = Annotated[float, Field(allow_inf_nan=False, ge=-1000.0, le=1000.0)]
 Point = Annotated[
     list[Coordinate],
-    Field(min_length=1, max_length=6, description="platform pose: [x, y] (five-bar) or [x, y, phi] (3-DOF design)"),
+    Field(min_length=2, max_length=3, description="platform pose: [x, y] (five-bar) or [x, y, phi] (3-DOF design)"),
 ]
 Expression = Annotated[str, Field(min_length=1, max_length=1000, description="expression in t: + - * / ^ ( ) sin ...")]
 
@@ -21,7 +25,7 @@ class Strict(BaseModel):
 
 
 class StartConfiguration(Strict):
-    joints: list[Angle] = Field(min_length=1, max_length=12, description="actuated joints (rad), leg 1 first")
+    joints: list[Angle] = Field(min_length=2, max_length=3, description="actuated joints (rad), leg 1 first")
 
 
 class PointToPointRequest(Strict):
@@ -267,3 +271,20 @@ class DesignStatus(BaseModel):
 
 class DesignList(BaseModel):
     manipulators: list[DesignStatus]
+
+
+def _registration(kind: str, schema: type[BaseModel]) -> type[BaseModel]:
+    """A design file of this kind plus the optional tree depth (documentation: the registry
+    and the engine validate the body; a five-bar may leave `kind` out)."""
+    fields: dict[str, Any] = {
+        "resolution": (int | None, Field(None, ge=MIN_RESOLUTION, le=MAX_RESOLUTION[schema.pose_dim],
+                                         description="tree depth (default FEASIBILITY_RESOLUTION)")),
+    }  # fmt: skip
+    if schema.model_fields["kind"].default != "five-bar":
+        fields["kind"] = (Literal[kind], ...)  # only the five-bar is the kind of a design without one
+    return create_model(f"{schema.__name__.removesuffix('Design')}Registration", __base__=schema, **fields)
+
+
+class DesignRegistration(RootModel[Union[tuple(_registration(k, s) for k, s in DESIGNS.items())]]):  # noqa: UP007
+    """POST /manipulators: a design file's JSON (as for FEASIBILITY_MANIPULATOR), of any kind, with
+    an optional integer 'resolution' (tree depth; default FEASIBILITY_RESOLUTION)."""

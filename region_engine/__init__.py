@@ -11,7 +11,7 @@ tests/test_layout.py checks it).
 """
 
 from .errors import QueryError
-from .mechanisms.design import DesignError, design_from_dict, load_design, paper_design
+from .mechanisms.design import DESIGNS, DesignError, design_from_dict, load_design, paper_design
 from .mechanisms.five_bar import PAPER_DESIGN
 from .mechanisms.mechanism import Mechanism, angular_joints, mode_name, parse_mode
 from .persistence import CacheError, is_building, load, load_or_build, model_dir, model_key, save
@@ -28,6 +28,7 @@ from .tasks.warm import warm, warmed
 __all__ = [
     "CURVE_TYPES",
     "DEFAULT_DEPTH",
+    "DESIGNS",
     "PAPER_DESIGN",
     "CacheError",
     "DesignError",

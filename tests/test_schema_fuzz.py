@@ -20,7 +20,9 @@ from app.registry.registry import Registry
 from app.registry.service import Service
 from app.settings import Settings
 
-SETTINGS = Settings(cache_dir=tempfile.mkdtemp(prefix="fuzz-cache-"), resolution=9, max_points=200)
+# designs the schema describes get registered: one build at a time, none waiting, each stopped at 1000 cells
+SETTINGS = Settings(cache_dir=tempfile.mkdtemp(prefix="fuzz-cache-"), resolution=9, max_points=200, build_queue=0,
+                    max_cells=1000)  # fmt: skip
 APP = create_app(SETTINGS)
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 schema.config.generation.update(modes=[GenerationMode.POSITIVE, GenerationMode.NEGATIVE])

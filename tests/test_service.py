@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import jsonschema_rs
 import numpy as np
 import pytest
 import shapely
@@ -15,6 +16,7 @@ from shapely.geometry import shape
 from app.cli import openapi_document
 from app.main import create_app
 from app.settings import Settings
+from region_engine import PAPER_DESIGN
 from region_engine.tasks.continuous import continuous
 from region_engine.tasks.curves import make_curve
 from region_engine.tasks.point_to_point import point_to_point
@@ -86,6 +88,30 @@ def test_infeasible_is_a_normal_answer(client):
     r = client.post("/feasible/point-to-point", json={"points": [[3.5, 8.0], [100.0, 100.0]]})
     assert r.status_code == 200
     assert r.json()["feasible"] is False and r.json()["diagnostics"]["outside_workspace"] == [1]
+
+
+RPR = {"kind": "3-RPR", "bases": [[0, 0], [15.91, 0], [0, 10]], "platform": [[0, 0], [17.04, 0], [13.2364, 16.0967]],
+       "leg_limits": [[10, 32], [10, 32], [10, 32]]}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("schema", "body", "valid"),
+    [("PointToPointRequest", {"points": [[0.0]]}, False), ("PointToPointRequest", {"points": [[3.5, 8.0]]}, True),
+     ("PointToPointRequest", {"points": [[3.5, 8.0, 0.0, 1.0]]}, False),
+     ("PointToPointRequest", {"points": [[3.5, 8.0]], "start": {"joints": [1.0]}}, False),
+     ("DesignRegistration", {}, False), ("DesignRegistration", {**PAPER_DESIGN, "resolution": 9}, True),
+     ("DesignRegistration", {**PAPER_DESIGN, "resolution": 13}, False), ("DesignRegistration", RPR, True),
+     ("DesignRegistration", {**RPR, "resolution": 9}, False),  # a 3-DOF tree: at most depth 8
+     ("DesignRegistration", {k: v for k, v in RPR.items() if k != "kind"}, False),  # a five-bar without kind
+     ("DesignRegistration", {**PAPER_DESIGN, "proximl": [8, 8]}, False)],
+)  # fmt: skip
+def test_the_openapi_document_refuses_what_the_server_refuses(schema, body, valid):
+    """A generated client must not send what the server refuses: the schema says so first
+    (checked with jsonschema-rs, schemathesis' validator)."""
+    doc = openapi_document(create_app(Settings(cache_dir=None)))
+    root = {"$schema": "https://json-schema.org/draft/2020-12/schema", "components": doc["components"],
+            "$ref": f"#/components/schemas/{schema}"}  # fmt: skip
+    assert jsonschema_rs.validator_for(root).is_valid(body) == valid
 
 
 @pytest.mark.parametrize(

@@ -29,10 +29,12 @@ def parse_body(model: type[M], raw: bytes) -> M:
         raise RequestValidationError([{**e, "loc": ("body", *e["loc"])} for e in errors]) from None
 
 
-def body_schema(model: type[BaseModel]) -> dict[str, Any]:
+def body_schema(model: type[BaseModel], example: Any = None) -> dict[str, Any]:
     """openapi_extra declaring `model` as the required JSON request body."""
-    ref = {"$ref": REF.format(model=model.__name__)}
-    return {"requestBody": {"content": {"application/json": {"schema": ref}}, "required": True}}
+    media: dict[str, Any] = {"schema": {"$ref": REF.format(model=model.__name__)}}
+    if example is not None:
+        media["example"] = example
+    return {"requestBody": {"content": {"application/json": media}, "required": True}}
 
 
 def declare_bodies(app: FastAPI, models: list[type[BaseModel]]) -> None:

@@ -6,22 +6,21 @@ import hmac
 import json
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Request
+from fastapi import APIRouter, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
+from pydantic import JsonValue, RootModel
 
 from region_engine import PAPER_DESIGN
 
 from ..problems import ProblemError, responses
-from ..schemas import DesignList, DesignStatus
+from ..schemas import DesignList, DesignRegistration, DesignStatus
+from .bodies import body_schema, parse_body
 from .designs import ID, registry_of
 
 router = APIRouter(tags=["manipulators"])
-DesignBody = Annotated[
-    dict[str, Any],
-    Body(description="a design file's JSON (as for FEASIBILITY_MANIPULATOR), with an optional integer 'resolution' "
-         "(tree depth; default FEASIBILITY_RESOLUTION)", examples=[{**PAPER_DESIGN, "resolution": 9}]),
-]  # fmt: skip
 DesignId = Annotated[str, ID]
+AnyJson = RootModel[JsonValue]  # the body as JSON: the registry names what is wrong with it as a design
 
 
 def _authorised(request: Request) -> None:
@@ -49,10 +48,12 @@ def _unknown(manipulator_id: str) -> ProblemError:
         200: {"model": DesignStatus, "description": "already registered and ready"},
         **responses(401, 413, 415, 422, 429, 503),
     },
+    openapi_extra=body_schema(DesignRegistration, {**PAPER_DESIGN, "resolution": 9}),
 )
-def register(request: Request, design: DesignBody) -> Response:
+async def register(request: Request) -> Response:
     _authorised(request)
-    entry, _created = registry_of(request).register(design)
+    design = parse_body(AnyJson, await request.body()).root
+    entry, _created = await run_in_threadpool(registry_of(request).register, design)
     status = 200 if entry.status == "ready" else 202
     return Response(json.dumps(entry.public(), separators=(",", ":")), status,
                     {"Location": f"/manipulators/{entry.id}"}, media_type="application/json")  # fmt: skip

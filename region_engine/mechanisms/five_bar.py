@@ -422,6 +422,7 @@ class FiveBarDesign(BaseModel):
     passive_limits: the signed angle at P from P - E_1 to P - E_2, within (-pi, pi])."""
 
     model_config = ConfigDict(extra="forbid")
+    pose_dim: ClassVar[int] = 2  # (x, y)
     kind: Literal["five-bar"] = "five-bar"
     bases: tuple[tuple[Coordinate, Coordinate], tuple[Coordinate, Coordinate]]
     proximal: tuple[Positive, Positive]

@@ -20,7 +20,7 @@ overestimate shrinks with the square of the cell, the naive 3x3 determinant's on
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, field_validator
@@ -228,6 +228,7 @@ class Planar3Design(BaseModel):
     three platform points spanning a triangle, optional orientation limits (a turn at most)."""
 
     model_config = ConfigDict(extra="forbid")
+    pose_dim: ClassVar[int] = 3  # (x, y, phi)
     bases: tuple[Point, Point, Point]
     platform: tuple[Point, Point, Point]
     orientation_limits: Limits | None = None
