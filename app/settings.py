@@ -4,6 +4,7 @@ against. A leaf: it imports nothing of the app."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -40,6 +41,12 @@ class Settings(BaseSettings):
     build_workers: int = Field(1, ge=1, le=16, description="builds running at once, each in its own process")
     build_queue: int = Field(8, ge=0, le=1000, description="builds waiting beyond the running ones (429 past it)")
     build_seconds: float = Field(300.0, gt=0, le=86_400, description="time budget of one build; past it, failed")
+    build_priority: Literal["idle", "low", "normal"] = Field(
+        "idle",
+        description="CPU priority of build processes: idle (Linux SCHED_IDLE: only CPU nothing else wants, so "
+        "queries never wait for a build, but on a machine kept busy a build can take very long), low (nice 19), "
+        "normal (as the server)",
+    )
     max_cells: int = Field(3_000_000, ge=1000, le=100_000_000, description="cells one build may evaluate")
     max_models: int = Field(
         4,
@@ -78,7 +85,7 @@ def load_settings() -> Settings:
         try:
             mech = load_design(settings.manipulator)
         except DesignError as exc:
-            raise SystemExit(f"invalid design file {settings.manipulator}: {exc.field}: {exc.reason}") from None
+            raise SystemExit(f"invalid design file {settings.manipulator}: {exc}") from None
     top = max_resolution(mech)
     if settings.depth(mech) > top:  # a 3-D tree at a planar depth would never finish
         raise SystemExit(f"invalid setting FEASIBILITY_RESOLUTION: at most {top} for a {mech.dim}-DOF design "

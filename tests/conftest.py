@@ -10,6 +10,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 # In-process apps (TestClient) and the servers tests start answer with the default model at once:
 # start-up builds before serving. tests/test_startup.py sets 0 to test the build-while-serving start.
 os.environ.setdefault("FEASIBILITY_WAIT_FOR_MODEL", "1")
+# Builds in child processes run at normal priority here: at the service's default (idle) a build
+# on a machine kept busy by other jobs may take minutes, and the tests wait for builds.
+os.environ.setdefault("FEASIBILITY_BUILD_PRIORITY", "normal")
 
 from region_engine import build_model, design_from_dict, paper_design
 

@@ -9,14 +9,18 @@ import time
 from typing import Any
 
 
-def build_child(design: dict[str, Any], resolution: int, cache: str, max_cells: int | None, conn: Any) -> None:
+def build_child(
+    design: dict[str, Any], resolution: int, cache: str, max_cells: int | None, conn: Any, priority: str = "idle"
+) -> None:
     """Build (or load) and save the model, reporting ("progress", fraction, phase), then ("done",
     figures) or ("failed", reason) on `conn`. `max_cells` None: no bound (the default design)."""
-    os.nice(19)  # queries first: the lowest priority of the normal policy, then, where Linux allows it,
-    try:  # the idle policy: a build uses only the CPU that requests (and everything else) leave idle
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):
-        pass
+    if priority != "normal":
+        os.nice(19)  # queries first: the lowest priority of the normal policy, then, where Linux allows it,
+    if priority == "idle":  # the idle policy: a build uses only the CPU that requests (and all else) leave idle
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except (AttributeError, OSError):
+            pass
     from region_engine import design_from_dict, load_or_build, model_dir
 
     class TooManyCells(Exception):

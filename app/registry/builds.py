@@ -28,9 +28,8 @@ def run_build(
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
     max_cells = None if entry.default else settings.max_cells
-    proc = ctx.Process(
-        target=build_child, args=(entry.mech.describe(), entry.resolution, str(cache), max_cells, child), daemon=True
-    )
+    args = (entry.mech.describe(), entry.resolution, str(cache), max_cells, child, settings.build_priority)
+    proc = ctx.Process(target=build_child, args=args, daemon=True)
     proc.start()
     child.close()
     started(proc)
