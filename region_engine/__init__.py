@@ -14,7 +14,7 @@ from .errors import QueryError
 from .mechanisms.design import DESIGNS, DesignError, design_from_dict, load_design, paper_design
 from .mechanisms.five_bar import PAPER_DESIGN
 from .mechanisms.mechanism import Mechanism, angular_joints, mode_name, parse_mode
-from .persistence import CacheError, is_building, load, load_or_build, model_dir, model_key, save
+from .persistence import CacheError, is_building, load, load_or_build, model_dir, model_key, remove_lock, save
 from .regions.build import DEFAULT_DEPTH, build_model, default_depth
 from .regions.geometry3 import slice_geometry
 from .regions.model import RegionModel
@@ -55,6 +55,7 @@ __all__ = [
     "parse_mode",
     "point_to_point",
     "region_of",
+    "remove_lock",
     "resolution",
     "save",
     "slice_geometry",

@@ -21,7 +21,7 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import shapely
@@ -262,31 +262,72 @@ def _pieces(flat: np.ndarray, lengths: np.ndarray, n: int) -> list[np.ndarray]:
     return [flat[e - k : e] for e, k in zip(ends.tolist(), lengths.tolist(), strict=True)]
 
 
+def _lock_path(cache_dir: str | Path, mech: Mechanism, depth: int) -> Path:
+    return model_dir(cache_dir, mech, depth).with_suffix(".lock")
+
+
+def _locked(path: Path, wait: bool) -> IO[str] | None:
+    """The lock file at `path`, open and exclusively locked (None when `wait` is False and
+    another process holds it). The file locked must still be the one at `path`: `remove_lock`
+    unlinks it under the lock, and a process that opened it before then locks it again."""
+    while True:
+        f = path.open("a")
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            f.close()
+            return None
+        try:
+            current = os.stat(path).st_ino == os.fstat(f.fileno()).st_ino
+        except FileNotFoundError:
+            current = False
+        if current:
+            return f
+        f.close()
+
+
 @contextmanager
 def build_lock(cache_dir: str | Path, mech: Mechanism, depth: int) -> Iterator[None]:
     """Exclusive lock for building this model (blocks while another process holds it)."""
-    path = model_dir(cache_dir, mech, depth).with_suffix(".lock")
+    path = _lock_path(cache_dir, mech, depth)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a") as f:
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+    f = _locked(path, wait=True)
+    assert f is not None
+    try:
+        yield
+    finally:
+        f.close()  # releases the lock
 
 
 def is_building(cache_dir: str | Path, mech: Mechanism, depth: int) -> bool:
-    """Whether some process holds the build lock of this model now."""
-    path = model_dir(cache_dir, mech, depth).with_suffix(".lock")
+    """Whether some process holds the build lock of this model now (asking leaves no file)."""
+    path = _lock_path(cache_dir, mech, depth)
     try:
-        with path.open("a") as f:
+        with path.open("r") as f:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
             return False
     except BlockingIOError:
         return True
     except OSError:
         return False
+
+
+def remove_lock(cache_dir: str | Path, mech: Mechanism, depth: int) -> bool:
+    """Remove the model's lock file (its design deleted) unless a build holds it now: then False."""
+    path = _lock_path(cache_dir, mech, depth)
+    if not path.exists():
+        return True
+    try:
+        f = _locked(path, wait=False)
+    except OSError:
+        return False
+    if f is None:
+        return False
+    try:
+        path.unlink(missing_ok=True)
+    finally:
+        f.close()
+    return True
 
 
 def load_or_build(
@@ -321,7 +362,7 @@ def load_or_build(
         lock = build_lock(cache_dir, mech, depth)
         lock.__enter__()
     except OSError as exc:
-        warnings.append(f"cache directory {cache_dir} is not writable ({exc.strerror}); model kept in memory only")
+        warnings.append(_unwritable(cache_dir, exc))
         return build_model(mech, depth, progress=report), "built", warnings
     try:
         try:  # another process may have built it while we waited for the lock
@@ -363,8 +404,17 @@ def _remove_leftovers(cache_dir: str | Path, mech: Mechanism, depth: int) -> Non
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _unwritable(cache_dir: str | Path, exc: OSError) -> str:
+    """Why the cache did not take the model (numpy's short writes carry no errno: the free space says it)."""
+    try:
+        free = f", {shutil.disk_usage(cache_dir).free / 1e6:.1f} MB free"
+    except OSError:
+        free = ""
+    return f"cache directory {cache_dir} is not writable ({exc.strerror or exc}{free}); model kept in memory only"
+
+
 def _save_quietly(model: RegionModel, cache_dir: str | Path, warnings: list[str]) -> None:
     try:
         save(model, cache_dir)
     except OSError as exc:
-        warnings.append(f"cache directory {cache_dir} is not writable ({exc.strerror}); model kept in memory only")
+        warnings.append(_unwritable(cache_dir, exc))

@@ -13,18 +13,23 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from region_engine import DesignError, Mechanism, design_from_dict, is_building, model_dir
+from region_engine import DesignError, Mechanism, design_from_dict, is_building, model_dir, remove_lock
 
 from .entry import Entry
 
 
 def atomic_json(path: Path, data: Any) -> None:
-    """Write `data` as JSON to `path`, published by rename (a reader sees all of it or nothing)."""
+    """Write `data` as JSON to `path`, published by rename (a reader sees all of it or nothing);
+    on an error (a full disk) nothing is left behind."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f)
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 class Store:
@@ -81,7 +86,9 @@ class Store:
             path.unlink(missing_ok=True)
 
     def remove_model(self, entry: Entry) -> None:
-        """Remove the design's model folder: renamed aside first, so no reader maps half of it."""
+        """Remove the design's model folder (renamed aside first, so no reader maps half of it)
+        and its lock file, unless a build still holds it (its end removes them again)."""
+        remove_lock(self.cache, entry.mech, entry.resolution)
         folder = model_dir(self.cache, entry.mech, entry.resolution)
         if folder.exists():
             aside = folder.with_name(f".{folder.name}.{os.getpid()}.{threading.get_ident()}.deleted")
