@@ -25,6 +25,7 @@ TITLES = {
     429: "Too many requests",
     500: "Internal error",
     503: "Not ready",
+    507: "Insufficient storage",
 }
 
 
@@ -132,6 +133,7 @@ ERROR_TEXT = {
     409: "the design is still building, failed, or is the default one",
     413: "more points than the limit, or a body too large", 415: "body is not JSON", 422: "invalid request",
     429: "build queue full (Retry-After)", 503: "model not loaded yet",
+    507: "the design store (FEASIBILITY_CACHE_DIR) has no room left: nothing was registered",
 }  # fmt: skip
 
 

@@ -35,8 +35,8 @@ def build_child(
         t0 = time.perf_counter()
         mech = design_from_dict(design)
         model, source, warnings = load_or_build(mech, resolution, cache, progress=progress)
-        if not (model_dir(cache, mech, resolution) / "meta.json").exists():  # kept in memory only: useless here
-            conn.send(("failed", "; ".join(warnings) or "the model was not saved"))
+        if not (model_dir(cache, mech, resolution) / "meta.json").exists():  # kept in this process only
+            conn.send(("unsaved", "; ".join(warnings) or "the model was not saved"))
             return
         stats = model.stats
         figures = {

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from tempfile import TemporaryDirectory
 from typing import Any
 
-from region_engine import CacheError, Mechanism, design_from_dict, load
+from region_engine import CacheError, Mechanism, design_from_dict, load, load_or_build
 
 from .. import metrics
 from ..problems import ProblemError
@@ -48,6 +48,7 @@ class Registry:
         self._loading: dict[str, threading.Lock] = {}  # one model load per design at a time
         self._pool = ThreadPoolExecutor(max_workers=settings.build_workers, thread_name_prefix="build")
         self._procs: dict[str, tuple[int, Any]] = {}  # id -> (generation, process) of the running builds
+        self._pending: Counter[str] = Counter()  # id -> builds this process submitted that have not ended
         self._closed = False
         if default is not None:
             mech, depth = default.model.mechanism, default.model.depth
@@ -84,7 +85,7 @@ class Registry:
             entry is not None
             and not entry.default
             and entry.status in ("queued", "building")
-            and mid not in self._procs
+            and not self._pending[mid]
             and self.store.built(entry.mech, entry.resolution)  # another worker built it
         ):
             entry.status, entry.progress = "ready", 1.0
@@ -118,6 +119,12 @@ class Registry:
                 "invalid-request",
             )
         mid = design_id(mech.describe(), resolution)
+        known = self.get(mid)
+        if known is not None and known.status == "ready" and not known.default and self.loaded(mid) is None:
+            try:  # a stored model that no longer loads (corrupt) is rebuilt now, not at its first query
+                self.service(mid)
+            except ProblemError:
+                pass
         with self._lock:
             known = self.get(mid)
             if known is not None and not known.cancelled and known.status != "failed":
@@ -134,7 +141,11 @@ class Registry:
             if known is not None and known.status == "failed":  # a retry: a new build generation
                 self.store.failed_file(mid).unlink(missing_ok=True)
             entry = Entry(mid, mech, resolution)
-            self.store.write(entry)
+            try:
+                self.store.write(entry)
+            except OSError as exc:
+                raise ProblemError(507, f"the design store {self.store.designs} cannot take it ({exc.strerror}); "
+                                   "nothing was registered", None, "insufficient-storage") from None  # fmt: skip
             self._entries[mid] = entry
         if self.store.built(mech, resolution):
             entry.status, entry.progress = "ready", 1.0
@@ -156,9 +167,18 @@ class Registry:
 
     def _submit(self, entry: Entry) -> None:
         metrics.BUILDS.labels("queued").inc()
+        with self._lock:
+            self._pending[entry.id] += 1
         self._pool.submit(self._build, entry)
 
     def _build(self, entry: Entry) -> None:
+        try:
+            self._run(entry)
+        finally:
+            with self._lock:
+                self._pending[entry.id] -= 1
+
+    def _run(self, entry: Entry) -> None:
         if entry.cancelled or self._closed:
             return
         entry.status, entry.progress = "building", 0.0
@@ -184,6 +204,8 @@ class Registry:
                 self.store.remove_model(entry)
         if kind == "done" and entry.default:
             kind, value = self._load_default(entry, value)
+        elif kind == "unsaved":  # the store could not take the model (a full disk)
+            kind, value = self._default_in_memory(entry, value) if entry.default else ("failed", value)
         if kind == "done":
             entry.status, entry.progress, entry.figures = "ready", 1.0, value
         elif kind == "failed":
@@ -205,12 +227,34 @@ class Registry:
             return "failed", "the build process saved no model"
         source, warnings = figures.get("source", "built"), list(figures.get("warnings", []))
         svc = Service(model, self.settings, source, warnings, time.perf_counter() - self._t0, self.cache)
+        return "done", {**figures, "startup_seconds": round(self._serve_default(svc), 3)}
+
+    def _default_in_memory(self, entry: Entry, reason: str) -> tuple[str, Any]:
+        """The store could not take the default design's model: built again here (in this
+        thread, at the server's priority) and served from memory, with the reason as a warning
+        on /ready, since nothing else would serve the default routes."""
+
+        def progress(fraction: float, cells: int, phase: str) -> None:
+            entry.progress, entry.phase = max(entry.progress, float(fraction)), phase
+
+        entry.progress, entry.phase = 0.0, None
+        try:
+            model, source, warnings = load_or_build(entry.mech, entry.resolution, None, progress=progress)
+            model.geometry  # noqa: B018  (the shapes the regions routes serve, computed before serving)
+        except Exception as exc:  # as in a build process: reported, never raised into the pool
+            return "failed", f"build error: {type(exc).__name__}: {exc}"
+        warnings = [f"{reason}; served from memory (built in the server process), not kept for a restart", *warnings]
+        svc = Service(model, self.settings, source, warnings, time.perf_counter() - self._t0, None)
+        return "done", {"source": source, "warnings": warnings, "startup_seconds": round(self._serve_default(svc), 3)}
+
+    def _serve_default(self, svc: Service) -> float:
+        """Serve the default design from `svc` (first in the LRU, never evicted); its start-up seconds."""
         svc.warm_soon()
         with self._lock:
-            self._models[entry.id] = svc
-            self._models.move_to_end(entry.id, last=False)
+            self._models[self.default_id] = svc
+            self._models.move_to_end(self.default_id, last=False)
             metrics.MODELS.set(len(self._models))
-        return "done", {**figures, "startup_seconds": round(svc.startup_seconds, 3)}
+        return svc.startup_seconds
 
     # ------------------------------------------------------------------- delete
     def delete(self, mid: str) -> bool:
@@ -284,17 +328,17 @@ class Registry:
             svc = self.loaded(mid)  # loaded by another request meanwhile
             if svc is not None:
                 return svc
+            if entry.status != "ready":  # its model was found unusable meanwhile: being rebuilt
+                raise self._rebuilding(mid, "its stored model was unusable")
             t0 = time.perf_counter()
             try:
                 model = load(self.cache, entry.mech, entry.resolution)
-            except CacheError as exc:
-                raise ProblemError(503, f"design {mid}: {exc}", "id", headers={"Retry-After": "5"}) from None
+            except CacheError as exc:  # corrupt (a flipped byte, a truncated file): built again
+                self._rebuild(entry)
+                raise self._rebuilding(mid, str(exc)) from None
             if model is None:
-                with self._lock:
-                    entry.status = "queued"
-                    self._submit(entry)
-                raise ProblemError(409, f"design {mid} is being rebuilt", "id", "not-built",
-                                   headers={"Retry-After": str(RETRY_SECONDS)})  # fmt: skip
+                self._rebuild(entry)
+                raise self._rebuilding(mid, "its stored model is gone")
             svc = Service(model, self.settings, "cache", [], time.perf_counter() - t0, self.cache)
             with self._lock:
                 self._models[mid] = svc
@@ -305,6 +349,20 @@ class Registry:
                     self._models.pop(k)
                 metrics.MODELS.set(len(self._models))
             return svc
+
+    def _rebuild(self, entry: Entry) -> None:
+        """Queue a ready design whose stored model cannot be served for a new build (a new
+        generation; its child's load_or_build replaces the stored model)."""
+        with self._lock:
+            if entry.status == "ready":
+                entry.status, entry.progress, entry.phase, entry.figures = "queued", 0.0, None, {}
+                entry.generation = next_generation()
+                self._submit(entry)
+
+    @staticmethod
+    def _rebuilding(mid: str, why: str) -> ProblemError:
+        return ProblemError(409, f"design {mid} is being rebuilt: {why}", "id", "not-built",
+                            headers={"Retry-After": str(RETRY_SECONDS)})  # fmt: skip
 
     def close(self) -> None:
         self._closed = True

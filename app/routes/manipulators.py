@@ -46,7 +46,7 @@ def _unknown(manipulator_id: str) -> ProblemError:
     status_code=202,
     responses={
         200: {"model": DesignStatus, "description": "already registered and ready"},
-        **responses(401, 413, 415, 422, 429, 503),
+        **responses(401, 413, 415, 422, 429, 503, 507),
     },
     openapi_extra=body_schema(DesignRegistration, {**PAPER_DESIGN, "resolution": 9}),
 )
