@@ -217,3 +217,34 @@ def test_geojson_tags_change_with_the_geojson_version(tmp_path, monkeypatch):
         r = c.get("/regions", headers={"If-None-Match": old})
         assert r.status_code == 200 and r.headers["etag"] != old
         assert c.get("/regions", headers={"If-None-Match": r.headers["etag"]}).status_code == 304
+
+
+def test_a_registered_design_s_regions_are_drawn_with_its_model(tmp_path, monkeypatch):
+    """Its build writes the GeoJSON collections and the picture beside the model: the server's
+    first GET of them reads files (drawing or serialising in the server would fail here)."""
+    import app.formats.render as render
+    import app.registry.service as service_module
+
+    with TestClient(create_app(Settings(cache_dir=tmp_path, resolution=6))) as c:
+        mid = c.post("/manipulators", json=SMALL[0]).json()["id"]
+        assert _wait(c, mid)["status"] == "ready"
+        design = {k: v for k, v in SMALL[0].items() if k != "resolution"}
+        folder = model_dir(tmp_path, design_from_dict(design), 6)
+        stored = sorted(p.name for p in folder.glob("regions*"))
+        assert "regions.png" in stored and len(stored) == 1 + 5 * 3, stored
+
+        def refuse(*_a, **_k):
+            raise AssertionError("drawn in the server")
+
+        monkeypatch.setattr(render, "render_png", refuse)
+        monkeypatch.setattr(service_module, "features", refuse)
+        png = c.get(f"/manipulators/{mid}/regions.png")
+        assert png.status_code == 200 and png.content == (folder / "regions.png").read_bytes()
+        for kind in (None, "n-connected", "t-connected"):
+            r = c.get(f"/manipulators/{mid}/regions", params={"kind": kind} if kind else {})
+            assert r.status_code == 200 and len(r.json()["features"]) > 0
+        monkeypatch.undo()
+        model = build_model(design_from_dict(design), 6)
+        assert {f["id"] for f in c.get(f"/manipulators/{mid}/regions").json()["features"]} >= {
+            "W", *[a.id for a in model.aspects], *[n.id for n in model.regions]
+        }

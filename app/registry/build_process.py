@@ -10,10 +10,18 @@ from typing import Any
 
 
 def build_child(
-    design: dict[str, Any], resolution: int, cache: str, max_cells: int | None, conn: Any, priority: str = "idle"
+    design: dict[str, Any],
+    resolution: int,
+    cache: str,
+    max_cells: int | None,
+    conn: Any,
+    priority: str = "idle",
+    derived: bool = False,
 ) -> None:
     """Build (or load) and save the model, reporting ("progress", fraction, phase), then ("done",
-    figures) or ("failed", reason) on `conn`. `max_cells` None: no bound (the default design)."""
+    figures), ("unsaved", reason) or ("failed", reason) on `conn`. `max_cells` None: no bound
+    (the default design). `derived`: also write the regions' GeoJSON and picture beside the model
+    (app/registry/derived.py; phase "pictures", the last 20% of the progress)."""
     if priority != "normal":
         os.nice(19)  # queries first: the lowest priority of the normal policy, then, where Linux allows it,
     if priority == "idle":  # the idle policy: a build uses only the CPU that requests (and all else) leave idle
@@ -26,10 +34,12 @@ def build_child(
     class TooManyCells(Exception):
         pass
 
+    share = 0.8 if derived else 1.0  # of the progress for the model, the rest for its pictures
+
     def progress(fraction: float, cells: int, phase: str) -> None:
         if max_cells is not None and cells > max_cells:
             raise TooManyCells(f"more than {max_cells} cells evaluated (FEASIBILITY_MAX_CELLS)")
-        conn.send(("progress", fraction, phase))
+        conn.send(("progress", share * fraction, phase))
 
     try:
         t0 = time.perf_counter()
@@ -38,6 +48,14 @@ def build_child(
         if not (model_dir(cache, mech, resolution) / "meta.json").exists():  # kept in this process only
             conn.send(("unsaved", "; ".join(warnings) or "the model was not saved"))
             return
+        if derived:
+            from .derived import write_derived
+
+            try:
+                write_derived(model, model_dir(cache, mech, resolution),
+                              lambda f: conn.send(("progress", share + (1 - share) * f, "pictures")))  # fmt: skip
+            except OSError as exc:  # a full or read-only cache: the server draws them on demand
+                warnings.append(f"regions' pictures not kept beside the model ({exc.strerror or exc})")
         stats = model.stats
         figures = {
             "source": source,

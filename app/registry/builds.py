@@ -28,7 +28,10 @@ def run_build(
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
     max_cells = None if entry.default else settings.max_cells
-    args = (entry.mech.describe(), entry.resolution, str(cache), max_cells, child, settings.build_priority)
+    # a registered design's pictures are drawn with its model; the default design's on demand, so its
+    # start-up (/ready) is not delayed by the drawing
+    derived = not entry.default
+    args = (entry.mech.describe(), entry.resolution, str(cache), max_cells, child, settings.build_priority, derived)
     proc = ctx.Process(target=build_child, args=args, daemon=True)
     proc.start()
     child.close()

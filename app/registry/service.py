@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import gzip
 import json
-import os
 import tempfile
 import threading
 import time
@@ -34,6 +33,7 @@ from region_engine import (
 
 from ..formats.geojson import GEOJSON_VERSION, features
 from ..settings import Settings
+from .derived import BOUNDS, KINDS, PICTURE, geojson_file, write_atomic
 
 SLICES = 32  # orientation slices kept per design (each a few GeoJSON bodies)
 
@@ -115,10 +115,18 @@ class Service:
         """The model's hash (its cache key): the entity tag of everything derived from it."""
         return model_key(self.model.mechanism, self.model.depth)
 
+    @property
+    def folder(self) -> Path | None:
+        """The model's cache directory, where what is derived from it is kept (None: no cache)."""
+        if self.cache_dir is None:
+            return None
+        return model_dir(self.cache_dir, self.model.mechanism, self.model.depth)
+
     def geojson(
         self, kind: str | None, bound: str, feature_id: str | None = None, phi: float | None = None
     ) -> Body | None:
-        """Serialised FeatureCollection (or one Feature), computed once per key; `phi`: the
+        """Serialised FeatureCollection (or one Feature), computed once per key (a collection
+        without a slice read from the model's folder when its build wrote it there); `phi`: the
         slice of a 3-DOF design at that orientation (the last SLICES slices are kept)."""
         lo, hi = self.model.box
         if phi is not None and not lo[2] <= phi < hi[2]:  # inside the box: as given (wrapping adds rounding)
@@ -131,33 +139,40 @@ class Service:
                     slices = [k for k in self._cache if "@" in (k[1] or "")]
                     for old in slices[: max(0, len(slices) - SLICES + 1)]:
                         del self._cache[old]
-                feats = features(self.model, kind if not feature_id else None, bound, phi)
-                if feature_id:
-                    match = [f for f in feats if f["id"] == feature_id]
-                    body: Any = match[0] if match else None
-                else:
-                    body = {"type": "FeatureCollection", "features": feats}
-                if body is None:
+                raw = self._stored_collection(kind, bound) if feature_id is None and phi is None else None
+                if raw is None and feature_id is None:
+                    raw = json.dumps({"type": "FeatureCollection", "features": features(self.model, kind, bound, phi)},
+                                     separators=(",", ":")).encode()  # fmt: skip
+                elif raw is None:
+                    match = [f for f in features(self.model, None, bound, phi) if f["id"] == feature_id]
+                    raw = json.dumps(match[0], separators=(",", ":")).encode() if match else None
+                if raw is None:
                     self._cache[key] = None
                 else:
-                    raw = json.dumps(body, separators=(",", ":")).encode()
                     tag = f'"{self.key}-{key[0]}-{key[1] or "all"}-{bound}-g{GEOJSON_VERSION}"'
                     self._cache[key] = Body(raw, gzip.compress(raw, compresslevel=6, mtime=0), tag)
             return self._cache[key]
 
+    def _stored_collection(self, kind: str | None, bound: str) -> bytes | None:
+        if self.folder is None or kind not in KINDS or bound not in BOUNDS:
+            return None
+        try:
+            return geojson_file(self.folder, kind, bound).read_bytes()
+        except OSError:
+            return None
+
     def png(self) -> bytes:
         """The picture of the regions (render.py), drawn once per model and renderer version: kept
-        in memory and in the model's cache directory, where other workers and later starts find it.
-        A file there drawn by another RENDER_VERSION (an older renderer) is drawn again and replaced."""
+        in memory and in the model's cache directory (its build draws it there), where other
+        workers and later starts find it. A file there drawn by another RENDER_VERSION (an older
+        renderer) is drawn again and replaced."""
         from ..formats.render import RENDER_VERSION, render_png, render_version
 
         with self._lock:
             hit = self._cache.get(("png", None, ""))
             if hit is not None:
                 return hit.raw
-            path = None
-            if self.cache_dir is not None:
-                path = model_dir(self.cache_dir, self.model.mechanism, self.model.depth) / "regions.png"
+            path = self.folder / PICTURE if self.folder is not None else None
             try:
                 data: bytes | None = path.read_bytes() if path is not None else None
             except OSError:
@@ -168,10 +183,7 @@ class Service:
                 data = render_png(self.model)
                 if path is not None and path.parent.exists():
                     try:
-                        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".regions", suffix=".tmp")
-                        with os.fdopen(fd, "wb") as f:
-                            f.write(data)
-                        os.replace(tmp, path)
+                        write_atomic(path, data)
                     except OSError:
                         pass  # a read-only cache: the picture stays in memory
             self._cache[("png", None, "")] = Body(data, b"", self.png_etag)
