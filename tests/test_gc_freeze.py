@@ -13,6 +13,7 @@ from fastapi.testclient import TestClient
 
 from app.main import create_app
 from app.settings import Settings
+from region_engine import warm
 
 
 def _tracked(obj: object) -> bool:
@@ -32,9 +33,12 @@ def test_startup_objects_are_frozen_while_serving_and_released_at_shutdown(tmp_p
         assert _tracked(created_later)
     assert gc.get_freeze_count() == 0 and _tracked(service)
     ref = weakref.ref(service.model)
+    warm(service.model)  # waits for the background warm-up, which holds the model while it runs
     del service, guarded, client
     for t in threading.enumerate():  # a fresh build is saved to the cache in the background
-        if t is not threading.current_thread():
-            t.join(timeout=30)
+        # and the last request's AnyIO worker thread holds its frames until it idles out (10 s);
+        # the warm-up thread lives on (it holds models weakly)
+        if "save_and_unlock" in t.name or t.name.startswith("AnyIO worker"):
+            t.join(timeout=60)
     gc.collect()
     assert ref() is None  # nothing frozen keeps the model alive once the app is gone
