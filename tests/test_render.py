@@ -48,6 +48,8 @@ def test_3dof_picture_has_the_projection_then_a_row_of_slices(rpr_model):
     grid = panels(rpr_model)
     first = 1 + len(rpr_model.regions) + len(rpr_model.aspects)
     assert all(p is not None and p.title.endswith("(xy projection)") for p in grid[:first])
+    aspects = [p.title.split("\n")[0] for p in grid[1 + len(rpr_model.regions) : first]]
+    assert all(t.startswith(f"{a.id}  det A ") for t, a in zip(aspects, rpr_model.aspects, strict=True)), aspects
     start = math.ceil(first / COLUMNS) * COLUMNS  # the slices begin a new row
     assert all(p is None for p in grid[first:start]) and len(grid) == start + 4
     phis = slice_orientations(rpr_model)

@@ -28,7 +28,7 @@ from shapely.geometry.base import BaseGeometry
 
 from region_engine import RegionModel, mode_name, model_slices, slice_orientations
 
-RENDER_VERSION = 2  # 1: the panels of regions and aspects; 2: a 3-DOF design's slices (issue 11)
+RENDER_VERSION = 3  # 1: the panels of regions and aspects; 2: a 3-DOF design's slices (issue 11); 3: no empty mode
 VERSION_KEY = "regions-render-version"
 COLUMNS = 4
 PANEL_PX = 400
@@ -81,8 +81,8 @@ def panels(model: RegionModel) -> list[Panel | None]:
         add(f"{r.id}  N-region, det A {sign}", shape.estimate, r.sign, shape.areas["estimate"])
     for a, shape in zip(model.aspects, geom.aspects, strict=True):
         sign = "+" if a.sign > 0 else "-"
-        add(f"{a.id}  mode {mode_name(a.mode)}, det A {sign} ({a.region})", shape.estimate, a.sign,
-            shape.areas["estimate"])  # fmt: skip
+        mode = f"mode {mode_name(a.mode)}, " if mode_name(a.mode) else ""  # the 3-RPR has one, unnamed
+        add(f"{a.id}  {mode}det A {sign} ({a.region})", shape.estimate, a.sign, shape.areas["estimate"])
     slices = model_slices(model)
     if slices:
         out += [None] * (-len(out) % COLUMNS)
