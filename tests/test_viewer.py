@@ -82,7 +82,8 @@ def test_page_draws_every_region(browser, base):
     page, errors = open_page(browser, base)
     features = httpx.get(base + "/regions").json()["features"]
     assert page.locator("path.region").count() == len(features) == 12
-    assert page.locator("#layers li").count() == len(features)
+    assert page.locator("#layers li[data-id]").count() == len(features)
+    assert page.locator("#layers li[data-overlap]").count() == 1  # where N1 (+) and N2 (-) overlap
     assert page.locator("g.home polyline.link").count() == 1  # the mechanism, drawn on load
     assert page.locator("rect.base").count() == 2
     # toggling a layer shows it
@@ -190,3 +191,106 @@ def test_obstacles_drawn_and_a_drawn_circle_exported(browser, tmp_path_factory):
         page.close()
     finally:
         assert stop(proc)
+
+
+def in_both(model) -> np.ndarray:
+    """A point with configurations in N1 and in N2 (the fills overlap there), away from other regions."""
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(*model.box, size=(20_000, 2))
+    for p in pts:
+        ring = p + 0.1 * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]])
+        loc = locate(model, ring)
+        reg = np.where(loc.aspect >= 0, model.region_of[np.maximum(loc.aspect, 0)], -1)
+        if all({0, 1} <= set(r.tolist()) - {-1} for r in reg):
+            return p
+    raise AssertionError("no such point")
+
+
+def pixel(png: bytes, sx: float, sy: float) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))[round(sy), round(sx)].astype(int)
+
+
+def test_points_numbered_axes_and_swatches_as_drawn(browser, base, paper_model):
+    """Issue 27: task points are numbered as the answer's 'point i'; the axes' tick labels sit
+    where their values are; each legend swatch is the colour its region is drawn in (translucent
+    over the workspace), the N-regions' overlap included."""
+    page, errors = open_page(browser, base)
+    pts = [(3.5, 8.0), (1.0, 10.0), (6.0, 6.0)]
+    for x, y in pts:
+        click_at(page, x, y)
+    for i, (x, y) in enumerate(pts):
+        box = page.locator(f"text.task-label[data-index='{i}']").bounding_box()
+        assert page.text_content(f"text.task-label[data-index='{i}']") == str(i)
+        sx, sy = page.evaluate(f"window.viewer.toScreen({x}, {y})")
+        assert 0 < box["x"] - sx < 20 and 0 < sy - (box["y"] + box["height"]) < 20, (box, sx, sy)  # up right
+        dot = page.locator(f"circle.task-point[data-index='{i}']").bounding_box()
+        assert dot["width"] >= 10 and abs(dot["x"] + dot["width"] / 2 - sx) < 1.5
+    assert "point 0:" in check(page) and "point 2:" in check(page)
+    for axis, k in (("x", 0), ("y", 1)):
+        labels = page.eval_on_selector_all(
+            f"text.tick-label.{axis}", "(ts) => ts.map((t) => [Number(t.dataset.value), t.textContent, "
+            "...Object.values(t.getBoundingClientRect().toJSON())])",
+        )
+        values = [v for v, *_ in labels]
+        steps = np.diff(values)
+        assert len(values) >= 4 and np.allclose(steps, steps[0]) and steps[0] > 0
+        lo, hi = paper_model.box
+        assert values[0] <= lo[k] + steps[0] and values[-1] >= hi[k] - steps[0]  # the workspace is covered
+        for v, text, x, y, w, h, *_ in labels:
+            assert float(text) == pytest.approx(v)
+            sx, sy = page.evaluate(f"window.viewer.toScreen({v if k == 0 else 0}, {v if k == 1 else 0})")
+            if axis == "x":
+                assert abs(x + w / 2 - sx) < 2  # centred under its value
+            else:
+                assert abs(y + h / 2 - sy) < 4  # level with its value
+    page.click("#clear")
+    shot = page.screenshot()
+    swatch = page.eval_on_selector_all(
+        "#layers li", "(ls) => ls.map((l) => [l.dataset.id || 'overlap:' + l.dataset.overlap, "
+        "...(({x, y, width, height}) => [x + width / 2, y + height / 2])(l.querySelector('.swatch').getBoundingClientRect())])",
+    )
+    swatches = {name: pixel(shot, x, y) for name, x, y in swatch}
+    for name, point in (("N1", only_in(paper_model, 0)), ("N2", only_in(paper_model, 1)),
+                        ("overlap:+-", in_both(paper_model))):  # fmt: skip
+        sx, sy = page.evaluate(f"window.viewer.toScreen({point[0]}, {point[1]})")
+        drawn = pixel(shot, sx, sy)
+        assert np.abs(drawn - swatches[name]).max() <= 6, (name, drawn, swatches[name])
+    assert np.abs(swatches["N1"] - swatches["N2"]).max() > 30  # the check can tell the colours apart
+    assert errors == []
+    page.close()
+
+
+def test_an_infeasible_task_draws_each_point_s_configuration(browser, base, paper_model):
+    """Issue 27: an infeasible point-to-point answer still shows each reachable point's
+    configuration (and Play steps through them); a point outside the workspace is crossed out."""
+    page, errors = open_page(browser, base)
+    a, b = only_in(paper_model, 0), only_in(paper_model, 1)
+    far = [3.5, paper_model.box[0][1] + 0.5]  # inside the view, below the workspace's lowest cusp
+    assert httpx.post(base + "/feasible/point-to-point", json={"points": [far]}).json()["diagnostics"][
+        "outside_workspace"] == [0]  # fmt: skip
+    for x, y in (a, b, far):
+        click_at(page, x, y)
+    text = check(page)
+    assert text.startswith("not feasible") and "point 0: configuration" in text and "point 1: configuration" in text
+    drawn = page.eval_on_selector_all("g.answer polyline.link", "(ls) => ls.map((l) => l.getAttribute('points'))")
+    assert len(drawn) == 2
+    task = page.evaluate("window.viewer.state.task")
+    for points, p in zip(drawn, task[:2], strict=True):
+        tip = [float(c) for c in points.split()[2].split(",")]  # base, elbow, P, elbow, base
+        assert np.allclose(tip, p, atol=1e-9)
+    for p, want in zip(task[:2], ("N1", "N2"), strict=True):
+        one = httpx.post(base + "/feasible/point-to-point", json={"points": [p]}).json()
+        assert one["region"] == want and f"({want})" in text
+    assert page.locator("path.outside[data-index='2']").count() == 1
+    assert not page.locator("#play").is_disabled()
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "viewer-infeasible.png"))
+    page.click("#play")
+    page.wait_for_timeout(900)
+    assert page.locator("g.current polyline.link").count() == 1
+    assert errors == []
+    page.close()

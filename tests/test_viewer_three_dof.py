@@ -357,3 +357,56 @@ def test_switching_between_registered_3dof_designs(browser, rpr, rrr):
     assert same_regions(drawn_regions(page), served_regions(base, phi=2.5))
     assert errors == []
     page.close()
+
+
+def apart_poses(base: str, m: dict) -> list[list[float]]:
+    """Two poses, each in one N-region only (as the service places 400 random poses of the box):
+    an infeasible task."""
+    lo, hi = (np.asarray(c) for c in m["workspace_box"])
+    poses = np.round(np.random.default_rng(1).uniform(lo, hi, size=(400, 3)), 6).tolist()
+    regions = httpx.post(base + "/feasible/point-to-point", json={"points": poses}).json()["diagnostics"][
+        "regions_per_point"]  # fmt: skip
+    first: dict[str, list[float]] = {}
+    for pose, r in zip(poses, regions, strict=True):
+        if len(r) == 1:
+            first.setdefault(r[0], pose)
+    assert len(first) >= 2, first
+    task = list(first.values())[:2]
+    assert not httpx.post(base + "/feasible/point-to-point", json={"points": task}).json()["feasible"]
+    return task
+
+
+def test_first_use_sizes_view_and_an_infeasible_task(browser, served):
+    """Issue 27: the header keeps one line at 1400 px; the view holds the platform at any pose of
+    the box (not only the box and the bases); task poses are 12 px dots, numbered; an infeasible
+    task draws each pose's configuration (the forward kinematics of its one-pose answer)."""
+    base, design, m = served
+    page, errors = open_page(browser, base)
+    assert page.locator("header").bounding_box()["height"] < 45
+    assert page.evaluate("document.getElementById('design').title").startswith("default, ")
+    vx, vy, vw, vh = (float(v) for v in page.get_attribute("#canvas", "viewBox").split())
+    (x0, y0, _), (x1, y1, _) = m["workspace_box"]
+    reach = max(math.hypot(*c) for c in design["platform"])
+    assert vx <= x0 - reach and vx + vw >= x1 + reach and -(vy + vh) <= y0 - reach and -vy >= y1 + reach
+    canvas = page.locator("#canvas").bounding_box()
+    for part in ("g.home polygon.platform", "g.home polyline.leg"):
+        for b in page.locator(part).all():
+            box = b.bounding_box()
+            assert canvas["x"] <= box["x"] and box["x"] + box["width"] <= canvas["x"] + canvas["width"]
+            assert canvas["y"] <= box["y"] and box["y"] + box["height"] <= canvas["y"] + canvas["height"]
+    poses = apart_poses(base, m)
+    text = run(page, poses)
+    assert text.startswith("not feasible") and "point 1: configuration" in text
+    for i in range(2):
+        dot = page.locator(f"circle.task-point[data-index='{i}']").bounding_box()
+        assert dot["width"] >= 11.5 and page.text_content(f"text.task-label[data-index='{i}']") == str(i)
+    drawn = page.eval_on_selector_all("g.answer g.mech3", f"(gs) => gs.map({MECH})")
+    assert [g[0] for g in drawn] == poses
+    for (pose, legs, platform), p in zip(drawn, poses, strict=True):
+        one = httpx.post(base + "/feasible/point-to-point", json={"points": [p]}).json()["witnesses"][0]
+        check_drawing(design, pose, one["joints"], legs, platform)
+    assert not page.locator("#play").is_disabled()
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"viewer-{design['kind']}-infeasible.png"))
+    assert errors == []
+    page.close()

@@ -45,6 +45,32 @@ function label(f) {
   return `${f.id} mode ${modeName(p.working_mode)}, det A ${p.det_a_sign} (${p.region}), area ${area}`;
 }
 
+const opacity = (f) => ({ workspace: 0.25, obstacle: 0.8 })[f.properties.kind] || 0.35;
+
+/** A CSS colour with this opacity (the fills are translucent: a swatch shows what is drawn). */
+function rgba(hex, alpha) {
+  const n = parseInt(hex.slice(1), 16);
+  return `rgba(${n >> 16}, ${(n >> 8) & 255}, ${n & 255}, ${alpha})`;
+}
+
+/** A swatch's background: these fills stacked (last on top) over the workspace's, on the canvas' white. */
+function swatchBackground(fills) {
+  const top = [...fills].reverse().concat([[COLOURS.workspace, 0.25]]); // CSS lists the top layer first
+  return top.map(([c, a]) => `linear-gradient(${rgba(c, a)}, ${rgba(c, a)})`).join(", ") + ", #fff";
+}
+
+function legendItem(list, swatch, text, box) {
+  const li = document.createElement("li");
+  const sw = document.createElement("span");
+  sw.className = "swatch";
+  sw.style.background = swatch;
+  const t = document.createElement("span");
+  t.textContent = text;
+  li.append(...(box ? [box] : []), sw, t);
+  list.appendChild(li);
+  return li;
+}
+
 function drawRegions(features) {
   const list = document.getElementById("layers");
   state.regions.innerHTML = "";
@@ -53,7 +79,7 @@ function drawRegions(features) {
     const visible = state.shown[f.id] ?? f.properties.kind !== "t-connected";
     const path = el("path", {
       d: geometryPath(f.geometry), class: "region" + (visible ? "" : " hidden"), fill: colour(f, i),
-      "fill-opacity": { workspace: 0.25, obstacle: 0.8 }[f.properties.kind] || 0.35, "data-id": f.id,
+      "fill-opacity": opacity(f), "data-id": f.id,
     }, state.regions);
     const li = document.createElement("li");
     const box = document.createElement("input");
@@ -64,14 +90,19 @@ function drawRegions(features) {
       state.shown[f.id] = box.checked;
       path.classList.toggle("hidden", !box.checked);
     });
-    const sw = document.createElement("span");
-    sw.className = "swatch";
-    sw.style.background = colour(f, i);
-    const text = document.createElement("span");
-    text.textContent = label(f);
-    li.append(box, sw, text);
-    list.appendChild(li);
+    const under = f.properties.kind === "workspace" ? [] : [[colour(f, i), opacity(f)]];
+    legendItem(list, swatchBackground(under), label(f), box).dataset.id = f.id;
   });
+  // where N-regions overlap (one position, configurations in several R_j) their fills stack
+  const n = features.filter((f) => f.properties.kind === "n-connected");
+  const pairs = [];
+  n.forEach((a, i) => n.slice(i + 1).forEach((b) => pairs.push([a, b])));
+  const kinds = new Map(pairs.map(([a, b]) => [a.properties.det_a_sign + b.properties.det_a_sign, [a, b]]));
+  for (const [signs, [a, b]] of kinds) {
+    const li = legendItem(list, swatchBackground([[colour(a), 0.35], [colour(b), 0.35]]),
+      `overlap of N-regions (det A ${signs[0]} and ${signs[1]}): a position in both`);
+    li.dataset.overlap = signs;
+  }
 }
 
 // --- mechanism (five-bar: elbow j = base j + proximal j (cos q_j, sin q_j)) -----------------
@@ -89,7 +120,7 @@ function drawLinkage(pts, cls, parent) {
 }
 
 function drawBases() {
-  const h = 0.2 * state.unit;
+  const h = state.dim === 3 ? px(5) : 0.2;
   for (const b of state.design.bases) el("rect", { x: b[0] - h, y: b[1] - h, width: 2 * h, height: 2 * h, class: "base" }, state.layer);
 }
 
@@ -118,7 +149,7 @@ function drawPlatform(pose, joints, cls, parent) {
   p.A.forEach((a, i) => {
     const leg = p.E ? [a, p.E[i], p.B[i]] : [a, p.B[i]];
     el("polyline", { points: leg.map(xy).join(" "), class: "link leg", "data-leg": i + 1 }, g);
-    for (const q of leg.slice(1)) el("circle", { cx: q[0], cy: q[1], r: 0.12 * state.unit, class: "joint" }, g);
+    for (const q of leg.slice(1)) el("circle", { cx: q[0], cy: q[1], r: px(3.5), class: "joint" }, g);
   });
   return g;
 }
@@ -161,9 +192,54 @@ function arcSpec() {
   return { type: "arc", center: c, radius, start_angle: a0, end_angle: a1 };
 }
 
+/** World length of `n` screen pixels (the canvas scales the workspace to fit). */
+function px(n) {
+  const ctm = state.layer.getScreenCTM();
+  return ctm && ctm.a ? n / ctm.a : n * state.unit * 0.02;
+}
+
+/** Text at world (x, y), upright (the world layer is flipped), offset by (dx, dy) screen pixels. */
+function label2d(x, y, text, cls, dx, dy, parent) {
+  const t = el("text", { x: x + px(dx), y: -y - px(dy), class: cls, "font-size": px(13), "stroke-width": px(3) },
+    parent || state.labels); // sizes in world units: text ignores non-scaling strokes
+  t.textContent = text;
+  return t;
+}
+
+/** Ticks at a round step (1, 2 or 5 times a power of ten) about every 80 px. */
+function ticks(lo, hi) {
+  const raw = px(80);
+  const p = 10 ** Math.floor(Math.log10(raw));
+  const step = [1, 2, 5, 10].map((k) => k * p).find((s) => s >= raw);
+  const out = [];
+  for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) out.push(Math.round(v / step) * step);
+  return { step, values: out };
+}
+
+/** x and y axes along the bottom and left of the view, ticks labelled in the design's units. */
+function drawAxes(lo, hi) {
+  const g = el("g", { class: "axes" }, state.layer);
+  const x0 = lo[0];
+  const y0 = lo[1];
+  el("line", { x1: lo[0], y1: y0, x2: hi[0], y2: y0, class: "axis" }, g);
+  el("line", { x1: x0, y1: lo[1], x2: x0, y2: hi[1], class: "axis" }, g);
+  const tx = ticks(lo[0], hi[0]);
+  for (const v of tx.values) {
+    el("line", { x1: v, y1: y0, x2: v, y2: y0 + px(5), class: "tick" }, g);
+    label2d(v, y0, String(+v.toPrecision(6)), "tick-label x", 0, -16).dataset.value = v;
+  }
+  const ty = ticks(lo[1], hi[1]);
+  for (const v of ty.values) {
+    el("line", { x1: x0, y1: v, x2: x0 + px(5), y2: v, class: "tick" }, g);
+    label2d(x0, v, String(+v.toPrecision(6)), "tick-label y", -8, -4).dataset.value = v;
+  }
+  return g;
+}
+
 function drawTask() {
   state.overlay.innerHTML = "";
   state.answers.innerHTML = "";
+  state.labels.querySelectorAll(".task-label").forEach((t) => t.remove());
   const m = mode();
   if (m === "polyline" && state.task.length > 1) {
     el("polyline", { points: state.task.map(xy).join(" "), class: "task-line" }, state.overlay);
@@ -182,7 +258,10 @@ function drawTask() {
     const o = obstacleSpec();
     el("circle", { cx: o.center[0], cy: o.center[1], r: o.radius, class: "new-obstacle" }, state.overlay);
   }
-  state.task.forEach((p) => el("circle", { cx: p[0], cy: p[1], r: 0.15 * state.unit, class: "task-point" }, state.overlay));
+  state.task.forEach((p, i) => {
+    el("circle", { cx: p[0], cy: p[1], r: px(6), class: "task-point", "data-index": i }, state.overlay);
+    label2d(p[0], p[1], String(i), "task-label", 8, 8).dataset.index = i; // "point i" of the answer
+  });
   const info = document.getElementById("task-info");
   const drawn = m === "obstacle" && state.task.length === 2;
   document.getElementById("export").disabled = !drawn;
@@ -367,6 +446,20 @@ function framesOf(url, a) {
   return frames;
 }
 
+/** An infeasible point-to-point task still has a configuration per reachable point: each one's,
+ * as a one-point task answers it (its aspect and N-region), to draw and step through. */
+async function pointConfigurations(a) {
+  const out = [];
+  for (const [i, p] of state.task.entries()) {
+    if (a.diagnostics.outside_workspace.includes(i)) continue;
+    const r = await fetch(state.base + "/feasible/point-to-point", { method: "POST",
+      headers: { "content-type": "application/json" }, body: JSON.stringify({ points: [p] }) });
+    const one = r.ok ? await r.json() : null;
+    if (one && one.feasible) out.push({ ...one.witnesses[0], index: i, region: one.region });
+  }
+  return out;
+}
+
 function drawAnswer(url, a) {
   state.home.innerHTML = "";
   state.frames = framesOf(url, a);
@@ -380,7 +473,7 @@ function drawAnswer(url, a) {
     for (const m of a.modes) {
       if (m.feasible || m.fails_at === null) continue;
       const w = a.witnesses.reduce((best, x) => (Math.abs(x.t - m.fails_at) < Math.abs(best.t - m.fails_at) ? x : best));
-      el("circle", { cx: w.point[0], cy: w.point[1], r: 0.12 * state.unit, class: "fail" }, g);
+      el("circle", { cx: w.point[0], cy: w.point[1], r: px(5), class: "fail" }, g);
     }
   }
   document.getElementById("play").disabled = state.frames.length === 0;
@@ -394,9 +487,24 @@ async function check() {
   drawTask();
   show("checking...", true);
   const r = await fetch(url, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
-  const a = await r.json();
+  let a = await r.json();
   if (!r.ok) return show(`not accepted (${r.status}): ${a.detail}`, false);
-  show(url.endsWith("point-to-point") ? explainPointToPoint(a) : explainContinuous(a), a.feasible);
+  const p2p = url.endsWith("point-to-point");
+  if (p2p && !a.feasible) {
+    const each = await pointConfigurations(a);
+    a = { ...a, witnesses: each, branch_changes: [] }; // drawn one by one: no motion joins them
+    const lines = each.map((w) => `point ${w.index}: configuration ${modeName(w.working_mode)}, det A ${w.det_a_sign} ` +
+      `in ${w.aspect} (${w.region})`);
+    show(explainPointToPoint({ ...a, feasible: false }) + (lines.length ? "\n" + lines.join("\n") +
+      "\nPlay steps through these configurations (no motion joins them)" : ""), false);
+    a.diagnostics.outside_workspace.forEach((i) => {
+      const [x, y] = state.task[i];
+      el("path", { d: `M${x - px(7)} ${y - px(7)} L${x + px(7)} ${y + px(7)} M${x - px(7)} ${y + px(7)} L${x + px(7)} ${y - px(7)}`,
+        class: "outside", "data-index": i }, state.overlay);
+    });
+  } else {
+    show(p2p ? explainPointToPoint(a) : explainContinuous(a), a.feasible);
+  }
   drawAnswer(url, a);
 }
 
@@ -514,10 +622,16 @@ function clearTask() {
   drawTask();
 }
 
-/** The drawn extent: the workspace box; for a 3-DOF design also the bases and (3-RRR) the elbows' reach. */
+/** The drawn extent: the workspace box; for a 3-DOF design the platform's points at any
+ * orientation about it (|c_i| from the frame's origin), the bases and (3-RRR) the elbows' reach. */
 function viewBox(m) {
   const [lo, hi] = m.workspace_box.map((c) => c.slice(0, 2));
   if (!m.pose || m.pose.dim !== 3) return [lo, hi];
+  const reach = Math.max(...m.design.platform.map(([u, v]) => Math.hypot(u, v)));
+  for (const k of [0, 1]) {
+    lo[k] -= reach;
+    hi[k] += reach;
+  }
   m.design.bases.forEach((a, i) => {
     const r = m.design.proximal ? m.design.proximal[i] : 0;
     for (const k of [0, 1]) {
@@ -541,7 +655,7 @@ async function load() {
   state.svg.innerHTML = "";
   document.getElementById("layers").innerHTML = "";
   const [lo, hi] = viewBox(m);
-  const pad = 0.05 * Math.max(hi[0] - lo[0], hi[1] - lo[1]);
+  const pad = 0.08 * Math.max(hi[0] - lo[0], hi[1] - lo[1]); // room for the axes' labels
   state.svg.setAttribute("viewBox", `${lo[0] - pad} ${-hi[1] - pad} ${hi[0] - lo[0] + 2 * pad} ${hi[1] - lo[1] + 2 * pad}`);
   state.layer = el("g", { transform: "scale(1,-1)" }, state.svg);
   const obstacles = (m.design.obstacles || []).length;
@@ -549,11 +663,15 @@ async function load() {
   const legs = d.kind === "3-RPR" ? `platform ${JSON.stringify(d.platform)}, leg limits ${JSON.stringify(d.leg_limits)}`
     : d.kind === "3-RRR" ? `platform ${JSON.stringify(d.platform)}, proximal ${d.proximal}, distal ${d.distal}`
       : `proximal ${d.proximal}, distal ${d.distal}`;
-  document.getElementById("design").textContent = (state.base ? `registered ${state.base.split("/").pop()}, ` : "default, ") +
+  const header = document.getElementById("design");
+  header.textContent = (state.base ? `registered ${state.base.split("/").pop()}, ` : "default, ") +
     `${obstacles} obstacle(s), ${d.kind}: bases ${JSON.stringify(d.bases)}, ${legs}`;
+  header.title = header.textContent; // shown whole on hover: the header keeps one line
   state.regions = el("g", { class: "regions" }, state.layer);
+  state.labels = el("g", { class: "labels" }, state.svg); // upright text, outside the flipped layer
   setupOrientation(m);
   drawRegions(regions.features);
+  drawAxes(lo, hi);
   document.body.dataset.regions = state.regionsUrl;
   drawBases();
   state.home = el("g", { class: "home" }, state.layer); // the mechanism at rest, until an answer
@@ -587,7 +705,7 @@ async function main() {
   document.getElementById("pose-input").addEventListener("keydown", (evt) => evt.key === "Enter" && addPose());
   document.getElementById("design-select").addEventListener("change", (evt) =>
     switchTo(evt.target.value).catch((e) => show("could not load the design: " + e, false)));
-  window.viewer = { toScreen, state, designWithObstacle, setPhi };
+  window.viewer = { toScreen, state, designWithObstacle, setPhi, px };
   document.body.dataset.ready = "true";
 }
 
