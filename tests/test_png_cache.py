@@ -9,6 +9,7 @@ import io
 import matplotlib.pyplot as plt
 import pytest
 
+import app.formats.png_version as version
 import app.formats.render as render
 from app.registry.service import Service
 from app.settings import Settings
@@ -52,18 +53,18 @@ def _older_picture(**metadata: str) -> bytes:
     return buf.getvalue()
 
 
-@pytest.mark.parametrize("metadata", [{}, {render.VERSION_KEY: str(render.RENDER_VERSION - 1)}])
+@pytest.mark.parametrize("metadata", [{}, {version.VERSION_KEY: str(version.RENDER_VERSION - 1)}])
 def test_an_older_renderers_picture_is_drawn_again_and_replaced(tmp_path, small_model, counted, metadata):
     save(small_model, tmp_path)
     path = model_dir(tmp_path, small_model.mechanism, small_model.depth) / "regions.png"
     old = _older_picture(**metadata)
-    assert render.render_version(old) == (render.RENDER_VERSION - 1 if metadata else None)
+    assert version.render_version(old) == (version.RENDER_VERSION - 1 if metadata else None)
     path.write_bytes(old)
 
     served = _service(small_model, tmp_path).png()
     assert served != old and served[:4] == b"\x89PNG"
     assert len(counted) == 1  # drawn by the current renderer
-    assert render.render_version(served) == render.RENDER_VERSION
+    assert version.render_version(served) == version.RENDER_VERSION
     assert path.read_bytes() == served  # the old file replaced
 
     # a later start (a new service on the same cache) serves the file, without drawing it again
@@ -77,13 +78,13 @@ def test_a_renderer_upgrade_draws_again_and_changes_the_entity_tag(tmp_path, sma
     data, tag = first.png(), first.png_etag
     assert len(counted) == 1 and first.png() == data and len(counted) == 1  # kept in memory too
 
-    monkeypatch.setattr(render, "RENDER_VERSION", render.RENDER_VERSION + 1)  # the renderer changed
+    monkeypatch.setattr(version, "RENDER_VERSION", version.RENDER_VERSION + 1)  # the renderer changed
     later = _service(small_model, tmp_path)
     upgraded = later.png()
-    assert len(counted) == 2 and render.render_version(upgraded) == render.RENDER_VERSION
+    assert len(counted) == 2 and version.render_version(upgraded) == version.RENDER_VERSION
     assert later.png_etag != tag  # If-None-Match with the old picture's tag gets the new one
     path = model_dir(tmp_path, small_model.mechanism, small_model.depth) / "regions.png"
-    assert render.render_version(path.read_bytes()) == render.RENDER_VERSION
+    assert version.render_version(path.read_bytes()) == version.RENDER_VERSION
 
 
 def test_the_picture_route_revalidates_against_the_versioned_tag(tmp_path):
@@ -94,9 +95,9 @@ def test_the_picture_route_revalidates_against_the_versioned_tag(tmp_path):
     app = create_app(Settings(cache_dir=tmp_path, resolution=6))
     with TestClient(app) as c:
         r = c.get("/regions.png")
-        assert r.status_code == 200 and render.render_version(r.content) == render.RENDER_VERSION
+        assert r.status_code == 200 and version.render_version(r.content) == version.RENDER_VERSION
         tag = r.headers["etag"]
-        assert f"-r{render.RENDER_VERSION}" in tag
+        assert f"-r{version.RENDER_VERSION}" in tag
         assert c.get("/regions.png", headers={"If-None-Match": tag}).status_code == 304
-        stale = tag.replace(f"-r{render.RENDER_VERSION}", "")  # the tag an older server gave
+        stale = tag.replace(f"-r{version.RENDER_VERSION}", "")  # the tag an older server gave
         assert c.get("/regions.png", headers={"If-None-Match": stale}).status_code == 200

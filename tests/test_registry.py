@@ -246,5 +246,7 @@ def test_a_registered_design_s_regions_are_drawn_with_its_model(tmp_path, monkey
         monkeypatch.undo()
         model = build_model(design_from_dict(design), 6)
         assert {f["id"] for f in c.get(f"/manipulators/{mid}/regions").json()["features"]} >= {
-            "W", *[a.id for a in model.aspects], *[n.id for n in model.regions]
+            "W",
+            *[a.id for a in model.aspects],
+            *[n.id for n in model.regions],
         }

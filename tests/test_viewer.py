@@ -232,7 +232,8 @@ def test_points_numbered_axes_and_swatches_as_drawn(browser, base, paper_model):
     assert "point 0:" in check(page) and "point 2:" in check(page)
     for axis, k in (("x", 0), ("y", 1)):
         labels = page.eval_on_selector_all(
-            f"text.tick-label.{axis}", "(ts) => ts.map((t) => [Number(t.dataset.value), t.textContent, "
+            f"text.tick-label.{axis}",
+            "(ts) => ts.map((t) => [Number(t.dataset.value), t.textContent, "
             "...Object.values(t.getBoundingClientRect().toJSON())])",
         )
         values = [v for v, *_ in labels]
@@ -249,9 +250,11 @@ def test_points_numbered_axes_and_swatches_as_drawn(browser, base, paper_model):
                 assert abs(y + h / 2 - sy) < 4  # level with its value
     page.click("#clear")
     shot = page.screenshot()
+    centre = "(({x, y, width, height}) => [x + width / 2, y + height / 2])"
     swatch = page.eval_on_selector_all(
-        "#layers li", "(ls) => ls.map((l) => [l.dataset.id || 'overlap:' + l.dataset.overlap, "
-        "...(({x, y, width, height}) => [x + width / 2, y + height / 2])(l.querySelector('.swatch').getBoundingClientRect())])",
+        "#layers li",
+        "(ls) => ls.map((l) => [l.dataset.id || 'overlap:' + l.dataset.overlap, "
+        f"...{centre}(l.querySelector('.swatch').getBoundingClientRect())])",
     )
     swatches = {name: pixel(shot, x, y) for name, x, y in swatch}
     for name, point in (("N1", only_in(paper_model, 0)), ("N2", only_in(paper_model, 1)),

@@ -6,9 +6,9 @@ A 3-DOF design's panels are the xy projection (positions reachable with some ori
 followed, from a new row, by slices of the N-regions at a few orientations (titled with phi).
 Size: COLUMNS panels of PANEL_PX square per row.
 
-Each picture carries RENDER_VERSION in a PNG text chunk (`render_version` reads it back), so a
-picture kept on disk by an older renderer is recognised and drawn again: bump RENDER_VERSION
-whenever a change here (or in regions/pictures.py) changes the picture.
+Each picture carries RENDER_VERSION in a PNG text chunk (png_version.py: `render_version` reads
+it back), so a picture kept on disk by an older renderer is recognised and drawn again: bump
+RENDER_VERSION whenever a change here (or in regions/pictures.py) changes the picture.
 """
 
 from __future__ import annotations
@@ -23,13 +23,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.patches import PathPatch
 from matplotlib.path import Path
-from PIL import Image
 from shapely.geometry.base import BaseGeometry
 
 from region_engine import RegionModel, mode_name, model_slices, slice_orientations
 
-RENDER_VERSION = 3  # 1: the panels of regions and aspects; 2: a 3-DOF design's slices (issue 11); 3: no empty mode
-VERSION_KEY = "regions-render-version"
+from . import png_version
+
 COLUMNS = 4
 PANEL_PX = 400
 DPI = 100
@@ -93,17 +92,8 @@ def panels(model: RegionModel) -> list[Panel | None]:
     return out
 
 
-def render_version(data: bytes) -> int | None:
-    """The RENDER_VERSION a picture was drawn with (None: not a PNG of this renderer, or older)."""
-    try:
-        with Image.open(io.BytesIO(data)) as img:
-            return int(img.info[VERSION_KEY]) if img.format == "PNG" else None
-    except (OSError, KeyError, ValueError, SyntaxError):
-        return None
-
-
 def render_png(model: RegionModel) -> bytes:
-    """The picture of the model's regions (PNG), tagged with RENDER_VERSION."""
+    """The picture of the model's regions (PNG), tagged with png_version.RENDER_VERSION."""
     grid = panels(model)
     width, height = size(model)
     rows = height // PANEL_PX
@@ -131,6 +121,6 @@ def render_png(model: RegionModel) -> bytes:
         ax.set_title(panel.title, fontsize=9)
     fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=0.95, wspace=0.05, hspace=0.25)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, metadata={VERSION_KEY: str(RENDER_VERSION)})
+    fig.savefig(buf, format="png", dpi=DPI, metadata={png_version.VERSION_KEY: str(png_version.RENDER_VERSION)})
     plt.close(fig)
     return buf.getvalue()

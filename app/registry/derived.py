@@ -44,7 +44,8 @@ def write_atomic(path: Path, data: bytes) -> None:
 def write_derived(model: RegionModel, folder: Path, progress: Any = None) -> None:
     """Serialise every collection and draw the picture into the model's folder, those not there
     yet (by this GEOJSON_VERSION and RENDER_VERSION); `progress(fraction)` after each."""
-    from ..formats.render import RENDER_VERSION, render_png, render_version
+    from ..formats.png_version import RENDER_VERSION, render_version
+    from ..formats.render import render_png
 
     jobs = [(k, b) for k in KINDS for b in BOUNDS]
     for i, (kind, bound) in enumerate(jobs):

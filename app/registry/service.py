@@ -166,7 +166,7 @@ class Service:
         in memory and in the model's cache directory (its build draws it there), where other
         workers and later starts find it. A file there drawn by another RENDER_VERSION (an older
         renderer) is drawn again and replaced."""
-        from ..formats.render import RENDER_VERSION, render_png, render_version
+        from ..formats.png_version import RENDER_VERSION, render_version
 
         with self._lock:
             hit = self._cache.get(("png", None, ""))
@@ -180,6 +180,8 @@ class Service:
             if data is not None and render_version(data) != RENDER_VERSION:
                 data = None
             if data is None:
+                from ..formats.render import render_png  # matplotlib: imported only to draw
+
                 data = render_png(self.model)
                 if path is not None and path.parent.exists():
                     try:
@@ -193,7 +195,7 @@ class Service:
     def png_etag(self) -> str:
         """The picture's entity tag: the model and the renderer's version (a client holding an
         older renderer's picture gets the new one, not 304)."""
-        from ..formats.render import RENDER_VERSION
+        from ..formats.png_version import RENDER_VERSION
 
         return f'"{self.key}-png-r{RENDER_VERSION}"'
 
