@@ -3,7 +3,7 @@ time to ready, on one real uvicorn worker.
 
     python benchmarks/first_regions.py [--design examples/innocenti-3rpr.json] [--resolution 7] [--runs 2]
 
-Each run registers a new variant of the design (the design's first length scaled by 1 + run/1000,
+Each run registers a new variant of the design (the design's first length scaled by 1 + (run + 1)/1000,
 so its model is built afresh), waits until it is ready, then times GET /manipulators/{id}/regions
 and .../regions.png once each (the first: nothing drawn in memory yet) and again (in memory).
 """
@@ -29,9 +29,9 @@ def variant(design: dict, run: int) -> dict:
     d = json.loads(json.dumps(design))
     key = "proximal" if "proximal" in d else "leg_limits"
     if key == "proximal":
-        d[key][0] *= 1 + run / 1000
+        d[key][0] *= 1 + (run + 1) / 1000
     else:
-        d[key][0][1] *= 1 + run / 1000
+        d[key][0][1] *= 1 + (run + 1) / 1000
     return d
 
 
