@@ -1,0 +1,239 @@
+"""An independent reference for Clavel's Delta (issue 24): its own kinematics, written from the
+issue's conventions only (no engine code), and a uniform grid of cell centres over (x, y, z).
+
+    python tests/reference_delta.py [n ...]     # counts and volumes of the issue's designs
+
+Conventions: z up, base plane z = 0, pose P = (x, y, z); leg i: e_i = (cos g_i, sin g_i, 0),
+w_i = (-sin g_i, cos g_i, 0), A_i = R e_i, E_i = A_i + a (cos theta_i e_i - sin theta_i z),
+B_i = P + r e_i, |B_i - E_i| = b. Branch sign of leg i: sign(w_i . ((E_i - A_i) x (B_i - E_i)));
+det A: the rows B_i - E_i. Valid: every leg reachable (|K| < rho), theta_i within its limits
+modulo 2 pi (a 2 pi wide interval is a full turn), det A != 0.
+
+Grid: a cell counts for (mode, sign) when its centre is valid in that mode with that det A sign;
+aspects are the face-connected components of those cells; two components of modes that differ in
+one leg's branch are one R_j where a cell of one and the same cell or a face neighbour of the
+other have the same det A sign and joints within `tau` (next to each other across that leg's
+serial singularity, where the branches meet).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+TWO_PI = 2 * math.pi
+FACE = ndimage.generate_binary_structure(3, 1)
+MODES = tuple("".join(s) for s in itertools.product("+-", repeat=3))  # +++, ++-, ..., ---
+HALF_PI = math.pi / 2
+
+DELTA = {"kind": "delta", "base_radius": 0.2, "platform_radius": 0.05, "proximal": 0.25, "distal": 0.6,
+         "joint_limits": [[-HALF_PI, HALF_PI]] * 3,
+         "base_angles": [0, 2.0943951023931953, 4.1887902047863905]}  # fmt: skip
+DELTA_FULL_TURN = {**DELTA, "joint_limits": [[-math.pi, math.pi]] * 3}
+
+
+def frames(design: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(e_i, w_i): (3, 3) each, leg i's radial direction and its actuated joint's axis."""
+    g = np.asarray(design.get("base_angles", [0.0, TWO_PI / 3, 2 * TWO_PI / 3]), float)
+    e = np.stack([np.cos(g), np.sin(g), np.zeros(3)], -1)
+    w = np.stack([-np.sin(g), np.cos(g), np.zeros(3)], -1)
+    return e, w
+
+
+def leg_solutions(design: dict, p: np.ndarray, leg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(theta of each root, its branch sign, reachable): theta and sign (n, 2) for the roots
+    beta - acos(K/rho) and beta + acos(K/rho), each root's sign computed from its elbow."""
+    e, w = frames(design)
+    a, b, big_r, r = design["proximal"], design["distal"], design["base_radius"], design["platform_radius"]
+    ei, wi = e[leg], w[leg]
+    d = p + (r - big_r) * ei  # B_i - A_i
+    u, v, h = d @ ei, d @ wi, d[:, 2]
+    k = (u * u + v * v + h * h + a * a - b * b) / (2 * a)
+    rho = np.hypot(u, h)
+    ok = (rho > 0) & (np.abs(k) < rho)
+    beta = np.arctan2(-h, u)
+    gamma = np.arccos(np.clip(k / np.where(rho > 0, rho, 1.0), -1, 1))
+    theta = np.stack([beta - gamma, beta + gamma], -1)
+    signs = np.empty_like(theta)
+    for j in range(2):
+        arm = a * (np.cos(theta[:, j])[:, None] * ei - np.sin(theta[:, j])[:, None] * np.array([0, 0, 1.0]))
+        rod = d - arm
+        signs[:, j] = np.sign(np.cross(arm, rod) @ wi)
+    return theta, signs, ok
+
+
+def inverse_kinematics(design: dict, p: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray]:
+    """(theta (n, 3), reachable (n,)) of poses p (n, 3) in this working mode."""
+    p = np.atleast_2d(np.asarray(p, float))
+    theta = np.zeros((len(p), 3))
+    ok = np.ones(len(p), bool)
+    for i, s in enumerate(mode):
+        want = 1.0 if s == "+" else -1.0
+        th, sg, reach = leg_solutions(design, p, i)
+        pick = np.where(sg[:, 1] == want, 1, 0)
+        theta[:, i] = th[np.arange(len(p)), pick]
+        ok &= reach & (sg[np.arange(len(p)), pick] == want)
+    return theta, ok
+
+
+def elbows(design: dict, theta: np.ndarray) -> np.ndarray:
+    e, _ = frames(design)
+    a, big_r = design["proximal"], design["base_radius"]
+    z = np.array([0.0, 0.0, 1.0])
+    return np.stack([big_r * e[i] + a * (np.cos(theta[:, i])[:, None] * e[i] - np.sin(theta[:, i])[:, None] * z)
+                     for i in range(3)], 1)  # fmt: skip
+
+
+def det_a(design: dict, p: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    e, _ = frames(design)
+    b_pts = np.atleast_2d(p)[:, None, :] + design["platform_radius"] * e[None]
+    return np.linalg.det(b_pts - elbows(design, theta))
+
+
+def in_limits(design: dict, theta: np.ndarray) -> np.ndarray:
+    ok = np.ones(len(theta), bool)
+    for i, (lo, hi) in enumerate(design["joint_limits"]):
+        if hi - lo >= TWO_PI - 1e-9:
+            continue
+        ok &= np.mod(theta[:, i] - lo, TWO_PI) <= hi - lo
+    return ok
+
+
+def exact_sign(design: dict, p: np.ndarray, mode: str) -> np.ndarray:
+    """+1 / -1: valid in the mode with that det A sign; 0: not valid."""
+    theta, ok = inverse_kinematics(design, p, mode)
+    det = det_a(design, p, theta)
+    scale = (design["distal"]) ** 3
+    return np.where(ok & in_limits(design, theta) & (np.abs(det) > 1e-12 * scale), np.sign(det), 0).astype(np.int8)
+
+
+def box(design: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A box holding every reachable pose: within a + b of each (R - r) e_i, the bounding boxes'
+    intersection."""
+    e, _ = frames(design)
+    reach = design["proximal"] + design["distal"]
+    c = (design["base_radius"] - design["platform_radius"]) * e
+    return np.maximum.reduce(c - reach), np.minimum.reduce(c + reach)
+
+
+@dataclass
+class Grid:
+    design: dict
+    lo: np.ndarray
+    hi: np.ndarray
+    n: int
+    sign: dict[str, np.ndarray]  # mode -> (n, n, n) int8
+    theta: dict[str, np.ndarray]  # mode -> (n, n, n, 3)
+
+    @property
+    def cell_volume(self) -> float:
+        return float(np.prod((self.hi - self.lo) / self.n))
+
+    def centres(self) -> np.ndarray:
+        axes = [self.lo[k] + (np.arange(self.n) + 0.5) * (self.hi[k] - self.lo[k]) / self.n for k in range(3)]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def grid(design: dict, n: int) -> Grid:
+    lo, hi = box(design)
+    g = Grid(design, lo, hi, n, {}, {})
+    p = g.centres()
+    for mode in MODES:
+        theta, ok = inverse_kinematics(design, p, mode)
+        det = det_a(design, p, theta)
+        valid = ok & in_limits(design, theta) & (np.abs(det) > 0)
+        g.sign[mode] = np.where(valid, np.sign(det), 0).astype(np.int8).reshape(n, n, n)
+        g.theta[mode] = theta.reshape(n, n, n, 3)
+    return g
+
+
+def components(g: Grid) -> tuple[dict[str, np.ndarray], list[dict]]:
+    """Per mode a label map (0: none; ids from 1 across modes) and the components: mode, sign,
+    cells, volume, a cell centre deep inside it."""
+    maps, comps = {}, []
+    for mode in MODES:
+        lab_all = np.zeros((g.n,) * 3, np.int64)
+        for s in (1, -1):
+            mask = g.sign[mode] == s
+            lab, k = ndimage.label(mask, structure=FACE)
+            depth = ndimage.distance_transform_cdt(np.pad(mask, 1), metric="taxicab")[1:-1, 1:-1, 1:-1]
+            for j in range(1, k + 1):
+                cells = lab == j
+                ident = len(comps) + 1
+                lab_all[cells] = ident
+                deep = np.unravel_index(np.argmax(np.where(cells, depth, -1)), cells.shape)
+                pose = g.lo + (np.asarray(deep) + 0.5) * (g.hi - g.lo) / g.n
+                comps.append({"id": ident, "mode": mode, "sign": "+" if s > 0 else "-", "cells": int(cells.sum()),
+                              "volume": float(cells.sum() * g.cell_volume), "pose": pose.tolist()})  # fmt: skip
+        maps[mode] = lab_all
+    return maps, comps
+
+
+def n_regions(g: Grid, maps: dict[str, np.ndarray], comps: list[dict], tau: float = 0.5) -> list[dict]:
+    """R_j on the grid (joins across one leg's serial singularity, see the module docstring):
+    each {sign, members, volume of the union of the members' cells}, largest first."""
+    parent = list(range(len(comps) + 1))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    offsets = [(0, 0, 0), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+    shape = (g.n,) * 3
+    for w, v in itertools.combinations(MODES, 2):
+        if sum(a != b for a, b in zip(w, v, strict=True)) != 1:
+            continue
+        for o in offsets:
+            src = tuple(slice(max(0, -d), n - max(0, d)) for d, n in zip(o, shape, strict=True))
+            dst = tuple(slice(max(0, d), n - max(0, -d)) for d, n in zip(o, shape, strict=True))
+            a, b = maps[w][src], maps[v][dst]
+            hit = (a > 0) & (b > 0) & (g.sign[w][src] == g.sign[v][dst])
+            if not hit.any():
+                continue
+            diff = np.abs(np.mod(g.theta[w][src][hit] - g.theta[v][dst][hit] + np.pi, TWO_PI) - np.pi).max(-1)
+            for x, y in set(zip(a[hit][diff < tau].tolist(), b[hit][diff < tau].tolist(), strict=True)):
+                parent[find(x)] = find(y)
+    groups: dict[int, list[int]] = {}
+    for c in comps:
+        groups.setdefault(find(c["id"]), []).append(c["id"])
+    out = []
+    for members in groups.values():
+        mask = np.zeros(shape, bool)
+        for mode in MODES:
+            mask |= np.isin(maps[mode], members)
+        out.append({"sign": comps[members[0] - 1]["sign"], "members": members,
+                    "volume": float(mask.sum() * g.cell_volume)})  # fmt: skip
+    return sorted(out, key=lambda r: -r["volume"])
+
+
+def workspace_volume(g: Grid) -> float:
+    return float(np.logical_or.reduce([g.sign[m] != 0 for m in MODES]).sum() * g.cell_volume)
+
+
+def significant(items: list[dict], total: float, fraction: float = 0.005) -> list[dict]:
+    return [c for c in items if c["volume"] > fraction * total]
+
+
+def report(name: str, design: dict, n: int) -> None:
+    g = grid(design, n)
+    maps, comps = components(g)
+    total = workspace_volume(g)
+    regions = n_regions(g, maps, comps)
+    aspects = significant(comps, total)
+    print(f"{name} n={n}: workspace {total:.6f}, aspects > 0.5%: {len(aspects)} of {len(comps)}, "
+          f"N-regions > 0.5%: {len(significant(regions, total))} of {len(regions)}")  # fmt: skip
+    for r in significant(regions, total):
+        print(f"  N {r['sign']} volume {r['volume']:.6f} members {len(r['members'])}")
+
+
+if __name__ == "__main__":
+    for n in [int(a) for a in sys.argv[1:]] or [64, 96]:
+        report("delta", DELTA, n)
+        report("delta full turn", DELTA_FULL_TURN, n)
