@@ -22,6 +22,7 @@ def _tracked(obj: object) -> bool:
 
 
 def test_startup_objects_are_frozen_while_serving_and_released_at_shutdown(tmp_path):
+    earlier = set(threading.enumerate())  # other tests' threads are not this app's
     settings = Settings(cache_dir=tmp_path, resolution=6, wait_for_model=True)
     guarded = create_app(settings)
     with TestClient(guarded) as client:
@@ -38,7 +39,7 @@ def test_startup_objects_are_frozen_while_serving_and_released_at_shutdown(tmp_p
     for t in threading.enumerate():  # a fresh build is saved to the cache in the background
         # and the last request's AnyIO worker thread holds its frames until it idles out (10 s);
         # the warm-up thread lives on (it holds models weakly)
-        if "save_and_unlock" in t.name or t.name.startswith("AnyIO worker"):
+        if t not in earlier and ("save_and_unlock" in t.name or t.name.startswith("AnyIO worker")):
             t.join(timeout=60)
     gc.collect()
     assert ref() is None  # nothing frozen keeps the model alive once the app is gone
