@@ -20,7 +20,7 @@ import shapely
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from . import constraints as free
-from . import five_bar_folds
+from . import five_bar_folds, rr_leg
 from .fields import MAX_LENGTH, Coordinate, Finite, Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
@@ -332,6 +332,11 @@ class FiveBar:
             a, b = self.proximal[j], self.distal[j]
             out[:, col] = np.minimum(a + b - r, r - abs(a - b))
         return out
+
+    def reach_on_segment(self, p0: np.ndarray, p1: np.ndarray, leg: int) -> np.ndarray:
+        """Per straight pose segment p0[i] -> p1[i]: leg `leg` reaches all of it, its serial
+        singularity included (rr_leg.py: the platform point is P itself)."""
+        return rr_leg.reaches_along(self.bases[leg], self.proximal[leg], self.distal[leg], p0, p1)
 
     def forward_kinematics(self, joints: np.ndarray, sign: int) -> np.ndarray:
         """P of each joint vector with det A of sign `sign` (NaN where the distal circles miss)."""

@@ -169,6 +169,15 @@ class Mechanism(Protocol):
     # part. Undecided cells with both signs proven stay leaves (labels.py: connected(...)).
     # optional: `enclose_modes(self, lo, hi, modes) -> CellEnclosure`, `enclose` with one working
     # mode per box (modes: (k, n_legs) signs), so certified segments of all modes take one call
+    # optional: `part_retractions(self, lo, hi, mode, sign) -> (ok, corner, order)`, per cell: its
+    # valid part of that sign proven connected and non-empty, with the corner K every valid pose of
+    # it slides to along the axes `order` (k, 3), valid all the way (how a plan crosses a part)
+    # optional: `fold_segments(self, fold, ends, mode, leg, sign) -> (k,) bool`, straight segments
+    # from a pose where leg `leg` is folded onto its base (a = b, where it turns freely) to ends[i],
+    # proven regular in `mode` with det A of `sign` but for the fold (a plan through such a join)
+    # optional: `reach_on_segment(self, p0, p1, leg) -> (k,) bool`, leg `leg` proven to reach every
+    # pose of the straight segments p0[i] -> p1[i], its serial singularity included (a plan's
+    # segment ending on a transition configuration, where cell enclosures cannot decide)
 
 
 class ConstrainedMechanism(Mechanism, Protocol):

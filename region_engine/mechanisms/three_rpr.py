@@ -32,7 +32,7 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-from .three_rpr_parts import connected_parts
+from .three_rpr_parts import connected_parts, retractions
 
 
 class ThreeRPR:
@@ -151,6 +151,16 @@ class ThreeRPR:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
         status, at = connected_parts(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3))
         return (status, at) if corners else status
+
+    def part_retractions(
+        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode, sign: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ok, corner K, axis order) per cell: its valid part of det A sign sign[i] is proven
+        connected and non-empty, and every valid pose of it slides to K along the axes in that
+        order, valid all the way (three_rpr_parts.retractions): how a plan crosses a part."""
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        hi = np.asarray(hi, dtype=float).reshape(-1, 3)
+        return retractions(self, lo, hi, np.broadcast_to(np.asarray(sign), (len(lo),)))
 
 
 INNOCENTI_DESIGN: dict[str, Any] = {

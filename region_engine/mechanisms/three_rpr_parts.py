@@ -119,14 +119,17 @@ def valid_side(grad: np.ndarray, sign: np.ndarray) -> np.ndarray:
 
 def retracting_corner(
     mech: Any, lo: np.ndarray, hi: np.ndarray, active: np.ndarray, sign: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(proven, empty, corner) for the valid part of det A sign `sign` (k,) of each cell, `active`
-    (k, 7) its undecided constraints: proven, the module's retraction holds for some axis order;
-    empty, a constraint proven violated on the face or edge the part retracts to; corner (k, 3),
-    the point K it retracts to (where proven and not empty)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(proven, empty, corner, order) for the valid part of det A sign `sign` (k,) of each cell,
+    `active` (k, 7) its undecided constraints: proven, the module's retraction holds for some axis
+    order; empty, a constraint proven violated on the face or edge the part retracts to; corner
+    (k, 3), the point K it retracts to, and order (k, 3), the axes slid along, first to last (where
+    proven and not empty): a valid pose X of the cell slides to K[order[0]] along order[0], then
+    along order[1], then order[2], valid all the way."""
     k = len(lo)
     proven, empty = np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
     corner = np.full((k, 3), np.nan)
+    axes = np.full((k, 3), -1, dtype=np.int64)
     grad0 = pose_gradients(mech, lo, hi)
     for order in itertools.permutations(range(3)):
         live = np.flatnonzero(~proven)  # cells still retracting in this order (failed ones dropped)
@@ -149,7 +152,22 @@ def retracting_corner(
             live, b_lo, b_hi, act = live[ok], b_lo[ok], b_hi[ok], act[ok]
         proven[live] = True
         corner[live] = b_lo
-    return proven, empty, corner
+        axes[live] = order
+    return proven, empty, corner, axes
+
+
+def retractions(mech: Any, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(ok, corner, order) per cell for its valid part of det A sign sign[i]: ok where the part is
+    proven connected and non-empty (as connected_parts), with `retracting_corner`'s K and axis
+    order: the proven path of any valid pose of the cell to K (what a plan crosses a part by)."""
+    legs, det, reach = constraint_status(mech, lo, hi)
+    reach &= ~(legs == NONE).any(axis=1) & (det != -sign)
+    active = np.concatenate([legs == PARTIAL, (det == 0)[:, None]], axis=1)
+    proven, empty, corner, order = retracting_corner(mech, lo, hi, active, sign)
+    ok = reach & proven & ~empty
+    good = np.flatnonzero(ok)
+    ok[good] = _corner_status(mech, corner[good], sign[good]) == 1
+    return ok, corner, order
 
 
 def connected_parts(mech: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,7 +187,7 @@ def connected_parts(mech: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
             if len(rows) == 0:
                 continue
             active = np.concatenate([legs[rows] == PARTIAL, (det[rows] == 0)[:, None]], axis=1)
-            proven, empty, corner = retracting_corner(mech, c_lo[rows], c_hi[rows], active, np.full(len(rows), s))
+            proven, empty, corner, _ = retracting_corner(mech, c_lo[rows], c_hi[rows], active, np.full(len(rows), s))
             status = np.where(proven, 0, -1).astype(np.int8)
             check = np.flatnonzero(proven & ~empty)
             if len(check):
@@ -180,7 +198,7 @@ def connected_parts(mech: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
     return out, corners
 
 
-def _corner_status(mech: Any, poses: np.ndarray, s: int) -> np.ndarray:
+def _corner_status(mech: Any, poses: np.ndarray, s: int | np.ndarray) -> np.ndarray:
     """Per retraction corner K: 1 when K is valid with margins (every leg beyond LIMIT_TOL inside
     its limits, s det A above det_tolerance): the part then holds a neighbourhood of K in the
     cell, a set of positive volume; 0 when K is invalid beyond them (a constraint violated at K

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
-from . import three_rrr_folds
+from . import rr_leg, three_rrr_folds
 from .fields import Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, wrap_into
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
@@ -201,6 +201,15 @@ class ThreeRRR:
         a, b = self.proximal[legs][None], self.distal[legs][None]
         return np.minimum(a + b - dist, dist - np.abs(a - b))
 
+    def reach_on_segment(self, p0: np.ndarray, p1: np.ndarray, leg: int) -> np.ndarray:
+        """Per straight pose segment p0[i] -> p1[i]: leg `leg` reaches all of it, its serial
+        singularity included. Proven only at a fixed orientation, where B_leg moves on a straight
+        line too (rr_leg.py); a segment that turns the platform is not claimed (False)."""
+        p0, p1 = np.asarray(p0, dtype=float).reshape(-1, 3), np.asarray(p1, dtype=float).reshape(-1, 3)
+        b0, b1 = self.plat.attachment_of(p0, leg), self.plat.attachment_of(p1, leg)
+        ok = rr_leg.reaches_along(self.bases[leg], self.proximal[leg], self.distal[leg], b0, b1)
+        return ok & (p0[:, 2] == p1[:, 2])
+
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
@@ -275,6 +284,12 @@ class ThreeRRR:
         their base (B_i = A_i, where the leg turns freely, when a_i = b_i), proven along paths
         of configurations (three_rrr_folds.py)."""
         return three_rrr_folds.fold_bridges(self, max_gap)
+
+    def fold_segments(self, fold: np.ndarray, ends: np.ndarray, mode: WorkingMode, leg: int, sign: int) -> np.ndarray:
+        """Straight segments from a pose where leg `leg` is folded onto its base (a = b) to ends[i],
+        at one orientation, proven regular in `mode` with det A of `sign` but for the fold itself
+        (three_rrr_folds.prove_fold_segments)."""
+        return three_rrr_folds.prove_fold_segments(self, leg, fold, ends, tuple(mode), sign)
 
 
 class ThreeRRRDesign(Planar3Design):

@@ -220,15 +220,17 @@ class CellTree:
         hit = found >= 0
         return np.stack([rows[hit], found[hit]], axis=1)
 
-    def touching(self, ids: np.ndarray, diagonal: bool = False) -> np.ndarray:
+    def touching(self, ids: np.ndarray, diagonal: bool = False, raster: bool | None = None) -> np.ndarray:
         """Pairs (i, j) of touching leaves, i in `ids`, found from i's side.
 
         A pair is found from its finer (or equal) side, so asking for all leaves of
-        interest finds every touching pair among them.
+        interest finds every touching pair among them. `raster`: look neighbours up in the
+        transient deepest raster (default: for more than TOUCH_CHUNK leaves; where it fits).
         """
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
-        dense = self.deepest_raster() if len(ids) > TOUCH_CHUNK else None
+        want = len(ids) > TOUCH_CHUNK if raster is None else raster
+        dense = self.deepest_raster() if want else None
         padded = None if dense is None else self._padded(dense)
         del dense
         for lev in np.unique(self.level[ids]):

@@ -72,11 +72,13 @@ def _prove(
     leaves: np.ndarray,
     leaf_comp: np.ndarray,
     budget: int,
+    children: list[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> tuple[np.ndarray, int]:
     """Pairs of `leaves` (inside(want) leaves touching the corridor, of components `leaf_comp`)
     of different components linked through inside(want) children of the corridor cells, refined
     level by level (boundary children only); empty if none within LEVELS and `budget` children.
-    Also returns the children labelled."""
+    Also returns the children labelled; `children`, if given, gets (level, index) of the inside
+    children when they link (a plan routes through them)."""
     depth, n = tree.depth, tree.dim
     kids_of = np.asarray(np.meshgrid(*[[0, 1]] * n, indexing="ij")).reshape(n, -1).T
     lev_idx = [tree.index[leaves].astype(np.int64)]
@@ -110,6 +112,8 @@ def _prove(
         _, first, inv = np.unique(root, return_index=True, return_inverse=True)
         linked = np.flatnonzero(leaf_comp[first[inv]] != leaf_comp)
         if len(linked):
+            if children is not None:
+                children.append((np.concatenate(lev_lev)[len(leaves) :], np.concatenate(lev_idx)[len(leaves) :]))
             return np.stack([leaves[first[inv[linked]]], leaves[linked]], axis=1), spent
     return np.zeros((0, 2), dtype=np.int64), spent
 
@@ -120,8 +124,16 @@ def _root(parent: np.ndarray, c: int) -> int:
     return int(c)
 
 
-def neck_joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarray, comp: np.ndarray) -> np.ndarray:
-    """Pairs of local indices (into `inside`) whose components a refined corridor joins."""
+def neck_joins(
+    mech: Mechanism,
+    mode: WorkingMode,
+    tree: CellTree,
+    inside: np.ndarray,
+    comp: np.ndarray,
+    children: list[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> np.ndarray:
+    """Pairs of local indices (into `inside`) whose components a refined corridor joins;
+    `children`, if given, gets the (level, index) of each join's inside children (see _prove)."""
     bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
     out = []
     left = SHEET_BUDGET
@@ -167,7 +179,7 @@ def neck_joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.nd
                 near = tree.around(tree.depth, tree.index[corridor], diagonal=True)[:, 1]
                 leaves = np.unique(near[tree.label[near] == want])
                 links, spent = _prove(
-                    mech, mode, tree, corridor, want, leaves, node[leaves] - len(hot), min(BUDGET, left)
+                    mech, mode, tree, corridor, want, leaves, node[leaves] - len(hot), min(BUDGET, left), children
                 )
                 left -= spent
                 for u, v in links:

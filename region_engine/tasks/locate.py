@@ -243,9 +243,19 @@ def _resolve(
     All sheets at once: neighbours looked up in the sheets' common leaf numbering, candidates
     certified nearest first (the nearest success wins, so the next candidate is tried only
     where the nearer ones failed), every sheet's segments in one bisection."""
+    return _links(model, sheets, rows, cols, points, sign)[0]
+
+
+def _links(
+    model: RegionModel, sheets: _Sheets, rows: np.ndarray, cols: np.ndarray, points: np.ndarray, sign: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`_resolve`'s aspects, with the global leaf each certified segment ends in and its end (the
+    segment points[rows[i]] -> end[i] is proven; leaf -1 and end NaN where none is)."""
     out = np.full(len(rows), -1, dtype=np.int64)
+    leaves = np.full(len(rows), -1, dtype=np.int64)
+    ends = np.full((len(rows), points.shape[1]), np.nan)
     if len(rows) == 0:
-        return out
+        return out, leaves, ends
     tree = model.trees[0]  # every sheet's tree spans the same box and depth
     n = 2**tree.depth
     rel = (points[rows] - tree.box_lo) / (tree.box_hi - tree.box_lo)
@@ -262,8 +272,34 @@ def _resolve(
         end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
         good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], end)
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
+        leaves[row[good]], ends[row[good]] = leaf[good], end[good]
         todo = row[~good]
-    return out
+    return out, leaves, ends
+
+
+def anchor(
+    model: RegionModel, points: np.ndarray, sheet: np.ndarray, sign: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How each valid configuration (points[i] in sheet[i], det A sign sign[i]) reaches the model's
+    cells: (aspect, sheet-local leaf, end). The point's own leaf when it proves the aspect (end =
+    the point); else locate's local check, a certified segment points[i] -> end[i] into a target
+    leaf (end in the points' frame: a periodic coordinate is not taken modulo its period);
+    aspect -1, leaf -1 and end NaN where neither settles it."""
+    p = np.asarray(points, dtype=float).reshape(-1, model.mechanism.dim)
+    sheet, sign = np.asarray(sheet, dtype=np.int64), np.asarray(sign, dtype=np.int64)
+    wrapped = model.trees[0].wrap(p)
+    sheets = _sheets(model)
+    inside, idx = model.trees[0].cell_index(wrapped)
+    leaf = np.full(len(p), -1, dtype=np.int64)
+    leaf[inside] = sheets.containing(sheet[inside], idx)
+    aspect = sheets.target(leaf, sign)
+    end = np.where((aspect >= 0)[:, None], p, np.nan)
+    rows = np.flatnonzero(aspect < 0)
+    found, far, ends = _links(model, sheets, rows, sheet[rows], wrapped, sign[rows])
+    aspect[rows], leaf[rows] = found, far
+    end[rows] = ends + (p[rows] - wrapped[rows])  # back to the points' frame
+    local = np.where(leaf >= 0, leaf - sheets.offset[sheet], -1)
+    return aspect, local, end
 
 
 def _near_ends(
