@@ -26,6 +26,7 @@ from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cel
 from ..regions.model import RegionModel
 from .curves import Curve
 from .locate import locate, match_start
+from .plan import plan_continuous, plan_limits, with_plan
 
 T_TOL = 1e-9
 GAP = 4 * T_TOL  # pieces closer than this in t touch
@@ -47,6 +48,9 @@ class Tracked:
     t1: float
     sign: int
     aspect: int
+    # the ends of the proven intervals it joins: the curve over [cuts[k], cuts[k + 1]] lies in one
+    # box the enclosures prove inside (what a plan's chords along the curve rest on)
+    cuts: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -278,9 +282,13 @@ def _merge(model: RegionModel, curve: Curve, good: list[tuple[np.ndarray, ...]])
         for a, m, sg in zip(aspect, mode[first], sign[first], strict=True)
     ]
     return [
-        Tracked(int(mode[f]), float(t0[f]), float(t1[e]), int(sign[f]), int(a))
+        Tracked(int(mode[f]), float(t0[f]), float(t1[e]), int(sign[f]), int(a), _cuts(t0[f : e + 1], t1[f : e + 1]))
         for f, e, a in zip(first, last, aspect, strict=True)
     ]
+
+
+def _cuts(t0: np.ndarray, t1: np.ndarray) -> tuple[float, ...]:
+    return tuple(np.unique(np.concatenate([t0, t1])).tolist())
 
 
 def _cover(tracked: list[Tracked], first: int | None) -> tuple[list[Tracked], float | None]:
@@ -319,8 +327,20 @@ def _fewest_pieces(
 
 
 def continuous(
-    model: RegionModel, curve: Curve, samples: int = 11, start: Any = None, seconds: float = BUDGET
+    model: RegionModel, curve: Curve, samples: int = 11, start: Any = None, seconds: float = BUDGET, plan: Any = None
 ) -> dict[str, Any]:
+    """The answer; with `plan` (a request's plan object, {} for the default limits) also its motion
+    plan along the curve in the tracking mode (plan.py), null as for point-to-point."""
+    limits = None if plan is None else plan_limits(plan, model.mechanism.n_legs)
+    result, chosen = _continuous(model, curve, samples, start, seconds)
+    if limits is not None:
+        with_plan(result, lambda: plan_continuous(model, curve, chosen, result, limits) if chosen else None)
+    return result
+
+
+def _continuous(
+    model: RegionModel, curve: Curve, samples: int, start: Any, seconds: float
+) -> tuple[dict[str, Any], Tracked | None]:
     if not 2 <= samples <= 1001:
         raise QueryError("samples", "must be between 2 and 1001")
     start_aspect = None
@@ -360,7 +380,7 @@ def continuous(
     if chosen is not None:
         a = model.aspects[chosen.aspect]
         result.update(aspect=a.id, region=a.region, working_mode=mode_name(a.mode), det_a_sign=sign_name(a.sign))
-        return result
+        return result, chosen
     undefined = [m for m in modes if m["reason"] == UNDEFINED and m["proven"]]
     if undefined:
         at = undefined[0]["fails_at"]
@@ -375,7 +395,7 @@ def continuous(
     # infeasibility is proven when every working mode (so every aspect) is proven to fail
     proven = bool(undefined) or all(m["proven"] is True for m in modes)
     result["diagnostics"].update(reason=reason, proven=proven)
-    return result
+    return result, None
 
 
 def _mode_report(model: RegionModel, s: int, tracked: list[Tracked], failures: Failures) -> dict[str, Any]:

@@ -1,0 +1,285 @@
+"""Motion plans: the "how" of a feasible answer, as a certified, timed joint trajectory.
+
+A plan is a list of points (time, pose, joints, velocities, accelerations, working mode, det A
+sign, task point) such that (issue 25):
+1. times start at 0, never decrease, end at the duration;
+2. each point's joints are the configuration of its pose in its working mode, valid, with det A
+   of its sign;
+3. between consecutive points of one mode the straight pose segment is proven valid in that mode
+   with that sign (plan_path.py within aspects, plan_transition.py to a transition, the tracked
+   boxes of a continuous answer); a mode changes only between two points with the same pose and
+   joints, a verified transition configuration;
+4. consecutive points differ by at most 0.01 in every joint (plan_densify.py);
+5. task point k appears, in order, with the answer's witness k as its joints; a continuous plan
+   follows the curve, in the tracking mode;
+6. velocities, accelerations and the mean velocity between points are within the limits
+   (plan_timing.py, toppra).
+Angles (joints and a periodic phi) are unwrapped along the plan: continuous, equal modulo 2 pi
+to the configurations they stand for.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import QueryError
+from ..mechanisms.mechanism import angular_joints, mode_name, sign_name
+from ..regions.model import RegionModel
+from .curves import Curve
+from .locate import anchor
+from .plan_cells import aspect_cells, nearest_copy, periods
+from .plan_densify import MAX_POINTS, densify, densify_along
+from .plan_path import End, PlanError, path_in_aspect
+from .plan_timing import time_section
+from .plan_transition import crossing
+
+SECONDS = 10.0  # planning budget of one request (geometry; the timing is linear in the points)
+DEFAULT_VELOCITY, DEFAULT_ACCELERATION = 1.0, 2.0
+
+__all__ = ["PlanError", "PlanLimits", "plan_continuous", "plan_limits", "plan_point_to_point"]
+
+
+@dataclass(frozen=True)
+class PlanLimits:
+    """Per actuated joint: |velocity| and |acceleration| limits (rad/s, rad/s^2, or length units)."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+def plan_limits(spec: Any, n_joints: int, field: str = "plan") -> PlanLimits:
+    """PlanLimits from a request's `plan` object ({} or None: the defaults); QueryError naming
+    the field otherwise."""
+    spec = {} if spec is None else spec
+    if not isinstance(spec, dict):
+        raise QueryError(field, "must be an object with joint_velocity and joint_acceleration")
+    unknown = set(spec) - {"joint_velocity", "joint_acceleration"}
+    if unknown:
+        raise QueryError(f"{field}.{sorted(unknown)[0]}", "unknown field")
+    out = []
+    for key, default in (("joint_velocity", DEFAULT_VELOCITY), ("joint_acceleration", DEFAULT_ACCELERATION)):
+        value = spec.get(key)
+        if value is None:
+            out.append(np.full(n_joints, default))
+            continue
+        if not isinstance(value, list | tuple) or len(value) != n_joints:
+            raise QueryError(f"{field}.{key}", f"needs {n_joints} values, one per actuated joint")
+        if any(isinstance(x, bool) or not isinstance(x, int | float) for x in value):
+            raise QueryError(f"{field}.{key}", "values must be numbers")
+        arr = np.asarray(value, dtype=float)
+        if not (np.isfinite(arr).all() and (arr > 0).all() and (arr <= 1e6).all()):
+            raise QueryError(f"{field}.{key}", "values must be positive and at most 1e6")
+        out.append(arr)
+    return PlanLimits(*out)
+
+
+def with_plan(answer: dict[str, Any], make: Callable[[], dict[str, Any] | None]) -> None:
+    """answer["plan"] = make() for a feasible answer, else None; when no proven plan is found (a
+    PlanError), None and the reason in diagnostics.plan_unavailable."""
+    answer["plan"] = None
+    if not answer.get("feasible"):
+        return
+    try:
+        answer["plan"] = make()
+    except PlanError as e:
+        answer["diagnostics"]["plan_unavailable"] = str(e)
+
+
+@dataclass
+class _Leg:
+    """Consecutive points of one working mode: waypoints of proven segments (`way`), or a curve's
+    proven samples (`poses`, `joints`); the joints at either end fixed where given (a witness, a
+    transition configuration), the task points there."""
+
+    aspect: int
+    way: np.ndarray
+    first_joints: np.ndarray
+    last_joints: np.ndarray | None
+    first_task: int | None
+    last_task: int | None
+    poses: np.ndarray | None = None
+    joints: np.ndarray | None = None
+
+
+def _ends(model: RegionModel, poses: np.ndarray, aspects: list[int]) -> list[End]:
+    """How each configuration (pose, aspect) reaches its aspect's cells (locate.anchor)."""
+    sheet = np.array([model.aspects[a].sheet for a in aspects])
+    sign = np.array([model.aspects[a].sign for a in aspects])
+    found, leaf, end = anchor(model, poses, sheet, sign)
+    out = []
+    for i, a in enumerate(aspects):
+        if found[i] != a:
+            raise PlanError(f"task point {i}: its configuration could not be linked to its aspect's cells")
+        node = int(aspect_cells(model, a).node(leaf[i : i + 1])[0])
+        out.append(End(poses[i], node, None if np.array_equal(end[i], poses[i]) else end[i]))
+    return out
+
+
+def _follow(previous: np.ndarray, waypoints: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """waypoints shifted by whole periods so that the first is the copy nearest `previous`."""
+    return waypoints + (nearest_copy(previous, waypoints[0], period) - waypoints[0])
+
+
+def plan_point_to_point(
+    model: RegionModel, answer: dict[str, Any], limits: PlanLimits, seconds: float = SECONDS
+) -> dict[str, Any]:
+    """The plan of a feasible point-to-point answer: from witness to witness in the answer's
+    aspects, through each branch change at its transition configuration. PlanError when no
+    proven plan is found."""
+    deadline = time.monotonic() + seconds
+    ids = {a.id: i for i, a in enumerate(model.aspects)}
+    wit = answer["witnesses"]
+    aspects = [ids[w["aspect"]] for w in wit]
+    poses = np.asarray([w["point"] for w in wit], dtype=float)
+    joints = np.asarray([w["joints"] for w in wit], dtype=float)
+    ends = _ends(model, poses, aspects)
+    period = periods(model)
+    legs: list[_Leg] = []
+    here, here_joints, here_task = ends[0], joints[0], 0
+    last = poses[0]  # where the plan is, in its unwrapped frame
+    after_crossing = False
+    for k in range(len(wit) - 1):
+        if time.monotonic() > deadline:
+            raise PlanError("the planning time budget ran out")
+        for t in model.crossings(aspects[k], aspects[k + 1]) if aspects[k] != aspects[k + 1] else []:
+            cr = crossing(model, t)
+            way = path_in_aspect(model, aspect_cells(model, t.a), here, cr.before, deadline, "b")
+            way = _follow(last, way, period)
+            if after_crossing:
+                way = np.concatenate([last[None], way])
+            way = np.concatenate([way, nearest_copy(way[-1], cr.point, period)[None]])
+            legs.append(_Leg(t.a, way, here_joints, cr.joints, here_task, None))
+            here, here_joints, here_task, last, after_crossing = cr.after, cr.joints, None, way[-1], True
+        cells = aspect_cells(model, aspects[k + 1])
+        way = _follow(last, path_in_aspect(model, cells, here, ends[k + 1], deadline, "a" if after_crossing else None),
+                      period)
+        if after_crossing:
+            way = np.concatenate([last[None], way])
+        legs.append(_Leg(aspects[k + 1], way, here_joints, joints[k + 1], here_task, k + 1))
+        here, here_joints, here_task, last, after_crossing = ends[k + 1], joints[k + 1], k + 1, way[-1], False
+    if not legs:  # one task point: the plan is its configuration
+        legs.append(_Leg(aspects[0], poses[:1], joints[0], joints[0], 0, 0))
+    return _assemble(model, legs, limits)
+
+
+def plan_continuous(
+    model: RegionModel, curve: Curve, tracked: Any, answer: dict[str, Any], limits: PlanLimits
+) -> dict[str, Any]:
+    """The plan of a feasible continuous answer: along the curve itself, in the tracking mode.
+    Points are taken on the curve, every proven interval's ends among them; the chord between two
+    points of one interval lies in its box (convex), which the enclosures prove inside."""
+    mech = model.mechanism
+    asp = model.aspects[tracked.aspect]
+    mode, sign = model.modes[asp.sheet], asp.sign
+    cuts = np.asarray(tracked.cuts, dtype=float)
+    c0, c1 = cuts[:-1], cuts[1:]
+
+    def at(seg: np.ndarray, t: np.ndarray) -> np.ndarray:
+        u = np.where(t == 1.0, c1[seg], c0[seg] + t * (c1[seg] - c0[seg]))
+        return curve.at(u)
+
+    poses, q, seg = densify_along(mech, mode, sign, at, len(c0), angular_joints(mech))
+    box = curve.enclose(c0, c1)
+    lo, hi = box.lo, box.hi
+    # a point at the end of interval s (its last point) is also the first of s + 1
+    inside_own = np.all((lo[seg] <= poses) & (poses <= hi[seg]), axis=1)
+    step_seg = seg[1:]
+    ok = inside_own[1:] & np.all((lo[step_seg] <= poses[:-1]) & (poses[:-1] <= hi[step_seg]), axis=1)
+    if not ok.all():  # rounding put a point outside its box: certify those chords instead
+        bad = np.flatnonzero(~ok)
+        from ..paving.certify import certify_segments
+
+        if not certify_segments(mech, mode, sign, poses[bad], poses[bad + 1]).all():
+            raise PlanError("a chord between two points of the curve could not be proven")
+    w = answer["witnesses"]
+    first = np.asarray(w[0]["joints"], dtype=float)
+    last = np.asarray(w[-1]["joints"], dtype=float)
+    leg = _Leg(tracked.aspect, poses, first, last, 0, 1, poses=poses, joints=q)
+    return _assemble(model, [leg], limits)
+
+
+def _same_configuration(a: np.ndarray, b: np.ndarray, angular: np.ndarray) -> bool:
+    d = b - a
+    return bool(np.all(np.abs(np.where(angular, np.angle(np.exp(1j * d)), d)) < 1e-6))
+
+
+def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[str, Any]:
+    """The plan's points from its legs: densified, joined (one point at a task point, two at a mode
+    change), joints unwrapped, timed section by section between stops."""
+    mech = model.mechanism
+    angular = angular_joints(mech)
+    names = [mode_name(m) for m in model.modes]
+    poses, joints, sheet, sign, task, stop = [], [], [], [], [], []
+    for i, leg in enumerate(legs):
+        asp = model.aspects[leg.aspect]
+        if leg.poses is not None:
+            p, q = leg.poses, leg.joints.copy()
+        else:
+            fixed = (leg.first_joints if leg.first_task is None else None,  # a transition configuration
+                     leg.last_joints if leg.last_task is None else None)
+            p, q, _ = densify(mech, model.modes[asp.sheet], asp.sign, leg.way, angular,
+                              MAX_POINTS - sum(len(x) for x in poses), fixed)
+        for row, fixed in ((0, leg.first_joints), (-1, leg.last_joints)):
+            if fixed is not None:
+                if not _same_configuration(q[row], fixed, angular):
+                    raise PlanError("internal: a fixed configuration is not its pose's in its working mode")
+                q[row] = fixed
+        tags = np.full(len(p), -1)
+        tags[0] = -1 if leg.first_task is None else leg.first_task
+        if leg.last_task is not None:
+            tags[-1] = leg.last_task
+        halt = tags >= 0
+        mode_change = i > 0 and model.aspects[legs[i - 1].aspect].sheet != asp.sheet
+        if mode_change:
+            halt[0] = True
+            stop[-1][-1] = True
+        elif i > 0:  # joined at a task point: one point
+            p, q, tags, halt = p[1:], q[1:], tags[1:], halt[1:]
+        poses.append(p)
+        joints.append(q)
+        sheet.append(np.full(len(p), asp.sheet))
+        sign.append(np.full(len(p), asp.sign))
+        task.append(tags)
+        stop.append(halt)
+    pose, q = np.concatenate(poses), np.concatenate(joints)
+    stops = np.concatenate(stop)
+    stops[0] = stops[-1] = True
+    if angular.any():
+        q[:, angular] = np.unwrap(q[:, angular], axis=0)
+    times, vel, acc = _timing(q, stops, limits)
+    sheets, signs, tasks = np.concatenate(sheet).tolist(), np.concatenate(sign).tolist(), np.concatenate(task).tolist()
+    points = [
+        {
+            "time_from_start": t,
+            "pose": x,
+            "positions": y,
+            "velocities": v,
+            "accelerations": a,
+            "working_mode": names[s],
+            "det_a_sign": sign_name(g),
+            "task_point": None if k < 0 else k,
+        }
+        for t, x, y, v, a, s, g, k in zip(
+            times.tolist(), pose.tolist(), q.tolist(), vel.tolist(), acc.tolist(), sheets, signs, tasks, strict=True
+        )
+    ]
+    return {"joint_names": list(mech.joint_names), "duration": float(times[-1]), "points": points}
+
+
+def _timing(q: np.ndarray, stops: np.ndarray, limits: PlanLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, velocities, accelerations: each section between consecutive stops from rest to rest."""
+    at = np.flatnonzero(stops)
+    times, vel, acc = np.zeros(len(q)), np.zeros_like(q), np.zeros_like(q)
+    offset = 0.0
+    for i0, i1 in itertools.pairwise(at):
+        t, v, a = time_section(q[i0 : i1 + 1], limits.velocity, limits.acceleration)
+        times[i0 : i1 + 1] = offset + t
+        vel[i0 : i1 + 1], acc[i0 : i1 + 1] = v, a
+        offset = times[i1]
+    return times, vel, acc

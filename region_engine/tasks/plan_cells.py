@@ -1,0 +1,310 @@
+"""An aspect's cells as a graph, for motion plans (read from the model, never changing it).
+
+Nodes: the aspect's target leaves: the inside leaves of its sheet and sign, and the connected
+leaves whose part of that sign lies in it (a part need not be convex: a plan crosses one only
+along certified segments). Edges: leaves whose closed boxes touch (a face, an edge or a
+corner, the aspects' own rule), weighted by the distance of their centres in the plan metric
+(each axis divided by the model box's width; a periodic axis the short way). Where touching
+leaves leave the aspect in several pieces (the aspects also join cells across gaps at the
+resolution limit), pieces are joined by certified straight segments between nearby inside
+leaves, kept on the edge (`via`). Built once per model and aspect on first use.
+"""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import weakref
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from ..paving.certify import certify_segments
+from ..paving.tree import DENSE_BITS, CellTree
+from ..regions.model import RegionModel
+from ..regions.necks import neck_joins
+from ..regions.parts import exact_sign
+
+CROWDING = 1.0  # extra cost per unit length through a deepest leaf (less for larger ones)
+JOIN_REACH = 12  # finest cells (plan metric) within which a node of another piece is tried
+JOIN_NEAREST = 8  # nearest nodes of the tree tried from each node of a smaller piece
+MAX_PIECES = 64  # pieces of one aspect's graph joined at most (the largest ones)
+RASTER_FROM = 2000  # leaves from which touching leaves are looked up in the deepest raster
+JOIN_TRIES = (0, 1, 4, 16, 64)  # per pair of pieces: ranks of candidate segments tried per round
+
+
+def metric(model: RegionModel) -> np.ndarray:
+    """Per pose axis, the weight of the plan metric: 1 / the model box's width."""
+    lo, hi = model.box
+    return 1.0 / (hi - lo)
+
+
+def periods(model: RegionModel) -> np.ndarray:
+    """Per pose axis, its period (the box's width) where periodic, else 0."""
+    lo, hi = model.box
+    return np.where(np.asarray(model.trees[0].periodic), hi - lo, 0.0)
+
+
+def nearest_copy(source: np.ndarray, target: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """target shifted by whole periods to its copy nearest source (the short way across a seam)."""
+    target = np.array(target, dtype=float)
+    per = period > 0
+    if per.any():
+        shift = np.zeros_like(target)
+        shift[..., per] = period[per] * np.round((target[..., per] - source[..., per]) / period[per])
+        target = target - shift
+    return target
+
+
+@dataclass(frozen=True, eq=False)
+class AspectCells:
+    """The graph of one aspect's target leaves: node i is sheet-local leaf `leaf[i]`."""
+
+    aspect: int
+    sheet: int
+    sign: int
+    leaf: np.ndarray  # (n,) ascending
+    part: np.ndarray  # (n,) bool: a connected leaf's part (not convex)
+    lo: np.ndarray
+    hi: np.ndarray
+    centre: np.ndarray
+    point: np.ndarray  # (n, dim) a valid pose of each node: an inside leaf's centre, a part's corner K
+    order: np.ndarray  # (n, dim) a part's retraction axes (mechanism's part_retractions); -1 elsewhere
+    accept: np.ndarray  # (sheet's leaves,) bool: the aspect's inside leaves (paving.walk's proofs)
+    graph: nx.Graph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
+    # face, a valid pose on the face two parts share (parts are joined through it)
+
+    def node(self, leaf: np.ndarray) -> np.ndarray:
+        """Node of each sheet-local leaf, -1 for a leaf not in the aspect."""
+        leaf = np.asarray(leaf, dtype=np.int64)
+        pos = np.minimum(np.searchsorted(self.leaf, leaf), max(len(self.leaf) - 1, 0))
+        return np.where((len(self.leaf) > 0) & (self.leaf[pos] == leaf), pos, -1)
+
+
+def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
+    asp = model.aspects[aspect]
+    sheet, sign = asp.sheet, asp.sign
+    tree, mech, mode = model.trees[sheet], model.mechanism, model.modes[sheet]
+    inside = np.flatnonzero(model.aspect_of[sheet] == aspect)
+    part_of = model.part_of[sheet]
+    parts = np.flatnonzero(part_of[:, 0 if sign > 0 else 1] == aspect) if len(part_of) else np.zeros(0, np.int64)
+    leaf = np.unique(np.concatenate([inside, parts]))
+    part = np.isin(leaf, parts)
+    lo, hi = tree.bounds(leaf)
+    centre = 0.5 * (lo + hi)
+    point = centre.copy()
+    order = np.full(lo.shape, -1, dtype=np.int64)
+    retract = getattr(mech, "part_retractions", None)
+    if part.any():  # a part's valid pose: the corner K it retracts to, along `order` (else unusable)
+        point[part] = np.nan
+        if retract is not None:
+            ok, corner, axes = retract(lo[part], hi[part], mode, np.full(int(part.sum()), sign))
+            rows = np.flatnonzero(part)[ok]
+            point[rows], order[rows] = corner[ok], axes[ok]
+    accept = np.zeros(len(tree.label), dtype=bool)
+    accept[inside] = True
+    cells = AspectCells(aspect, sheet, sign, leaf, part, lo, hi, centre, point, order, accept, nx.Graph())
+    raster = len(leaf) > RASTER_FROM and tree.dim * tree.depth <= DENSE_BITS
+    pairs = tree.touching(leaf, diagonal=True, raster=raster)
+    u, v = cells.node(pairs[:, 0]), cells.node(pairs[:, 1])
+    keep = (u >= 0) & (v >= 0) & (u != v)
+    u, v = np.minimum(u[keep], v[keep]), np.maximum(u[keep], v[keep])
+    if len(u):
+        uv = np.unique(np.stack([u, v], axis=1), axis=0)
+        u, v = uv[:, 0], uv[:, 1]
+    usable = np.isfinite(point).all(axis=1)
+    u, v = u[usable[u] & usable[v]], v[usable[u] & usable[v]]
+    w, period = metric(model), periods(model)
+    pp = np.flatnonzero(part[u] & part[v])  # two parts join only through a valid pose on their face
+    faces = _face_poses(model, cells, u[pp], v[pp])
+    found = np.isfinite(faces).all(axis=1)
+    face_of = {(int(u[i]), int(v[i])): faces[k] for k, i in enumerate(pp.tolist()) if found[k]}
+    keep = np.ones(len(u), dtype=bool)
+    keep[pp[~found]] = False
+    u, v = u[keep], v[keep]
+    d = (nearest_copy(centre[u], centre[v], period) - centre[u]) * w
+    g = cells.graph
+    g.add_nodes_from(range(len(leaf)))
+    # small leaves (along the aspect's boundary) cost more: paths keep off the boundary where the
+    # aspect allows, through fewer, larger cells (a wider channel to pull taut, fewer corners)
+    fine = 2.0 ** (tree.level[leaf] - tree.depth)  # 1 for a deepest leaf, 1/2 a level up, ...
+    cost = np.linalg.norm(d, axis=1) * (1.0 + CROWDING * 0.5 * (fine[u] + fine[v]))
+    g.add_weighted_edges_from(zip(u.tolist(), v.tolist(), cost.tolist(), strict=True))
+    nx.set_edge_attributes(g, face_of, "face")
+    _join_pieces(model, cells)
+    if nx.number_connected_components(g) > 1:
+        cells = _through_necks(model, cells)
+    return cells
+
+
+def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
+    """The aspect's graph with the inside children of refined corridors (regions/necks.py: the
+    proof that joined pieces through necks thinner than a cell) as extra nodes after the leaves,
+    each joined to the boxes it touches as a closed box: a plan routes through them as through
+    leaves (they are inside(sign) boxes of the sheet)."""
+    tree = model.trees[cells.sheet]
+    inside = np.flatnonzero(~cells.part)
+    piece = np.empty(len(cells.leaf), dtype=np.int64)
+    for k, members in enumerate(nx.connected_components(cells.graph)):
+        piece[list(members)] = k
+    found: list[tuple[np.ndarray, np.ndarray]] = []
+    neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside], piece[inside], found)
+    if not found:
+        return cells
+    kid_level = np.concatenate([lv for lv, _ in found])
+    kid_index = np.concatenate([ix for _, ix in found])
+    kid_index, keep = np.unique(np.concatenate([kid_level[:, None], kid_index], axis=1), axis=0, return_index=True)
+    kid_level, kid_index = kid_level[keep], kid_index[:, 1:]
+    n, depth = len(cells.leaf), int(kid_level.max())
+    level = np.concatenate([tree.level[cells.leaf].astype(np.int64), kid_level])
+    index = np.concatenate([tree.index[cells.leaf].astype(np.int64), kid_index])
+    pieces = CellTree(tree.box_lo, tree.box_hi, depth, level, index, np.zeros(len(level), np.int8), 0, tree.periodic)
+    pairs = pieces.touching(np.arange(n, len(level)), diagonal=True)
+    size = (tree.box_hi - tree.box_lo) / 2.0 ** kid_level[:, None]
+    lo = tree.box_lo + kid_index * size
+    grown = replace(
+        cells,
+        part=np.concatenate([cells.part, np.zeros(len(lo), bool)]),
+        lo=np.concatenate([cells.lo, lo]),
+        hi=np.concatenate([cells.hi, lo + size]),
+        centre=np.concatenate([cells.centre, lo + 0.5 * size]),
+        point=np.concatenate([cells.point, lo + 0.5 * size]),
+    )
+    w, period = metric(model), periods(model)
+    u, v = pairs[:, 0], pairs[:, 1]
+    keep = (v < n) & cells.part[np.minimum(v, n - 1)]  # parts join no refined box here
+    u, v = u[~keep], v[~keep]
+    d = np.linalg.norm((nearest_copy(grown.centre[u], grown.centre[v], period) - grown.centre[u]) * w, axis=1)
+    grown.graph.add_nodes_from(range(n, len(level)))
+    grown.graph.add_weighted_edges_from(zip(u.tolist(), v.tolist(), (d * (1.0 + CROWDING)).tolist(), strict=True))
+    return grown
+
+
+FACE_GRID = 5  # poses per axis of a shared face tried when its own proof fails (as regions/parts.py)
+
+
+def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A valid pose (exactly evaluated) of the aspect's sign on the face parts u[i] and v[i] share
+    (NaN where none is found), found as regions/parts.py found their join: a corner of the face,
+    else the face's own part proven non-empty (its corner K), else a pose of a FACE_GRID grid. The
+    pose is in u's frame (v's box taken as its copy nearest u's across a periodic seam)."""
+    mech, mode, sign = model.mechanism, model.modes[cells.sheet], cells.sign
+    dim = cells.lo.shape[1]
+    out = np.full((len(u), dim), np.nan)
+    if len(u) == 0:
+        return out
+    shift = nearest_copy(cells.centre[u], cells.centre[v], periods(model)) - cells.centre[v]
+    a, b = np.maximum(cells.lo[u], cells.lo[v] + shift), np.minimum(cells.hi[u], cells.hi[v] + shift)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)  # rounding may swap a face's equal bounds
+    for n in (2, None, FACE_GRID):
+        todo = np.flatnonzero(~np.isfinite(out).all(axis=1))
+        if len(todo) == 0:
+            break
+        if n is None:  # the face's own part, proven by the mechanism over the degenerate box
+            status, corner = mech.connected_parts(lo[todo], hi[todo], mode, corners=True)
+            col = 0 if sign > 0 else 1
+            got = status[:, col] == 1
+            out[todo[got]] = corner[got, col]
+            continue
+        grid = np.asarray(list(itertools.product(np.linspace(0.0, 1.0, n), repeat=dim)))
+        poses = lo[todo, None, :] + grid[None] * (hi - lo)[todo, None, :]
+        good = (exact_sign(mech, poses.reshape(-1, dim), mode) == sign).reshape(len(todo), -1)
+        has = good.any(axis=1)
+        out[todo[has]] = poses[has, np.argmax(good[has], axis=1)]
+    return out
+
+
+def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
+    """Edges with a certified segment (`via`) between the graph's pieces: from each node of a
+    smaller piece, the JOIN_NEAREST nearest nodes of other pieces (by their valid poses, within
+    JOIN_REACH finest cells; scipy's KD-tree, periodic axes wrapped), tried nearest first per pair
+    of pieces in rounds (JOIN_TRIES) until one certifies."""
+    from scipy.spatial import cKDTree
+
+    pieces = sorted(nx.connected_components(cells.graph), key=len, reverse=True)
+    if len(pieces) < 2:
+        return
+    tree = model.trees[cells.sheet]
+    piece = np.empty(len(cells.leaf), dtype=np.int64)
+    for k, members in enumerate(pieces):
+        piece[list(members)] = k
+    usable = np.isfinite(cells.point).all(axis=1)
+    w, period = metric(model), periods(model)
+    box_lo, _ = model.box
+    size = np.where(period > 0, 1.0, 4.0)  # periodic axes wrap; others never do (points within [0, 1])
+    x = np.mod((cells.point - box_lo) * w, size)
+    reach = JOIN_REACH / 2**tree.depth
+    members = [np.flatnonzero((piece == k) & usable) for k in range(min(len(pieces), MAX_PIECES))]
+    kds = [cKDTree(x[m], boxsize=size) if len(m) else None for m in members]
+    cand_parts, dist_parts = [], []
+    for k in range(1, len(members)):  # each smaller piece against every other one
+        for j, kd in enumerate(kds):
+            if j == k or kd is None or len(members[k]) == 0:
+                continue
+            dist, near = kd.query(x[members[k]], k=JOIN_NEAREST, distance_upper_bound=reach)
+            hit = np.isfinite(dist)
+            src = np.broadcast_to(members[k][:, None], dist.shape)[hit]
+            cand_parts.append(np.stack([src, members[j][near[hit]]], axis=1))
+            dist_parts.append(dist[hit])
+    if not cand_parts or not sum(len(c) for c in cand_parts):
+        return
+    cand, dist = np.concatenate(cand_parts), np.concatenate(dist_parts)
+    order = np.argsort(dist, kind="stable")
+    cand = cand[order]
+    _, group = np.unique(np.sort(piece[cand], axis=1), axis=0, return_inverse=True)
+    group = group.ravel()
+    by_group = np.argsort(group, kind="stable")
+    rank = np.empty(len(group), dtype=np.int64)
+    rank[by_group] = np.arange(len(group)) - np.searchsorted(group[by_group], group[by_group])
+    joined = np.zeros(group.max() + 1, dtype=bool)
+    start = cells.point[cand[:, 0]]
+    end = nearest_copy(start, cells.point[cand[:, 1]], period)
+    mech, mode = model.mechanism, model.modes[cells.sheet]
+    for lo_rank, hi_rank in itertools.pairwise(JOIN_TRIES):
+        now = np.flatnonzero((rank >= lo_rank) & (rank < hi_rank) & ~joined[group])
+        if len(now) == 0:
+            break
+        now = now[certify_segments(mech, mode, cells.sign, start[now], end[now])]
+        for i in now.tolist():
+            if joined[group[i]]:
+                continue
+            joined[group[i]] = True
+            a, b = int(cand[i, 0]), int(cand[i, 1])
+            length = float(np.linalg.norm((end[i] - start[i]) * w))
+            cells.graph.add_edge(a, b, weight=length, via=(a, start[i], end[i]))
+
+
+_CACHE: weakref.WeakKeyDictionary[RegionModel, dict[Any, Any]] = weakref.WeakKeyDictionary()
+_LOCK = threading.Lock()
+
+
+def cached(model: RegionModel, key: Any, build: Callable[[], Any]) -> Any:
+    """What the plans derive from a model alone (aspect graphs, proven branch changes, shortest
+    path trees), kept beside it: built on first use outside the lock (two threads may both build
+    one: the first kept, as locate's leaf tables)."""
+    with _LOCK:
+        found = _CACHE.setdefault(model, {}).get(key)
+    if found is None:
+        built = build()
+        with _LOCK:
+            found = _CACHE[model].setdefault(key, built)
+    return found
+
+
+def aspect_cells(model: RegionModel, aspect: int) -> AspectCells:
+    """The aspect's graph (built on first use)."""
+    return cached(model, ("cells", aspect), lambda: _cells_of(model, aspect))
+
+
+def paths_to(model: RegionModel, aspect: int, node: int) -> dict[int, int]:
+    """Shortest paths in the aspect's graph to `node`, from every node: the next node of each
+    (networkx Dijkstra; built on first use): a branch change's end is the goal of many plans."""
+
+    def build() -> dict[int, int]:
+        pred, _ = nx.dijkstra_predecessor_and_distance(aspect_cells(model, aspect).graph, node)
+        return {u: p[0] for u, p in pred.items() if p}
+
+    return cached(model, ("paths", aspect, node), build)

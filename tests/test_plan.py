@@ -1,0 +1,174 @@
+"""Motion plans (issue 25): every plan passes the six rules, checked with the tests' own
+kinematics (tests/plan_checker.py); infeasible tasks get none; without the request field the
+answers are unchanged."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+
+import numpy as np
+import pytest
+from plan_checker import check_plan
+from reference3 import INNOCENTI_3RPR, RRR_SYMMETRIC
+
+from region_engine import build_model, design_from_dict
+from region_engine.errors import QueryError
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
+from region_engine.tasks import continuous, locate, make_curve, point_to_point, region_of
+
+OBSTACLE_DESIGN = {
+    **PAPER_DESIGN,
+    "obstacles": [{"type": "circle", "center": [3.5, 4.0], "radius": 1.0}],
+    "link_collisions": True,
+}
+
+
+def _tasks(model, n_tasks: int, size: int, seed: int) -> list[list[list[float]]]:
+    """Random tasks of `size` points, each task's points in one N-region (mostly feasible)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = model.box
+    cand = lo + (hi - lo) * rng.random((6000, len(lo)))
+    reg = region_of(model, locate(model, cand))
+    pools = [cand[(reg == r).any(axis=1)] for r in range(len(model.regions))]
+    pools = [p for p in pools if len(p) >= size]
+    return [pools[i % len(pools)][rng.choice(len(pools[i % len(pools)]), size, replace=False)].tolist()
+            for i in range(n_tasks)]
+
+
+def _check_tasks(model, design: dict, tasks: list, limits: dict | None = None) -> list[dict]:
+    out = []
+    for task in tasks:
+        ans = point_to_point(model, task, plan=limits or {})
+        if not ans["feasible"]:
+            assert ans["plan"] is None
+            continue
+        out.append({**check_plan(design, ans, limits), "branch_changes": ans["total_branch_changes"]})
+    return out
+
+
+@pytest.fixture(scope="module")
+def innocenti():
+    return build_model(design_from_dict(INNOCENTI_3RPR), 6)
+
+
+@pytest.fixture(scope="module")
+def rrr():
+    return build_model(design_from_dict(RRR_SYMMETRIC), 5)
+
+
+def test_five_bar_plans_pass_the_rules(paper_model) -> None:
+    figures = _check_tasks(paper_model, PAPER_DESIGN, [[[3.5, 8.0], [8.0, 3.0]], *_tasks(paper_model, 10, 5, 1)])
+    assert len(figures) >= 8
+    assert sum(f["mode_changes"] for f in figures) >= 5  # branch changes were planned through
+    assert all(f["mode_changes"] == f["branch_changes"] for f in figures)
+
+
+def test_limits_are_the_request_s(paper_model) -> None:
+    limits = {"joint_velocity": [0.3, 2.0], "joint_acceleration": [5.0, 0.5]}
+    slow = _check_tasks(paper_model, PAPER_DESIGN, [[[3.5, 8.0], [8.0, 3.0]]], limits)[0]
+    fast = _check_tasks(paper_model, PAPER_DESIGN, [[[3.5, 8.0], [8.0, 3.0]]])[0]
+    assert slow["duration"] > fast["duration"] and slow["points"] == fast["points"]  # same geometry
+
+
+def test_straight_segments_are_the_plan(paper_model) -> None:
+    """Where the straight segments between the points are valid, the plan is exactly them."""
+    task = [[3.0, 9.0], [4.0, 10.0], [5.0, 9.5]]
+    ans = point_to_point(paper_model, task, plan={})
+    check_plan(PAPER_DESIGN, ans)
+    poses = np.array([p["pose"] for p in ans["plan"]["points"]])
+    tagged = [i for i, p in enumerate(ans["plan"]["points"]) if p["task_point"] is not None]
+    for (i, j), a, b in zip(itertools.pairwise(tagged), task, task[1:], strict=False):
+        a, b = np.asarray(a), np.asarray(b)
+        rel = (poses[i : j + 1] - a) @ (b - a) / ((b - a) @ (b - a))
+        assert np.allclose(poses[i : j + 1], a + rel[:, None] * (b - a), atol=1e-12)
+        assert np.all(np.diff(rel) > 0)
+
+
+def test_infeasible_and_unasked(paper_model) -> None:
+    task = [[3.5, 8.0], [12.0, 8.0]]  # one point only in N1, one only in N2
+    ans = point_to_point(paper_model, task, plan={})
+    assert ans["feasible"] is False and ans["plan"] is None
+    plain = point_to_point(paper_model, [[3.5, 8.0], [8.0, 3.0]])
+    planned = point_to_point(paper_model, [[3.5, 8.0], [8.0, 3.0]], plan={})
+    assert "plan" not in plain
+    rest = {k: v for k, v in planned.items() if k != "plan"}
+    assert rest == plain
+
+
+def test_bad_limits_name_the_field(paper_model) -> None:
+    for plan, field in (
+        ({"joint_velocity": [1.0]}, "plan.joint_velocity"),
+        ({"joint_acceleration": [1.0, -2.0]}, "plan.joint_acceleration"),
+        ({"joint_velocity": [1.0, "fast"]}, "plan.joint_velocity"),
+        ({"speed": 1}, "plan.speed"),
+        ([1.0, 2.0], "plan"),
+    ):
+        with pytest.raises(QueryError) as err:
+            point_to_point(paper_model, [[3.5, 8.0], [8.0, 3.0]], plan=plan)
+        assert err.value.field == field
+
+
+def test_checker_catches_broken_plans(paper_model) -> None:
+    """The checker is not vacuous: each rule, broken by hand, fails it."""
+    ans = point_to_point(paper_model, [[3.5, 8.0], [8.0, 3.0]], plan={})
+    check_plan(PAPER_DESIGN, ans)
+    pts = ans["plan"]["points"]
+    change = next(i for i in range(1, len(pts)) if pts[i]["working_mode"] != pts[i - 1]["working_mode"])
+
+    def broken(edit) -> dict:
+        bad = copy.deepcopy(ans)
+        edit(bad["plan"]["points"])
+        return bad
+
+    cases = [
+        lambda p: p.pop(len(p) // 3),  # a joint step too large
+        lambda p: p[5].update(positions=[x + 1e-3 for x in p[5]["positions"]]),  # not its pose's configuration
+        lambda p: p[change].update(pose=[p[change]["pose"][0] + 0.01, p[change]["pose"][1]]),  # a mode change moving
+        lambda p: p[len(p) // 2].update(velocities=[5.0, 0.0]),  # a velocity limit
+        lambda p: p[-1].update(task_point=None),  # a task point lost
+        lambda p: p[len(p) // 2].update(det_a_sign="+" if p[len(p) // 2]["det_a_sign"] == "-" else "-"),
+    ]
+    for edit in cases:
+        with pytest.raises(AssertionError):
+            check_plan(PAPER_DESIGN, broken(edit))
+
+
+def test_continuous_plan_follows_the_curve(paper_model, innocenti) -> None:
+    for model, design, curve in (
+        (paper_model, PAPER_DESIGN, {"type": "segment", "start": [3.0, 9.0], "end": [5.0, 10.0]}),
+        # across the phi seam (pi): the plan's phi runs on past pi, as the curve's does
+        (innocenti, INNOCENTI_3RPR, {"type": "polyline", "points": [[6.825, 14.688, 2.9], [7.325, 14.988, 3.2],
+                                                                    [7.625, 14.888, 3.5]]}),
+    ):
+        dim = len(curve.get("start", curve.get("points", [[0, 0]])[0]))
+        ans = continuous(model, make_curve(curve, dim), plan={})
+        assert ans["feasible"], ans["diagnostics"]
+        vertices = np.asarray([curve["start"], curve["end"]] if "start" in curve else curve["points"], float)
+        figures = check_plan(design, ans, curve=vertices)
+        assert figures["mode_changes"] == 0
+    ans = continuous(paper_model, make_curve({"type": "segment", "start": [3.5, 8], "end": [8, 3]}), plan={})
+    assert not ans["feasible"] and ans["plan"] is None
+
+
+def test_obstacle_five_bar_plans(paper_model) -> None:
+    model = build_model(design_from_dict(OBSTACLE_DESIGN), 9)
+    figures = _check_tasks(model, OBSTACLE_DESIGN, _tasks(model, 6, 4, 3))
+    assert len(figures) >= 4
+
+
+def test_three_rpr_plans_cross_connected_cells(innocenti) -> None:
+    figures = _check_tasks(innocenti, INNOCENTI_3RPR, _tasks(innocenti, 4, 3, 2))
+    assert len(figures) >= 3
+
+
+def test_three_rrr_plans_wrap_the_turn(rrr) -> None:
+    """The symmetric 3-RRR: full-turn joints and a periodic phi, unwrapped along the plans."""
+    tasks = [*_tasks(rrr, 5, 4, 5), [[0.5, 0.2, 3.0], [0.5, 0.2, -3.0]]]  # the last across phi = +-pi
+    figures = _check_tasks(rrr, RRR_SYMMETRIC, tasks)
+    assert len(figures) >= 4
+    ans = point_to_point(rrr, tasks[-1], plan={})
+    if ans["feasible"]:
+        phi = np.array([p["pose"][2] for p in ans["plan"]["points"]])
+        assert np.abs(np.diff(phi)).max() < 0.1  # the short way across the seam, not back round
+
