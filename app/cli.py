@@ -4,6 +4,7 @@
     python -m app build [--design d.json]        # precompute and save the model (of d.json)
     python -m app regions [--kind K] [--bound B] --out regions.geojson
     python -m app check task.json                # {"points": [...]} or {"curve": {...}}
+    python -m app plan task.json [--design d.json] --out plan.csv   # the task's motion plan
     python -m app render --out docs/regions.png     # the regions as a picture
     python -m app openapi --out openapi/openapi.json
     python -m app study spec.json --out results.parquet [--workers N | --scheduler tcp://h:8786] [--resume]
@@ -85,17 +86,23 @@ def cmd_export(args: argparse.Namespace) -> None:
     print(f"{args.out}: {len(mesh.cells[0].data)} cells of {args.region}", file=sys.stderr)
 
 
+def read_task(path: str) -> dict[str, Any]:
+    """A task file: {"points": [...]} or {"curve": {...}} (SystemExit with the reason otherwise)."""
+    try:
+        task: Any = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SystemExit(f"cannot read task {path}: {exc}") from None
+    if not isinstance(task, dict) or ("points" in task) == ("curve" in task):
+        raise SystemExit("a task file holds either {'points': [...]} or {'curve': {...}}")
+    return task
+
+
 def cmd_check(args: argparse.Namespace) -> None:
     from region_engine.tasks.continuous import continuous
     from region_engine.tasks.curves import make_curve
     from region_engine.tasks.point_to_point import point_to_point
 
-    try:
-        task: Any = json.loads(Path(args.task).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SystemExit(f"cannot read task {args.task}: {exc}") from None
-    if not isinstance(task, dict) or ("points" in task) == ("curve" in task):
-        raise SystemExit("a task file holds either {'points': [...]} or {'curve': {...}}")
+    task = read_task(args.task)
     model, _ = _model(load_settings())
     start = (task.get("start") or {}).get("joints")
     try:
@@ -254,6 +261,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out")
     p.set_defaults(func=cmd_openapi)
     _study_parser(sub)
+    from .plan_cli import add_parser
+
+    add_parser(sub)
     args = ap.parse_args(argv)
     args.func(args)
 
