@@ -14,6 +14,8 @@ and its leaf's box shifted to the point's copy.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from .tree import CellTree
@@ -23,8 +25,17 @@ GAP = 1e-12  # float gap between touching leaves' bounds absorbed (relative to c
 MAX_STEPS = 4096  # leaves met along one segment at most (beyond: not proven)
 
 
-def walk_segments(tree: CellTree, accept: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-    """For each segment p0[i] -> p1[i]: every point lies in a closed leaf l with accept[l]."""
+def walk_segments(
+    tree: CellTree,
+    accept: np.ndarray,
+    p0: np.ndarray,
+    p1: np.ndarray,
+    lookup: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> np.ndarray:
+    """For each segment p0[i] -> p1[i]: every point lies in a closed leaf l with accept[l].
+    `lookup(points)`: the tree's leaf of each point (default tree.locate; a caller may hold a
+    faster table of the same leaves)."""
+    lookup = tree.locate if lookup is None else lookup
     p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
     k = len(p0)
     d = p1 - p0
@@ -41,7 +52,7 @@ def walk_segments(tree: CellTree, accept: np.ndarray, p0: np.ndarray, p1: np.nda
         if len(live) == 0:
             break
         probe = p0[live] + np.minimum(t[live] + ahead[live], 1.0)[:, None] * d[live]
-        leaf = tree.locate(probe)
+        leaf = lookup(probe)
         good = leaf >= 0
         good[good] = accept[leaf[good]]
         lo, hi = tree.bounds(np.maximum(leaf, 0))

@@ -18,6 +18,7 @@ import functools
 import itertools
 import threading
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -318,6 +319,21 @@ def _near_ends(
     lo, hi = lo + shift, hi + shift
     pad = INSET * (hi - lo)
     return np.clip(points, lo + pad, hi - pad)
+
+
+def leaf_finder(model: RegionModel, sheet: int) -> Callable[[np.ndarray], np.ndarray]:
+    """points -> the leaf of sheet `sheet` holding each (-1 outside the box), read from the model's
+    raster and dense blocks: what tree.locate answers, in one gather for most points."""
+    sheets, tree = _sheets(model), model.trees[sheet]
+
+    def find(points: np.ndarray) -> np.ndarray:
+        inside, idx = tree.cell_index(points)
+        out = np.full(len(inside), -1, dtype=np.int64)
+        got = sheets.containing(np.full(len(idx), sheet), idx)
+        out[inside] = np.where(got >= 0, got - sheets.offset[sheet], -1)
+        return out
+
+    return find
 
 
 def locate(model: RegionModel, points: np.ndarray) -> Location:

@@ -20,7 +20,6 @@ to the configurations they stand for.
 
 from __future__ import annotations
 
-import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,14 +29,16 @@ import numpy as np
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import angular_joints, mode_name, sign_name
+from ..paving.certify import certify_segments_by_mode
+from ..paving.walk import walk_segments
 from ..regions.model import RegionModel
 from .curves import Curve
-from .locate import anchor
-from .plan_cells import aspect_cells, nearest_copy, periods
+from .locate import anchor, leaf_finder
+from .plan_cells import aspect_cells, nearest_copy, periods, prepare
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
-from .plan_timing import time_section
-from .plan_transition import crossing
+from .plan_timing import time_plan
+from .plan_transition import Crossing, crossing
 
 SECONDS = 10.0  # planning budget of one request (geometry; the timing is linear in the points)
 DEFAULT_VELOCITY, DEFAULT_ACCELERATION = 1.0, 2.0
@@ -132,40 +133,80 @@ def plan_point_to_point(
     """The plan of a feasible point-to-point answer: from witness to witness in the answer's
     aspects, through each branch change at its transition configuration. PlanError when no
     proven plan is found."""
-    deadline = time.monotonic() + seconds
     ids = {a.id: i for i, a in enumerate(model.aspects)}
     wit = answer["witnesses"]
     aspects = [ids[w["aspect"]] for w in wit]
+    for a in sorted(set(aspects) | {x for k in range(len(wit) - 1) for t in model.crossings(
+            aspects[k], aspects[k + 1]) for x in (t.a, t.b)} if aspects else set()):
+        prepare(model, a)  # what the model alone decides, built once: not this request's budget
+    deadline = time.monotonic() + seconds
     poses = np.asarray([w["point"] for w in wit], dtype=float)
     joints = np.asarray([w["joints"] for w in wit], dtype=float)
     ends = _ends(model, poses, aspects)
-    period = periods(model)
-    legs: list[_Leg] = []
-    here, here_joints, here_task = ends[0], joints[0], 0
-    last = poses[0]  # where the plan is, in its unwrapped frame
-    after_crossing = False
+    # the stretches, each in one aspect: (aspect, from, to, tree root, joints and task at both ends)
+    jobs: list[tuple[int, End, End, str | None, Any, Any, int | None, int | None, bool]] = []
+    here, here_joints, here_task, crossed = ends[0], joints[0], 0, False
     for k in range(len(wit) - 1):
-        if time.monotonic() > deadline:
-            raise PlanError("the planning time budget ran out")
         for t in model.crossings(aspects[k], aspects[k + 1]) if aspects[k] != aspects[k + 1] else []:
             cr = crossing(model, t)
-            way = path_in_aspect(model, aspect_cells(model, t.a), here, cr.before, deadline, "b")
-            way = _follow(last, way, period)
-            if after_crossing:
-                way = np.concatenate([last[None], way])
-            way = np.concatenate([way, nearest_copy(way[-1], cr.point, period)[None]])
-            legs.append(_Leg(t.a, way, here_joints, cr.joints, here_task, None))
-            here, here_joints, here_task, last, after_crossing = cr.after, cr.joints, None, way[-1], True
-        cells = aspect_cells(model, aspects[k + 1])
-        way = _follow(last, path_in_aspect(model, cells, here, ends[k + 1], deadline, "a" if after_crossing else None),
-                      period)
-        if after_crossing:
+            jobs.append((t.a, here, cr.before, "b", here_joints, cr, here_task, None, crossed))
+            here, here_joints, here_task, crossed = cr.after, cr.joints, None, True
+        jobs.append((aspects[k + 1], here, ends[k + 1], "a" if crossed else None, here_joints, joints[k + 1],
+                     here_task, k + 1, crossed))  # fmt: skip
+        here, here_joints, here_task, crossed = ends[k + 1], joints[k + 1], k + 1, False
+    straight = _straight(model, [(j[0], j[1], j[2]) for j in jobs])
+    period = periods(model)
+    legs: list[_Leg] = []
+    last = poses[0]  # where the plan is, in its unwrapped frame
+    for (aspect, a, b, root, first_q, to, first_task, last_task, crossed), line in zip(jobs, straight, strict=True):
+        if time.monotonic() > deadline:
+            raise PlanError("the planning time budget ran out")
+        cells = aspect_cells(model, aspect)
+        way = line if line is not None else path_in_aspect(model, cells, a, b, deadline, root, straight=False)
+        way = _follow(last, way, period)
+        if crossed:  # from the transition configuration T, where the plan is, to E first
             way = np.concatenate([last[None], way])
-        legs.append(_Leg(aspects[k + 1], way, here_joints, joints[k + 1], here_task, k + 1))
-        here, here_joints, here_task, last, after_crossing = ends[k + 1], joints[k + 1], k + 1, way[-1], False
+        if isinstance(to, Crossing):  # on to T, where the mode changes
+            way = np.concatenate([way, nearest_copy(way[-1], to.point, period)[None]])
+            legs.append(_Leg(aspect, way, first_q, to.joints, first_task, None))
+        else:
+            legs.append(_Leg(aspect, way, first_q, to, first_task, last_task))
+        last = way[-1]
     if not legs:  # one task point: the plan is its configuration
         legs.append(_Leg(aspects[0], poses[:1], joints[0], joints[0], 0, 0))
     return _assemble(model, legs, limits)
+
+
+def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list[np.ndarray | None]:
+    """Per stretch (aspect, from, to): the straight segment's waypoints where it is proven (all
+    stretches at once: one certification by the cell enclosures, then, for what that leaves, a
+    walk per aspect through its inside leaves), else None (a path through the cells is needed)."""
+    period = periods(model)
+    out: list[np.ndarray | None] = [None] * len(stretches)
+    p0 = np.asarray([a.pose for _, a, _ in stretches]).reshape(len(stretches), -1)
+    p1 = np.asarray([nearest_copy(a.pose, b.pose, period) for _, a, b in stretches]).reshape(len(stretches), -1)
+    todo = []
+    for i in range(len(stretches)):
+        if np.array_equal(p0[i], p1[i]):
+            out[i] = p0[i : i + 1].copy()
+        else:
+            todo.append(i)
+    if todo:
+        asp = [model.aspects[stretches[i][0]] for i in todo]
+        ok = certify_segments_by_mode(model.mechanism, model.modes, np.array([a.sheet for a in asp]),
+                                      np.array([a.sign for a in asp]), p0[todo], p1[todo])
+        for i, good in zip(todo, ok.tolist(), strict=True):
+            if good:
+                out[i] = np.stack([p0[i], p1[i]])
+    rest = [i for i in todo if out[i] is None]
+    for aspect in sorted({stretches[i][0] for i in rest}):
+        mine = [i for i in rest if stretches[i][0] == aspect]
+        cells = aspect_cells(model, aspect)
+        ok = walk_segments(model.trees[cells.sheet], cells.accept, p0[mine], p1[mine], leaf_finder(model, cells.sheet))
+        for i, good in zip(mine, ok.tolist(), strict=True):
+            if good:
+                out[i] = np.stack([p0[i], p1[i]])
+    return out
 
 
 def plan_continuous(
@@ -184,7 +225,9 @@ def plan_continuous(
         u = np.where(t == 1.0, c1[seg], c0[seg] + t * (c1[seg] - c0[seg]))
         return curve.at(u)
 
-    poses, q, seg = densify_along(mech, mode, sign, at, len(c0), angular_joints(mech))
+    starts = np.zeros(len(c0), dtype=bool)
+    starts[0] = True
+    poses, q, seg, _ = densify_along(mech, mode, sign, at, starts, angular_joints(mech))
     box = curve.enclose(c0, c1)
     lo, hi = box.lo, box.hi
     # a point at the end of interval s (its last point) is also the first of s + 1
@@ -215,21 +258,25 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
     mech = model.mechanism
     angular = angular_joints(mech)
     names = [mode_name(m) for m in model.modes]
+    dense: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for sheet_of in sorted({model.aspects[leg.aspect].sheet for leg in legs if leg.poses is None}):
+        mine = [i for i, leg in enumerate(legs) if leg.poses is None and model.aspects[leg.aspect].sheet == sheet_of]
+        fixed = [(legs[i].first_joints if legs[i].first_task is None else None,  # a transition configuration
+                  legs[i].last_joints if legs[i].last_task is None else None) for i in mine]
+        asp = model.aspects[legs[mine[0]].aspect]
+        got = densify(mech, model.modes[sheet_of], asp.sign, [legs[i].way for i in mine], angular, MAX_POINTS, fixed)
+        dense.update(zip(mine, got, strict=True))
+    if sum(len(p) for p, _ in dense.values()) > MAX_POINTS:
+        raise PlanError(f"the plan would need more than {MAX_POINTS} points")
     poses, joints, sheet, sign, task, stop = [], [], [], [], [], []
     for i, leg in enumerate(legs):
         asp = model.aspects[leg.aspect]
-        if leg.poses is not None:
-            p, q = leg.poses, leg.joints.copy()
-        else:
-            fixed = (leg.first_joints if leg.first_task is None else None,  # a transition configuration
-                     leg.last_joints if leg.last_task is None else None)
-            p, q, _ = densify(mech, model.modes[asp.sheet], asp.sign, leg.way, angular,
-                              MAX_POINTS - sum(len(x) for x in poses), fixed)
-        for row, fixed in ((0, leg.first_joints), (-1, leg.last_joints)):
-            if fixed is not None:
-                if not _same_configuration(q[row], fixed, angular):
+        p, q = (leg.poses, leg.joints.copy()) if leg.poses is not None else dense[i]
+        for row, given in ((0, leg.first_joints), (-1, leg.last_joints)):
+            if given is not None:
+                if not _same_configuration(q[row], given, angular):
                     raise PlanError("internal: a fixed configuration is not its pose's in its working mode")
-                q[row] = fixed
+                q[row] = given
         tags = np.full(len(p), -1)
         tags[0] = -1 if leg.first_task is None else leg.first_task
         if leg.last_task is not None:
@@ -252,7 +299,7 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
     stops[0] = stops[-1] = True
     if angular.any():
         q[:, angular] = np.unwrap(q[:, angular], axis=0)
-    times, vel, acc = _timing(q, stops, limits)
+    times, vel, acc = time_plan(q, stops, limits.velocity, limits.acceleration)
     sheets, signs, tasks = np.concatenate(sheet).tolist(), np.concatenate(sign).tolist(), np.concatenate(task).tolist()
     points = [
         {
@@ -272,14 +319,3 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
     return {"joint_names": list(mech.joint_names), "duration": float(times[-1]), "points": points}
 
 
-def _timing(q: np.ndarray, stops: np.ndarray, limits: PlanLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Times, velocities, accelerations: each section between consecutive stops from rest to rest."""
-    at = np.flatnonzero(stops)
-    times, vel, acc = np.zeros(len(q)), np.zeros_like(q), np.zeros_like(q)
-    offset = 0.0
-    for i0, i1 in itertools.pairwise(at):
-        t, v, a = time_section(q[i0 : i1 + 1], limits.velocity, limits.acceleration)
-        times[i0 : i1 + 1] = offset + t
-        vel[i0 : i1 + 1], acc[i0 : i1 + 1] = v, a
-        offset = times[i1]
-    return times, vel, acc

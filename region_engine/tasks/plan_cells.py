@@ -113,8 +113,8 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     keep = (u >= 0) & (v >= 0) & (u != v)
     u, v = np.minimum(u[keep], v[keep]), np.maximum(u[keep], v[keep])
     if len(u):
-        uv = np.unique(np.stack([u, v], axis=1), axis=0)
-        u, v = uv[:, 0], uv[:, 1]
+        key = np.unique(u.astype(np.int64) * len(leaf) + v)  # one edge per pair (1-D keys: a fast sort)
+        u, v = key // len(leaf), key % len(leaf)
     usable = np.isfinite(point).all(axis=1)
     u, v = u[usable[u] & usable[v]], v[usable[u] & usable[v]]
     w, period = metric(model), periods(model)
@@ -297,6 +297,42 @@ def cached(model: RegionModel, key: Any, build: Callable[[], Any]) -> Any:
 def aspect_cells(model: RegionModel, aspect: int) -> AspectCells:
     """The aspect's graph (built on first use)."""
     return cached(model, ("cells", aspect), lambda: _cells_of(model, aspect))
+
+
+LANDMARKS = 6  # landmarks of an aspect's A* heuristic
+
+
+def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
+    """(LANDMARKS, nodes) shortest distances in the aspect's graph from a few landmark nodes
+    (farthest-point picks), for A*'s ALT heuristic: |d(L, goal) - d(L, u)| is a lower bound of the
+    distance u -> goal by the triangle inequality (blocking edges only lengthens paths), far
+    tighter than the straight line where the aspect winds. Computed once per aspect by scipy's
+    Dijkstra on the graph's weights (the search itself stays networkx's A*)."""
+
+    def build() -> np.ndarray:
+        from scipy.sparse.csgraph import dijkstra
+
+        g = aspect_cells(model, aspect).graph
+        csr = nx.to_scipy_sparse_array(g, nodelist=range(g.number_of_nodes()), weight="weight", format="csr")
+        rows = [dijkstra(csr, directed=False, indices=0)]
+        picks = [int(np.argmax(np.where(np.isfinite(rows[0]), rows[0], -1.0)))]
+        rows = []
+        for _ in range(LANDMARKS):
+            rows.append(dijkstra(csr, directed=False, indices=picks[-1]))
+            near = np.min(np.where(np.isfinite(rows), rows, np.inf), axis=0)
+            picks.append(int(np.argmax(np.where(np.isfinite(near), near, -1.0))))
+        out = np.asarray(rows)
+        out[~np.isfinite(out)] = np.nan  # another piece: that landmark says nothing
+        return out
+
+    return cached(model, ("landmarks", aspect), build)
+
+
+def prepare(model: RegionModel, aspect: int) -> None:
+    """Build what plans through this aspect read (its graph, its landmarks) if not yet: model-wide,
+    kept, so a plan's time budget counts only its own work."""
+    aspect_cells(model, aspect)
+    landmarks(model, aspect)
 
 
 def paths_to(model: RegionModel, aspect: int, node: int) -> dict[int, int]:

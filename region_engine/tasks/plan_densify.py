@@ -36,37 +36,51 @@ def configurations(
     row -> joints taken as they are (a transition configuration where the IK has no answer, a leg
     folded onto its base)."""
     ik = mech.inverse_kinematics(poses, mode, tol=SNAP)
-    if given:
-        joints = ik.joints.copy()
-        rows = list(given)
-        joints[rows] = np.asarray([given[r] for r in rows])
-        out = configurations(mech, mode, sign, np.delete(poses, rows, axis=0))
-        joints[np.delete(np.arange(len(poses)), rows)] = out
-        return joints
-    ok = np.isfinite(ik.joints).all(axis=1) & ik.in_limits.all(axis=1)
+    joints = ik.joints
+    ok = np.isfinite(joints).all(axis=1) & ik.in_limits.all(axis=1)
     if ik.violated is not None:
         ok &= ik.violated < 0
-    det = mech.det_a(poses, np.nan_to_num(ik.joints))
+    det = mech.det_a(poses, np.nan_to_num(joints))
     ok &= (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
+    if given:
+        rows = list(given)
+        joints = joints.copy()
+        joints[rows] = np.asarray([given[r] for r in rows])
+        ok[rows] = True  # verified where they were found (a transition configuration)
     if not ok.all():
         bad = poses[np.argmin(ok)].tolist()
         raise PlanError(f"internal: the pose {bad} of a proven segment is not a valid configuration")
-    return ik.joints
+    return joints
 
 
 def densify(
     mech: Mechanism,
     mode: WorkingMode,
     sign: int,
-    waypoints: np.ndarray,
+    ways: list[np.ndarray],
     angular: np.ndarray,
     budget: int = MAX_POINTS,
-    ends: tuple[np.ndarray | None, np.ndarray | None] = (None, None),
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(poses, joints, segment of each point) along the straight segments between consecutive
-    waypoints, waypoints included, with joint steps of at most STEP; `ends`: the joints of the
-    first and last waypoint where given (a transition configuration), else by IK."""
-    p0, p1 = waypoints[:-1], waypoints[1:]
+    ends: list[tuple[np.ndarray | None, np.ndarray | None]] | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per path of waypoints (all in one working mode, densified together: the IK of a round is one
+    call), (poses, joints) along its straight segments, waypoints included, with joint steps of at
+    most STEP; `ends[k]`: the joints of path k's first and last waypoint where given (a transition
+    configuration), else by IK."""
+    p0 = np.concatenate([w[:-1] for w in ways]) if ways else np.zeros((0, mech.dim))
+    p1 = np.concatenate([w[1:] for w in ways]) if ways else np.zeros((0, mech.dim))
+    lone = [k for k, w in enumerate(ways) if len(w) == 1]  # a path of one point: no segment
+    count = np.array([len(w) - 1 for w in ways])
+    first_seg = np.concatenate([[0], np.cumsum(count)[:-1]])
+    starts = np.zeros(len(p0), dtype=bool)
+    starts[first_seg[count > 0]] = True
+    fixed: dict[tuple[int, float], np.ndarray] = {}
+    for k, (first, last) in enumerate(ends or [(None, None)] * len(ways)):
+        if count[k] == 0:
+            continue
+        if first is not None:
+            fixed[(int(first_seg[k]), 0.0)] = first
+        if last is not None:
+            fixed[(int(first_seg[k] + count[k] - 1), 1.0)] = last
 
     def at(seg: np.ndarray, t: np.ndarray) -> np.ndarray:
         out = p0[seg] + t[:, None] * (p1 - p0)[seg]
@@ -74,7 +88,19 @@ def densify(
         out[t == 1.0] = p1[seg[t == 1.0]]
         return out
 
-    return densify_along(mech, mode, sign, at, len(p0), angular, budget, ends)
+    out: list[tuple[np.ndarray, np.ndarray]] = [None] * len(ways)  # type: ignore[list-item]
+    if len(p0):
+        poses, q, seg, _ = densify_along(mech, mode, sign, at, starts, angular, budget, fixed)
+        path_of = np.searchsorted(first_seg[count > 0], seg, side="right") - 1
+        for k, path in zip(np.flatnonzero(count > 0), range(int((count > 0).sum())), strict=True):
+            rows = path_of == path
+            out[k] = (poses[rows], q[rows])
+    for k in lone:
+        first, last = (ends or [(None, None)] * len(ways))[k]
+        given = first if first is not None else last
+        joints = configurations(mech, mode, sign, ways[k], None if given is None else {0: given})
+        out[k] = (ways[k].copy(), joints)
+    return out
 
 
 def densify_along(
@@ -82,40 +108,50 @@ def densify_along(
     mode: WorkingMode,
     sign: int,
     at: Callable[[np.ndarray, np.ndarray], np.ndarray],
-    segments: int,
+    starts: np.ndarray,
     angular: np.ndarray,
     budget: int = MAX_POINTS,
-    ends: tuple[np.ndarray | None, np.ndarray | None] = (None, None),
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """`densify` for any path made of `segments` pieces, `at(segment, t)` its poses (t in [0, 1];
-    (s, 1) is (s + 1, 0)): (poses, joints, segment of each point; the first point, (0, 0), has 0)."""
-    first, last = ends
-    if segments == 0:
-        poses = at(np.zeros(1, dtype=np.int64), np.zeros(1))
-        given = {0: first} if first is not None else {0: last} if last is not None else None
-        return poses, configurations(mech, mode, sign, poses, given), np.zeros(1, dtype=np.int64)
+    fixed: dict[tuple[int, float], np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Points along paths made of len(starts) segments, `at(segment, t)` their poses (t in [0, 1]):
+    segment s starts a new path where starts[s] (its (s, 0) is a point), else (s, 0) is (s - 1, 1).
+    (poses, joints, segment, t) of each point, in order, with joint steps of at most STEP within
+    a path; `fixed`: {(segment, 0.0 or 1.0): joints} taken as they are there. A step too large
+    gets as many points as it is too large, spread evenly (one round for a smooth stretch; the
+    sqrt-like motion near a serial singularity takes a few)."""
+    fixed = fixed or {}
+    segments = len(starts)
     seg_ids = np.arange(segments)
-    starts = {0: first} if first is not None else None
-    stops = {segments - 1: last} if last is not None else None
-    q0 = configurations(mech, mode, sign, at(seg_ids, np.zeros(segments)), starts)
-    q1 = configurations(mech, mode, sign, at(seg_ids, np.ones(segments)), stops)
+    q0 = configurations(mech, mode, sign, at(seg_ids, np.zeros(segments)),
+                        {s: j for (s, t), j in fixed.items() if t == 0.0} or None)
+    q1 = configurations(mech, mode, sign, at(seg_ids, np.ones(segments)),
+                        {s: j for (s, t), j in fixed.items() if t == 1.0} or None)
     n = np.maximum(1, np.ceil(joint_steps(q0, q1, angular).max(axis=1) / STEP)).astype(np.int64)
-    # samples (segment, t in (0, 1]) after the first point, (0, 0)
-    seg = np.concatenate([[0], np.repeat(seg_ids, n)])
-    t = np.concatenate([[0.0], np.concatenate([np.arange(1, k + 1) / k for k in n.tolist()])])
+    n = n + starts  # a path's first segment also holds its (s, 0)
+    seg = np.repeat(seg_ids, n)
+    pairs = zip(n.tolist(), starts.astype(int).tolist(), strict=True)
+    t = np.concatenate([np.arange(1 - b, k + 1 - b) / (k - b) for k, b in pairs])
     for _ in range(MAX_ROUNDS):
         if len(t) > budget:
             raise PlanError(f"the plan would need more than {budget} points")
         poses = at(seg, t)
-        given = {**({0: first} if first is not None else {}), **({len(t) - 1: last} if last is not None else {})}
+        given = {i: fixed[(int(seg[i]), float(t[i]))] for i in np.flatnonzero((t == 0.0) | (t == 1.0))
+                 if (int(seg[i]), float(t[i])) in fixed}
         q = configurations(mech, mode, sign, poses, given or None)
-        far = np.flatnonzero(joint_steps(q[:-1], q[1:], angular).max(axis=1) > STEP)
+        step = joint_steps(q[:-1], q[1:], angular).max(axis=1)
+        step[(t[1:] == 0.0) & starts[seg[1:]]] = 0.0  # no step across two paths
+        far = np.flatnonzero(step > STEP)
         if len(far) == 0:
-            return poses, q, seg
+            return poses, q, seg, t
         same = seg[far] == seg[far + 1]
-        mid_t = np.where(same, 0.5 * (t[far] + t[far + 1]), 0.5 * t[far + 1])
-        if (mid_t == np.where(same, t[far], 0.0)).any():  # no float between: a jump the proof forbids
-            raise PlanError("internal: the joints jump along a proven segment")
-        seg = np.insert(seg, far + 1, seg[far + 1])
-        t = np.insert(t, far + 1, mid_t)
+        lo_t = np.where(same, t[far], 0.0)
+        hi_t = t[far + 1]
+        m = np.clip(np.ceil(step[far] / STEP).astype(np.int64) - 1, 1, 64)
+        frac = np.concatenate([np.arange(1, k + 1) / (k + 1) for k in m.tolist()])
+        new_t = np.repeat(lo_t, m) + frac * np.repeat(hi_t - lo_t, m)
+        if (new_t <= np.repeat(lo_t, m)).any() or (new_t >= np.repeat(hi_t, m)).any():
+            raise PlanError("internal: the joints jump along a proven segment")  # no float between
+        at_pos = np.repeat(far + 1, m)
+        seg = np.insert(seg, at_pos, np.repeat(seg[far + 1], m))
+        t = np.insert(t, at_pos, new_t)
     raise PlanError("the joint steps along a segment did not get small enough")

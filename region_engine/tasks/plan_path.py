@@ -1,7 +1,7 @@
 """A pose path inside one aspect between two of its configurations, every segment proven.
 
-The straight segment when it is proven (paving/walk.py by the inside leaves it crosses, else
-paving/certify.py). Otherwise a shortest path through the aspect's cells (plan_cells.py's graph:
+The straight segment when it is proven (paving/certify.py, else paving/walk.py by the inside
+leaves it crosses). Otherwise a shortest path through the aspect's cells (plan_cells.py's graph:
 networkx A*, centre distances, a straight-line heuristic; or, toward a branch change's end, the
 cached shortest-path tree rooted there) gives a channel of boxes, and waypoints in it: leaf
 centres and the centres of the boxes two touching leaves share, so each step lies in one closed
@@ -27,10 +27,12 @@ import numpy as np
 from ..paving.certify import certify_segments
 from ..paving.walk import GAP, walk_segments
 from ..regions.model import RegionModel
-from .plan_cells import AspectCells, metric, nearest_copy, paths_to, periods
+from .locate import leaf_finder
+from .plan_cells import AspectCells, landmarks, metric, nearest_copy, paths_to, periods
 
 SPAN = 256  # waypoints ahead a taut step may reach
 WINDOW = 8  # ... tried at first
+GREED = 1.5  # A* heuristic weight (see _astar)
 RETRIES = 8  # A* runs after blocking the parts of a step that failed
 
 
@@ -49,19 +51,26 @@ class End:
     link: np.ndarray | None
 
 
-def _astar(
-    cells: AspectCells, src: int, dst: int, blocked: set[tuple[int, int]], w: np.ndarray, period: np.ndarray
-) -> list[int]:
-    """A* over the aspect's graph; `blocked`: edges (u, v), u < v, and nodes (n, n) left out."""
+def _astar(model: RegionModel, cells: AspectCells, src: int, dst: int, blocked: set[tuple[int, int]]) -> list[int]:
+    """A* over the aspect's graph; `blocked`: edges (u, v), u < v, and nodes (n, n) left out. The
+    heuristic: the larger of the straight-line distance and the landmarks' bound (plan_cells.
+    landmarks), times GREED (weighted A*: a path within GREED of the shortest through the cells,
+    found exploring fewer of them; it is pulled taut after)."""
+    w, period = metric(model), periods(model)
     goal = cells.centre[dst]
-    h = np.linalg.norm((nearest_copy(goal, cells.centre, period) - goal) * w, axis=1).tolist()
+    line = np.linalg.norm((nearest_copy(goal, cells.centre, period) - goal) * w, axis=1)
+    marks = landmarks(model, cells.aspect)
+    with np.errstate(invalid="ignore"):
+        bound = np.nan_to_num(np.abs(marks[:, [dst]] - marks), nan=0.0).max(axis=0)
+    h = (GREED * np.maximum(line, bound)).tolist()
 
     def weight(u: int, v: int, d: dict) -> float | None:
         hit = (min(u, v), max(u, v)) in blocked or (u, u) in blocked or (v, v) in blocked
         return None if hit else d["weight"]
 
     try:
-        return nx.astar_path(cells.graph, src, dst, heuristic=lambda u, _v: h[u], weight=weight)
+        cost = weight if blocked else "weight"
+        return nx.astar_path(cells.graph, src, dst, heuristic=lambda u, _v: h[u], weight=cost)
     except nx.NetworkXNoPath:
         raise PlanError("no path through the aspect's cells joins the two configurations") from None
 
@@ -231,13 +240,14 @@ def _covered(ch: _Channel, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 
 
 def proven(model: RegionModel, cells: AspectCells, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-    """Segments p0[i] -> p1[i] proven in the aspect's sheet and sign: by the inside leaves they
-    cross (paving.walk), else by bisection with the cell enclosures (paving.certify)."""
-    ok = walk_segments(model.trees[cells.sheet], cells.accept, p0, p1)
+    """Segments p0[i] -> p1[i] proven in the aspect's sheet and sign: by bisection with the cell
+    enclosures (paving.certify), else by the inside leaves they cross (paving.walk: a segment along
+    the boundary band that bisection gives up on may still run through inside leaves only)."""
+    ok = certify_segments(model.mechanism, model.modes[cells.sheet], cells.sign, p0, p1)
     rest = np.flatnonzero(~ok)
     if len(rest):
-        mech, mode = model.mechanism, model.modes[cells.sheet]
-        ok[rest] = certify_segments(mech, mode, cells.sign, p0[rest], p1[rest])
+        tree = model.trees[cells.sheet]
+        ok[rest] = walk_segments(tree, cells.accept, p0[rest], p1[rest], leaf_finder(model, cells.sheet))
     return ok
 
 
@@ -248,7 +258,7 @@ def _route(
     or dst: a branch change's end, the goal of many plans) when given and nothing is blocked,
     else by A*."""
     if root is None or blocked:
-        return _astar(cells, src, dst, blocked, metric(model), periods(model))
+        return _astar(model, cells, src, dst, blocked)
     nxt = paths_to(model, cells.aspect, root)
     path = [dst if root == src else src]
     while path[-1] != root:
@@ -259,15 +269,17 @@ def _route(
 
 
 def path_in_aspect(
-    model: RegionModel, cells: AspectCells, a: End, b: End, deadline: float, root: str | None = None
+    model: RegionModel, cells: AspectCells, a: End, b: End, deadline: float, root: str | None = None,
+    straight: bool = True,
 ) -> np.ndarray:
     """Waypoints (k, dim) from a.pose to b.pose (unwrapped from a.pose), each step proven in
     the aspect's sheet with its det A sign. `root` ("a" or "b"): that end's node is the root of a
-    cached shortest-path tree (a branch change's end). Raises PlanError when no proven path is found."""
+    cached shortest-path tree (a branch change's end); `straight`: try the straight segment first
+    (False: the caller did). Raises PlanError when no proven path is found."""
     end = nearest_copy(a.pose, b.pose, periods(model))
     if np.array_equal(a.pose, end):
         return a.pose[None].copy()
-    if proven(model, cells, a.pose[None], end[None])[0]:
+    if straight and proven(model, cells, a.pose[None], end[None])[0]:
         return np.stack([a.pose, end])
     blocked: set[tuple[int, int]] = set()
     for _ in range(RETRIES):
