@@ -28,6 +28,7 @@ from ..regions.model import RegionModel
 from ..regions.necks import neck_joins
 from ..regions.parts import exact_sign
 
+PART_COST = 2.0  # cost factor of an edge into a connected leaf's part (crossed by its retraction)
 CROWDING = 1.0  # extra cost per unit length through a deepest leaf (less for larger ones)
 JOIN_REACH = 12  # finest cells (plan metric) within which a node of another piece is tried
 JOIN_NEAREST = 8  # nearest nodes of the tree tried from each node of a smaller piece
@@ -132,6 +133,7 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     # aspect allows, through fewer, larger cells (a wider channel to pull taut, fewer corners)
     fine = 2.0 ** (tree.level[leaf] - tree.depth)  # 1 for a deepest leaf, 1/2 a level up, ...
     cost = np.linalg.norm(d, axis=1) * (1.0 + CROWDING * 0.5 * (fine[u] + fine[v]))
+    cost *= np.where(part[u] | part[v], PART_COST, 1.0)  # a part is crossed by a detour to its corner
     g.add_weighted_edges_from(zip(u.tolist(), v.tolist(), cost.tolist(), strict=True))
     nx.set_edge_attributes(g, face_of, "face")
     _join_pieces(model, cells)

@@ -32,7 +32,7 @@ from .plan_cells import AspectCells, landmarks, metric, nearest_copy, paths_to, 
 
 SPAN = 256  # waypoints ahead a taut step may reach
 WINDOW = 8  # ... tried at first
-GREED = 1.5  # A* heuristic weight (see _astar)
+GREED = 1.2  # A* heuristic weight (see _astar)
 RETRIES = 8  # A* runs after blocking the parts of a step that failed
 
 
