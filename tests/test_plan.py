@@ -160,15 +160,23 @@ def test_obstacle_five_bar_plans(paper_model) -> None:
 def test_three_rpr_plans_cross_connected_cells(innocenti) -> None:
     figures = _check_tasks(innocenti, INNOCENTI_3RPR, _tasks(innocenti, 4, 3, 2))
     assert len(figures) >= 3
+    seam = [[6.825, 14.688, 3.0], [7.325, 15.188, -3.0]]  # phi across +-pi: the short way
+    ans = point_to_point(innocenti, seam, plan={})
+    check_plan(INNOCENTI_3RPR, ans)
+    phi = np.array([p["pose"][2] for p in ans["plan"]["points"]])
+    assert phi[0] == 3.0 and np.isclose(phi[-1], -3.0 + 2 * np.pi) and np.abs(np.diff(phi)).max() < 0.01
 
 
 def test_three_rrr_plans_wrap_the_turn(rrr) -> None:
-    """The symmetric 3-RRR: full-turn joints and a periodic phi, unwrapped along the plans."""
-    tasks = [*_tasks(rrr, 5, 4, 5), [[0.5, 0.2, 3.0], [0.5, 0.2, -3.0]]]  # the last across phi = +-pi
+    """The symmetric 3-RRR: full-turn joints, unwrapped along the plans (a joint crossing its seam
+    at +-pi runs on past it, by steps of at most 0.01, not back round)."""
+    tasks = _tasks(rrr, 5, 4, 5)
     figures = _check_tasks(rrr, RRR_SYMMETRIC, tasks)
     assert len(figures) >= 4
-    ans = point_to_point(rrr, tasks[-1], plan={})
-    if ans["feasible"]:
-        phi = np.array([p["pose"][2] for p in ans["plan"]["points"]])
-        assert np.abs(np.diff(phi)).max() < 0.1  # the short way across the seam, not back round
-
+    beyond = 0
+    for task in tasks:
+        ans = point_to_point(rrr, task, plan={})
+        if ans["plan"] is not None:
+            q = np.array([p["positions"] for p in ans["plan"]["points"]])
+            beyond += int(((q < -np.pi) | (q >= np.pi)).any())
+    assert beyond >= 1
