@@ -242,3 +242,21 @@ def test_enclose_modes_is_enclose_of_each_box_in_its_mode():
         alone = mech.enclose(lo[mine], hi[mine], mode)
         for field in ("reach", "limits", "det_sign"):
             assert np.array_equal(getattr(together, field)[mine], getattr(alone, field)), (mode, field)
+
+
+def test_plan_through_a_leg_folded_onto_its_base(model):
+    """A task whose one branch change is leg 3 folded onto its base (a = b, B_3 = A_3: a join found in
+    joint space): its motion plan passes straight through the fold and keeps the six rules (checked
+    with the tests' own kinematics, tests/plan_checker.py)."""
+    from plan_checker import check_plan
+
+    task = [[5.1395, 6.4517, -1.2994], [8.8726, 3.8632, 1.4233]]
+    ans = point_to_point(model, task, plan={})
+    (change,) = [c for bc in ans["branch_changes"] for c in bc["changes"]]
+    via = np.asarray(change["via"]["point"])
+    b3 = model.mechanism.plat.attachment_of(via[None], 2)[0]
+    assert change["leg"] == 3 and np.linalg.norm(b3 - model.mechanism.bases[2]) < 1e-9
+    figures = check_plan(DESIGN, ans)
+    assert figures["mode_changes"] == 1
+    at = next(p for p in ans["plan"]["points"] if p["working_mode"] != ans["plan"]["points"][0]["working_mode"])
+    assert np.allclose(at["pose"], via) and np.allclose(at["positions"], change["via"]["joints"])
