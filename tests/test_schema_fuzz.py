@@ -16,10 +16,13 @@ from schemathesis.specs.openapi.checks import (
 )
 
 from app.main import create_app
-from app.service import Service
+from app.registry.registry import Registry
+from app.registry.service import Service
 from app.settings import Settings
 
-SETTINGS = Settings(cache_dir=tempfile.mkdtemp(prefix="fuzz-cache-"), resolution=9, max_points=200)
+# designs the schema describes get registered: one build at a time, none waiting, each stopped at 1000 cells
+SETTINGS = Settings(cache_dir=tempfile.mkdtemp(prefix="fuzz-cache-"), resolution=9, max_points=200, build_queue=0,
+                    max_cells=1000)  # fmt: skip
 APP = create_app(SETTINGS)
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 schema.config.generation.update(modes=[GenerationMode.POSITIVE, GenerationMode.NEGATIVE])
@@ -28,8 +31,11 @@ CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
 
 @pytest.fixture(scope="module", autouse=True)
 def _service():
-    APP.app.state.service = Service.start(SETTINGS)  # the lifespan's work, without a server
-    APP.app.state.service.model.geometry  # noqa: B018
+    service = Service.start(SETTINGS)  # the lifespan's work, without a server
+    service.model.geometry  # noqa: B018
+    APP.app.state.registry = Registry(SETTINGS, service)
+    yield
+    APP.app.state.registry.close()
 
 
 @schema.parametrize()
