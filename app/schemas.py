@@ -28,9 +28,24 @@ class StartConfiguration(Strict):
     joints: list[Angle] = Field(min_length=2, max_length=3, description="actuated joints (rad), leg 1 first")
 
 
+Rate = Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
+
+
+class PlanRequest(Strict):
+    """Ask for the answer's motion plan: a certified, timed joint trajectory (README: Motion plans)."""
+
+    joint_velocity: list[Rate] | None = Field(
+        None, min_length=2, max_length=3, description="|velocity| limit per actuated joint (rad/s, length/s); default 1"
+    )
+    joint_acceleration: list[Rate] | None = Field(
+        None, min_length=2, max_length=3, description="|acceleration| limit per actuated joint; default 2"
+    )
+
+
 class PointToPointRequest(Strict):
     points: list[Point] = Field(min_length=1, description="platform points, visited in order")
     start: StartConfiguration | None = Field(None, description="configuration the robot is in at the first point")
+    plan: PlanRequest | None = Field(None, description="also answer with the motion plan (`plan` in the answer)")
 
 
 class SegmentCurve(Strict):
@@ -70,6 +85,7 @@ Curve = Annotated[SegmentCurve | PolylineCurve | ArcCurve | BezierCurve | Parame
 class ContinuousRequest(Strict):
     curve: Curve
     samples: int = Field(11, ge=2, le=1001, description="witness samples evenly spaced in t")
+    plan: PlanRequest | None = Field(None, description="also answer with the motion plan along the curve")
     start: StartConfiguration | None = None
 
 
@@ -113,6 +129,27 @@ class PointToPointDiagnostics(BaseModel):
     )
     longest_feasible_prefix: int | None = None
     reason: str | None = None
+    plan_unavailable: str | None = Field(None, description="a plan was asked for, none was proven: why")
+
+
+class PlanPoint(BaseModel):
+    time_from_start: float = Field(description="seconds")
+    pose: list[float] = Field(description="platform pose (a periodic phi unwrapped along the plan)")
+    positions: list[float] = Field(description="actuated joints (angles unwrapped: equal modulo 2 pi to the IK's)")
+    velocities: list[float]
+    accelerations: list[float]
+    working_mode: str
+    det_a_sign: Sign
+    task_point: int | None = Field(description="the task point this is (the answer's witness k), else null")
+
+
+class Plan(BaseModel):
+    """A ROS JointTrajectory's shape, plus what is ours: every segment between points proven valid,
+    joints at most 0.01 apart, mode changes only at transition configurations, within the limits."""
+
+    joint_names: list[str]
+    duration: float
+    points: list[PlanPoint]
 
 
 class PointToPointResponse(BaseModel):
@@ -122,6 +159,7 @@ class PointToPointResponse(BaseModel):
     branch_changes: list[PairChanges]
     total_branch_changes: int | None
     diagnostics: PointToPointDiagnostics
+    plan: Plan | None = Field(None, description="with `plan` in the request: the motion plan (null: none)")
 
 
 class SampleWitness(BaseModel):
@@ -176,6 +214,7 @@ class Reconfiguration(BaseModel):
 class ContinuousDiagnostics(BaseModel):
     uncovered_at: float | None
     reason: str | None = None
+    plan_unavailable: str | None = Field(None, description="a plan was asked for, none was proven: why")
     proven: bool | None = Field(
         default=None,
         description="true: infeasibility is proven (every working mode has a proven failure, or the curve is "
@@ -194,6 +233,7 @@ class ContinuousResponse(BaseModel):
     pieces: list[Piece]
     reconfigurations: list[Reconfiguration]
     diagnostics: ContinuousDiagnostics
+    plan: Plan | None = Field(None, description="with `plan` in the request: the motion plan along the curve")
 
 
 class Problem(BaseModel):

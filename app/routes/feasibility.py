@@ -37,7 +37,13 @@ def _point_to_point(service: Service, body: PointToPointRequest) -> Callable[[],
         raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
     check_poses(body.points, service.model.mechanism.dim, "points")
     start = body.start.joints if body.start else None
-    return partial(point_to_point, service.model, body.points, start=start, max_points=max_points)
+    return partial(point_to_point, service.model, body.points, start=start, max_points=max_points, plan=_plan(body))
+
+
+def _plan(body: PointToPointRequest | ContinuousRequest) -> dict[str, Any] | None:
+    """The request's plan limits for the engine (None: no plan asked for; the engine checks the
+    count per joint and names the field)."""
+    return None if body.plan is None else body.plan.model_dump(exclude_none=True)
 
 
 def lane(state: State, manipulator_id: str | None, raw: bytes) -> bytes | None:
@@ -50,7 +56,7 @@ def lane(state: State, manipulator_id: str | None, raw: bytes) -> bytes | None:
     if service is None:
         return None
     body = parse_body(PointToPointRequest, raw)
-    if len(body.points) > INLINE_POINTS:
+    if len(body.points) > INLINE_POINTS or body.plan is not None:  # a plan is not a small task
         return None
     return orjson.dumps(_point_to_point(service, body)())
 
@@ -66,7 +72,7 @@ def _continuous(service: Service, body: ContinuousRequest) -> dict[str, Any]:
             )
     start = body.start.joints if body.start else None
     return continuous(service.model, make_curve(spec, dim=dim), samples=body.samples, start=start,
-                      seconds=settings.request_seconds)  # fmt: skip
+                      seconds=settings.request_seconds, plan=_plan(body))  # fmt: skip
 
 
 def router(mount: Mount) -> APIRouter:
@@ -83,14 +89,16 @@ def router(mount: Mount) -> APIRouter:
     async def feasible_point_to_point(request: Request, design: On) -> Response:
         body = parse_body(PointToPointRequest, await request.body())
         call = _point_to_point(design.service, body)
-        # a small task costs less than a hop to the thread pool; a large one must not block the loop
-        result = call() if len(body.points) <= INLINE_POINTS else await run_in_threadpool(call)
+        # a small task costs less than a hop to the thread pool; a large one (or a plan) must not block the loop
+        inline = len(body.points) <= INLINE_POINTS and body.plan is None
+        result = call() if inline else await run_in_threadpool(call)
         return Response(orjson.dumps(result), media_type="application/json")
 
     @router.post(
         "/feasible/continuous",
         name=mount.name("feasible_continuous"),
         response_model=ContinuousResponse,
+        response_model_exclude_unset=True,  # `plan` only when asked for: the answer's keys are the engine's
         responses=responses(404, 409, 413, 415, 422, 503),
     )
     def feasible_continuous(body: ContinuousRequest, design: On) -> dict[str, Any]:
