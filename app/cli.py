@@ -20,27 +20,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from region_engine import QueryError, load_design, load_or_build, paper_design
+from region_engine import QueryError, load_design
 
+from .cli_io import load_model as _model
+from .cli_io import read_task
+from .cli_io import write as _write
 from .progress_bar import BuildProgress
 from .settings import Settings, load_settings
-
-
-def _model(settings: Settings, progress: BuildProgress | None = None):
-    mech = load_design(settings.manipulator) if settings.manipulator else paper_design()
-    model, source, warnings = load_or_build(mech, settings.depth(mech), settings.cache_dir, progress=progress)
-    if progress is not None:
-        progress.finish()  # before any warning, so it does not land inside a live bar's line
-    for w in warnings:
-        print(f"warning: {w}", file=sys.stderr)
-    return model, source
-
-
-def _write(text: str, out: str | None) -> None:
-    if out:
-        Path(out).write_text(text)
-    else:
-        sys.stdout.write(text)
 
 
 def cmd_build(args: argparse.Namespace) -> None:
@@ -83,17 +69,6 @@ def cmd_export(args: argparse.Namespace) -> None:
         raise SystemExit(f"no region {args.region!r} (ids: W, N1.., T1..)") from None
     write_vtu(mesh, args.out)
     print(f"{args.out}: {len(mesh.cells[0].data)} cells of {args.region}", file=sys.stderr)
-
-
-def read_task(path: str) -> dict[str, Any]:
-    """A task file: {"points": [...]} or {"curve": {...}} (SystemExit with the reason otherwise)."""
-    try:
-        task: Any = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SystemExit(f"cannot read task {path}: {exc}") from None
-    if not isinstance(task, dict) or ("points" in task) == ("curve" in task):
-        raise SystemExit("a task file holds either {'points': [...]} or {'curve': {...}}")
-    return task
 
 
 def cmd_check(args: argparse.Namespace) -> None:

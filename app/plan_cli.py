@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from region_engine.errors import QueryError
+from region_engine import QueryError, continuous, make_curve, point_to_point
 
 
 def plan_csv(plan: dict[str, Any], axes: list[str]) -> str:
@@ -35,11 +35,7 @@ def plan_csv(plan: dict[str, Any], axes: list[str]) -> str:
 
 
 def cmd_plan(args: argparse.Namespace) -> None:
-    from region_engine.tasks.continuous import continuous
-    from region_engine.tasks.curves import make_curve
-    from region_engine.tasks.point_to_point import point_to_point
-
-    from .cli import _model, _write, read_task
+    from .cli_io import load_model, read_task, write
     from .settings import load_settings
 
     task = read_task(args.task)
@@ -52,7 +48,7 @@ def cmd_plan(args: argparse.Namespace) -> None:
         except DesignError as exc:
             raise SystemExit(f"invalid design file {args.design}: {exc.field}: {exc.reason}") from None
         settings = settings.model_copy(update={"manipulator": Path(args.design)})
-    model, _ = _model(settings)
+    model, _ = load_model(settings)
     start = (task.get("start") or {}).get("joints")
     limits = task.get("plan") or {}
     try:
@@ -70,7 +66,7 @@ def cmd_plan(args: argparse.Namespace) -> None:
         raise SystemExit(1)
     axes = ["x", "y", "phi"][: model.mechanism.dim]
     text = plan_csv(plan, axes) if (args.out or "").lower().endswith(".csv") else json.dumps(plan) + "\n"
-    _write(text, args.out)
+    write(text, args.out)
     print(f"{len(plan['points'])} points, {plan['duration']:.3f} s", file=sys.stderr)
 
 
