@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -103,7 +104,7 @@ def test_point_to_point_in_the_page(browser, base, paper_model):
     assert text.startswith("feasible in N")
     assert page.locator("g.answer polyline.link").count() >= 2  # the mechanism at each witness
     page.click("#play")
-    page.wait_for_timeout(800)
+    page.wait_for_selector("g.current polyline.link", timeout=60_000)  # once the plan is fetched
     assert page.locator("g.current polyline.link").count() == 1
     page.click("#clear")
     a, b = only_in(paper_model, 0), only_in(paper_model, 1)
@@ -295,5 +296,52 @@ def test_an_infeasible_task_draws_each_point_s_configuration(browser, base, pape
     page.click("#play")
     page.wait_for_timeout(900)
     assert page.locator("g.current polyline.link").count() == 1
+    assert errors == []
+    page.close()
+
+
+def test_play_animates_the_plan_and_downloads_it(browser, base):
+    """Play draws the answer's motion plan (the same request with `plan`), each frame the linkage of
+    the plan's own joints (elbows computed here: A_j + a_j (cos q_j, sin q_j)), in time order from
+    the first point to the last, through the branch change; Download plan saves it as JSON (the
+    API's plan) and as CSV (time, then one column per joint)."""
+    page, errors = open_page(browser, base)
+    for x, y in [[3.5, 8.0], [8.0, 3.0]]:
+        click_at(page, x, y)
+    check(page)
+    task = page.evaluate("window.viewer.state.task")  # the clicks, to the page's rounding
+    want = httpx.post(base + "/feasible/point-to-point", json={"points": task, "plan": {}}, timeout=60).json()["plan"]
+    pts = want["points"]
+    page.evaluate("window.viewer.state.playStep = 10")
+    page.click("#play")
+    page.wait_for_selector("body[data-playing=true]", timeout=60_000)
+    page.wait_for_selector("body[data-playing=false]", timeout=60_000)
+    played = page.evaluate("window.viewer.state.played")
+    m = httpx.get(base + "/manipulator").json()["design"]
+    index = [f["index"] for f in played]
+    assert index[0] == 0 and index[-1] == len(pts) - 1 and index == sorted(set(index)) and len(played) >= 100
+    gap = np.diff([p["time_from_start"] for p in pts]).max()
+    assert np.diff([pts[i]["time_from_start"] for i in index]).max() <= want["duration"] / 150 + gap  # even in time
+    for f in played:
+        p = pts[f["index"]]
+        assert f["pose"] == p["pose"] and f["joints"] == p["positions"]
+        drawn = np.array([float(v) for v in f["linkage"].replace(",", " ").split()]).reshape(-1, 2)
+        elbows = [np.asarray(m["bases"][j]) + m["proximal"][j] * np.array([np.cos(q), np.sin(q)])
+                  for j, q in enumerate(p["positions"])]  # fmt: skip
+        assert np.allclose(drawn, [m["bases"][0], elbows[0], p["pose"], elbows[1], m["bases"][1]], atol=1e-9)
+    vias = [f for f in played if f["via"]]
+    assert len(vias) == 2 and vias[0]["pose"] == vias[1]["pose"]  # the branch change: left, entered
+    assert f"plan: {len(pts)} points" in page.inner_text("#plan-info")
+    with page.expect_download() as dl:
+        page.click("#plan-json")
+    assert json.loads(Path(dl.value.path()).read_text()) == want
+    with page.expect_download() as dl:
+        page.click("#plan-csv")
+    rows = Path(dl.value.path()).read_text().splitlines()
+    assert rows[0] == "time_from_start,theta1,theta2" and len(rows) == len(pts) + 1
+    for row, p in zip(rows[1:], pts, strict=True):
+        assert [float(v) for v in row.split(",")] == [p["time_from_start"], *p["positions"]]
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "viewer-plan.png"))
     assert errors == []
     page.close()

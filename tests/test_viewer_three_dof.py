@@ -1,8 +1,9 @@
 """The viewer for 3-DOF designs (issue 11) in real headless Chromium against a real uvicorn: the
 phi slider redraws the slice the service gives for that phi (and the projection toggle its
 projection); the legs and the platform triangle are drawn where the forward kinematics of the
-API's witness joints put them (computed here with tests/reference3.py and by hand); Play visits
-the task's poses in order, the slider following each pose's phi."""
+API's witness joints put them (computed here with tests/reference3.py and by hand); Play animates
+the task's motion plan (the same request with `plan`), drawing each frame from the plan's own pose
+and joints, through the task's poses in order, the slider following each pose's phi."""
 
 from __future__ import annotations
 
@@ -158,10 +159,31 @@ def run(page, poses, polyline: bool = False) -> str:
 
 
 def play(page) -> list[dict]:
-    page.evaluate("window.viewer.state.playStep = 40")
+    page.evaluate("window.viewer.state.playStep = 10")
     page.click("#play")
-    page.wait_for_selector("body[data-playing=false]", timeout=30_000)
+    page.wait_for_selector("body[data-playing=true]", timeout=60_000)  # after the plan is fetched
+    page.wait_for_selector("body[data-playing=false]", timeout=60_000)
     return page.evaluate("window.viewer.state.played")
+
+
+def check_played(design: dict, m: dict, played: list[dict], plan: dict) -> None:
+    """The animation drew the plan: frames in time order from its first point to its last, each
+    the plan point's own pose and joints, drawn where their forward kinematics puts them, the
+    slider at the pose's phi."""
+    pts = plan["points"]
+    index = [f["index"] for f in played]
+    assert index[0] == 0 and index[-1] == len(pts) - 1 and index == sorted(set(index))
+    for f in played:
+        p = pts[f["index"]]
+        assert f["pose"] == p["pose"] and f["joints"] == p["positions"] and f["task"] == p["task_point"]
+        assert f["phi"] == pytest.approx(wrapped(p["pose"][2], m), abs=1e-12)
+        check_drawing(design, f["pose"], f["joints"], f["legs"], f["platform"])
+    assert sum(1 for p in pts if p["task_point"] is not None) == sum(1 for f in played if f["task"] is not None)
+
+
+def same_pose(a, b) -> bool:
+    """Equal poses, phi modulo 2 pi (a plan's phi is unwrapped along it)."""
+    return a[:2] == b[:2] and abs(math.remainder(a[2] - b[2], 2 * math.pi)) < 1e-12
 
 
 def near_home(manipulator: dict) -> list[list[float]]:
@@ -225,10 +247,10 @@ def test_witnesses_drawn_and_animated_in_order(browser, served):
     for (pose, legs, platform), w in zip(ghosts, answer["witnesses"], strict=True):
         check_drawing(design, pose, w["joints"], legs, platform)
     played = play(page)
-    assert [f["pose"] for f in played] == [w["point"] for w in answer["witnesses"]]  # in order
-    for f, w in zip(played, answer["witnesses"], strict=True):
-        assert f["phi"] == wrapped(w["point"][2], m)  # the slider followed the pose
-        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    plan = httpx.post(base + "/feasible/point-to-point", json={"points": poses, "plan": {}}, timeout=60).json()["plan"]
+    check_played(design, m, played, plan)
+    at_tasks = [f for f in played if f["task"] is not None]
+    assert all(same_pose(f["pose"], w["point"]) for f, w in zip(at_tasks, answer["witnesses"], strict=True))
     last = wrapped(poses[-1][2], m)
     wait_slice(page, last)  # and its slice drawn
     assert float(page.input_value("#phi")) == pytest.approx(last)
@@ -239,10 +261,10 @@ def test_witnesses_drawn_and_animated_in_order(browser, served):
     answer = httpx.post(base + "/feasible/continuous", json={"curve": curve, "samples": 41}).json()
     assert answer["feasible"] and text.startswith(f"feasible in aspect {answer['aspect']}")
     played = play(page)
-    assert [f["pose"] for f in played] == [w["point"] for w in answer["witnesses"]] and len(played) == 41
-    for f, w in zip(played, answer["witnesses"], strict=True):
-        assert f["phi"] == wrapped(w["point"][2], m)
-        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    plan = httpx.post(base + "/feasible/continuous", json={"curve": curve, "samples": 41, "plan": {}},
+                      timeout=60).json()["plan"]  # fmt: skip
+    check_played(design, m, played, plan)
+    assert played[0]["pose"] == poses[0] and played[-1]["pose"] == poses[1]  # along the segment
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / f"viewer-{design['kind']}.png"))
     assert errors == []
@@ -276,19 +298,22 @@ def branch_change_task(base: str) -> list[list[float]]:
 
 def test_branch_changes_animated_through_transitions(browser, rrr):
     """3-RRR (the 3-RPR has one working mode): Play goes through each transition configuration."""
-    base, design, _ = rrr
+    base, design, m = rrr
     poses = branch_change_task(base)
     page, errors = open_page(browser, base)
     text = run(page, poses)
     answer = httpx.post(base + "/feasible/point-to-point", json={"points": poses}).json()
     assert text.startswith(f"feasible in {answer['region']}: {answer['total_branch_changes']} branch change(s)")
     vias = [c["via"] for c in answer["branch_changes"][0]["changes"]]
-    want = [answer["witnesses"][0], *vias, answer["witnesses"][1]]
     played = play(page)
-    assert [f["pose"] for f in played] == [w["point"] for w in want]
-    assert [f["via"] for f in played] == [False] + [True] * (len(want) - 2) + [False]
-    for f, w in zip(played, want, strict=True):
-        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
+    plan = httpx.post(base + "/feasible/point-to-point", json={"points": poses, "plan": {}}, timeout=60).json()["plan"]
+    check_played(design, m, played, plan)
+    at_vias = [f for f in played if f["via"]]  # each transition configuration twice: left, then entered
+    assert len(at_vias) == 2 * len(vias)
+    for (left, entered), via in zip(zip(at_vias[::2], at_vias[1::2], strict=True), vias, strict=True):
+        assert same_pose(left["pose"], via["point"]) and left["pose"] == entered["pose"]
+        assert left["joints"] == entered["joints"] == pytest.approx(via["joints"], abs=1e-12)
+    assert [f["task"] for f in played if f["task"] is not None] == [0, 1]
     assert errors == []
     page.close()
 
@@ -311,12 +336,11 @@ def test_animation_across_the_phi_seam(browser, rpr):
     answer = httpx.post(base + "/feasible/continuous", json={"curve": curve, "samples": 41}).json()
     assert answer["feasible"] and text.startswith(f"feasible in aspect {answer['aspect']}")
     played = play(page)
-    assert [f["pose"] for f in played] == [w["point"] for w in answer["witnesses"]]
-    assert [f["phi"] for f in played] == [wrapped(w["point"][2], m) for w in answer["witnesses"]]
+    plan = httpx.post(base + "/feasible/continuous", json={"curve": curve, "samples": 41, "plan": {}},
+                      timeout=60).json()["plan"]  # fmt: skip
+    check_played(design, m, played, plan)
     crossed = [f for f in played if f["pose"][2] > math.pi]
     assert crossed and all(-math.pi <= f["phi"] < -2.9 for f in crossed)  # the slider went round
-    for f, w in zip(played, answer["witnesses"], strict=True):
-        check_drawing(design, f["pose"], w["joints"], f["legs"], f["platform"])
     wait_slice(page, played[-1]["phi"])
     assert same_regions(drawn_regions(page), served_regions(base, phi=played[-1]["phi"]))
     assert errors == []

@@ -6,7 +6,7 @@ const COLOURS = { workspace: "#a0aec0", "n+": "#2b6cb0", "n-": "#c53030", obstac
 const T_COLOURS = ["#3182ce", "#38a169", "#805ad5", "#d53f8c", "#dd6b20", "#319795", "#b7791f", "#5a67d8", "#e53e3e"];
 const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null, base: "",
   dim: 2, unit: 1, phi: 0, phiBox: null, periodic: false, shown: {}, regionsUrl: null, wantRegions: null, played: [],
-  playStep: null };
+  playStep: null, plan: null, checked: null };
 const REBUILD_RESOLUTION = 9; // a modest tree depth: a registered obstacle design builds in seconds
 
 function el(tag, attrs, parent) {
@@ -290,14 +290,18 @@ function designWithObstacle() {
   return d;
 }
 
-function exportDesign() {
-  const text = JSON.stringify(designWithObstacle(), null, 2) + "\n";
+function save(text, name, type) {
   const a = document.createElement("a");
-  a.href = URL.createObjectURL(new Blob([text], { type: "application/json" }));
-  a.download = "design.json";
+  a.href = URL.createObjectURL(new Blob([text], { type }));
+  a.download = name;
   document.body.appendChild(a);
   a.click();
   a.remove();
+}
+
+function exportDesign() {
+  const text = JSON.stringify(designWithObstacle(), null, 2) + "\n";
+  save(text, "design.json", "application/json");
   state.exported = text;
 }
 
@@ -486,6 +490,9 @@ async function check() {
   const [url, body] = request();
   drawTask();
   show("checking...", true);
+  state.plan = null;
+  state.checked = null;
+  planButtons(false);
   const r = await fetch(url, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
   let a = await r.json();
   if (!r.ok) return show(`not accepted (${r.status}): ${a.detail}`, false);
@@ -505,32 +512,96 @@ async function check() {
   } else {
     show(p2p ? explainPointToPoint(a) : explainContinuous(a), a.feasible);
   }
+  state.checked = { request: [url, body], feasible: a.feasible };
+  planButtons(a.feasible);
   drawAnswer(url, a);
 }
 
-function play() {
+function planButtons(on) {
+  for (const id of ["plan-json", "plan-csv"]) document.getElementById(id).disabled = !on;
+  document.getElementById("plan-info").textContent = on ? "Play animates the motion plan" : "";
+}
+
+// --- motion plans: the answer's "how", fetched with the request's `plan` field ---------------
+const PLAN_FRAMES = 150; // frames of a plan's animation, evenly spaced in time (plus its stops)
+const PLAN_SECONDS = 8; // a plan plays in real time, or faster to last at most this long
+
+/** The plan of the last feasible answer (asked for once: the same request with `plan`), or null. */
+async function fetchPlan() {
+  if (state.plan) return state.plan;
+  if (!state.checked || !state.checked.feasible) return null;
+  const [url, body] = state.checked.request;
+  const r = await fetch(url, { method: "POST", headers: { "content-type": "application/json" },
+    body: JSON.stringify({ ...body, plan: {} }) });
+  const a = await r.json();
+  if (!r.ok) return show(`no plan (${r.status}): ${a.detail}`, false), null;
+  if (!a.plan) return show("no plan: " + (a.diagnostics.plan_unavailable || a.diagnostics.reason), false), null;
+  state.plan = a.plan;
+  document.getElementById("plan-info").textContent =
+    `plan: ${a.plan.points.length} points, ${a.plan.duration.toFixed(2)} s (joint speed 1, acceleration 2)`;
+  return a.plan;
+}
+
+/** Frames of a plan: its points at PLAN_FRAMES even steps of time, every task point, and both
+ * points of each mode change (`via`: the transition configuration, where the branch flips). */
+function planFrames(plan) {
+  const pts = plan.points;
+  const n = pts.length;
+  const keep = new Set([0, n - 1]);
+  let j = 0;
+  for (let k = 1; k < PLAN_FRAMES; k++) {
+    const t = (plan.duration * k) / PLAN_FRAMES;
+    while (j + 1 < n && pts[j + 1].time_from_start <= t) j++;
+    keep.add(j);
+  }
+  const via = (i) => (i > 0 && pts[i - 1].working_mode !== pts[i].working_mode) ||
+    (i + 1 < n && pts[i + 1].working_mode !== pts[i].working_mode);
+  pts.forEach((p, i) => (p.task_point !== null || via(i)) && keep.add(i));
+  return [...keep].sort((a, b) => a - b).map((i) => ({ index: i, point: pts[i].pose, joints: pts[i].positions,
+    via: via(i), task: pts[i].task_point, time: pts[i].time_from_start }));
+}
+
+function downloadPlan(kind) {
+  fetchPlan().then((plan) => {
+    if (!plan) return;
+    if (kind === "json") return save(JSON.stringify(plan) + "\n", "plan.json", "application/json");
+    const rows = [["time_from_start", ...plan.joint_names].join(",")];
+    for (const p of plan.points) rows.push([p.time_from_start, ...p.positions].join(","));
+    save(rows.join("\n") + "\n", "plan.csv", "text/csv");
+  });
+}
+
+/** Play: a feasible answer's plan, in time (joints and mechanism, drawn from the plan's own
+ * positions); an infeasible one's configurations one by one (no motion joins them). */
+async function play() {
   if (state.timer) clearInterval(state.timer);
+  const plan = await fetchPlan();
+  const frames = plan ? planFrames(plan) : state.frames;
+  const real = plan ? (1000 * Math.min(plan.duration, PLAN_SECONDS)) / Math.max(frames.length, 1) : 0;
+  const step = state.playStep || (plan ? Math.max(real, 15) : mode() === "points" ? 700 : 120);
   let i = 0;
   const g = el("g", { class: "current" }, state.answers);
-  const step = state.playStep || (mode() === "points" ? 700 : 120);
   state.played = [];
   document.body.dataset.playing = "true";
   state.timer = setInterval(() => {
     g.innerHTML = "";
-    if (i >= state.frames.length) {
+    if (i >= frames.length) {
       clearInterval(state.timer);
       state.timer = null;
       document.body.dataset.playing = "false";
       return;
     }
-    const f = state.frames[i++];
+    const f = frames[i++];
     if (state.dim === 3) setPhi(f.point[2]); // the slider (and the slice) follow the pose
     const drawn = drawMechanism(f.point, f.joints, f.via ? "via" : "", g);
+    const frame = { pose: f.point, joints: f.joints, via: f.via, phi: state.phi, index: f.index, task: f.task };
     if (drawn && state.dim === 3) {
-      state.played.push({ pose: f.point, via: f.via, phi: state.phi,
-        legs: [...drawn.querySelectorAll("polyline.leg")].map((l) => l.getAttribute("points")),
-        platform: drawn.querySelector("polygon.platform").getAttribute("points") });
+      frame.legs = [...drawn.querySelectorAll("polyline.leg")].map((l) => l.getAttribute("points"));
+      frame.platform = drawn.querySelector("polygon.platform").getAttribute("points");
     }
+    const link = g.querySelector("polyline.link");
+    if (link && state.dim === 2) frame.linkage = link.getAttribute("points");
+    state.played.push(frame);
   }, step);
 }
 
@@ -616,6 +687,9 @@ function clearTask() {
   if (state.timer) clearInterval(state.timer);
   state.task = [];
   state.frames = [];
+  state.plan = null;
+  state.checked = null;
+  planButtons(false);
   document.getElementById("play").disabled = true;
   document.getElementById("result").textContent = "";
   document.getElementById("result").className = "";
@@ -693,6 +767,8 @@ async function main() {
   document.querySelectorAll("input[name=mode]").forEach((r) => r.addEventListener("change", clearTask));
   document.getElementById("check").addEventListener("click", check);
   document.getElementById("play").addEventListener("click", play);
+  document.getElementById("plan-json").addEventListener("click", () => downloadPlan("json"));
+  document.getElementById("plan-csv").addEventListener("click", () => downloadPlan("csv"));
   document.getElementById("clear").addEventListener("click", clearTask);
   document.getElementById("export").addEventListener("click", exportDesign);
   document.getElementById("rebuild").addEventListener("click", rebuild);
