@@ -4,6 +4,7 @@
     python -m app build [--design d.json]        # precompute and save the model (of d.json)
     python -m app regions [--kind K] [--bound B] --out regions.geojson
     python -m app check task.json                # {"points": [...]} or {"curve": {...}}
+    python -m app plan task.json [--design d.json] --out plan.csv   # the task's motion plan
     python -m app render --out docs/regions.png     # the regions as a picture
     python -m app openapi --out openapi/openapi.json
     python -m app study spec.json --out results.parquet [--workers N | --scheduler tcp://h:8786] [--resume]
@@ -19,27 +20,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from region_engine import QueryError, load_design, load_or_build, paper_design
+from region_engine import QueryError, load_design
 
+from .cli_io import load_model as _model
+from .cli_io import read_task
+from .cli_io import write as _write
 from .progress_bar import BuildProgress
 from .settings import Settings, load_settings
-
-
-def _model(settings: Settings, progress: BuildProgress | None = None):
-    mech = load_design(settings.manipulator) if settings.manipulator else paper_design()
-    model, source, warnings = load_or_build(mech, settings.depth(mech), settings.cache_dir, progress=progress)
-    if progress is not None:
-        progress.finish()  # before any warning, so it does not land inside a live bar's line
-    for w in warnings:
-        print(f"warning: {w}", file=sys.stderr)
-    return model, source
-
-
-def _write(text: str, out: str | None) -> None:
-    if out:
-        Path(out).write_text(text)
-    else:
-        sys.stdout.write(text)
 
 
 def cmd_build(args: argparse.Namespace) -> None:
@@ -87,12 +74,7 @@ def cmd_export(args: argparse.Namespace) -> None:
 def cmd_check(args: argparse.Namespace) -> None:
     from region_engine import continuous, make_curve, point_to_point
 
-    try:
-        task: Any = json.loads(Path(args.task).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SystemExit(f"cannot read task {args.task}: {exc}") from None
-    if not isinstance(task, dict) or ("points" in task) == ("curve" in task):
-        raise SystemExit("a task file holds either {'points': [...]} or {'curve': {...}}")
+    task = read_task(args.task)
     model, _ = _model(load_settings())
     start = (task.get("start") or {}).get("joints")
     try:
@@ -251,6 +233,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out")
     p.set_defaults(func=cmd_openapi)
     _study_parser(sub)
+    from .plan_cli import add_parser
+
+    add_parser(sub)
     args = ap.parse_args(argv)
     args.func(args)
 
