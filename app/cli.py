@@ -81,7 +81,8 @@ def cmd_check(args: argparse.Namespace) -> None:
         if "points" in task:
             result = point_to_point(model, task["points"], start=start)
         else:
-            result = continuous(model, make_curve(task["curve"]), samples=task.get("samples", 11), start=start)
+            curve = make_curve(task["curve"], dim=model.mechanism.dim)
+            result = continuous(model, curve, samples=task.get("samples", 11), start=start)
     except QueryError as exc:
         raise SystemExit(f"invalid task: {exc.field}: {exc.reason}") from None
     _write(json.dumps(result, indent=2) + "\n", args.out)

@@ -14,7 +14,7 @@ from pathlib import Path
 from shapely.geometry import shape
 
 from app.progress_bar import BuildProgress
-from region_engine import DEFAULT_DEPTH, load_design, paper_design
+from region_engine import DEFAULT_DEPTH, continuous, load, load_design, make_curve, paper_design
 from region_engine.persistence import model_dir, model_key
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -122,8 +122,12 @@ def test_example_designs_are_the_readmes():
     assert load_design(ROOT / "examples" / "paper-five-bar.json").describe() == paper_design().describe()
 
 
-def run_cli(*args: str, env_cache: Path, resolution: int = 9) -> subprocess.CompletedProcess:
+def run_cli(
+    *args: str, env_cache: Path, resolution: int = 9, design: Path | None = None
+) -> subprocess.CompletedProcess:
     env = {"FEASIBILITY_CACHE_DIR": str(env_cache), "FEASIBILITY_RESOLUTION": str(resolution), "PATH": "/usr/bin:/bin"}
+    if design is not None:
+        env["FEASIBILITY_MANIPULATOR"] = str(design)
     return subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=300)  # fmt: skip
 
@@ -160,6 +164,14 @@ def test_cli_build_shows_progress_and_caches_a_3dof_model(tmp_path):
     assert (model_dir(tmp_path, load_design(design), 5) / "meta.json").exists()
     r = run_cli("build", "--design", str(design), env_cache=tmp_path, resolution=5)
     assert r.returncode == 0 and r.stdout.startswith("cache: ") and percents(r.stderr) == []
+    # check takes the design's poses (x, y, phi): the engine's answer for the same curve
+    spec = {"type": "segment", "start": [10.0, 12.0, 0.3], "end": [12.0, 10.0, 0.5]}
+    task = tmp_path / "task.json"
+    task.write_text(json.dumps({"curve": spec, "samples": 3}))
+    r = run_cli("check", str(task), env_cache=tmp_path, resolution=5, design=design)
+    model = load(tmp_path, load_design(design), 5)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout) == json.loads(json.dumps(continuous(model, make_curve(spec, dim=3), samples=3)))
 
 
 class Terminal(io.StringIO):
