@@ -4,6 +4,7 @@
     python -m app build [--design d.json]        # precompute and save the model (of d.json)
     python -m app regions [--kind K] [--bound B] --out regions.geojson
     python -m app check task.json                # {"points": [...]} or {"curve": {...}}
+    python -m app plan task.json [--design d.json] --out plan.csv   # the task's motion plan
     python -m app render --out docs/regions.png     # the regions as a picture
     python -m app openapi --out openapi/openapi.json
     python -m app study spec.json --out results.parquet [--workers N | --scheduler tcp://h:8786] [--resume]
@@ -19,28 +20,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from region_engine import load_design, load_or_build, paper_design
-from region_engine.errors import QueryError
+from region_engine import QueryError, load_design
 
+from .cli_io import load_model as _model
+from .cli_io import read_task
+from .cli_io import write as _write
 from .progress_bar import BuildProgress
 from .settings import Settings, load_settings
-
-
-def _model(settings: Settings, progress: BuildProgress | None = None):
-    mech = load_design(settings.manipulator) if settings.manipulator else paper_design()
-    model, source, warnings = load_or_build(mech, settings.depth(mech), settings.cache_dir, progress=progress)
-    if progress is not None:
-        progress.finish()  # before any warning, so it does not land inside a live bar's line
-    for w in warnings:
-        print(f"warning: {w}", file=sys.stderr)
-    return model, source
-
-
-def _write(text: str, out: str | None) -> None:
-    if out:
-        Path(out).write_text(text)
-    else:
-        sys.stdout.write(text)
 
 
 def cmd_build(args: argparse.Namespace) -> None:
@@ -51,7 +37,7 @@ def cmd_build(args: argparse.Namespace) -> None:
         try:
             load_design(args.design)
         except DesignError as exc:
-            raise SystemExit(f"invalid design file {args.design}: {exc.field}: {exc.reason}") from None
+            raise SystemExit(f"invalid design file {args.design}: {exc}") from None
         settings = settings.model_copy(update={"manipulator": Path(args.design)})
     # the build's progress on stderr: a live bar on a terminal, a line per 10% elsewhere
     model, source = _model(settings, progress=BuildProgress())
@@ -60,13 +46,13 @@ def cmd_build(args: argparse.Namespace) -> None:
           f"{sum(len(t.label) for t in model.trees)} leaves, depth {model.depth}")  # fmt: skip
     if "build_seconds" in s:
         print(f"build {s['build_seconds']:.3f} s, {s['cells_evaluated']} cells evaluated")
-    from region_engine.tasks.warm import warm
+    from region_engine import warm
 
     warm(model)  # compiles the small-task kernels into numba's disk cache too (a baked image starts warm)
 
 
 def cmd_regions(args: argparse.Namespace) -> None:
-    from .geojson import features
+    from .formats.geojson import features
 
     model, _ = _model(load_settings())
     body = {"type": "FeatureCollection", "features": features(model, args.kind, args.bound)}
@@ -74,7 +60,7 @@ def cmd_regions(args: argparse.Namespace) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> None:
-    from .vtu import region_mesh, write_vtu
+    from .formats.vtu import region_mesh, write_vtu
 
     model, _ = _model(load_settings())
     try:
@@ -86,30 +72,24 @@ def cmd_export(args: argparse.Namespace) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> None:
-    from region_engine.tasks.continuous import continuous
-    from region_engine.tasks.curves import make_curve
-    from region_engine.tasks.point_to_point import point_to_point
+    from region_engine import continuous, make_curve, point_to_point
 
-    try:
-        task: Any = json.loads(Path(args.task).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SystemExit(f"cannot read task {args.task}: {exc}") from None
-    if not isinstance(task, dict) or ("points" in task) == ("curve" in task):
-        raise SystemExit("a task file holds either {'points': [...]} or {'curve': {...}}")
+    task = read_task(args.task)
     model, _ = _model(load_settings())
     start = (task.get("start") or {}).get("joints")
     try:
         if "points" in task:
             result = point_to_point(model, task["points"], start=start)
         else:
-            result = continuous(model, make_curve(task["curve"]), samples=task.get("samples", 11), start=start)
+            curve = make_curve(task["curve"], dim=model.mechanism.dim)
+            result = continuous(model, curve, samples=task.get("samples", 11), start=start)
     except QueryError as exc:
         raise SystemExit(f"invalid task: {exc.field}: {exc.reason}") from None
     _write(json.dumps(result, indent=2) + "\n", args.out)
 
 
 def cmd_render(args: argparse.Namespace) -> None:
-    from .render import render_png
+    from .formats.render import render_png
 
     model, _ = _model(load_settings())
     Path(args.out).write_bytes(render_png(model))
@@ -254,6 +234,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out")
     p.set_defaults(func=cmd_openapi)
     _study_parser(sub)
+    from .plan_cli import add_parser
+
+    add_parser(sub)
     args = ap.parse_args(argv)
     args.func(args)
 

@@ -8,10 +8,9 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
-from region_engine import DesignError
-from region_engine.errors import QueryError
-from region_engine.tasks.curves import CURVE_TYPES
+from region_engine import CURVE_TYPES, DesignError, QueryError
 
 PROBLEM = "application/problem+json"
 TITLES = {
@@ -26,6 +25,7 @@ TITLES = {
     429: "Too many requests",
     500: "Internal error",
     503: "Not ready",
+    507: "Insufficient storage",
 }
 
 
@@ -71,6 +71,16 @@ def _field(loc: tuple[Any, ...]) -> str:
     return ".".join(parts) or "body"
 
 
+METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """The methods some route of the app answers at the request's path (asked of the router
+    itself: a path may be served by several routes, one per method)."""
+    routes = request.app.router.routes
+    return [m for m in METHODS if any(r.matches({**request.scope, "method": m})[0] == Match.FULL for r in routes)]
+
+
 def install(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -97,18 +107,38 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(DesignError)
     async def _design(_: Request, exc: DesignError) -> JSONResponse:
-        return problem(422, f"{exc.field}: {exc.reason}", exc.field, "invalid-design")
+        errors = [{"field": f, "reason": r} for f, r in exc.errors]
+        return problem(422, f"{exc.field}: {exc.reason}", exc.field, "invalid-design", errors=errors)
 
     @app.exception_handler(ProblemError)
     async def _problem(_: Request, exc: ProblemError) -> JSONResponse:
         return problem(exc.status, exc.detail, exc.field, exc.kind, headers=exc.headers)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         if exc.status_code == 400:  # FastAPI could not parse the body: an invalid request like any other
             return problem(422, f"body: {exc.detail}", "body", "invalid-json")
-        return problem(exc.status_code, str(exc.detail))
+        headers = exc.headers
+        if exc.status_code == 405:  # RFC 9110: every method the target resource supports, not one route's
+            headers = {**(headers or {}), "Allow": ", ".join(allowed_methods(request))}
+        return problem(exc.status_code, str(exc.detail), headers=headers)
 
     @app.exception_handler(Exception)
     async def _crash(_: Request, exc: Exception) -> JSONResponse:  # never expected: a bug
         return problem(500, f"internal error: {type(exc).__name__}")
+
+
+ERROR_TEXT = {
+    401: "missing or wrong Bearer key (FEASIBILITY_API_KEY)", 404: "unknown id",
+    409: "the design is still building, failed, or is the default one",
+    413: "more points than the limit, or a body too large", 415: "body is not JSON", 422: "invalid request",
+    429: "build queue full (Retry-After)", 503: "model not loaded yet",
+    507: "the design store (FEASIBILITY_CACHE_DIR) has no room left: nothing was registered",
+}  # fmt: skip
+
+
+def responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI `responses` of a route that may answer these problem statuses."""
+    from .schemas import Problem
+
+    return {c: {"model": Problem, "description": ERROR_TEXT[c], "content": {PROBLEM: {}}} for c in codes}

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, RootModel, create_model
+
+from region_engine import DESIGNS
+
+from .settings import MAX_RESOLUTION, MIN_RESOLUTION
 
 MAX_COORDINATE = 1e6
 Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 Angle = Annotated[float, Field(allow_inf_nan=False, ge=-1000.0, le=1000.0)]
 Point = Annotated[
     list[Coordinate],
-    Field(min_length=1, max_length=6, description="platform pose: [x, y] (five-bar) or [x, y, phi] (3-DOF design)"),
+    Field(min_length=2, max_length=3, description="platform pose: [x, y] (five-bar) or [x, y, phi] (3-DOF design)"),
 ]
 Expression = Annotated[str, Field(min_length=1, max_length=1000, description="expression in t: + - * / ^ ( ) sin ...")]
 
@@ -21,12 +25,27 @@ class Strict(BaseModel):
 
 
 class StartConfiguration(Strict):
-    joints: list[Angle] = Field(min_length=1, max_length=12, description="actuated joints (rad), leg 1 first")
+    joints: list[Angle] = Field(min_length=2, max_length=3, description="actuated joints (rad), leg 1 first")
+
+
+Rate = Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
+
+
+class PlanRequest(Strict):
+    """Ask for the answer's motion plan: a certified, timed joint trajectory (README: Motion plans)."""
+
+    joint_velocity: list[Rate] | None = Field(
+        None, min_length=2, max_length=3, description="|velocity| limit per actuated joint (rad/s, length/s); default 1"
+    )
+    joint_acceleration: list[Rate] | None = Field(
+        None, min_length=2, max_length=3, description="|acceleration| limit per actuated joint; default 2"
+    )
 
 
 class PointToPointRequest(Strict):
     points: list[Point] = Field(min_length=1, description="platform points, visited in order")
     start: StartConfiguration | None = Field(None, description="configuration the robot is in at the first point")
+    plan: PlanRequest | None = Field(None, description="also answer with the motion plan (`plan` in the answer)")
 
 
 class SegmentCurve(Strict):
@@ -66,6 +85,7 @@ Curve = Annotated[SegmentCurve | PolylineCurve | ArcCurve | BezierCurve | Parame
 class ContinuousRequest(Strict):
     curve: Curve
     samples: int = Field(11, ge=2, le=1001, description="witness samples evenly spaced in t")
+    plan: PlanRequest | None = Field(None, description="also answer with the motion plan along the curve")
     start: StartConfiguration | None = None
 
 
@@ -109,6 +129,27 @@ class PointToPointDiagnostics(BaseModel):
     )
     longest_feasible_prefix: int | None = None
     reason: str | None = None
+    plan_unavailable: str | None = Field(None, description="a plan was asked for, none was proven: why")
+
+
+class PlanPoint(BaseModel):
+    time_from_start: float = Field(description="seconds")
+    pose: list[float] = Field(description="platform pose (a periodic phi unwrapped along the plan)")
+    positions: list[float] = Field(description="actuated joints (angles unwrapped: equal modulo 2 pi to the IK's)")
+    velocities: list[float]
+    accelerations: list[float]
+    working_mode: str
+    det_a_sign: Sign
+    task_point: int | None = Field(description="the task point this is (the answer's witness k), else null")
+
+
+class Plan(BaseModel):
+    """A ROS JointTrajectory's shape, plus what is ours: every segment between points proven valid,
+    joints at most 0.01 apart, mode changes only at transition configurations, within the limits."""
+
+    joint_names: list[str]
+    duration: float
+    points: list[PlanPoint]
 
 
 class PointToPointResponse(BaseModel):
@@ -118,6 +159,7 @@ class PointToPointResponse(BaseModel):
     branch_changes: list[PairChanges]
     total_branch_changes: int | None
     diagnostics: PointToPointDiagnostics
+    plan: Plan | None = Field(None, description="with `plan` in the request: the motion plan (null: none)")
 
 
 class SampleWitness(BaseModel):
@@ -172,6 +214,7 @@ class Reconfiguration(BaseModel):
 class ContinuousDiagnostics(BaseModel):
     uncovered_at: float | None
     reason: str | None = None
+    plan_unavailable: str | None = Field(None, description="a plan was asked for, none was proven: why")
     proven: bool | None = Field(
         default=None,
         description="true: infeasibility is proven (every working mode has a proven failure, or the curve is "
@@ -190,6 +233,7 @@ class ContinuousResponse(BaseModel):
     pieces: list[Piece]
     reconfigurations: list[Reconfiguration]
     diagnostics: ContinuousDiagnostics
+    plan: Plan | None = Field(None, description="with `plan` in the request: the motion plan along the curve")
 
 
 class Problem(BaseModel):
@@ -267,3 +311,20 @@ class DesignStatus(BaseModel):
 
 class DesignList(BaseModel):
     manipulators: list[DesignStatus]
+
+
+def _registration(kind: str, schema: type[BaseModel]) -> type[BaseModel]:
+    """A design file of this kind plus the optional tree depth (documentation: the registry
+    and the engine validate the body; a five-bar may leave `kind` out)."""
+    fields: dict[str, Any] = {
+        "resolution": (int | None, Field(None, ge=MIN_RESOLUTION, le=MAX_RESOLUTION[schema.pose_dim],
+                                         description="tree depth (default FEASIBILITY_RESOLUTION)")),
+    }  # fmt: skip
+    if schema.model_fields["kind"].default != "five-bar":
+        fields["kind"] = (Literal[kind], ...)  # only the five-bar is the kind of a design without one
+    return create_model(f"{schema.__name__.removesuffix('Design')}Registration", __base__=schema, **fields)
+
+
+class DesignRegistration(RootModel[Union[tuple(_registration(k, s) for k, s in DESIGNS.items())]]):  # noqa: UP007
+    """POST /manipulators: a design file's JSON (as for FEASIBILITY_MANIPULATOR), of any kind, with
+    an optional integer 'resolution' (tree depth; default FEASIBILITY_RESOLUTION)."""

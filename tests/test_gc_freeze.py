@@ -13,6 +13,7 @@ from fastapi.testclient import TestClient
 
 from app.main import create_app
 from app.settings import Settings
+from region_engine import warm
 
 
 def _tracked(obj: object) -> bool:
@@ -21,20 +22,24 @@ def _tracked(obj: object) -> bool:
 
 
 def test_startup_objects_are_frozen_while_serving_and_released_at_shutdown(tmp_path):
+    earlier = set(threading.enumerate())  # other tests' threads are not this app's
     settings = Settings(cache_dir=tmp_path, resolution=6, wait_for_model=True)
     guarded = create_app(settings)
     with TestClient(guarded) as client:
         assert client.post("/feasible/point-to-point", json={"points": [[3.5, 8.0]]}).status_code == 200
-        service = guarded.app.state.service
+        service = guarded.app.state.registry.default_service
         assert gc.get_freeze_count() > 1000
         assert not _tracked(service) and not _tracked(guarded.app.state.registry)
         created_later = {"a": [1]}  # a new object: collected as before
         assert _tracked(created_later)
     assert gc.get_freeze_count() == 0 and _tracked(service)
     ref = weakref.ref(service.model)
+    warm(service.model)  # waits for the background warm-up, which holds the model while it runs
     del service, guarded, client
     for t in threading.enumerate():  # a fresh build is saved to the cache in the background
-        if t is not threading.current_thread():
-            t.join(timeout=30)
+        # and the last request's AnyIO worker thread holds its frames until it idles out (10 s);
+        # the warm-up thread lives on (it holds models weakly)
+        if t not in earlier and ("save_and_unlock" in t.name or t.name.startswith("AnyIO worker")):
+            t.join(timeout=60)
     gc.collect()
     assert ref() is None  # nothing frozen keeps the model alive once the app is gone

@@ -13,7 +13,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from app.render import COLOURS, COLUMNS, PANEL_PX, panels, render_png, size
+from app.formats.render import COLOURS, COLUMNS, PANEL_PX, panels, render_png, size
 from region_engine import build_model, load_design
 from region_engine.regions.geometry3 import slice_geometry
 from region_engine.regions.pictures import slice_orientations
@@ -48,6 +48,8 @@ def test_3dof_picture_has_the_projection_then_a_row_of_slices(rpr_model):
     grid = panels(rpr_model)
     first = 1 + len(rpr_model.regions) + len(rpr_model.aspects)
     assert all(p is not None and p.title.endswith("(xy projection)") for p in grid[:first])
+    aspects = [p.title.split("\n")[0] for p in grid[1 + len(rpr_model.regions) : first]]
+    assert all(t.startswith(f"{a.id}  det A ") for t, a in zip(aspects, rpr_model.aspects, strict=True)), aspects
     start = math.ceil(first / COLUMNS) * COLUMNS  # the slices begin a new row
     assert all(p is None for p in grid[first:start]) and len(grid) == start + 4
     phis = slice_orientations(rpr_model)

@@ -6,7 +6,7 @@ const COLOURS = { workspace: "#a0aec0", "n+": "#2b6cb0", "n-": "#c53030", obstac
 const T_COLOURS = ["#3182ce", "#38a169", "#805ad5", "#d53f8c", "#dd6b20", "#319795", "#b7791f", "#5a67d8", "#e53e3e"];
 const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null, base: "",
   dim: 2, unit: 1, phi: 0, phiBox: null, periodic: false, shown: {}, regionsUrl: null, wantRegions: null, played: [],
-  playStep: null };
+  playStep: null, plan: null, checked: null };
 const REBUILD_RESOLUTION = 9; // a modest tree depth: a registered obstacle design builds in seconds
 
 function el(tag, attrs, parent) {
@@ -45,6 +45,32 @@ function label(f) {
   return `${f.id} mode ${modeName(p.working_mode)}, det A ${p.det_a_sign} (${p.region}), area ${area}`;
 }
 
+const opacity = (f) => ({ workspace: 0.25, obstacle: 0.8 })[f.properties.kind] || 0.35;
+
+/** A CSS colour with this opacity (the fills are translucent: a swatch shows what is drawn). */
+function rgba(hex, alpha) {
+  const n = parseInt(hex.slice(1), 16);
+  return `rgba(${n >> 16}, ${(n >> 8) & 255}, ${n & 255}, ${alpha})`;
+}
+
+/** A swatch's background: these fills stacked (last on top) over the workspace's, on the canvas' white. */
+function swatchBackground(fills) {
+  const top = [...fills].reverse().concat([[COLOURS.workspace, 0.25]]); // CSS lists the top layer first
+  return top.map(([c, a]) => `linear-gradient(${rgba(c, a)}, ${rgba(c, a)})`).join(", ") + ", #fff";
+}
+
+function legendItem(list, swatch, text, box) {
+  const li = document.createElement("li");
+  const sw = document.createElement("span");
+  sw.className = "swatch";
+  sw.style.background = swatch;
+  const t = document.createElement("span");
+  t.textContent = text;
+  li.append(...(box ? [box] : []), sw, t);
+  list.appendChild(li);
+  return li;
+}
+
 function drawRegions(features) {
   const list = document.getElementById("layers");
   state.regions.innerHTML = "";
@@ -53,7 +79,7 @@ function drawRegions(features) {
     const visible = state.shown[f.id] ?? f.properties.kind !== "t-connected";
     const path = el("path", {
       d: geometryPath(f.geometry), class: "region" + (visible ? "" : " hidden"), fill: colour(f, i),
-      "fill-opacity": { workspace: 0.25, obstacle: 0.8 }[f.properties.kind] || 0.35, "data-id": f.id,
+      "fill-opacity": opacity(f), "data-id": f.id,
     }, state.regions);
     const li = document.createElement("li");
     const box = document.createElement("input");
@@ -64,14 +90,19 @@ function drawRegions(features) {
       state.shown[f.id] = box.checked;
       path.classList.toggle("hidden", !box.checked);
     });
-    const sw = document.createElement("span");
-    sw.className = "swatch";
-    sw.style.background = colour(f, i);
-    const text = document.createElement("span");
-    text.textContent = label(f);
-    li.append(box, sw, text);
-    list.appendChild(li);
+    const under = f.properties.kind === "workspace" ? [] : [[colour(f, i), opacity(f)]];
+    legendItem(list, swatchBackground(under), label(f), box).dataset.id = f.id;
   });
+  // where N-regions overlap (one position, configurations in several R_j) their fills stack
+  const n = features.filter((f) => f.properties.kind === "n-connected");
+  const pairs = [];
+  n.forEach((a, i) => n.slice(i + 1).forEach((b) => pairs.push([a, b])));
+  const kinds = new Map(pairs.map(([a, b]) => [a.properties.det_a_sign + b.properties.det_a_sign, [a, b]]));
+  for (const [signs, [a, b]] of kinds) {
+    const li = legendItem(list, swatchBackground([[colour(a), 0.35], [colour(b), 0.35]]),
+      `overlap of N-regions (det A ${signs[0]} and ${signs[1]}): a position in both`);
+    li.dataset.overlap = signs;
+  }
 }
 
 // --- mechanism (five-bar: elbow j = base j + proximal j (cos q_j, sin q_j)) -----------------
@@ -89,7 +120,7 @@ function drawLinkage(pts, cls, parent) {
 }
 
 function drawBases() {
-  const h = 0.2 * state.unit;
+  const h = state.dim === 3 ? px(5) : 0.2;
   for (const b of state.design.bases) el("rect", { x: b[0] - h, y: b[1] - h, width: 2 * h, height: 2 * h, class: "base" }, state.layer);
 }
 
@@ -118,7 +149,7 @@ function drawPlatform(pose, joints, cls, parent) {
   p.A.forEach((a, i) => {
     const leg = p.E ? [a, p.E[i], p.B[i]] : [a, p.B[i]];
     el("polyline", { points: leg.map(xy).join(" "), class: "link leg", "data-leg": i + 1 }, g);
-    for (const q of leg.slice(1)) el("circle", { cx: q[0], cy: q[1], r: 0.12 * state.unit, class: "joint" }, g);
+    for (const q of leg.slice(1)) el("circle", { cx: q[0], cy: q[1], r: px(3.5), class: "joint" }, g);
   });
   return g;
 }
@@ -161,9 +192,54 @@ function arcSpec() {
   return { type: "arc", center: c, radius, start_angle: a0, end_angle: a1 };
 }
 
+/** World length of `n` screen pixels (the canvas scales the workspace to fit). */
+function px(n) {
+  const ctm = state.layer.getScreenCTM();
+  return ctm && ctm.a ? n / ctm.a : n * state.unit * 0.02;
+}
+
+/** Text at world (x, y), upright (the world layer is flipped), offset by (dx, dy) screen pixels. */
+function label2d(x, y, text, cls, dx, dy, parent) {
+  const t = el("text", { x: x + px(dx), y: -y - px(dy), class: cls, "font-size": px(13), "stroke-width": px(3) },
+    parent || state.labels); // sizes in world units: text ignores non-scaling strokes
+  t.textContent = text;
+  return t;
+}
+
+/** Ticks at a round step (1, 2 or 5 times a power of ten) about every 80 px. */
+function ticks(lo, hi) {
+  const raw = px(80);
+  const p = 10 ** Math.floor(Math.log10(raw));
+  const step = [1, 2, 5, 10].map((k) => k * p).find((s) => s >= raw);
+  const out = [];
+  for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) out.push(Math.round(v / step) * step);
+  return { step, values: out };
+}
+
+/** x and y axes along the bottom and left of the view, ticks labelled in the design's units. */
+function drawAxes(lo, hi) {
+  const g = el("g", { class: "axes" }, state.layer);
+  const x0 = lo[0];
+  const y0 = lo[1];
+  el("line", { x1: lo[0], y1: y0, x2: hi[0], y2: y0, class: "axis" }, g);
+  el("line", { x1: x0, y1: lo[1], x2: x0, y2: hi[1], class: "axis" }, g);
+  const tx = ticks(lo[0], hi[0]);
+  for (const v of tx.values) {
+    el("line", { x1: v, y1: y0, x2: v, y2: y0 + px(5), class: "tick" }, g);
+    label2d(v, y0, String(+v.toPrecision(6)), "tick-label x", 0, -16).dataset.value = v;
+  }
+  const ty = ticks(lo[1], hi[1]);
+  for (const v of ty.values) {
+    el("line", { x1: x0, y1: v, x2: x0 + px(5), y2: v, class: "tick" }, g);
+    label2d(x0, v, String(+v.toPrecision(6)), "tick-label y", -8, -4).dataset.value = v;
+  }
+  return g;
+}
+
 function drawTask() {
   state.overlay.innerHTML = "";
   state.answers.innerHTML = "";
+  state.labels.querySelectorAll(".task-label").forEach((t) => t.remove());
   const m = mode();
   if (m === "polyline" && state.task.length > 1) {
     el("polyline", { points: state.task.map(xy).join(" "), class: "task-line" }, state.overlay);
@@ -182,7 +258,10 @@ function drawTask() {
     const o = obstacleSpec();
     el("circle", { cx: o.center[0], cy: o.center[1], r: o.radius, class: "new-obstacle" }, state.overlay);
   }
-  state.task.forEach((p) => el("circle", { cx: p[0], cy: p[1], r: 0.15 * state.unit, class: "task-point" }, state.overlay));
+  state.task.forEach((p, i) => {
+    el("circle", { cx: p[0], cy: p[1], r: px(6), class: "task-point", "data-index": i }, state.overlay);
+    label2d(p[0], p[1], String(i), "task-label", 8, 8).dataset.index = i; // "point i" of the answer
+  });
   const info = document.getElementById("task-info");
   const drawn = m === "obstacle" && state.task.length === 2;
   document.getElementById("export").disabled = !drawn;
@@ -211,14 +290,18 @@ function designWithObstacle() {
   return d;
 }
 
-function exportDesign() {
-  const text = JSON.stringify(designWithObstacle(), null, 2) + "\n";
+function save(text, name, type) {
   const a = document.createElement("a");
-  a.href = URL.createObjectURL(new Blob([text], { type: "application/json" }));
-  a.download = "design.json";
+  a.href = URL.createObjectURL(new Blob([text], { type }));
+  a.download = name;
   document.body.appendChild(a);
   a.click();
   a.remove();
+}
+
+function exportDesign() {
+  const text = JSON.stringify(designWithObstacle(), null, 2) + "\n";
+  save(text, "design.json", "application/json");
   state.exported = text;
 }
 
@@ -367,6 +450,20 @@ function framesOf(url, a) {
   return frames;
 }
 
+/** An infeasible point-to-point task still has a configuration per reachable point: each one's,
+ * as a one-point task answers it (its aspect and N-region), to draw and step through. */
+async function pointConfigurations(a) {
+  const out = [];
+  for (const [i, p] of state.task.entries()) {
+    if (a.diagnostics.outside_workspace.includes(i)) continue;
+    const r = await fetch(state.base + "/feasible/point-to-point", { method: "POST",
+      headers: { "content-type": "application/json" }, body: JSON.stringify({ points: [p] }) });
+    const one = r.ok ? await r.json() : null;
+    if (one && one.feasible) out.push({ ...one.witnesses[0], index: i, region: one.region });
+  }
+  return out;
+}
+
 function drawAnswer(url, a) {
   state.home.innerHTML = "";
   state.frames = framesOf(url, a);
@@ -380,7 +477,7 @@ function drawAnswer(url, a) {
     for (const m of a.modes) {
       if (m.feasible || m.fails_at === null) continue;
       const w = a.witnesses.reduce((best, x) => (Math.abs(x.t - m.fails_at) < Math.abs(best.t - m.fails_at) ? x : best));
-      el("circle", { cx: w.point[0], cy: w.point[1], r: 0.12 * state.unit, class: "fail" }, g);
+      el("circle", { cx: w.point[0], cy: w.point[1], r: px(5), class: "fail" }, g);
     }
   }
   document.getElementById("play").disabled = state.frames.length === 0;
@@ -393,36 +490,118 @@ async function check() {
   const [url, body] = request();
   drawTask();
   show("checking...", true);
+  state.plan = null;
+  state.checked = null;
+  planButtons(false);
   const r = await fetch(url, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
-  const a = await r.json();
+  let a = await r.json();
   if (!r.ok) return show(`not accepted (${r.status}): ${a.detail}`, false);
-  show(url.endsWith("point-to-point") ? explainPointToPoint(a) : explainContinuous(a), a.feasible);
+  const p2p = url.endsWith("point-to-point");
+  if (p2p && !a.feasible) {
+    const each = await pointConfigurations(a);
+    a = { ...a, witnesses: each, branch_changes: [] }; // drawn one by one: no motion joins them
+    const lines = each.map((w) => `point ${w.index}: configuration ${modeName(w.working_mode)}, det A ${w.det_a_sign} ` +
+      `in ${w.aspect} (${w.region})`);
+    show(explainPointToPoint({ ...a, feasible: false }) + (lines.length ? "\n" + lines.join("\n") +
+      "\nPlay steps through these configurations (no motion joins them)" : ""), false);
+    a.diagnostics.outside_workspace.forEach((i) => {
+      const [x, y] = state.task[i];
+      el("path", { d: `M${x - px(7)} ${y - px(7)} L${x + px(7)} ${y + px(7)} M${x - px(7)} ${y + px(7)} L${x + px(7)} ${y - px(7)}`,
+        class: "outside", "data-index": i }, state.overlay);
+    });
+  } else {
+    show(p2p ? explainPointToPoint(a) : explainContinuous(a), a.feasible);
+  }
+  state.checked = { request: [url, body], feasible: a.feasible };
+  planButtons(a.feasible);
   drawAnswer(url, a);
 }
 
-function play() {
+function planButtons(on) {
+  for (const id of ["plan-json", "plan-csv"]) document.getElementById(id).disabled = !on;
+  document.getElementById("plan-info").textContent = on ? "Play animates the motion plan" : "";
+}
+
+// --- motion plans: the answer's "how", fetched with the request's `plan` field ---------------
+const PLAN_FRAMES = 150; // frames of a plan's animation, evenly spaced in time (plus its stops)
+const PLAN_SECONDS = 8; // a plan plays in real time, or faster to last at most this long
+
+/** The plan of the last feasible answer (asked for once: the same request with `plan`), or null. */
+async function fetchPlan() {
+  if (state.plan) return state.plan;
+  if (!state.checked || !state.checked.feasible) return null;
+  const [url, body] = state.checked.request;
+  const r = await fetch(url, { method: "POST", headers: { "content-type": "application/json" },
+    body: JSON.stringify({ ...body, plan: {} }) });
+  const a = await r.json();
+  if (!r.ok) return show(`no plan (${r.status}): ${a.detail}`, false), null;
+  if (!a.plan) return show("no plan: " + (a.diagnostics.plan_unavailable || a.diagnostics.reason), false), null;
+  state.plan = a.plan;
+  document.getElementById("plan-info").textContent =
+    `plan: ${a.plan.points.length} points, ${a.plan.duration.toFixed(2)} s (joint speed 1, acceleration 2)`;
+  return a.plan;
+}
+
+/** Frames of a plan: its points at PLAN_FRAMES even steps of time, every task point, and both
+ * points of each mode change (`via`: the transition configuration, where the branch flips). */
+function planFrames(plan) {
+  const pts = plan.points;
+  const n = pts.length;
+  const keep = new Set([0, n - 1]);
+  let j = 0;
+  for (let k = 1; k < PLAN_FRAMES; k++) {
+    const t = (plan.duration * k) / PLAN_FRAMES;
+    while (j + 1 < n && pts[j + 1].time_from_start <= t) j++;
+    keep.add(j);
+  }
+  const via = (i) => (i > 0 && pts[i - 1].working_mode !== pts[i].working_mode) ||
+    (i + 1 < n && pts[i + 1].working_mode !== pts[i].working_mode);
+  pts.forEach((p, i) => (p.task_point !== null || via(i)) && keep.add(i));
+  return [...keep].sort((a, b) => a - b).map((i) => ({ index: i, point: pts[i].pose, joints: pts[i].positions,
+    via: via(i), task: pts[i].task_point, time: pts[i].time_from_start }));
+}
+
+function downloadPlan(kind) {
+  fetchPlan().then((plan) => {
+    if (!plan) return;
+    if (kind === "json") return save(JSON.stringify(plan) + "\n", "plan.json", "application/json");
+    const rows = [["time_from_start", ...plan.joint_names].join(",")];
+    for (const p of plan.points) rows.push([p.time_from_start, ...p.positions].join(","));
+    save(rows.join("\n") + "\n", "plan.csv", "text/csv");
+  });
+}
+
+/** Play: a feasible answer's plan, in time (joints and mechanism, drawn from the plan's own
+ * positions); an infeasible one's configurations one by one (no motion joins them). */
+async function play() {
   if (state.timer) clearInterval(state.timer);
+  const plan = await fetchPlan();
+  const frames = plan ? planFrames(plan) : state.frames;
+  const real = plan ? (1000 * Math.min(plan.duration, PLAN_SECONDS)) / Math.max(frames.length, 1) : 0;
+  const step = state.playStep || (plan ? Math.max(real, 15) : mode() === "points" ? 700 : 120);
   let i = 0;
   const g = el("g", { class: "current" }, state.answers);
-  const step = state.playStep || (mode() === "points" ? 700 : 120);
   state.played = [];
   document.body.dataset.playing = "true";
   state.timer = setInterval(() => {
     g.innerHTML = "";
-    if (i >= state.frames.length) {
+    if (i >= frames.length) {
       clearInterval(state.timer);
       state.timer = null;
       document.body.dataset.playing = "false";
       return;
     }
-    const f = state.frames[i++];
+    const f = frames[i++];
     if (state.dim === 3) setPhi(f.point[2]); // the slider (and the slice) follow the pose
     const drawn = drawMechanism(f.point, f.joints, f.via ? "via" : "", g);
+    const frame = { pose: f.point, joints: f.joints, via: f.via, phi: state.phi, index: f.index, task: f.task };
     if (drawn && state.dim === 3) {
-      state.played.push({ pose: f.point, via: f.via, phi: state.phi,
-        legs: [...drawn.querySelectorAll("polyline.leg")].map((l) => l.getAttribute("points")),
-        platform: drawn.querySelector("polygon.platform").getAttribute("points") });
+      frame.legs = [...drawn.querySelectorAll("polyline.leg")].map((l) => l.getAttribute("points"));
+      frame.platform = drawn.querySelector("polygon.platform").getAttribute("points");
     }
+    const link = g.querySelector("polyline.link");
+    if (link && state.dim === 2) frame.linkage = link.getAttribute("points");
+    state.played.push(frame);
   }, step);
 }
 
@@ -508,16 +687,25 @@ function clearTask() {
   if (state.timer) clearInterval(state.timer);
   state.task = [];
   state.frames = [];
+  state.plan = null;
+  state.checked = null;
+  planButtons(false);
   document.getElementById("play").disabled = true;
   document.getElementById("result").textContent = "";
   document.getElementById("result").className = "";
   drawTask();
 }
 
-/** The drawn extent: the workspace box; for a 3-DOF design also the bases and (3-RRR) the elbows' reach. */
+/** The drawn extent: the workspace box; for a 3-DOF design the platform's points at any
+ * orientation about it (|c_i| from the frame's origin), the bases and (3-RRR) the elbows' reach. */
 function viewBox(m) {
   const [lo, hi] = m.workspace_box.map((c) => c.slice(0, 2));
   if (!m.pose || m.pose.dim !== 3) return [lo, hi];
+  const reach = Math.max(...m.design.platform.map(([u, v]) => Math.hypot(u, v)));
+  for (const k of [0, 1]) {
+    lo[k] -= reach;
+    hi[k] += reach;
+  }
   m.design.bases.forEach((a, i) => {
     const r = m.design.proximal ? m.design.proximal[i] : 0;
     for (const k of [0, 1]) {
@@ -541,7 +729,7 @@ async function load() {
   state.svg.innerHTML = "";
   document.getElementById("layers").innerHTML = "";
   const [lo, hi] = viewBox(m);
-  const pad = 0.05 * Math.max(hi[0] - lo[0], hi[1] - lo[1]);
+  const pad = 0.08 * Math.max(hi[0] - lo[0], hi[1] - lo[1]); // room for the axes' labels
   state.svg.setAttribute("viewBox", `${lo[0] - pad} ${-hi[1] - pad} ${hi[0] - lo[0] + 2 * pad} ${hi[1] - lo[1] + 2 * pad}`);
   state.layer = el("g", { transform: "scale(1,-1)" }, state.svg);
   const obstacles = (m.design.obstacles || []).length;
@@ -549,11 +737,15 @@ async function load() {
   const legs = d.kind === "3-RPR" ? `platform ${JSON.stringify(d.platform)}, leg limits ${JSON.stringify(d.leg_limits)}`
     : d.kind === "3-RRR" ? `platform ${JSON.stringify(d.platform)}, proximal ${d.proximal}, distal ${d.distal}`
       : `proximal ${d.proximal}, distal ${d.distal}`;
-  document.getElementById("design").textContent = (state.base ? `registered ${state.base.split("/").pop()}, ` : "default, ") +
+  const header = document.getElementById("design");
+  header.textContent = (state.base ? `registered ${state.base.split("/").pop()}, ` : "default, ") +
     `${obstacles} obstacle(s), ${d.kind}: bases ${JSON.stringify(d.bases)}, ${legs}`;
+  header.title = header.textContent; // shown whole on hover: the header keeps one line
   state.regions = el("g", { class: "regions" }, state.layer);
+  state.labels = el("g", { class: "labels" }, state.svg); // upright text, outside the flipped layer
   setupOrientation(m);
   drawRegions(regions.features);
+  drawAxes(lo, hi);
   document.body.dataset.regions = state.regionsUrl;
   drawBases();
   state.home = el("g", { class: "home" }, state.layer); // the mechanism at rest, until an answer
@@ -575,6 +767,8 @@ async function main() {
   document.querySelectorAll("input[name=mode]").forEach((r) => r.addEventListener("change", clearTask));
   document.getElementById("check").addEventListener("click", check);
   document.getElementById("play").addEventListener("click", play);
+  document.getElementById("plan-json").addEventListener("click", () => downloadPlan("json"));
+  document.getElementById("plan-csv").addEventListener("click", () => downloadPlan("csv"));
   document.getElementById("clear").addEventListener("click", clearTask);
   document.getElementById("export").addEventListener("click", exportDesign);
   document.getElementById("rebuild").addEventListener("click", rebuild);
@@ -587,7 +781,7 @@ async function main() {
   document.getElementById("pose-input").addEventListener("keydown", (evt) => evt.key === "Enter" && addPose());
   document.getElementById("design-select").addEventListener("change", (evt) =>
     switchTo(evt.target.value).catch((e) => show("could not load the design: " + e, false)));
-  window.viewer = { toScreen, state, designWithObstacle, setPhi };
+  window.viewer = { toScreen, state, designWithObstacle, setPhi, px };
   document.body.dataset.ready = "true";
 }
 

@@ -195,6 +195,14 @@ class Mechanism(Protocol):
     # inverse_kinematics and det_a give, worked out faster (the region layer checks poses with it)
     # optional: `enclose_modes(self, lo, hi, modes) -> CellEnclosure`, `enclose` with one working
     # mode per box (modes: (k, n_legs) signs), so certified segments of all modes take one call
+    # (the parts' retractions a plan crosses them by, corner K and axis order, are the generic
+    # proof's: paving.retraction.retractions, for every mechanism with constraint_boxes)
+    # optional: `fold_segments(self, fold, ends, mode, leg, sign) -> (k,) bool`, straight segments
+    # from a pose where leg `leg` is folded onto its base (a = b, where it turns freely) to ends[i],
+    # proven regular in `mode` with det A of `sign` but for the fold (a plan through such a join)
+    # optional: `reach_on_segment(self, p0, p1, leg) -> (k,) bool`, leg `leg` proven to reach every
+    # pose of the straight segments p0[i] -> p1[i], its serial singularity included (a plan's
+    # segment ending on a transition configuration, where cell enclosures cannot decide)
 
 
 class ConstrainedMechanism(Mechanism, Protocol):

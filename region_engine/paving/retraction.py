@@ -70,6 +70,37 @@ def connected_parts(
     return (out, at) if corners else out
 
 
+def retractions(
+    mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, sign: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ok, corner K, order) per cell for its valid part of det A sign sign[i]: ok where the part
+    is proven connected and non-empty (as connected_parts), K the valid pose it retracts to, and
+    order (k, dim) the axes slid along, first to last: a valid pose X of the cell slides along
+    order[0] to K's value on that axis, then along order[1], and so on, valid all the way (how a
+    motion plan crosses a part, tasks/plan_path.py)."""
+    lo = np.asarray(lo, dtype=float).reshape(len(lo), -1)
+    hi = np.asarray(hi, dtype=float).reshape(lo.shape)
+    sign = np.broadcast_to(np.asarray(sign), (len(lo),))
+    k, n = lo.shape
+    ok = np.zeros(k, dtype=bool)
+    corner = np.full((k, n), np.nan)
+    order = np.full((k, n), -1, dtype=np.int64)
+    if k == 0:
+        return ok, corner, order
+    enc = mech.constraint_boxes(lo, hi, mode, gradients=True)
+    st = status(signed(enc.value, sign), enc.closed)
+    rows = np.flatnonzero((enc.extra == ALL) & ~(st == NONE).any(axis=1))
+    if len(rows) == 0:
+        return ok, corner, order
+    enc0 = ConstraintBoxes(enc.value[rows], enc.grad[rows], enc.extra[rows], enc.closed)
+    res, k_at, axes = _retract(mech, lo[rows], hi[rows], _take(mode, rows), sign[rows], st[rows] == PARTIAL, enc0)
+    good = np.flatnonzero(res == 1)
+    good = good[_corner_status(mech, k_at[good], _take(_take(mode, rows), good), sign[rows[good]]) == 1]
+    ok[rows[good]] = True
+    corner[rows[good]], order[rows[good]] = k_at[good], axes[good]
+    return ok, corner, order
+
+
 def corner_codes(lo: np.ndarray, hi: np.ndarray, corner: np.ndarray) -> np.ndarray:
     """(k, 2) int8: each part's corner K (k, 2, n) as the vertex of its box [lo, hi] (bit d set:
     K_d = hi_d); -1 where there is none."""
@@ -124,7 +155,8 @@ def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.nda
     if len(todo):
         enc0 = ConstraintBoxes(enc.value[cells[todo]], enc.grad[cells[todo]], extra[todo], enc.closed)
         row_mode = _take(mode, cells[todo])
-        res, corner = _retract(mech, lo[cells[todo]], hi[cells[todo]], row_mode, sign[todo], st[todo] == PARTIAL, enc0)
+        res, corner, _ = _retract(mech, lo[cells[todo]], hi[cells[todo]], row_mode, sign[todo], st[todo] == PARTIAL,
+                                  enc0)  # fmt: skip
         check = np.flatnonzero(res == 1)
         if len(check):
             res[check] = _corner_status(mech, corner[check], _take(row_mode, check), sign[todo[check]])
@@ -142,18 +174,20 @@ def _retract(
     sign: np.ndarray,
     active: np.ndarray,
     enc0: ConstraintBoxes,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(result, corner) per box and sign: 1 the retraction holds for some axis order (corner K
-    found, still to be checked), 0 a constraint proven violated on the face or edge it retracts to
-    (empty), -1 no order works. Orders are tried as itertools.permutations lists them, the first
-    that decides wins; orders sharing their first axes share those faces' enclosures."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(result, corner, order) per box and sign: 1 the retraction holds for some axis order (corner
+    K found, still to be checked; `order` the axes slid along, first to last), 0 a constraint
+    proven violated on the face or edge it retracts to (empty), -1 no order works. Orders are tried
+    as itertools.permutations lists them, the first that decides wins; orders sharing their first
+    axes share those faces' enclosures."""
     k, n = lo.shape
     result = np.full(k, -1, dtype=np.int8)
     corner = np.full((k, n), np.nan)
+    order = np.full((k, n), -1, dtype=np.int64)
     grad0 = signed(enc0.grad, sign)
 
     def descend(rows: np.ndarray, b_lo: np.ndarray, b_hi: np.ndarray, act: np.ndarray, grad: np.ndarray,
-                axes: tuple[int, ...]) -> None:  # fmt: skip
+                axes: tuple[int, ...], done: tuple[int, ...] = ()) -> None:  # fmt: skip
         """Cells `rows` with box [b_lo, b_hi] (axes already fixed), undecided constraints act and
         their gradients over the box: try every order of the remaining `axes`."""
         for axis in axes:
@@ -176,6 +210,7 @@ def _retract(
             if not rest:
                 result[rows[live]] = 1
                 corner[rows[live]] = f_lo
+                order[rows[live]] = (*done, axis)
                 continue
             enc = _boxes_once(mech, f_lo, f_hi, _take(mode, rows[live]))
             st = status(signed(enc.value, sign[rows[live]]), enc0.closed)
@@ -184,10 +219,10 @@ def _retract(
             result[rows[live[gone]]] = 0
             keep = ~gone
             descend(rows[live[keep]], f_lo[keep], f_hi[keep], a[keep] & (st[keep] != ALL),
-                    signed(enc.grad[keep], sign[rows[live[keep]]]), rest)  # fmt: skip
+                    signed(enc.grad[keep], sign[rows[live[keep]]]), rest, (*done, axis))  # fmt: skip
 
     descend(np.arange(k), lo, hi, active, grad0, tuple(range(n)))
-    return result, corner
+    return result, corner, order
 
 
 def _boxes_once(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> ConstraintBoxes:

@@ -83,11 +83,13 @@ class Side:
 class Proof:
     """What a corridor proof linked: pairs (side, terminal) x 2 of different groups now in one
     component, a transition piece on the way for each cross-sheet pair (its box; NaN when none),
-    and the children labelled."""
+    the children labelled, and per side the (level, index) of its inside children (the pieces
+    a plan may route through)."""
 
     links: list[tuple[int, int, int, int]]
     witness: list[tuple[np.ndarray, np.ndarray]]
     spent: int
+    inside: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
 
 def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
@@ -166,7 +168,13 @@ def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int |
         root = connected_components(len(kind), e[~bad])
         links = _links(sides, root, np.asarray(group))
         if links:
-            return Proof(links, _witnesses(sides, links, root, kd, idx, lev, node, tree0), spent)
+            inside = []
+            for j in range(len(sides)):
+                glob = np.concatenate(node[j])
+                keep = kd[glob] == 0
+                keep[: len(sides[j].terminals)] = False
+                inside.append((np.concatenate(lev[j])[keep], np.concatenate(idx[j])[keep]))
+            return Proof(links, _witnesses(sides, links, root, kd, idx, lev, node, tree0), spent, inside)
     return Proof([], [], spent)
 
 

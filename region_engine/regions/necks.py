@@ -35,8 +35,17 @@ def _root(parent: np.ndarray, c: int) -> int:
     return int(c)
 
 
-def neck_joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarray, comp: np.ndarray) -> np.ndarray:
-    """Pairs of local indices (into `inside`) whose components a refined corridor joins."""
+def neck_joins(
+    mech: Mechanism,
+    mode: WorkingMode,
+    tree: CellTree,
+    inside: np.ndarray,
+    comp: np.ndarray,
+    children: list[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> np.ndarray:
+    """Pairs of local indices (into `inside`) whose components a refined corridor joins;
+    `children`, if given, gets the (level, index) of each join's inside children (corridors.Proof:
+    a plan routes through them)."""
     bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
     out = []
     left = SHEET_BUDGET
@@ -84,6 +93,8 @@ def neck_joins(mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.nd
                 side = Side(mode, tree, corridor, leaves, node[leaves] - len(hot_))
                 proof = prove(mech, [side], sign, min(BUDGET, left))
                 left -= proof.spent
+                if proof.links and children is not None:
+                    children.append(proof.inside[0])
                 for _, ta, _, tb in proof.links:
                     u, v = leaves[ta], leaves[tb]
                     joined[_root(joined, node[u] - len(hot_))] = _root(joined, node[v] - len(hot_))

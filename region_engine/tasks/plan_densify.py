@@ -1,0 +1,157 @@
+"""Points along proven pose segments, close enough in joint space for a controller to
+interpolate joints: consecutive points differ by at most STEP in every joint.
+
+Each segment is cut where the joint step is too large (bisection in the segment parameter,
+so the sqrt-like joint motion near a serial singularity gets the short steps it needs). Every
+point is a sub-point of a proven segment, so the segment between two consecutive points is
+proven too; each is still checked by exact IK (a point off its proof would be a bug, reported).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..regions.transitions import SNAP
+from .plan_path import PlanError
+
+STEP = 0.01  # largest joint difference between consecutive points (rad, or length units)
+MAX_ROUNDS = 60
+MAX_POINTS = 200_000  # points of one plan at most
+
+
+def joint_steps(q0: np.ndarray, q1: np.ndarray, angular: np.ndarray) -> np.ndarray:
+    """|q1 - q0| per joint, angles the short way round (modulo 2 pi)."""
+    d = q1 - q0
+    return np.abs(np.where(angular, np.angle(np.exp(1j * d)), d))
+
+
+def configurations(
+    mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray, given: dict[int, np.ndarray] | None = None
+) -> np.ndarray:
+    """Joints of each pose in `mode`; PlanError unless each is valid with det A of `sign` (a pose
+    on a serial singularity, within SNAP of it, counts: a transition configuration). `given`:
+    row -> joints taken as they are (a transition configuration where the IK has no answer, a leg
+    folded onto its base)."""
+    ik = mech.inverse_kinematics(poses, mode, tol=SNAP)
+    joints = ik.joints
+    ok = np.isfinite(joints).all(axis=1) & ik.in_limits.all(axis=1)
+    if ik.violated is not None:
+        ok &= ik.violated < 0
+    det = mech.det_a(poses, np.nan_to_num(joints))
+    ok &= (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
+    if given:
+        rows = list(given)
+        joints = joints.copy()
+        joints[rows] = np.asarray([given[r] for r in rows])
+        ok[rows] = True  # verified where they were found (a transition configuration)
+    if not ok.all():
+        bad = poses[np.argmin(ok)].tolist()
+        raise PlanError(f"internal: the pose {bad} of a proven segment is not a valid configuration")
+    return joints
+
+
+def densify(
+    mech: Mechanism,
+    mode: WorkingMode,
+    sign: int,
+    ways: list[np.ndarray],
+    angular: np.ndarray,
+    budget: int = MAX_POINTS,
+    ends: list[tuple[np.ndarray | None, np.ndarray | None]] | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per path of waypoints (all in one working mode, densified together: the IK of a round is one
+    call), (poses, joints) along its straight segments, waypoints included, with joint steps of at
+    most STEP; `ends[k]`: the joints of path k's first and last waypoint where given (a transition
+    configuration), else by IK."""
+    p0 = np.concatenate([w[:-1] for w in ways]) if ways else np.zeros((0, mech.dim))
+    p1 = np.concatenate([w[1:] for w in ways]) if ways else np.zeros((0, mech.dim))
+    lone = [k for k, w in enumerate(ways) if len(w) == 1]  # a path of one point: no segment
+    count = np.array([len(w) - 1 for w in ways])
+    first_seg = np.concatenate([[0], np.cumsum(count)[:-1]])
+    starts = np.zeros(len(p0), dtype=bool)
+    starts[first_seg[count > 0]] = True
+    fixed: dict[tuple[int, float], np.ndarray] = {}
+    for k, (first, last) in enumerate(ends or [(None, None)] * len(ways)):
+        if count[k] == 0:
+            continue
+        if first is not None:
+            fixed[(int(first_seg[k]), 0.0)] = first
+        if last is not None:
+            fixed[(int(first_seg[k] + count[k] - 1), 1.0)] = last
+
+    def at(seg: np.ndarray, t: np.ndarray) -> np.ndarray:
+        out = p0[seg] + t[:, None] * (p1 - p0)[seg]
+        out[t == 0.0] = p0[seg[t == 0.0]]  # the waypoints exactly
+        out[t == 1.0] = p1[seg[t == 1.0]]
+        return out
+
+    out: list[tuple[np.ndarray, np.ndarray]] = [None] * len(ways)  # type: ignore[list-item]
+    if len(p0):
+        poses, q, seg, _ = densify_along(mech, mode, sign, at, starts, angular, budget, fixed)
+        path_of = np.searchsorted(first_seg[count > 0], seg, side="right") - 1
+        for k, path in zip(np.flatnonzero(count > 0), range(int((count > 0).sum())), strict=True):
+            rows = path_of == path
+            out[k] = (poses[rows], q[rows])
+    for k in lone:
+        first, last = (ends or [(None, None)] * len(ways))[k]
+        given = first if first is not None else last
+        joints = configurations(mech, mode, sign, ways[k], None if given is None else {0: given})
+        out[k] = (ways[k].copy(), joints)
+    return out
+
+
+def densify_along(
+    mech: Mechanism,
+    mode: WorkingMode,
+    sign: int,
+    at: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    starts: np.ndarray,
+    angular: np.ndarray,
+    budget: int = MAX_POINTS,
+    fixed: dict[tuple[int, float], np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Points along paths made of len(starts) segments, `at(segment, t)` their poses (t in [0, 1]):
+    segment s starts a new path where starts[s] (its (s, 0) is a point), else (s, 0) is (s - 1, 1).
+    (poses, joints, segment, t) of each point, in order, with joint steps of at most STEP within
+    a path; `fixed`: {(segment, 0.0 or 1.0): joints} taken as they are there. A step too large
+    gets as many points as it is too large, spread evenly (one round for a smooth stretch; the
+    sqrt-like motion near a serial singularity takes a few)."""
+    fixed = fixed or {}
+    segments = len(starts)
+    seg_ids = np.arange(segments)
+    q0 = configurations(mech, mode, sign, at(seg_ids, np.zeros(segments)),
+                        {s: j for (s, t), j in fixed.items() if t == 0.0} or None)
+    q1 = configurations(mech, mode, sign, at(seg_ids, np.ones(segments)),
+                        {s: j for (s, t), j in fixed.items() if t == 1.0} or None)
+    n = np.maximum(1, np.ceil(joint_steps(q0, q1, angular).max(axis=1) / STEP)).astype(np.int64)
+    n = n + starts  # a path's first segment also holds its (s, 0)
+    seg = np.repeat(seg_ids, n)
+    pairs = zip(n.tolist(), starts.astype(int).tolist(), strict=True)
+    t = np.concatenate([np.arange(1 - b, k + 1 - b) / (k - b) for k, b in pairs])
+    for _ in range(MAX_ROUNDS):
+        if len(t) > budget:
+            raise PlanError(f"the plan would need more than {budget} points")
+        poses = at(seg, t)
+        given = {i: fixed[(int(seg[i]), float(t[i]))] for i in np.flatnonzero((t == 0.0) | (t == 1.0))
+                 if (int(seg[i]), float(t[i])) in fixed}
+        q = configurations(mech, mode, sign, poses, given or None)
+        step = joint_steps(q[:-1], q[1:], angular).max(axis=1)
+        step[(t[1:] == 0.0) & starts[seg[1:]]] = 0.0  # no step across two paths
+        far = np.flatnonzero(step > STEP)
+        if len(far) == 0:
+            return poses, q, seg, t
+        same = seg[far] == seg[far + 1]
+        lo_t = np.where(same, t[far], 0.0)
+        hi_t = t[far + 1]
+        m = np.clip(np.ceil(step[far] / STEP).astype(np.int64) - 1, 1, 64)
+        frac = np.concatenate([np.arange(1, k + 1) / (k + 1) for k in m.tolist()])
+        new_t = np.repeat(lo_t, m) + frac * np.repeat(hi_t - lo_t, m)
+        if (new_t <= np.repeat(lo_t, m)).any() or (new_t >= np.repeat(hi_t, m)).any():
+            raise PlanError("internal: the joints jump along a proven segment")  # no float between
+        at_pos = np.repeat(far + 1, m)
+        seg = np.insert(seg, at_pos, np.repeat(seg[far + 1], m))
+        t = np.insert(t, at_pos, new_t)
+    raise PlanError("the joint steps along a segment did not get small enough")
