@@ -63,6 +63,7 @@ def test_part_retractions_stay_valid() -> None:
     with the part's sign (the reference samples the slides)."""
     mech = design_from_dict(INNOCENTI_3RPR)
     from region_engine import build_model
+    from region_engine.paving.retraction import retractions
 
     model = build_model(mech, 5)
     tree = model.trees[0]
@@ -70,7 +71,7 @@ def test_part_retractions_stay_valid() -> None:
     lo, hi = tree.bounds(RNG.choice(conn, min(60, len(conn)), replace=False))
     checked = 0
     for sign in (1, -1):
-        ok, corner, order = mech.part_retractions(lo, hi, (), np.full(len(lo), sign))
+        ok, corner, order = retractions(mech, lo, hi, (), np.full(len(lo), sign))
         for i in np.flatnonzero(ok):
             x = lo[i] + (hi[i] - lo[i]) * RNG.random((200, 3))
             x = x[exact_sign(INNOCENTI_3RPR, x, "") == sign][:5]

@@ -130,17 +130,20 @@ class Platform:
         return {"orientation_limits": self.orientation.tolist()}
 
     def attachment(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(B, r): platform points B_i and r_i = R(phi) c_i, each (k, 3, 2)."""
+        """(B, r): platform points B_i and r_i = R(phi) c_i, each (k, 3, 2) (one cosine and one
+        sine per pose: the rotation's matrix times c_i)."""
         p = np.asarray(poses, dtype=float).reshape(-1, 3)
-        ang = p[:, 2:3] + self.c_angle[None]
-        r = self.c_norm[None, :, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
+        cx, cy = self.platform[None, :, 0], self.platform[None, :, 1]
+        r = np.stack([c * cx - s * cy, s * cx + c * cy], axis=-1)
         return p[:, None, :2] + r, r
 
     def attachment_of(self, poses: np.ndarray, leg: int) -> np.ndarray:
         """B_leg (k, 2) alone: `attachment`'s arithmetic for one leg."""
         p = np.asarray(poses, dtype=float).reshape(-1, 3)
-        ang = p[:, 2] + self.c_angle[leg]
-        return p[:, :2] + self.c_norm[leg] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+        cx, cy = self.platform[leg]
+        return p[:, :2] + np.stack([c * cx - s * cy, s * cx + c * cy], axis=-1)
 
     def orientation_ok(self, phi: np.ndarray) -> np.ndarray:
         if self.orientation_periodic:
@@ -310,9 +313,12 @@ def g_gradient(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat
     return _g_gradient(_g_terms(vlo, vhi, plat), plat.c_norm)
 
 
-def g_enclosure(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform) -> Interval:
+def g_enclosure(
+    psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, plat: Platform, with_gradient: bool = False
+) -> Any:
     """Enclosure of g(psi_1, psi_2, psi_3, phi) (module docstring) over the boxes of the
-    leg directions psi_i and the platform angle: centred form intersected with the natural one."""
+    leg directions psi_i and the platform angle: centred form intersected with the natural one.
+    With `with_gradient`, (enclosure, g_gradient's intervals), from the same terms."""
     n, al = plat.c_norm, plat.c_angle
     vlo = [p[0] for p in psi] + [phi_lo]
     vhi = [p[1] for p in psi] + [phi_hi]
@@ -334,7 +340,8 @@ def g_enclosure(psi: list[Interval], phi_lo: np.ndarray, phi_hi: np.ndarray, pla
     scale = n.sum()
     c_lo = centre - spread - PAD * scale
     c_hi = centre + spread + PAD * scale
-    return np.maximum(c_lo, nat_lo - PAD * scale), np.minimum(c_hi, nat_hi + PAD * scale)
+    out = np.maximum(c_lo, nat_lo - PAD * scale), np.minimum(c_hi, nat_hi + PAD * scale)
+    return (out, grads) if with_gradient else out
 
 
 def g_sign(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from pydantic import field_validator, model_validator
 from ..errors import DesignError
 from .fields import MAX_LENGTH
 from .intervals import LIMIT_TOL
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, WorkingMode, ik_all_modes
+from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, ConstraintBoxes, IKResult, WorkingMode, ik_all_modes
 from .planar3 import (
     NOTHING_REACHABLE,
     Limits,
@@ -32,7 +32,7 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-from .three_rpr_parts import connected_parts, retractions
+from .planar3_constraints import PRISMATIC_CLOSED, prismatic_boxes, prismatic_margins
 
 
 class ThreeRPR:
@@ -93,6 +93,17 @@ class ThreeRPR:
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
         return ik_all_modes(self, points)
 
+    def valid_sign(self, points: np.ndarray, mode: WorkingMode = ()) -> np.ndarray:
+        """+1 / -1 where the pose is reachable within the leg limits with det A of that strict sign
+        (beyond det_tolerance), else 0: inverse_kinematics and det_a with the legs worked out once."""
+        p, u, r = self._legs(points)
+        rho = np.hypot(u[..., 0], u[..., 1])
+        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        ok = ((rho > 0) & (rho >= lo - LIMIT_TOL) & (rho <= hi + LIMIT_TOL)).all(axis=1)
+        ok &= self.plat.orientation_ok(p[:, 2])
+        det = det_rows(u, r)
+        return np.where(ok & (np.abs(det) > self.det_tolerance), np.sign(det), 0).astype(np.int8)
+
     def det_a(self, points: np.ndarray, joints: np.ndarray) -> np.ndarray:
         _, u, r = self._legs(points)
         return det_rows(u, r)
@@ -142,25 +153,17 @@ class ThreeRPR:
         det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
         return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
 
-    def connected_parts(
-        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = (), corners: bool = False
-    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-        """(k, 2) per det A sign (+, -): 1 valid part proven connected and non-empty, 0 proven
-        empty, -1 unproven (three_rpr_parts.py): cells with both proven stay leaves. With
-        `corners`, also (k, 2, 3): a valid pose of each non-empty part (NaN elsewhere)."""
+    def constraint_boxes(
+        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = (), gradients: bool = False
+    ) -> ConstraintBoxes:
+        """Leg-length limits and g over pose boxes, with gradients (planar3_constraints): what the
+        connectedness proof (paving/retraction.py) reads."""
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
-        status, at = connected_parts(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3))
-        return (status, at) if corners else status
+        value, grad, extra = prismatic_boxes(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3), gradients)
+        return ConstraintBoxes(value, grad, extra, PRISMATIC_CLOSED)
 
-    def part_retractions(
-        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode, sign: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(ok, corner K, axis order) per cell: its valid part of det A sign sign[i] is proven
-        connected and non-empty, and every valid pose of it slides to K along the axes in that
-        order, valid all the way (three_rpr_parts.retractions): how a plan crosses a part."""
-        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
-        hi = np.asarray(hi, dtype=float).reshape(-1, 3)
-        return retractions(self, lo, hi, np.broadcast_to(np.asarray(sign), (len(lo),)))
+    def constraint_margins(self, points: np.ndarray, mode: WorkingMode = ()) -> tuple[np.ndarray, ...]:
+        return prismatic_margins(self, points, mode)
 
 
 INNOCENTI_DESIGN: dict[str, Any] = {

@@ -21,7 +21,19 @@ from ..errors import DesignError
 from . import rr_leg, three_rrr_folds
 from .fields import Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, wrap_into
-from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, IKResult, JointBridge, WorkingMode, working_modes
+from .leg_constraints import triangle_cos_range as _cos_range
+from .leg_constraints import unique_boxes
+from .mechanism import (
+    ALL,
+    NONE,
+    PARTIAL,
+    CellEnclosure,
+    ConstraintBoxes,
+    IKResult,
+    JointBridge,
+    WorkingMode,
+    working_modes,
+)
 from .planar3 import (
     NOTHING_REACHABLE,
     PAD,
@@ -37,24 +49,7 @@ from .planar3 import (
     g_sign,
     sampled_reachable,
 )
-
-
-def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0)."""
-    k = (a * a - b * b) / (2.0 * a)
-
-    def f(r: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.copysign(np.inf, k) if k else 0.0)
-        return head + r / (2.0 * a)
-
-    r_lo = np.maximum(r_lo, 0.0)
-    f_lo, f_hi = f(r_lo), f(r_hi)
-    lo, hi = np.minimum(f_lo, f_hi), np.maximum(f_lo, f_hi)
-    if k > 0:  # one interior minimum at r* = sqrt(a^2 - b^2), value r*/a
-        r_star = np.sqrt(a * a - b * b)
-        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a, lo)
-    return lo - PAD, hi + PAD
+from .planar3_constraints import REVOLUTE_CLOSED, revolute_boxes, revolute_margins
 
 
 class ThreeRRR:
@@ -85,6 +80,7 @@ class ThreeRRR:
         for arr in (self.proximal, self.distal, self.joint_limits):
             arr.setflags(write=False)
         self.det_tolerance = 1e-9 * float(np.prod(self.distal) * self.plat.c_norm.sum())
+        self.serial_columns = ((0, 1), (4, 5), (8, 9))  # constraint_boxes' reach columns of each leg
 
     @property
     def modes(self) -> tuple[WorkingMode, ...]:
@@ -169,6 +165,20 @@ class ThreeRRR:
             dets.append(np.where(reach.all(axis=1), det_rows(u, r), np.nan))
         return iks, np.stack(dets)
 
+    def valid_sign(self, points: np.ndarray, mode: WorkingMode) -> np.ndarray:
+        """+1 / -1 where `mode` has a configuration of the point within limits with det A of that
+        strict sign (beyond det_tolerance), else 0: the IK and det A of `all_modes` for one mode
+        (the leg triangles once; the same answers as inverse_kinematics and det_a)."""
+        p, _, r, dist, delta, cg, ce = self._triangles(points)
+        reach = (dist > 0) & (np.abs(cg) < 1)
+        s = np.asarray(mode, dtype=float)[None]
+        theta = self._theta(delta, np.arccos(np.clip(cg, -1.0, 1.0)), s)
+        ok = (reach & self._in_limits(theta)).all(axis=1) & self.plat.orientation_ok(p[:, 2])
+        psi = delta + s * np.arccos(np.clip(ce, -1.0, 1.0))
+        u = self.distal[None, :, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+        det = det_rows(u, r)
+        return np.where(ok & (np.abs(det) > self.det_tolerance), np.sign(det), 0).astype(np.int8)
+
     def elbows(self, joints: np.ndarray) -> np.ndarray:
         q = np.asarray(joints, dtype=float).reshape(-1, 3)
         return self.bases[None] + self.proximal[None, :, None] * np.stack([np.cos(q), np.sin(q)], axis=-1)
@@ -239,7 +249,8 @@ class ThreeRRR:
         limits = np.empty((k, 3), dtype=np.int8)
         psi = []
         o_all, o_none = self.plat.orientation_status(lo[:, 2], hi[:, 2])
-        for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo, hi)):
+        first, inv = unique_boxes(lo, hi, signs)  # boxes asked in several modes: the legs once each
+        for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo[first], hi[first])):
             a, b, up = self.proximal[j], self.distal[j], signs[:, j] > 0
             base = self.bases[j]
             r_lo, r_hi = distance_range(b_lo, b_hi, base)
@@ -249,11 +260,15 @@ class ThreeRRR:
             ce_lo, ce_hi = _cos_range(r_lo, r_hi, b, a)
             strict = (cg_lo > -1) & (cg_hi < 1) & (ce_lo > -1) & (ce_hi < 1) & ~holds
             never = (cg_lo > 1) | (cg_hi < -1) | (ce_lo > 1) | (ce_hi < -1)
-            reach[:, j] = np.where(strict, ALL, np.where(never, NONE, PARTIAL))
             g_lo = np.arccos(np.clip(cg_hi, -1, 1)) - PAD
             g_hi = np.arccos(np.clip(cg_lo, -1, 1)) + PAD
             e_lo = np.arccos(np.clip(ce_hi, -1, 1)) - PAD
             e_hi = np.arccos(np.clip(ce_lo, -1, 1)) + PAD
+            if inv is not None:
+                b_lo, b_hi, r_lo, d_lo, d_hi, strict, never, g_lo, g_hi, e_lo, e_hi = (
+                    x[inv] for x in (b_lo, b_hi, r_lo, d_lo, d_hi, strict, never, g_lo, g_hi, e_lo, e_hi)
+                )
+            reach[:, j] = np.where(strict, ALL, np.where(never, NONE, PARTIAL))
             t_lo = np.where(up, d_lo - g_hi, d_lo + g_lo)
             t_hi = np.where(up, d_hi - g_lo, d_hi + g_hi)
             psi.append((np.where(up, d_lo + e_lo, d_lo - e_hi), np.where(up, d_hi + e_hi, d_hi - e_lo)))
@@ -267,6 +282,17 @@ class ThreeRRR:
             st = np.where(o_none, NONE, np.where(o_all, st, np.minimum(st, PARTIAL)))
             limits[:, j] = st
         return reach, limits, psi
+
+    def constraint_boxes(
+        self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False
+    ) -> ConstraintBoxes:
+        """Reach, actuated-angle limits and g over pose boxes, with gradients (planar3_constraints)."""
+        lo = np.asarray(lo, dtype=float).reshape(-1, 3)
+        value, grad, extra = revolute_boxes(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3), mode, gradients)
+        return ConstraintBoxes(value, grad, extra, REVOLUTE_CLOSED)
+
+    def constraint_margins(self, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return revolute_margins(self, points, mode)
 
     def fold_path_enclosure(
         self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode, leg: int, psi_lo: np.ndarray, psi_hi: np.ndarray

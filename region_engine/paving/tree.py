@@ -13,8 +13,11 @@ along such an axis touch, and points are taken modulo the period (the box's widt
 from __future__ import annotations
 
 import itertools
+import threading
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -26,6 +29,8 @@ RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
 INDEX = np.int32  # per-axis cell index: enough for any depth below 31
 TOUCH_CHUNK = 32_768  # cells whose neighbours are looked up together
 DENSE_BITS = 24  # touching() looks neighbours up in a transient raster of the deepest cells up to 2^24 entries
+_LAST_PADDED: list = [None, None]  # (weak reference to a tree, its padded deepest raster): the last one built
+_LAST_LOCK = threading.Lock()
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -47,6 +52,10 @@ class CellTree:
     label: np.ndarray  # (k,) int8
     evaluations: int = 0
     periodic: tuple[bool, ...] = ()  # per axis; empty: none periodic
+    # (k, 2) int8 or None: per det A sign (+, -), the vertex of a connected leaf onto which its
+    # part retracts (bit d set: the high end on axis d; -1: none), as `settle` proved it; transient
+    # (not saved): the region layer's joins read it instead of proving the leaf again
+    corner: np.ndarray | None = None
     _lookup: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
     _raster: list[np.ndarray] = field(default_factory=list, repr=False)
 
@@ -210,6 +219,20 @@ class CellTree:
             out = np.pad(out, pad, mode="wrap") if self.periodic[ax] else np.pad(out, pad, constant_values=-1)
         return out
 
+    def _padded_raster(self) -> np.ndarray | None:
+        """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last one
+        built is kept for the next call on the same tree (a build asks for one sheet's several times
+        in a row; one at a time, 64 MB at 2^24 cells)."""
+        with _LAST_LOCK:
+            tree, padded = _LAST_PADDED
+            if tree is not None and tree() is self:
+                return padded
+        dense = self.deepest_raster()
+        padded = None if dense is None else self._padded(dense)
+        with _LAST_LOCK:
+            _LAST_PADDED[:] = [weakref.ref(self), padded]
+        return padded
+
     def _around_deepest(self, index: np.ndarray, diagonal: bool, padded: np.ndarray) -> np.ndarray:
         """`around` for deepest-level cells, from the padded raster (same pairs, same order)."""
         stride = np.asarray(padded.strides, dtype=np.int64) // padded.itemsize
@@ -230,9 +253,7 @@ class CellTree:
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
         want = len(ids) > TOUCH_CHUNK if raster is None else raster
-        dense = self.deepest_raster() if want else None
-        padded = None if dense is None else self._padded(dense)
-        del dense
+        padded = self._padded_raster() if want else None
         for lev in np.unique(self.level[ids]):
             level_ids = ids[self.level[ids] == lev]
             for start in range(0, len(level_ids), TOUCH_CHUNK):  # bounded temporaries
@@ -258,46 +279,95 @@ def build_tree(
 
     `settle(lo, hi)`, if given, is asked for a label of the BOUNDARY cells above the deepest
     level (a stronger certificate than the classifier's, e.g. connected(...)); the cells it
-    leaves BOUNDARY are split. It adds no cell evaluation: the cells were evaluated.
+    leaves BOUNDARY are split. It adds no cell evaluation: the cells were evaluated. It may return
+    (labels, corner codes (k, 2)), kept as the tree's `corner`.
 
     `progress(fraction, cells evaluated)` is called after each level; the fraction weights
     level l by 2^((n-1) l), the growth of a boundary's cell count (it may raise to stop)."""
+    trees, _ = build_trees(
+        lambda lo, hi, _: classify(lo, hi),
+        box_lo,
+        box_hi,
+        depth,
+        1,
+        periodic,
+        progress,
+        None if settle is None else (lambda lo, hi, _: settle(lo, hi)),
+    )
+    return trees[0]
+
+
+SheetClassifier = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def build_trees(
+    classify: SheetClassifier,
+    box_lo: np.ndarray,
+    box_hi: np.ndarray,
+    depth: int,
+    sheets: int,
+    periodic: tuple[bool, ...] = (),
+    progress: Callable[[float, int], None] | None = None,
+    settle: SheetClassifier | None = None,
+) -> tuple[list[CellTree], int]:
+    """`build_tree` for several sheets over one box at once, level by level: each level's cells of
+    every sheet go to one `classify(lo, hi, sheet)` call (sheet: (k,) the sheet of each box), and
+    the boundary ones to one `settle` call, so that a classifier may enclose a box once for all the
+    sheets that ask for it (a mechanism's working modes share their legs). Returns the trees and
+    the number of distinct boxes classified (a box asked by several sheets counted once); each
+    tree's `evaluations` counts its own."""
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     n = len(box_lo)
     children = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
-    index = np.zeros((1, n), dtype=np.int64)
-    levels, indices, labels = [], [], []
-    evaluations = 0
+    index = [np.zeros((1, n), dtype=np.int64) for _ in range(sheets)]
+    levels, indices, labels, corners = ([[] for _ in range(sheets)] for _ in range(4))
+    evaluations = [0] * sheets
+    boxes = 0
     for lev in range(depth + 1):
         size = (box_hi - box_lo) / 2**lev
-        lo = box_lo + index * size
-        lab = np.asarray(classify(lo, lo + size), dtype=np.int8)
-        evaluations += len(index)
+        sheet = np.repeat(np.arange(sheets), [len(i) for i in index])
+        idx = np.concatenate(index)
+        if len(idx) == 0:
+            break
+        boxes += len(np.unique(_keys(idx, lev + 1))) if sheets > 1 else len(idx)
+        lo = box_lo + idx * size
+        lab = np.asarray(classify(lo, lo + size, sheet), dtype=np.int8)
+        code = np.full((len(lab), 2), -1, dtype=np.int8)
         if settle is not None and lev < depth:
             rows = np.flatnonzero(lab == BOUNDARY)
             if len(rows):
-                lab[rows] = np.asarray(settle(lo[rows], lo[rows] + size), dtype=np.int8)
+                got = settle(lo[rows], lo[rows] + size, sheet[rows])
+                if isinstance(got, tuple):
+                    got, code[rows] = got
+                lab[rows] = np.asarray(got, dtype=np.int8)
+        for s in range(sheets):
+            mine = sheet == s
+            evaluations[s] += int(mine.sum())
+            split = (lab[mine] == BOUNDARY) if lev < depth else np.zeros(int(mine.sum()), dtype=bool)
+            keep = ~split
+            levels[s].append(np.full(int(keep.sum()), lev, dtype=np.int8))
+            indices[s].append(idx[mine][keep])
+            labels[s].append(lab[mine][keep])
+            corners[s].append(code[mine][keep])
+            index[s] = (2 * idx[mine][split][:, None, :] + children[None]).reshape(-1, n)
         if progress is not None:
-            progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), evaluations)
-        split = (lab == BOUNDARY) if lev < depth else np.zeros(len(lab), dtype=bool)
-        keep = ~split
-        levels.append(np.full(keep.sum(), lev, dtype=np.int8))
-        indices.append(index[keep])
-        labels.append(lab[keep])
-        index = (2 * index[split][:, None, :] + children[None]).reshape(-1, n)
-        if len(index) == 0:
-            break
-    return CellTree(
-        box_lo=box_lo,
-        box_hi=box_hi,
-        depth=depth,
-        level=np.concatenate(levels),
-        index=np.concatenate(indices),
-        label=np.concatenate(labels),
-        evaluations=evaluations,
-        periodic=tuple(periodic),
-    )
+            progress((2.0 ** ((n - 1) * (lev + 1)) - 1) / (2.0 ** ((n - 1) * (depth + 1)) - 1), sum(evaluations))
+    trees = [
+        CellTree(
+            box_lo=box_lo,
+            box_hi=box_hi,
+            depth=depth,
+            level=np.concatenate(levels[s]),
+            index=np.concatenate(indices[s]),
+            label=np.concatenate(labels[s]),
+            evaluations=evaluations[s],
+            periodic=tuple(periodic),
+            corner=np.concatenate(corners[s]) if settle is not None else None,
+        )
+        for s in range(sheets)
+    ]
+    return trees, boxes
 
 
 def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellTree:
@@ -312,6 +382,7 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
     n = tree.dim
     children = np.asarray(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
     levels, indices, labels = [tree.level[keep]], [tree.index[keep]], [tree.label[keep]]
+    corners = [] if tree.corner is None else [tree.corner[keep]]
     evaluations = tree.evaluations
     index = np.zeros((0, n), dtype=np.int64)
     for lev in range(int(tree.level[ids].min()) + 1 if len(ids) else tree.depth + 1, tree.depth + 1):
@@ -326,6 +397,8 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
         levels.append(np.full(int((~split).sum()), lev, dtype=np.int8))
         indices.append(index[~split])
         labels.append(lab[~split])
+        if tree.corner is not None:
+            corners.append(np.full((int((~split).sum()), 2), -1, dtype=np.int8))
         index = index[split]
     return CellTree(
         box_lo=tree.box_lo,
@@ -336,7 +409,28 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
         label=np.concatenate(labels),
         evaluations=evaluations,
         periodic=tree.periodic,
+        corner=np.concatenate(corners) if tree.corner is not None else None,
     )
+
+
+def unique_rows(rows: np.ndarray, return_index: bool = False, return_inverse: bool = False) -> Any:
+    """np.unique(rows, axis=0) for integer rows of non-negative entries (pairs of ids, cell
+    indices), through one int64 key per row: a 1-D sort, where axis=0 sorts rows as bytes (several
+    times slower). Same results, rows in the same (lexicographic) order."""
+    rows = np.asarray(rows, dtype=np.int64)
+    if rows.ndim != 2 or rows.shape[1] == 0 or len(rows) == 0:
+        return np.unique(rows, axis=0, return_index=return_index, return_inverse=return_inverse)
+    top = rows.max(axis=0).astype(np.int64) + 1
+    bits = [int(t - 1).bit_length() for t in top]
+    if sum(bits) > 62 or rows.min() < 0:
+        return np.unique(rows, axis=0, return_index=return_index, return_inverse=return_inverse)
+    key = np.zeros(len(rows), dtype=np.int64)
+    for d, b in enumerate(bits):
+        key = (key << b) | rows[:, d]
+    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    out = rows[first]
+    extra = ([first] if return_index else []) + ([inv.ravel()] if return_inverse else [])
+    return (out, *extra) if extra else out
 
 
 def connected_components(n: int, pairs: np.ndarray) -> np.ndarray:

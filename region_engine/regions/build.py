@@ -13,8 +13,10 @@ import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import connected_label, label_cells
-from ..paving.tree import CellTree, build_tree, split_leaves
+from ..paving.retraction import connected_parts, corner_codes, has_certificate
+from ..paving.tree import CellTree, build_trees, split_leaves
 from .aspects import Aspect, order_key, sheet_components
+from .crossings import crossing_transitions
 from .graph import aspect_graph
 from .model import NRegion, RegionModel, connected_aspect_array
 from .pictures import model_geometry
@@ -36,9 +38,11 @@ __all__ = [
 ORPHAN_ROUNDS = 3  # rounds of splitting connected leaves whose parts reach no inside leaf
 DEFAULT_DEPTH = 11  # smallest cell = 1/2048 of the workspace box's sides
 # a design's depth when none is asked for, by workspace dimension: a 3-D tree at depth 11 would
-# have 8^11 cells; depth 7 (1/128 of the box per axis) builds a 3-RRR in about 30 s here
-DEFAULT_DEPTHS = {2: DEFAULT_DEPTH, 3: 7}
-REFINE_DIMS = {2: True, 3: False}  # local refinement of joins below the deepest cells, by dimension
+# have 8^11 cells; depth 8 (1/256 of the box per axis) is the first at which every held-out 3-DOF
+# design (issue 23) gives the reference grid's aspect and N-region counts and volumes within 2%
+# (at depth 7 the limited 3-RRR has one aspect too many and a volume 3.7% off)
+DEFAULT_DEPTHS = {2: DEFAULT_DEPTH, 3: 8}
+REFINE_DIMS = {2: True, 3: True}  # joins below the deepest cells (2-D: refine.py, 3-D: crossings.py)
 
 # The phases of a build-and-save, in order, and the share of its time each takes, by workspace
 # dimension (measured: the paper's five-bar at depth 11, the Innocenti 3-RPR at depth 7; the
@@ -137,18 +141,19 @@ def assemble(
         aspect_of[s][ids] = i
         part_of[s][part_ids, 0 if sign > 0 else 1] = i
     report("transitions")
-    transitions = find_transitions(mech, trees, modes, aspect_of)
+    transitions = find_transitions(mech, trees, modes, aspect_of, part_of)
     g = aspect_graph(len(found), transitions)
     sign = np.asarray([f[2] for f in found])
     joined = np.empty(len(found), dtype=np.int64)
     for c, comp in enumerate(nx.connected_components(g)):
         joined[list(comp)] = c
-    # some same-sign aspects not joined yet: look below the deepest cells (in the plane only; in
-    # 3-D a cluster of finest cells costs too much and the tree's transition cells must do)
+    # some same-sign aspects not joined yet: look below the deepest cells (in the plane, clusters of
+    # finest cells refined whole; in 3-D, where that costs 2^15 children a cell, refined corridors)
     refine = REFINE_DIMS.get(mech.dim, False) if refine is None else refine
     if refine and any(len(set(joined[sign == s])) > 1 for s in (1, -1)):
         have = {(t.a, t.b) for t in transitions}
-        extra = [t for t in refined_transitions(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
+        below = refined_transitions if mech.dim == 2 else _crossings(part_of)
+        extra = [t for t in below(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
         g = aspect_graph(len(found), transitions)
     report("regions")
@@ -187,36 +192,69 @@ def assemble(
     )
 
 
+def _crossings(part_of: list[np.ndarray]) -> Callable[..., list]:
+    """crossings.crossing_transitions in refined_transitions' signature (3-D: refined corridors)."""
+    return lambda mech, trees, modes, aspect_of, sign, joined: crossing_transitions(
+        mech, trees, modes, aspect_of, part_of, sign, joined
+    )
+
+
 def _classifier(mech: Mechanism, mode: WorkingMode) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     return lambda a, b: label_cells(mech.enclose(a, b, mode))
 
 
 def build_sheets(mech: Mechanism, depth: int, progress: Callable[[float, int], None] | None = None) -> list[CellTree]:
     """One tree per working mode; `progress(fraction, cells evaluated)` over all of them."""
+    return _build_sheets(mech, depth, progress)[0]
+
+
+def _rows(mode: Any, rows: np.ndarray) -> Any:
+    return mode[rows] if isinstance(mode, np.ndarray) else mode
+
+
+def _build_sheets(
+    mech: Mechanism, depth: int, progress: Callable[[float, int], None] | None = None
+) -> tuple[list[CellTree], int]:
+    """(trees, distinct boxes enclosed): all working modes' trees built level by level together
+    (paving.tree.build_trees), each level's boxes enclosed in one call with a mode per box where
+    the mechanism takes one (`enclose_modes`): its legs, the same in every mode, are then worked
+    out once per box."""
     lo, hi = mech.workspace_box()
-    k = len(mech.modes)
-    done = [0]
+    modes = np.asarray(mech.modes, dtype=np.int64).reshape(len(mech.modes), -1)
+    shared = len(mech.modes) > 1 and hasattr(mech, "enclose_modes")
 
-    def classifier(mode: WorkingMode):
-        return _classifier(mech, mode)
+    def classify(a: np.ndarray, b: np.ndarray, sheet: np.ndarray) -> np.ndarray:
+        if shared:  # the modes of one box next to each other: one chunk of the enclosure holds them
+            order = np.lexsort(a.T[::-1])
+            out = np.empty(len(a), dtype=np.int8)
+            out[order] = label_cells(mech.enclose_modes(a[order], b[order], modes[sheet[order]]))
+            return out
+        out = np.empty(len(a), dtype=np.int8)
+        for s in np.unique(sheet):
+            rows = np.flatnonzero(sheet == s)
+            out[rows] = label_cells(mech.enclose(a[rows], b[rows], mech.modes[s]))
+        return out
 
-    parts = getattr(mech, "connected_parts", None)  # optional: crossed cells proven connected stay leaves
-
-    def settler(mode: WorkingMode):
-        return None if parts is None else lambda a, b: connected_label(parts(a, b, mode))
+    def settle(a: np.ndarray, b: np.ndarray, sheet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        mode = modes[sheet] if shared else mech.modes[0] if len(mech.modes) == 1 else None
+        if mode is None:  # one call per mode
+            status = np.empty((len(a), 2), dtype=np.int8)
+            corner = np.empty((len(a), 2, a.shape[1]))
+            for s in np.unique(sheet):
+                rows = np.flatnonzero(sheet == s)
+                status[rows], corner[rows] = connected_parts(mech, a[rows], b[rows], mech.modes[s], corners=True)
+        else:
+            order = np.lexsort(a.T[::-1])
+            status, corner = np.empty((len(a), 2), dtype=np.int8), np.empty((len(a), 2, a.shape[1]))
+            status[order], corner[order] = connected_parts(mech, a[order], b[order], _rows(mode, order), corners=True)
+        return connected_label(status), corner_codes(a, b, corner)
 
     periodic = tuple(getattr(mech, "periodic", ()))
-
-    def sheet_progress(s: int) -> Callable[[float, int], None] | None:
-        if progress is None:
-            return None
-        return lambda f, cells: progress((s + f) / k, done[0] + cells)
-
-    trees = []
-    for s, mode in enumerate(mech.modes):
-        trees.append(build_tree(classifier(mode), lo, hi, depth, periodic, sheet_progress(s), settler(mode)))
-        done[0] += trees[-1].evaluations
-    return trees
+    # optional: crossed cells proven connected stay leaves; asked in 3-D, where the cells are what
+    # costs (in the plane a depth-11 tree builds in under a second, and the planar geometry,
+    # regions/geometry.py, draws cells: it does not cut connected leaves' parts yet)
+    proof = has_certificate(mech) and mech.dim >= 3
+    return build_trees(classify, lo, hi, depth, len(mech.modes), periodic, progress, settle if proof else None)
 
 
 def build_model(
@@ -231,16 +269,19 @@ def build_model(
     t0 = time.perf_counter()
     depth = default_depth(mech) if depth is None else depth
     report = _reporter(progress, mech.dim, MODEL_PHASES)
-    trees = build_sheets(mech, depth, None if report.callback is None else lambda f, c: report("trees", f, c))
+    trees, boxes = _build_sheets(mech, depth, None if report.callback is None else lambda f, c: report("trees", f, c))
     t1 = time.perf_counter()
     stats = {
         "depth": depth,
+        "boxes_enclosed": int(boxes),  # distinct boxes the trees enclosed, each once for every mode asking
         "cells_evaluated": int(sum(t.evaluations for t in trees)),
         "leaves": int(sum(len(t.label) for t in trees)),
         "tree_seconds": t1 - t0,
     }
     model = assemble(mech, depth, trees, stats, progress=report)
-    stats["cells_evaluated"] = int(sum(t.evaluations for t in model.trees))  # with leaves split in assemble
+    split = int(sum(t.evaluations for t in model.trees)) - stats["cells_evaluated"]
+    stats["cells_evaluated"] += split  # with leaves split in assemble (each box in its own mode)
+    stats["boxes_enclosed"] += split
     stats["leaves"] = int(sum(len(t.label) for t in model.trees))
     stats["build_seconds"] = time.perf_counter() - t0
     report("regions", 1.0)

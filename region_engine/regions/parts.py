@@ -4,10 +4,11 @@ Each non-empty valid part of a connected leaf, one per det A sign, is a node of 
 aspect graph beside the inside leaves. A part joins every inside leaf of its sign that it
 touches with no check: that leaf is valid over its closed box, so the shared face (edge,
 corner) lies in the part, and the union of two connected sets sharing a point is connected.
-Two parts join when a valid pose of that sign lies on their shared face: the face's own part
-proven non-empty by `connected_parts` over the face (a degenerate box), or, where that proof
-fails, a pose of a FACE_SAMPLES grid on it found valid. A missed join splits an aspect (the grid
-comparisons would show it); a join is never a guess.
+Two parts join when a valid pose of that sign lies on their shared face (both parts then hold
+it): the corner K either part retracts to (kept with the tree, CellTree.corner) on the face, or a
+pose of a grid on it (its corners first) found valid. (The face's own certificate, over the face
+as a degenerate box, would only add its K, a corner of the face: the grid has it.) A missed join
+splits an aspect (the grid comparisons would show it); a join is never a guess.
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import connected_signs, is_connected, label_sign
-from ..paving.tree import CellTree
+from ..paving.retraction import connected_parts, corner_poses
+from ..paving.tree import CellTree, unique_rows
 
-FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its own certificate fails
+FACE_SAMPLES = 5  # per axis of a shared face (ends included), where its corners are invalid
 
 
 def part_nodes(tree: CellTree) -> tuple[np.ndarray, np.ndarray]:
@@ -43,56 +45,97 @@ def _node_of(tree: CellTree, inside: np.ndarray, part_leaf: np.ndarray, part_sig
 
 
 def exact_sign(mech: Mechanism, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
-    """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none."""
+    """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none
+    (the mechanism's own `valid_sign` where it has one: the same answer, worked out faster)."""
+    fast = getattr(mech, "valid_sign", None)
+    if fast is not None:
+        return fast(poses, mode)
     ik = mech.inverse_kinematics(poses, mode)
     d = mech.det_a(poses, np.nan_to_num(ik.joints))
     return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
 
 
-def shared_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of the intersection of the closed leaves a[i], b[i] (touching), b taken as its
-    copy across a periodic seam when that is the one touching a."""
-    lo_a, hi_a = tree.bounds(a)
-    lo_b, hi_b = tree.bounds(b)
+def _integer_boxes(tree: CellTree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Leaves as integer boxes of the deepest cells' grid (exact)."""
+    span = (np.int64(1) << (tree.depth - tree.level[ids].astype(np.int64)))[:, None]
+    lo = tree.index[ids].astype(np.int64) * span
+    return lo, lo + span
+
+
+def _integer_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    lo_a, hi_a = _integer_boxes(tree, a)
+    lo_b, hi_b = _integer_boxes(tree, b)
+    shift = _seam_shift(tree, a, b)
+    return np.maximum(lo_a, lo_b + shift), np.minimum(hi_a, hi_b + shift)
+
+
+def _seam_shift(tree: CellTree, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k, n) integer shift taking leaf b to its copy touching leaf a (whole periods on periodic axes)."""
+    lo_a, hi_a = _integer_boxes(tree, a)
+    lo_b, hi_b = _integer_boxes(tree, b)
+    out = np.zeros_like(lo_a)
+    n = np.int64(1) << tree.depth
     for d in np.flatnonzero(tree.periodic):
-        width = tree.box_hi[d] - tree.box_lo[d]
-        shift = width * np.round(((lo_a[:, d] + hi_a[:, d]) - (lo_b[:, d] + hi_b[:, d])) / (2 * width))
-        lo_b[:, d] += shift
-        hi_b[:, d] += shift
-    return np.maximum(lo_a, lo_b), np.minimum(hi_a, hi_b)
+        out[:, d] = n * np.round(((lo_a[:, d] + hi_a[:, d]) - (lo_b[:, d] + hi_b[:, d])) / (2.0 * n)).astype(np.int64)
+    return out
 
 
 def face_joins(
     mech: Mechanism, mode: WorkingMode, tree: CellTree, a: np.ndarray, b: np.ndarray, sign: np.ndarray
 ) -> np.ndarray:
-    """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: a
-    corner of the shared face valid, else the face's own part proven non-empty, else, where
-    that proof fails, a pose of a FACE_SAMPLES grid on the face valid (cheapest first)."""
-    lo, hi = shared_faces(tree, a, b)
-    out = _sampled(mech, mode, lo, hi, sign, 2)
-    todo = np.flatnonzero(~out)
-    if len(todo) == 0:
-        return out
-    proven = mech.connected_parts(lo[todo], hi[todo], mode)[np.arange(len(todo)), np.where(sign[todo] > 0, 0, 1)]
-    out[todo[proven == 1]] = True
-    rest = todo[proven < 0]
-    out[rest] = _sampled(mech, mode, lo[rest], hi[rest], sign[rest], FACE_SAMPLES)
+    """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: the
+    corner K a part retracts to on the shared face, else a corner of the face valid, else a pose
+    of a FACE_SAMPLES grid on it (cheapest first)."""
+    f_lo, f_hi = _integer_faces(tree, a, b)
+    out = np.zeros(len(a), dtype=bool)
+    if tree.corner is not None:  # a part's own corner K (a valid pose) on the face: no more to do
+        col = np.where(sign > 0, 0, 1)
+        for leaf, shift in ((a, 0), (b, _seam_shift(tree, a, b))):  # the face is in a's frame
+            code = tree.corner[leaf, col]
+            l_lo, l_hi = _integer_boxes(tree, leaf)
+            k = np.where((code[:, None] >> np.arange(tree.dim)) & 1, l_hi, l_lo) + shift
+            out |= (code >= 0) & np.all((k >= f_lo) & (k <= f_hi), axis=1)
+    for n in (2, FACE_SAMPLES):  # (the face's own certificate would add nothing: its K is a corner)
+        todo = np.flatnonzero(~out)
+        out[todo] = _lattice_sampled(mech, mode, tree, f_lo[todo], f_hi[todo], sign[todo], n)
     return out
 
 
-def _sampled(
-    mech: Mechanism, mode: WorkingMode, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray, n: int
+def _lattice_sampled(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, f_lo: np.ndarray, f_hi: np.ndarray, sign: np.ndarray, n: int
 ) -> np.ndarray:
-    """Boxes [lo, hi] in which a pose of an n-per-axis grid (ends included) is valid with det A
-    of the sign."""
-    out = np.zeros(len(lo), dtype=bool)
-    grid = np.asarray(list(itertools.product(np.linspace(0.0, 1.0, n), repeat=lo.shape[1])))
-    for start in range(0, len(lo), 8192):
-        s = slice(start, start + 8192)
-        poses = lo[s, None, :] + grid[None] * (hi[s] - lo[s])[:, None, :]
-        got = exact_sign(mech, poses.reshape(-1, lo.shape[1]), mode).reshape(len(poses), -1)
-        out[s] = (got == sign[s, None]).any(axis=1)
+    """Faces [f_lo, f_hi] (on the deepest cells' integer grid) on which a pose of an n-per-axis grid
+    (ends included; one value along a flat axis) is valid with det A of the sign. The grid's poses
+    lie on a lattice of n - 1 points per deepest cell, where neighbouring faces share many (corners,
+    edges): each lattice pose is checked once (across a periodic seam, as its copy in the box)."""
+    out = np.zeros(len(f_lo), dtype=bool)
+    if len(f_lo) == 0:
+        return out
+    scale = np.int64(max(n - 1, 1))  # lattice units per deepest cell, so that the grid is integral
+    flat = f_lo == f_hi
+    period = (np.int64(1) << tree.depth) * scale
+    wrap = np.asarray(tree.periodic)
+    for axes in np.unique(flat, axis=0):
+        rows = np.flatnonzero((flat == axes).all(axis=1))
+        frac = np.asarray(list(itertools.product(*[[0] if f else range(n) for f in axes])), dtype=np.int64)
+        pts = f_lo[rows, None, :] * scale + frac[None] * (f_hi - f_lo)[rows, None, :]
+        pts = np.where(wrap, np.mod(pts, period), pts).reshape(-1, tree.dim)
+        uniq, inv = unique_rows(pts - pts.min(axis=0), return_inverse=True)
+        uniq = uniq + pts.min(axis=0)
+        size = (tree.box_hi - tree.box_lo) / (2**tree.depth * scale)
+        got = np.empty(len(uniq), dtype=np.int8)
+        for start in range(0, len(uniq), 65536):
+            got[start : start + 65536] = exact_sign(mech, tree.box_lo + uniq[start : start + 65536] * size, mode)
+        out[rows] = (got[inv].reshape(len(rows), -1) == sign[rows, None]).any(axis=1)
     return out
+
+
+def leaf_corners(tree: CellTree, leaf: np.ndarray, col: np.ndarray) -> np.ndarray:
+    """The poses (k, n) onto which the parts (leaf[i], sign column col[i]) retract, as the tree's
+    `settle` proved them (CellTree.corner); NaN where the tree does not keep them."""
+    if tree.corner is None:
+        return np.full((len(leaf), tree.dim), np.nan)
+    return corner_poses(*tree.bounds(leaf), tree.corner[leaf, col])
 
 
 def part_edges(
@@ -111,7 +154,7 @@ def part_edges(
         mixed = both & (conn[pairs[:, 0]] != conn[pairs[:, 1]])
         edges.append(np.stack([i[mixed], j[mixed]], axis=1))
         twin = pairs[both & conn[pairs[:, 0]] & conn[pairs[:, 1]]]
-        twin = np.unique(np.sort(twin, axis=1), axis=0)
+        twin = unique_rows(np.sort(twin, axis=1))
         ok = face_joins(mech, mode, tree, twin[:, 0], twin[:, 1], np.full(len(twin), s))
         edges.append(node[twin[ok], col].reshape(-1, 2))
     return leaf, sign, np.concatenate(edges)
@@ -135,7 +178,10 @@ def _corners(
     """Fill out[p] for the parts p not yet filled: the valid pose each part retracts to."""
     parts = parts[np.isnan(out[parts]).any(axis=1)]
     if len(parts):
-        _, at = mech.connected_parts(*tree.bounds(part_leaf[parts]), mode, corners=True)
+        out[parts] = leaf_corners(tree, part_leaf[parts], np.where(part_sign[parts] > 0, 0, 1))
+        parts = parts[np.isnan(out[parts]).any(axis=1)]
+    if len(parts):  # not kept with the tree (a tree loaded from a cache): prove the leaves again
+        _, at = connected_parts(mech, *tree.bounds(part_leaf[parts]), mode, corners=True)
         out[parts] = at[np.arange(len(parts)), np.where(part_sign[parts] > 0, 0, 1)]
 
 
@@ -178,7 +224,7 @@ def part_joins(
     other = np.where(leaf >= 0, node[np.maximum(leaf, 0), col], -1)
     hit = other >= 0
     hit[hit] = comp[other[hit]] != comp[n_in + small[row[hit]]]
-    pair = np.unique(np.stack([row[hit], other[hit]], axis=1), axis=0)
+    pair = unique_rows(np.stack([row[hit], other[hit]], axis=1))
     if len(pair) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     row, other = pair[:, 0], pair[:, 1]

@@ -23,6 +23,7 @@ import networkx as nx
 import numpy as np
 
 from ..paving.certify import certify_segments
+from ..paving.retraction import has_certificate, retractions
 from ..paving.tree import DENSE_BITS, CellTree
 from ..regions.model import RegionModel
 from ..regions.necks import neck_joins
@@ -73,7 +74,7 @@ class AspectCells:
     hi: np.ndarray
     centre: np.ndarray
     point: np.ndarray  # (n, dim) a valid pose of each node: an inside leaf's centre, a part's corner K
-    order: np.ndarray  # (n, dim) a part's retraction axes (mechanism's part_retractions); -1 elsewhere
+    order: np.ndarray  # (n, dim) a part's retraction axes (paving.retraction.retractions); -1 elsewhere
     accept: np.ndarray  # (sheet's leaves,) bool: the aspect's inside leaves (paving.walk's proofs)
     graph: nx.Graph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
     # face, a valid pose on the face two parts share (parts are joined through it)
@@ -98,11 +99,10 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     centre = 0.5 * (lo + hi)
     point = centre.copy()
     order = np.full(lo.shape, -1, dtype=np.int64)
-    retract = getattr(mech, "part_retractions", None)
     if part.any():  # a part's valid pose: the corner K it retracts to, along `order` (else unusable)
         point[part] = np.nan
-        if retract is not None:
-            ok, corner, axes = retract(lo[part], hi[part], mode, np.full(int(part.sum()), sign))
+        if has_certificate(mech):
+            ok, corner, axes = retractions(mech, lo[part], hi[part], mode, np.full(int(part.sum()), sign))
             rows = np.flatnonzero(part)[ok]
             point[rows], order[rows] = corner[ok], axes[ok]
     accept = np.zeros(len(tree.label), dtype=bool)
@@ -190,8 +190,8 @@ FACE_GRID = 5  # poses per axis of a shared face tried when its own proof fails 
 
 def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """A valid pose (exactly evaluated) of the aspect's sign on the face parts u[i] and v[i] share
-    (NaN where none is found), found as regions/parts.py found their join: a corner of the face,
-    else the face's own part proven non-empty (its corner K), else a pose of a FACE_GRID grid. The
+    (NaN where none is found), found as regions/parts.py found their join: a corner of the face
+    (a part's corner K on the face is one), else a pose of a FACE_GRID grid. The
     pose is in u's frame (v's box taken as its copy nearest u's across a periodic seam)."""
     mech, mode, sign = model.mechanism, model.modes[cells.sheet], cells.sign
     dim = cells.lo.shape[1]
@@ -201,16 +201,10 @@ def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.nda
     shift = nearest_copy(cells.centre[u], cells.centre[v], periods(model)) - cells.centre[v]
     a, b = np.maximum(cells.lo[u], cells.lo[v] + shift), np.minimum(cells.hi[u], cells.hi[v] + shift)
     lo, hi = np.minimum(a, b), np.maximum(a, b)  # rounding may swap a face's equal bounds
-    for n in (2, None, FACE_GRID):
+    for n in (2, FACE_GRID):  # (the face's own certificate adds nothing: its K is a corner of the face)
         todo = np.flatnonzero(~np.isfinite(out).all(axis=1))
         if len(todo) == 0:
             break
-        if n is None:  # the face's own part, proven by the mechanism over the degenerate box
-            status, corner = mech.connected_parts(lo[todo], hi[todo], mode, corners=True)
-            col = 0 if sign > 0 else 1
-            got = status[:, col] == 1
-            out[todo[got]] = corner[got, col]
-            continue
         grid = np.asarray(list(itertools.product(np.linspace(0.0, 1.0, n), repeat=dim)))
         poses = lo[todo, None, :] + grid[None] * (hi - lo)[todo, None, :]
         good = (exact_sign(mech, poses.reshape(-1, dim), mode) == sign).reshape(len(todo), -1)

@@ -183,7 +183,7 @@ def _through_parts(
 ) -> list[np.ndarray]:
     """Waypoints from `enter` (a valid pose in the first part's closed box) to `leave` (one in the
     last's) through a run of parts (graph nodes `nodes`, boxes lo, hi unwrapped, in path order),
-    every step proven by the parts' retractions (the mechanism's `part_retractions`, kept on the
+    every step proven by the parts' retractions (paving.retraction.retractions, kept on the
     graph): a valid pose of a part slides to its corner K along the proof's axes, valid all the
     way; so enter -> K_1 -> Y_12 -> K_2 -> ... -> leave, Y_k the valid pose on the face the two
     parts share that joined them in the graph."""
