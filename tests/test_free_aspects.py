@@ -246,6 +246,7 @@ def test_design_round_trips_through_describe():
     assert "obstacles" not in design_from_dict(PAPER_DESIGN).describe()
 
 
+@pytest.mark.slow
 def test_polygon_obstacle_is_certified():
     """A square obstacle: every inside cell's sampled configurations miss it (shapely check)."""
     import shapely
@@ -268,6 +269,7 @@ def test_polygon_obstacle_is_certified():
                 assert not shapely.intersects(lines, poly).any()
 
 
+@pytest.mark.slow
 # ------------------------------------------------------------ full-turn joints (after task B)
 def test_full_turn_joints_with_link_collisions_match_the_reference():
     for design in (FULL_TURN, {**FULL_TURN, "passive_limits": [-math.pi / 2, math.pi / 2]}):
@@ -322,6 +324,7 @@ def test_cli_builds_a_design_file(tmp_path: Path):
     assert run.returncode != 0 and "obstacles" in run.stderr
 
 
+@pytest.mark.slow
 def test_a_short_collision_between_samples_is_not_stepped_over():
     """A 0.005 obstacle on leg 2's proximal link at t = 0.5: two contacts, each under 0.01 in t,
     far from the two samples (t = 0, 1); the certified bisection still finds the first."""

@@ -8,6 +8,7 @@ from region_engine import locate, region_of, resolution
 from region_engine.mechanisms.five_bar import PAPER_DESIGN
 
 
+@pytest.mark.slow
 def test_every_configuration_is_found_and_true(paper_model):
     """Configurations match an independent IK; each has its aspect's working mode and sign."""
     mech = paper_model.mechanism

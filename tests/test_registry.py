@@ -52,6 +52,7 @@ def test_builds_past_their_budget_fail_with_the_reason(tmp_path, settings, reaso
         assert q.status_code == 409 and reason in q.json()["detail"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("max_models", [1, 2])
 def test_least_recently_used_models_leave_memory_and_come_back(tmp_path, max_models):
     """FEASIBILITY_MAX_MODELS counts the default model (kept, never evicted): 2 leaves room for
@@ -74,6 +75,7 @@ def test_least_recently_used_models_leave_memory_and_come_back(tmp_path, max_mod
         assert f"feasibility_models_in_memory {max_models}.0" in c.get("/metrics").text
 
 
+@pytest.mark.slow
 def test_a_failed_design_is_retried_when_posted_again(tmp_path):
     """A failed build stays failed until the design is POSTed again: that retries it (202)."""
     app = create_app(Settings(cache_dir=tmp_path, resolution=6, max_cells=1000))
@@ -93,6 +95,7 @@ def test_a_failed_design_is_retried_when_posted_again(tmp_path):
         assert got == point_to_point(build_model(design_from_dict(spec), 6), pts)
 
 
+@pytest.mark.slow
 def test_a_cancelled_build_leaves_the_re_registered_model_alone(tmp_path):
     """Deleted while building, registered again, the new build done: when the old build's thread
     then finishes its cancellation, it must not remove the model the new registration uses."""

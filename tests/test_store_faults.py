@@ -40,6 +40,7 @@ def _flip(path: Path, offset: int = 200) -> None:
     path.write_bytes(bytes(data))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("first", ["query", "register again"])
 def test_a_corrupt_registered_model_is_rebuilt(tmp_path, first):
     settings = Settings(cache_dir=tmp_path, resolution=6)
@@ -65,6 +66,7 @@ def test_a_corrupt_registered_model_is_rebuilt(tmp_path, first):
         assert r.status_code == 200 and r.json() == expected
 
 
+@pytest.mark.slow
 def test_a_deleted_design_leaves_no_lock_file(tmp_path):
     with TestClient(create_app(Settings(cache_dir=tmp_path, resolution=6))) as c:
         mid = c.post("/manipulators", json=DESIGN).json()["id"]

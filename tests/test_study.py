@@ -148,6 +148,7 @@ def test_latin_hypercube_is_seeded_and_stratified() -> None:
     assert np.allclose((distal[:, 1] - 3) / 3, (distal[:, 0] - 3) / 4)  # a list moves as one
 
 
+@pytest.mark.slow
 # ---------------------------------------------------------------- running
 def test_dask_rows_equal_serial_rows(client, grid_spec, serial_rows) -> None:
     rows = run_study(grid_spec, client)
@@ -174,6 +175,7 @@ def test_study_row_is_the_engine_at_that_depth(serial_rows) -> None:
     assert row["cells_evaluated"] == model.stats["cells_evaluated"]
 
 
+@pytest.mark.slow
 def test_paper_design_in_a_study_matches_engine_and_reference(paper_model) -> None:
     """At the engine tests' depth: 9 aspects, 2 N-regions; the indices against an
     independent workspace grid (its own inverse kinematics): each N-region of the paper's
@@ -250,6 +252,7 @@ def test_union_volume_is_dimension_generic() -> None:
     assert expected < separate  # they overlap: a sum would count the overlap twice
 
 
+@pytest.mark.slow
 def test_killed_worker_still_gives_every_row() -> None:
     spec = StudySpec.from_dict({"base": PAPER, "vary": {"proximal[0]": {"from": 6, "to": 9, "steps": 8}}, "depth": 7})
     rows: list[dict] = []
@@ -285,6 +288,7 @@ def _cli(*args: str, **kw) -> subprocess.CompletedProcess:
                           timeout=180, **kw)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_cli_local_cluster_parquet_progress_and_plot(tmp_path, grid_spec, serial_rows) -> None:
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(GRID))
@@ -301,6 +305,7 @@ def test_cli_local_cluster_parquet_progress_and_plot(tmp_path, grid_spec, serial
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_cli_scheduler_address_and_csv(tmp_path, client, grid_spec, serial_rows) -> None:
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(GRID))
@@ -319,6 +324,7 @@ def test_cli_bad_spec_names_the_field(tmp_path) -> None:
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.slow
 def test_cli_killed_then_resumed_loses_nothing(tmp_path, client, fmt: str = "parquet") -> None:
     data = {"base": PAPER, "vary": {"proximal[0]": {"from": 6, "to": 9, "steps": 12}}, "depth": 7}
     spec = StudySpec.from_dict(data)
@@ -373,6 +379,7 @@ def test_resume_drops_a_torn_csv_line_and_refuses_another_study(tmp_path, grid_s
         RowWriter(out, grid_spec, "csv", resume=True)
 
 
+@pytest.mark.slow
 def test_cache_only_when_asked(tmp_path, client) -> None:
     spec = StudySpec.from_dict({"base": PAPER, "vary": {"bases[1][0]": {"values": [6, 7]}}, "depth": 5})
     plain = run_study(spec, client)

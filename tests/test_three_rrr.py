@@ -77,10 +77,12 @@ def test_enclosures_are_sound(mech):
     assert enclosure_errors(mech, DESIGN, np.random.default_rng(1), k=800) == 0
 
 
+@pytest.mark.slow
 def test_no_false_inside(model):
     assert false_inside(model, DESIGN, np.random.default_rng(2)) == 0
 
 
+@pytest.mark.slow
 def test_aspects_against_the_grid(model):
     """Every class (mode, det A sign) of the grid has an aspect over 1% of the workspace and vice
     versa; at this CI depth a thin neck may still split a grid component, so counts are at least
@@ -105,6 +107,7 @@ def test_aspects_against_the_grid(model):
         assert sum(big) == pytest.approx(sum(theirs[k]), rel=0.03), k
 
 
+@pytest.mark.slow
 def test_transitions_are_on_the_serial_singularity(model):
     """Each transition configuration, checked with the reference's kinematics (three_dof_checks)."""
     assert model.transitions
@@ -112,6 +115,7 @@ def test_transitions_are_on_the_serial_singularity(model):
         assert_transition_holds(model, DESIGN, t)
 
 
+@pytest.mark.slow
 def test_point_to_point_changes_branch_through_verified_transitions(model):
     """Two poses deep in two aspects of one region, in different working modes: feasible, with
     the minimal number of branch changes; every change's configuration is on its leg's singularity."""
@@ -160,6 +164,7 @@ def test_point_to_point_changes_branch_through_verified_transitions(model):
         assert sign == (1 if w["det_a_sign"] == "+" else -1)
 
 
+@pytest.mark.slow
 def test_orientation_limit_stops_a_continuous_task(model):
     lo, hi = ref.default_box(DESIGN)
     grid = ref.pose_grid(DESIGN, tuple((hi - lo) / 48))
@@ -220,6 +225,7 @@ def test_enclose_modes_is_enclose_of_each_box_in_its_mode():
             assert np.array_equal(getattr(together, field)[mine], getattr(alone, field)), (mode, field)
 
 
+@pytest.mark.slow
 def test_plan_through_a_leg_folded_onto_its_base(model):
     """A task whose one branch change is leg 3 folded onto its base (a = b, B_3 = A_3: a join found in
     joint space): its motion plan passes straight through the fold and keeps the six rules (checked

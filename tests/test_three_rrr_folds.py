@@ -41,6 +41,7 @@ def _free_folds(model, leg: int = LEG) -> list:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("leg", FREE_LEGS)
 def test_joins_through_the_free_fold_hold_with_the_reference_kinematics(model, leg):
     """For each transition through B_i = A_i (legs 1 and 3): the via configuration is valid for both aspects
@@ -88,6 +89,7 @@ def _sampled_link(model, poses: np.ndarray, aspect: int, mode: str) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_some_aspects_are_joined_only_through_the_free_fold(model):
     folds = _free_folds(model)
     g = nx.Graph()

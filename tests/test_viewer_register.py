@@ -70,6 +70,7 @@ def draw_obstacle(page, center, radius) -> None:
     click_at(page, center[0] + radius, center[1])
 
 
+@pytest.mark.slow
 def test_rebuild_with_a_drawn_obstacle(browser, base):
     page, errors = open_page(browser, base)
     assert page.locator("path.region[data-id=O1]").count() == 0

@@ -61,7 +61,7 @@ def rrr(tmp_path_factory, cache):
     yield from _serve("3-RRR", tmp_path_factory, cache)
 
 
-@pytest.fixture(params=["rpr", "rrr"])
+@pytest.fixture(params=["rpr", pytest.param("rrr", marks=pytest.mark.slow)])
 def served(request):
     """Each design's server in turn (one server per design for the whole module)."""
     return request.getfixturevalue(request.param)
@@ -296,6 +296,7 @@ def branch_change_task(base: str) -> list[list[float]]:
     raise AssertionError("no task with a branch change found")
 
 
+@pytest.mark.slow
 def test_branch_changes_animated_through_transitions(browser, rrr):
     """3-RRR (the 3-RPR has one working mode): Play goes through each transition configuration."""
     base, design, m = rrr
@@ -347,6 +348,7 @@ def test_animation_across_the_phi_seam(browser, rpr):
     page.close()
 
 
+@pytest.mark.slow
 def test_switching_between_registered_3dof_designs(browser, rpr, rrr):
     """On the 3-RPR's server, register the 3-RRR (its model is in the shared store, built by the
     other server) and switch the page to it: its slider, slices and legs; then back."""
