@@ -16,6 +16,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from ..errors import DesignError
+from .delta import DeltaDesign
 from .five_bar import PAPER_DESIGN, FiveBarDesign
 from .mechanism import Mechanism
 from .three_rpr import ThreeRPRDesign
@@ -25,6 +26,7 @@ DESIGNS: dict[str, type[BaseModel]] = {
     "five-bar": FiveBarDesign,
     "3-RPR": ThreeRPRDesign,
     "3-RRR": ThreeRRRDesign,
+    "delta": DeltaDesign,
 }
 
 __all__ = ["DESIGNS", "DesignError", "design_from_dict", "load_design", "paper_design"]

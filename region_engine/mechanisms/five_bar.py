@@ -35,6 +35,8 @@ from .mechanism import (
     WorkingMode,
     working_modes,
 )
+from .rr_leg import angle_range, arm_angle_range, arm_status
+from .rr_leg import triangle_cos_range as _cos_range
 
 PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
 
@@ -50,29 +52,6 @@ def _down(v: np.ndarray) -> np.ndarray:
 
 def _up(v: np.ndarray) -> np.ndarray:
     return v + PAD * (1.0 + np.abs(v))
-
-
-def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0), padded
-    relative to the terms' magnitudes: k / r and r / (2 a) each carry a few ulps of rounding,
-    and k = (a - b)(a + b) / (2 a) is computed without the cancellation of a^2 - b^2."""
-    k = (a - b) * (a + b) / (2.0 * a)
-
-    def f(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.copysign(np.inf, k) if k else 0.0)
-        tail = r / (2.0 * a)
-        value = head + tail
-        return value, PAD * (1.0 + np.abs(head) + tail)
-
-    (f_lo, p_lo), (f_hi, p_hi) = f(r_lo), f(r_hi)
-    with np.errstate(invalid="ignore"):  # inf - inf where r = 0: the bound stays infinite
-        lo = np.minimum(np.where(np.isfinite(f_lo), f_lo - p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi - p_hi, f_hi))
-        hi = np.maximum(np.where(np.isfinite(f_lo), f_lo + p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi + p_hi, f_hi))
-    if k > 0:  # one interior minimum at r* = sqrt(a^2 - b^2), value r*/a
-        r_star = np.sqrt((a - b) * (a + b))
-        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a - PAD * (1.0 + r_star / a), lo)
-    return lo, hi
 
 
 class FiveBar:
@@ -296,16 +275,15 @@ class FiveBar:
         phi_hi = np.where(holds_base, phi_c + np.pi, phi_c + ang.max(axis=1)) + PAD
         cg_lo, cg_hi = _cos_range(r_lo, r_hi, a, b)
         ce_lo, ce_hi = _cos_range(r_lo, r_hi, b, a)
-        strict = (cg_lo > -1) & (cg_hi < 1) & (ce_lo > -1) & (ce_hi < 1) & ~holds_base
-        never = (cg_lo > 1) | (cg_hi < -1) | (ce_lo > 1) | (ce_hi < -1)
+        (strict, never), (strict_e, never_e) = (arm_status(c_lo, c_hi, holds_base)
+                                                for c_lo, c_hi in ((cg_lo, cg_hi), (ce_lo, ce_hi)))
+        strict, never = strict & strict_e, never | never_e
         reach = np.where(strict, ALL, np.where(never, NONE, PARTIAL)).astype(np.int8)
-        g_lo = np.arccos(np.clip(cg_hi, -1, 1)) - PAD
-        g_hi = np.arccos(np.clip(cg_lo, -1, 1)) + PAD
-        e_lo = np.arccos(np.clip(ce_hi, -1, 1)) - PAD
-        e_hi = np.arccos(np.clip(ce_lo, -1, 1)) + PAD
-        if s > 0:
-            return reach, r_lo, phi_lo - g_hi, phi_hi - g_lo, phi_lo + e_lo, phi_hi + e_hi
-        return reach, r_lo, phi_lo + g_lo, phi_hi + g_hi, phi_lo - e_hi, phi_hi - e_lo
+        g_lo, g_hi = angle_range(cg_lo, cg_hi)
+        e_lo, e_hi = angle_range(ce_lo, ce_hi)
+        t_lo, t_hi = arm_angle_range(phi_lo, phi_hi, g_lo, g_hi, s)
+        p_lo, p_hi = arm_angle_range(phi_lo, phi_hi, e_lo, e_hi, -s)  # psi = delta + s eps
+        return reach, r_lo, t_lo, t_hi, p_lo, p_hi
 
     def elbows(self, joints: np.ndarray) -> np.ndarray:
         """(k, legs, 2) elbow positions E_j."""

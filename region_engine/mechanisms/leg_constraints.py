@@ -24,6 +24,7 @@ import numpy as np
 
 from .intervals import LIMIT_TOL, REL_PAD, TWO_PI, is_full_turn
 from .planar3 import PAD, direction_range, distance_range, imul
+from .rr_leg import angle_range, arm_angle_range, triangle_cos_range
 
 Interval = tuple[np.ndarray, np.ndarray]
 UNBOUNDED = (-np.inf, np.inf)
@@ -83,25 +84,6 @@ def no_nan(iv: np.ndarray) -> np.ndarray:
     """Intervals (..., 2) with an end NaN (inf times 0) made unbounded, in place."""
     iv[np.isnan(iv).any(axis=-1)] = UNBOUNDED
     return iv
-
-
-def triangle_cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> Interval:
-    """Exact range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi] (r_lo may be 0): the
-    cosine of the angle at A of a triangle with sides a (at A), b (opposite) and r, padded."""
-    k = (a * a - b * b) / (2.0 * a)
-
-    def f(r: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.copysign(np.inf, k) if k else 0.0)
-        return head + r / (2.0 * a)
-
-    r_lo = np.maximum(r_lo, 0.0)
-    f_lo, f_hi = f(r_lo), f(r_hi)
-    lo, hi = np.minimum(f_lo, f_hi), np.maximum(f_lo, f_hi)
-    if k > 0:  # one interior minimum at r* = sqrt(a^2 - b^2), value r*/a
-        r_star = np.sqrt(a * a - b * b)
-        lo = np.where((r_lo < r_star) & (r_star < r_hi), r_star / a, lo)
-    return lo - PAD, hi + PAD
 
 
 def mean_value(
@@ -182,13 +164,10 @@ def revolute_columns(
     value[:, 0] = np.stack([r_lo - abs(a - b), r_hi - abs(a - b)], axis=1)
     value[:, 1] = np.stack([a + b - r_hi, a + b - r_lo], axis=1)
     cg, ce = triangle_cos_range(*leg.r, a, b), triangle_cos_range(*leg.r, b, a)
-    g_lo, g_hi = np.arccos(np.clip(cg[1], -1, 1)) - PAD, np.arccos(np.clip(cg[0], -1, 1)) + PAD
-    e_lo, e_hi = np.arccos(np.clip(ce[1], -1, 1)) - PAD, np.arccos(np.clip(ce[0], -1, 1)) + PAD
     d_lo, d_hi = leg.delta
-    up = s > 0
-    t_lo, t_hi = np.where(up, d_lo - g_hi, d_lo + g_lo), np.where(up, d_hi - g_lo, d_hi + g_hi)
+    t_lo, t_hi = arm_angle_range(d_lo, d_hi, *angle_range(*cg), s)
     value[:, 2:4], ok = angle_columns(t_lo, t_hi, *limits)
-    psi = (np.where(up, d_lo + e_lo, d_lo - e_hi), np.where(up, d_hi + e_hi, d_hi - e_lo))
+    psi = arm_angle_range(d_lo, d_hi, *angle_range(*ce), -s)  # psi = delta + s eps
     if not gradients:
         return value, None, psi, None
     grad = np.zeros((k, 4, *leg.dr2.shape[1:]))

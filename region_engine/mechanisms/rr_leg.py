@@ -1,5 +1,13 @@
-"""The revolute arm with a rod (the five-bar's and the 3-RRR's leg): where it reaches along a
-straight path of its platform point.
+"""The revolute arm with a rod (the five-bar's, the 3-RRR's and, lifted into 3-D, the Delta's
+leg): its elbow triangle over intervals, and where it reaches along a straight path of its
+platform point.
+
+In the arm's plane the leg is a triangle with sides a (the arm, at the base A), the rod's
+length in that plane and r = |Q - A|, Q the platform point in the plane. With k = (a^2 - b'^2) /
+(2 a), b' the in-plane rod length, cos gamma = k / r + r / (2 a) at A, and theta = delta - s gamma
+(delta the direction of Q - A, s the branch sign). A planar leg has b' = b; the Delta's rod leaves
+the plane by v (its offset along the joint axis), b'^2 = b^2 - v^2, so k varies over a cell:
+`cos_range` takes a k per box, and every mechanism built of such legs shares it.
 
 The leg (base A, proximal a, distal b) reaches its platform point B exactly when
 |a - b| <= |B - A| <= a + b. Along a straight path B(t) = B0 + t (B1 - B0), |B(t) - A|^2 is a convex
@@ -11,8 +19,11 @@ leg's serial singularity (a transition configuration), where no cell enclosure c
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, against rounding
 ROUNDING = 1e-12  # relative to a + b: how far beyond its reach a computed end may lie (a point
 # bisected onto the singularity, or computed from its joints, sits within rounding of it)
 
@@ -31,3 +42,74 @@ def reaches_along(base: np.ndarray, a: float, b: float, b0: np.ndarray, b1: np.n
     nearest = np.where((length2 > 0) & (foot > 0) & (foot < 1), line, np.minimum(r0, r1))
     slack = ROUNDING * (a + b)
     return (np.maximum(r0, r1) <= a + b + slack) & (nearest >= abs(a - b) - slack)
+
+
+def cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, k: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Range of k / r + r / (2 a) over r in [r_lo, r_hi] (r_lo may be 0), one k per box, padded
+    relative to the terms' magnitudes (k / r and r / (2 a) each carry a few ulps of rounding).
+    Where k > 0 it has one interior minimum at r* = sqrt(2 a k), of value r* / a."""
+    k = np.asarray(k, dtype=float)
+    r_lo = np.maximum(r_lo, 0.0)
+
+    def f(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            head = np.where(r > 0, k / np.where(r > 0, r, 1.0), np.where(k != 0, np.copysign(np.inf, k), 0.0))
+        tail = r / (2.0 * a)
+        return head + tail, PAD * (1.0 + np.abs(head) + tail)
+
+    (f_lo, p_lo), (f_hi, p_hi) = f(r_lo), f(r_hi)
+    with np.errstate(invalid="ignore"):  # inf - inf where r = 0: the bound stays infinite
+        lo = np.minimum(np.where(np.isfinite(f_lo), f_lo - p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi - p_hi, f_hi))
+        hi = np.maximum(np.where(np.isfinite(f_lo), f_lo + p_lo, f_lo), np.where(np.isfinite(f_hi), f_hi + p_hi, f_hi))
+    r_star = np.sqrt(np.maximum(2.0 * a * k, 0.0))
+    interior = (k > 0) & (r_lo < r_star) & (r_star < r_hi)
+    return np.where(interior, r_star / a - PAD * (1.0 + r_star / a), lo), hi
+
+
+def triangle_cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact range of (a^2 + r^2 - b^2) / (2 a r) over r in [r_lo, r_hi], padded: the cosine of
+    the angle at A of a triangle with sides a (at A), b (opposite) and r (k computed without the
+    cancellation of a^2 - b^2)."""
+    return cos_range(r_lo, r_hi, a, (a - b) * (a + b) / (2.0 * a))
+
+
+def arm_status(cg_lo: np.ndarray, cg_hi: np.ndarray, holds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(strict, never) over boxes from cos gamma's range: the leg reaches every point strictly
+    (|cos gamma| < 1, the box away from the base), or none."""
+    return (cg_lo > -1) & (cg_hi < 1) & ~holds, (cg_lo > 1) | (cg_hi < -1)
+
+
+def angle_range(cg_lo: np.ndarray, cg_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """gamma = arccos(cos gamma)'s range over the reachable part, padded."""
+    return np.arccos(np.clip(cg_hi, -1, 1)) - PAD, np.arccos(np.clip(cg_lo, -1, 1)) + PAD
+
+
+def arm_angle_range(
+    d_lo: np.ndarray, d_hi: np.ndarray, g_lo: np.ndarray, g_hi: np.ndarray, s: np.ndarray | int
+) -> tuple[np.ndarray, np.ndarray]:
+    """theta = delta - s gamma over boxes: delta in [d_lo, d_hi], gamma in [g_lo, g_hi]."""
+    up = np.asarray(s) > 0
+    return np.where(up, d_lo - g_hi, d_lo + g_lo), np.where(up, d_hi - g_lo, d_hi + g_hi)
+
+
+def lifted_k(v2: np.ndarray, a: float, b: float) -> np.ndarray:
+    """k = (a^2 - b'^2) / (2 a) of a rod that leaves the arm's plane by v (v2 = v^2): b'^2 = b^2 - v^2."""
+    return ((a - b) * (a + b) + v2) / (2.0 * a)
+
+
+def lifted_k_range(v_lo: np.ndarray, v_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """lifted_k's range over v in [v_lo, v_hi], padded."""
+    sq_lo = np.where((v_lo <= 0) & (v_hi >= 0), 0.0, np.minimum(v_lo * v_lo, v_hi * v_hi))
+    sq_hi = np.maximum(v_lo * v_lo, v_hi * v_hi)
+    k_lo, k_hi = lifted_k(sq_lo, a, b), lifted_k(sq_hi, a, b)
+    pad = PAD * (1.0 + (abs((a - b) * (a + b)) + sq_hi) / (2.0 * a))
+    return k_lo - pad, k_hi + pad
+
+
+def arm_solution(rho: np.ndarray, delta: np.ndarray, k: np.ndarray, a: float, s: Any) -> tuple[np.ndarray, ...]:
+    """Point-wise: (cos gamma, reach strictly, theta = delta - s gamma) of a leg whose platform point
+    lies at distance rho and direction delta from the base in the arm's plane (k: lifted_k)."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        c = k / rho + rho / (2.0 * a)
+    reach = (rho > 0) & (np.abs(c) < 1)
+    return c, reach, delta - np.asarray(s) * np.arccos(np.clip(c, -1.0, 1.0))

@@ -21,7 +21,6 @@ from ..errors import DesignError
 from . import rr_leg, three_rrr_folds
 from .fields import Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, wrap_into
-from .leg_constraints import triangle_cos_range as _cos_range
 from .leg_constraints import unique_boxes
 from .mechanism import (
     ALL,
@@ -50,6 +49,8 @@ from .planar3 import (
     sampled_reachable,
 )
 from .planar3_constraints import REVOLUTE_CLOSED, revolute_boxes, revolute_margins
+from .rr_leg import angle_range, arm_angle_range, arm_status
+from .rr_leg import triangle_cos_range as _cos_range
 
 
 class ThreeRRR:
@@ -251,27 +252,24 @@ class ThreeRRR:
         o_all, o_none = self.plat.orientation_status(lo[:, 2], hi[:, 2])
         first, inv = unique_boxes(lo, hi, signs)  # boxes asked in several modes: the legs once each
         for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo[first], hi[first])):
-            a, b, up = self.proximal[j], self.distal[j], signs[:, j] > 0
+            a, b = self.proximal[j], self.distal[j]
             base = self.bases[j]
             r_lo, r_hi = distance_range(b_lo, b_hi, base)
             d_lo, d_hi, holds = direction_range(b_lo, b_hi, base)
             holds |= r_lo <= 1e-12
             cg_lo, cg_hi = _cos_range(r_lo, r_hi, a, b)
             ce_lo, ce_hi = _cos_range(r_lo, r_hi, b, a)
-            strict = (cg_lo > -1) & (cg_hi < 1) & (ce_lo > -1) & (ce_hi < 1) & ~holds
-            never = (cg_lo > 1) | (cg_hi < -1) | (ce_lo > 1) | (ce_hi < -1)
-            g_lo = np.arccos(np.clip(cg_hi, -1, 1)) - PAD
-            g_hi = np.arccos(np.clip(cg_lo, -1, 1)) + PAD
-            e_lo = np.arccos(np.clip(ce_hi, -1, 1)) - PAD
-            e_hi = np.arccos(np.clip(ce_lo, -1, 1)) + PAD
+            (strict, never), (strict_e, never_e) = arm_status(cg_lo, cg_hi, holds), arm_status(ce_lo, ce_hi, holds)
+            strict, never = strict & strict_e, never | never_e
+            g_lo, g_hi = angle_range(cg_lo, cg_hi)
+            e_lo, e_hi = angle_range(ce_lo, ce_hi)
             if inv is not None:
                 b_lo, b_hi, r_lo, d_lo, d_hi, strict, never, g_lo, g_hi, e_lo, e_hi = (
                     x[inv] for x in (b_lo, b_hi, r_lo, d_lo, d_hi, strict, never, g_lo, g_hi, e_lo, e_hi)
                 )
             reach[:, j] = np.where(strict, ALL, np.where(never, NONE, PARTIAL))
-            t_lo = np.where(up, d_lo - g_hi, d_lo + g_lo)
-            t_hi = np.where(up, d_hi - g_lo, d_hi + g_hi)
-            psi.append((np.where(up, d_lo + e_lo, d_lo - e_hi), np.where(up, d_hi + e_hi, d_hi - e_lo)))
+            t_lo, t_hi = arm_angle_range(d_lo, d_hi, g_lo, g_hi, signs[:, j])
+            psi.append(arm_angle_range(d_lo, d_hi, e_lo, e_hi, -signs[:, j]))  # psi = delta + s eps
             st = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
             st[reach[:, j] == NONE] = NONE
             # a transition cell needs a connected reachable part: an inner reach circle not much
