@@ -20,12 +20,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
 from ..errors import DesignError
-from .delta_constraints import DELTA_CLOSED, delta_boxes, delta_margins, det_enclosure
+from .delta_constraints import DELTA_CLOSED, delta_boxes, delta_margins, det_enclosure, leg_gradients
 from .fields import Finite, Positive, check_joint_limits
 from .intervals import LIMIT_TOL, TWO_PI, interval_in_limits, joint_in_limits
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, ConstraintBoxes, IKResult, WorkingMode, working_modes
 from .planar3 import NOTHING_REACHABLE, Limits, chunked, direction_range, distance_range, g_sign, sampled_reachable
-from .rr_leg import angle_range, arm_angle_range, arm_solution, arm_status, cos_range, lifted_k, lifted_k_range
+from .rr_leg import PAD, angle_range, arm_angle_range, arm_solution, arm_status, cos_range, lifted_k, lifted_k_range
 from .translational import DEFAULT_ANGLES, TranslationalPlatform
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -165,9 +165,9 @@ class Delta:
         return chunked(self._enclose, lo, hi, np.asarray(modes).reshape(-1, 3))
 
     def _enclose(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> CellEnclosure:
-        reach, limits, theta, _ = self.leg_intervals(lo, hi, mode)
-        det_lo, det_hi = det_enclosure(self, lo, hi, theta)
-        return CellEnclosure(reach=reach, limits=limits, det_sign=g_sign(det_lo, det_hi))
+        reach, limits, theta, data = self.leg_intervals(lo, hi, mode)
+        det_sign = g_sign(*det_enclosure(self, lo, hi, theta, data=data))
+        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
 
     def leg_intervals(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, list, list]:
         """Per leg over the boxes: reach and limit status, theta's interval over the reachable
@@ -179,6 +179,9 @@ class Delta:
         limits = np.empty((k, 3), dtype=np.int8)
         a, b = self.proximal, self.distal
         diag = np.sqrt(((hi - lo) ** 2).sum(axis=1))
+        half = 0.5 * (hi - lo)
+        _, rho_c, beta_c, k_c = self._triangles(lo + half)
+        theta_c = arm_solution(rho_c, beta_c, k_c, a, signs)[2]  # NaN where the centre is unreached
         theta, data = [], []
         for j in range(3):
             (u_lo, u_hi), (v_lo, v_hi), (h_lo, h_hi) = self.plat.leg_boxes(lo, hi, j)
@@ -191,6 +194,17 @@ class Delta:
             strict, never = arm_status(*cg, holds)
             reach[:, j] = np.where(strict, ALL, np.where(never, NONE, PARTIAL))
             t_lo, t_hi = arm_angle_range(d_lo, d_hi, *angle_range(*cg), signs[:, j])
+            leg = {"rho": rho, "beta": (d_lo, d_hi), "v": (v_lo, v_hi), "u": (u_lo, u_hi), "h": (h_lo, h_hi),
+                   "cg": cg, "holds": holds}  # fmt: skip
+            # the triangle's range forgets that beta and gamma move together: where the box is
+            # reachable throughout (theta's gradient bounded), the mean-value form is far tighter
+            leg["dtheta"] = leg_gradients(self, lo, hi, j, leg, signs[:, j])["dtheta"]
+            mid = 0.5 * (t_lo + t_hi)
+            leg["theta_c"] = t_c = mid + np.remainder(theta_c[:, j] - mid + np.pi, TWO_PI) - np.pi
+            spread = (np.abs(leg["dtheta"]).max(axis=-1) * half).sum(axis=1) + PAD * (1.0 + np.abs(t_c))
+            ok = np.isfinite(spread) & np.isfinite(t_c)
+            t_lo = np.where(ok, np.maximum(t_lo, t_c - spread), t_lo)
+            t_hi = np.where(ok, np.minimum(t_hi, t_c + spread), t_hi)
             st = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
             st[reach[:, j] == NONE] = NONE
             # a transition cell needs a connected reachable part: near the arm's axis (the poles of
@@ -201,8 +215,7 @@ class Delta:
             st[cut & (st == ALL)] = PARTIAL
             limits[:, j] = st
             theta.append((t_lo, t_hi))
-            data.append({"rho": rho, "beta": (d_lo, d_hi), "v": (v_lo, v_hi), "u": (u_lo, u_hi), "h": (h_lo, h_hi),
-                         "cg": cg, "holds": holds})  # fmt: skip
+            data.append(leg)
         return reach, limits, theta, data
 
     def constraint_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False) -> ConstraintBoxes:

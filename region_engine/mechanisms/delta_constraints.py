@@ -76,11 +76,14 @@ def _rows(mech: Any, lo: np.ndarray, hi: np.ndarray, theta: list[Interval]) -> t
 
 
 def det_enclosure(
-    mech: Any, lo: np.ndarray, hi: np.ndarray, theta: list[Interval], with_grad: bool = False
-) -> Any:
+    mech: Any, lo: np.ndarray, hi: np.ndarray, theta: list[Interval], with_grad: bool = False,
+    data: list[dict] | None = None,
+) -> Any:  # fmt: skip
     """det A's interval over boxes of P with the arm angles in `theta` (one interval per leg):
-    the natural extension intersected with the centred form. With `with_grad`, also (k, 3, 2)
-    intervals of d det A / dP and (k, 3 legs, 2) of d det A / d theta_i over the box."""
+    the natural extension intersected with the centred form over (P, theta) and, with the legs'
+    box `data` (their arm angles' gradients and values at the centre), with the centred form in P
+    alone (the total derivative, where every leg's gradient is bounded). With `with_grad`, also
+    (k, 3, 2) intervals of the total d det A / dP (unbounded where a leg's is)."""
     rows, drows, _ = _rows(mech, lo, hi, theta)
     cof = [_icross(rows[1], rows[2]), _icross(rows[2], rows[0]), _icross(rows[0], rows[1])]
     scale = mech.scale
@@ -94,9 +97,30 @@ def det_enclosure(
     with np.errstate(invalid="ignore"):
         centre = mech.det_a(pc, tc)
     out = mean_value(nat[0], nat[1], centre, grad, half, scale)
-    if not with_grad:
-        return out
-    return out, grad[:, :3], grad[:, 3:]
+    if data is None:
+        return (out, None) if with_grad else out
+    total = grad[:, :3].copy()
+    for i in range(3):
+        dth = _closure_gradient(rows[i], drows[i], data[i]["dtheta"])
+        total = add(total, _scale_iv(dth, grad[:, 3 + i]))
+    no_nan(total)
+    with np.errstate(invalid="ignore"):
+        centre = mech.det_a(pc, np.stack([leg["theta_c"] for leg in data], axis=1))
+    out = mean_value(out[0], out[1], centre, total, 0.5 * (hi - lo), scale)
+    return (out, total) if with_grad else out
+
+
+def _closure_gradient(row: list[Interval], drow: list[Interval], dtheta: np.ndarray) -> np.ndarray:
+    """d theta_i / dP from the closure |u_i|^2 = b^2 (u_i = B_i - E_i): -u_i / (u_i . du_i/dtheta_i),
+    over the box, intersected with the triangle's `dtheta` (k, 3, 2); both enclose the one gradient."""
+    den = _idot(row, drow)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        apart = (den[0] > 0) | (den[1] < 0)
+        inv = (np.where(apart, 1.0 / den[1], -np.inf), np.where(apart, 1.0 / den[0], np.inf))
+        g = np.stack([np.stack(_neg(imul(*row[d], *inv)), axis=-1) for d in range(3)], axis=1)
+    g = no_nan(np.where(apart[:, None, None], g, np.array(UNBOUNDED)))
+    out = np.stack([np.maximum(g[..., 0], dtheta[..., 0]), np.minimum(g[..., 1], dtheta[..., 1])], axis=-1)
+    return np.where((out[..., :1] > out[..., 1:]), np.nan, out)  # empty: rounding; leave unbounded below
 
 
 def delta_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool) -> tuple[Any, ...]:
@@ -109,7 +133,6 @@ def delta_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients:
     _, _, theta, data = mech.leg_intervals(lo, hi, mode)
     value = np.empty((k, 13, 2))
     grad = np.zeros((k, 13, 3, 2)) if gradients else None
-    dthetas = []
     for i, leg in enumerate(data):
         rho_lo, rho_hi = leg["rho"]
         v_lo, v_hi = leg["v"]
@@ -124,34 +147,11 @@ def delta_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients:
         value[:, 4 * i + 2 : 4 * i + 4], ok = angle_columns(*theta[i], *mech.joint_limits[i])
         if not gradients:
             continue
-        e, w = mech.plat.e[i], mech.plat.w[i]
-        holds = leg["holds"]
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            inv = (1.0 / rho_hi, np.where(holds, np.inf, 1.0 / np.where(holds, 1.0, rho_lo)))
-            ur = _clip(xmul(*leg["u"], *inv))  # u / rho, h / rho: within [-1, 1]
-            hr = _clip(xmul(*leg["h"], *inv))
-            drho = [_scale_const(ur, e[0]), _scale_const(ur, e[1]), hr]
-            dv2 = [_scale_const(xmul(v_lo, v_hi, 2.0, 2.0), w[0]), _scale_const(xmul(v_lo, v_hi, 2.0, 2.0), w[1]),
-                   (np.zeros(k), np.zeros(k))]  # fmt: skip
-            df1 = [_sub(_neg(xmul(2 * near[0], 2 * near[1], *drho[d])), dv2[d]) for d in range(3)]
-            df2 = [_iadd(xmul(2 * (rho_lo + a), 2 * (rho_hi + a), *drho[d]), dv2[d]) for d in range(3)]
-            dbeta = [_scale_const(xmul(*hr, *inv), e[0]), _scale_const(xmul(*hr, *inv), e[1]),
-                     _neg(xmul(*ur, *inv))]  # fmt: skip
-            d_lo, d_hi = mech.plat.offset_box(lo, hi, i)
-            c_lo, c_hi = np.clip(leg["cg"][0], -1, 1), np.clip(leg["cg"][1], -1, 1)
-            dc = [xmul(*_sub((d_lo[:, d] / a, d_hi[:, d] / a), xmul(c_lo, c_hi, *drho[d])), *inv) for d in range(3)]
-            big = np.maximum(np.abs(c_lo), np.abs(c_hi))
-            small = np.where((c_lo <= 0) & (c_hi >= 0), 0.0, np.minimum(np.abs(c_lo), np.abs(c_hi)))
-            sin_lo, sin_hi = np.sqrt(np.maximum(1 - big**2, 0.0)) * (1 - 1e-12), np.sqrt(1 - small**2) * (1 + 1e-12)
-            isin = (1.0 / sin_hi, np.where(sin_lo > 0, 1.0 / np.where(sin_lo > 0, sin_lo, 1.0), np.inf))
-            s_i = signs[:, i]
-            dtheta = [_iadd(dbeta[d], xmul(*xmul(s_i, s_i, *dc[d]), *isin)) for d in range(3)]
+        g = leg_gradients(mech, lo, hi, i, leg, signs[:, i])
+        holds, df1, df2, dth = leg["holds"], g["df1"], g["df2"], leg["dtheta"]
         gi = np.zeros((k, 4, 3, 2))
         gi[:, 0] = np.stack([np.stack(g, axis=-1) for g in df1], axis=1)
         gi[:, 1] = np.stack([np.stack(g, axis=-1) for g in df2], axis=1)
-        dth = np.stack([np.stack(g, axis=-1) for g in dtheta], axis=1)
-        dth[holds] = UNBOUNDED
-        no_nan(dth)
         gi[:, 2] = dth
         gi[:, 3] = -dth[..., ::-1]
         gi[~ok, 2:4] = UNBOUNDED
@@ -159,15 +159,9 @@ def delta_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients:
             gi[:, 2:4] = 0.0
         gi[holds, 0:2] = UNBOUNDED
         grad[:, 4 * i : 4 * i + 4] = no_nan(gi)
-        dthetas.append(dth)
+    det, total = det_enclosure(mech, lo, hi, theta, with_grad=True, data=data)
     if gradients:
-        det, dp, dt = det_enclosure(mech, lo, hi, theta, with_grad=True)
-        total = dp.copy()
-        for i in range(3):
-            total = add(total, _scale_iv(dthetas[i], dt[:, i]))
-        grad[:, 12] = no_nan(total)
-    else:
-        det = det_enclosure(mech, lo, hi, theta)
+        grad[:, 12] = total
     value[:, 12] = np.stack(det, axis=1)
     holds_any = np.logical_or.reduce([leg["holds"] for leg in data])
     return value, grad, np.where(holds_any, PARTIAL, ALL).astype(np.int8)
@@ -216,3 +210,39 @@ def delta_margins(mech: Any, points: np.ndarray, mode: Any) -> tuple[np.ndarray,
     margin[:, 12] = np.where(ik.reach.all(axis=1), mech.det_a(p, np.nan_to_num(ik.joints)), np.nan)
     above[12], below[12] = mech.det_tolerance, 0.0
     return margin, above, below
+
+
+def leg_gradients(mech: Any, lo: np.ndarray, hi: np.ndarray, i: int, leg: dict, s: np.ndarray) -> dict[str, Any]:
+    """Interval gradients in P over the boxes of leg i's reach columns f1, f2 (lists of three
+    intervals) and of its arm angle theta ((k, 3, 2), unbounded where the box meets the arm's
+    axis or the serial singularity), from the leg's box data (Delta.leg_intervals)."""
+    k = len(lo)
+    a = mech.proximal
+    rho_lo, rho_hi = leg["rho"]
+    v_lo, v_hi = leg["v"]
+    near = (rho_lo - a, rho_hi - a)
+    e, w = mech.plat.e[i], mech.plat.w[i]
+    holds = leg["holds"]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv = (1.0 / rho_hi, np.where(holds, np.inf, 1.0 / np.where(holds, 1.0, rho_lo)))
+        ur = _clip(xmul(*leg["u"], *inv))  # u / rho, h / rho: within [-1, 1]
+        hr = _clip(xmul(*leg["h"], *inv))
+        drho = [_scale_const(ur, e[0]), _scale_const(ur, e[1]), hr]
+        dv2 = [_scale_const(xmul(v_lo, v_hi, 2.0, 2.0), w[0]), _scale_const(xmul(v_lo, v_hi, 2.0, 2.0), w[1]),
+               (np.zeros(k), np.zeros(k))]  # fmt: skip
+        df1 = [_sub(_neg(xmul(2 * near[0], 2 * near[1], *drho[d])), dv2[d]) for d in range(3)]
+        df2 = [_iadd(xmul(2 * (rho_lo + a), 2 * (rho_hi + a), *drho[d]), dv2[d]) for d in range(3)]
+        dbeta = [_scale_const(xmul(*hr, *inv), e[0]), _scale_const(xmul(*hr, *inv), e[1]),
+                 _neg(xmul(*ur, *inv))]  # fmt: skip
+        d_lo, d_hi = mech.plat.offset_box(lo, hi, i)
+        c_lo, c_hi = np.clip(leg["cg"][0], -1, 1), np.clip(leg["cg"][1], -1, 1)
+        dc = [xmul(*_sub((d_lo[:, d] / a, d_hi[:, d] / a), xmul(c_lo, c_hi, *drho[d])), *inv) for d in range(3)]
+        big = np.maximum(np.abs(c_lo), np.abs(c_hi))
+        small = np.where((c_lo <= 0) & (c_hi >= 0), 0.0, np.minimum(np.abs(c_lo), np.abs(c_hi)))
+        sin_lo, sin_hi = np.sqrt(np.maximum(1 - big**2, 0.0)) * (1 - 1e-12), np.sqrt(1 - small**2) * (1 + 1e-12)
+        isin = (1.0 / sin_hi, np.where(sin_lo > 0, 1.0 / np.where(sin_lo > 0, sin_lo, 1.0), np.inf))
+        s_i = s
+        dtheta = [_iadd(dbeta[d], xmul(*xmul(s_i, s_i, *dc[d]), *isin)) for d in range(3)]
+    dth = np.stack([np.stack(g, axis=-1) for g in dtheta], axis=1)
+    dth[holds] = UNBOUNDED
+    return {"df1": df1, "df2": df2, "dtheta": no_nan(dth)}
