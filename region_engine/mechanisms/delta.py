@@ -201,7 +201,8 @@ class Delta:
             leg["dtheta"] = leg_gradients(self, lo, hi, j, leg, signs[:, j])["dtheta"]
             mid = 0.5 * (t_lo + t_hi)
             leg["theta_c"] = t_c = mid + np.remainder(theta_c[:, j] - mid + np.pi, TWO_PI) - np.pi
-            spread = (np.abs(leg["dtheta"]).max(axis=-1) * half).sum(axis=1) + PAD * (1.0 + np.abs(t_c))
+            with np.errstate(invalid="ignore"):  # inf * 0: an unbounded gradient along a flat axis
+                spread = (np.abs(leg["dtheta"]).max(axis=-1) * half).sum(axis=1) + PAD * (1.0 + np.abs(t_c))
             ok = np.isfinite(spread) & np.isfinite(t_c)
             t_lo = np.where(ok, np.maximum(t_lo, t_c - spread), t_lo)
             t_hi = np.where(ok, np.minimum(t_hi, t_c + spread), t_hi)

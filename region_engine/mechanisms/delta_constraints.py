@@ -102,7 +102,8 @@ def det_enclosure(
     total = grad[:, :3].copy()
     for i in range(3):
         dth = _closure_gradient(rows[i], drows[i], data[i]["dtheta"])
-        total = add(total, _scale_iv(dth, grad[:, 3 + i]))
+        with np.errstate(invalid="ignore"):  # inf - inf: unbounded both ways (NaN, made so below)
+            total = add(total, _scale_iv(dth, grad[:, 3 + i]))
     no_nan(total)
     with np.errstate(invalid="ignore"):
         centre = mech.det_a(pc, np.stack([leg["theta_c"] for leg in data], axis=1))
