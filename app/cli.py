@@ -72,7 +72,7 @@ def cmd_export(args: argparse.Namespace) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> None:
-    from region_engine import continuous, make_curve, point_to_point
+    from region_engine import continuous, make_curve, point_to_point, pose_axes
 
     task = read_task(args.task)
     model, _ = _model(load_settings())
@@ -81,7 +81,7 @@ def cmd_check(args: argparse.Namespace) -> None:
         if "points" in task:
             result = point_to_point(model, task["points"], start=start)
         else:
-            curve = make_curve(task["curve"], dim=model.mechanism.dim)
+            curve = make_curve(task["curve"], dim=model.mechanism.dim, axes=pose_axes(model.mechanism))
             result = continuous(model, curve, samples=task.get("samples", 11), start=start)
     except QueryError as exc:
         raise SystemExit(f"invalid task: {exc.field}: {exc.reason}") from None

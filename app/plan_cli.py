@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from region_engine import QueryError, continuous, make_curve, point_to_point
+from region_engine import QueryError, continuous, make_curve, point_to_point, pose_axes
 
 
 def plan_csv(plan: dict[str, Any], axes: list[str]) -> str:
@@ -55,7 +55,7 @@ def cmd_plan(args: argparse.Namespace) -> None:
         if "points" in task:
             result = point_to_point(model, task["points"], start=start, plan=limits)
         else:
-            curve = make_curve(task["curve"], model.mechanism.dim)
+            curve = make_curve(task["curve"], model.mechanism.dim, pose_axes(model.mechanism))
             result = continuous(model, curve, samples=task.get("samples", 11), start=start, plan=limits)
     except QueryError as exc:
         raise SystemExit(f"invalid task: {exc.field}: {exc.reason}") from None
@@ -64,7 +64,7 @@ def cmd_plan(args: argparse.Namespace) -> None:
         why = result["diagnostics"].get("plan_unavailable") or result["diagnostics"].get("reason")
         print(f"no plan: {why}", file=sys.stderr)
         raise SystemExit(1)
-    axes = ["x", "y", "phi"][: model.mechanism.dim]
+    axes = list(pose_axes(model.mechanism))
     text = plan_csv(plan, axes) if (args.out or "").lower().endswith(".csv") else json.dumps(plan) + "\n"
     write(text, args.out)
     print(f"{len(plan['points'])} points, {plan['duration']:.3f} s", file=sys.stderr)

@@ -15,7 +15,8 @@ Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=
 Angle = Annotated[float, Field(allow_inf_nan=False, ge=-1000.0, le=1000.0)]
 Point = Annotated[
     list[Coordinate],
-    Field(min_length=2, max_length=3, description="platform pose: [x, y] (five-bar) or [x, y, phi] (3-DOF design)"),
+    Field(min_length=2, max_length=3, description="platform pose: [x, y] (five-bar), [x, y, phi] (planar 3-DOF design) "
+          "or [x, y, z] (Delta)"),
 ]
 Expression = Annotated[str, Field(min_length=1, max_length=1000, description="expression in t: + - * / ^ ( ) sin ...")]
 
@@ -76,7 +77,8 @@ class ParametricCurve(Strict):
     type: Literal["parametric"]
     x: Expression
     y: Expression
-    phi: Expression | None = Field(None, description="platform angle phi(t) (rad): required for a 3-DOF design only")
+    phi: Expression | None = Field(None, description="platform angle phi(t) (rad): for a planar 3-DOF design only")
+    z: Expression | None = Field(None, description="platform height z(t): required for a Delta only")
 
 
 Curve = Annotated[SegmentCurve | PolylineCurve | ArcCurve | BezierCurve | ParametricCurve, Field(discriminator="type")]

@@ -13,7 +13,7 @@ tests/test_layout.py checks it).
 from .errors import QueryError
 from .mechanisms.design import DESIGNS, DesignError, design_from_dict, load_design, paper_design
 from .mechanisms.five_bar import PAPER_DESIGN
-from .mechanisms.mechanism import Mechanism, angular_joints, mode_name, parse_mode
+from .mechanisms.mechanism import Mechanism, angular_joints, mode_name, parse_mode, pose_axes
 from .persistence import CacheError, is_building, load, load_or_build, model_dir, model_key, remove_lock, save
 from .regions.build import DEFAULT_DEPTH, build_model, default_depth
 from .regions.geometry3 import slice_geometry
@@ -54,6 +54,7 @@ __all__ = [
     "paper_design",
     "parse_mode",
     "point_to_point",
+    "pose_axes",
     "region_of",
     "remove_lock",
     "resolution",

@@ -13,7 +13,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon, mapping
 from shapely.geometry.polygon import orient
 
-from region_engine import RegionModel, mode_name, slice_geometry
+from region_engine import RegionModel, mode_name, pose_axes, slice_geometry
 
 KINDS = ("workspace", "n-connected", "t-connected", "obstacle")
 # Part of every GeoJSON entity tag: bump it whenever the features a model gives change (properties,
@@ -43,7 +43,8 @@ def features(model: RegionModel, kind: str | None, bound: str, phi: float | None
     three = model.mechanism.dim == 3
     geom = model.geometry if phi is None else slice_geometry(model, phi)
     vols = model.volumes if three else None
-    view = ({"view": "projection"} if phi is None else {"view": "slice", "phi": phi}) if three else {}
+    cut = {"view": "slice", pose_axes(model.mechanism)[-1]: phi}  # phi: the slice's third coordinate (phi or z)
+    view = ({"view": "projection"} if phi is None else cut) if three else {}
     out = []
 
     def volumes(fid: str) -> dict[str, float]:

@@ -25,7 +25,7 @@ from matplotlib.patches import PathPatch
 from matplotlib.path import Path
 from shapely.geometry.base import BaseGeometry
 
-from region_engine import RegionModel, mode_name, model_slices, slice_orientations
+from region_engine import RegionModel, mode_name, model_slices, pose_axes, slice_orientations
 
 from . import png_version
 
@@ -85,9 +85,11 @@ def panels(model: RegionModel) -> list[Panel | None]:
     slices = model_slices(model)
     if slices:
         out += [None] * (-len(out) % COLUMNS)
+    third = pose_axes(model.mechanism)[-1]
+    unit = " rad" if third == "phi" else ""
     for phi, cut in slices:
         shown = tuple((s.estimate, r.sign) for r, s in zip(model.regions, cut.regions, strict=True))
-        title = f"slice phi = {phi:.3f} rad: N-regions\narea {cut.workspace.areas['estimate']:.3f}"
+        title = f"slice {third} = {phi:.3f}{unit}: N-regions\narea {cut.workspace.areas['estimate']:.3f}"
         out.append(Panel(title, shown, cut.workspace.outer))
     return out
 

@@ -17,7 +17,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 from starlette.datastructures import State
 
-from region_engine import continuous, make_curve, point_to_point
+from region_engine import continuous, make_curve, point_to_point, pose_axes
 
 from ..problems import ProblemError, responses
 from ..registry.service import Service
@@ -35,7 +35,8 @@ def _point_to_point(service: Service, body: PointToPointRequest) -> Callable[[],
     max_points = service.settings.max_points
     if len(body.points) > max_points:
         raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
-    check_poses(body.points, service.model.mechanism.dim, "points")
+    mech = service.model.mechanism
+    check_poses(body.points, mech.dim, "points", pose_axes(mech))
     start = body.start.joints if body.start else None
     return partial(point_to_point, service.model, body.points, start=start, max_points=max_points, plan=_plan(body))
 
@@ -64,14 +65,15 @@ def lane(state: State, manipulator_id: str | None, raw: bytes) -> bytes | None:
 def _continuous(service: Service, body: ContinuousRequest) -> dict[str, Any]:
     spec = body.curve.model_dump(exclude_none=True)
     dim, settings = service.model.mechanism.dim, service.settings
-    check_curve(spec, dim)
+    axes = pose_axes(service.model.mechanism)
+    check_curve(spec, dim, axes)
     for name in ("points", "control_points"):
         if name in spec and len(spec[name]) > settings.max_points:
             raise ProblemError(
                 413, f"{len(spec[name])} vertices, more than the limit {settings.max_points}", f"curve.{name}"
             )
     start = body.start.joints if body.start else None
-    return continuous(service.model, make_curve(spec, dim=dim), samples=body.samples, start=start,
+    return continuous(service.model, make_curve(spec, dim=dim, axes=axes), samples=body.samples, start=start,
                       seconds=settings.request_seconds, plan=_plan(body))  # fmt: skip
 
 

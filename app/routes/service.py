@@ -5,7 +5,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 
-from region_engine import angular_joints, mode_name
+from region_engine import angular_joints, mode_name, pose_axes
 
 from .. import metrics, problems
 from ..problems import responses
@@ -62,7 +62,7 @@ def describe(service: Service) -> dict[str, Any]:
             for n, lim, angular in zip(mech.joint_names, mech.joint_limits, angular_joints(mech), strict=True)
         ],
         "working_modes": [mode_name(m) for m in model.modes],
-        "pose": {"dim": mech.dim, "axes": ["x", "y", "phi"][: mech.dim], "periodic": list(mech.periodic)},
+        "pose": {"dim": mech.dim, "axes": list(pose_axes(mech)), "periodic": list(mech.periodic)},
         "workspace_box": [lo.tolist(), hi.tolist()],
         "resolution": {"depth": model.depth, "smallest_cell": ((hi - lo) / 2**model.depth).tolist()},
         "sign_conventions": {**mech.sign_conventions, "coordinates": COORDINATES},

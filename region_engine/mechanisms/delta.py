@@ -39,6 +39,7 @@ class Delta:
     n_legs = 3
     joint_names = ("theta1", "theta2", "theta3")
     periodic = (False, False, False)
+    pose_axes = ("x", "y", "z")
     sign_conventions: ClassVar[dict[str, str]] = {
         "branch_sign": "leg i: sign of w_i . ((E_i - A_i) x (B_i - E_i)), w_i the actuated joint's axis, E_i the "
         "elbow, A_i the base joint, B_i the platform point",

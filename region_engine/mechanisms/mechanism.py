@@ -219,6 +219,12 @@ class ConstrainedMechanism(Mechanism, Protocol):
         ...
 
 
+def pose_axes(mech: Mechanism) -> tuple[str, ...]:
+    """Names of the pose coordinates: the mechanism's `pose_axes` (the Delta's x, y, z), else
+    x, y and, for a planar 3-DOF design, phi."""
+    return tuple(getattr(mech, "pose_axes", ("x", "y", "phi")[: mech.dim]))
+
+
 def angular_joints(mech: Mechanism) -> np.ndarray:
     """(legs,) bool: which joints are angles, equal modulo 2 pi (default: all of them)."""
     flags = getattr(mech, "angular_joints", None)

@@ -220,7 +220,8 @@ class Bezier(Curve):
 
 @dataclass(frozen=True, eq=False)
 class Parametric(Curve):
-    """x(t), y(t) (and phi(t) for a 3-DOF design: a pose (x, y, phi) per t)."""
+    """x(t), y(t) (and, for a 3-DOF design, its third coordinate: phi(t), or the Delta's z(t), kept
+    in the field `phi`: a pose (x, y, phi or z) per t)."""
 
     x: expression.Node
     y: expression.Node
@@ -228,11 +229,11 @@ class Parametric(Curve):
     phi: expression.Node | None = None
 
     @classmethod
-    def make(cls, x: Any, y: Any, phi: Any = None) -> Parametric:
+    def make(cls, x: Any, y: Any, phi: Any = None, third: str = "phi") -> Parametric:
         nodes = {"curve.x": expression.parse(x, "curve.x"), "curve.y": expression.parse(y, "curve.y")}
         if phi is not None:
-            nodes["curve.phi"] = expression.parse(phi, "curve.phi")
-        curve = cls(nodes["curve.x"], nodes["curve.y"], phi=nodes.get("curve.phi"))
+            nodes[f"curve.{third}"] = expression.parse(phi, f"curve.{third}")
+        curve = cls(nodes["curve.x"], nodes["curve.y"], phi=nodes.get(f"curve.{third}"))
         t = np.linspace(0, 1, 1025)
         for name, node in nodes.items():
             v = expression.value(node, t)
@@ -273,10 +274,13 @@ class Parametric(Curve):
 
 
 CURVE_TYPES = ("segment", "polyline", "arc", "bezier", "parametric")
+THIRD_AXES = ("phi", "z")  # the third pose coordinate of a planar 3-DOF design, of the Delta
 
 
-def make_curve(spec: dict[str, Any], dim: int = 2) -> Curve:
-    """A curve from its JSON description: {"type": ..., fields of that type}."""
+def make_curve(spec: dict[str, Any], dim: int = 2, axes: Sequence[str] | None = None) -> Curve:
+    """A curve from its JSON description: {"type": ..., fields of that type}; `axes`: the pose
+    coordinates' names (default x, y and, in 3-D, phi; the Delta's x, y, z)."""
+    axes = tuple(axes) if axes is not None else ("x", "y", "phi")[:dim]
     if not isinstance(spec, dict):
         raise QueryError("curve", "must be an object with a 'type'")
     kind = spec.get("type")
@@ -302,8 +306,10 @@ def make_curve(spec: dict[str, Any], dim: int = 2) -> Curve:
         return Arc.make(spec["center"], spec["radius"], spec["start_angle"], spec["end_angle"])
     if kind == "bezier":
         return Bezier.make(spec["control_points"], dim)
-    if dim == 3 and "phi" not in spec:  # poses (x, y, phi): phi(t) is part of the curve
-        raise QueryError("curve.phi", "required for a parametric curve of a 3-DOF design")
-    if dim == 2 and "phi" in spec:
-        raise QueryError("curve.phi", "only for a 3-DOF design (poses x, y, phi)")
-    return Parametric.make(spec["x"], spec["y"], spec.get("phi") if dim == 3 else None)
+    third = axes[2] if dim == 3 else None
+    if third is not None and third not in spec:  # poses (x, y, phi) or (x, y, z): part of the curve
+        raise QueryError(f"curve.{third}", "required for a parametric curve of a 3-DOF design")
+    for name in THIRD_AXES:
+        if name != third and name in spec:
+            raise QueryError(f"curve.{name}", f"not a coordinate of this design (poses {', '.join(axes)})")
+    return Parametric.make(spec["x"], spec["y"], spec.get(third) if third else None, third or "phi")
