@@ -102,11 +102,29 @@ class Delta:
         return IKResult(joints=joints, reach=reach, in_limits=in_limits)
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
+        """IK of every mode at once: the legs' triangles do not depend on the branch signs, and
+        cos / sin of theta = beta - s gamma follow from beta's and gamma's by the angle sum (the
+        same joints as inverse_kinematics; det A as det_a's within rounding)."""
+        p, rho, beta, k = self._triangles(points)
+        c, reach, _ = arm_solution(rho, beta, k, self.proximal, 1.0)
+        gamma = np.arccos(np.clip(c, -1.0, 1.0))
+        cb, sb, cg, sg = np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma)
+        usable = reach | ((rho > 0) & (np.abs(c) <= 1))
+        a, e = self.proximal, self.plat.e
+        base = p[:, None, :] + self.plat.offset[None]  # D_i: u_i = D_i - a cos theta e_i + a sin theta z
         iks, dets = [], []
         for mode in self.modes:
-            p, joints, reach, in_limits = self._solve(points, mode)
-            iks.append(IKResult(joints, reach, in_limits))
-            dets.append(np.where(reach.all(axis=1), self.det_a(p, np.nan_to_num(joints)), np.nan))
+            s = np.asarray(mode, dtype=float)[None]
+            joints = np.empty_like(beta)
+            within = np.empty(beta.shape, dtype=bool)
+            for j in range(3):
+                joints[:, j], within[:, j] = joint_in_limits(beta[:, j] - s[0, j] * gamma[:, j], *self.joint_limits[j],
+                                                             LIMIT_TOL)  # fmt: skip
+            cos_t, sin_t = cb * cg + s * sb * sg, sb * cg - s * cb * sg
+            rows = base - a * cos_t[..., None] * e[None] + a * sin_t[..., None] * Z
+            det = (rows[:, 0] * np.cross(rows[:, 1], rows[:, 2])).sum(axis=-1)
+            iks.append(IKResult(np.where(usable, joints, np.nan), reach, usable & within))
+            dets.append(np.where(reach.all(axis=1), det, np.nan))
         return iks, np.stack(dets)
 
     def valid_sign(self, points: np.ndarray, mode: WorkingMode) -> np.ndarray:
@@ -199,7 +217,15 @@ class Delta:
                    "cg": cg, "holds": holds}  # fmt: skip
             # the triangle's range forgets that beta and gamma move together: where the box is
             # reachable throughout (theta's gradient bounded), the mean-value form is far tighter
-            leg["dtheta"] = leg_gradients(self, lo, hi, j, leg, signs[:, j])["dtheta"]
+            # (not over boxes it reaches nowhere or where it meets the arm's axis: unbounded there;
+            # where the leg is undecided the gradient may be bounded on one side, which det A's
+            # form in P reads: delta_constraints._closure_gradient)
+            leg["dtheta"] = np.empty((k, 3, 2))
+            leg["dtheta"][:] = (-np.inf, np.inf)
+            rows = np.flatnonzero(~never & ~holds)
+            if len(rows):
+                part = {key: _take(val, rows) for key, val in leg.items()}
+                leg["dtheta"][rows] = leg_gradients(self, lo[rows], hi[rows], j, part, signs[rows, j])["dtheta"]
             mid = 0.5 * (t_lo + t_hi)
             leg["theta_c"] = t_c = mid + np.remainder(theta_c[:, j] - mid + np.pi, TWO_PI) - np.pi
             with np.errstate(invalid="ignore"):  # inf * 0: an unbounded gradient along a flat axis
@@ -229,6 +255,11 @@ class Delta:
 
     def constraint_margins(self, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return delta_margins(self, points, mode)
+
+
+def _take(value: Any, rows: np.ndarray) -> Any:
+    """Rows of a leg's box data: an array, or a tuple of arrays (an interval)."""
+    return tuple(v[rows] for v in value) if isinstance(value, tuple) else value[rows]
 
 
 class DeltaDesign(BaseModel):

@@ -113,7 +113,12 @@ def det_enclosure(
 
 def _closure_gradient(row: list[Interval], drow: list[Interval], dtheta: np.ndarray) -> np.ndarray:
     """d theta_i / dP from the closure |u_i|^2 = b^2 (u_i = B_i - E_i): -u_i / (u_i . du_i/dtheta_i),
-    over the box, intersected with the triangle's `dtheta` (k, 3, 2); both enclose the one gradient."""
+    over the box, intersected with the triangle's `dtheta` (k, 3, 2); both enclose the one gradient.
+    Bounded only where u_i . du_i/dtheta_i (B_ii / -2) excludes 0 over the box and the arm angles'
+    intervals: then no configuration of the box is on the leg's serial singularity, so the leg's
+    reach cannot change inside the (connected) box, and theta_i is smooth on all of it or absent
+    (the centre's exact IK says which): the mean-value form in P holds even where the triangle's
+    reach is undecided."""
     den = _idot(row, drow)
     with np.errstate(divide="ignore", invalid="ignore"):
         apart = (den[0] > 0) | (den[1] < 0)

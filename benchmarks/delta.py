@@ -1,0 +1,119 @@
+"""Benchmark of Clavel's Delta (issue 24); prints its figures (README holds the last run).
+
+    python benchmarks/delta.py --design limited --depth 7
+    python benchmarks/delta.py --design limited --depth 8 --no-reference
+    python benchmarks/delta.py --design full-turn --depth 6
+
+One build per process, from an empty cache: `load_or_build` (the trees, aspects, transitions,
+regions, volumes, geometry and the save: what the service does before /ready), its wall and CPU
+time, the cells it evaluated (each box once per working mode asking) against the uniform grid at
+the same depth (2^depth cells per axis, every cell in every one of the eight modes), the peak
+memory (ru_maxrss, before the reference grid), locating 10,000 random poses of the box, and
+counts and volumes against tests/reference_delta.py's grid at the same resolution (its
+classification timed in the same run: the simplest honest baseline). Absolute times depend on the
+machine's load (shared: `load average` is printed first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+import reference_delta as ref
+
+from region_engine import design_from_dict
+from region_engine.mechanisms.mechanism import mode_name
+from region_engine.paving.labels import label_sign
+from region_engine.persistence import load_or_build
+from region_engine.tasks.locate import locate
+
+DESIGNS = {"limited": ref.DELTA, "full-turn": ref.DELTA_FULL_TURN}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--design", choices=sorted(DESIGNS), default="limited")
+    ap.add_argument("--depth", type=int, default=7)
+    ap.add_argument("--no-reference", action="store_true")
+    ap.add_argument("--samples", type=int, default=1_000_000, help="poses sampled in inside cells")
+    args = ap.parse_args()
+    design = DESIGNS[args.design]
+    print(f"# delta {args.design}, depth {args.depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    mech = design_from_dict(design)
+    with tempfile.TemporaryDirectory() as cache:
+        w0, c0 = time.perf_counter(), time.process_time()
+        model, how, _ = load_or_build(mech, args.depth, cache)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    s = model.stats
+    grid_cells = 8**args.depth
+    print(f"build from an empty cache ({how}): {wall:.1f} s wall, {cpu:.1f} s CPU (trees {s['tree_seconds']:.1f} s)")
+    print(f"cells evaluated {s['cells_evaluated']:,} vs the grid's {8 * grid_cells:,} (8 modes x {grid_cells:,}): "
+          f"{8 * grid_cells / s['cells_evaluated']:.1f}x fewer; distinct boxes {s['boxes_enclosed']:,} "
+          f"vs {grid_cells:,}: {grid_cells / s['boxes_enclosed']:.1f}x; leaves {s['leaves']:,}")  # fmt: skip
+    print(f"peak memory {peak:.0f} MB")
+    lo, hi = model.box
+    pts = lo + np.random.default_rng(0).random((10_000, 3)) * (hi - lo)
+    locate(model, pts[:100])
+    times = []
+    for _ in range(5):
+        t = time.perf_counter()
+        locate(model, pts)
+        times.append(time.perf_counter() - t)
+    print(f"locate 10,000 poses: min {1e3 * min(times):.0f} ms, median {1e3 * sorted(times)[2]:.0f} ms")
+    vols = model.volumes
+    total = vols["workspace"]["estimate"]
+    big = [(mode_name(a.mode), "+" if a.sign > 0 else "-", v["estimate"])
+           for a, v in zip(model.aspects, vols["aspects"], strict=True) if v["estimate"] > 0.005 * total]  # fmt: skip
+    regions = [v["estimate"] for v in vols["regions"] if v["estimate"] > 0.005 * total]
+    print(f"engine: workspace {total:.6f} (inner {vols['workspace']['inner']:.6f}, outer "
+          f"{vols['workspace']['outer']:.6f}), aspects over 0.5% {len(big)} of {len(model.aspects)}, "
+          f"N-regions over 0.5% {len(regions)} of {len(model.regions)}, "
+          f"transitions {len(model.transitions)}")  # fmt: skip
+    rng = np.random.default_rng(1)
+    bad = checked = 0
+    sheets = [(mode, tree) for mode, tree in zip(model.modes, model.trees, strict=True)
+              if (label_sign(tree.label) != 0).any()]  # fmt: skip
+    per = args.samples // max(1, len(sheets))
+    for mode, tree in sheets:
+        ids = np.flatnonzero(label_sign(tree.label) != 0)
+        vol = tree.volume(ids)
+        pick = rng.choice(ids, size=per, p=vol / vol.sum())
+        c_lo, c_hi = tree.bounds(pick)
+        p = c_lo + rng.random(c_lo.shape) * (c_hi - c_lo)
+        bad += int((ref.exact_sign(design, p, mode_name(mode)) != label_sign(tree.label[pick])).sum())
+        checked += per
+    print(f"false inside: {bad} of {checked:,} poses sampled in inside cells")
+    if args.no_reference:
+        return
+    n = 2**args.depth
+    w0 = time.perf_counter()
+    g = ref.grid(design, n)
+    t_grid = time.perf_counter() - w0
+    maps, comps = ref.components(g)
+    ref_total = ref.workspace_volume(g)
+    theirs = sorted((c["mode"], c["sign"], c["volume"]) for c in ref.significant(comps, ref_total))
+    ref_regions = ref.significant(ref.n_regions(g, maps, comps), ref_total)
+    t_all = time.perf_counter() - w0
+    print(f"reference grid {n}^3: classification {t_grid:.1f} s, with components and N-regions {t_all:.1f} s; "
+          f"workspace {ref_total:.6f} ({100 * (total / ref_total - 1):+.2f}%), aspects over 0.5% {len(theirs)}, "
+          f"N-regions over 0.5% {len(ref_regions)}")  # fmt: skip
+    mine = sorted(big)
+    if [m[:2] for m in mine] == [t[:2] for t in theirs]:
+        worst = max(abs(m[2] / t[2] - 1) for m, t in zip(mine, theirs, strict=True))
+        print(f"aspects: same (mode, sign) classes; worst volume difference {100 * worst:.2f}%")
+    else:
+        print(f"aspects differ: engine {[m[:2] for m in mine]}, grid {[t[:2] for t in theirs]}")
+
+
+if __name__ == "__main__":
+    main()
