@@ -201,3 +201,21 @@ def test_base_angles_default_and_describe():
     mech = design_from_dict({k: v for k, v in DESIGN.items() if k != "base_angles"})
     assert np.allclose(mech.describe()["base_angles"], DESIGN["base_angles"])
     assert design_from_dict(mech.describe()).describe() == mech.describe()
+
+
+def test_a_study_varies_the_delta_s_rod():
+    """A design study over `distal` and `base_radius` (studies/): each row's indices are those of
+    the design built on its own, and a rod too short to reach is that row's error, not the study's."""
+    from region_engine.studies import StudySpec, run_study
+    from region_engine.studies.indices import design_indices
+
+    vary = {"distal": {"values": [0.5]}, "base_radius": {"values": [0.2, 0.25]}}
+    spec = StudySpec.from_dict({"base": DESIGN, "vary": vary, "depth": 4})
+    rows = run_study(spec)
+    assert len(rows) == 2 and {r["status"] for r in rows} == {"ok"}
+    for r in rows:
+        mine = design_indices(build_model(design_from_dict({**DESIGN, "distal": r["distal"],
+                                                            "base_radius": r["base_radius"]}), 4))  # fmt: skip
+        assert {k: r[k] for k in mine} == mine
+    bad = run_study(StudySpec.from_dict({"base": DESIGN, "vary": {"distal": {"values": [0.01]}}, "depth": 4}))
+    assert bad[0]["status"] == "error" and bad[0]["error"].startswith("joint_limits")
