@@ -5,7 +5,7 @@ const SVG = "http://www.w3.org/2000/svg";
 const COLOURS = { workspace: "#a0aec0", "n+": "#2b6cb0", "n-": "#c53030", obstacle: "#1a202c" };
 const T_COLOURS = ["#3182ce", "#38a169", "#805ad5", "#d53f8c", "#dd6b20", "#319795", "#b7791f", "#5a67d8", "#e53e3e"];
 const state = { design: null, task: [], frames: [], timer: null, layer: null, answers: null, overlay: null, base: "",
-  dim: 2, unit: 1, phi: 0, phiBox: null, periodic: false, shown: {}, regionsUrl: null, wantRegions: null, played: [],
+  dim: 2, unit: 1, phi: 0, axis: "phi", phiBox: null, periodic: false, shown: {}, regionsUrl: null, wantRegions: null, played: [],
   playStep: null, plan: null, checked: null };
 const REBUILD_RESOLUTION = 9; // a modest tree depth: a registered obstacle design builds in seconds
 
@@ -119,15 +119,32 @@ function drawLinkage(pts, cls, parent) {
   for (const p of pts.slice(1, 4)) el("circle", { cx: p[0], cy: p[1], r: 0.12, class: "joint" }, parent);
 }
 
+/** The Delta's legs seen from above: e_i = (cos g_i, sin g_i) (base_angles, default 0, 120, 240 deg). */
+function legDirections(d) {
+  const g = d.base_angles || [0, (2 * Math.PI) / 3, (4 * Math.PI) / 3];
+  return g.map((t) => [Math.cos(t), Math.sin(t)]);
+}
+
+/** The base joints (xy): a planar design's bases, the Delta's A_i = R e_i. */
+function basePoints(d) {
+  return d.kind === "delta" ? legDirections(d).map(([c, s]) => [d.base_radius * c, d.base_radius * s]) : d.bases;
+}
+
 function drawBases() {
   const h = state.dim === 3 ? px(5) : 0.2;
-  for (const b of state.design.bases) el("rect", { x: b[0] - h, y: b[1] - h, width: 2 * h, height: 2 * h, class: "base" }, state.layer);
+  for (const b of basePoints(state.design)) el("rect", { x: b[0] - h, y: b[1] - h, width: 2 * h, height: 2 * h, class: "base" }, state.layer);
 }
 
 // --- mechanism (3-DOF: B_i = (x, y) + R(phi) c_i; 3-RRR elbow E_i = A_i + a_i (cos theta_i, sin theta_i)) --
 /** The points to draw from a pose and the API's joints (forward placement only, no IK here). */
 function platformPoints(pose, joints) {
   const d = state.design;
+  if (d.kind === "delta") { // top view: E_i = A_i + a cos(theta_i) e_i, B_i = P + r e_i (z dropped)
+    const e = legDirections(d);
+    const A = basePoints(d);
+    const E = e.map(([c, s], i) => [A[i][0] + d.proximal * Math.cos(joints[i]) * c, A[i][1] + d.proximal * Math.cos(joints[i]) * s]);
+    return { A, E, B: e.map(([c, s]) => [pose[0] + d.platform_radius * c, pose[1] + d.platform_radius * s]) };
+  }
   const [x, y, phi] = pose;
   const c = Math.cos(phi);
   const s = Math.sin(phi);
@@ -620,14 +637,15 @@ function wrapPhi(phi) {
 function setPhi(phi) {
   state.phi = wrapPhi(phi);
   document.getElementById("phi").value = state.phi;
-  document.getElementById("phi-value").textContent =
-    `${state.phi.toFixed(4)} rad (${((state.phi * 180) / Math.PI).toFixed(2)} deg)` + (state.periodic ? ", periodic" : "");
+  document.getElementById("phi-value").textContent = state.axis === "phi"
+    ? `${state.phi.toFixed(4)} rad (${((state.phi * 180) / Math.PI).toFixed(2)} deg)` + (state.periodic ? ", periodic" : "")
+    : `${state.phi.toFixed(4)}`; // the Delta's height z
   if (!document.getElementById("projection").checked) loadRegions();
 }
 
 function regionsQuery() {
   if (state.dim !== 3) return "";
-  return document.getElementById("projection").checked ? "?projection=xy" : `?phi=${state.phi}`;
+  return document.getElementById("projection").checked ? "?projection=xy" : `?${state.axis}=${state.phi}`;
 }
 
 /** Fetch and draw the regions for the current view; the latest wanted view wins, one fetch at a time. */
@@ -672,6 +690,8 @@ function setupOrientation(m) {
   const [lo, hi] = m.workspace_box;
   state.unit = state.dim === 3 ? Math.max(hi[0] - lo[0], hi[1] - lo[1]) / 80 : 1;
   if (state.dim !== 3) return;
+  state.axis = m.pose.axes[2]; // phi, or the Delta's z: the slider's coordinate and query name
+  document.getElementById("slider-name").textContent = state.axis;
   if (mode() === "arc" || mode() === "obstacle") document.querySelector("input[name=mode][value=points]").checked = true;
   state.phiBox = [lo[2], hi[2]];
   state.periodic = !!m.pose.periodic[2];
@@ -701,13 +721,14 @@ function clearTask() {
 function viewBox(m) {
   const [lo, hi] = m.workspace_box.map((c) => c.slice(0, 2));
   if (!m.pose || m.pose.dim !== 3) return [lo, hi];
-  const reach = Math.max(...m.design.platform.map(([u, v]) => Math.hypot(u, v)));
+  const d = m.design;
+  const reach = d.kind === "delta" ? d.platform_radius : Math.max(...d.platform.map(([u, v]) => Math.hypot(u, v)));
   for (const k of [0, 1]) {
     lo[k] -= reach;
     hi[k] += reach;
   }
-  m.design.bases.forEach((a, i) => {
-    const r = m.design.proximal ? m.design.proximal[i] : 0;
+  basePoints(d).forEach((a, i) => {
+    const r = d.kind === "delta" ? d.proximal : d.proximal ? d.proximal[i] : 0;
     for (const k of [0, 1]) {
       lo[k] = Math.min(lo[k], a[k] - r);
       hi[k] = Math.max(hi[k], a[k] + r);
@@ -736,10 +757,12 @@ async function load() {
   const d = m.design;
   const legs = d.kind === "3-RPR" ? `platform ${JSON.stringify(d.platform)}, leg limits ${JSON.stringify(d.leg_limits)}`
     : d.kind === "3-RRR" ? `platform ${JSON.stringify(d.platform)}, proximal ${d.proximal}, distal ${d.distal}`
-      : `proximal ${d.proximal}, distal ${d.distal}`;
+      : d.kind === "delta" ? `platform radius ${d.platform_radius}, proximal ${d.proximal}, distal ${d.distal} (top view)`
+        : `proximal ${d.proximal}, distal ${d.distal}`;
   const header = document.getElementById("design");
+  const bases = d.kind === "delta" ? `base radius ${d.base_radius}` : `bases ${JSON.stringify(d.bases)}`;
   header.textContent = (state.base ? `registered ${state.base.split("/").pop()}, ` : "default, ") +
-    `${obstacles} obstacle(s), ${d.kind}: bases ${JSON.stringify(d.bases)}, ${legs}`;
+    `${obstacles} obstacle(s), ${d.kind}: ${bases}, ${legs}`;
   header.title = header.textContent; // shown whole on hover: the header keeps one line
   state.regions = el("g", { class: "regions" }, state.layer);
   state.labels = el("g", { class: "labels" }, state.svg); // upright text, outside the flipped layer
