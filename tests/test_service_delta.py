@@ -180,3 +180,30 @@ def test_png_renders(client):
     r = client.get("/regions.png")
     assert r.status_code == 200 and r.headers["content-type"] == "image/png"
     assert io.BytesIO(r.content).read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_registered_delta_answers_under_its_id(tmp_path):
+    """POST /manipulators with a Delta design (a resolution of its own): built in the registry's
+    child process, described with its axes, and its answers those of the model built here."""
+    import time
+
+    from region_engine import build_model, design_from_dict
+
+    app = create_app(Settings(cache_dir=tmp_path, resolution=5))  # the default five-bar beside it
+    spec = {**DESIGN, "distal": 0.55}
+    with TestClient(app) as c:
+        r = c.post("/manipulators", json={**spec, "resolution": 4})
+        assert r.status_code in (201, 202), r.text
+        mid = r.json()["id"]
+        deadline = time.monotonic() + 120
+        while (entry := c.get(f"/manipulators/{mid}").json())["status"] not in ("ready", "failed"):
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        assert entry["status"] == "ready", entry
+        m = c.get(f"/manipulators/{mid}/manipulator").json()
+        assert m["pose"]["axes"] == ["x", "y", "z"] and m["design"]["distal"] == 0.55
+        pts = [[0.0, 0.0, -0.45], [0.05, 0.0, -0.5]]
+        got = c.post(f"/manipulators/{mid}/feasible/point-to-point", json={"points": pts}).json()
+        assert got == json.loads(json.dumps(point_to_point(build_model(design_from_dict(spec), 4), pts)))
+        bad = c.post(f"/manipulators/{mid}/feasible/point-to-point", json={"points": [[0.0, 0.0]]})
+        assert bad.status_code == 422 and bad.json()["field"] == "points.0"
