@@ -111,7 +111,9 @@ class Delta:
         cb, sb, cg, sg = np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma)
         usable = reach | ((rho > 0) & (np.abs(c) <= 1))
         a, e = self.proximal, self.plat.e
-        base = p[:, None, :] + self.plat.offset[None]  # D_i: u_i = D_i - a cos theta e_i + a sin theta z
+        every = np.flatnonzero(reach.all(axis=1))  # det A only where every leg reaches
+        base = p[every, None, :] + self.plat.offset[None]  # D_i: u_i = D_i - a cos theta e_i + a sin theta z
+        cb, sb, cg, sg = cb[every], sb[every], cg[every], sg[every]
         iks, dets = [], []
         for mode in self.modes:
             s = np.asarray(mode, dtype=float)[None]
@@ -121,10 +123,15 @@ class Delta:
                 joints[:, j], within[:, j] = joint_in_limits(beta[:, j] - s[0, j] * gamma[:, j], *self.joint_limits[j],
                                                              LIMIT_TOL)  # fmt: skip
             cos_t, sin_t = cb * cg + s * sb * sg, sb * cg - s * cb * sg
-            rows = base - a * cos_t[..., None] * e[None] + a * sin_t[..., None] * Z
-            det = (rows[:, 0] * np.cross(rows[:, 1], rows[:, 2])).sum(axis=-1)
+            x = base[..., 0] - a * cos_t * e[None, :, 0]
+            y = base[..., 1] - a * cos_t * e[None, :, 1]
+            z = base[..., 2] + a * sin_t
+            det = np.full(len(p), np.nan)
+            det[every] = (x[:, 0] * (y[:, 1] * z[:, 2] - z[:, 1] * y[:, 2])
+                          - y[:, 0] * (x[:, 1] * z[:, 2] - z[:, 1] * x[:, 2])
+                          + z[:, 0] * (x[:, 1] * y[:, 2] - y[:, 1] * x[:, 2]))  # fmt: skip
             iks.append(IKResult(np.where(usable, joints, np.nan), reach, usable & within))
-            dets.append(np.where(reach.all(axis=1), det, np.nan))
+            dets.append(det)
         return iks, np.stack(dets)
 
     def valid_sign(self, points: np.ndarray, mode: WorkingMode) -> np.ndarray:

@@ -65,9 +65,10 @@ def xmul(a_lo: Any, a_hi: Any, b_lo: Any, b_hi: Any) -> Interval:
     singularity, of one sign): 0 times an infinite end is 0 (the values are finite: the product
     set of [0, 1] and [1, inf) is [0, inf))."""
     with np.errstate(invalid="ignore"):
-        p = np.stack(np.broadcast_arrays(a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi))
-    p = np.where(np.isnan(p), 0.0, p)
-    return p.min(axis=0), p.max(axis=0)
+        p = [a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi]
+    p = [np.where(np.isnan(q), 0.0, q) for q in p]
+    return np.minimum(np.minimum(p[0], p[1]), np.minimum(p[2], p[3])), np.maximum(np.maximum(p[0], p[1]),
+                                                                                  np.maximum(p[2], p[3]))
 
 
 def scale(iv: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
