@@ -57,7 +57,8 @@ def _pad(x: Interval, scale: float) -> Interval:
 
 
 def _rows(mech: Any, lo: np.ndarray, hi: np.ndarray, theta: list[Interval]) -> tuple[list, list, list]:
-    """Per leg: the row u_i's component intervals, d u_i / d theta_i's, and (cos, sin) of theta_i."""
+    """Per leg: the row u_i's component intervals, d u_i / d theta_i's, and m_i = u_i - P's (the
+    row without the pose: a function of theta_i alone)."""
     a, rows, drows, trig = mech.proximal, [], [], []
     for i, (t_lo, t_hi) in enumerate(theta):
         e = mech.plat.e[i]
@@ -67,11 +68,13 @@ def _rows(mech: Any, lo: np.ndarray, hi: np.ndarray, theta: list[Interval]) -> t
         row = [(lo[:, d] + e[d] * (m[0] if e[d] >= 0 else m[1]), hi[:, d] + e[d] * (m[1] if e[d] >= 0 else m[0]))
                for d in range(2)]  # fmt: skip
         row.append((lo[:, 2] + a * s[0], hi[:, 2] + a * s[1]))
+        row_m = [(e[d] * (m[0] if e[d] >= 0 else m[1]), e[d] * (m[1] if e[d] >= 0 else m[0])) for d in range(2)]
+        row_m.append((a * s[0], a * s[1]))
+        trig.append(row_m)
         rows.append(row)
         ds = [(a * e[d] * (s[0] if e[d] >= 0 else s[1]), a * e[d] * (s[1] if e[d] >= 0 else s[0])) for d in range(2)]
         ds.append((a * c[0], a * c[1]))
         drows.append(ds)
-        trig.append((c, s))
     return rows, drows, trig
 
 
@@ -84,11 +87,19 @@ def det_enclosure(
     box `data` (their arm angles' gradients and values at the centre), with the centred form in P
     alone (the total derivative, where every leg's gradient is bounded). With `with_grad`, also
     (k, 3, 2) intervals of the total d det A / dP (unbounded where a leg's is)."""
-    rows, drows, _ = _rows(mech, lo, hi, theta)
+    rows, drows, ms = _rows(mech, lo, hi, theta)
     cof = [_icross(rows[1], rows[2]), _icross(rows[2], rows[0]), _icross(rows[0], rows[1])]
     scale = mech.scale
     nat = _pad(_idot(rows[0], cof[0]), scale)
+    # det(P + m_1, P + m_2, P + m_3) = (P + m_1) . ((m_2 - m_1) x (m_3 - m_1)): the pose once, and
+    # the differences of the rows do not move with it (a translation keeps them)
+    diff = [[_sub(ms[j][d], ms[0][d]) for d in range(3)] for j in (1, 2)]
+    normal = _icross(diff[0], diff[1])  # = C_1 + C_2 + C_3 = d det A / dP at fixed arm angles
+    alt = _pad(_idot(rows[0], normal), scale)
+    nat = (np.maximum(nat[0], alt[0]), np.minimum(nat[1], alt[1]))
     dp = [_pad(_iadd(cof[0][d], cof[1][d], cof[2][d]), scale) for d in range(3)]
+    dp = [(np.maximum(g[0], n[0] - REL * scale), np.minimum(g[1], n[1] + REL * scale)) for g, n in zip(dp, normal,
+                                                                                                    strict=True)]
     dt = [_pad(_idot(cof[i], drows[i]), scale) for i in range(3)]
     grad = np.stack([np.stack(g, axis=-1) for g in (*dp, *dt)], axis=1)  # (k, 6, 2)
     half = np.concatenate([0.5 * (hi - lo), np.stack([0.5 * (t[1] - t[0]) for t in theta], axis=1)], axis=1)
