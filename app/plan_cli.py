@@ -50,7 +50,7 @@ def cmd_plan(args: argparse.Namespace) -> None:
         settings = settings.model_copy(update={"manipulator": Path(args.design)})
     model, _ = load_model(settings)
     start = (task.get("start") or {}).get("joints")
-    limits = task.get("plan") or {}
+    limits = task.get("plan", {})  # 0, [] or false is no plan object: refused below, naming `plan`
     try:
         if "points" in task:
             result = point_to_point(model, task["points"], start=start, plan=limits)

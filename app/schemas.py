@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, RootModel, create_model
 
 from region_engine import DESIGNS
+from region_engine.tasks.plan import MAX_LIMIT, MIN_LIMIT
 
 from .settings import MAX_RESOLUTION, MIN_RESOLUTION
 
@@ -28,17 +29,26 @@ class StartConfiguration(Strict):
     joints: list[Angle] = Field(min_length=2, max_length=3, description="actuated joints (rad), leg 1 first")
 
 
-Rate = Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
+# a number, strictly (JSON true or "1" is no limit), within the engine's range
+Rate = Annotated[float, Field(strict=True, ge=MIN_LIMIT, le=MAX_LIMIT, allow_inf_nan=False)]
 
 
 class PlanRequest(Strict):
     """Ask for the answer's motion plan: a certified, timed joint trajectory (README: Motion plans)."""
 
     joint_velocity: list[Rate] | None = Field(
-        None, min_length=2, max_length=3, description="|velocity| limit per actuated joint (rad/s, length/s); default 1"
+        None,
+        min_length=2,
+        max_length=3,
+        description=f"|velocity| limit per actuated joint (rad/s, length/s), {MIN_LIMIT:g}..{MAX_LIMIT:g}; default 1; "
+        "one per actuated joint (else 422 naming the field)",
     )
     joint_acceleration: list[Rate] | None = Field(
-        None, min_length=2, max_length=3, description="|acceleration| limit per actuated joint; default 2"
+        None,
+        min_length=2,
+        max_length=3,
+        description=f"|acceleration| limit per actuated joint (rad/s^2, length/s^2), {MIN_LIMIT:g}..{MAX_LIMIT:g}; "
+        "default 2",
     )
 
 

@@ -36,7 +36,13 @@ class Settings(BaseSettings):
     )
     cache_dir: Path | None = Field(default_factory=default_cache_dir, description="where built models are kept")
     max_points: int = Field(10_000, ge=1, le=100_000, description="most points (or vertices) in one request")
-    request_seconds: float = Field(10.0, gt=0, le=600, description="bisection budget of one continuous check")
+    request_seconds: float = Field(
+        10.0,
+        gt=0,
+        le=600,
+        description="time budget of one request's proofs: a continuous check's bisection and a motion plan's (past "
+        "it, conservative answers: unproven stretches failed, plan null with the reason)",
+    )
     # designs registered over HTTP (POST /manipulators)
     build_workers: int = Field(1, ge=1, le=16, description="builds running at once, each in its own process")
     build_queue: int = Field(8, ge=0, le=1000, description="builds waiting beyond the running ones (429 past it)")

@@ -19,6 +19,8 @@ from reference_free import free_links
 
 SAMPLES = 5  # poses checked inside each segment between consecutive points
 CLOSE = 1e-6  # loop closure and singularity tolerance, relative to the design's lengths
+MEAN_TOL = 1e-6  # relative: means between points are computed from rounded times (a step of
+# microseconds late in a long plan loses digits to the time's rounding)
 
 
 @dataclass(frozen=True)
@@ -205,14 +207,18 @@ def check_plan(design: dict, answer: dict, limits: dict | None = None, curve: np
         assert _on_polyline(poses, curve) < 1e-9 * d.scale(), "a continuous plan leaves the curve"
         for i, w in ((0, answer["witnesses"][0]), (len(pts) - 1, answer["witnesses"][-1])):
             assert _angle_diff(q[i], np.asarray(w["joints"]), angular).max() < 1e-9
-    # rule 6: limits
+    # rule 6: limits, at the points and between consecutive points (means over the step: the
+    # difference of positions, and of velocities, over the time between), within MEAN_TOL
     tol = 1 + 1e-9
     assert (np.abs(vel) <= vmax * tol).all(), f"velocity {np.abs(vel / vmax).max()} x the limit"
     assert (np.abs(acc) <= amax * tol).all(), f"acceleration {np.abs(acc / amax).max()} x the limit"
-    dt, dq = np.diff(t), np.abs(np.diff(q, axis=0))
+    dt, dq, dv = np.diff(t), np.abs(np.diff(q, axis=0)), np.abs(np.diff(vel, axis=0))
     assert (dq[dt == 0] == 0).all(), "the joints move in no time"
+    assert (dv[dt == 0] == 0).all(), "the velocities change in no time"
     mean = dq[dt > 0] / dt[dt > 0, None]
-    assert (mean <= vmax * tol).all(), f"mean velocity {(mean / vmax).max(initial=0)} x the limit"
+    assert (mean <= vmax * (1 + MEAN_TOL)).all(), f"mean velocity {(mean / vmax).max(initial=0)} x the limit"
+    mean_a = dv[dt > 0] / dt[dt > 0, None]
+    assert (mean_a <= amax * (1 + MEAN_TOL)).all(), f"mean acceleration {(mean_a / amax).max(initial=0)} x the limit"
     length = float(sum(np.linalg.norm(np.diff(poses, axis=0), axis=1)))
     return {"points": len(pts), "length": length, "mode_changes": changes, "duration": plan["duration"]}
 

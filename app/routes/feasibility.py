@@ -37,7 +37,8 @@ def _point_to_point(service: Service, body: PointToPointRequest) -> Callable[[],
         raise ProblemError(413, f"{len(body.points)} points, more than the limit {max_points}", "points")
     check_poses(body.points, service.model.mechanism.dim, "points")
     start = body.start.joints if body.start else None
-    return partial(point_to_point, service.model, body.points, start=start, max_points=max_points, plan=_plan(body))
+    return partial(point_to_point, service.model, body.points, start=start, max_points=max_points, plan=_plan(body),
+                   plan_seconds=service.settings.request_seconds)  # fmt: skip
 
 
 def _plan(body: PointToPointRequest | ContinuousRequest) -> dict[str, Any] | None:

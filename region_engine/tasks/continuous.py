@@ -332,9 +332,11 @@ def continuous(
     """The answer; with `plan` (a request's plan object, {} for the default limits) also its motion
     plan along the curve in the tracking mode (plan.py), null as for point-to-point."""
     limits = None if plan is None else plan_limits(plan, model.mechanism.n_legs)
+    begun = time.monotonic()
     result, chosen = _continuous(model, curve, samples, start, seconds)
-    if limits is not None:
-        with_plan(result, lambda: plan_continuous(model, curve, chosen, result, limits) if chosen else None)
+    if limits is not None:  # the plan has what is left of the request's budget
+        left = max(0.0, seconds - (time.monotonic() - begun))
+        with_plan(result, lambda: plan_continuous(model, curve, chosen, result, limits, left) if chosen else None)
     return result
 
 

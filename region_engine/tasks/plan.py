@@ -34,14 +34,18 @@ from ..paving.walk import walk_segments
 from ..regions.model import RegionModel
 from .curves import Curve
 from .locate import anchor, leaf_finder
-from .plan_cells import aspect_cells, nearest_copy, periods, prepare
+from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, nearest_copy, periods, prepare
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
 from .plan_timing import time_plan
 from .plan_transition import Crossing, crossing
 
-SECONDS = 10.0  # planning budget of one request (geometry; the timing is linear in the points)
+SECONDS = 10.0  # planning budget of one request (the service's FEASIBILITY_REQUEST_SECONDS): the model-wide
+# builds a first plan needs (cell graphs, landmarks, branch-change proofs), the geometry and the timing
 DEFAULT_VELOCITY, DEFAULT_ACCELERATION = 1.0, 2.0
+# a limit's range (rad/s, rad/s^2, or length units): beyond it no actuator; inside it the timing
+# is tested at the corners (tests/test_plan.py)
+MIN_LIMIT, MAX_LIMIT = 1e-3, 1e3
 
 __all__ = ["PlanError", "PlanLimits", "plan_continuous", "plan_limits", "plan_point_to_point"]
 
@@ -74,8 +78,8 @@ def plan_limits(spec: Any, n_joints: int, field: str = "plan") -> PlanLimits:
         if any(isinstance(x, bool) or not isinstance(x, int | float) for x in value):
             raise QueryError(f"{field}.{key}", "values must be numbers")
         arr = np.asarray(value, dtype=float)
-        if not (np.isfinite(arr).all() and (arr > 0).all() and (arr <= 1e6).all()):
-            raise QueryError(f"{field}.{key}", "values must be positive and at most 1e6")
+        if not (np.isfinite(arr).all() and (arr >= MIN_LIMIT).all() and (arr <= MAX_LIMIT).all()):
+            raise QueryError(f"{field}.{key}", f"values must be between {MIN_LIMIT:g} and {MAX_LIMIT:g}")
         out.append(arr)
     return PlanLimits(*out)
 
@@ -133,13 +137,23 @@ def plan_point_to_point(
     """The plan of a feasible point-to-point answer: from witness to witness in the answer's
     aspects, through each branch change at its transition configuration. PlanError when no
     proven plan is found."""
+    deadline = time.monotonic() + seconds
+    with budget(deadline):
+        try:
+            return _plan_point_to_point(model, answer, limits, deadline)
+        except PlanBudget as e:
+            raise PlanBudget(f"{e} ({seconds:g} s)") from None
+
+
+def _plan_point_to_point(
+    model: RegionModel, answer: dict[str, Any], limits: PlanLimits, deadline: float
+) -> dict[str, Any]:
     ids = {a.id: i for i, a in enumerate(model.aspects)}
     wit = answer["witnesses"]
     aspects = [ids[w["aspect"]] for w in wit]
     for a in sorted(set(aspects) | {x for k in range(len(wit) - 1) for t in model.crossings(
             aspects[k], aspects[k + 1]) for x in (t.a, t.b)} if aspects else set()):
-        prepare(model, a)  # what the model alone decides, built once: not this request's budget
-    deadline = time.monotonic() + seconds
+        prepare(model, a)  # model-wide, built once (by the first plan through it, in its budget)
     poses = np.asarray([w["point"] for w in wit], dtype=float)
     joints = np.asarray([w["joints"] for w in wit], dtype=float)
     ends = _ends(model, poses, aspects)
@@ -154,13 +168,12 @@ def plan_point_to_point(
         jobs.append((aspects[k + 1], here, ends[k + 1], "a" if crossed else None, here_joints, joints[k + 1],
                      here_task, k + 1, crossed))  # fmt: skip
         here, here_joints, here_task, crossed = ends[k + 1], joints[k + 1], k + 1, False
-    straight = _straight(model, [(j[0], j[1], j[2]) for j in jobs])
+    straight = _straight(model, [(j[0], j[1], j[2]) for j in jobs]) if jobs else []
     period = periods(model)
     legs: list[_Leg] = []
     last = poses[0]  # where the plan is, in its unwrapped frame
     for (aspect, a, b, root, first_q, to, first_task, last_task, crossed), line in zip(jobs, straight, strict=True):
-        if time.monotonic() > deadline:
-            raise PlanError("the planning time budget ran out")
+        check_budget()
         cells = aspect_cells(model, aspect)
         way = line if line is not None else path_in_aspect(model, cells, a, b, deadline, root, straight=False)
         way = _follow(last, way, period)
@@ -210,6 +223,18 @@ def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list
 
 
 def plan_continuous(
+    model: RegionModel, curve: Curve, tracked: Any, answer: dict[str, Any], limits: PlanLimits,
+    seconds: float = SECONDS,
+) -> dict[str, Any]:
+    """_plan_continuous within `seconds` (PlanBudget past it)."""
+    with budget(time.monotonic() + seconds):
+        try:
+            return _plan_continuous(model, curve, tracked, answer, limits)
+        except PlanBudget as e:
+            raise PlanBudget(f"{e} ({seconds:g} s)") from None
+
+
+def _plan_continuous(
     model: RegionModel, curve: Curve, tracked: Any, answer: dict[str, Any], limits: PlanLimits
 ) -> dict[str, Any]:
     """The plan of a feasible continuous answer: along the curve itself, in the tracking mode.
@@ -266,6 +291,7 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
         asp = model.aspects[legs[mine[0]].aspect]
         got = densify(mech, model.modes[sheet_of], asp.sign, [legs[i].way for i in mine], angular, MAX_POINTS, fixed)
         dense.update(zip(mine, got, strict=True))
+    check_budget()
     if sum(len(p) for p, _ in dense.values()) > MAX_POINTS:
         raise PlanError(f"the plan would need more than {MAX_POINTS} points")
     poses, joints, sheet, sign, task, stop = [], [], [], [], [], []
@@ -277,6 +303,8 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
                 if not _same_configuration(q[row], given, angular):
                     raise PlanError("internal: a fixed configuration is not its pose's in its working mode")
                 q[row] = given
+        if len(p) == 1 and leg.first_task is not None and leg.last_task not in (None, leg.first_task):
+            p, q = np.repeat(p, 2, axis=0), np.repeat(q, 2, axis=0)  # a task point repeated: both tagged
         tags = np.full(len(p), -1)
         tags[0] = -1 if leg.first_task is None else leg.first_task
         if leg.last_task is not None:

@@ -12,11 +12,15 @@ leaves, kept on the edge (`via`). Built once per model and aspect on first use.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import itertools
 import threading
+import time
 import weakref
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections import OrderedDict
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import networkx as nx
@@ -273,21 +277,94 @@ def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
             cells.graph.add_edge(a, b, weight=length, via=(a, start[i], end[i]))
 
 
-_CACHE: weakref.WeakKeyDictionary[RegionModel, dict[Any, Any]] = weakref.WeakKeyDictionary()
+class PlanError(Exception):
+    """No proven plan was found (the task itself may be feasible): the reason, in words."""
+
+
+class PlanBudget(PlanError):
+    """The planning time budget ran out (a model-wide build it waited for goes on in its thread)."""
+
+
+_DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("plan_deadline", default=None)
+# entries kept per model and kind, least recently used evicted past it (an aspect's graph of a
+# 3-DOF model at depth 7 holds ~10^5-10^6 nodes; a shortest-path tree a dict per node)
+KEEP = {"cells": 24, "landmarks": 24, "paths": 32, "crossing": 512}
+
+
+@contextlib.contextmanager
+def budget(deadline: float) -> Iterator[None]:
+    """Within it, a model-wide build a plan waits for (`cached`) runs in its own thread and the plan
+    waits for it only until `deadline` (time.monotonic()), then PlanBudget; the build goes on and is
+    kept for the next request."""
+    token = _DEADLINE.set(deadline)
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
+
+
+def check_budget() -> None:
+    """PlanBudget past the current plan's deadline."""
+    deadline = _DEADLINE.get()
+    if deadline is not None and time.monotonic() > deadline:
+        raise PlanBudget("the planning time budget ran out")
+
+
+@dataclass(eq=False)
+class _Slot:
+    done: threading.Event = field(default_factory=threading.Event)
+    value: Any = None
+    error: BaseException | None = None
+
+
+_CACHE: weakref.WeakKeyDictionary[RegionModel, OrderedDict[Any, _Slot]] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
+
+
+def _fill(model: RegionModel, key: Any, slot: _Slot, build: Callable[[], Any]) -> None:
+    try:
+        slot.value = build()
+    except BaseException as e:
+        slot.error = e
+        with _LOCK:
+            entries = _CACHE.get(model)
+            if entries is not None and entries.get(key) is slot:
+                del entries[key]
+    finally:
+        slot.done.set()
 
 
 def cached(model: RegionModel, key: Any, build: Callable[[], Any]) -> Any:
     """What the plans derive from a model alone (aspect graphs, proven branch changes, shortest
-    path trees), kept beside it: built on first use outside the lock (two threads may both build
-    one: the first kept, as locate's leaf tables)."""
+    path trees), kept beside it, built once: the first caller builds, later ones wait for it (one
+    lock for the table; no two threads build one entry). Bounded: KEEP entries per kind, least
+    recently used evicted. Within a plan's `budget`, the build runs in its own thread and the plan
+    waits for it until its deadline (PlanBudget), the build going on for the next request."""
     with _LOCK:
-        found = _CACHE.setdefault(model, {}).get(key)
-    if found is None:
-        built = build()
-        with _LOCK:
-            found = _CACHE[model].setdefault(key, built)
-    return found
+        entries = _CACHE.setdefault(model, OrderedDict())
+        slot = entries.get(key)
+        mine = slot is None
+        if mine:
+            slot = entries[key] = _Slot()
+            kind = [k for k in entries if k[0] == key[0] and entries[k].done.is_set()]
+            for old in kind[: max(0, len(kind) + 1 - KEEP.get(key[0], 64))]:
+                del entries[old]
+        else:
+            entries.move_to_end(key)
+    deadline = _DEADLINE.get()
+    if mine:
+        if deadline is None:
+            _fill(model, key, slot, build)
+        else:
+            threading.Thread(target=_fill, args=(model, key, slot, build), daemon=True,
+                             name=f"plan-{key[0]}").start()  # fmt: skip
+    wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+    if not slot.done.wait(wait):
+        raise PlanBudget(f"the planning time budget ran out while the model's {key[0]} for plans were being built "
+                         "(they go on being built: a later request finds them)")  # fmt: skip
+    if slot.error is not None:
+        raise slot.error
+    return slot.value
 
 
 def aspect_cells(model: RegionModel, aspect: int) -> AspectCells:
@@ -326,7 +403,7 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
 
 def prepare(model: RegionModel, aspect: int) -> None:
     """Build what plans through this aspect read (its graph, its landmarks) if not yet: model-wide,
-    kept, so a plan's time budget counts only its own work."""
+    kept, built on the first plan through the aspect (within its budget, see `cached`)."""
     aspect_cells(model, aspect)
     landmarks(model, aspect)
 

@@ -28,16 +28,12 @@ from ..paving.certify import certify_segments
 from ..paving.walk import GAP, walk_segments
 from ..regions.model import RegionModel
 from .locate import leaf_finder
-from .plan_cells import AspectCells, landmarks, metric, nearest_copy, paths_to, periods
+from .plan_cells import AspectCells, PlanError, landmarks, metric, nearest_copy, paths_to, periods
 
 SPAN = 256  # waypoints ahead a taut step may reach
 WINDOW = 8  # ... tried at first
 GREED = 1.2  # A* heuristic weight (see _astar)
 RETRIES = 8  # A* runs after blocking the parts of a step that failed
-
-
-class PlanError(Exception):
-    """No proven plan was found (the task itself may be feasible): the reason, in words."""
 
 
 @dataclass(frozen=True)

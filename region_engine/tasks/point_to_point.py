@@ -20,6 +20,7 @@ from ..regions.model import RegionModel
 from .curves import as_points
 from .locate import Location, locate, match_start, regions_of_aspects
 from .lookup import Table, locate_lists, table
+from .plan import SECONDS as PLAN_SECONDS
 from .plan import plan_limits, plan_point_to_point, with_plan
 from .warm import warmed
 
@@ -118,17 +119,19 @@ def branch_changes(model: RegionModel, a: int, b: int) -> list[dict[str, Any]]:
 
 
 def point_to_point(
-    model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS, plan: Any = None
+    model: RegionModel, points: Any, start: Any = None, max_points: int = MAX_POINTS, plan: Any = None,
+    plan_seconds: float = PLAN_SECONDS,
 ) -> dict[str, Any]:
     """The answer; with `plan` (a request's plan object, {} for the default limits) also its motion
-    plan (plan.py): `plan` null when the task is infeasible or no proven plan was found (then
-    `diagnostics.plan_unavailable` says why). Without it the answer is unchanged."""
+    plan (plan.py) within `plan_seconds`: `plan` null when the task is infeasible or no proven plan
+    was found in time (then `diagnostics.plan_unavailable` says why). Without it the answer is
+    unchanged."""
     limits = None if plan is None else plan_limits(plan, model.mechanism.n_legs)
     pts = check_points(points, model.mechanism.dim, max_points=max_points)
     tab = table(model) if len(pts) <= SMALL_TASK and warmed(model) else None
     answer = _point_to_point_few(model, tab, pts, start) if tab is not None else _point_to_point(model, pts, start)
     if limits is not None:
-        with_plan(answer, lambda: plan_point_to_point(model, answer, limits))
+        with_plan(answer, lambda: plan_point_to_point(model, answer, limits, plan_seconds))
     return answer
 
 

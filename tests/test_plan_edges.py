@@ -1,0 +1,88 @@
+"""Motion plans at their edges (issue 25 review): repeated and near-duplicate task points, a
+one-point task, limits across their whole range, and a timing that toppra cannot find. Every
+plan passes the six rules (tests/plan_checker.py, rule 6 with the mean velocity and the mean
+acceleration between consecutive points)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from plan_checker import check_plan
+
+from region_engine.errors import QueryError
+from region_engine.mechanisms.five_bar import PAPER_DESIGN
+from region_engine.tasks import plan_timing, point_to_point
+from region_engine.tasks.plan import MAX_LIMIT, MIN_LIMIT
+
+TASK = [[3.5, 8.0], [8.0, 3.0]]  # one branch change
+
+
+def _tags(ans: dict) -> list[int]:
+    return [p["task_point"] for p in ans["plan"]["points"] if p["task_point"] is not None]
+
+
+def test_a_repeated_task_point_keeps_both_tags(paper_model) -> None:
+    ans = point_to_point(paper_model, [TASK[0], TASK[0], TASK[1]], plan={})
+    check_plan(PAPER_DESIGN, ans)
+    assert _tags(ans) == [0, 1, 2]
+
+
+def test_a_one_point_task_is_its_configuration(paper_model) -> None:
+    ans = point_to_point(paper_model, [TASK[0]], plan={})
+    check_plan(PAPER_DESIGN, ans)
+    assert ans["plan"]["duration"] == 0.0 and len(ans["plan"]["points"]) == 1
+    assert ans["plan"]["points"][0]["positions"] == ans["witnesses"][0]["joints"]
+
+
+def test_near_duplicate_points_are_timed(paper_model) -> None:
+    ans = point_to_point(paper_model, [TASK[0], [TASK[0][0] + 1e-12, TASK[0][1]], TASK[1]], plan={})
+    figures = check_plan(PAPER_DESIGN, ans)
+    assert np.isfinite(figures["duration"]) and _tags(ans) == [0, 1, 2]
+
+
+def test_limits_scale_the_time_exactly(paper_model) -> None:
+    """Limits (c v, c^2 a) are the same motion c times faster (a time scaling), so the duration is
+    divided by c: an absurd duration at small limits would break it. Every corner of the limits'
+    range gives a plan that passes the rules."""
+    base = point_to_point(paper_model, TASK, plan={"joint_velocity": [1.0, 1.0], "joint_acceleration": [2.0, 2.0]})
+    for c in (0.1, 10.0):
+        limits = {"joint_velocity": [c, c], "joint_acceleration": [2 * c * c, 2 * c * c]}
+        ans = point_to_point(paper_model, TASK, plan=limits)
+        check_plan(PAPER_DESIGN, ans, limits)
+        assert ans["plan"]["duration"] == pytest.approx(base["plan"]["duration"] / c, rel=1e-3)
+    for v in (MIN_LIMIT, MAX_LIMIT):
+        for a in (MIN_LIMIT, MAX_LIMIT):
+            limits = {"joint_velocity": [v, v], "joint_acceleration": [a, a]}
+            check_plan(PAPER_DESIGN, point_to_point(paper_model, TASK, plan=limits), limits)
+
+
+@pytest.mark.parametrize("value", [1e-12, MIN_LIMIT / 2, MAX_LIMIT * 2, float("inf"), True])
+def test_limits_out_of_range_name_the_field(paper_model, value) -> None:
+    with pytest.raises(QueryError) as err:
+        point_to_point(paper_model, TASK, plan={"joint_velocity": [1.0, value]})
+    assert err.value.field == "plan.joint_velocity"
+
+
+def test_a_section_toppra_cannot_time_gets_the_fallback(paper_model, monkeypatch) -> None:
+    """toppra failing on a solve of several sections (as on a 1000-point task), or on every
+    section: the sections are timed in chunks, then alone, then by the fallback timing; the plan
+    is produced and passes the rules, the same geometry."""
+    want = point_to_point(paper_model, TASK, plan={})
+    real = plan_timing._toppra
+    calls = []
+
+    def joint_fails(secs, *args):
+        calls.append(len(secs))
+        if len(secs) > 1:
+            raise plan_timing.PlanError("found no feasible timing")
+        return real(secs, *args)
+
+    def always_fails(secs, *args):
+        raise plan_timing.PlanError("found no feasible timing")
+
+    for fake in (joint_fails, always_fails):
+        monkeypatch.setattr(plan_timing, "_toppra", fake)
+        ans = point_to_point(paper_model, TASK, plan={})
+        check_plan(PAPER_DESIGN, ans)
+        assert [p["positions"] for p in ans["plan"]["points"]] == [p["positions"] for p in want["plan"]["points"]]
+    assert calls[0] > 1 and 1 in calls  # the joint solve was tried, then sections alone
