@@ -39,3 +39,14 @@ def test_cli_plan_writes_the_plan(tmp_path, monkeypatch) -> None:
     with pytest.raises(SystemExit) as stop:
         main(["plan", str(task), "--design", str(design), "--out", str(out)])
     assert stop.value.code == 1
+
+
+@pytest.mark.parametrize("plan", [0, [], False, "fast"])
+def test_cli_refuses_a_plan_that_is_no_object(tmp_path, monkeypatch, plan) -> None:
+    monkeypatch.setenv("FEASIBILITY_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("FEASIBILITY_RESOLUTION", "6")
+    task = tmp_path / "task.json"
+    task.write_text(json.dumps({"points": [[3.5, 8.0], [8.0, 3.0]], "plan": plan}))
+    with pytest.raises(SystemExit) as stop:
+        main(["plan", str(task), "--out", str(tmp_path / "plan.csv")])
+    assert "invalid task: plan: must be an object" in str(stop.value.code)

@@ -86,3 +86,38 @@ def test_a_section_toppra_cannot_time_gets_the_fallback(paper_model, monkeypatch
         check_plan(PAPER_DESIGN, ans)
         assert [p["positions"] for p in ans["plan"]["points"]] == [p["positions"] for p in want["plan"]["points"]]
     assert calls[0] > 1 and 1 in calls  # the joint solve was tried, then sections alone
+
+
+def test_the_plan_cache_builds_once_and_is_bounded(monkeypatch) -> None:
+    """Threads asking for one entry at once: one build, every thread its value; past KEEP entries
+    of a kind the least recently used go; within a plan's budget a build slower than the budget
+    answers PlanBudget and goes on (a later call finds it)."""
+    import threading
+    import time
+
+    from region_engine import build_model, paper_design
+    from region_engine.tasks import plan_cells
+
+    model = build_model(paper_design(), 5)
+    builds = []
+
+    def slow() -> int:
+        builds.append(1)
+        time.sleep(0.2)
+        return 7
+
+    got = []
+    threads = [threading.Thread(target=lambda: got.append(plan_cells.cached(model, ("t", 0), slow))) for _ in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert got == [7] * 4 and len(builds) == 1
+    monkeypatch.setitem(plan_cells.KEEP, "t", 3)
+    for k in range(1, 6):
+        plan_cells.cached(model, ("t", k), lambda k=k: k)
+    kept = {key for key in plan_cells._CACHE[model] if key[0] == "t"}
+    assert kept == {("t", 3), ("t", 4), ("t", 5)}
+    with plan_cells.budget(time.monotonic() + 0.01), pytest.raises(plan_cells.PlanBudget):
+        plan_cells.cached(model, ("t", 9), slow)
+    assert plan_cells.cached(model, ("t", 9), slow) == 7 and len(builds) == 2  # the same build, waited for

@@ -4,6 +4,9 @@ engine's plan, which passes the six rules (tests/plan_checker.py); bad limits ar
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import orjson
 import pytest
 from fastapi.testclient import TestClient
@@ -68,6 +71,10 @@ def test_the_fast_lane_leaves_plans_to_the_router(client):
         ({"joint_acceleration": [1.0, 0.0]}, "plan.joint_acceleration.1"),
         ({"rate": 1}, "plan.rate"),
         ([1.0, 1.0], "plan"),
+        ({"joint_velocity": [True, 1.0]}, "plan.joint_velocity.0"),  # strict numbers
+        ({"joint_acceleration": [1.0, "2"]}, "plan.joint_acceleration.1"),
+        ({"joint_velocity": [1e-12, 1.0]}, "plan.joint_velocity.0"),  # the range: 1e-3..1e3
+        ({"joint_acceleration": [1.0, 1e4]}, "plan.joint_acceleration.1"),
     ],
 )
 def test_bad_limits_are_422s_naming_the_field(client, plan, field):
@@ -75,3 +82,45 @@ def test_bad_limits_are_422s_naming_the_field(client, plan, field):
     assert r.status_code == 422 and r.json()["field"] == field, r.text
     r = client.post("/feasible/continuous", json={"curve": CURVE, "plan": plan})
     assert r.status_code == 422 and r.json()["field"] == field, r.text
+
+
+GOLDEN = Path(__file__).parent / "golden" / "unplanned.json"
+
+
+def test_answers_without_plan_are_main_s_byte_for_byte(client):
+    """Requests without `plan` answer exactly what main answered before the plan fixes (the
+    saved responses of tests/golden/make_unplanned.py, same settings: depth 9, no cache)."""
+    for case in json.loads(GOLDEN.read_text()):
+        r = client.post(case["route"], json=case["body"])
+        assert r.status_code == case["status"] and r.content.decode() == case["response"], case["body"]
+
+
+def test_edge_tasks_get_plans_over_http(client):
+    """One point (a plan of one point, duration 0), a repeated point, two points 1e-12 apart: 200
+    and a plan that passes the rules (they were 500s, lost tags and NaN times)."""
+    for points, tags in (
+        ([[3.5, 8.0]], [0]),
+        ([[3.5, 8.0], [3.5, 8.0], [8.0, 3.0]], [0, 1, 2]),
+        ([[3.5, 8.0], [3.5 + 1e-12, 8.0], [8.0, 3.0]], [0, 1, 2]),
+    ):
+        r = client.post("/feasible/point-to-point", json={"points": points, "plan": {}})
+        assert r.status_code == 200, r.text
+        check_plan(PAPER_DESIGN, r.json())
+        assert [p["task_point"] for p in r.json()["plan"]["points"] if p["task_point"] is not None] == tags
+    assert r.json()["plan"]["duration"] > 0
+
+
+def test_planning_is_under_the_request_budget():
+    """FEASIBILITY_REQUEST_SECONDS bounds a plan, the model-wide builds of a first plan included:
+    past it the answer is the feasibility answer with plan null and the reason (as a continuous
+    check past its budget reports its unproven stretches), never a hang or an error."""
+    with TestClient(create_app(Settings(cache_dir=None, resolution=7, request_seconds=1e-6))) as c:
+        plain = c.post("/feasible/point-to-point", json=TASK).json()
+        r = c.post("/feasible/point-to-point", json={**TASK, "plan": {}})
+        assert r.status_code == 200
+        body = r.json()
+        assert body["plan"] is None and "budget" in body["diagnostics"]["plan_unavailable"]
+        del body["plan"], body["diagnostics"]["plan_unavailable"]
+        assert body == plain
+        r = c.post("/feasible/continuous", json={"curve": CURVE, "plan": {}})
+        assert r.status_code == 200 and r.json()["plan"] is None
