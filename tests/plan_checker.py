@@ -156,7 +156,7 @@ def check_plan(design: dict, answer: dict, limits: dict | None = None, curve: np
     signs = np.array([1 if p["det_a_sign"] == "+" else -1 for p in pts])
     angular = d.angular()
     # rule 1: time
-    assert t[0] == 0.0 and np.all(np.diff(t) >= 0) and t[-1] == plan["duration"]
+    assert t[0] == 0.0 and np.all(np.diff(t) >= 0) and t[-1] == plan["duration"], "rule 1: times"
     # rule 2: each point a valid configuration of its pose and mode, det A of its sign
     rep = configuration_report(d, poses, q)
     assert rep["closure"].max() < CLOSE * d.scale(), f"loop closure {rep['closure'].max()}"

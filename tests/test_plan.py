@@ -110,27 +110,46 @@ def test_bad_limits_name_the_field(paper_model) -> None:
 
 
 def test_checker_catches_broken_plans(paper_model) -> None:
-    """The checker is not vacuous: each rule, broken by hand, fails it."""
+    """The checker is not vacuous: every rule, broken by hand (one broken plan per way to break it),
+    fails it with that rule's message."""
     ans = point_to_point(paper_model, [[3.5, 8.0], [8.0, 3.0]], plan={})
     check_plan(PAPER_DESIGN, ans)
     pts = ans["plan"]["points"]
     change = next(i for i in range(1, len(pts)) if pts[i]["working_mode"] != pts[i - 1]["working_mode"])
+    t = np.array([p["time_from_start"] for p in pts])
+    fast = int(np.argmin(np.where(np.diff(t) > 0, np.diff(t), np.inf)))  # the shortest step in time
+    mid = len(pts) // 2
 
     def broken(edit) -> dict:
         bad = copy.deepcopy(ans)
-        edit(bad["plan"]["points"])
+        edit(bad["plan"], bad["plan"]["points"])
         return bad
 
+    def flip(p: dict) -> None:
+        p.update(det_a_sign="+" if p["det_a_sign"] == "-" else "-")
+
+    def squeeze(plan: dict, p: list) -> None:  # all times halved: the mean velocity doubles
+        for x in p:
+            x["time_from_start"] *= 0.5
+        plan["duration"] *= 0.5
+
     cases = [
-        lambda p: p.pop(len(p) // 3),  # a joint step too large
-        lambda p: p[5].update(positions=[x + 1e-3 for x in p[5]["positions"]]),  # not its pose's configuration
-        lambda p: p[change].update(pose=[p[change]["pose"][0] + 0.01, p[change]["pose"][1]]),  # a mode change moving
-        lambda p: p[len(p) // 2].update(velocities=[5.0, 0.0]),  # a velocity limit
-        lambda p: p[-1].update(task_point=None),  # a task point lost
-        lambda p: p[len(p) // 2].update(det_a_sign="+" if p[len(p) // 2]["det_a_sign"] == "-" else "-"),
+        ("rule 1: times", lambda plan, p: plan.update(duration=plan["duration"] + 1.0)),
+        ("rule 1: times", lambda plan, p: p[mid].update(time_from_start=p[mid + 1]["time_from_start"] + 1.0)),
+        ("loop closure", lambda plan, p: p[5].update(positions=[x + 1e-3 for x in p[5]["positions"]])),
+        ("det A sign", lambda plan, p: flip(p[mid])),
+        ("branch signs", lambda plan, p: p[mid].update(working_mode="--" if p[mid]["working_mode"] != "--" else "++")),
+        ("mode change", lambda plan, p: p.pop(change)),  # the mode changes between two poses
+        ("joint step", lambda plan, p: p.pop(len(p) // 3)),
+        ("task points", lambda plan, p: p[-1].update(task_point=None)),
+        ("task point 0", lambda plan, p: (p[0].update(task_point=None), p[1].update(task_point=0))),  # not its witness
+        (r"^velocity", lambda plan, p: p[mid].update(velocities=[5.0, 0.0])),
+        (r"^acceleration", lambda plan, p: p[mid].update(accelerations=[0.0, 5.0])),
+        ("mean velocity", squeeze),
+        ("mean acceleration", lambda plan, p: p[fast + 1].update(velocities=[-v for v in p[fast]["velocities"]])),
     ]
-    for edit in cases:
-        with pytest.raises(AssertionError):
+    for message, edit in cases:
+        with pytest.raises(AssertionError, match=message):
             check_plan(PAPER_DESIGN, broken(edit))
 
 
