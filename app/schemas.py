@@ -7,7 +7,8 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, RootModel, create_model
 
 from region_engine import DESIGNS
-from region_engine.tasks.plan import MAX_LIMIT, MIN_LIMIT
+from region_engine import MAX_PLAN_LIMIT as MAX_LIMIT
+from region_engine import MIN_PLAN_LIMIT as MIN_LIMIT
 
 from .settings import MAX_RESOLUTION, MIN_RESOLUTION
 

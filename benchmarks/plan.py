@@ -20,6 +20,7 @@ import argparse
 import itertools
 import json
 import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -182,9 +183,11 @@ def run_curves(model, design: dict, repeat: int) -> None:
 def run_task(model, design: dict, task: list, repeat: int) -> None:
     plain = point_to_point(model, task)
     print(f"  task {np.round(task, 4).tolist()}: {plain['total_branch_changes']} branch change(s)")
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     w, c = time.perf_counter(), time.process_time()
-    ans = point_to_point(model, task, plan={})
+    ans = point_to_point(model, task, plan={}, plan_seconds=600.0)  # the builds of a first plan, whole
     cold = (time.perf_counter() - w, time.process_time() - c)
+    grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss) / 1024  # peak RSS, MB (Linux: KiB)
     figures = check_plan(design, ans)
     wall, cpu = timed(lambda: point_to_point(model, task, plan={}), repeat)
     wall0, _ = timed(lambda: point_to_point(model, task), repeat)
@@ -192,7 +195,13 @@ def run_task(model, design: dict, task: list, repeat: int) -> None:
     print(f"  plan: {figures['points']} points, {figures['mode_changes']} mode change(s),"
           f" duration {figures['duration']:.2f} s; six rules checked")  # fmt: skip
     print(f"  first request (cold: cell graphs, branch-change proof): wall {ms(cold[0]):.0f} ms,"
-          f" cpu {ms(cold[1]):.0f} ms")  # fmt: skip
+          f" cpu {ms(cold[1]):.0f} ms, peak RSS +{grown:.0f} MB")  # fmt: skip
+    if cold[0] > 1.0:  # under a 1 s budget the same first request answers at once, the builds go on
+        fresh = build_model(model.mechanism, model.depth)
+        w = time.perf_counter()
+        early = point_to_point(fresh, task, plan={}, plan_seconds=1.0)
+        print(f"  first request under a 1 s budget: {time.perf_counter() - w:.2f} s, plan"
+              f" {'null: ' + early['diagnostics'].get('plan_unavailable', '') if early['plan'] is None else 'found'}")
     print(f"  with plan ({repeat} runs): wall min {ms(min(wall)):.1f} ms, median {ms(np.median(wall)):.1f} ms;"
           f" cpu min {ms(min(cpu)):.1f} ms, median {ms(np.median(cpu)):.1f} ms")  # fmt: skip
     print(f"  without plan: wall min {ms(min(wall0)):.2f} ms, median {ms(np.median(wall0)):.2f} ms;"

@@ -22,6 +22,8 @@ from .regions.pictures import model_slices, slice_orientations
 from .tasks.continuous import continuous
 from .tasks.curves import CURVE_TYPES, make_curve
 from .tasks.locate import Location, locate, region_of, resolution
+from .tasks.plan import MAX_LIMIT as MAX_PLAN_LIMIT
+from .tasks.plan import MIN_LIMIT as MIN_PLAN_LIMIT
 from .tasks.point_to_point import point_to_point
 from .tasks.warm import warm, warmed
 
@@ -29,6 +31,8 @@ __all__ = [
     "CURVE_TYPES",
     "DEFAULT_DEPTH",
     "DESIGNS",
+    "MAX_PLAN_LIMIT",
+    "MIN_PLAN_LIMIT",
     "PAPER_DESIGN",
     "CacheError",
     "DesignError",

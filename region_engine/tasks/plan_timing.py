@@ -27,7 +27,7 @@ import numpy as np
 from .plan_cells import PlanError, check_budget
 
 GRIDPOINTS = 16  # toppra gridpoints per section at first (plus the knots where the path bends most)
-PASSES = 4  # solves at most: each adds the knots that broke a limit as gridpoints (with the next one)
+PASSES = 2  # solves at most: each adds the knots that broke a limit as gridpoints (with the next one)
 # and tightens the limits of those already solved on; what is left is removed by slowing the
 # section uniformly
 BEND = 8.0  # knots bending more than this times the median are gridpoints (with their neighbours)
