@@ -121,3 +121,21 @@ def test_the_plan_cache_builds_once_and_is_bounded(monkeypatch) -> None:
     with plan_cells.budget(time.monotonic() + 0.01), pytest.raises(plan_cells.PlanBudget):
         plan_cells.cached(model, ("t", 9), slow)
     assert plan_cells.cached(model, ("t", 9), slow) == 7 and len(builds) == 2  # the same build, waited for
+
+
+def test_a_five_bar_plan_crosses_a_folded_leg() -> None:
+    """a = b: the branch change of the task is leg 2 folded onto its base (regions/folds.py, found
+    in joint space); the plan passes straight through the fold (it had no plan) and keeps the six
+    rules, the mode changing at P = A_2."""
+    from region_engine import build_model, design_from_dict
+
+    design = {"kind": "five-bar", "bases": [[0, 0], [7, 0]], "proximal": [6, 6], "distal": [6, 6],
+              "joint_limits": [[0, np.pi], [0, np.pi]]}  # fmt: skip
+    model = build_model(design_from_dict(design), depth=8)
+    ans = point_to_point(model, [[9.674, 3.7463], [0.0951, 1.6084]], plan={})
+    assert ans["feasible"] and ans["total_branch_changes"] == 1
+    figures = check_plan(design, ans)
+    assert figures["mode_changes"] == 1
+    pts = ans["plan"]["points"]
+    at = next(i for i in range(1, len(pts)) if pts[i]["working_mode"] != pts[i - 1]["working_mode"])
+    assert np.allclose(pts[at]["pose"], design["bases"][1], atol=1e-12)

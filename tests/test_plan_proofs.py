@@ -131,3 +131,53 @@ def test_segments_through_a_folded_leg() -> None:
                             "+" if x > 0 else "-" for x in mode)) != sign).any():
                         assert not mech.fold_segments(fold, far[None], mode, leg, sign)[0]
     assert proven_pairs >= 5
+
+
+FOLD_FIVE_BAR = {"kind": "five-bar", "bases": [[0, 0], [7, 0]], "proximal": [6, 6], "distal": [6, 6],
+                 "joint_limits": [[0, np.pi], [0, np.pi]]}  # fmt: skip
+
+
+def test_five_bar_segments_through_a_folded_leg() -> None:
+    """The five-bar with a = b (P on a leg's base folds it): the segments a plan takes through the
+    fold (P on one line through the base, the folded joint continuous), proven by the same code as
+    the 3-RRR's (rr_leg.prove_fold_segments), are valid in their modes with det A of the sign by
+    the tests' own five-bar reference; a segment leaving the valid set is not proven."""
+    from reference import Design as Design2
+    from reference import exact_sign as exact_sign2
+
+    mech = design_from_dict(FOLD_FIVE_BAR)
+    ref = Design2.of(FOLD_FIVE_BAR)
+    proven_pairs = refused = 0
+    u = np.linspace(0.02, 1, 30)[:, None]
+    for leg in (0, 1):
+        k = 1 - leg
+        fold = mech.bases[leg].astype(float)
+        for s_k in (1, -1):
+            for s in (1, -1):
+                mode, flipped = [0, 0], [0, 0]
+                mode[k] = flipped[k] = s_k
+                mode[leg], flipped[leg] = s, -s
+                ik = mech.inverse_kinematics(fold[None], tuple(mode))
+                if not (ik.reach[0, k] and ik.in_limits[0, k]):
+                    continue
+                for t in np.linspace(*mech.joint_limits[leg], 7)[1:-1]:
+                    q = ik.joints[0].copy()
+                    q[leg] = t
+                    det = mech.det_a(fold[None], q[None])[0]
+                    if abs(det) < 1e-6:
+                        continue
+                    sign = int(np.sign(det))
+                    delta = t + s * np.pi / 2
+                    step = 0.05 * np.array([np.cos(delta), np.sin(delta)])
+                    ends = np.stack([fold + step, fold - step])
+                    if not (mech.fold_segments(fold, ends[:1], tuple(mode), leg, sign)[0]
+                            and mech.fold_segments(fold, ends[1:], tuple(flipped), leg, sign)[0]):  # fmt: skip
+                        continue
+                    proven_pairs += 1
+                    for end, m in ((ends[0], mode), (ends[1], flipped)):
+                        assert (exact_sign2(ref, fold + u * (end - fold), tuple(m)) == sign).all()
+                    far = fold + 200 * step  # 10 units out: past the leg's reach 2a = 12 or the other's
+                    if (exact_sign2(ref, fold + u * (far - fold), tuple(mode)) != sign).any():
+                        assert not mech.fold_segments(fold, far[None], tuple(mode), leg, sign)[0]
+                        refused += 1
+    assert proven_pairs >= 4 and refused >= 1

@@ -375,6 +375,37 @@ class FiveBar:
             return []
         return five_bar_folds.fold_bridges(self, max_gap)
 
+    def fold_path_enclosure(
+        self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode, leg: int, psi_lo: np.ndarray, psi_hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Over point boxes where leg `leg` is held by its own joint (its distal direction known to
+        lie in [psi_lo, psi_hi]): (the other leg reaches strictly within its limits, det A sign)."""
+        k = 1 - leg
+        reach, _, t_lo, t_hi, p_lo, p_hi = self._leg_intervals(lo, hi, k, mode[k])
+        ok = (reach == ALL) & (interval_in_limits(t_lo, t_hi, *self.joint_limits[k]) == ALL)
+        psi = [(psi_lo - PAD, psi_hi + PAD), (p_lo, p_hi)]
+        if leg == 1:
+            psi.reverse()
+        return ok, sine_sign(psi[1][0] - psi[0][1], psi[1][1] - psi[0][0])
+
+    def fold_segments(self, fold: np.ndarray, ends: np.ndarray, mode: WorkingMode, leg: int, sign: int) -> np.ndarray:
+        """Straight segments from P on the base of leg `leg`, folded (a = b), to ends[i], proven
+        regular in `mode` with det A of `sign` but for the fold itself (rr_leg.prove_fold_segments,
+        as the 3-RRR's). None proven with free constraints (obstacles, collisions, passive limits:
+        the proof does not cover them), as for the fold bridges."""
+        fold = np.asarray(fold, dtype=float)
+        ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+        a = self.proximal[leg]
+        if self.free_constraints is not None or np.abs(fold - self.bases[leg]).max() > 1e-12 * (1 + a):
+            return np.zeros(len(ends), dtype=bool)
+        scale = 1.0 + np.abs(self.bases).max() + self.proximal.sum() + self.distal.sum()
+
+        def enclosure(lo: np.ndarray, hi: np.ndarray, psi_lo: np.ndarray, psi_hi: np.ndarray) -> tuple:
+            return self.fold_path_enclosure(lo, hi, mode, leg, psi_lo, psi_hi)
+
+        return rr_leg.prove_fold_segments(self.bases[leg], a, self.distal[leg], mode[leg], self.joint_limits[leg],
+                                          ends, fold, ends, sign, enclosure, scale)  # fmt: skip
+
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 2)

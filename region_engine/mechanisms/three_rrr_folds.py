@@ -33,8 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from .intervals import TWO_PI, interval_in_limits, is_full_turn
-from .mechanism import ALL, JointBridge
+from . import rr_leg
+from .intervals import TWO_PI, is_full_turn
+from .mechanism import JointBridge
 
 ThreeRRR = Any  # a three_rrr.ThreeRRR (not imported: three_rrr imports this module)
 
@@ -200,50 +201,23 @@ def prove_fold_segments(
 ) -> np.ndarray:
     """Straight pose segments from a folded pose `fold` (B_leg = A_leg, a = b) to ends[i] at the
     same orientation, proven: every pose but the fold a regular configuration of `mode` with det
-    A of `sign` (what a plan crosses such a fold along: see plan_transition.py).
-
-    Along one, B_leg = A_leg + r u(delta) with r from 0 to r_end and delta fixed, so leg `leg`
-    is known exactly: theta = delta - s arccos(r / 2a) and psi = delta + s arccos(r / 2b), both
-    monotone in r, and it reaches (0 < r < 2a). Pieces of r are halved until each one's pose box
-    is proven by `fold_path_enclosure` (every other leg strictly within limits, det A of `sign`
-    with leg `leg`'s direction interval) and theta's interval lies in its limits; the piece at
-    r = 0 holds the fold itself, whose theta is delta - s pi / 2."""
-    a, b = mech.proximal[leg], mech.distal[leg]
-    s = mode[leg]
+    A of `sign` (what a plan crosses such a fold along: see plan_transition.py), by
+    rr_leg.prove_fold_segments with this mechanism's enclosure: every other leg strictly within
+    limits, det A of `sign` with leg `leg`'s direction interval (`fold_path_enclosure`), the
+    orientation within its limits."""
     fold = np.asarray(fold, dtype=float)
     ends = np.asarray(ends, dtype=float).reshape(-1, 3)
-    d = mech.plat.attachment_of(ends, leg) - mech.bases[leg]
-    r_end = np.hypot(d[:, 0], d[:, 1])
-    delta = np.arctan2(d[:, 1], d[:, 0])
-    ok = (ends[:, 2] == fold[2]) & (r_end > 0) & (r_end < min(2 * a, 2 * b))
-    ok &= np.abs(mech.plat.attachment_of(fold[None], leg)[0] - mech.bases[leg]).max() <= 1e-12 * (1 + a)
-    scale = 1.0 + np.abs(mech.bases).max() + mech.proximal.sum() + mech.distal.sum()
-    seg = np.flatnonzero(ok)
-    u0, u1 = np.zeros(len(seg)), np.ones(len(seg))
-    for _ in range(MAX_HALVINGS + 1):
-        if len(seg) == 0:
-            break
-        p0 = fold + u0[:, None] * (ends[seg] - fold)
-        p1 = fold + u1[:, None] * (ends[seg] - fold)
-        lo = np.minimum(p0, p1) - 1e-12 * scale
-        hi = np.maximum(p0, p1) + 1e-12 * scale
-        r0, r1 = u0 * r_end[seg], u1 * r_end[seg]
-        g_far, g_near = np.arccos(np.clip(r1 / (2 * a), -1, 1)), np.arccos(np.clip(r0 / (2 * a), -1, 1))
-        e_far, e_near = np.arccos(np.clip(r1 / (2 * b), -1, 1)), np.arccos(np.clip(r0 / (2 * b), -1, 1))
-        pad = 1e-12 * (1.0 + np.abs(delta[seg]))
-        t_lo = np.where(s > 0, delta[seg] - g_near, delta[seg] + g_far) - pad
-        t_hi = np.where(s > 0, delta[seg] - g_far, delta[seg] + g_near) + pad
-        psi_lo = np.where(s > 0, delta[seg] + e_far, delta[seg] - e_near) - pad
-        psi_hi = np.where(s > 0, delta[seg] + e_near, delta[seg] - e_far) + pad
+    a = mech.proximal[leg]
+    if np.abs(mech.plat.attachment_of(fold[None], leg)[0] - mech.bases[leg]).max() > 1e-12 * (1 + a):
+        return np.zeros(len(ends), dtype=bool)
+
+    def enclosure(lo: np.ndarray, hi: np.ndarray, psi_lo: np.ndarray, psi_hi: np.ndarray) -> tuple:
         strict, det = mech.fold_path_enclosure(lo, hi, mode, leg, psi_lo, psi_hi)
-        limits = interval_in_limits(t_lo, t_hi, *mech.joint_limits[leg]) == ALL
-        orient = mech.plat.orientation_status(lo[:, 2], hi[:, 2])[0]
-        done = strict & limits & orient & (det == sign)
-        bad = det == -sign
-        ok[seg[bad]] = False
-        keep = ~done & ~bad & ok[seg]
-        seg, u0, u1 = seg[keep], u0[keep], u1[keep]
-        mid = 0.5 * (u0 + u1)
-        seg, u0, u1 = np.concatenate([seg, seg]), np.concatenate([u0, mid]), np.concatenate([mid, u1])
-    ok[seg] = False  # undecided at the smallest piece
-    return ok
+        return strict & mech.plat.orientation_status(lo[:, 2], hi[:, 2])[0], det
+
+    scale = 1.0 + np.abs(mech.bases).max() + mech.proximal.sum() + mech.distal.sum()
+    attach = mech.plat.attachment_of(ends, leg)
+    limits = mech.joint_limits[leg]
+    return rr_leg.prove_fold_segments(
+        mech.bases[leg], a, mech.distal[leg], mode[leg], limits, attach, fold, ends, sign, enclosure, scale
+    )

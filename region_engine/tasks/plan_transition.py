@@ -141,7 +141,7 @@ def _through_fold(model: RegionModel, t: Transition) -> Crossing | None:
     at the fold's orientation, so the folded leg's joint tends to the fold's theta = t from both
     sides (theta = delta - s arccos(r / 2a) -> delta - s pi / 2): E_w = F + r u(t + s_w pi / 2) in
     the mode left, E_v = F - r u(...) in the mode entered, each segment to F proven by the
-    mechanism (three_rrr_folds.prove_fold_segments)."""
+    mechanism (the five-bar's and the 3-RRR's `fold_segments`, both rr_leg.prove_fold_segments)."""
     mech = model.mechanism
     prove = getattr(mech, "fold_segments", None)
     if prove is None:
