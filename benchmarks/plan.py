@@ -183,15 +183,19 @@ def run_curves(model, design: dict, repeat: int) -> None:
 def run_task(model, design: dict, task: list, repeat: int) -> None:
     plain = point_to_point(model, task)
     print(f"  task {np.round(task, 4).tolist()}: {plain['total_branch_changes']} branch change(s)")
+    ms = lambda x: 1e3 * x  # noqa: E731
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     w, c = time.perf_counter(), time.process_time()
     ans = point_to_point(model, task, plan={}, plan_seconds=600.0)  # the builds of a first plan, whole
     cold = (time.perf_counter() - w, time.process_time() - c)
     grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss) / 1024  # peak RSS, MB (Linux: KiB)
+    if ans["plan"] is None:  # printed, not hidden: the benchmark goes on with the next case
+        print(f"  NO PLAN ({ms(cold[0]):.0f} ms wall, peak RSS +{grown:.0f} MB):"
+              f" {ans['diagnostics'].get('plan_unavailable')}")  # fmt: skip
+        return
     figures = check_plan(design, ans)
     wall, cpu = timed(lambda: point_to_point(model, task, plan={}), repeat)
     wall0, _ = timed(lambda: point_to_point(model, task), repeat)
-    ms = lambda x: 1e3 * x  # noqa: E731
     print(f"  plan: {figures['points']} points, {figures['mode_changes']} mode change(s),"
           f" duration {figures['duration']:.2f} s; six rules checked")  # fmt: skip
     print(f"  first request (cold: cell graphs, branch-change proof): wall {ms(cold[0]):.0f} ms,"

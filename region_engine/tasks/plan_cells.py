@@ -23,7 +23,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import networkx as nx
 import numpy as np
 
 from ..paving.certify import certify_segments
@@ -32,6 +31,7 @@ from ..paving.tree import DENSE_BITS, CellTree
 from ..regions.model import RegionModel
 from ..regions.necks import neck_joins
 from ..regions.parts import exact_sign
+from .plan_graph import CellGraph
 
 PART_COST = 2.0  # cost factor of an edge into a connected leaf's part (crossed by its retraction)
 CROWDING = 1.0  # extra cost per unit length through a deepest leaf (less for larger ones)
@@ -80,7 +80,7 @@ class AspectCells:
     point: np.ndarray  # (n, dim) a valid pose of each node: an inside leaf's centre, a part's corner K
     order: np.ndarray  # (n, dim) a part's retraction axes (paving.retraction.retractions); -1 elsewhere
     accept: np.ndarray  # (sheet's leaves,) bool: the aspect's inside leaves (paving.walk's proofs)
-    graph: nx.Graph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
+    graph: CellGraph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
     # face, a valid pose on the face two parts share (parts are joined through it)
 
     def node(self, leaf: np.ndarray) -> np.ndarray:
@@ -111,7 +111,8 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
             point[rows], order[rows] = corner[ok], axes[ok]
     accept = np.zeros(len(tree.label), dtype=bool)
     accept[inside] = True
-    cells = AspectCells(aspect, sheet, sign, leaf, part, lo, hi, centre, point, order, accept, nx.Graph())
+    empty = CellGraph.build(len(leaf), [], [], [])
+    cells = AspectCells(aspect, sheet, sign, leaf, part, lo, hi, centre, point, order, accept, empty)
     raster = len(leaf) > RASTER_FROM and tree.dim * tree.depth <= DENSE_BITS
     pairs = tree.touching(leaf, diagonal=True, raster=raster)
     u, v = cells.node(pairs[:, 0]), cells.node(pairs[:, 1])
@@ -131,17 +132,15 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     keep[pp[~found]] = False
     u, v = u[keep], v[keep]
     d = (nearest_copy(centre[u], centre[v], period) - centre[u]) * w
-    g = cells.graph
-    g.add_nodes_from(range(len(leaf)))
     # small leaves (along the aspect's boundary) cost more: paths keep off the boundary where the
     # aspect allows, through fewer, larger cells (a wider channel to pull taut, fewer corners)
     fine = 2.0 ** (tree.level[leaf] - tree.depth)  # 1 for a deepest leaf, 1/2 a level up, ...
     cost = np.linalg.norm(d, axis=1) * (1.0 + CROWDING * 0.5 * (fine[u] + fine[v]))
     cost *= np.where(part[u] | part[v], PART_COST, 1.0)  # a part is crossed by a detour to its corner
-    g.add_weighted_edges_from(zip(u.tolist(), v.tolist(), cost.tolist(), strict=True))
-    nx.set_edge_attributes(g, face_of, "face")
-    _join_pieces(model, cells)
-    if nx.number_connected_components(g) > 1:
+    faces_of = {key: {"face": f} for key, f in face_of.items()}
+    cells = replace(cells, graph=CellGraph.build(len(leaf), u, v, cost, faces_of))
+    cells = _join_pieces(model, cells)
+    if cells.graph.components()[0] > 1:
         cells = _through_necks(model, cells)
     return cells
 
@@ -153,9 +152,7 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
     leaves (they are inside(sign) boxes of the sheet)."""
     tree = model.trees[cells.sheet]
     inside = np.flatnonzero(~cells.part)
-    piece = np.empty(len(cells.leaf), dtype=np.int64)
-    for k, members in enumerate(nx.connected_components(cells.graph)):
-        piece[list(members)] = k
+    piece = cells.graph.components()[1].astype(np.int64)
     found: list[tuple[np.ndarray, np.ndarray]] = []
     neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside], piece[inside], found)
     if not found:
@@ -182,11 +179,12 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
     w, period = metric(model), periods(model)
     u, v = pairs[:, 0], pairs[:, 1]
     keep = (v < n) & cells.part[np.minimum(v, n - 1)]  # parts join no refined box here
-    u, v = u[~keep], v[~keep]
+    u, v = u[~keep & (u != v)], v[~keep & (u != v)]
+    u, v = np.minimum(u, v), np.maximum(u, v)
+    key = np.unique(u.astype(np.int64) * len(level) + v)  # one edge per pair, none already in the graph
+    u, v = key // len(level), key % len(level)
     d = np.linalg.norm((nearest_copy(grown.centre[u], grown.centre[v], period) - grown.centre[u]) * w, axis=1)
-    grown.graph.add_nodes_from(range(n, len(level)))
-    grown.graph.add_weighted_edges_from(zip(u.tolist(), v.tolist(), (d * (1.0 + CROWDING)).tolist(), strict=True))
-    return grown
+    return replace(grown, graph=cells.graph.with_edges(len(level), u, v, d * (1.0 + CROWDING)))
 
 
 FACE_GRID = 5  # poses per axis of a shared face tried when its own proof fails (as regions/parts.py)
@@ -217,20 +215,21 @@ def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.nda
     return out
 
 
-def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
+def _join_pieces(model: RegionModel, cells: AspectCells) -> AspectCells:
     """Edges with a certified segment (`via`) between the graph's pieces: from each node of a
     smaller piece, the JOIN_NEAREST nearest nodes of other pieces (by their valid poses, within
     JOIN_REACH finest cells; scipy's KD-tree, periodic axes wrapped), tried nearest first per pair
     of pieces in rounds (JOIN_TRIES) until one certifies."""
     from scipy.spatial import cKDTree
 
-    pieces = sorted(nx.connected_components(cells.graph), key=len, reverse=True)
-    if len(pieces) < 2:
-        return
+    count, label = cells.graph.components()
+    if count < 2:
+        return cells
     tree = model.trees[cells.sheet]
-    piece = np.empty(len(cells.leaf), dtype=np.int64)
-    for k, members in enumerate(pieces):
-        piece[list(members)] = k
+    rank_of = np.empty(count, dtype=np.int64)
+    rank_of[np.argsort(-np.bincount(label, minlength=count), kind="stable")] = np.arange(count)
+    piece = rank_of[label]  # 0: the largest piece
+    pieces = range(count)
     usable = np.isfinite(cells.point).all(axis=1)
     w, period = metric(model), periods(model)
     box_lo, _ = model.box
@@ -250,7 +249,7 @@ def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
             cand_parts.append(np.stack([src, members[j][near[hit]]], axis=1))
             dist_parts.append(dist[hit])
     if not cand_parts or not sum(len(c) for c in cand_parts):
-        return
+        return cells
     cand, dist = np.concatenate(cand_parts), np.concatenate(dist_parts)
     order = np.argsort(dist, kind="stable")
     cand = cand[order]
@@ -263,6 +262,7 @@ def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
     start = cells.point[cand[:, 0]]
     end = nearest_copy(start, cells.point[cand[:, 1]], period)
     mech, mode = model.mechanism, model.modes[cells.sheet]
+    new_u, new_v, new_w, via = [], [], [], {}
     for lo_rank, hi_rank in itertools.pairwise(JOIN_TRIES):
         now = np.flatnonzero((rank >= lo_rank) & (rank < hi_rank) & ~joined[group])
         if len(now) == 0:
@@ -274,7 +274,11 @@ def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
             joined[group[i]] = True
             a, b = int(cand[i, 0]), int(cand[i, 1])
             length = float(np.linalg.norm((end[i] - start[i]) * w))
-            cells.graph.add_edge(a, b, weight=length, via=(a, start[i], end[i]))
+            new_u.append(min(a, b))
+            new_v.append(max(a, b))
+            new_w.append(length)
+            via[(min(a, b), max(a, b))] = {"via": (a, start[i], end[i])}
+    return replace(cells, graph=cells.graph.with_edges(cells.graph.n, new_u, new_v, new_w, via)) if new_u else cells
 
 
 class PlanError(Exception):
@@ -385,8 +389,7 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
     def build() -> np.ndarray:
         from scipy.sparse.csgraph import dijkstra
 
-        g = aspect_cells(model, aspect).graph
-        csr = nx.to_scipy_sparse_array(g, nodelist=range(g.number_of_nodes()), weight="weight", format="csr")
+        csr = aspect_cells(model, aspect).graph.csr()
         rows = [dijkstra(csr, directed=False, indices=0)]
         picks = [int(np.argmax(np.where(np.isfinite(rows[0]), rows[0], -1.0)))]
         rows = []
@@ -408,12 +411,16 @@ def prepare(model: RegionModel, aspect: int) -> None:
     landmarks(model, aspect)
 
 
-def paths_to(model: RegionModel, aspect: int, node: int) -> dict[int, int]:
-    """Shortest paths in the aspect's graph to `node`, from every node: the next node of each
-    (networkx Dijkstra; built on first use): a branch change's end is the goal of many plans."""
+def paths_to(model: RegionModel, aspect: int, node: int) -> np.ndarray:
+    """Shortest paths in the aspect's graph to `node`, from every node: the next node of each (< 0:
+    none; `node` itself: -9999; scipy's Dijkstra, built on first use): a branch change's end is
+    the goal of many plans."""
 
-    def build() -> dict[int, int]:
-        pred, _ = nx.dijkstra_predecessor_and_distance(aspect_cells(model, aspect).graph, node)
-        return {u: p[0] for u, p in pred.items() if p}
+    def build() -> np.ndarray:
+        from scipy.sparse.csgraph import dijkstra
+
+        _, pred = dijkstra(aspect_cells(model, aspect).graph.csr(), directed=False, indices=node,
+                           return_predecessors=True)  # fmt: skip
+        return pred.astype(np.int32)
 
     return cached(model, ("paths", aspect, node), build)

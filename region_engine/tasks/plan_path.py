@@ -21,7 +21,6 @@ import itertools
 import time
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 
 from ..paving.certify import certify_segments
@@ -59,16 +58,10 @@ def _astar(model: RegionModel, cells: AspectCells, src: int, dst: int, blocked: 
     with np.errstate(invalid="ignore"):
         bound = np.nan_to_num(np.abs(marks[:, [dst]] - marks), nan=0.0).max(axis=0)
     h = (GREED * np.maximum(line, bound)).tolist()
-
-    def weight(u: int, v: int, d: dict) -> float | None:
-        hit = (min(u, v), max(u, v)) in blocked or (u, u) in blocked or (v, v) in blocked
-        return None if hit else d["weight"]
-
-    try:
-        cost = weight if blocked else "weight"
-        return nx.astar_path(cells.graph, src, dst, heuristic=lambda u, _v: h[u], weight=cost)
-    except nx.NetworkXNoPath:
-        raise PlanError("no path through the aspect's cells joins the two configurations") from None
+    path = cells.graph.astar(src, dst, h, blocked)
+    if path is None:
+        raise PlanError("no path through the aspect's cells joins the two configurations")
+    return path
 
 
 @dataclass
@@ -134,7 +127,7 @@ def _channel(model: RegionModel, cells: AspectCells, nodes: list[int], a: End, b
     for k, (u, v) in enumerate(itertools.pairwise(nodes)):
         if inside[k]:
             add(centre[k], k, k)
-        via = cells.graph.edges[u, v].get("via")
+        via = cells.graph.edge(u, v).get("via")
         f = 0.5 * (np.maximum(box_lo[k], box_lo[k + 1]) + np.minimum(box_hi[k], box_hi[k + 1]))  # shared box
         if via is not None:  # two pieces joined by a certified segment (from a centre or a part's K)
             origin, p, q = via
@@ -186,7 +179,7 @@ def _through_parts(
     corner = [nearest_copy(0.5 * (lo[k] + hi[k]), cells.point[n], period) for k, n in enumerate(nodes)]
     faces = []
     for k, (m, n) in enumerate(itertools.pairwise(nodes)):
-        faces.append(nearest_copy(corner[k], cells.graph.edges[m, n]["face"], period))
+        faces.append(nearest_copy(corner[k], cells.graph.edge(m, n)["face"], period))
     starts, ends = [enter, *faces], [*faces, leave]
     out = [enter]
     for k, n in enumerate(nodes):
@@ -258,9 +251,9 @@ def _route(
     nxt = paths_to(model, cells.aspect, root)
     path = [dst if root == src else src]
     while path[-1] != root:
-        if path[-1] not in nxt:
+        if nxt[path[-1]] < 0:
             raise PlanError("no path through the aspect's cells joins the two configurations")
-        path.append(nxt[path[-1]])
+        path.append(int(nxt[path[-1]]))
     return path[::-1] if root == src else path
 
 
