@@ -3,10 +3,10 @@
     python benchmarks/plan_prepare.py [--design examples/3rrr.json] [--depth 6] [--aspects 4] [--cache DIR]
 
 Per aspect (the largest ones, by inside leaves): wall time of `plan_cells.aspect_cells` and
-`plan_cells.landmarks`, and the Python memory they keep (tracemalloc, what stays allocated once
-built) and peak during the build. It reads only names main had before the plan fixes, so the same
-script measures the version before (PYTHONPATH=<old checkout>) and after; each aspect is built in
-a fresh process, so nothing is shared between them.
+`plan_cells.landmarks` (one process), and the Python memory they keep (tracemalloc, what stays
+allocated once built) and peak during the build (another process: tracing slows allocation). It
+reads only names main had before the plan fixes, so the same script measures the version before
+(PYTHONPATH=<old checkout>) and after; each aspect is built in fresh processes, nothing shared.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def one(design: str, depth: int, cache: str | None, aspect: int) -> dict:
+def one(design: str, depth: int, cache: str | None, aspect: int, trace: bool) -> dict:
     from region_engine import build_model, design_from_dict, load_or_build
     from region_engine.tasks import plan_cells
 
@@ -31,14 +31,15 @@ def one(design: str, depth: int, cache: str | None, aspect: int) -> dict:
     model = load_or_build(mech, depth, Path(cache))[0] if cache else build_model(mech, depth)
     import scipy.spatial  # noqa: F401  (imports are not the build's cost)
 
-    tracemalloc.start()
+    if trace:
+        tracemalloc.start()
     t = time.perf_counter()
     cells = plan_cells.aspect_cells(model, aspect)
     t_cells = time.perf_counter() - t
     t = time.perf_counter()
     plan_cells.landmarks(model, aspect)
     t_marks = time.perf_counter() - t
-    kept, peak = tracemalloc.get_traced_memory()
+    kept, peak = tracemalloc.get_traced_memory() if trace else (0, 0)
     edges = cells.graph.number_of_edges()
     return {"aspect": model.aspects[aspect].id, "nodes": len(cells.leaf), "edges": edges, "cells_s": t_cells,
             "landmarks_s": t_marks, "kept_mb": kept / 1e6, "peak_mb": peak / 1e6}  # fmt: skip
@@ -51,9 +52,10 @@ def main() -> None:
     ap.add_argument("--aspects", type=int, default=4)
     ap.add_argument("--cache")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--trace", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one is not None:
-        print(json.dumps(one(args.design, args.depth, args.cache, args.one)))
+        print(json.dumps(one(args.design, args.depth, args.cache, args.one, bool(args.trace))))
         return
     from region_engine import design_from_dict, load_or_build
 
@@ -66,9 +68,11 @@ def main() -> None:
     print(f"# {args.design}, depth {args.depth}; load average {load:.1f}; code from {code}")
     for _, i in sizes[: args.aspects]:
         cmd = [sys.executable, __file__, "--design", args.design, "--depth", str(args.depth), "--cache",
-               args.cache or "/tmp/plan-prepare-models", "--one", str(i)]  # fmt: skip
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True)
-        r = json.loads(out.stdout.strip().splitlines()[-1])
+               args.cache or "/tmp/plan-prepare-models", "--one", str(i), "--trace"]  # fmt: skip
+        timed, traced = (subprocess.run([*cmd, flag], capture_output=True, text=True, check=True) for flag in "01")
+        r = json.loads(timed.stdout.strip().splitlines()[-1])
+        mem = json.loads(traced.stdout.strip().splitlines()[-1])
+        r["kept_mb"], r["peak_mb"] = mem["kept_mb"], mem["peak_mb"]
         print(f"  {r['aspect']}: {r['nodes']} nodes, {r['edges']} edges; graph {r['cells_s']:.2f} s, landmarks"
               f" {r['landmarks_s']:.2f} s; kept {r['kept_mb']:.0f} MB, peak {r['peak_mb']:.0f} MB")  # fmt: skip
 
