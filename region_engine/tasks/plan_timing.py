@@ -1,18 +1,21 @@
 """Timing a fixed joint path under velocity and acceleration limits (TOPP-RA, toppra).
 
 The geometry is never changed: the plan's points are the knots of cubic splines in joint space
-(parameter: chord length), and only when each knot is reached is chosen. The path is cut at its
-stops (task points of a point-to-point task, the mode changes, the ends); each section's spline
-is clamped (zero derivative at its ends), so the joints come to rest at every stop, and the
-sections are laid end to end, a tiny gap between them, as one path for one toppra solve (its
-cost is a fixed part per call plus a part per gridpoint). toppra solves the time-optimal
-parameterisation on a subset of the knots; the knots between gridpoints get the constant path
-acceleration toppra assumes there. Every knot's velocity and acceleration (a stop's on both
-sides), and the mean velocity between consecutive knots, are then checked against the limits:
-knots that break them become gridpoints and the path is solved again; what is left is removed by
-slowing each section that breaks one uniformly (its time scaled by k: velocities / k,
-accelerations / k^2; at its stops the joints are at rest either way), so the limits hold
-exactly on the points returned.
+(parameter: chord length; end derivatives: the end chords', so toppra's limits bite at a stop),
+and only when each knot is reached is chosen. The path is cut at its stops (task points of a
+point-to-point task, the mode changes, the ends); the sections are laid end to end, a tiny gap
+between them, as one path for one toppra solve (a fixed cost per call plus a part per
+gridpoint), the path speed held at zero at every stop. toppra solves on a subset of the knots;
+the knots between gridpoints get the constant path acceleration toppra assumes there. Every
+knot's velocity and acceleration, and the mean velocity and mean acceleration to the next knot
+(differences over the time between), are then checked: knots that break one become gridpoints,
+those that already were get their limits tightened by the ratio, and the path is solved again
+(PASSES in all); what is left is removed by slowing each section that breaks one uniformly (time
+x f: velocities / f, accelerations and their means / f^2; at its stops the joints are at rest
+either way), so the limits hold exactly on the points returned. Time is solved in units of
+1 / max(vmax) (toppra's tolerances are absolute). Where toppra finds no timing the sections are
+solved in chunks, then alone, then by a fallback timing that always exists; two-point sections
+are timed in closed form.
 """
 
 from __future__ import annotations
@@ -268,7 +271,6 @@ def _two_knots(dq: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> tuple[np.n
     """Rest to rest between two points in closed form: every joint q0 + dq * sigma(t), sigma
     accelerating at 4 / T^2 for T / 2 then decelerating (peak velocity 2 dq / T), T the least
     time within both limits: (times, velocities, accelerations) of the two points."""
-    dq = np.abs(dq) * np.sign(dq)
     T = float(max(np.max(2 * np.sqrt(np.abs(dq) / amax)), np.max(2 * np.abs(dq) / vmax)))
     acc = 4 * dq / T**2
     return np.array([0.0, T]), np.zeros((2, len(dq))), np.stack([acc, -acc])
