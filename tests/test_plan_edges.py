@@ -5,6 +5,8 @@ acceleration between consecutive points)."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from plan_checker import check_plan
@@ -139,3 +141,45 @@ def test_a_five_bar_plan_crosses_a_folded_leg() -> None:
     pts = ans["plan"]["points"]
     at = next(i for i in range(1, len(pts)) if pts[i]["working_mode"] != pts[i - 1]["working_mode"])
     assert np.allclose(pts[at]["pose"], design["bases"][1], atol=1e-12)
+
+
+def test_the_cell_graph_agrees_with_networkx() -> None:
+    """plan_graph.CellGraph (compressed rows) against networkx on random graphs: components, A*
+    with a zero heuristic = Dijkstra's distance, blocked edges and nodes left out, attributes
+    kept through grown graphs."""
+    from dataclasses import replace
+
+    import networkx as nx
+
+    from region_engine.tasks.plan_graph import CellGraph
+
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        n = 60
+        pairs = {tuple(sorted(rng.choice(n, 2, replace=False).tolist())) for _ in range(90)}
+        u, v = np.array(sorted(pairs)).T
+        w = rng.uniform(0.1, 1.0, len(u))
+        ref = nx.Graph()
+        ref.add_nodes_from(range(n))
+        ref.add_weighted_edges_from(zip(u.tolist(), v.tolist(), w.tolist(), strict=True))
+        faces = rng.random((5, 2))
+        g = replace(CellGraph.build(n, u, v, w), face_key=u[:5] * n + v[:5], face_pose=faces)
+        g = g.with_edges(n + 1, [n - 1], [n], [0.5], {(n - 1, n): {"via": "x"}})  # one node and edge more
+        ref.add_edge(n - 1, n, weight=0.5)
+        assert g.components()[0] == nx.number_connected_components(ref)
+        blocked = {(int(u[0]), int(v[0])), (int(v[1]), int(v[1]))}
+        cut = ref.copy()
+        cut.remove_edge(int(u[0]), int(v[0]))
+        cut.remove_edges_from(list(cut.edges(int(v[1]))))
+        for src, dst in rng.choice(n + 1, (10, 2)).tolist():
+            for graph, block in ((ref, set()), (cut, blocked)):
+                path = g.astar(src, dst, [0.0] * (n + 1), block)
+                if (src, src) in block or (dst, dst) in block or not nx.has_path(graph, src, dst):
+                    assert path is None or src == dst
+                    continue
+                assert path[0] == src and path[-1] == dst
+                length = sum(graph.edges[a, b]["weight"] for a, b in itertools.pairwise(path))
+                assert length == pytest.approx(nx.shortest_path_length(graph, src, dst, weight="weight"))
+        assert g.edge(n, n - 1) == {"via": "x"} and g.edge(int(u[7]), int(v[7])) == {}
+        assert all((g.edge(int(v[k]), int(u[k]))["face"] == faces[k]).all() for k in range(5))
+        assert g.number_of_edges() == ref.number_of_edges()

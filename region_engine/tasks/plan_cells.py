@@ -127,7 +127,7 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     pp = np.flatnonzero(part[u] & part[v])  # two parts join only through a valid pose on their face
     faces = _face_poses(model, cells, u[pp], v[pp])
     found = np.isfinite(faces).all(axis=1)
-    face_of = {(int(u[i]), int(v[i])): faces[k] for k, i in enumerate(pp.tolist()) if found[k]}
+    face_key = u[pp[found]].astype(np.int64) * len(leaf) + v[pp[found]]  # u < v: ascending (u, v came sorted)
     keep = np.ones(len(u), dtype=bool)
     keep[pp[~found]] = False
     u, v = u[keep], v[keep]
@@ -137,8 +137,8 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     fine = 2.0 ** (tree.level[leaf] - tree.depth)  # 1 for a deepest leaf, 1/2 a level up, ...
     cost = np.linalg.norm(d, axis=1) * (1.0 + CROWDING * 0.5 * (fine[u] + fine[v]))
     cost *= np.where(part[u] | part[v], PART_COST, 1.0)  # a part is crossed by a detour to its corner
-    faces_of = {key: {"face": f} for key, f in face_of.items()}
-    cells = replace(cells, graph=CellGraph.build(len(leaf), u, v, cost, faces_of))
+    graph = CellGraph.build(len(leaf), u, v, cost)
+    cells = replace(cells, graph=replace(graph, face_key=face_key, face_pose=faces[found]))
     cells = _join_pieces(model, cells)
     if cells.graph.components()[0] > 1:
         cells = _through_necks(model, cells)
@@ -188,6 +188,7 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
 
 
 FACE_GRID = 5  # poses per axis of a shared face tried when its own proof fails (as regions/parts.py)
+FACE_CHUNK = 1 << 17  # poses evaluated at once (a 3-D aspect at depth 7 has ~10^5 faces of parts)
 
 
 def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -208,10 +209,12 @@ def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.nda
         if len(todo) == 0:
             break
         grid = np.asarray(list(itertools.product(np.linspace(0.0, 1.0, n), repeat=dim)))
-        poses = lo[todo, None, :] + grid[None] * (hi - lo)[todo, None, :]
-        good = (exact_sign(mech, poses.reshape(-1, dim), mode) == sign).reshape(len(todo), -1)
-        has = good.any(axis=1)
-        out[todo[has]] = poses[has, np.argmax(good[has], axis=1)]
+        for start in range(0, len(todo), FACE_CHUNK // len(grid)):  # in chunks: 125 poses a face in 3-D
+            now = todo[start : start + FACE_CHUNK // len(grid)]
+            poses = lo[now, None, :] + grid[None] * (hi - lo)[now, None, :]
+            good = (exact_sign(mech, poses.reshape(-1, dim), mode) == sign).reshape(len(now), -1)
+            has = good.any(axis=1)
+            out[now[has]] = poses[has, np.argmax(good[has], axis=1)]
     return out
 
 

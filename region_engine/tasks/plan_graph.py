@@ -3,14 +3,15 @@
 networkx held ~500 bytes per edge (dicts of dicts of dicts): a 3-RRR aspect at depth 7, about a
 million edges, took ~0.5 GB and most of a first plan's 37 s. Here an edge costs two int32 indices
 and two float64 weights (both directions), ~24 bytes; the few edges with more than a weight (a
-certified segment `via` between pieces, the `face` two parts share) keep it in a dict. The
+certified segment `via` between pieces) keep it in a dict, and the `face` two parts share in
+sorted arrays. The
 searches are scipy's (components, Dijkstra) and one A* in Python over the rows.
 """
 
 from __future__ import annotations
 
 import heapq
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,8 @@ class CellGraph:
     indices: np.ndarray
     weight: np.ndarray
     extra: dict[tuple[int, int], dict[str, Any]] = field(default_factory=dict)  # (min, max) -> attributes
+    face_key: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # ascending u * n + v, u < v
+    face_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # the face of edge face_key[i]
 
     @classmethod
     def build(cls, n: int, u: np.ndarray, v: np.ndarray, w: np.ndarray, extra: dict | None = None) -> CellGraph:
@@ -47,8 +50,10 @@ class CellGraph:
         """This graph grown to n nodes with the edges (u, v, w) added (pairs not yet in it)."""
         a, b, c = self.edges()
         more = {**self.extra, **(extra or {})}
-        return CellGraph.build(n, np.concatenate([a, np.asarray(u, np.int64)]), np.concatenate(
+        grown = CellGraph.build(n, np.concatenate([a, np.asarray(u, np.int64)]), np.concatenate(
             [b, np.asarray(v, np.int64)]), np.concatenate([c, np.asarray(w, float)]), more)  # fmt: skip
+        key = (self.face_key // self.n) * n + self.face_key % self.n  # the same edges, n nodes now
+        return replace(grown, face_key=key, face_pose=self.face_pose)
 
     def csr(self) -> Any:
         from scipy.sparse import csr_matrix
@@ -62,8 +67,15 @@ class CellGraph:
         return connected_components(self.csr(), directed=False)
 
     def edge(self, u: int, v: int) -> dict[str, Any]:
-        """The attributes beyond the weight of edge (u, v) ({} for most)."""
-        return self.extra.get((min(u, v), max(u, v)), {})
+        """The attributes beyond the weight of edge (u, v) ({} for most): `via`, `face`."""
+        a, b = min(u, v), max(u, v)
+        out = self.extra.get((a, b), {})
+        if len(self.face_key):
+            key = a * self.n + b
+            i = int(np.searchsorted(self.face_key, key))
+            if i < len(self.face_key) and self.face_key[i] == key:
+                out = {**out, "face": self.face_pose[i]}
+        return out
 
     def number_of_nodes(self) -> int:
         return self.n
