@@ -1,6 +1,6 @@
 """Motion plans (issue 25): planning time and path length, in process.
 
-    python benchmarks/plan.py [--repeat 10] [--cache DIR]
+    python benchmarks/plan.py [--repeat 10] [--cache DIR] [--only NAME] [--depth D] [--local-only]
 
 Per design: a 5-point task drawn at random (seeded) among points of one N-region, the first with
 the wanted number of branch changes (five-bar: exactly one; 3-DOF: at least one where the model
@@ -17,6 +17,7 @@ A* path through cell centres the plan starts from.
 from __future__ import annotations
 
 import argparse
+import inspect
 import itertools
 import json
 import os
@@ -149,7 +150,9 @@ def stretches(model, ans: dict) -> list[tuple[int, np.ndarray]]:
     return out
 
 
-def run_case(name: str, design: dict, depth: int, changes: int, repeat: int, cache: str | None) -> None:
+def run_case(
+    name: str, design: dict, depth: int, changes: int, repeat: int, cache: str | None, local_only: bool = False
+) -> None:
     mech = design_from_dict(design)
     t0 = time.perf_counter()
     if cache:
@@ -158,7 +161,7 @@ def run_case(name: str, design: dict, depth: int, changes: int, repeat: int, cac
         model, source = build_model(mech, depth), "built"
     print(f"{name}, depth {depth}: model {source} in {time.perf_counter() - t0:.1f} s, {len(model.aspects)} aspects")
     warm(model)
-    for local in (None, 0.15) if mech.dim == 3 else (None,):
+    for local in ((0.15,) if local_only else (None, 0.15)) if mech.dim == 3 else (None,):
         print(f"  {'task anywhere in the workspace' if local is None else f'local task (within {local} of the box)'}")
         run_task(model, design, pick_task(model, changes, local=local), repeat)
     if mech.dim == 2:
@@ -180,28 +183,38 @@ def run_curves(model, design: dict, repeat: int) -> None:
               f" x{np.median(cpu) / np.median(cpu0):.1f}")  # fmt: skip
 
 
+# a first plan's builds within its budget whatever they take (main before the plan fixes has no
+# plan_seconds: its builds were outside the budget; so this script also measures that version)
+CACHE: str | None = None
+CHECK = True  # every plan checked by the six rules (--no-check: to time a version whose plans break one)
+WHOLE = {"plan_seconds": 600.0} if "plan_seconds" in inspect.signature(point_to_point).parameters else {}
+
+
 def run_task(model, design: dict, task: list, repeat: int) -> None:
     plain = point_to_point(model, task)
     print(f"  task {np.round(task, 4).tolist()}: {plain['total_branch_changes']} branch change(s)")
     ms = lambda x: 1e3 * x  # noqa: E731
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     w, c = time.perf_counter(), time.process_time()
-    ans = point_to_point(model, task, plan={}, plan_seconds=600.0)  # the builds of a first plan, whole
+    ans = point_to_point(model, task, plan={}, **WHOLE)  # the builds of a first plan, whole
     cold = (time.perf_counter() - w, time.process_time() - c)
     grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss) / 1024  # peak RSS, MB (Linux: KiB)
     if ans["plan"] is None:  # printed, not hidden: the benchmark goes on with the next case
         print(f"  NO PLAN ({ms(cold[0]):.0f} ms wall, peak RSS +{grown:.0f} MB):"
               f" {ans['diagnostics'].get('plan_unavailable')}")  # fmt: skip
         return
-    figures = check_plan(design, ans)
+    figures = check_plan(design, ans) if CHECK else {"points": len(ans["plan"]["points"]), "mode_changes": sum(
+        a["working_mode"] != b["working_mode"] for a, b in itertools.pairwise(ans["plan"]["points"])),
+        "duration": ans["plan"]["duration"]}  # fmt: skip
     wall, cpu = timed(lambda: point_to_point(model, task, plan={}), repeat)
     wall0, _ = timed(lambda: point_to_point(model, task), repeat)
     print(f"  plan: {figures['points']} points, {figures['mode_changes']} mode change(s),"
-          f" duration {figures['duration']:.2f} s; six rules checked")  # fmt: skip
+          f" duration {figures['duration']:.2f} s; {'six rules checked' if CHECK else 'not checked'}")  # fmt: skip
     print(f"  first request (cold: cell graphs, branch-change proof): wall {ms(cold[0]):.0f} ms,"
           f" cpu {ms(cold[1]):.0f} ms, peak RSS +{grown:.0f} MB")  # fmt: skip
-    if cold[0] > 1.0:  # under a 1 s budget the same first request answers at once, the builds go on
-        fresh = build_model(model.mechanism, model.depth)
+    if cold[0] > 1.0 and WHOLE:  # under a 1 s budget the same first request answers at once, the builds go on
+        fresh = load_or_build(model.mechanism, model.depth, Path(CACHE))[0] if CACHE else build_model(
+            model.mechanism, model.depth)  # a model object of its own: nothing of the plans cached
         w = time.perf_counter()
         early = point_to_point(fresh, task, plan={}, plan_seconds=1.0)
         print(f"  first request under a 1 s budget: {time.perf_counter() - w:.2f} s, plan"
@@ -225,13 +238,19 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=10)
     ap.add_argument("--cache", help="model cache directory (load or build and save)")
     ap.add_argument("--only", help="run the cases whose name contains this")
+    ap.add_argument("--depth", type=int, help="every case at this depth (default: each case's own)")
+    ap.add_argument("--local-only", action="store_true", help="3-DOF: only the local task")
+    ap.add_argument("--no-check", action="store_true", help="plans not checked (a version before the fixes)")
     args = ap.parse_args()
+    global CACHE, CHECK
+    CACHE, CHECK = args.cache, not args.no_check
     load = os.getloadavg()
     print(f"# plans; machine: {os.cpu_count()} cores, load average {load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f}")
     for case in CASES:
         if args.only and args.only not in case[0]:
             continue
-        run_case(*case, args.repeat, args.cache)
+        name, design, depth, changes = case
+        run_case(name, design, args.depth or depth, changes, args.repeat, args.cache, args.local_only)
 
 
 if __name__ == "__main__":
