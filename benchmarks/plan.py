@@ -233,6 +233,25 @@ def run_task(model, design: dict, task: list, repeat: int) -> None:
               f" (level {level}) {grid:.4f}: plan / grid {plan_len / grid:.3f}")  # fmt: skip
 
 
+def run_long(model, design: dict, n: int) -> None:
+    """A task of n points drawn (seeded) in N-region 0: one plan, timed once, checked."""
+    rng = np.random.default_rng(0)
+    lo, hi = model.box
+    cand = lo + (hi - lo) * rng.random((20000, len(lo)))
+    pool = cand[(region_of(model, locate(model, cand)) == 0).any(axis=1)]
+    task = pool[rng.choice(len(pool), n, replace=False)].tolist()
+    plain = point_to_point(model, task)
+    w = time.perf_counter()
+    ans = point_to_point(model, task, plan={}, **WHOLE)
+    wall = time.perf_counter() - w
+    if ans["plan"] is None:
+        print(f"  {n}-point task: NO PLAN after {wall:.1f} s: {ans['diagnostics'].get('plan_unavailable')}")
+        return
+    figures = check_plan(design, ans) if CHECK else {"points": len(ans["plan"]["points"])}
+    print(f"  {n}-point task, {plain['total_branch_changes']} branch changes: {figures['points']} points,"
+          f" duration {ans['plan']['duration']:.0f} s, planned in {wall:.1f} s")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=10)
@@ -240,6 +259,7 @@ def main() -> None:
     ap.add_argument("--only", help="run the cases whose name contains this")
     ap.add_argument("--depth", type=int, help="every case at this depth (default: each case's own)")
     ap.add_argument("--local-only", action="store_true", help="3-DOF: only the local task")
+    ap.add_argument("--long", type=int, help="five-bar: also a task of this many points (e.g. 1000)")
     ap.add_argument("--no-check", action="store_true", help="plans not checked (a version before the fixes)")
     args = ap.parse_args()
     global CACHE, CHECK
@@ -251,6 +271,10 @@ def main() -> None:
             continue
         name, design, depth, changes = case
         run_case(name, design, args.depth or depth, changes, args.repeat, args.cache, args.local_only)
+        if args.long and "five-bar" in name:
+            model = load_or_build(design_from_dict(design), args.depth or depth, Path(args.cache))[0] if args.cache \
+                else build_model(design_from_dict(design), args.depth or depth)
+            run_long(model, design, args.long)
 
 
 if __name__ == "__main__":

@@ -30,9 +30,10 @@ import numpy as np
 from .plan_cells import PlanError, check_budget
 
 GRIDPOINTS = 16  # toppra gridpoints per section at first (plus the knots where the path bends most)
-PASSES = 2  # solves at most: each adds the knots that broke a limit as gridpoints (with the next one)
+PASSES = 4  # solves at most: each adds the knots that broke a limit as gridpoints (with the next one)
 # and tightens the limits of those already solved on; what is left is removed by slowing the
 # section uniformly
+REDO = 1.1  # a section is solved again while a knot's ratio (a time scale squared) exceeds it
 BEND = 8.0  # knots bending more than this times the median are gridpoints (with their neighbours)
 SLACK = 1 - 1e-9  # limits are met with this margin, against rounding
 GAP = 1e-9  # between sections on the path, relative to its length
@@ -203,9 +204,51 @@ def _sections(q: np.ndarray, stops: np.ndarray) -> list[_Section]:
 
 def _toppra(secs: list[_Section], q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> list[tuple]:
     """(local time, path speed, path acceleration) at each knot of each section, by one toppra
-    solve over the sections laid end to end, at rest at each one's ends (solved again, up to
-    PASSES, with the knots that broke a limit as gridpoints, their limits tightened where they
-    already were). PlanError (or toppra's own error) when it finds no timing."""
+    solve over the sections laid end to end, at rest at each one's ends; then, up to PASSES in
+    all, one solve over the sections that still break a limit by more than REDO, with the knots that broke it as
+    gridpoints (and the next), their limits tightened where they already were (the others keep
+    their timing: a pass costs what is left to fix). PlanError (or toppra's own error) when the
+    first solve finds no timing; a later one that fails leaves its sections as they were."""
+    limits = constraints(vmax, amax)
+    grids = [_gridpoints(sec.s, sec.d2) for sec in secs]  # per section, local knot indices
+    tights = [np.ones(len(sec.s)) for sec in secs]
+    out: list[tuple] = [()] * len(secs)
+    active = list(range(len(secs)))
+    for npass in range(PASSES):
+        sub = [secs[k] for k in active]
+        try:
+            got = _solve_sections(sub, [grids[k] for k in active], [tights[k] for k in active], q, limits)
+        except Exception:
+            if npass == 0:
+                raise
+            break  # what the earlier passes found stands (the uniform slowing makes it valid)
+        still = []
+        for k, (t, speed, u, ratio) in zip(active, got, strict=True):
+            out[k] = (t, speed, u)
+            over = np.flatnonzero(ratio > 1.0)
+            if ratio.max(initial=0.0) <= REDO:
+                continue  # within the limits, or slowed uniformly by at most sqrt(REDO)
+            # a knot already solved on that still breaks a limit (toward the next knot: a mean):
+            # its interval's limits tightened by the ratio; the others become gridpoints
+            hit = over[np.isin(over, grids[k])]
+            tights[k][hit] *= ratio[hit]
+            nxt = np.minimum(hit + 1, len(ratio) - 1)
+            tights[k][nxt] = np.maximum(tights[k][nxt], tights[k][hit])
+            grids[k] = np.union1d(grids[k], np.concatenate([over, np.minimum(over + 1, len(ratio) - 1)]))
+            still.append(k)
+        active = still
+        if not active:
+            break
+    return out
+
+
+def _solve_sections(
+    secs: list[_Section], grids: list[np.ndarray], tights: list[np.ndarray], q: np.ndarray, limits: list
+) -> list[tuple]:
+    """One toppra solve of the sections laid end to end on their gridpoints (local indices),
+    limits tightened by `tights`: per section (local time, path speed, path acceleration, the
+    knots' ratios to the limits)."""
+    vmax, amax = limits[0].vlim[:, 1] / SLACK, limits[1].alim[:, 1] / SLACK
     gap = GAP * max(1.0, sum(sec.s[-1] for sec in secs))
     lengths = np.array([sec.s[-1] for sec in secs])
     offsets = np.concatenate([[0.0], np.cumsum(lengths + gap)[:-1]])
@@ -216,33 +259,22 @@ def _toppra(secs: list[_Section], q: np.ndarray, vmax: np.ndarray, amax: np.ndar
     d2 = np.concatenate([sec.d2 for sec in secs])
     knots = np.concatenate([q[sec.rows] for sec in secs])
     first = np.concatenate([[0], np.cumsum([len(sec.s) for sec in secs])[:-1]])
-    grid = np.unique(np.concatenate([_gridpoints(sec.s, sec.d2) + first[k] for k, sec in enumerate(secs)]))
-    limits = constraints(vmax, amax)
+    grid = np.concatenate([g + first[k] for k, g in enumerate(grids)])
     rest = np.zeros(len(s_all), dtype=bool)
     rest[first] = True
     rest[np.concatenate([first[1:], [len(s_all)]]) - 1] = True
-    tight = np.ones(len(s_all))
-    for _ in range(PASSES):
-        gaps = np.flatnonzero(np.diff(sec_of[grid]) != 0)  # gridpoint intervals that are a gap
-        limits[0].rest, limits[0].tight, limits[1].tight = rest[grid], tight[grid], tight[grid]
-        sd = _solve(path, s_all, grid, limits)
-        t, speed, u = _knots(s_all, s_all[grid], sd, gaps)
-        if not (np.isfinite(t).all() and np.isfinite(speed).all() and np.isfinite(u).all()):
-            raise PlanError("the time parameterisation (toppra) gave non-finite times")
-        v, a = d1 * speed[:, None], d1 * u[:, None] + d2 * speed[:, None] ** 2
-        ratio = _ratios(knots, t, v, a, vmax, amax, sec_of)
-        over = np.flatnonzero(ratio > 1.0)
-        if len(over) == 0:
-            break
-        on_grid = np.isin(over, grid)
-        grid = np.union1d(grid, np.concatenate([over, np.minimum(over + 1, len(s_all) - 1)]))
-        # a knot already solved on that still breaks a limit (toward the next knot: a mean): its
-        # interval's limits tightened by the ratio, and solved again
-        hit = over[on_grid]
-        tight[hit] *= ratio[hit]
-        nxt = np.minimum(hit + 1, len(s_all) - 1)
-        tight[nxt] = np.maximum(tight[nxt], tight[hit])
-    return [(t[sec_of == k] - t[first[k]], speed[sec_of == k], u[sec_of == k]) for k in range(len(secs))]
+    tight = np.concatenate(tights)
+    gaps = np.flatnonzero(np.diff(sec_of[grid]) != 0)  # gridpoint intervals that are a gap
+    limits[0].rest, limits[0].tight, limits[1].tight = rest[grid], tight[grid], tight[grid]
+    sd = _solve(path, s_all, grid, limits)
+    t, speed, u = _knots(s_all, s_all[grid], sd, gaps)
+    if not (np.isfinite(t).all() and np.isfinite(speed).all() and np.isfinite(u).all()):
+        raise PlanError("the time parameterisation (toppra) gave non-finite times")
+    v, a = d1 * speed[:, None], d1 * u[:, None] + d2 * speed[:, None] ** 2
+    ratio = _ratios(knots, t, v, a, vmax, amax, sec_of)
+    cut = first[1:]
+    return [(tk - tk[0], sk, uk, rk) for tk, sk, uk, rk in zip(
+        np.split(t, cut), np.split(speed, cut), np.split(u, cut), np.split(ratio, cut), strict=True)]  # fmt: skip
 
 
 def _fallback(sec: _Section, vmax: np.ndarray, amax: np.ndarray) -> tuple:
