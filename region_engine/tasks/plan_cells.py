@@ -7,7 +7,8 @@ corner, the aspects' own rule), weighted by the distance of their centres in the
 (each axis divided by the model box's width; a periodic axis the short way). Where touching
 leaves leave the aspect in several pieces (the aspects also join cells across gaps at the
 resolution limit), pieces are joined by certified straight segments between nearby inside
-leaves, kept on the edge (`via`). Built once per model and aspect on first use.
+leaves, kept on the edge (`via`). Built once per model and aspect on first use, held as
+compressed sparse rows (plan_graph.py).
 """
 
 from __future__ import annotations
@@ -387,7 +388,7 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
     (farthest-point picks), for A*'s ALT heuristic: |d(L, goal) - d(L, u)| is a lower bound of the
     distance u -> goal by the triangle inequality (blocking edges only lengthens paths), far
     tighter than the straight line where the aspect winds. Computed once per aspect by scipy's
-    Dijkstra on the graph's weights (the search itself stays networkx's A*)."""
+    Dijkstra on the graph's weights (the search: plan_graph.CellGraph.astar)."""
 
     def build() -> np.ndarray:
         from scipy.sparse.csgraph import dijkstra

@@ -2,8 +2,8 @@
 
 The straight segment when it is proven (paving/certify.py, else paving/walk.py by the inside
 leaves it crosses). Otherwise a shortest path through the aspect's cells (plan_cells.py's graph:
-networkx A*, centre distances, a straight-line heuristic; or, toward a branch change's end, the
-cached shortest-path tree rooted there) gives a channel of boxes, and waypoints in it: leaf
+A* over plan_graph.py's rows, centre distances, a landmark heuristic; or, toward a branch
+change's end, the cached shortest-path tree rooted there) gives a channel of boxes, and waypoints in it: leaf
 centres and the centres of the boxes two touching leaves share, so each step lies in one closed
 inside leaf (proven by its label: a box is convex). Connected leaves' parts are not convex: a run
 of them is crossed by their retractions (a valid pose slides to the part's corner K along the
