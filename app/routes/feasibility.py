@@ -38,7 +38,8 @@ def _point_to_point(service: Service, body: PointToPointRequest) -> Callable[[],
     mech = service.model.mechanism
     check_poses(body.points, mech.dim, "points", pose_axes(mech))
     start = body.start.joints if body.start else None
-    return partial(point_to_point, service.model, body.points, start=start, max_points=max_points, plan=_plan(body))
+    return partial(point_to_point, service.model, body.points, start=start, max_points=max_points, plan=_plan(body),
+                   plan_seconds=service.settings.request_seconds)  # fmt: skip
 
 
 def _plan(body: PointToPointRequest | ContinuousRequest) -> dict[str, Any] | None:

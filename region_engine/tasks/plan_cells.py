@@ -7,19 +7,23 @@ corner, the aspects' own rule), weighted by the distance of their centres in the
 (each axis divided by the model box's width; a periodic axis the short way). Where touching
 leaves leave the aspect in several pieces (the aspects also join cells across gaps at the
 resolution limit), pieces are joined by certified straight segments between nearby inside
-leaves, kept on the edge (`via`). Built once per model and aspect on first use.
+leaves, kept on the edge (`via`). Built once per model and aspect on first use, held as
+compressed sparse rows (plan_graph.py).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import itertools
 import threading
+import time
 import weakref
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections import OrderedDict
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-import networkx as nx
 import numpy as np
 
 from ..paving.certify import certify_segments
@@ -28,6 +32,7 @@ from ..paving.tree import DENSE_BITS, CellTree
 from ..regions.model import RegionModel
 from ..regions.necks import neck_joins
 from ..regions.parts import exact_sign
+from .plan_graph import CellGraph
 
 PART_COST = 2.0  # cost factor of an edge into a connected leaf's part (crossed by its retraction)
 CROWDING = 1.0  # extra cost per unit length through a deepest leaf (less for larger ones)
@@ -76,7 +81,7 @@ class AspectCells:
     point: np.ndarray  # (n, dim) a valid pose of each node: an inside leaf's centre, a part's corner K
     order: np.ndarray  # (n, dim) a part's retraction axes (paving.retraction.retractions); -1 elsewhere
     accept: np.ndarray  # (sheet's leaves,) bool: the aspect's inside leaves (paving.walk's proofs)
-    graph: nx.Graph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
+    graph: CellGraph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
     # face, a valid pose on the face two parts share (parts are joined through it)
 
     def node(self, leaf: np.ndarray) -> np.ndarray:
@@ -107,7 +112,8 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
             point[rows], order[rows] = corner[ok], axes[ok]
     accept = np.zeros(len(tree.label), dtype=bool)
     accept[inside] = True
-    cells = AspectCells(aspect, sheet, sign, leaf, part, lo, hi, centre, point, order, accept, nx.Graph())
+    empty = CellGraph.build(len(leaf), [], [], [])
+    cells = AspectCells(aspect, sheet, sign, leaf, part, lo, hi, centre, point, order, accept, empty)
     raster = len(leaf) > RASTER_FROM and tree.dim * tree.depth <= DENSE_BITS
     pairs = tree.touching(leaf, diagonal=True, raster=raster)
     u, v = cells.node(pairs[:, 0]), cells.node(pairs[:, 1])
@@ -122,22 +128,20 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     pp = np.flatnonzero(part[u] & part[v])  # two parts join only through a valid pose on their face
     faces = _face_poses(model, cells, u[pp], v[pp])
     found = np.isfinite(faces).all(axis=1)
-    face_of = {(int(u[i]), int(v[i])): faces[k] for k, i in enumerate(pp.tolist()) if found[k]}
+    face_key = u[pp[found]].astype(np.int64) * len(leaf) + v[pp[found]]  # u < v: ascending (u, v came sorted)
     keep = np.ones(len(u), dtype=bool)
     keep[pp[~found]] = False
     u, v = u[keep], v[keep]
     d = (nearest_copy(centre[u], centre[v], period) - centre[u]) * w
-    g = cells.graph
-    g.add_nodes_from(range(len(leaf)))
     # small leaves (along the aspect's boundary) cost more: paths keep off the boundary where the
     # aspect allows, through fewer, larger cells (a wider channel to pull taut, fewer corners)
     fine = 2.0 ** (tree.level[leaf] - tree.depth)  # 1 for a deepest leaf, 1/2 a level up, ...
     cost = np.linalg.norm(d, axis=1) * (1.0 + CROWDING * 0.5 * (fine[u] + fine[v]))
     cost *= np.where(part[u] | part[v], PART_COST, 1.0)  # a part is crossed by a detour to its corner
-    g.add_weighted_edges_from(zip(u.tolist(), v.tolist(), cost.tolist(), strict=True))
-    nx.set_edge_attributes(g, face_of, "face")
-    _join_pieces(model, cells)
-    if nx.number_connected_components(g) > 1:
+    graph = CellGraph.build(len(leaf), u, v, cost)
+    cells = replace(cells, graph=replace(graph, face_key=face_key, face_pose=faces[found]))
+    cells = _join_pieces(model, cells)
+    if cells.graph.components()[0] > 1:
         cells = _through_necks(model, cells)
     return cells
 
@@ -149,9 +153,7 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
     leaves (they are inside(sign) boxes of the sheet)."""
     tree = model.trees[cells.sheet]
     inside = np.flatnonzero(~cells.part)
-    piece = np.empty(len(cells.leaf), dtype=np.int64)
-    for k, members in enumerate(nx.connected_components(cells.graph)):
-        piece[list(members)] = k
+    piece = cells.graph.components()[1].astype(np.int64)
     found: list[tuple[np.ndarray, np.ndarray]] = []
     neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside], piece[inside], found)
     if not found:
@@ -178,14 +180,16 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
     w, period = metric(model), periods(model)
     u, v = pairs[:, 0], pairs[:, 1]
     keep = (v < n) & cells.part[np.minimum(v, n - 1)]  # parts join no refined box here
-    u, v = u[~keep], v[~keep]
+    u, v = u[~keep & (u != v)], v[~keep & (u != v)]
+    u, v = np.minimum(u, v), np.maximum(u, v)
+    key = np.unique(u.astype(np.int64) * len(level) + v)  # one edge per pair, none already in the graph
+    u, v = key // len(level), key % len(level)
     d = np.linalg.norm((nearest_copy(grown.centre[u], grown.centre[v], period) - grown.centre[u]) * w, axis=1)
-    grown.graph.add_nodes_from(range(n, len(level)))
-    grown.graph.add_weighted_edges_from(zip(u.tolist(), v.tolist(), (d * (1.0 + CROWDING)).tolist(), strict=True))
-    return grown
+    return replace(grown, graph=cells.graph.with_edges(len(level), u, v, d * (1.0 + CROWDING)))
 
 
 FACE_GRID = 5  # poses per axis of a shared face tried when its own proof fails (as regions/parts.py)
+FACE_CHUNK = 1 << 17  # poses evaluated at once (a 3-D aspect at depth 7 has ~10^5 faces of parts)
 
 
 def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -206,27 +210,30 @@ def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.nda
         if len(todo) == 0:
             break
         grid = np.asarray(list(itertools.product(np.linspace(0.0, 1.0, n), repeat=dim)))
-        poses = lo[todo, None, :] + grid[None] * (hi - lo)[todo, None, :]
-        good = (exact_sign(mech, poses.reshape(-1, dim), mode) == sign).reshape(len(todo), -1)
-        has = good.any(axis=1)
-        out[todo[has]] = poses[has, np.argmax(good[has], axis=1)]
+        for start in range(0, len(todo), FACE_CHUNK // len(grid)):  # in chunks: 125 poses a face in 3-D
+            now = todo[start : start + FACE_CHUNK // len(grid)]
+            poses = lo[now, None, :] + grid[None] * (hi - lo)[now, None, :]
+            good = (exact_sign(mech, poses.reshape(-1, dim), mode) == sign).reshape(len(now), -1)
+            has = good.any(axis=1)
+            out[now[has]] = poses[has, np.argmax(good[has], axis=1)]
     return out
 
 
-def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
+def _join_pieces(model: RegionModel, cells: AspectCells) -> AspectCells:
     """Edges with a certified segment (`via`) between the graph's pieces: from each node of a
     smaller piece, the JOIN_NEAREST nearest nodes of other pieces (by their valid poses, within
     JOIN_REACH finest cells; scipy's KD-tree, periodic axes wrapped), tried nearest first per pair
     of pieces in rounds (JOIN_TRIES) until one certifies."""
     from scipy.spatial import cKDTree
 
-    pieces = sorted(nx.connected_components(cells.graph), key=len, reverse=True)
-    if len(pieces) < 2:
-        return
+    count, label = cells.graph.components()
+    if count < 2:
+        return cells
     tree = model.trees[cells.sheet]
-    piece = np.empty(len(cells.leaf), dtype=np.int64)
-    for k, members in enumerate(pieces):
-        piece[list(members)] = k
+    rank_of = np.empty(count, dtype=np.int64)
+    rank_of[np.argsort(-np.bincount(label, minlength=count), kind="stable")] = np.arange(count)
+    piece = rank_of[label]  # 0: the largest piece
+    pieces = range(count)
     usable = np.isfinite(cells.point).all(axis=1)
     w, period = metric(model), periods(model)
     box_lo, _ = model.box
@@ -246,7 +253,7 @@ def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
             cand_parts.append(np.stack([src, members[j][near[hit]]], axis=1))
             dist_parts.append(dist[hit])
     if not cand_parts or not sum(len(c) for c in cand_parts):
-        return
+        return cells
     cand, dist = np.concatenate(cand_parts), np.concatenate(dist_parts)
     order = np.argsort(dist, kind="stable")
     cand = cand[order]
@@ -259,6 +266,7 @@ def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
     start = cells.point[cand[:, 0]]
     end = nearest_copy(start, cells.point[cand[:, 1]], period)
     mech, mode = model.mechanism, model.modes[cells.sheet]
+    new_u, new_v, new_w, via = [], [], [], {}
     for lo_rank, hi_rank in itertools.pairwise(JOIN_TRIES):
         now = np.flatnonzero((rank >= lo_rank) & (rank < hi_rank) & ~joined[group])
         if len(now) == 0:
@@ -270,24 +278,101 @@ def _join_pieces(model: RegionModel, cells: AspectCells) -> None:
             joined[group[i]] = True
             a, b = int(cand[i, 0]), int(cand[i, 1])
             length = float(np.linalg.norm((end[i] - start[i]) * w))
-            cells.graph.add_edge(a, b, weight=length, via=(a, start[i], end[i]))
+            new_u.append(min(a, b))
+            new_v.append(max(a, b))
+            new_w.append(length)
+            via[(min(a, b), max(a, b))] = {"via": (a, start[i], end[i])}
+    return replace(cells, graph=cells.graph.with_edges(cells.graph.n, new_u, new_v, new_w, via)) if new_u else cells
 
 
-_CACHE: weakref.WeakKeyDictionary[RegionModel, dict[Any, Any]] = weakref.WeakKeyDictionary()
+class PlanError(Exception):
+    """No proven plan was found (the task itself may be feasible): the reason, in words."""
+
+
+class PlanBudget(PlanError):
+    """The planning time budget ran out (a model-wide build it waited for goes on in its thread)."""
+
+
+_DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("plan_deadline", default=None)
+# entries kept per model and kind, least recently used evicted past it (an aspect's graph of a
+# 3-DOF model at depth 7 holds ~10^5-10^6 nodes; a shortest-path tree a dict per node)
+KEEP = {"cells": 24, "landmarks": 24, "paths": 32, "crossing": 512}
+
+
+@contextlib.contextmanager
+def budget(deadline: float) -> Iterator[None]:
+    """Within it, a model-wide build a plan waits for (`cached`) runs in its own thread and the plan
+    waits for it only until `deadline` (time.monotonic()), then PlanBudget; the build goes on and is
+    kept for the next request."""
+    token = _DEADLINE.set(deadline)
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
+
+
+def check_budget() -> None:
+    """PlanBudget past the current plan's deadline."""
+    deadline = _DEADLINE.get()
+    if deadline is not None and time.monotonic() > deadline:
+        raise PlanBudget("the planning time budget ran out")
+
+
+@dataclass(eq=False)
+class _Slot:
+    done: threading.Event = field(default_factory=threading.Event)
+    value: Any = None
+    error: BaseException | None = None
+
+
+_CACHE: weakref.WeakKeyDictionary[RegionModel, OrderedDict[Any, _Slot]] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
+
+
+def _fill(model: RegionModel, key: Any, slot: _Slot, build: Callable[[], Any]) -> None:
+    try:
+        slot.value = build()
+    except BaseException as e:
+        slot.error = e
+        with _LOCK:
+            entries = _CACHE.get(model)
+            if entries is not None and entries.get(key) is slot:
+                del entries[key]
+    finally:
+        slot.done.set()
 
 
 def cached(model: RegionModel, key: Any, build: Callable[[], Any]) -> Any:
     """What the plans derive from a model alone (aspect graphs, proven branch changes, shortest
-    path trees), kept beside it: built on first use outside the lock (two threads may both build
-    one: the first kept, as locate's leaf tables)."""
+    path trees), kept beside it, built once: the first caller builds, later ones wait for it (one
+    lock for the table; no two threads build one entry). Bounded: KEEP entries per kind, least
+    recently used evicted. Within a plan's `budget`, the build runs in its own thread and the plan
+    waits for it until its deadline (PlanBudget), the build going on for the next request."""
     with _LOCK:
-        found = _CACHE.setdefault(model, {}).get(key)
-    if found is None:
-        built = build()
-        with _LOCK:
-            found = _CACHE[model].setdefault(key, built)
-    return found
+        entries = _CACHE.setdefault(model, OrderedDict())
+        slot = entries.get(key)
+        mine = slot is None
+        if mine:
+            slot = entries[key] = _Slot()
+            kind = [k for k in entries if k[0] == key[0] and entries[k].done.is_set()]
+            for old in kind[: max(0, len(kind) + 1 - KEEP.get(key[0], 64))]:
+                del entries[old]
+        else:
+            entries.move_to_end(key)
+    deadline = _DEADLINE.get()
+    if mine:
+        if deadline is None:
+            _fill(model, key, slot, build)
+        else:
+            threading.Thread(target=_fill, args=(model, key, slot, build), daemon=True,
+                             name=f"plan-{key[0]}").start()  # fmt: skip
+    wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+    if not slot.done.wait(wait):
+        raise PlanBudget(f"the planning time budget ran out while the model's {key[0]} for plans were being built "
+                         "(they go on being built: a later request finds them)")  # fmt: skip
+    if slot.error is not None:
+        raise slot.error
+    return slot.value
 
 
 def aspect_cells(model: RegionModel, aspect: int) -> AspectCells:
@@ -303,13 +388,12 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
     (farthest-point picks), for A*'s ALT heuristic: |d(L, goal) - d(L, u)| is a lower bound of the
     distance u -> goal by the triangle inequality (blocking edges only lengthens paths), far
     tighter than the straight line where the aspect winds. Computed once per aspect by scipy's
-    Dijkstra on the graph's weights (the search itself stays networkx's A*)."""
+    Dijkstra on the graph's weights (the search: plan_graph.CellGraph.astar)."""
 
     def build() -> np.ndarray:
         from scipy.sparse.csgraph import dijkstra
 
-        g = aspect_cells(model, aspect).graph
-        csr = nx.to_scipy_sparse_array(g, nodelist=range(g.number_of_nodes()), weight="weight", format="csr")
+        csr = aspect_cells(model, aspect).graph.csr()
         rows = [dijkstra(csr, directed=False, indices=0)]
         picks = [int(np.argmax(np.where(np.isfinite(rows[0]), rows[0], -1.0)))]
         rows = []
@@ -326,17 +410,21 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
 
 def prepare(model: RegionModel, aspect: int) -> None:
     """Build what plans through this aspect read (its graph, its landmarks) if not yet: model-wide,
-    kept, so a plan's time budget counts only its own work."""
+    kept, built on the first plan through the aspect (within its budget, see `cached`)."""
     aspect_cells(model, aspect)
     landmarks(model, aspect)
 
 
-def paths_to(model: RegionModel, aspect: int, node: int) -> dict[int, int]:
-    """Shortest paths in the aspect's graph to `node`, from every node: the next node of each
-    (networkx Dijkstra; built on first use): a branch change's end is the goal of many plans."""
+def paths_to(model: RegionModel, aspect: int, node: int) -> np.ndarray:
+    """Shortest paths in the aspect's graph to `node`, from every node: the next node of each (< 0:
+    none; `node` itself: -9999; scipy's Dijkstra, built on first use): a branch change's end is
+    the goal of many plans."""
 
-    def build() -> dict[int, int]:
-        pred, _ = nx.dijkstra_predecessor_and_distance(aspect_cells(model, aspect).graph, node)
-        return {u: p[0] for u, p in pred.items() if p}
+    def build() -> np.ndarray:
+        from scipy.sparse.csgraph import dijkstra
+
+        _, pred = dijkstra(aspect_cells(model, aspect).graph.csr(), directed=False, indices=node,
+                           return_predecessors=True)  # fmt: skip
+        return pred.astype(np.int32)
 
     return cached(model, ("paths", aspect, node), build)
