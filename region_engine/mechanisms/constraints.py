@@ -14,10 +14,19 @@ every configuration of the cell (`LinkBoxes`, from the optional interface method
   configuration (interval orientation determinants of strict, opposite signs);
 - a passive angle interval inside its limits (ALL), outside them (NONE), modulo 2 pi.
 
+A layout may also name filled triangles (a planar platform B_1 B_2 B_3, grown by the link
+radius), checked against obstacles only: a triangle meets an obstacle when one of its edges (a
+capsule) does, or the obstacle lies inside it. Over a cell the triangle's pose moves
+continuously, so when every edge is proven free the winding number of its boundary about a point
+q of the obstacle cannot change over the cell: inside or outside is decided once, at the box
+centres (deforming a configuration's vertices straight to the centres keeps every edge in its
+capsule, off the obstacle). Proven violated: an edge is, or q lies inside that way, or strictly
+inside for every configuration (interval orientations of one strict sign).
+
 Configurations are exact when the boxes are points: the same tests then decide one
 configuration, and "not proven free" counts as a collision (touching counts).
-Constraint indices: obstacle o and link l -> o * n_links + l, then link pairs, then
-passive angles; `explain` turns one into the answer's reason.
+Constraint indices: obstacle o and link l -> o * n_links + l (segments, then triangles), then
+link pairs, then passive angles; `explain` turns one into the answer's reason.
 """
 
 from __future__ import annotations
@@ -38,12 +47,25 @@ T_SAMPLES = np.linspace(0.0, 1.0, 9)  # parameters tried for a polygon's "violat
 
 @dataclass(frozen=True)
 class LinkLayout:
-    """The links of a mechanism: link i joins joint points ends[i]; legs[i] is its leg."""
+    """The links of a mechanism: link i joins joint points ends[i]; legs[i] is its leg; filled
+    triangles (vertices: joint points), after the links, checked against obstacles only."""
 
     names: tuple[str, ...]
     ends: tuple[tuple[int, int], ...]
     legs: tuple[int, ...]
     passive: tuple[str, ...] = ()  # names of the passive angles limited by `passive_limits`
+    triangles: tuple[tuple[int, int, int], ...] = ()
+    triangle_names: tuple[str, ...] = ()
+
+    @property
+    def all_names(self) -> tuple[str, ...]:
+        """Links, then triangles: what obstacle constraints are indexed by."""
+        return self.names + self.triangle_names
+
+    @property
+    def edges(self) -> tuple[tuple[int, int], ...]:
+        """The links' ends, then the three edges of each triangle."""
+        return self.ends + tuple((t[a], t[(a + 1) % 3]) for t in self.triangles for a in range(3))
 
 
 @dataclass(frozen=True)
@@ -181,13 +203,14 @@ class Constraints:
         self.link_radius = float(link_radius)
         self.link_collisions = bool(link_collisions)
         self.passive_limits = None if passive_limits is None else np.asarray(passive_limits, float).reshape(-1, 2)
-        n = len(layout.names)
+        n = len(layout.all_names)
         self.pairs: tuple[tuple[int, int], ...] = ()
         if link_collisions:  # links of different legs that share no joint point
+            m = len(layout.names)  # triangles are not checked against links
             self.pairs = tuple(
                 (a, b)
-                for a in range(n)
-                for b in range(a + 1, n)
+                for a in range(m)
+                for b in range(a + 1, m)
                 if layout.legs[a] != layout.legs[b] and not set(layout.ends[a]) & set(layout.ends[b])
             )
         # polygons: vertices, and triangles (counter-clockwise) of the polygon grown by the link
@@ -214,11 +237,12 @@ class Constraints:
         """(k, constraints) ALL (proven satisfied), NONE (proven violated) or PARTIAL."""
         lo, hi = boxes.lo, boxes.hi
         k = len(lo)
-        ends = np.asarray(self.layout.ends)
+        ends = np.asarray(self.layout.edges)
         e0, e1 = ends[:, 0], ends[:, 1]
         geo = _Links(lo, hi, e0, e1)
         cols = []
         r = self.link_radius
+        n_seg = len(self.layout.names)
         for o, obst in enumerate(self.obstacles):
             st = np.full((k, len(ends)), ALL, dtype=np.int8)
             if isinstance(obst, Circle):
@@ -234,7 +258,7 @@ class Constraints:
                 st[rows[near], links[near]] = np.where(inside, NONE, PARTIAL)
             else:
                 self._polygon_status(o, geo, st)
-            cols.append(st)
+            cols.append(np.concatenate([st[:, :n_seg], self._triangle_status(o, lo, hi, st[:, n_seg:])], axis=1))
         if self.pairs:
             cols.append(self._pair_status(geo))
         if self.passive_limits is not None:
@@ -248,6 +272,28 @@ class Constraints:
                 )
             )
         return np.concatenate(cols, axis=1) if cols else np.zeros((k, 0), dtype=np.int8)
+
+    def _triangle_status(self, o: int, lo: np.ndarray, hi: np.ndarray, edge_st: np.ndarray) -> np.ndarray:
+        """(k, triangles) status of obstacle o against each filled triangle, from its edges' statuses
+        (k, 3 * triangles) and a point q of the obstacle (module docstring)."""
+        tris = self.layout.triangles
+        out = np.empty((len(lo), len(tris)), dtype=np.int8)
+        obst = self.obstacles[o]
+        q = np.asarray(obst.center if isinstance(obst, Circle) else obst.points[0], float)
+        for n, tri in enumerate(tris):
+            es = edge_st[:, 3 * n : 3 * n + 3]
+            orient = [_orientation(lo[:, tri[a]], hi[:, tri[a]], lo[:, tri[(a + 1) % 3]], hi[:, tri[(a + 1) % 3]],
+                                   q[None], q[None]) for a in range(3)]  # fmt: skip
+            inside_all = np.logical_and.reduce([w[0] > 0 for w in orient]) | np.logical_and.reduce(
+                [w[1] < 0 for w in orient]
+            )
+            c = 0.5 * (lo[:, list(tri)] + hi[:, list(tri)])  # (k, 3, 2)
+            side = np.stack([_cross(c[:, (a + 1) % 3] - c[:, a], q - c[:, a]) for a in range(3)], axis=1)
+            inside_centre = (side > 0).all(axis=1) | (side < 0).all(axis=1)  # strictly: edges are free
+            edges_free = (es == ALL).all(axis=1)
+            none = (es == NONE).any(axis=1) | inside_all | (edges_free & inside_centre)
+            out[:, n] = np.where(none, NONE, np.where(edges_free, ALL, PARTIAL))
+        return out
 
     def _polygon_status(self, o: int, geo: _Links, st: np.ndarray) -> None:
         verts, tris = self._polygons[o]
@@ -316,8 +362,8 @@ class Constraints:
 
     def explain(self, index: int) -> dict[str, Any]:
         """The reason of a violated constraint, with the obstacle and link, the link pair, or the angle."""
-        n = len(self.layout.names)
-        names = self.layout.names
+        names = self.layout.all_names
+        n = len(names)
         if index < len(self.obstacles) * n:
             return {"reason": OBSTACLE, "obstacle": index // n, "link": names[index % n]}
         index -= len(self.obstacles) * n
@@ -352,6 +398,41 @@ class Constraints:
         return [o.shape() for o in self.obstacles]
 
 
+def from_fields(layout: LinkLayout, fields: dict[str, Any] | None, passive: bool = False) -> Constraints | None:
+    """The constraints of a design's optional fields (obstacles, link_radius, link_collisions and,
+    with `passive`, passive_limits), or None when it sets none."""
+    c = fields or {}
+    limits = c.get("passive_limits") if passive else None
+    out = Constraints(
+        layout,
+        tuple(obstacle_from_field(o) for o in c.get("obstacles", ())),
+        c.get("link_radius", 0.0),
+        c.get("link_collisions", False),
+        None if limits is None else np.asarray([limits], dtype=float),
+    )
+    return out if out.active else None
+
+
+def free_extra(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, extra: np.ndarray) -> np.ndarray:
+    """A ConstraintBoxes' `extra` with, when the mechanism has free-configuration constraints, its
+    `enclose`'s free status of each box in its mode (`mode`: one, or (k, legs) one per box): NONE
+    where none is free, the given status where all are, PARTIAL (unproven) else. The connectedness
+    proof then covers the free set only where it is the whole cell's."""
+    if mech.free_constraints is None or len(lo) == 0:
+        return extra
+    if isinstance(mode, np.ndarray) and mode.ndim == 2 and hasattr(mech, "enclose_modes"):
+        free = mech.enclose_modes(lo, hi, mode).free
+    elif isinstance(mode, np.ndarray) and mode.ndim == 2:
+        free = np.full(len(lo), PARTIAL, dtype=np.int8)
+        modes, which = np.unique(mode, axis=0, return_inverse=True)
+        for m, row in enumerate(modes):
+            rows = np.flatnonzero(which.ravel() == m)
+            free[rows] = mech.enclose(lo[rows], hi[rows], tuple(int(x) for x in row)).free
+    else:
+        free = mech.enclose(lo, hi, mode).free
+    return np.where(free == NONE, NONE, np.where(free == ALL, extra, PARTIAL)).astype(np.int8)
+
+
 def cos_sin_ranges(t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[np.ndarray, ...]:
     """Exact ranges (padded) of cos and sin over the angle intervals [t_lo, t_hi]."""
     two_pi = 2 * np.pi
@@ -370,6 +451,33 @@ def cos_sin_ranges(t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[np.ndarray, ...]
     s_lo = np.where(holds(-np.pi / 2), -1.0, ends_s.min(axis=0) - pad)
     s_hi = np.where(holds(np.pi / 2), 1.0, ends_s.max(axis=0) + pad)
     return c_lo, c_hi, s_lo, s_hi
+
+
+def _down(v: np.ndarray) -> np.ndarray:
+    """v lowered by a relative pad (a bound computed with a few roundings)."""
+    return v - 1e-12 * (1.0 + np.abs(v))
+
+
+def _up(v: np.ndarray) -> np.ndarray:
+    return v + 1e-12 * (1.0 + np.abs(v))
+
+
+def elbow_box(
+    base: np.ndarray, a: float, b: float, theta: tuple[np.ndarray, np.ndarray], psi: tuple[np.ndarray, np.ndarray],
+    end_lo: np.ndarray, end_hi: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Box (k, 2) of the elbow E = A + a (cos theta, sin theta) = B - b (cos psi, sin psi) of an arm
+    with a rod, over intervals of theta and psi and a box [end_lo, end_hi] of B: the two boxes
+    intersected (the first alone where they miss, which only a cell without configuration does)."""
+    c_lo, c_hi, s_lo, s_hi = cos_sin_ranges(*theta)
+    e_lo = _down(base + a * np.stack([c_lo, s_lo], axis=1))
+    e_hi = _up(base + a * np.stack([c_hi, s_hi], axis=1))
+    d_lo, d_hi, q_lo, q_hi = cos_sin_ranges(*psi)
+    f_lo = _down(end_lo - b * np.stack([d_hi, q_hi], axis=1))
+    f_hi = _up(end_hi - b * np.stack([d_lo, q_lo], axis=1))
+    g_lo, g_hi = np.maximum(e_lo, f_lo), np.minimum(e_hi, f_hi)
+    ok = (g_lo <= g_hi).all(axis=1, keepdims=True)
+    return np.where(ok, g_lo, e_lo), np.where(ok, g_hi, e_hi)
 
 
 def distance_to(obstacle: Obstacle, point: Any) -> float:
@@ -396,5 +504,8 @@ __all__ = [
     "Polygon",
     "cos_sin_ranges",
     "distance_to",
+    "elbow_box",
+    "free_extra",
+    "from_fields",
     "obstacle_from_field",
 ]

@@ -13,15 +13,22 @@ from __future__ import annotations
 
 import math
 from functools import cached_property
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
-import shapely
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator, model_validator
 
 from . import constraints as free
 from . import five_bar_folds, rr_leg
-from .fields import MAX_LENGTH, Coordinate, Finite, Positive, check_joint_limits
+from .fields import (
+    Coordinate,
+    Finite,
+    NonNegative,
+    ObstacleField,
+    Positive,
+    check_joint_limits,
+    check_obstacles,
+)
 from .five_bar_constraints import FIVE_BAR_CLOSED, five_bar_boxes, five_bar_margins
 from .intervals import LIMIT_TOL, interval_in_limits, is_full_turn, joint_in_limits, sine_sign
 from .mechanism import (
@@ -41,15 +48,6 @@ PAD = 1e-12  # outward padding per unit of magnitude of every computed bound, ag
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-
-
-def _down(v: np.ndarray) -> np.ndarray:
-    """v lowered by the relative pad (a bound computed with a few roundings)."""
-    return v - PAD * (1.0 + np.abs(v))
-
-
-def _up(v: np.ndarray) -> np.ndarray:
-    return v + PAD * (1.0 + np.abs(v))
 
 
 def _cos_range(r_lo: np.ndarray, r_hi: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
@@ -103,16 +101,7 @@ class FiveBar:
         self, bases: Any, proximal: Any, distal: Any, joint_limits: Any, constraints: dict[str, Any] | None = None
     ) -> None:
         """`constraints`: the design's optional obstacles, link_radius, link_collisions, passive_limits."""
-        c = constraints or {}
-        self.free_constraints: free.Constraints | None = free.Constraints(
-            self.link_layout,
-            tuple(free.obstacle_from_field(o) for o in c.get("obstacles", ())),
-            c.get("link_radius", 0.0),
-            c.get("link_collisions", False),
-            None if c.get("passive_limits") is None else np.asarray([c["passive_limits"]], dtype=float),
-        )
-        if not self.free_constraints.active:
-            self.free_constraints = None
+        self.free_constraints = free.from_fields(self.link_layout, constraints, passive=True)
         self.bases = np.asarray(bases, dtype=float).reshape(2, 2)
         self.proximal = np.asarray(proximal, dtype=float).reshape(2)
         self.distal = np.asarray(distal, dtype=float).reshape(2)
@@ -258,18 +247,10 @@ class FiveBar:
         psi = []
         for j in range(2):
             t_lo, t_hi, p_lo, p_hi = angles[j] if rows is None else (x[rows] for x in angles[j])
-            c_lo, c_hi, s_lo, s_hi = free.cos_sin_ranges(t_lo, t_hi)
             a, b = self.proximal[j], self.distal[j]
-            e_lo = _down(self.bases[j] + a * np.stack([c_lo, s_lo], axis=1))
-            e_hi = _up(self.bases[j] + a * np.stack([c_hi, s_hi], axis=1))
-            d_lo, d_hi, q_lo, q_hi = free.cos_sin_ranges(p_lo, p_hi)
-            f_lo = _down(lo - b * np.stack([d_hi, q_hi], axis=1))
-            f_hi = _up(hi - b * np.stack([d_lo, q_lo], axis=1))
-            g_lo, g_hi = np.maximum(e_lo, f_lo), np.minimum(e_hi, f_hi)
-            ok = (g_lo <= g_hi).all(axis=1, keepdims=True)  # empty only where no configuration
+            e_lo, e_hi = free.elbow_box(self.bases[j], a, b, (t_lo, t_hi), (p_lo, p_hi), lo, hi)
             pts_lo[:, 2 * j], pts_hi[:, 2 * j] = self.bases[j], self.bases[j]
-            pts_lo[:, 2 * j + 1] = np.where(ok, g_lo, e_lo)
-            pts_hi[:, 2 * j + 1] = np.where(ok, g_hi, e_hi)
+            pts_lo[:, 2 * j + 1], pts_hi[:, 2 * j + 1] = e_lo, e_hi
             psi.append((p_lo, p_hi))
         pts_lo[:, 4], pts_hi[:, 4] = lo, hi
         passive_lo = (psi[1][0] - psi[0][1])[:, None]
@@ -354,9 +335,7 @@ class FiveBar:
         """P of each joint vector with det A of sign `sign` (NaN where the distal circles miss)."""
         return five_bar_folds.forward_kinematics(self, np.asarray(joints, dtype=float).reshape(-1, 2), sign)
 
-    def constraint_boxes(
-        self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False
-    ) -> ConstraintBoxes:
+    def constraint_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False) -> ConstraintBoxes:
         """Both legs' reach and joint limits and det A's sine over boxes of P, with gradients
         (five_bar_constraints.py): what the connectedness proof reads."""
         lo = np.asarray(lo, dtype=float).reshape(-1, 2)
@@ -413,37 +392,6 @@ PAPER_DESIGN: dict[str, Any] = {
 }
 
 
-NonNegative = Annotated[float, Field(ge=0, le=MAX_LENGTH, allow_inf_nan=False)]
-
-
-class CircleObstacle(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    type: Literal["circle"]
-    center: tuple[Coordinate, Coordinate]
-    radius: NonNegative
-
-
-class PolygonObstacle(BaseModel):
-    """A simple polygon (either orientation), at least 3 points, no self-intersection."""
-
-    model_config = ConfigDict(extra="forbid")
-    type: Literal["polygon"]
-    points: list[tuple[Coordinate, Coordinate]]
-
-    @field_validator("points")
-    @classmethod
-    def _simple(cls, v: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        if len(v) < 3:
-            raise ValueError(f"a polygon needs at least 3 points, got {len(v)}")
-        ring = shapely.LinearRing(v)
-        if not ring.is_simple or not shapely.Polygon(v).is_valid or shapely.Polygon(v).area <= 0:
-            raise ValueError("the polygon is not simple (its edges cross or it has no area)")
-        return v
-
-
-ObstacleField = Annotated[CircleObstacle | PolygonObstacle, Field(discriminator="type")]
-
-
 class FiveBarDesign(BaseModel):
     """Two bases, proximal then distal length per leg, closed joint limits in radians
     (|limit| <= 1000; a span of 2 pi, within 1e-9, is a full-turn joint without limits);
@@ -474,13 +422,7 @@ class FiveBarDesign(BaseModel):
     @field_validator("obstacles")
     @classmethod
     def _clear_of_bases(cls, v: list[Any], info: ValidationInfo) -> list[Any]:
-        bases, radius = info.data.get("bases"), info.data.get("link_radius", 0.0)
-        for i, o in enumerate(v):
-            obstacle = free.obstacle_from_field(o.model_dump())
-            for j, b in enumerate(bases or ()):
-                if free.distance_to(obstacle, b) <= (radius or 0.0):
-                    raise ValueError(f"obstacle {i} covers the base of leg {j + 1} at {list(b)}")
-        return v
+        return check_obstacles(v, info.data.get("bases"), info.data.get("link_radius", 0.0))
 
     @field_validator("joint_limits")
     @classmethod

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .constraints import free_extra
 from .leg_constraints import (
     LegBox,
     add,
@@ -21,7 +22,7 @@ from .leg_constraints import (
     triangle_eps,
     unique_boxes,
 )
-from .mechanism import ALL, NONE, PARTIAL
+from .mechanism import ALL, PARTIAL
 from .planar3 import cos_range, sin_range
 
 FIVE_BAR_CLOSED = np.array([False, False, True, True] * 2 + [False])  # strict reach, closed limits, det A != 0
@@ -58,10 +59,7 @@ def five_bar_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradien
         g = np.stack(mean_value(g[:, 0], g[:, 1], _centre(mech, lo, hi, signs), grad[:, 8], 0.5 * (hi - lo), 1.0), 1)
     value[:, 8] = g
     extra = np.where(legs[0].holds | legs[1].holds, PARTIAL, ALL).astype(np.int8)
-    if mech.free_constraints is not None:
-        free = _free(mech, lo, hi, signs)
-        extra = np.where(free == NONE, NONE, np.where(free == ALL, extra, PARTIAL)).astype(np.int8)
-    return value, grad, extra
+    return value, grad, free_extra(mech, lo, hi, np.ascontiguousarray(signs, dtype=np.int64), extra)
 
 
 def _centre(mech: Any, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> np.ndarray:
@@ -71,18 +69,6 @@ def _centre(mech: Any, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> np.
     r = np.hypot(d[..., 0], d[..., 1])
     psi = np.arctan2(d[..., 1], d[..., 0]) + triangle_eps(r, mech.proximal[None], mech.distal[None], signs)
     return np.sin(psi[:, 1] - psi[:, 0])
-
-
-def _free(mech: Any, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> np.ndarray:
-    """`enclose`'s free status of each box in its mode (ALL where it proves none is needed)."""
-    out = np.full(len(lo), ALL, dtype=np.int8)
-    modes, which = np.unique(signs, axis=0, return_inverse=True)
-    for m, row in enumerate(modes):
-        rows = np.flatnonzero(which.ravel() == m)
-        enc = mech.enclose(lo[rows], hi[rows], tuple(int(x) for x in row))
-        if enc.free is not None:
-            out[rows] = enc.free
-    return out
 
 
 def five_bar_margins(mech: Any, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

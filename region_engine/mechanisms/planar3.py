@@ -23,9 +23,9 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, field_validator
+from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
-from .fields import MAX_LIMIT, Coordinate, Finite
+from .fields import MAX_LIMIT, Coordinate, Finite, NonNegative, ObstacleField, check_obstacles
 from .intervals import FULL_TURN_TOL
 
 PAD = 1e-12  # outward padding of every computed bound, against floating-point rounding
@@ -228,13 +228,27 @@ Limits = tuple[Finite, Finite]  # [lo, hi]; each design's checks bound them
 
 class Planar3Design(BaseModel):
     """The fields every planar 3-DOF design file has, validated once: three distinct bases,
-    three platform points spanning a triangle, optional orientation limits (a turn at most)."""
+    three platform points spanning a triangle, optional orientation limits (a turn at most);
+    optional free-configuration constraints as the five-bar's (obstacles clear of the bases by
+    more than link_radius, link_radius, link_collisions)."""
 
     model_config = ConfigDict(extra="forbid")
     pose_dim: ClassVar[int] = 3  # (x, y, phi)
     bases: tuple[Point, Point, Point]
     platform: tuple[Point, Point, Point]
     orientation_limits: Limits | None = None
+    link_radius: NonNegative = 0.0
+    link_collisions: bool = False
+    obstacles: list[ObstacleField] = []
+
+    @field_validator("obstacles")
+    @classmethod
+    def _clear_of_bases(cls, v: list[Any], info: ValidationInfo) -> list[Any]:
+        return check_obstacles(v, info.data.get("bases"), info.data.get("link_radius", 0.0))
+
+    def free_fields(self) -> dict[str, Any]:
+        """The free-configuration fields, for the mechanism's constraints."""
+        return self.model_dump(include={"obstacles", "link_radius", "link_collisions"})
 
     @field_validator("orientation_limits")
     @classmethod

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .constraints import free_extra
 from .intervals import LIMIT_TOL, sine_sign
 from .leg_constraints import (
     UNBOUNDED,
@@ -156,7 +157,7 @@ def prismatic_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, gradients: bool) 
     value[:, 6] = g
     if gradients:
         grad[:, 6] = dg
-    return value, grad, orientation_extra(mech.plat, lo, hi, legs)
+    return value, grad, free_extra(mech, lo, hi, (), orientation_extra(mech.plat, lo, hi, legs))
 
 
 def prismatic_margins(mech: Any, points: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -205,7 +206,8 @@ def revolute_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradien
     value[:, 12] = g
     if gradients:
         grad[:, 12] = dg
-    return value, grad, orientation_extra(mech.plat, lo, hi, legs)
+    extra = orientation_extra(mech.plat, lo, hi, legs)
+    return value, grad, free_extra(mech, lo, hi, np.asarray(signs, dtype=np.int64), extra)
 
 
 def _revolute_centres(mech: Any, lo: np.ndarray, hi: np.ndarray, signs: np.ndarray) -> np.ndarray:

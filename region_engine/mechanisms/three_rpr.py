@@ -6,6 +6,10 @@ Enclosures over a pose box: B_i lies in a box (planar3.Platform.attachment_boxes
 lies between that box's nearest and farthest distance to A_i, and the leg direction psi_i
 between the directions of its corners; det A = rho_1 rho_2 rho_3 g (planar3), so its sign is
 g's, enclosed by a centred form.
+
+Free configurations (constraints.py): the links are the legs A_i-B_i ("leg i") and the filled
+platform triangle B_1 B_2 B_3 ("platform"); over a pose box their joint points lie in the bases
+and the B_i boxes.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
+from . import constraints as free
 from .fields import MAX_LENGTH
 from .intervals import LIMIT_TOL
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, ConstraintBoxes, IKResult, WorkingMode, ik_all_modes
@@ -50,7 +55,25 @@ class ThreeRPR:
         "b_jj": "B_jj = -2 rho_j: never 0 (rho_j > 0 within the limits: no serial singularity)",
     }
 
-    def __init__(self, bases: Any, platform: Any, leg_limits: Any, orientation_limits: Any = None) -> None:
+    # joint points: A_1, A_2, A_3, B_1, B_2, B_3; links between them (constraints.py)
+    link_layout = free.LinkLayout(
+        names=("leg 1", "leg 2", "leg 3"),
+        ends=((0, 3), (1, 4), (2, 5)),
+        legs=(0, 1, 2),
+        triangles=((3, 4, 5),),
+        triangle_names=("platform",),
+    )
+
+    def __init__(
+        self,
+        bases: Any,
+        platform: Any,
+        leg_limits: Any,
+        orientation_limits: Any = None,
+        constraints: dict[str, Any] | None = None,
+    ) -> None:
+        """`constraints`: the design's optional obstacles, link_radius, link_collisions."""
+        self.free_constraints = free.from_fields(self.link_layout, constraints)
         self.plat = Platform(bases, platform, orientation_limits)
         self.bases, self.platform = self.plat.bases, self.plat.platform
         self.periodic = self.plat.periodic
@@ -70,6 +93,7 @@ class ThreeRPR:
             "platform": self.platform.tolist(),
             "leg_limits": self.joint_limits.tolist(),
             **self.plat.describe_orientation(),
+            **(self.free_constraints.describe() if self.free_constraints is not None else {}),
         }
 
     def workspace_box(self) -> tuple[np.ndarray, np.ndarray]:
@@ -88,7 +112,8 @@ class ThreeRPR:
         reach = rho > 0
         lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
         in_limits = (rho >= lo - LIMIT_TOL) & (rho <= hi + LIMIT_TOL) & self.plat.orientation_ok(p[:, 2])[:, None]
-        return IKResult(joints=np.where(reach, rho, np.nan), reach=reach, in_limits=in_limits & reach)
+        joints = np.where(reach, rho, np.nan)
+        return IKResult(joints=joints, reach=reach, in_limits=in_limits & reach, violated=self._violated(p))
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
         return ik_all_modes(self, points)
@@ -101,6 +126,8 @@ class ThreeRPR:
         lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
         ok = ((rho > 0) & (rho >= lo - LIMIT_TOL) & (rho <= hi + LIMIT_TOL)).all(axis=1)
         ok &= self.plat.orientation_ok(p[:, 2])
+        if self.free_constraints is not None:
+            ok &= self._violated(p) < 0
         det = det_rows(u, r)
         return np.where(ok & (np.abs(det) > self.det_tolerance), np.sign(det), 0).astype(np.int8)
 
@@ -127,6 +154,26 @@ class ThreeRPR:
         _, u, _ = self._legs(points)
         return np.hypot(u[..., 0], u[..., 1])
 
+    # ------------------------------------------------------- free configurations
+    def _violated(self, poses: np.ndarray) -> np.ndarray | None:
+        """Exact constraint check of each pose's configuration (the first violated, or -1)."""
+        if self.free_constraints is None:
+            return None
+        b, _ = self.plat.attachment(poses)
+        pts = np.concatenate([np.broadcast_to(self.bases, b.shape), b], axis=1)
+        none = np.zeros((len(pts), 0))
+        return self.free_constraints.violated(free.LinkBoxes(pts, pts, none, none))
+
+    def link_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = ()) -> free.LinkBoxes:
+        """Boxes of A_i (points) and B_i (planar3.Platform.attachment_boxes) over each pose box."""
+        lo, hi = np.asarray(lo, dtype=float).reshape(-1, 3), np.asarray(hi, dtype=float).reshape(-1, 3)
+        k = len(lo)
+        pts_lo, pts_hi = np.empty((k, 6, 2)), np.empty((k, 6, 2))
+        pts_lo[:, :3] = pts_hi[:, :3] = self.bases
+        for i, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo, hi)):
+            pts_lo[:, 3 + i], pts_hi[:, 3 + i] = b_lo, b_hi
+        return free.LinkBoxes(pts_lo, pts_hi, np.zeros((k, 0)), np.zeros((k, 0)))
+
     # ------------------------------------------------------------- enclosures
     def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = ()) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
@@ -151,7 +198,11 @@ class ThreeRPR:
             st = np.where(o_none, NONE, np.where(o_all, st, np.minimum(st, PARTIAL)))
             limits[:, i] = st
         det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
-        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+        enc = CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+        if self.free_constraints is None:
+            return enc
+        rows = np.flatnonzero(~((reach == NONE).any(axis=1) | (limits == NONE).any(axis=1)))
+        return self.free_constraints.enclose(enc, self.link_boxes(lo[rows], hi[rows]), rows)
 
     def constraint_boxes(
         self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode = (), gradients: bool = False
@@ -197,4 +248,4 @@ class ThreeRPRDesign(Planar3Design):
         return self
 
     def build(self) -> ThreeRPR:
-        return ThreeRPR(self.bases, self.platform, self.leg_limits, self.orientation_limits)
+        return ThreeRPR(self.bases, self.platform, self.leg_limits, self.orientation_limits, self.free_fields())

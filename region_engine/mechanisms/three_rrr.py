@@ -8,6 +8,11 @@ sign s = sign((E_i - A_i) x (B_i - E_i)), theta_i = delta - s gamma and the dist
 points along psi_i = delta + s eps. det A = b_1 b_2 b_3 g(psi, phi) (planar3): its sign
 needs only the distal directions, which stay bounded through the serial singularities
 (where transitions are found). Working modes: three signs, leg 1 first, `+++` ... `---`.
+
+Free configurations (constraints.py): the links are A_i-E_i ("leg i proximal"), E_i-B_i ("leg i
+distal") and the filled platform triangle B_1 B_2 B_3 ("platform"); over a pose box E_i lies in
+the box of A_i + a_i (cos theta_i, sin theta_i) over theta_i's interval intersected with that of
+B_i - b_i (cos psi_i, sin psi_i) (constraints.elbow_box, as the five-bar's elbows).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from ..errors import DesignError
+from . import constraints as free
 from . import rr_leg, three_rrr_folds
 from .fields import Positive, check_joint_limits
 from .intervals import LIMIT_TOL, interval_in_limits, wrap_into
@@ -68,9 +74,27 @@ class ThreeRRR:
         "singularity",
     }
 
+    # joint points: A_1, E_1, B_1, A_2, E_2, B_2, A_3, E_3, B_3; links between them (constraints.py)
+    link_layout = free.LinkLayout(
+        names=tuple(f"leg {i} {part}" for i in (1, 2, 3) for part in ("proximal", "distal")),
+        ends=((0, 1), (1, 2), (3, 4), (4, 5), (6, 7), (7, 8)),
+        legs=(0, 0, 1, 1, 2, 2),
+        triangles=((2, 5, 8),),
+        triangle_names=("platform",),
+    )
+
     def __init__(
-        self, bases: Any, platform: Any, proximal: Any, distal: Any, joint_limits: Any, orientation_limits: Any = None
+        self,
+        bases: Any,
+        platform: Any,
+        proximal: Any,
+        distal: Any,
+        joint_limits: Any,
+        orientation_limits: Any = None,
+        constraints: dict[str, Any] | None = None,
     ) -> None:
+        """`constraints`: the design's optional obstacles, link_radius, link_collisions."""
+        self.free_constraints = free.from_fields(self.link_layout, constraints)
         self.plat = Platform(bases, platform, orientation_limits)
         self.bases, self.platform = self.plat.bases, self.plat.platform
         self.periodic = self.plat.periodic
@@ -95,6 +119,7 @@ class ThreeRRR:
             "distal": self.distal.tolist(),
             "joint_limits": self.joint_limits.tolist(),
             **self.plat.describe_orientation(),
+            **(self.free_constraints.describe() if self.free_constraints is not None else {}),
         }
 
     def workspace_box(self) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +167,8 @@ class ThreeRRR:
         gamma = np.arccos(np.clip(cg, -1.0, 1.0))
         theta = self._theta(delta, gamma, np.asarray(mode, dtype=float)[None])
         in_limits = usable & self._in_limits(theta) & self.plat.orientation_ok(p[:, 2])[:, None]
-        return IKResult(joints=np.where(usable, theta, np.nan), reach=reach, in_limits=in_limits)
+        joints = np.where(usable, theta, np.nan)
+        return IKResult(joints=joints, reach=reach, in_limits=in_limits, violated=self._violated(p, joints))
 
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
         """IK of every mode at once: the leg triangles do not depend on the branch signs."""
@@ -161,7 +187,8 @@ class ThreeRRR:
             s = np.asarray(mode, dtype=float)[None]
             theta = self._theta(delta, gamma, s)
             u = even + s[..., None] * odd
-            iks.append(IKResult(np.where(reach, theta, np.nan), reach, reach & self._in_limits(theta) & o_ok))
+            joints = np.where(reach, theta, np.nan)
+            iks.append(IKResult(joints, reach, reach & self._in_limits(theta) & o_ok, self._violated(p, joints)))
             dets.append(np.where(reach.all(axis=1), det_rows(u, r), np.nan))
         return iks, np.stack(dets)
 
@@ -174,10 +201,44 @@ class ThreeRRR:
         s = np.asarray(mode, dtype=float)[None]
         theta = self._theta(delta, np.arccos(np.clip(cg, -1.0, 1.0)), s)
         ok = (reach & self._in_limits(theta)).all(axis=1) & self.plat.orientation_ok(p[:, 2])
+        if self.free_constraints is not None:
+            ok &= self._violated(p, np.where(reach, theta, np.nan)) < 0
         psi = delta + s * np.arccos(np.clip(ce, -1.0, 1.0))
         u = self.distal[None, :, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)
         det = det_rows(u, r)
         return np.where(ok & (np.abs(det) > self.det_tolerance), np.sign(det), 0).astype(np.int8)
+
+    # ------------------------------------------------------- free configurations
+    def _violated(self, poses: np.ndarray, joints: np.ndarray) -> np.ndarray | None:
+        """Exact constraint check of each configuration (NaN joints: none, -1)."""
+        if self.free_constraints is None:
+            return None
+        out = np.full(len(poses), -1, dtype=np.int64)
+        rows = np.flatnonzero(np.isfinite(joints).all(axis=1))
+        if len(rows):
+            b, _ = self.plat.attachment(poses[rows])
+            pts = np.stack([np.broadcast_to(self.bases, b.shape), self.elbows(joints[rows]), b], axis=2)
+            pts = pts.reshape(-1, 9, 2)  # A_1, E_1, B_1, A_2, ...
+            none = np.zeros((len(rows), 0))
+            out[rows] = self.free_constraints.violated(free.LinkBoxes(pts, pts, none, none))
+        return out
+
+    def link_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> free.LinkBoxes:
+        """Boxes of A_i, E_i, B_i over each pose box in `mode` (one, or one per box)."""
+        lo, hi = np.asarray(lo, dtype=float).reshape(-1, 3), np.asarray(hi, dtype=float).reshape(-1, 3)
+        return self._link_boxes(self._legs(lo, hi, mode)[3])
+
+    def _link_boxes(self, arms: list[tuple[np.ndarray, ...]]) -> free.LinkBoxes:
+        """LinkBoxes from each leg's (theta_lo, theta_hi, psi_lo, psi_hi, B_lo, B_hi) (`_legs`)."""
+        k = len(arms[0][0])
+        pts_lo, pts_hi = np.empty((k, 9, 2)), np.empty((k, 9, 2))
+        for j, (t_lo, t_hi, p_lo, p_hi, b_lo, b_hi) in enumerate(arms):
+            a, b = self.proximal[j], self.distal[j]
+            e_lo, e_hi = free.elbow_box(self.bases[j], a, b, (t_lo, t_hi), (p_lo, p_hi), b_lo, b_hi)
+            pts_lo[:, 3 * j], pts_hi[:, 3 * j] = self.bases[j], self.bases[j]
+            pts_lo[:, 3 * j + 1], pts_hi[:, 3 * j + 1] = e_lo, e_hi
+            pts_lo[:, 3 * j + 2], pts_hi[:, 3 * j + 2] = b_lo, b_hi
+        return free.LinkBoxes(pts_lo, pts_hi, np.zeros((k, 0)), np.zeros((k, 0)))
 
     def elbows(self, joints: np.ndarray) -> np.ndarray:
         q = np.asarray(joints, dtype=float).reshape(-1, 3)
@@ -229,9 +290,14 @@ class ThreeRRR:
     def _enclose(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
         hi = np.asarray(hi, dtype=float).reshape(-1, 3)
-        reach, limits, psi = self._legs(lo, hi, mode)
+        reach, limits, psi, arms = self._legs(lo, hi, mode)
         det_sign = g_sign(*g_enclosure(psi, lo[:, 2], hi[:, 2], self.plat))
-        return CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+        enc = CellEnclosure(reach=reach, limits=limits, det_sign=det_sign)
+        if self.free_constraints is None:
+            return enc
+        rows = np.flatnonzero(~((reach == NONE).any(axis=1) | (limits == NONE).any(axis=1)))
+        boxes = self._link_boxes([tuple(x[rows] for x in arm) for arm in arms])
+        return self.free_constraints.enclose(enc, boxes, rows)
 
     def enclose_modes(self, lo: np.ndarray, hi: np.ndarray, modes: np.ndarray) -> CellEnclosure:
         """`enclose` with a working mode per box (modes: (k, 3) branch signs): one call for the
@@ -240,14 +306,14 @@ class ThreeRRR:
         hi = np.asarray(hi, dtype=float).reshape(-1, 3)
         return chunked(self._enclose, lo, hi, np.asarray(modes).reshape(-1, 3))
 
-    def _legs(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, list]:
-        """Per leg over the pose boxes: reach and limit status, and the distal direction's range
-        (`mode`: one working mode, or one per box)."""
+    def _legs(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, list, list]:
+        """Per leg over the pose boxes: reach and limit status, the distal direction's range, and
+        (theta_lo, theta_hi, psi_lo, psi_hi, B_lo, B_hi) (`mode`: one working mode, or one per box)."""
         k = len(lo)
         signs = np.broadcast_to(np.asarray(mode), (k, 3))
         reach = np.empty((k, 3), dtype=np.int8)
         limits = np.empty((k, 3), dtype=np.int8)
-        psi = []
+        psi, arms = [], []
         o_all, o_none = self.plat.orientation_status(lo[:, 2], hi[:, 2])
         first, inv = unique_boxes(lo, hi, signs)  # boxes asked in several modes: the legs once each
         for j, (b_lo, b_hi) in enumerate(self.plat.attachment_boxes(lo[first], hi[first])):
@@ -272,6 +338,7 @@ class ThreeRRR:
             t_lo = np.where(up, d_lo - g_hi, d_lo + g_lo)
             t_hi = np.where(up, d_hi - g_lo, d_hi + g_hi)
             psi.append((np.where(up, d_lo + e_lo, d_lo - e_hi), np.where(up, d_hi + e_hi, d_hi - e_lo)))
+            arms.append((t_lo, t_hi, *psi[-1], b_lo, b_hi))
             st = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
             st[reach[:, j] == NONE] = NONE
             # a transition cell needs a connected reachable part: an inner reach circle not much
@@ -281,11 +348,9 @@ class ThreeRRR:
             st[cut & (st == ALL)] = PARTIAL
             st = np.where(o_none, NONE, np.where(o_all, st, np.minimum(st, PARTIAL)))
             limits[:, j] = st
-        return reach, limits, psi
+        return reach, limits, psi, arms
 
-    def constraint_boxes(
-        self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False
-    ) -> ConstraintBoxes:
+    def constraint_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: Any, gradients: bool = False) -> ConstraintBoxes:
         """Reach, actuated-angle limits and g over pose boxes, with gradients (planar3_constraints)."""
         lo = np.asarray(lo, dtype=float).reshape(-1, 3)
         value, grad, extra = revolute_boxes(self, lo, np.asarray(hi, dtype=float).reshape(-1, 3), mode, gradients)
@@ -299,7 +364,7 @@ class ThreeRRR:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Over pose boxes where leg `leg` is held by its own joint (its distal direction known to
         lie in [psi_lo, psi_hi]): (every other leg reaches strictly within limits, det A sign)."""
-        reach, limits, psi = self._legs(lo, hi, mode)
+        reach, limits, psi, _ = self._legs(lo, hi, mode)
         others = [j for j in range(3) if j != leg]
         ok = (reach[:, others] == ALL).all(axis=1) & (limits[:, others] == ALL).all(axis=1)
         psi[leg] = (psi_lo - PAD, psi_hi + PAD)
@@ -308,7 +373,11 @@ class ThreeRRR:
     def fold_bridges(self, max_gap: float) -> list[JointBridge]:
         """Joins through legs folded on a singular circle of radius |a_i - b_i| <= max_gap about
         their base (B_i = A_i, where the leg turns freely, when a_i = b_i), proven along paths
-        of configurations (three_rrr_folds.py)."""
+        of configurations (three_rrr_folds.py). The proof does not cover obstacles or link
+        collisions along the path, so a design with either gets none (a join may be missed, never
+        invented)."""
+        if self.free_constraints is not None:
+            return []
         return three_rrr_folds.fold_bridges(self, max_gap)
 
     def fold_segments(self, fold: np.ndarray, ends: np.ndarray, mode: WorkingMode, leg: int, sign: int) -> np.ndarray:
@@ -340,5 +409,11 @@ class ThreeRRRDesign(Planar3Design):
 
     def build(self) -> ThreeRRR:
         return ThreeRRR(
-            self.bases, self.platform, self.proximal, self.distal, self.joint_limits, self.orientation_limits
+            self.bases,
+            self.platform,
+            self.proximal,
+            self.distal,
+            self.joint_limits,
+            self.orientation_limits,
+            self.free_fields(),
         )
