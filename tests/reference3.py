@@ -338,13 +338,15 @@ def pose_grid(
     box: tuple[np.ndarray, np.ndarray] | None = None,
     chunk: int = 1_000_000,
     which: tuple[str, ...] | None = None,
+    signs=None,
 ) -> PoseGrid:
     """Classify the cell centres of a uniform grid over `box` (default: `default_box`).
 
     Each axis gets round(width / step) cells, so the cells tile the box exactly (the actual steps
     are in the result). The phi seam is periodic when the design's orientation is and the box
     spans a full turn. Work is chunked over phi slices (about `chunk` poses at a time), so
-    10^7 poses fit in memory. `which` restricts the working modes (default: all).
+    10^7 poses fit in memory. `which` restricts the working modes (default: all); `signs` replaces
+    `exact_signs` (same call and answer shape: reference3_free.free_signs).
     """
     t0 = time.perf_counter()
     lo, hi = (np.asarray(b, float) for b in (box or default_box(design)))
@@ -367,7 +369,7 @@ def pose_grid(
             ],
             -1,
         ).reshape(-1, 3)
-        for m, sgn in exact_signs(design, poses, tuple(out)).items():
+        for m, sgn in (signs or exact_signs)(design, poses, tuple(out)).items():
             out[m][:, :, k0 : k0 + per] = sgn.reshape(n[0], n[1], len(ph))
     return PoseGrid(design, lo, hi, step, periodic, out, time.perf_counter() - t0)
 

@@ -243,9 +243,10 @@ class ThreeRPRDesign(Planar3Design):
 
     @model_validator(mode="after")
     def _reachable(self) -> ThreeRPRDesign:
-        if not sampled_reachable(self.build()):
+        if not sampled_reachable(self.build(constrained=False)):  # the limits' own check: obstacles aside
             raise DesignError("leg_limits", NOTHING_REACHABLE)
         return self
 
-    def build(self) -> ThreeRPR:
-        return ThreeRPR(self.bases, self.platform, self.leg_limits, self.orientation_limits, self.free_fields())
+    def build(self, constrained: bool = True) -> ThreeRPR:
+        fields = self.free_fields() if constrained else None
+        return ThreeRPR(self.bases, self.platform, self.leg_limits, self.orientation_limits, fields)

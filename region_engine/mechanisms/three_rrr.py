@@ -403,11 +403,11 @@ class ThreeRRRDesign(Planar3Design):
 
     @model_validator(mode="after")
     def _reachable(self) -> ThreeRRRDesign:
-        if not sampled_reachable(self.build()):
+        if not sampled_reachable(self.build(constrained=False)):  # the limits' own check: obstacles aside
             raise DesignError("joint_limits", NOTHING_REACHABLE)
         return self
 
-    def build(self) -> ThreeRRR:
+    def build(self, constrained: bool = True) -> ThreeRRR:
         return ThreeRRR(
             self.bases,
             self.platform,
@@ -415,5 +415,5 @@ class ThreeRRRDesign(Planar3Design):
             self.distal,
             self.joint_limits,
             self.orientation_limits,
-            self.free_fields(),
+            self.free_fields() if constrained else None,
         )

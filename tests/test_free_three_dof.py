@@ -1,0 +1,222 @@
+"""Free-aspects of the planar 3-DOF robots (issue 26): obstacles and link collisions for the 3-RPR
+and the 3-RRR, against the tests' own reference (reference3_free.py: reference3's kinematics, its
+own segment / triangle / circle / polygon distances, reference3's grid components)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference3 as ref
+import reference3_free as rf
+
+from region_engine import DesignError, build_model, design_from_dict
+from region_engine.mechanisms.constraints import ALL, NONE
+from region_engine.mechanisms.mechanism import mode_name, sign_name
+from region_engine.paving.labels import INSIDE_NEG, INSIDE_POS, label_sign
+from region_engine.tasks.continuous import continuous
+from region_engine.tasks.curves import make_curve
+
+SPLIT = {"type": "circle", "center": [20.0, 5.0], "radius": 3.0}  # cuts the Innocenti 3-RPR's '-' aspect in two
+RPR_SPLIT = {**ref.INNOCENTI_3RPR, "obstacles": [SPLIT]}
+RPR_ALL = {
+    **ref.INNOCENTI_3RPR,
+    "obstacles": [SPLIT, {"type": "polygon", "points": [[5.0, 20.0], [9.0, 19.0], [7.0, 24.0]]}],
+    "link_radius": 0.2,
+    "link_collisions": True,
+}
+RRR_ALL = {
+    **ref.RRR_SYMMETRIC,
+    "obstacles": [
+        {"type": "circle", "center": [0.0, -6.0], "radius": 1.5},
+        {"type": "polygon", "points": [[4.0, 4.0], [6.0, 4.0], [5.0, 6.0]]},
+    ],
+    "link_radius": 0.1,
+    "link_collisions": True,
+}
+DEPTH = 6  # 64 cells per axis
+
+
+def _sample_poses(mech, rng: np.random.Generator, k: int) -> np.ndarray:
+    lo, hi = mech.workspace_box()
+    return lo + rng.random((k, 3)) * (hi - lo)
+
+
+# ------------------------------------------------------------------ design fields
+@pytest.mark.parametrize("base", [ref.INNOCENTI_3RPR, ref.RRR_SYMMETRIC], ids=["3-RPR", "3-RRR"])
+@pytest.mark.parametrize(
+    ("extra", "field"),
+    [
+        ({"obstacles": [{"type": "polygon", "points": [[0, 5], [1, 5]]}]}, "obstacles.0.polygon.points"),
+        ({"obstacles": [{"type": "circle", "center": [3, 5], "radius": -1}]}, "obstacles.0.circle.radius"),
+        ({"obstacles": [{"type": "circle", "center": "base 1", "radius": 0.5}]}, "obstacles"),
+        ({"link_radius": -0.1}, "link_radius"),
+        ({"link_collisions": "sometimes"}, "link_collisions"),
+        ({"passive_limits": [-1, 1]}, "passive_limits"),
+    ],
+)
+def test_bad_fields_are_named(base, extra, field):
+    if extra.get("obstacles") and extra["obstacles"][0].get("center") == "base 1":
+        extra = {"obstacles": [{"type": "circle", "center": base["bases"][0], "radius": 0.5}]}
+    with pytest.raises(DesignError) as err:
+        design_from_dict({**base, **extra})
+    assert err.value.field == field, err.value
+
+
+@pytest.mark.parametrize("design", [RPR_ALL, RRR_ALL], ids=["3-RPR", "3-RRR"])
+def test_design_round_trips_and_names_its_links(design):
+    mech = design_from_dict(design)
+    d = mech.describe()
+    assert d["obstacles"] == design["obstacles"] and d["link_radius"] == design["link_radius"] and d["link_collisions"]
+    assert design_from_dict(d).describe() == d
+    names = mech.free_constraints.layout.all_names
+    if design["kind"] == "3-RPR":
+        assert names == ("leg 1", "leg 2", "leg 3", "platform")
+    else:
+        assert names == (*(f"leg {i} {p}" for i in (1, 2, 3) for p in ("proximal", "distal")), "platform")
+    plain = {k: v for k, v in design.items() if k not in ("obstacles", "link_radius", "link_collisions")}
+    assert design_from_dict(plain).free_constraints is None
+
+
+# ------------------------------------------------------------------ exact checks and enclosures
+@pytest.mark.parametrize("design", [RPR_ALL, RRR_ALL], ids=["3-RPR", "3-RRR"])
+def test_configurations_are_checked_exactly(design):
+    """Every mode's validity with det A sign equals the reference's free signs (the IK, all_modes and
+    valid_sign alike); each violated constraint the engine names is one the reference finds met."""
+    mech = design_from_dict(design)
+    pts = _sample_poses(mech, np.random.default_rng(0), 6000)
+    iks, dets = mech.all_modes(pts)
+    theirs = rf.free_signs(design, pts)
+    named = {"obstacle": 0, "link-collision": 0}
+    for s, mode in enumerate(mech.modes):
+        ik = mech.inverse_kinematics(pts, mode)
+        det = mech.det_a(pts, np.nan_to_num(ik.joints))
+        mine = np.where(ik.valid & (np.abs(det) > mech.det_tolerance), np.sign(det), 0)
+        assert np.array_equal(mine, theirs[mode_name(mode)]), mode
+        assert np.array_equal(np.where(iks[s].valid, np.sign(dets[s]), 0), mine)
+        assert np.array_equal(mech.valid_sign(pts, mode), mine)
+        hits = {(o, n): h for o, n, h in rf.obstacle_hits(design, pts, mode_name(mode))}
+        pairs = {frozenset(p): h for p, h in rf.collision_hits(design, pts, mode_name(mode))}
+        for row in np.flatnonzero(ik.violated >= 0):
+            why = mech.free_constraints.explain(int(ik.violated[row]))
+            if why["reason"] == "obstacle":
+                assert hits[why["obstacle"], why["link"]][row], why
+            else:
+                assert why["reason"] == "link-collision" and pairs[frozenset(why["links"])][row], why
+            named[why["reason"]] += 1
+    assert named["obstacle"] > 50 and named["link-collision"] > 50  # both are exercised
+
+
+@pytest.mark.parametrize("design", [RPR_ALL, RRR_ALL], ids=["3-RPR", "3-RRR"])
+def test_free_statuses_over_boxes_are_proofs(design):
+    """ALL: every sampled reachable configuration of the box is free; NONE: none is (the reference)."""
+    mech = design_from_dict(design)
+    rng = np.random.default_rng(1)
+    seen = {ALL: 0, NONE: 0}
+    lo_b, hi_b = mech.workspace_box()
+    for scale in (0.005, 0.02, 0.08):
+        c = lo_b + rng.random((2000, 3)) * (hi_b - lo_b)
+        w = (hi_b - lo_b) * scale
+        lo, hi = c - w / 2, c + w / 2
+        for mode in mech.modes[:: 1 if len(mech.modes) == 1 else 3]:
+            enc = mech.enclose(lo, hi, mode)
+            for status in (ALL, NONE):
+                rows = np.flatnonzero(enc.free == status)[:200]
+                pts = (lo[rows, None] + rng.random((len(rows), 12, 3)) * (hi - lo)[rows, None]).reshape(-1, 3)
+                reach = ref.inverse_kinematics(design, pts, mode_name(mode))["reach"].all(axis=1)
+                ok = rf.free(design, pts, mode_name(mode))
+                assert (ok[reach] == (status == ALL)).all(), (mode, scale, status)
+                seen[status] += int(reach.sum())
+    assert seen[ALL] > 1000 and seen[NONE] > 1000
+
+
+# ------------------------------------------------------------------ regions against the grid
+@pytest.fixture(scope="module")
+def split_model():
+    return build_model(design_from_dict(RPR_SPLIT), DEPTH)
+
+
+def _classes(comps: list[dict], total: float, fraction: float) -> dict:
+    out: dict = {}
+    for c in ref.significant(comps, total, fraction):
+        out.setdefault((c["mode"], c["sign"]), []).append(c["volume"])
+    return {k: sorted(v, reverse=True) for k, v in out.items()}
+
+
+def test_split_3rpr_matches_the_free_grid(split_model):
+    """Free-aspects over 0.5% of the workspace: the same classes and counts as the reference's 64^3
+    grid (the circle cuts the '-' aspect in two), volumes within 2%, N-regions (the aspects: no
+    serial singularity) as many."""
+    model = split_model
+    lo, hi = ref.default_box(RPR_SPLIT)
+    grid = rf.free_grid(RPR_SPLIT, tuple((hi - lo) / 64))
+    total = ref.workspace_volume(grid)
+    theirs = _classes(ref.components(grid, samples=False), total, 0.005)
+    vols = model.volumes
+    mine: dict = {}
+    for a, v in zip(model.aspects, vols["aspects"], strict=True):
+        if v["estimate"] >= 0.005 * vols["workspace"]["estimate"]:
+            mine.setdefault((mode_name(a.mode), sign_name(a.sign)), []).append(v["estimate"])
+    mine = {k: sorted(v, reverse=True) for k, v in mine.items()}
+    counts = {k: len(v) for k, v in mine.items()}
+    assert counts == {k: len(v) for k, v in theirs.items()} == {("", "+"): 1, ("", "-"): 2}
+    for k, v in mine.items():
+        assert np.allclose(v, theirs[k], rtol=0.02), (k, v, theirs[k])
+    assert vols["workspace"]["estimate"] == pytest.approx(total, rel=0.02)
+    big = [r for r, v in zip(model.regions, vols["regions"], strict=True) if v >= 0.005 * total]
+    regions = ref.n_regions(grid)
+    assert len(big) == len([r for r in regions if r["volume"] >= 0.005 * total]) == 3
+
+
+def test_no_false_inside_among_sampled_poses(split_model):
+    model = split_model
+    rng = np.random.default_rng(2)
+    tree = model.trees[0]
+    ids = np.flatnonzero(np.isin(tree.label, (INSIDE_POS, INSIDE_NEG)))
+    vol = tree.volume(ids)
+    pick = rng.choice(ids, size=20_000, p=vol / vol.sum())
+    lo, hi = tree.bounds(pick)
+    pts = lo + rng.random(lo.shape) * (hi - lo)
+    assert np.array_equal(rf.free_signs(RPR_SPLIT, pts)[""], label_sign(tree.label[pick]))
+
+
+# ------------------------------------------------------------------ first contact along curves
+def _segment_case(design: dict, mode: str, reason: str, rng: np.random.Generator, mech) -> tuple:
+    """A pose segment valid with one det A sign all along by the plain reference, free at its start,
+    whose first failure (by the free reference) is a violated constraint of kind `reason`."""
+    for _ in range(4000):
+        p0, p1 = _sample_poses(mech, rng, 2)
+        p1 = p0 + 0.3 * (p1 - p0)
+        ts = np.linspace(0, 1, 801)
+        path = lambda t, p0=p0, p1=p1: p0 + np.asarray(t)[:, None] * (p1 - p0)  # noqa: E731
+        plain = ref.exact_signs(design, path(ts), (mode,))[mode]
+        if plain[0] == 0 or not (plain == plain[0]).all() or not rf.free(design, p0[None], mode)[0]:
+            continue
+        t_ref = rf.first_contact(design, path, mode)
+        if np.isnan(t_ref) or t_ref > 0.98:
+            continue
+        after = path(np.array([t_ref + 1e-7]))
+        kinds = {"obstacle": [h[0] for _, _, h in rf.obstacle_hits(design, after, mode)],
+                 "link-collision": [h[0] for _, h in rf.collision_hits(design, after, mode)]}  # fmt: skip
+        if any(kinds[reason]) and not any(v for k, hs in kinds.items() if k != reason for v in hs):
+            return p0, p1, t_ref, path
+    raise AssertionError("no such segment found")
+
+
+@pytest.mark.parametrize("reason", ["obstacle", "link-collision"])
+def test_first_contact_along_a_segment_matches_bisection(reason):
+    design = RPR_ALL if reason == "link-collision" else RPR_SPLIT
+    mech = design_from_dict(design)
+    model = build_model(mech, 4)
+    rng = np.random.default_rng(3 if reason == "obstacle" else 4)
+    p0, p1, t_ref, path = _segment_case(design, "", reason, rng, mech)
+    r = continuous(model, make_curve({"type": "segment", "start": p0.tolist(), "end": p1.tolist()}, dim=3))
+    m = r["modes"][0]
+    assert m["reason"] == reason, m
+    assert abs(m["fails_at"] - t_ref) < 1e-6, (m, t_ref)
+    after = path(np.array([t_ref + 1e-7]))
+    if reason == "obstacle":
+        hit = {(o, n): h[0] for o, n, h in rf.obstacle_hits(design, after, "")}
+        assert hit[m["obstacle"], m["link"]], m
+    else:
+        hit = {frozenset(p): h[0] for p, h in rf.collision_hits(design, after, "")}
+        assert hit[frozenset(m["links"])], m
