@@ -162,7 +162,7 @@ def test_split_3rpr_matches_the_free_grid(split_model):
     for k, v in mine.items():
         assert np.allclose(v, theirs[k], rtol=0.02), (k, v, theirs[k])
     assert vols["workspace"]["estimate"] == pytest.approx(total, rel=0.02)
-    big = [r for r, v in zip(model.regions, vols["regions"], strict=True) if v >= 0.005 * total]
+    big = [r for r, v in zip(model.regions, vols["regions"], strict=True) if v["estimate"] >= 0.005 * total]
     regions = ref.n_regions(grid)
     assert len(big) == len([r for r in regions if r["volume"] >= 0.005 * total]) == 3
 

@@ -126,6 +126,20 @@ def _point_segment(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndar
     return np.hypot(e[..., 0], e[..., 1]), t
 
 
+def _closest_params(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters s, t in [0, 1] of (nearly) the closest points of segments p0p1 and q0q1 (k, 2):
+    any pair is a valid witness for `_capsules_meet`, the closest the most decisive."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, b = (d1 * d1).sum(-1), (d2 * d2).sum(-1), (d1 * d2).sum(-1)
+    c, f = (d1 * r).sum(-1), (d2 * r).sum(-1)
+    den = a * e - b * b
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.clip(np.where(den > 1e-300, (b * f - c * e) / den, 0.0), 0.0, 1.0)
+        t = np.clip(np.where(e > 0, (b * s + f) / e, 0.0), 0.0, 1.0)
+        s = np.clip(np.where(a > 0, (b * t - c) / a, 0.0), 0.0, 1.0)
+    return np.nan_to_num(s), np.nan_to_num(t)
+
+
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
@@ -335,10 +349,25 @@ class Constraints:
                 return ((u[0] > 0) & (v[0] > 0)) | ((u[1] < 0) & (v[1] < 0))
 
             crossing = opposite(o[0], o[1]) & opposite(o[2], o[3])
+            if self.link_radius > 0:  # capsules: boxes at one parameter of each within 2 r for every configuration
+                crossing |= self._capsules_meet(geo, near, a, b)
             # segments (radius 0): apart for every configuration when one lies strictly on one side of the other
             apart = (same(o[0], o[1]) | same(o[2], o[3])) if self.link_radius == 0 else np.zeros(len(near), bool)
             st[near, i] = np.where(crossing, NONE, np.where(apart, ALL, PARTIAL))
         return st
+
+    def _capsules_meet(self, geo: _Links, rows: np.ndarray, a: int, b: int) -> np.ndarray:
+        """Links a and b within 2 link_radius of each other for every configuration of the cells
+        `rows`: at the parameters s, t of the centre segments' closest points, the boxes of the
+        links' points (1 - s) P_0 + s P_1 and (1 - t) Q_0 + t Q_1 are nearer than that at their
+        farthest (centre distance plus both half-diagonals)."""
+        a0, a1, ga0, ga1, _ = geo.at(rows, np.full(len(rows), a))
+        b0, b1, gb0, gb1, _ = geo.at(rows, np.full(len(rows), b))
+        s, t = _closest_params(a0, a1, b0, b1)
+        pa, pb = a0 + s[:, None] * (a1 - a0), b0 + t[:, None] * (b1 - b0)
+        ha, hb = ga0 + s[:, None] * (ga1 - ga0), gb0 + t[:, None] * (gb1 - gb0)
+        far = np.hypot(*(pa - pb).T) + np.hypot(*ha.T) + np.hypot(*hb.T)
+        return far < 2 * self.link_radius - GAP
 
     # ------------------------------------------------------------------ results
     def enclose(self, enc: CellEnclosure, boxes: LinkBoxes, rows: np.ndarray) -> CellEnclosure:
