@@ -547,15 +547,16 @@ def _leg_angles(design: dict, poses: np.ndarray, leg: int, s: int) -> np.ndarray
     return np.where(ok, np.arctan2(e[:, 1] - base[1], e[:, 0] - base[0]), np.nan)
 
 
-def n_regions(grid: PoseGrid, tau: float = 0.5, chunk: int = 1_000_000) -> list[dict]:
+def n_regions(grid: PoseGrid, tau: float = 0.5, chunk: int = 1_000_000, labels=None) -> list[dict]:
     """N-regions on the grid: components (`component_labels`) of working modes w and v that differ
     in one leg's branch are one R_j when a cell of one and the same cell or a face neighbour of the
     other are valid with the same det A sign and their joints differ by less than `tau` rad in
     every leg (modulo 2 pi): the two configurations are next to each other in joint space, across
     that leg's serial singularity (a stretched or folded leg, or a leg with a = b passing B_i
     through A_i). Each: {sign, members (component ids), volume (of the union of their cells)},
-    largest first. The 3-RPR has one mode: its N-regions are its components."""
-    maps, comps = component_labels(grid)
+    largest first. The 3-RPR has one mode: its N-regions are its components. `labels`: (maps,
+    comps) as component_labels gives them, to use instead (reference3_free's, cut at walls)."""
+    maps, comps = labels or component_labels(grid)
     design = grid.design
     modes_ = tuple(grid.sign)
     parent = np.arange(len(comps) + 1)

@@ -9,14 +9,23 @@ B_1 B_2 B_3 keep a distance above `link_radius` from every obstacle, and, with `
 links of different legs a distance above 2 `link_radius` from each other (touching counts).
 
 `free_signs(design, poses)` is reference3.exact_signs with the collisions removed;
-`free_grid(design, steps)` a reference3.PoseGrid of them, so reference3's `components`,
-`n_regions`, `workspace_volume` read it as they read the plain grid.
+`free_grid(design, steps)` a reference3.PoseGrid of them, read by reference3's `workspace_volume`.
+
+Walls: with link collisions the colliding set may be a surface with no volume (a leg sweeping over
+another leg's base A_j touches it there, and the crossing wedge beside it gets as thin as one
+likes), which face-connectivity of cell centres steps over at any resolution. So
+`free_labels(grid)` joins two face neighbours only when no link endpoint crosses another leg's
+link between the two centres (its orientation against the link changes sign while its projection
+lies on the link, interpolated linearly: touching on the straight path between them), and
+`free_components` / `free_regions` are reference3's components / N-regions over those labels.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import reference3 as ref
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -179,3 +188,91 @@ def first_contact(design: dict, path, mode: str, t0: float = 0.0, t1: float = 1.
         else:
             hi = mid
     return hi
+
+
+# ---------------------------------------------------------------- components cut at walls
+def _endpoint_pairs(design: dict, segs: list[Link]) -> list[tuple[int, int, int]]:
+    """(link a, link b, end e of b): b of another leg, its end e a point that may sweep over a."""
+    if not design.get("link_collisions"):
+        return []
+    return [(m, n, e) for m, sa in enumerate(segs) for n, sb in enumerate(segs) if sa[1] != sb[1] for e in (2, 3)]
+
+
+def _crosses(segs_u: list[Link], segs_v: list[Link], pairs: list[tuple[int, int, int]]) -> np.ndarray:
+    """(k,) some endpoint crosses a link between the configurations u and v (module docstring)."""
+    out = np.zeros(len(segs_u[0][2]), bool)
+    for a, b, e in pairs:
+        (_, _, p0, p1), q = segs_u[a], segs_u[b][e]
+        (_, _, r0, r1), w = segs_v[a], segs_v[b][e]
+        o_u, o_v = _cross(p1 - p0, q - p0), _cross(r1 - r0, w - r0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lam_u = ((q - p0) * (p1 - p0)).sum(-1) / ((p1 - p0) ** 2).sum(-1)
+            lam_v = ((w - r0) * (r1 - r0)).sum(-1) / ((r1 - r0) ** 2).sum(-1)
+            f = np.where(o_u != o_v, o_u / (o_u - o_v), 0.0)
+        lam = lam_u + f * (lam_v - lam_u)
+        out |= (o_u * o_v <= 0) & (lam >= 0) & (lam <= 1)
+    return out
+
+
+def _take(segs: list[Link], idx: np.ndarray) -> list[Link]:
+    return [(name, leg, p[idx], q[idx]) for name, leg, p, q in segs]
+
+
+def free_labels(grid: ref.PoseGrid) -> tuple[dict[str, np.ndarray], list[dict]]:
+    """reference3.component_labels of a free grid, face neighbours joined only where no wall lies
+    between them (module docstring), the phi seam wrapped when periodic."""
+    design = grid.design
+    shape = grid.shape
+    ids = np.arange(np.prod(shape)).reshape(shape)
+    cent = np.stack(np.meshgrid(*(grid.centres(k) for k in range(3)), indexing="ij"), -1)
+    maps, comps = {}, []
+    for mode, smap in grid.sign.items():
+        segs_all = None
+        rows, cols = [], []
+        for axis in range(3):
+            n = shape[axis]
+            wrap = axis == 2 and grid.periodic and n > 1
+            src = np.arange(n if wrap else n - 1)
+            dst = (src + 1) % n
+            a, b = np.take(ids, src, axis=axis).ravel(), np.take(ids, dst, axis=axis).ravel()
+            sa, sb = smap.ravel()[a], smap.ravel()[b]
+            keep = (sa != 0) & (sa == sb)
+            a, b = a[keep], b[keep]
+            if len(a) and design.get("link_collisions"):
+                flat = cent.reshape(-1, 3)
+                if segs_all is None:
+                    segs_all = links(design, flat, mode)[0]
+                pairs = _endpoint_pairs(design, segs_all)
+                cut = _crosses(_take(segs_all, a), _take(segs_all, b), pairs)
+                a, b = a[~cut], b[~cut]
+            rows.append(a)
+            cols.append(b)
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        n_all = int(np.prod(shape))
+        graph = coo_matrix((np.ones(len(r), np.int8), (r, c)), shape=(n_all, n_all))
+        _, lab = connected_components(graph, directed=False)
+        out = np.zeros(n_all, np.int32)
+        flat_sign = smap.ravel()
+        for sign in (1, -1):
+            cells = np.flatnonzero(flat_sign == sign)
+            if len(cells) == 0:
+                continue
+            _, inv, counts = np.unique(lab[cells], return_inverse=True, return_counts=True)
+            first = len(comps) + 1
+            out[cells] = first + inv.ravel()
+            comps.extend({"id": first + j, "mode": mode, "sign": sign, "cells": int(k),
+                          "volume": float(k * grid.cell_volume)} for j, k in enumerate(counts))  # fmt: skip
+        maps[mode] = out.reshape(shape)
+    return maps, comps
+
+
+def free_components(grid: ref.PoseGrid, labels=None) -> list[dict]:
+    """Components (mode, sign "+"/"-", cells, volume) of `free_labels`, largest first per class."""
+    _, comps = labels or free_labels(grid)
+    out = [{**c, "sign": "+" if c["sign"] > 0 else "-"} for c in comps]
+    return sorted(out, key=lambda c: (c["mode"], c["sign"], -c["cells"]))
+
+
+def free_regions(grid: ref.PoseGrid, labels=None) -> list[dict]:
+    """reference3.n_regions over `free_labels`."""
+    return ref.n_regions(grid, labels=labels or free_labels(grid))

@@ -150,7 +150,8 @@ def test_split_3rpr_matches_the_free_grid(split_model):
     lo, hi = ref.default_box(RPR_SPLIT)
     grid = rf.free_grid(RPR_SPLIT, tuple((hi - lo) / 64))
     total = ref.workspace_volume(grid)
-    theirs = _classes(ref.components(grid, samples=False), total, 0.005)
+    labels = rf.free_labels(grid)
+    theirs = _classes(rf.free_components(grid, labels), total, 0.005)
     vols = model.volumes
     mine: dict = {}
     for a, v in zip(model.aspects, vols["aspects"], strict=True):
@@ -163,7 +164,7 @@ def test_split_3rpr_matches_the_free_grid(split_model):
         assert np.allclose(v, theirs[k], rtol=0.02), (k, v, theirs[k])
     assert vols["workspace"]["estimate"] == pytest.approx(total, rel=0.02)
     big = [r for r, v in zip(model.regions, vols["regions"], strict=True) if v["estimate"] >= 0.005 * total]
-    regions = ref.n_regions(grid)
+    regions = rf.free_regions(grid, labels)
     assert len(big) == len([r for r in regions if r["volume"] >= 0.005 * total]) == 3
 
 
