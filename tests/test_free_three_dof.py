@@ -221,3 +221,47 @@ def test_first_contact_along_a_segment_matches_bisection(reason):
     else:
         hit = {frozenset(p): h[0] for p, h in rf.collision_hits(design, after, "")}
         assert hit[frozenset(m["links"])], m
+
+
+# ------------------------------------------------------------------ the 3-RRR at a small depth
+@pytest.fixture(scope="module")
+def rrr_model():
+    return build_model(design_from_dict(RRR_ALL), 4)
+
+
+def test_rrr_no_false_inside_and_first_contact(rrr_model):
+    """The 3-RRR with both obstacles, capsule links and link collisions at depth 4: sampled poses of
+    inside cells are free and valid with the cell's sign in every mode; a segment's first obstacle
+    contact matches the reference's bisection."""
+    model = rrr_model
+    rng = np.random.default_rng(5)
+    for mode, tree in zip(model.modes, model.trees, strict=True):
+        ids = np.flatnonzero(label_sign(tree.label) != 0)
+        if len(ids) == 0:
+            continue
+        pick = rng.choice(ids, size=2000, p=tree.volume(ids) / tree.volume(ids).sum())
+        lo, hi = tree.bounds(pick)
+        pts = lo + rng.random(lo.shape) * (hi - lo)
+        name = mode_name(mode)
+        assert np.array_equal(rf.free_signs(RRR_ALL, pts, (name,))[name], label_sign(tree.label[pick])), name
+    mode = "+-+"
+    p0, p1, t_ref, path = _segment_case(RRR_ALL, mode, "obstacle", rng, model.mechanism)
+    curve = make_curve({"type": "segment", "start": p0.tolist(), "end": p1.tolist()}, dim=3)
+    r = continuous(model, curve, seconds=300)  # 8 modes, capsules and a polygon: ~15 s here, more under load
+    m = next(x for x in r["modes"] if x["working_mode"] == mode)
+    assert m["reason"] == "obstacle" and abs(m["fails_at"] - t_ref) < 1e-6, (m, t_ref)
+    hit = {(o, n): h[0] for o, n, h in rf.obstacle_hits(RRR_ALL, path(np.array([t_ref + 1e-7])), mode)}
+    assert hit[m["obstacle"], m["link"]], m
+
+
+# ------------------------------------------------------------------ service: features and picture
+def test_regions_show_the_obstacles_on_slices_and_projection(split_model):
+    from app.formats.geojson import features
+    from app.formats.render import render_png
+
+    for phi in (None, 0.7):
+        got = [f for f in features(split_model, None, "estimate", phi) if f["properties"]["kind"] == "obstacle"]
+        assert [f["id"] for f in got] == ["O1"] and got[0]["properties"]["center"] == SPLIT["center"]
+        ring = np.asarray(got[0]["geometry"]["coordinates"][0])
+        assert np.allclose(np.hypot(*(ring - SPLIT["center"]).T), SPLIT["radius"], atol=1e-3)
+    assert render_png(split_model)[:8] == b"\x89PNG\r\n\x1a\n"

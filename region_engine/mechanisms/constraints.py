@@ -158,18 +158,41 @@ def _polygon_distance(a0: np.ndarray, a1: np.ndarray, verts: np.ndarray) -> np.n
     return np.where(inside, 0.0, d)
 
 
-def _box_in_triangles(c: np.ndarray, h: np.ndarray, tris: np.ndarray) -> np.ndarray:
-    """Boxes (centre c, half sizes h; (k, 2)) lying strictly inside one of the triangles."""
-    out = np.zeros(len(c), dtype=bool)
+def _polygon_params(a0: np.ndarray, a1: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """(k, j) parameters t along segments a0a1 where a box of the link's points may lie deepest in the
+    polygon (NaN: none): T_SAMPLES, the projections of its vertices, and the midpoints between
+    consecutive crossings of its edges (any t is a valid witness; these are the likely ones)."""
+    d = a1 - a0
+    dd = np.maximum((d * d).sum(-1), 1e-300)
+    proj = np.clip(((verts[None] - a0[:, None]) * d[:, None]).sum(-1) / dd[:, None], 0.0, 1.0)  # (k, n)
+    e0, e1 = verts, np.roll(verts, -1, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = _cross(d[:, None], (e1 - e0)[None])  # (k, n)
+        t = _cross((e0[None] - a0[:, None]), (e1 - e0)[None]) / den
+        u = _cross((e0[None] - a0[:, None]), d[:, None]) / den
+    cross = np.where((t >= 0) & (t <= 1) & (u >= 0) & (u <= 1), t, np.nan)
+    cross = np.sort(np.concatenate([np.zeros((len(a0), 1)), cross, np.ones((len(a0), 1))], axis=1), axis=1)
+    mids = 0.5 * (cross[:, 1:] + cross[:, :-1])  # NaN beyond the last crossing (sorted last)
+    fixed = np.broadcast_to(T_SAMPLES, (len(a0), len(T_SAMPLES)))
+    return np.concatenate([mids, proj, fixed], axis=1)
+
+
+def _box_near_triangles(c: np.ndarray, h: np.ndarray, tris: np.ndarray, r: float) -> np.ndarray:
+    """Boxes (centre c, half sizes h; (k, 2)) lying within one triangle grown by r (tris (m, 3, 2),
+    counter-clockwise): that grown triangle is convex, so it holds the box when it holds its four
+    corners, each strictly inside the triangle or nearer than r to it (margins GAP)."""
     signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float)
-    corners = c[:, None, :] + signs[None] * h[:, None, :]  # (k, 4, 2)
-    for tri in tris:
-        ok = np.ones(len(c), dtype=bool)
-        for p, q in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            side = _cross(q - p, corners - p)
-            ok &= (side > GAP * (1.0 + np.abs(q - p).sum())).all(axis=1)
-        out |= ok
-    return out
+    corners = (c[:, None, :] + signs[None] * h[:, None, :])[:, :, None, :]  # (k, 4, 1, 2)
+    p, q = tris, np.roll(tris, -1, axis=1)  # edges (m, 3, 2)
+    inside = np.ones(corners.shape[:3], dtype=bool)
+    near = np.full(corners.shape[:3], np.inf)
+    for e in range(3):
+        side = _cross(q[:, e] - p[:, e], corners - p[:, e])  # (k, 4, m)
+        inside &= side > GAP * (1.0 + np.abs(q[:, e] - p[:, e]).sum(axis=-1))
+        if r > 0:
+            near = np.minimum(near, _point_segment(corners, p[:, e], q[:, e])[0])
+    ok = inside | (near < r - GAP)
+    return ok.all(axis=1).any(axis=1)
 
 
 def _segment_segment(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
@@ -227,16 +250,14 @@ class Constraints:
                 for b in range(a + 1, m)
                 if layout.legs[a] != layout.legs[b] and not set(layout.ends[a]) & set(layout.ends[b])
             )
-        # polygons: vertices, and triangles (counter-clockwise) of the polygon grown by the link
-        # radius from inside (buffer vertices lie on the true offset, its edges inside it)
+        # polygons: vertices, and the triangles (counter-clockwise) of a triangulation (the
+        # "violated" test grows each by the link radius: convex, so a box's corners decide)
         self._polygons: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for o, obst in enumerate(self.obstacles):
             if isinstance(obst, Polygon):
-                shape = obst.shape()
-                grown = shape if self.link_radius == 0 else shape.buffer(self.link_radius * (1 - 1e-9))
                 tris = np.asarray(
                     [np.asarray(shapely.geometry.polygon.orient(t, 1.0).exterior.coords)[:3]
-                     for t in shapely.constrained_delaunay_triangles(grown).geoms]
+                     for t in shapely.constrained_delaunay_triangles(obst.shape()).geoms]
                 )  # fmt: skip
                 self._polygons[o] = (np.asarray(obst.points, float), tris)
         n_passive = 0 if self.passive_limits is None else len(self.passive_limits)
@@ -315,12 +336,22 @@ class Constraints:
         g = np.maximum(np.maximum(geo.b_lo - p_hi, p_lo - geo.b_hi), 0.0)
         rows, links = np.nonzero(np.hypot(g[..., 0], g[..., 1]) <= self.link_radius + GAP)
         a0, a1, g0, g1, rho = geo.at(rows, links)
-        near = _polygon_distance(a0, a1, verts) <= self.link_radius + rho + GAP
-        rows, links, a0, a1, g0, g1 = rows[near], links[near], a0[near], a1[near], g0[near], g1[near]
-        hit = np.zeros(len(rows), dtype=bool)
-        for t in T_SAMPLES if len(rows) else ():
-            hit |= _box_in_triangles(a0 + t * (a1 - a0), g0 + t * (g1 - g0), tris)
-        st[rows, links] = np.where(hit, NONE, PARTIAL)
+        d = _polygon_distance(a0, a1, verts)
+        near = d <= self.link_radius + rho + GAP
+        rows, links, a0, a1, g0, g1, d = rows[near], links[near], a0[near], a1[near], g0[near], g1[near], d[near]
+        st[rows, links] = PARTIAL
+        # violated: only where the centre segment itself comes within the link radius (a box at t
+        # within the grown polygon holds its centre point)
+        try_ = np.flatnonzero(d <= self.link_radius)
+        a0, a1, g0, g1 = a0[try_], a1[try_], g0[try_], g1[try_]
+        hit = np.zeros(len(try_), dtype=bool)
+        cands = _polygon_params(a0, a1, verts) if len(try_) else np.zeros((0, 0))
+        for c in range(cands.shape[1]):
+            rem = np.flatnonzero(~hit & np.isfinite(cands[:, c]))
+            t = cands[rem, c][:, None]
+            hit[rem] = _box_near_triangles(a0[rem] + t * (a1[rem] - a0[rem]), g0[rem] + t * (g1[rem] - g0[rem]), tris,
+                                           self.link_radius)  # fmt: skip
+        st[rows[try_[hit]], links[try_[hit]]] = NONE
 
     def _pair_status(self, geo: _Links) -> np.ndarray:
         ends = self.layout.ends
