@@ -20,7 +20,7 @@ SPLIT = {"type": "circle", "center": [20.0, 5.0], "radius": 3.0}  # cuts the Inn
 RPR_SPLIT = {**ref.INNOCENTI_3RPR, "obstacles": [SPLIT]}
 RPR_ALL = {
     **ref.INNOCENTI_3RPR,
-    "obstacles": [SPLIT, {"type": "polygon", "points": [[5.0, 20.0], [9.0, 19.0], [7.0, 24.0]]}],
+    "obstacles": [SPLIT, {"type": "polygon", "points": [[5.0, 20.0], [9.0, 19.0], [8.0, 21.0], [7.0, 24.0]]}],
     "link_radius": 0.2,
     "link_collisions": True,
 }
@@ -28,7 +28,7 @@ RRR_ALL = {
     **ref.RRR_SYMMETRIC,
     "obstacles": [
         {"type": "circle", "center": [0.0, -6.0], "radius": 1.5},
-        {"type": "polygon", "points": [[4.0, 4.0], [6.0, 4.0], [5.0, 6.0]]},
+        {"type": "polygon", "points": [[4.0, 4.0], [6.0, 4.0], [5.0, 5.0], [5.5, 6.0]]},
     ],
     "link_radius": 0.1,
     "link_collisions": True,

@@ -8,6 +8,7 @@ const state = { design: null, task: [], frames: [], timer: null, layer: null, an
   dim: 2, unit: 1, phi: 0, phiBox: null, periodic: false, shown: {}, regionsUrl: null, wantRegions: null, played: [],
   playStep: null, plan: null, checked: null };
 const REBUILD_RESOLUTION = 9; // a modest tree depth: a registered obstacle design builds in seconds
+const REBUILD_RESOLUTION_3D = 5; // the same for a 3-DOF design's octree (32 cells per axis)
 
 function el(tag, attrs, parent) {
   const e = document.createElementNS(SVG, tag);
@@ -281,7 +282,8 @@ const REBUILD = "Export the design, then rebuild and restart the service with it
 
 function obstacleSpec() {
   const [c, p] = state.task;
-  return { type: "circle", center: c, radius: Math.round(Math.hypot(p[0] - c[0], p[1] - c[1]) * 1000) / 1000 };
+  const radius = Math.round(Math.hypot(p[0] - c[0], p[1] - c[1]) * 1000) / 1000;
+  return { type: "circle", center: [c[0], c[1]], radius }; // a 3-DOF click is a pose: its (x, y)
 }
 
 function designWithObstacle() {
@@ -327,7 +329,8 @@ async function rebuild() {
   state.building = true;
   drawTask();
   try {
-    const body = { ...designWithObstacle(), resolution: REBUILD_RESOLUTION };
+    const resolution = state.dim === 3 ? REBUILD_RESOLUTION_3D : REBUILD_RESOLUTION;
+    const body = { ...designWithObstacle(), resolution };
     buildStatus("registering the design...", true);
     const r = await fetch("/manipulators", { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
     if (!r.ok) {

@@ -184,8 +184,8 @@ def _box_near_triangles(c: np.ndarray, h: np.ndarray, tris: np.ndarray, r: float
     signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float)
     corners = (c[:, None, :] + signs[None] * h[:, None, :])[:, :, None, :]  # (k, 4, 1, 2)
     p, q = tris, np.roll(tris, -1, axis=1)  # edges (m, 3, 2)
-    inside = np.ones(corners.shape[:3], dtype=bool)
-    near = np.full(corners.shape[:3], np.inf)
+    inside = np.ones((len(c), 4, len(tris)), dtype=bool)
+    near = np.full((len(c), 4, len(tris)), np.inf)
     for e in range(3):
         side = _cross(q[:, e] - p[:, e], corners - p[:, e])  # (k, 4, m)
         inside &= side > GAP * (1.0 + np.abs(q[:, e] - p[:, e]).sum(axis=-1))
