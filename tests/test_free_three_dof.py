@@ -168,6 +168,36 @@ def test_split_3rpr_matches_the_free_grid(split_model):
     assert len(big) == len([r for r in regions if r["volume"] >= 0.005 * total]) == 3
 
 
+def test_link_collisions_3rpr_matches_the_grid_cut_at_walls():
+    """Link collisions alone at depth 6 against the 64^3 free grid whose components are cut at walls
+    (reference3_free.free_labels): the same free-aspects over 0.5% per class (each of the plain
+    aspects in four pieces: leg 1 sweeping over A_3 and others), the workspace within 1%, each
+    class's volume within 2% (how a piece's cells split at a wall differs at one cell's resolution),
+    and no false inside."""
+    design = {**ref.INNOCENTI_3RPR, "link_collisions": True}
+    model = build_model(design_from_dict(design), DEPTH)
+    lo, hi = ref.default_box(design)
+    grid = rf.free_grid(design, tuple((hi - lo) / 64))
+    total = ref.workspace_volume(grid)
+    theirs = _classes(rf.free_components(grid), total, 0.005)
+    vols = model.volumes
+    mine: dict = {}
+    for a, v in zip(model.aspects, vols["aspects"], strict=True):
+        if v["estimate"] >= 0.005 * total:
+            mine.setdefault((mode_name(a.mode), sign_name(a.sign)), []).append(v["estimate"])
+    assert {k: len(v) for k, v in mine.items()} == {k: len(v) for k, v in theirs.items()}
+    assert all(len(v) >= 3 for v in theirs.values())
+    for k, v in mine.items():
+        assert sum(v) == pytest.approx(sum(theirs[k]), rel=0.02), (k, v, theirs[k])
+    assert vols["workspace"]["estimate"] == pytest.approx(total, rel=0.01)
+    tree = model.trees[0]
+    ids = np.flatnonzero(label_sign(tree.label) != 0)
+    pick = np.random.default_rng(6).choice(ids, size=20_000, p=tree.volume(ids) / tree.volume(ids).sum())
+    b_lo, b_hi = tree.bounds(pick)
+    pts = b_lo + np.random.default_rng(7).random(b_lo.shape) * (b_hi - b_lo)
+    assert np.array_equal(rf.free_signs(design, pts)[""], label_sign(tree.label[pick]))
+
+
 def test_no_false_inside_among_sampled_poses(split_model):
     model = split_model
     rng = np.random.default_rng(2)

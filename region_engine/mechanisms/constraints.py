@@ -420,6 +420,28 @@ class Constraints:
         bad = self.status(boxes) != ALL
         return np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
 
+    def crosses_wall(self, u: LinkBoxes, v: LinkBoxes) -> np.ndarray:
+        """(k,) between the exact configurations u[i] and v[i] (point boxes) a link endpoint crosses
+        a link of another leg (its orientation against the link changes sign while its projection,
+        interpolated, lies on it): the straight way from one to the other touches there. A
+        heuristic for where to look for joins (walls of touching configurations have no volume, so
+        cells next to them may all be boundary), never a proof."""
+        out = np.zeros(len(u.lo), dtype=bool)
+        ends = self.layout.ends
+        for a, b in self.pairs:
+            for link, other in ((a, b), (b, a)):
+                p0, p1 = ends[link]
+                for e in ends[other]:
+                    o_u = _cross(u.lo[:, p1] - u.lo[:, p0], u.lo[:, e] - u.lo[:, p0])
+                    o_v = _cross(v.lo[:, p1] - v.lo[:, p0], v.lo[:, e] - v.lo[:, p0])
+                    with np.errstate(invalid="ignore", divide="ignore"):
+                        lam = [((w.lo[:, e] - w.lo[:, p0]) * (w.lo[:, p1] - w.lo[:, p0])).sum(-1)
+                               / ((w.lo[:, p1] - w.lo[:, p0]) ** 2).sum(-1) for w in (u, v)]  # fmt: skip
+                        f = np.where(o_u != o_v, o_u / (o_u - o_v), 0.0)
+                    at = lam[0] + f * (lam[1] - lam[0])
+                    out |= (o_u * o_v <= 0) & (at >= 0) & (at <= 1)
+        return out
+
     def explain(self, index: int) -> dict[str, Any]:
         """The reason of a violated constraint, with the obstacle and link, the link pair, or the angle."""
         names = self.layout.all_names
