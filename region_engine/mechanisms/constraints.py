@@ -420,27 +420,37 @@ class Constraints:
         bad = self.status(boxes) != ALL
         return np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
 
-    def crosses_wall(self, u: LinkBoxes, v: LinkBoxes) -> np.ndarray:
-        """(k,) between the exact configurations u[i] and v[i] (point boxes) a link endpoint crosses
-        a link of another leg (its orientation against the link changes sign while its projection,
-        interpolated, lies on it): the straight way from one to the other touches there. A
-        heuristic for where to look for joins (walls of touching configurations have no volume, so
-        cells next to them may all be boundary), never a proof."""
-        out = np.zeros(len(u.lo), dtype=bool)
+    def wall_features(self, boxes: LinkBoxes) -> tuple[np.ndarray, np.ndarray]:
+        """Per exact configuration (point boxes) and (link, endpoint of a link of another leg): the
+        orientation of the endpoint against the link and its projection's parameter on it, (k, j)
+        each: what `crosses_wall` compares between two configurations."""
         ends = self.layout.ends
+        o, lam = [], []
+        pts = boxes.lo
         for a, b in self.pairs:
             for link, other in ((a, b), (b, a)):
                 p0, p1 = ends[link]
+                d = pts[:, p1] - pts[:, p0]
                 for e in ends[other]:
-                    o_u = _cross(u.lo[:, p1] - u.lo[:, p0], u.lo[:, e] - u.lo[:, p0])
-                    o_v = _cross(v.lo[:, p1] - v.lo[:, p0], v.lo[:, e] - v.lo[:, p0])
+                    w = pts[:, e] - pts[:, p0]
+                    o.append(_cross(d, w))
                     with np.errstate(invalid="ignore", divide="ignore"):
-                        lam = [((w.lo[:, e] - w.lo[:, p0]) * (w.lo[:, p1] - w.lo[:, p0])).sum(-1)
-                               / ((w.lo[:, p1] - w.lo[:, p0]) ** 2).sum(-1) for w in (u, v)]  # fmt: skip
-                        f = np.where(o_u != o_v, o_u / (o_u - o_v), 0.0)
-                    at = lam[0] + f * (lam[1] - lam[0])
-                    out |= (o_u * o_v <= 0) & (at >= 0) & (at <= 1)
-        return out
+                        lam.append((w * d).sum(-1) / (d * d).sum(-1))
+        k = len(pts)
+        return (np.stack(o, axis=1), np.stack(lam, axis=1)) if o else (np.zeros((k, 0)), np.zeros((k, 0)))
+
+    @staticmethod
+    def crosses_wall(u: tuple[np.ndarray, np.ndarray], v: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """(k,) between configurations with wall_features u[i] and v[i] a link endpoint crosses a
+        link of another leg (its orientation changes sign while its projection, interpolated, lies
+        on the link): the straight way from one to the other touches there. A heuristic for where to
+        look for joins (walls of touching configurations have no volume, so the cells next to them
+        may all be boundary), never a proof."""
+        (o_u, l_u), (o_v, l_v) = u, v
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f = np.where(o_u != o_v, o_u / (o_u - o_v), 0.0)
+        at = l_u + f * (l_v - l_u)
+        return ((o_u * o_v <= 0) & (at >= 0) & (at <= 1)).any(axis=1)
 
     def explain(self, index: int) -> dict[str, Any]:
         """The reason of a violated constraint, with the obstacle and link, the link pair, or the angle."""

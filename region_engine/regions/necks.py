@@ -29,21 +29,23 @@ MAX_CORRIDOR = 256  # corridor cells at most (a longer one is left alone: conser
 MAX_PAIRS = 24  # component pairs tried per sheet and sign
 
 
-def _across_walls(mech: Mechanism, mode: WorkingMode, tree: CellTree, touch: np.ndarray, hot: np.ndarray) -> np.ndarray:
-    """(k,) hot-cell pairs `touch` (leaves, both hot: `hot` (k, 2)) whose centres' configurations lie
-    either side of a wall of touching links (constraints.Constraints.crosses_wall): left out of the
-    corridor search, which then looks around the wall (a corridor through it is refined in vain)."""
+def _across_walls(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, pairs: np.ndarray
+) -> np.ndarray:
+    """(k,) node pairs (indices into `cells` where both are below len(cells)) whose cells' centre
+    configurations lie either side of a wall of touching links (constraints.Constraints.crosses_wall):
+    left out of the corridor search, which then looks around the wall (a corridor through it is
+    refined in vain)."""
     free = getattr(mech, "free_constraints", None)
-    out = np.zeros(len(touch), dtype=bool)
-    rows = np.flatnonzero(hot.all(axis=1))
+    out = np.zeros(len(pairs), dtype=bool)
+    rows = np.flatnonzero((pairs < len(cells)).all(axis=1))
     if free is None or not free.pairs or len(rows) == 0:
         return out
-    ends = []
-    for col in range(2):
-        lo, hi = tree.bounds(touch[rows, col])
-        c = 0.5 * (lo + hi)
-        ends.append(mech.link_boxes(c, c, mode))
-    out[rows] = free.crosses_wall(*ends)
+    lo, hi = tree.bounds(cells)
+    c = 0.5 * (lo + hi)
+    o, lam = free.wall_features(mech.link_boxes(c, c, mode))
+    u, v = pairs[rows, 0], pairs[rows, 1]
+    out[rows] = free.crosses_wall((o[u], lam[u]), (o[v], lam[v]))
     return out
 
 
@@ -77,11 +79,9 @@ def neck_joins(
         node = np.full(len(tree.label), -1, dtype=np.int64)
         node[hot_] = np.arange(len(hot_))
         node[inside[mine]] = len(hot_) + comp_node
-        touch = tree.touching(hot_, diagonal=True)
-        pairs = node[touch]
-        keep = (pairs >= 0).all(axis=1)
-        pairs, touch = pairs[keep], touch[keep]
-        pairs = pairs[~_across_walls(mech, mode, tree, touch, pairs < len(hot_))]
+        pairs = node[tree.touching(hot_, diagonal=True)]
+        pairs = pairs[(pairs >= 0).all(axis=1)]
+        pairs = pairs[~_across_walls(mech, mode, tree, hot_, pairs)]
         n_nodes = len(hot_) + len(roots)
         group = connected_components(n_nodes, pairs)[len(hot_) :]
         adj = adjacency(len(hot_), pairs[(pairs < len(hot_)).all(axis=1)])
