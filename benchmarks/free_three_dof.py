@@ -3,13 +3,15 @@ against the plain build at the same depth, and the model against the tests' inde
 (tests/reference3_free.py) at the same resolution.
 
     python benchmarks/free_three_dof.py [--design NAME ...] [--depth 7] [--grid 128] [--samples 1000000]
+        [--curves 0]
 
 Per design: build times (wall and CPU) of the plain design and of the constrained one, in one run;
 free-aspect classes over 0.5% of the workspace, engine estimate against the grid's cell counts
 (counts and volumes; the grid's components cut at walls, reference3_free.free_labels), N-regions
 over 0.5% on both sides, and the poses of inside cells that the
 reference finds not valid-free with the cell's det A sign (false inside) among `--samples` poses
-drawn by volume.
+drawn by volume; with `--curves N`, N random pose segments per reason (obstacle, link collision)
+whose first failure is that constraint: the engine's `fails_at` against the reference's bisection.
 """
 
 from __future__ import annotations
@@ -26,10 +28,13 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import reference3 as ref  # noqa: E402
 import reference3_free as rf  # noqa: E402
+from test_free_three_dof import _segment_case  # noqa: E402
 
 from region_engine import build_model, design_from_dict  # noqa: E402
 from region_engine.mechanisms.mechanism import mode_name, sign_name  # noqa: E402
 from region_engine.paving.labels import label_sign  # noqa: E402
+from region_engine.tasks.continuous import continuous  # noqa: E402
+from region_engine.tasks.curves import make_curve  # noqa: E402
 
 SPLIT = {"type": "circle", "center": [20.0, 5.0], "radius": 3.0}
 RRR_OBSTACLE = {"type": "circle", "center": [0.0, -6.0], "radius": 1.5}
@@ -77,7 +82,33 @@ def false_inside(model, design: dict, samples: int, rng: np.random.Generator) ->
     return bad, seen
 
 
-def report(name: str, design: dict, depth: int, n: int, samples: int) -> None:
+def first_contacts(model, design: dict, curves: int) -> None:
+    """Per reason: how far the engine's first contact is from the reference's bisection (max), and
+    how often it names that reason, over `curves` segments."""
+    reasons = ["obstacle"] + (["link-collision"] if design.get("link_collisions") else [])
+    for reason in reasons:
+        errs, named, secs = [], 0, []
+        for seed in range(curves):
+            rng = np.random.default_rng(100 + seed)
+            mode = mode_name(model.modes[int(rng.integers(len(model.modes)))])
+            try:
+                p0, p1, t_ref, _ = _segment_case(design, mode, reason, rng, model.mechanism)
+            except AssertionError:
+                continue
+            t0 = time.perf_counter()
+            r = continuous(model, make_curve({"type": "segment", "start": p0.tolist(), "end": p1.tolist()}, dim=3),
+                           seconds=300)  # fmt: skip
+            secs.append(time.perf_counter() - t0)
+            m = next(x for x in r["modes"] if x["working_mode"] == mode)
+            named += m["reason"] == reason
+            errs.append(abs(m["fails_at"] - t_ref))
+        if errs:
+            print(f"  first contacts ({reason}): {len(errs)} segments, reason named {named}, "
+                  f"|fails_at - bisection| max {max(errs):.2e}, median {np.median(errs):.2e}; "
+                  f"tracking median {np.median(secs):.1f} s")  # fmt: skip
+
+
+def report(name: str, design: dict, depth: int, n: int, samples: int, curves: int = 0) -> None:
     plain = {k: v for k, v in design.items() if k not in PLAIN_KEYS}
     _, w_plain, c_plain = timed(plain, depth)
     model, w_free, c_free = timed(design, depth)
@@ -106,6 +137,8 @@ def report(name: str, design: dict, depth: int, n: int, samples: int) -> None:
     print(f"  N-regions over {FRACTION:.1%}: engine {len(big)}, grid {len(regions)}")
     bad, seen = false_inside(model, design, samples, np.random.default_rng(0))
     print(f"  false inside: {bad} of {seen} sampled poses of inside cells")
+    if curves:
+        first_contacts(model, design, curves)
 
 
 def main() -> None:
@@ -114,9 +147,10 @@ def main() -> None:
     ap.add_argument("--depth", type=int, default=7)
     ap.add_argument("--grid", type=int, default=128)
     ap.add_argument("--samples", type=int, default=1_000_000)
+    ap.add_argument("--curves", type=int, default=0)
     a = ap.parse_args()
     for name in a.design:
-        report(name, DESIGNS[name], a.depth, a.grid, a.samples)
+        report(name, DESIGNS[name], a.depth, a.grid, a.samples, a.curves)
 
 
 if __name__ == "__main__":
