@@ -14,10 +14,19 @@ every configuration of the cell (`LinkBoxes`, from the optional interface method
   configuration (interval orientation determinants of strict, opposite signs);
 - a passive angle interval inside its limits (ALL), outside them (NONE), modulo 2 pi.
 
+A layout may also name filled triangles (a planar platform B_1 B_2 B_3, grown by the link
+radius), checked against obstacles only: a triangle meets an obstacle when one of its edges (a
+capsule) does, or the obstacle lies inside it. Over a cell the triangle's pose moves
+continuously, so when every edge is proven free the winding number of its boundary about a point
+q of the obstacle cannot change over the cell: inside or outside is decided once, at the box
+centres (deforming a configuration's vertices straight to the centres keeps every edge in its
+capsule, off the obstacle). Proven violated: an edge is, or q lies inside that way, or strictly
+inside for every configuration (interval orientations of one strict sign).
+
 Configurations are exact when the boxes are points: the same tests then decide one
 configuration, and "not proven free" counts as a collision (touching counts).
-Constraint indices: obstacle o and link l -> o * n_links + l, then link pairs, then
-passive angles; `explain` turns one into the answer's reason.
+Constraint indices: obstacle o and link l -> o * n_links + l (segments, then triangles), then
+link pairs, then passive angles; `explain` turns one into the answer's reason.
 """
 
 from __future__ import annotations
@@ -38,12 +47,25 @@ T_SAMPLES = np.linspace(0.0, 1.0, 9)  # parameters tried for a polygon's "violat
 
 @dataclass(frozen=True)
 class LinkLayout:
-    """The links of a mechanism: link i joins joint points ends[i]; legs[i] is its leg."""
+    """The links of a mechanism: link i joins joint points ends[i]; legs[i] is its leg; filled
+    triangles (vertices: joint points), after the links, checked against obstacles only."""
 
     names: tuple[str, ...]
     ends: tuple[tuple[int, int], ...]
     legs: tuple[int, ...]
     passive: tuple[str, ...] = ()  # names of the passive angles limited by `passive_limits`
+    triangles: tuple[tuple[int, int, int], ...] = ()
+    triangle_names: tuple[str, ...] = ()
+
+    @property
+    def all_names(self) -> tuple[str, ...]:
+        """Links, then triangles: what obstacle constraints are indexed by."""
+        return self.names + self.triangle_names
+
+    @property
+    def edges(self) -> tuple[tuple[int, int], ...]:
+        """The links' ends, then the three edges of each triangle."""
+        return self.ends + tuple((t[a], t[(a + 1) % 3]) for t in self.triangles for a in range(3))
 
 
 @dataclass(frozen=True)
@@ -104,6 +126,20 @@ def _point_segment(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndar
     return np.hypot(e[..., 0], e[..., 1]), t
 
 
+def _closest_params(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters s, t in [0, 1] of (nearly) the closest points of segments p0p1 and q0q1 (k, 2):
+    any pair is a valid witness for `_capsules_meet`, the closest the most decisive."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, b = (d1 * d1).sum(-1), (d2 * d2).sum(-1), (d1 * d2).sum(-1)
+    c, f = (d1 * r).sum(-1), (d2 * r).sum(-1)
+    den = a * e - b * b
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.clip(np.where(den > 1e-300, (b * f - c * e) / den, 0.0), 0.0, 1.0)
+        t = np.clip(np.where(e > 0, (b * s + f) / e, 0.0), 0.0, 1.0)
+        s = np.clip(np.where(a > 0, (b * t - c) / a, 0.0), 0.0, 1.0)
+    return np.nan_to_num(s), np.nan_to_num(t)
+
+
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
@@ -122,18 +158,41 @@ def _polygon_distance(a0: np.ndarray, a1: np.ndarray, verts: np.ndarray) -> np.n
     return np.where(inside, 0.0, d)
 
 
-def _box_in_triangles(c: np.ndarray, h: np.ndarray, tris: np.ndarray) -> np.ndarray:
-    """Boxes (centre c, half sizes h; (k, 2)) lying strictly inside one of the triangles."""
-    out = np.zeros(len(c), dtype=bool)
+def _polygon_params(a0: np.ndarray, a1: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """(k, j) parameters t along segments a0a1 where a box of the link's points may lie deepest in the
+    polygon (NaN: none): T_SAMPLES, the projections of its vertices, and the midpoints between
+    consecutive crossings of its edges (any t is a valid witness; these are the likely ones)."""
+    d = a1 - a0
+    dd = np.maximum((d * d).sum(-1), 1e-300)
+    proj = np.clip(((verts[None] - a0[:, None]) * d[:, None]).sum(-1) / dd[:, None], 0.0, 1.0)  # (k, n)
+    e0, e1 = verts, np.roll(verts, -1, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = _cross(d[:, None], (e1 - e0)[None])  # (k, n)
+        t = _cross((e0[None] - a0[:, None]), (e1 - e0)[None]) / den
+        u = _cross((e0[None] - a0[:, None]), d[:, None]) / den
+    cross = np.where((t >= 0) & (t <= 1) & (u >= 0) & (u <= 1), t, np.nan)
+    cross = np.sort(np.concatenate([np.zeros((len(a0), 1)), cross, np.ones((len(a0), 1))], axis=1), axis=1)
+    mids = 0.5 * (cross[:, 1:] + cross[:, :-1])  # NaN beyond the last crossing (sorted last)
+    fixed = np.broadcast_to(T_SAMPLES, (len(a0), len(T_SAMPLES)))
+    return np.concatenate([mids, proj, fixed], axis=1)
+
+
+def _box_near_triangles(c: np.ndarray, h: np.ndarray, tris: np.ndarray, r: float) -> np.ndarray:
+    """Boxes (centre c, half sizes h; (k, 2)) lying within one triangle grown by r (tris (m, 3, 2),
+    counter-clockwise): that grown triangle is convex, so it holds the box when it holds its four
+    corners, each strictly inside the triangle or nearer than r to it (margins GAP)."""
     signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float)
-    corners = c[:, None, :] + signs[None] * h[:, None, :]  # (k, 4, 2)
-    for tri in tris:
-        ok = np.ones(len(c), dtype=bool)
-        for p, q in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            side = _cross(q - p, corners - p)
-            ok &= (side > GAP * (1.0 + np.abs(q - p).sum())).all(axis=1)
-        out |= ok
-    return out
+    corners = (c[:, None, :] + signs[None] * h[:, None, :])[:, :, None, :]  # (k, 4, 1, 2)
+    p, q = tris, np.roll(tris, -1, axis=1)  # edges (m, 3, 2)
+    inside = np.ones((len(c), 4, len(tris)), dtype=bool)
+    near = np.full((len(c), 4, len(tris)), np.inf)
+    for e in range(3):
+        side = _cross(q[:, e] - p[:, e], corners - p[:, e])  # (k, 4, m)
+        inside &= side > GAP * (1.0 + np.abs(q[:, e] - p[:, e]).sum(axis=-1))
+        if r > 0:
+            near = np.minimum(near, _point_segment(corners, p[:, e], q[:, e])[0])
+    ok = inside | (near < r - GAP)
+    return ok.all(axis=1).any(axis=1)
 
 
 def _segment_segment(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
@@ -181,25 +240,24 @@ class Constraints:
         self.link_radius = float(link_radius)
         self.link_collisions = bool(link_collisions)
         self.passive_limits = None if passive_limits is None else np.asarray(passive_limits, float).reshape(-1, 2)
-        n = len(layout.names)
+        n = len(layout.all_names)
         self.pairs: tuple[tuple[int, int], ...] = ()
         if link_collisions:  # links of different legs that share no joint point
+            m = len(layout.names)  # triangles are not checked against links
             self.pairs = tuple(
                 (a, b)
-                for a in range(n)
-                for b in range(a + 1, n)
+                for a in range(m)
+                for b in range(a + 1, m)
                 if layout.legs[a] != layout.legs[b] and not set(layout.ends[a]) & set(layout.ends[b])
             )
-        # polygons: vertices, and triangles (counter-clockwise) of the polygon grown by the link
-        # radius from inside (buffer vertices lie on the true offset, its edges inside it)
+        # polygons: vertices, and the triangles (counter-clockwise) of a triangulation (the
+        # "violated" test grows each by the link radius: convex, so a box's corners decide)
         self._polygons: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for o, obst in enumerate(self.obstacles):
             if isinstance(obst, Polygon):
-                shape = obst.shape()
-                grown = shape if self.link_radius == 0 else shape.buffer(self.link_radius * (1 - 1e-9))
                 tris = np.asarray(
                     [np.asarray(shapely.geometry.polygon.orient(t, 1.0).exterior.coords)[:3]
-                     for t in shapely.constrained_delaunay_triangles(grown).geoms]
+                     for t in shapely.constrained_delaunay_triangles(obst.shape()).geoms]
                 )  # fmt: skip
                 self._polygons[o] = (np.asarray(obst.points, float), tris)
         n_passive = 0 if self.passive_limits is None else len(self.passive_limits)
@@ -214,11 +272,12 @@ class Constraints:
         """(k, constraints) ALL (proven satisfied), NONE (proven violated) or PARTIAL."""
         lo, hi = boxes.lo, boxes.hi
         k = len(lo)
-        ends = np.asarray(self.layout.ends)
+        ends = np.asarray(self.layout.edges)
         e0, e1 = ends[:, 0], ends[:, 1]
         geo = _Links(lo, hi, e0, e1)
         cols = []
         r = self.link_radius
+        n_seg = len(self.layout.names)
         for o, obst in enumerate(self.obstacles):
             st = np.full((k, len(ends)), ALL, dtype=np.int8)
             if isinstance(obst, Circle):
@@ -234,7 +293,7 @@ class Constraints:
                 st[rows[near], links[near]] = np.where(inside, NONE, PARTIAL)
             else:
                 self._polygon_status(o, geo, st)
-            cols.append(st)
+            cols.append(np.concatenate([st[:, :n_seg], self._triangle_status(o, lo, hi, st[:, n_seg:])], axis=1))
         if self.pairs:
             cols.append(self._pair_status(geo))
         if self.passive_limits is not None:
@@ -249,18 +308,50 @@ class Constraints:
             )
         return np.concatenate(cols, axis=1) if cols else np.zeros((k, 0), dtype=np.int8)
 
+    def _triangle_status(self, o: int, lo: np.ndarray, hi: np.ndarray, edge_st: np.ndarray) -> np.ndarray:
+        """(k, triangles) status of obstacle o against each filled triangle, from its edges' statuses
+        (k, 3 * triangles) and a point q of the obstacle (module docstring)."""
+        tris = self.layout.triangles
+        out = np.empty((len(lo), len(tris)), dtype=np.int8)
+        obst = self.obstacles[o]
+        q = np.asarray(obst.center if isinstance(obst, Circle) else obst.points[0], float)
+        for n, tri in enumerate(tris):
+            es = edge_st[:, 3 * n : 3 * n + 3]
+            orient = [_orientation(lo[:, tri[a]], hi[:, tri[a]], lo[:, tri[(a + 1) % 3]], hi[:, tri[(a + 1) % 3]],
+                                   q[None], q[None]) for a in range(3)]  # fmt: skip
+            inside_all = np.logical_and.reduce([w[0] > 0 for w in orient]) | np.logical_and.reduce(
+                [w[1] < 0 for w in orient]
+            )
+            c = 0.5 * (lo[:, list(tri)] + hi[:, list(tri)])  # (k, 3, 2)
+            side = np.stack([_cross(c[:, (a + 1) % 3] - c[:, a], q - c[:, a]) for a in range(3)], axis=1)
+            inside_centre = (side > 0).all(axis=1) | (side < 0).all(axis=1)  # strictly: edges are free
+            edges_free = (es == ALL).all(axis=1)
+            none = (es == NONE).any(axis=1) | inside_all | (edges_free & inside_centre)
+            out[:, n] = np.where(none, NONE, np.where(edges_free, ALL, PARTIAL))
+        return out
+
     def _polygon_status(self, o: int, geo: _Links, st: np.ndarray) -> None:
         verts, tris = self._polygons[o]
         p_lo, p_hi = verts.min(axis=0), verts.max(axis=0)
         g = np.maximum(np.maximum(geo.b_lo - p_hi, p_lo - geo.b_hi), 0.0)
         rows, links = np.nonzero(np.hypot(g[..., 0], g[..., 1]) <= self.link_radius + GAP)
         a0, a1, g0, g1, rho = geo.at(rows, links)
-        near = _polygon_distance(a0, a1, verts) <= self.link_radius + rho + GAP
-        rows, links, a0, a1, g0, g1 = rows[near], links[near], a0[near], a1[near], g0[near], g1[near]
-        hit = np.zeros(len(rows), dtype=bool)
-        for t in T_SAMPLES if len(rows) else ():
-            hit |= _box_in_triangles(a0 + t * (a1 - a0), g0 + t * (g1 - g0), tris)
-        st[rows, links] = np.where(hit, NONE, PARTIAL)
+        d = _polygon_distance(a0, a1, verts)
+        near = d <= self.link_radius + rho + GAP
+        rows, links, a0, a1, g0, g1, d = rows[near], links[near], a0[near], a1[near], g0[near], g1[near], d[near]
+        st[rows, links] = PARTIAL
+        # violated: only where the centre segment itself comes within the link radius (a box at t
+        # within the grown polygon holds its centre point)
+        try_ = np.flatnonzero(d <= self.link_radius)
+        a0, a1, g0, g1 = a0[try_], a1[try_], g0[try_], g1[try_]
+        hit = np.zeros(len(try_), dtype=bool)
+        cands = _polygon_params(a0, a1, verts) if len(try_) else np.zeros((0, 0))
+        for c in range(cands.shape[1]):
+            rem = np.flatnonzero(~hit & np.isfinite(cands[:, c]))
+            t = cands[rem, c][:, None]
+            hit[rem] = _box_near_triangles(a0[rem] + t * (a1[rem] - a0[rem]), g0[rem] + t * (g1[rem] - g0[rem]), tris,
+                                           self.link_radius)  # fmt: skip
+        st[rows[try_[hit]], links[try_[hit]]] = NONE
 
     def _pair_status(self, geo: _Links) -> np.ndarray:
         ends = self.layout.ends
@@ -289,10 +380,25 @@ class Constraints:
                 return ((u[0] > 0) & (v[0] > 0)) | ((u[1] < 0) & (v[1] < 0))
 
             crossing = opposite(o[0], o[1]) & opposite(o[2], o[3])
+            if self.link_radius > 0:  # capsules: boxes at one parameter of each within 2 r for every configuration
+                crossing |= self._capsules_meet(geo, near, a, b)
             # segments (radius 0): apart for every configuration when one lies strictly on one side of the other
             apart = (same(o[0], o[1]) | same(o[2], o[3])) if self.link_radius == 0 else np.zeros(len(near), bool)
             st[near, i] = np.where(crossing, NONE, np.where(apart, ALL, PARTIAL))
         return st
+
+    def _capsules_meet(self, geo: _Links, rows: np.ndarray, a: int, b: int) -> np.ndarray:
+        """Links a and b within 2 link_radius of each other for every configuration of the cells
+        `rows`: at the parameters s, t of the centre segments' closest points, the boxes of the
+        links' points (1 - s) P_0 + s P_1 and (1 - t) Q_0 + t Q_1 are nearer than that at their
+        farthest (centre distance plus both half-diagonals)."""
+        a0, a1, ga0, ga1, _ = geo.at(rows, np.full(len(rows), a))
+        b0, b1, gb0, gb1, _ = geo.at(rows, np.full(len(rows), b))
+        s, t = _closest_params(a0, a1, b0, b1)
+        pa, pb = a0 + s[:, None] * (a1 - a0), b0 + t[:, None] * (b1 - b0)
+        ha, hb = ga0 + s[:, None] * (ga1 - ga0), gb0 + t[:, None] * (gb1 - gb0)
+        far = np.hypot(*(pa - pb).T) + np.hypot(*ha.T) + np.hypot(*hb.T)
+        return far < 2 * self.link_radius - GAP
 
     # ------------------------------------------------------------------ results
     def enclose(self, enc: CellEnclosure, boxes: LinkBoxes, rows: np.ndarray) -> CellEnclosure:
@@ -314,10 +420,42 @@ class Constraints:
         bad = self.status(boxes) != ALL
         return np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
 
+    def wall_features(self, boxes: LinkBoxes) -> tuple[np.ndarray, np.ndarray]:
+        """Per exact configuration (point boxes) and (link, endpoint of a link of another leg): the
+        orientation of the endpoint against the link and its projection's parameter on it, (k, j)
+        each: what `crosses_wall` compares between two configurations."""
+        ends = self.layout.ends
+        o, lam = [], []
+        pts = boxes.lo
+        for a, b in self.pairs:
+            for link, other in ((a, b), (b, a)):
+                p0, p1 = ends[link]
+                d = pts[:, p1] - pts[:, p0]
+                for e in ends[other]:
+                    w = pts[:, e] - pts[:, p0]
+                    o.append(_cross(d, w))
+                    with np.errstate(invalid="ignore", divide="ignore"):
+                        lam.append((w * d).sum(-1) / (d * d).sum(-1))
+        k = len(pts)
+        return (np.stack(o, axis=1), np.stack(lam, axis=1)) if o else (np.zeros((k, 0)), np.zeros((k, 0)))
+
+    @staticmethod
+    def crosses_wall(u: tuple[np.ndarray, np.ndarray], v: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """(k,) between configurations with wall_features u[i] and v[i] a link endpoint crosses a
+        link of another leg (its orientation changes sign while its projection, interpolated, lies
+        on the link): the straight way from one to the other touches there. A heuristic for where to
+        look for joins (walls of touching configurations have no volume, so the cells next to them
+        may all be boundary), never a proof."""
+        (o_u, l_u), (o_v, l_v) = u, v
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f = np.where(o_u != o_v, o_u / (o_u - o_v), 0.0)
+        at = l_u + f * (l_v - l_u)
+        return ((o_u * o_v <= 0) & (at >= 0) & (at <= 1)).any(axis=1)
+
     def explain(self, index: int) -> dict[str, Any]:
         """The reason of a violated constraint, with the obstacle and link, the link pair, or the angle."""
-        n = len(self.layout.names)
-        names = self.layout.names
+        names = self.layout.all_names
+        n = len(names)
         if index < len(self.obstacles) * n:
             return {"reason": OBSTACLE, "obstacle": index // n, "link": names[index % n]}
         index -= len(self.obstacles) * n
@@ -352,6 +490,41 @@ class Constraints:
         return [o.shape() for o in self.obstacles]
 
 
+def from_fields(layout: LinkLayout, fields: dict[str, Any] | None, passive: bool = False) -> Constraints | None:
+    """The constraints of a design's optional fields (obstacles, link_radius, link_collisions and,
+    with `passive`, passive_limits), or None when it sets none."""
+    c = fields or {}
+    limits = c.get("passive_limits") if passive else None
+    out = Constraints(
+        layout,
+        tuple(obstacle_from_field(o) for o in c.get("obstacles", ())),
+        c.get("link_radius", 0.0),
+        c.get("link_collisions", False),
+        None if limits is None else np.asarray([limits], dtype=float),
+    )
+    return out if out.active else None
+
+
+def free_extra(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, extra: np.ndarray) -> np.ndarray:
+    """A ConstraintBoxes' `extra` with, when the mechanism has free-configuration constraints, its
+    `enclose`'s free status of each box in its mode (`mode`: one, or (k, legs) one per box): NONE
+    where none is free, the given status where all are, PARTIAL (unproven) else. The connectedness
+    proof then covers the free set only where it is the whole cell's."""
+    if mech.free_constraints is None or len(lo) == 0:
+        return extra
+    if isinstance(mode, np.ndarray) and mode.ndim == 2 and hasattr(mech, "enclose_modes"):
+        free = mech.enclose_modes(lo, hi, mode).free
+    elif isinstance(mode, np.ndarray) and mode.ndim == 2:
+        free = np.full(len(lo), PARTIAL, dtype=np.int8)
+        modes, which = np.unique(mode, axis=0, return_inverse=True)
+        for m, row in enumerate(modes):
+            rows = np.flatnonzero(which.ravel() == m)
+            free[rows] = mech.enclose(lo[rows], hi[rows], tuple(int(x) for x in row)).free
+    else:
+        free = mech.enclose(lo, hi, mode).free
+    return np.where(free == NONE, NONE, np.where(free == ALL, extra, PARTIAL)).astype(np.int8)
+
+
 def cos_sin_ranges(t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[np.ndarray, ...]:
     """Exact ranges (padded) of cos and sin over the angle intervals [t_lo, t_hi]."""
     two_pi = 2 * np.pi
@@ -370,6 +543,33 @@ def cos_sin_ranges(t_lo: np.ndarray, t_hi: np.ndarray) -> tuple[np.ndarray, ...]
     s_lo = np.where(holds(-np.pi / 2), -1.0, ends_s.min(axis=0) - pad)
     s_hi = np.where(holds(np.pi / 2), 1.0, ends_s.max(axis=0) + pad)
     return c_lo, c_hi, s_lo, s_hi
+
+
+def _down(v: np.ndarray) -> np.ndarray:
+    """v lowered by a relative pad (a bound computed with a few roundings)."""
+    return v - 1e-12 * (1.0 + np.abs(v))
+
+
+def _up(v: np.ndarray) -> np.ndarray:
+    return v + 1e-12 * (1.0 + np.abs(v))
+
+
+def elbow_box(
+    base: np.ndarray, a: float, b: float, theta: tuple[np.ndarray, np.ndarray], psi: tuple[np.ndarray, np.ndarray],
+    end_lo: np.ndarray, end_hi: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Box (k, 2) of the elbow E = A + a (cos theta, sin theta) = B - b (cos psi, sin psi) of an arm
+    with a rod, over intervals of theta and psi and a box [end_lo, end_hi] of B: the two boxes
+    intersected (the first alone where they miss, which only a cell without configuration does)."""
+    c_lo, c_hi, s_lo, s_hi = cos_sin_ranges(*theta)
+    e_lo = _down(base + a * np.stack([c_lo, s_lo], axis=1))
+    e_hi = _up(base + a * np.stack([c_hi, s_hi], axis=1))
+    d_lo, d_hi, q_lo, q_hi = cos_sin_ranges(*psi)
+    f_lo = _down(end_lo - b * np.stack([d_hi, q_hi], axis=1))
+    f_hi = _up(end_hi - b * np.stack([d_lo, q_lo], axis=1))
+    g_lo, g_hi = np.maximum(e_lo, f_lo), np.minimum(e_hi, f_hi)
+    ok = (g_lo <= g_hi).all(axis=1, keepdims=True)
+    return np.where(ok, g_lo, e_lo), np.where(ok, g_hi, e_hi)
 
 
 def distance_to(obstacle: Obstacle, point: Any) -> float:
@@ -396,5 +596,8 @@ __all__ = [
     "Polygon",
     "cos_sin_ranges",
     "distance_to",
+    "elbow_box",
+    "free_extra",
+    "from_fields",
     "obstacle_from_field",
 ]
