@@ -47,6 +47,7 @@ def random_curves(n: int, seed: int):
             }
 
 
+@pytest.mark.slow
 def test_mode_feasibility_matches_dense_sampling(paper_model):
     ts = np.linspace(0, 1, 20001)
     agree = feasible = 0

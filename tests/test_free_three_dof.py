@@ -259,6 +259,7 @@ def rrr_model():
     return build_model(design_from_dict(RRR_ALL), 4)
 
 
+@pytest.mark.slow
 def test_rrr_no_false_inside_and_first_contact(rrr_model):
     """The 3-RRR with both obstacles, capsule links and link collisions at depth 4: sampled poses of
     inside cells are free and valid with the cell's sign in every mode; a segment's first obstacle

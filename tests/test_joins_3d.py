@@ -32,6 +32,7 @@ def _groups(n: int, transitions) -> list[set[int]]:
     return [set(c) for c in nx.connected_components(g)]
 
 
+@pytest.mark.slow
 def test_connected_parts_carry_transitions_the_cells_miss(model):
     """The cells' transitions alone (finest transition cells, folds) leave pairs of aspects
     apart that a configuration on a serial singularity inside a connected leaf joins; each such
@@ -92,6 +93,7 @@ def test_the_issue_path_is_valid_by_the_reference():
     assert np.allclose(e[0], e[1], atol=1e-6)  # one configuration at the stretched pose
 
 
+@pytest.mark.slow
 def test_refined_corridors_join_the_aspect_at_s_across_leg_3(model):
     """The aspect holding S's `-+-` configuration is joined, across leg 3 with det A > 0, to a
     `-++` aspect by a transition that only a corridor refined below the cells proves (the cells,

@@ -27,6 +27,7 @@ def _same(loc, want) -> None:
     assert np.array_equal(loc.joints, want["joints"], equal_nan=True)
 
 
+@pytest.mark.slow
 def test_3rrr_locate_answers_as_the_reference(rrr_model):
     rng = np.random.default_rng(21)
     lo, hi = rrr_model.box
@@ -38,6 +39,7 @@ def test_3rrr_locate_answers_as_the_reference(rrr_model):
         assert np.array_equal(loc.det_sign[:, s], ref.exact_sign(ref.RRR_LIMITED, pts, mode_name(mode)))
 
 
+@pytest.mark.slow
 def test_farther_candidates_are_tried_where_the_nearest_fails(rrr_model, monkeypatch):
     """With few halvings allowed many nearest segments fail: the next candidates decide, as in
     the reference (which tries all of them and keeps the nearest success)."""
@@ -64,6 +66,7 @@ def test_planar_locate_answers_as_the_reference(paper_model):
     assert (resolution(loc) == "local-check").sum() > 1000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("budget", [0, 64, 4096])
 def test_segments_of_all_modes_at_once_answer_as_one_mode_at_a_time(rrr_model, budget, monkeypatch):
     """Any look-ahead (0: one halving per call) and the per-mode piece cap give the same answers."""

@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from shapely.geometry import shape
 
 from app.progress_bar import BuildProgress
@@ -91,6 +92,7 @@ def test_dockerfile_bakes_the_paper_design_by_default():
     assert model_key(default, int(served["FEASIBILITY_RESOLUTION"])) == model_key(paper_design(), DEFAULT_DEPTH)
 
 
+@pytest.mark.slow
 def test_dockerfile_bakes_any_design_and_start_up_only_loads_it(tmp_path):
     args = {"DESIGN": "examples/innocenti-3rpr.json", "RESOLUTION": "5"}
     baked, served, source = baked_and_served(args)
@@ -132,6 +134,7 @@ def run_cli(
                           timeout=300)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_cli_build_regions_check(tmp_path):
     r = run_cli("build", env_cache=tmp_path)
     assert r.returncode == 0 and "9 aspects, 2 N-regions" in r.stdout
@@ -154,6 +157,7 @@ def percents(text: str) -> list[int]:
     return [int(m) for m in re.findall(r"build\s+(?:\[[# ]*\]\s+)?(\d+)%", text)]
 
 
+@pytest.mark.slow
 def test_cli_build_shows_progress_and_caches_a_3dof_model(tmp_path):
     design = ROOT / "examples" / "innocenti-3rpr.json"
     r = run_cli("build", "--design", str(design), env_cache=tmp_path, resolution=5)

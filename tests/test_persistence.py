@@ -10,6 +10,7 @@ from region_engine import CacheError, design_from_dict, load, load_or_build, loc
 from region_engine.persistence import model_dir, paths
 
 
+@pytest.mark.slow
 def test_round_trip_keeps_point_location_and_geometry(paper_model, tmp_path):
     save(paper_model, tmp_path)
     loaded = load(tmp_path, paper_model.mechanism, paper_model.depth)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+import pytest
 import reference3 as ref
 from fastapi.testclient import TestClient
 from server import free_port, start, stop
@@ -49,6 +50,7 @@ def _points(model, n: int, seed: int) -> list[list[float]]:
     return np.random.default_rng(seed).uniform(lo, hi, (n, 3)).tolist()
 
 
+@pytest.mark.slow
 def test_a_start_up_that_must_build_serves_at_once_with_progress(tmp_path):
     """Real uvicorn, empty cache, a small 3-DOF design: /health answers while the model builds,
     /ready is a 503 problem with Retry-After and a progress that rises through several values,

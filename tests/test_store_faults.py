@@ -90,6 +90,7 @@ def _tmpfs(path: Path, size: str) -> Iterator[Path]:
         subprocess.run(["umount", "-l", str(path)], check=False)
 
 
+@pytest.mark.slow
 def test_a_default_model_too_big_for_the_cache_is_served_from_memory(tmp_path):
     with _tmpfs(tmp_path / "small", "2m") as cache:
         settings = Settings(cache_dir=cache, resolution=10, wait_for_model=False)

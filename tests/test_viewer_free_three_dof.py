@@ -37,6 +37,7 @@ def _circle(coords: np.ndarray, center: list[float], radius: float) -> bool:
     return len(pts) > 100 and np.allclose(np.hypot(*(pts - center).T), radius, atol=1e-3)
 
 
+@pytest.mark.slow
 def test_obstacles_on_every_slice_and_rebuild(browser, served):
     page, errors = open_page(browser, served)
     drawn = drawn_regions(page)

@@ -142,6 +142,7 @@ def test_a_refused_design_shows_the_problem_detail(browser, base):
     assert [e for e in errors if "422" not in e] == []  # the browser logs the refused POST itself
 
 
+@pytest.mark.slow
 def test_with_a_server_key_the_page_shows_401_and_the_cli_step(browser, tmp_path_factory):
     port = free_port()
     env = {"FEASIBILITY_CACHE_DIR": str(tmp_path_factory.mktemp("keyed")), "FEASIBILITY_RESOLUTION": str(DEPTH),
