@@ -12,12 +12,12 @@ import numpy as np
 
 from .constraints import free_extra
 from .leg_constraints import (
-    LegBox,
     add,
     mean_value,
     point_leg,
-    revolute_columns,
+    revolute_legs,
     revolute_margins,
+    rows_of,
     scale,
     triangle_eps,
     unique_boxes,
@@ -38,19 +38,10 @@ def five_bar_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradien
     first, inv = unique_boxes(lo, hi, signs)
     legs = [point_leg(lo[first], hi[first], mech.bases[j]) for j in range(2)]
     if inv is not None:
-        legs = [LegBox((g.r[0][inv], g.r[1][inv]), (g.delta[0][inv], g.delta[1][inv]), g.holds[inv], g.dr2[inv],
-                       g.ddelta[inv]) for g in legs]  # fmt: skip
+        legs = [rows_of(leg, inv) for leg in legs]
     value = np.empty((k, 9, 2))
     grad = np.zeros((k, 9, 2, 2)) if gradients else None
-    psi, dpsi = [], []
-    for j, leg in enumerate(legs):
-        value[:, 4 * j : 4 * j + 4], g_j, psi_j, dpsi_j = revolute_columns(
-            leg, mech.proximal[j], mech.distal[j], signs[:, j], mech.joint_limits[j], gradients
-        )
-        psi.append(psi_j)
-        if gradients:
-            grad[:, 4 * j : 4 * j + 4] = g_j
-            dpsi.append(dpsi_j)
+    psi, dpsi = revolute_legs(mech, legs, signs, value, grad)
     d_lo, d_hi = psi[1][0] - psi[0][1], psi[1][1] - psi[0][0]
     g = np.stack(sin_range(d_lo, d_hi), axis=1)
     if gradients:

@@ -196,6 +196,29 @@ def revolute_columns(
     return value, grad, psi, dpsi
 
 
+def rows_of(leg: LegBox, rows: np.ndarray) -> LegBox:
+    """The leg over the boxes `rows` (unique_boxes' inverse: back to one row per asked box)."""
+    return LegBox((leg.r[0][rows], leg.r[1][rows]), (leg.delta[0][rows], leg.delta[1][rows]), leg.holds[rows],
+                  leg.dr2[rows], leg.ddelta[rows])  # fmt: skip
+
+
+def revolute_legs(
+    mech: Any, legs: list[LegBox], signs: np.ndarray, value: np.ndarray, grad: np.ndarray | None
+) -> tuple[list[Interval], list[np.ndarray]]:
+    """Every leg's `revolute_columns` written into its four columns of `value` (and `grad`, when
+    given): (the distal directions' intervals, their gradients when `grad` is given)."""
+    psi, dpsi = [], []
+    for j, leg in enumerate(legs):
+        value[:, 4 * j : 4 * j + 4], g_j, psi_j, dpsi_j = revolute_columns(
+            leg, mech.proximal[j], mech.distal[j], signs[:, j], mech.joint_limits[j], grad is not None
+        )
+        psi.append(psi_j)
+        if grad is not None:
+            grad[:, 4 * j : 4 * j + 4] = g_j
+            dpsi.append(dpsi_j)
+    return psi, dpsi
+
+
 def triangle_eps(r: np.ndarray, a: Any, b: Any, s: np.ndarray) -> np.ndarray:
     """s eps at exact distances r (the distal link's angle from B - A in the elbow triangle), NaN
     where the leg does not reach strictly (|a - b| < r < a + b)."""

@@ -31,7 +31,8 @@ from .leg_constraints import (
     add,
     mean_value,
     no_nan,
-    revolute_columns,
+    revolute_legs,
+    rows_of,
     scale,
     stack,
     triangle_eps,
@@ -188,19 +189,10 @@ def revolute_boxes(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, gradien
     first, inv = unique_boxes(lo, hi, signs)  # boxes asked in several modes: the legs once each
     legs = leg_boxes(mech.plat, lo[first], hi[first])
     if inv is not None:
-        legs = [LegBox((leg.r[0][inv], leg.r[1][inv]), (leg.delta[0][inv], leg.delta[1][inv]), leg.holds[inv],
-                       leg.dr2[inv], leg.ddelta[inv]) for leg in legs]  # fmt: skip
+        legs = [rows_of(leg, inv) for leg in legs]
     value = np.empty((k, 13, 2))
     grad = np.zeros((k, 13, 3, 2)) if gradients else None
-    psi, dpsi = [], []
-    for i, leg in enumerate(legs):
-        value[:, 4 * i : 4 * i + 4], g_i, psi_i, dpsi_i = revolute_columns(
-            leg, mech.proximal[i], mech.distal[i], signs[:, i], mech.joint_limits[i], gradients
-        )
-        psi.append(psi_i)
-        if gradients:
-            grad[:, 4 * i : 4 * i + 4] = g_i
-            dpsi.append(dpsi_i)
+    psi, dpsi = revolute_legs(mech, legs, signs, value, grad)
     centre = _revolute_centres(mech, lo, hi, signs) if gradients else None
     g, dg = det_column(mech.plat, legs, psi, dpsi, lo, hi, gradients, centre)
     value[:, 12] = g
