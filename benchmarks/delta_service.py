@@ -29,6 +29,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from load import lua, wrk  # noqa: E402
 from server import free_port, start, stop, wait_ready  # noqa: E402
+from startup import first_answer  # noqa: E402
 
 DELTA = ROOT / "examples" / "delta.json"
 
@@ -39,15 +40,7 @@ def serve_from_empty(env: dict[str, str]) -> tuple[object, str, float, float]:
     base = f"http://127.0.0.1:{port}"
     t0 = time.perf_counter()
     proc = start({**env, "FEASIBILITY_WAIT_FOR_MODEL": "0"}, port)
-    while True:
-        if proc.poll() is not None:
-            raise SystemExit(proc.stderr.read())
-        try:
-            httpx.get(base + "/health", timeout=5)
-            break
-        except httpx.TransportError:
-            time.sleep(0.01)
-    first = time.perf_counter() - t0
+    first, _ = first_answer(proc, base, "/health")
     while httpx.get(base + "/ready", timeout=5).status_code != 200:
         if proc.poll() is not None:
             raise SystemExit(proc.stderr.read())
