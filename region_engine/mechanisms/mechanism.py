@@ -236,3 +236,14 @@ def ik_all_modes(mech: Mechanism, points: np.ndarray) -> tuple[list[IKResult], n
     iks = [mech.inverse_kinematics(points, m) for m in mech.modes]
     det = np.stack([np.where(ik.reach.all(axis=1), mech.det_a(points, np.nan_to_num(ik.joints)), np.nan) for ik in iks])
     return iks, det
+
+
+def exact_sign(mech: Mechanism, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
+    """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none
+    (the mechanism's own `valid_sign` where it has one: the same answer, worked out faster)."""
+    fast = getattr(mech, "valid_sign", None)
+    if fast is not None:
+        return fast(poses, mode)
+    ik = mech.inverse_kinematics(poses, mode)
+    d = mech.det_a(poses, np.nan_to_num(ik.joints))
+    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..mechanisms.mechanism import ALL, NONE, PARTIAL, ConstraintBoxes, WorkingMode
+from ..mechanisms.mechanism import ALL, NONE, PARTIAL, ConstraintBoxes, WorkingMode, exact_sign
 
 CHUNK = 4000  # cells per certificate call (bounded temporaries)
 SIGNS = (1, -1)  # columns of the result: det A > 0, det A < 0
@@ -258,17 +258,8 @@ def _corner_status(mech: Any, poses: np.ndarray, mode: Any, sign: np.ndarray) ->
 
 
 def _exact_sign(mech: Any, poses: np.ndarray, mode: Any) -> np.ndarray:
-    """+1 / -1: the IK finds a configuration in `mode`, within limits, det A of that strict sign."""
+    """mechanism.exact_sign with one mode per call or one per pose."""
     out = np.zeros(len(poses), dtype=np.int8)
-
-    def one(p: np.ndarray, m: WorkingMode) -> np.ndarray:
-        fast = getattr(mech, "valid_sign", None)
-        if fast is not None:
-            return fast(p, m)
-        ik = mech.inverse_kinematics(p, m)
-        d = mech.det_a(p, np.nan_to_num(ik.joints))
-        return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
-
-    for rows, got in _by_mode(one, poses, mode):
+    for rows, got in _by_mode(lambda p, m: exact_sign(mech, p, m), poses, mode):
         out[rows] = got
     return out

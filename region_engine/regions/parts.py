@@ -17,7 +17,7 @@ import itertools
 
 import numpy as np
 
-from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..mechanisms.mechanism import Mechanism, WorkingMode, exact_sign
 from ..paving.certify import certify_segments
 from ..paving.labels import connected_signs, is_connected, label_sign
 from ..paving.retraction import connected_parts, corner_poses
@@ -42,17 +42,6 @@ def _node_of(tree: CellTree, inside: np.ndarray, part_leaf: np.ndarray, part_sig
     node[inside, np.where(label_sign(tree.label[inside]) > 0, 0, 1)] = np.arange(len(inside))
     node[part_leaf, np.where(part_sign > 0, 0, 1)] = len(inside) + np.arange(len(part_leaf))
     return node
-
-
-def exact_sign(mech: Mechanism, poses: np.ndarray, mode: WorkingMode) -> np.ndarray:
-    """+1 / -1: a configuration in `mode`, within limits, det A of that strict sign; 0: none
-    (the mechanism's own `valid_sign` where it has one: the same answer, worked out faster)."""
-    fast = getattr(mech, "valid_sign", None)
-    if fast is not None:
-        return fast(poses, mode)
-    ik = mech.inverse_kinematics(poses, mode)
-    d = mech.det_a(poses, np.nan_to_num(ik.joints))
-    return np.where(ik.valid & (np.abs(d) > mech.det_tolerance), np.sign(d), 0).astype(np.int8)
 
 
 def _integer_boxes(tree: CellTree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
