@@ -103,11 +103,16 @@ def test_sigterm_drains_in_flight_requests(tmp_path):
     rng = __import__("numpy").random.default_rng(1)
     pts = rng.uniform([-6, -5], [13, 13], size=(10_000, 2)).tolist()
     answers: list[tuple[float, float, httpx.Response]] = []
+    started: list[float] = []
+    second = threading.Event()
 
     def slow() -> None:
         with httpx.Client(timeout=60) as client:
             for _ in range(500):  # back-to-back heavy requests until the drain: one is in flight at the signal
                 t0 = time.monotonic()
+                started.append(t0)
+                if len(started) == 2:
+                    second.set()
                 try:
                     r = client.post(f"{base}/feasible/point-to-point", json={"points": pts})
                 except httpx.TransportError:
@@ -116,7 +121,11 @@ def test_sigterm_drains_in_flight_requests(tmp_path):
 
     t = threading.Thread(target=slow)
     t.start()
-    time.sleep(0.5)
+    # the signal a third of the way into the second request (the first one's duration tells how
+    # long one takes here): not before the server has read it, whatever the machine's load
+    assert second.wait(timeout=60)
+    first_took = answers[0][1] - answers[0][0]
+    time.sleep(max(0.0, started[1] + first_took / 3 - time.monotonic()))
     signalled = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     t.join(timeout=60)
