@@ -23,6 +23,7 @@ from ..paving.tree import CellTree, connected_components, unique_rows
 from .necks import neck_joins
 from .parts import part_edges, part_joins
 from .refine import _neighbourhood
+from .subdivide import Judge, outer_pixels, subdivide, touching
 
 SMALL = 64  # components of at most this many cells look for a certified join
 REACH = 12  # ... to cells of other components within this many cells
@@ -105,36 +106,6 @@ def _nearest_image(tree: CellTree, source: np.ndarray, target: np.ndarray) -> np
     return out
 
 
-def _grid_pairs(idx: np.ndarray, wrap: dict[int, int] | None = None) -> np.ndarray:
-    """Pairs (i, j) of integer cells idx[i], idx[j] that touch (sharing a face, edge or corner);
-    `wrap` {axis: cells along it}: periodic axes, whose first and last cells touch."""
-    n = idx.shape[1]
-    top = max([int(idx.max()) if len(idx) else 0, *(wrap or {}).values()])  # wrapped indices stay below it
-    bits = top.bit_length() + 2
-
-    def keys(a: np.ndarray) -> np.ndarray:
-        k = np.zeros(len(a), dtype=np.int64)
-        for d in range(n):
-            k |= (a[:, d].astype(np.int64) + 1) << (bits * d)
-        return k
-
-    key = keys(idx)
-    order = np.argsort(key)
-    sk = key[order]
-    out = [np.zeros((0, 2), dtype=np.int64)]
-    for off in itertools.product((-1, 0, 1), repeat=n):
-        if not any(off):
-            continue
-        nb = idx + np.asarray(off)
-        for d, cells in (wrap or {}).items():
-            nb[:, d] %= cells
-        nk = keys(nb)
-        pos = np.minimum(np.searchsorted(sk, nk), len(sk) - 1)
-        hit = sk[pos] == nk
-        out.append(np.stack([np.flatnonzero(hit), order[pos[hit]]], axis=1))
-    return np.concatenate(out)
-
-
 def _refined_joins(
     mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarray, comp: np.ndarray
 ) -> np.ndarray:
@@ -143,9 +114,10 @@ def _refined_joins(
     A thin tail of an aspect (a sliver between a reach circle and det A = 0, about a cell
     wide) leaves a few inside cells cut off by boundary cells. Around each small component the
     finest boundary cells within `grow` cells (GROWTH, widening while still unjoined) are split
-    EXTRA more levels and labelled in this sheet; inside children of the component's sign that
-    touch each other and the leaves (as closed boxes) prove a connection, as certain as the
-    cells' own labels (a shared point of two certified closed boxes is a valid configuration)."""
+    up to EXTRA more levels where still undecided (subdivide.py) and labelled in this sheet;
+    inside children of the component's sign that touch each other and the leaves (as closed
+    boxes) prove a connection, as certain as the cells' own labels (a shared point of two
+    certified closed boxes is a valid configuration)."""
     sizes = np.bincount(comp, minlength=len(inside))
     roots = np.unique(comp[sizes[comp] <= SMALL])
     if len(roots) == 0 or len(np.unique(comp)) < 2:
@@ -153,44 +125,49 @@ def _refined_joins(
     local = np.full(len(tree.label), -1, dtype=np.int64)
     local[inside] = np.arange(len(inside))
     depth = tree.depth
-    size = (tree.box_hi - tree.box_lo) / 2 ** (depth + EXTRA)
-    off = np.asarray(list(itertools.product(range(2**EXTRA), repeat=tree.dim)))
-    wrap = {int(d): 2 ** (depth + EXTRA) for d in np.flatnonzero(tree.periodic)}  # periodic axes wrap
+    wrap = tuple(bool(p) for p in tree.periodic)
     out = []
     for root in roots:
         mine = inside[comp == root]
         if (tree.level[mine] != depth).any():
             continue
-        want = tree.label[mine[0]]
+        want = int(tree.label[mine[0]])
         for grow in GROWTH:
             near = np.unique(_neighbourhood(tree, tree.index[mine], grow, with_self=False)[:, 1])
             cells = near[(tree.label[near] == BOUNDARY) & (tree.level[near] == depth)]
             if len(cells) == 0:
                 break
-            kids = (tree.index[cells][:, None, :] * 2**EXTRA + off[None]).reshape(-1, tree.dim)
-            klo = tree.box_lo + kids * size
-            kids = kids[label_cells(mech.enclose(klo, klo + size, mode)) == want]
-            if len(kids) == 0:
+            kids = subdivide(tree, cells, EXTRA, _judge_inside(mech, mode, want))
+            if len(kids.lo) == 0:
                 continue
-            # kid -> leaf edges: the leaves holding the kids' neighbours (closed boxes touch)
-            steps = np.asarray([o for o in itertools.product((-1, 0, 1), repeat=tree.dim) if any(o)])
-            nb = (kids[:, None, :] + steps[None]).reshape(-1, tree.dim)
-            row = np.repeat(np.arange(len(kids)), len(steps))
-            tree.wrap_cells(nb, depth + EXTRA)
-            ok = np.all((nb >= 0) & (nb < 2 ** (depth + EXTRA)), axis=1)
-            lf = tree.containing(depth, nb[ok] >> EXTRA)
-            row = row[ok]
+            # kid -> leaf edges: the leaves holding the pixels around the kids (closed boxes touch)
+            row, pix = outer_pixels(kids, wrap)
+            lf = tree.containing(depth, pix >> EXTRA)
             good = (lf >= 0) & (tree.label[np.maximum(lf, 0)] == want)
             row, lf = row[good], lf[good]
             leaves, inv = np.unique(np.concatenate([mine, lf]), return_inverse=True)
-            edges = [_grid_pairs(kids, wrap), np.stack([row, len(kids) + inv[len(mine) :]], axis=1)]
-            lab = connected_components(len(kids) + len(leaves), np.concatenate(edges))
-            of_leaf = lab[len(kids) :]
+            n_kids = len(kids.lo)
+            edges = [touching(kids, wrap), np.stack([row, n_kids + inv[len(mine) :]], axis=1)]
+            lab = connected_components(n_kids + len(leaves), np.concatenate(edges))
+            of_leaf = lab[n_kids:]
             linked = np.isin(of_leaf, of_leaf[np.isin(leaves, mine)]) & (comp[local[leaves]] != root)
             out.extend((local[mine[0]], local[lf]) for lf in leaves[linked])
             if linked.any():
                 break
     return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+
+def _judge_inside(mech: Mechanism, mode: WorkingMode, want: int) -> Judge:
+    """Children inside of label `want` kept; split further while undecided and det A not proven
+    of the other sign (no descendant of such a child is inside of `want`)."""
+    other = -1 if want == INSIDE_POS else 1
+
+    def judge(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        enc = mech.enclose(lo, hi, mode)
+        label = label_cells(enc)
+        return (label == want).astype(np.int8), (label == BOUNDARY) & (enc.det_sign != other)
+
+    return judge
 
 
 def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list[tuple[int, np.ndarray, np.ndarray]]:

@@ -3,9 +3,10 @@
 A join needs a transition cell. Where two aspects of one sign meet only across a serial
 singularity a few cells small (a leg folded with the platform near its base, say), no
 finest cell qualifies. Around such places (clusters of finest boundary cells touching
-both aspects), the cells are split EXTRA more levels and classified in both sheets; a
-path inside(w) children -> transition child -> inside(v) children between the two
-aspects' inside cells is a join, as certain as any other (children touch as closed boxes).
+both aspects), the cells are split up to EXTRA more levels where still open in either sheet
+(subdivide.py) and classified in both; a path inside(w) children -> transition child ->
+inside(v) children between the two aspects' inside cells is a join, as certain as any other
+(children touch as closed boxes).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mechanisms.mechanism import NONE, PARTIAL, Mechanism, WorkingMode
-from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
+from ..mechanisms.mechanism import NONE, PARTIAL, CellEnclosure, Mechanism, WorkingMode
+from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, OUTSIDE, label_cells, transition_sign
 from ..paving.tree import CellTree, connected_components
+from .subdivide import Judge, Subdivision, outer_pixels, refinements, touching
 from .transitions import Transition, transition_configurations
 
 EXTRA = 5  # levels below the deepest cells
@@ -48,12 +50,14 @@ def refined_transitions(
 ) -> list[Transition]:
     """Transitions found by refinement between aspects whose components (`joined`) differ."""
     found: dict[tuple[int, int], Transition] = {}
+    finest: dict[int, tuple[np.ndarray, CellEnclosure]] = {}  # sheet -> its finest boundary cells, enclosed
     for w, mode in enumerate(modes):
         for leg in range(mech.n_legs):
             flipped = tuple(-s if i == leg else s for i, s in enumerate(mode))
             v = modes.index(flipped)
             if v <= w:  # v == w: a leg with one branch only (no serial singularity to cross)
                 continue
+            seeds = None
             for sign in (1, -1):
                 a_set = np.flatnonzero((aspect_sign > 0) == (sign > 0))
                 a_w = [a for a in a_set if np.any(aspect_of[w] == a)]
@@ -61,7 +65,8 @@ def refined_transitions(
                 if not any(joined[a] != joined[b] for a in a_w for b in a_v):
                     continue
                 pair = _Pair(mech, trees[w], trees[v], modes, aspect_of, joined, w, v, leg, sign)
-                found.update(_refine_pair(pair))
+                seeds = _seeds(pair, finest) if seeds is None else seeds
+                found.update(_refine_pair(pair, seeds))
     return [found[k] for k in sorted(found)]
 
 
@@ -100,18 +105,28 @@ class _Pair:
         return INSIDE_POS if self.sign > 0 else INSIDE_NEG
 
 
-def _refine_pair(pair: _Pair) -> dict[tuple[int, int], Transition]:
-    mech, tw, tv, modes, aspect_of, joined = pair.mech, pair.tw, pair.tv, pair.modes, pair.aspect_of, pair.joined
-    w, v, leg, inside = pair.w, pair.v, pair.leg, pair.inside
-    depth = tw.depth
-    finest = np.flatnonzero((tw.label == BOUNDARY) & (tw.level == depth))
-    if len(finest) == 0:
-        return {}
-    lo, hi = tw.bounds(finest)
-    enc_w, enc_v = mech.enclose(lo, hi, modes[w]), mech.enclose(lo, hi, modes[v])
-    seeds = finest[(enc_w.reach[:, leg] == PARTIAL) & (transition_sign(enc_w, enc_v, leg) == 0)]
+def _seeds(pair: _Pair, finest: dict[int, tuple[np.ndarray, CellEnclosure]]) -> np.ndarray:
+    """Sheet w's finest boundary cells the leg's serial singularity may cross, not proven
+    transition cells: a transition may hide below them. `finest` keeps each sheet's cells and
+    their enclosure (every leg and both signs read them); sheet v's is of the crossed cells only."""
+    mech, tw, w, leg = pair.mech, pair.tw, pair.w, pair.leg
+    if w not in finest:
+        cells = np.flatnonzero((tw.label == BOUNDARY) & (tw.level == tw.depth))
+        finest[w] = (cells, mech.enclose(*tw.bounds(cells), pair.modes[w]))
+    cells, enc = finest[w]
+    crossed = enc.reach[:, leg] == PARTIAL
+    cells, enc_w = cells[crossed], enc.take(crossed)
+    enc_v = mech.enclose(*tw.bounds(cells), pair.modes[pair.v])
+    seeds = transition_sign(enc_w, enc_v, leg) == 0
     if enc_w.free is not None:  # no child of a cell with no free configuration in a sheet is a transition
-        seeds = np.setdiff1d(seeds, finest[(enc_w.free == NONE) | (enc_v.free == NONE)])
+        seeds &= (enc_w.free != NONE) & (enc_v.free != NONE)
+    return cells[seeds]
+
+
+def _refine_pair(pair: _Pair, seeds: np.ndarray) -> dict[tuple[int, int], Transition]:
+    tw, tv, aspect_of, joined = pair.tw, pair.tv, pair.aspect_of, pair.joined
+    w, v, inside = pair.w, pair.v, pair.inside
+    depth = tw.depth
     if len(seeds) == 0:
         return {}
     # the seeds and the boundary cells around them (other conditions undecided there too)
@@ -136,87 +151,99 @@ def _refine_pair(pair: _Pair) -> dict[tuple[int, int], Transition]:
         asp_v = {int(aspect_of[v][lf]) for r, lf in near[v] if r in mset}
         if all(joined[a] == joined[b] for a in asp_w for b in asp_v):
             continue
-        out.update(_refine_cluster(pair, cells[members], near, members))
+        out.update(_refine_cluster(pair, cells[members]))
     return out
 
 
-def _refine_cluster(
-    pair: _Pair, cells: np.ndarray, near: dict[int, np.ndarray], members: np.ndarray
-) -> dict[tuple[int, int], Transition]:
-    mech, tw, tv, modes, aspect_of = pair.mech, pair.tw, pair.tv, pair.modes, pair.aspect_of
-    w, v, leg, sign, inside = pair.w, pair.v, pair.leg, pair.sign, pair.inside
-    depth = tw.depth
-    kids = _children(tw, cells)
-    size = (tw.box_hi - tw.box_lo) / 2 ** (depth + EXTRA)
-    klo = tw.box_lo + kids * size
-    khi = klo + size
-    enc_w, enc_v = mech.enclose(klo, khi, modes[w]), mech.enclose(klo, khi, modes[v])
-    in_w = label_cells(enc_w) == inside
-    in_v = label_cells(enc_v) == inside
-    tr = transition_sign(enc_w, enc_v, leg) == sign
-    k_lo, k_hi = kids, kids + 1
-    # external inside leaves of each sheet touching the cluster, as integer boxes at depth + EXTRA
-    member_set = set(members.tolist())
-    ext = {}
-    for t, side in ((tw, w), (tv, v)):
-        leaves = np.unique([lf for r, lf in near[side] if r in member_set])
-        span = 2 ** (depth + EXTRA - t.level[leaves].astype(np.int64))
-        ext[side] = (leaves, t.index[leaves] * span[:, None], (t.index[leaves] + 1) * span[:, None])
-    n_k = len(kids)
-    joins = {}
-    comp = {}
-    for side, member in ((w, in_w), (v, in_v)):
-        layer = member | tr
-        idx = np.flatnonzero(layer)
-        leaves, e_lo, e_hi = ext[side]
-        # nodes: layer children, then external leaves
-        node_of = np.full(n_k, -1, dtype=np.int64)
-        node_of[idx] = np.arange(len(idx))
-        edges = []
-        # child-child: integer neighbours, found by sorted keys (children touch as closed boxes)
-        bits = depth + EXTRA + 1
-        keys = np.zeros(len(idx), dtype=np.int64)
-        for d in range(kids.shape[1]):
-            keys |= kids[idx, d].astype(np.int64) << (bits * d)
-        order = np.argsort(keys)
-        sorted_keys = keys[order]
-        edges = []
-        only_tr = tr[idx] & ~member[idx]
-        for off in itertools.product((-1, 0, 1), repeat=kids.shape[1]):
-            if not any(off):
-                continue
-            nb = kids[idx] + np.asarray(off)
-            ok = np.all(nb >= 0, axis=1)
-            nkey = np.zeros(len(idx), dtype=np.int64)
-            for d in range(kids.shape[1]):
-                nkey |= np.where(ok, nb[:, d], 0).astype(np.int64) << (bits * d)
-            pos = np.minimum(np.searchsorted(sorted_keys, nkey), len(idx) - 1)
-            hit = ok & (sorted_keys[pos] == nkey)
-            i, j = np.flatnonzero(hit), order[pos[hit]]
-            keep = ~(only_tr[i] & only_tr[j])  # two bare transition cells: no proven link
-            edges.append(np.stack([i[keep], j[keep]], axis=1))
-        for e, (elo, ehi) in enumerate(zip(e_lo, e_hi, strict=True)):
-            hit = np.flatnonzero(_touch(k_lo[idx], k_hi[idx], elo[None], ehi[None]))
-            edges.append(np.stack([hit, np.full(len(hit), len(idx) + e)], axis=1))
-        pairs = np.concatenate(edges).astype(np.int64) if edges else np.zeros((0, 2), dtype=np.int64)
-        root = connected_components(len(idx) + len(leaves), pairs)
-        comp[side] = (root, node_of, {int(root[len(idx) + e]): set() for e in range(len(leaves))})
-        for e, lf in enumerate(leaves):
-            comp[side][2][int(root[len(idx) + e])].add(int(aspect_of[side][lf]))
-    trs = np.flatnonzero(tr)
-    if len(trs) == 0:
-        return {}
-    for t in trs:
-        aw = comp[w][2].get(int(comp[w][0][comp[w][1][t]]), set())
-        av = comp[v][2].get(int(comp[v][0][comp[v][1][t]]), set())
-        for a in aw:
-            for b in av:
-                joins.setdefault((min(a, b), max(a, b)), []).append(t)
+def _refine_cluster(pair: _Pair, cells: np.ndarray) -> dict[tuple[int, int], Transition]:
+    """Joins through the cluster's cells split level by level (only where still open), stopping
+    at the first level whose joins leave everything that touches the cluster joined."""
+    mech, tw, modes, w, v, leg, sign = pair.mech, pair.tw, pair.modes, pair.w, pair.v, pair.leg, pair.sign
+    wrap = tuple(bool(p) for p in tw.periodic)
+    joins: dict[tuple[int, int], list[int]] = {}
+    for kids in refinements(tw, cells, EXTRA, _judge_pair(pair)):
+        joins, seen = _cluster_joins(pair, kids, wrap)
+        if joins and _all_joined(pair.joined, seen, joins):
+            break  # deeper levels could join nothing more of what touches the cluster
     out = {}
-    for key, ts in joins.items():
-        ts = np.asarray(ts[:16])
-        points, joints, score = transition_configurations(mech, klo[ts], khi[ts], modes[w], modes[v], leg, sign)
+    for key, ks in joins.items():
+        klo, khi = kids.bounds(np.asarray(ks[:16]))
+        points, joints, score = transition_configurations(mech, klo, khi, modes[w], modes[v], leg, sign)
         if (score > 0).any():
             i = int(np.argmax(score))
             out[key] = Transition(key[0], key[1], leg, tuple(points[i].tolist()), tuple(joints[i].tolist()))
     return out
+
+
+def _cluster_joins(
+    pair: _Pair, kids: Subdivision, wrap: tuple[bool, ...]
+) -> tuple[dict[tuple[int, int], list[int]], set[int]]:
+    """(aspect pair -> transition kids joining them, every aspect whose leaves touch the kids'
+    layers): inside(w) kids -> transition kid -> inside(v) kids, as closed boxes that touch."""
+    w, v, inside, aspect_of = pair.w, pair.v, pair.inside, pair.aspect_of
+    in_w, in_v, tr = (kids.flags & IN_W) > 0, (kids.flags & IN_V) > 0, (kids.flags & TRANSITION) > 0
+    if not tr.any():
+        return {}, set()
+    pairs = touching(kids, wrap)
+    bare = tr & ~in_w & ~in_v
+    pairs = pairs[~(bare[pairs[:, 0]] & bare[pairs[:, 1]])]  # two bare transition cells: no proven link
+    row, pix = outer_pixels(kids, wrap)
+    n_k = len(kids.lo)
+    comp = {}
+    seen: set[int] = set()
+    for t, side, member in ((pair.tw, w, in_w), (pair.tv, v, in_v)):
+        layer = member | tr
+        # the sheet's inside leaves around the kids, as nodes after the kids
+        lf = t.containing(t.depth, pix >> (kids.level - t.depth))
+        good = layer[row] & (lf >= 0) & (t.label[np.maximum(lf, 0)] == inside)
+        leaves, inv = np.unique(lf[good], return_inverse=True)
+        inner = pairs[layer[pairs[:, 0]] & layer[pairs[:, 1]]]
+        edges = np.concatenate([inner, np.stack([row[good], n_k + inv], axis=1)])
+        root = connected_components(n_k + len(leaves), edges)
+        aspects: dict[int, set[int]] = {}
+        for e, leaf in enumerate(leaves):
+            aspects.setdefault(int(root[n_k + e]), set()).add(int(aspect_of[side][leaf]))
+            seen.add(int(aspect_of[side][leaf]))
+        comp[side] = (root, aspects)
+    joins: dict[tuple[int, int], list[int]] = {}
+    for k in np.flatnonzero(tr):
+        for a in comp[w][1].get(int(comp[w][0][k]), set()):
+            for b in comp[v][1].get(int(comp[v][0][k]), set()):
+                joins.setdefault((min(a, b), max(a, b)), []).append(int(k))
+    return joins, seen
+
+
+def _all_joined(joined: np.ndarray, seen: set[int], joins: dict[tuple[int, int], list[int]]) -> bool:
+    """The aspects `seen` are one component of `joined` with the new joins added."""
+    parent = {int(joined[a]): int(joined[a]) for a in seen}
+
+    def find(x: int) -> int:
+        while parent.setdefault(x, x) != x:
+            x = parent[x]
+        return x
+
+    for a, b in joins:
+        parent[find(int(joined[a]))] = find(int(joined[b]))
+    return len({find(int(joined[a])) for a in seen}) == 1
+
+
+IN_W, IN_V, TRANSITION = 1, 2, 4  # a child's flags
+
+
+def _judge_pair(pair: _Pair) -> Judge:
+    """A child's flags: inside of the pair's sign in w, in v, a transition cell of that sign. It
+    splits further unless decided in both sheets (inside, or proven to hold no such configuration)
+    and no transition cell (a transition child may hold inside children)."""
+    mech, modes, leg, sign, inside = pair.mech, pair.modes, pair.leg, pair.sign, pair.inside
+
+    def judge(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        enc_w, enc_v = mech.enclose(lo, hi, modes[pair.w]), mech.enclose(lo, hi, modes[pair.v])
+        lab_w, lab_v = label_cells(enc_w), label_cells(enc_v)
+        in_w, in_v = lab_w == inside, lab_v == inside
+        tr = transition_sign(enc_w, enc_v, leg) == sign
+        done_w = in_w | (lab_w == OUTSIDE) | (enc_w.det_sign == -sign)
+        done_v = in_v | (lab_v == OUTSIDE) | (enc_v.det_sign == -sign)
+        decided = done_w & done_v & ~tr
+        return (in_w * IN_W + in_v * IN_V + tr * TRANSITION).astype(np.int8), ~decided
+
+    return judge
