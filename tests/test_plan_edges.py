@@ -1,5 +1,5 @@
 """Motion plans at their edges (issue 25 review): repeated and near-duplicate task points, a
-one-point task, limits across their whole range, and a timing that toppra cannot find. Every
+one-point task, limits across their whole range (the timing itself: tests/test_plan_timing.py). Every
 plan passes the six rules (tests/plan_checker.py, rule 6 with the mean velocity and the mean
 acceleration between consecutive points)."""
 
@@ -13,7 +13,7 @@ from plan_checker import check_plan
 
 from region_engine.errors import QueryError
 from region_engine.mechanisms.five_bar import PAPER_DESIGN
-from region_engine.tasks import plan_timing, point_to_point
+from region_engine.tasks import point_to_point
 from region_engine.tasks.plan import MAX_LIMIT, MIN_LIMIT
 
 TASK = [[3.5, 8.0], [8.0, 3.0]]  # one branch change
@@ -63,31 +63,6 @@ def test_limits_out_of_range_name_the_field(paper_model, value) -> None:
     with pytest.raises(QueryError) as err:
         point_to_point(paper_model, TASK, plan={"joint_velocity": [1.0, value]})
     assert err.value.field == "plan.joint_velocity"
-
-
-def test_a_section_toppra_cannot_time_gets_the_fallback(paper_model, monkeypatch) -> None:
-    """toppra failing on a solve of several sections (as on a 1000-point task), or on every
-    section: the sections are timed in chunks, then alone, then by the fallback timing; the plan
-    is produced and passes the rules, the same geometry."""
-    want = point_to_point(paper_model, TASK, plan={})
-    real = plan_timing._toppra
-    calls = []
-
-    def joint_fails(secs, *args):
-        calls.append(len(secs))
-        if len(secs) > 1:
-            raise plan_timing.PlanError("found no feasible timing")
-        return real(secs, *args)
-
-    def always_fails(secs, *args):
-        raise plan_timing.PlanError("found no feasible timing")
-
-    for fake in (joint_fails, always_fails):
-        monkeypatch.setattr(plan_timing, "_toppra", fake)
-        ans = point_to_point(paper_model, TASK, plan={})
-        check_plan(PAPER_DESIGN, ans)
-        assert [p["positions"] for p in ans["plan"]["points"]] == [p["positions"] for p in want["plan"]["points"]]
-    assert calls[0] > 1 and 1 in calls  # the joint solve was tried, then sections alone
 
 
 def test_the_plan_cache_builds_once_and_is_bounded(monkeypatch) -> None:

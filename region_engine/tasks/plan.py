@@ -13,7 +13,7 @@ sign, task point) such that (issue 25):
 5. task point k appears, in order, with the answer's witness k as its joints; a continuous plan
    follows the curve, in the tracking mode;
 6. velocities, accelerations and the mean velocity between points are within the limits
-   (plan_timing.py, toppra).
+   (plan_timing.py: a discrete timing that meets them by construction, compiled).
 Angles (joints and a periodic phi) are unwrapped along the plan: continuous, equal modulo 2 pi
 to the configurations they stand for.
 """
