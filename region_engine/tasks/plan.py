@@ -29,14 +29,13 @@ import numpy as np
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import angular_joints, mode_name, sign_name
-from ..paving.certify import certify_segments_by_mode
-from ..paving.walk import walk_segments
 from ..regions.model import RegionModel
 from .curves import Curve
-from .locate import anchor, leaf_finder
+from .locate import anchor
 from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, nearest_copy, periods, prepare
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
+from .plan_straight import prove_straight
 from .plan_timing import time_plan
 from .plan_transition import Crossing, crossing
 
@@ -192,8 +191,7 @@ def _plan_point_to_point(
 
 def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list[np.ndarray | None]:
     """Per stretch (aspect, from, to): the straight segment's waypoints where it is proven (all
-    stretches at once: one certification by the cell enclosures, then, for what that leaves, a
-    walk per aspect through its inside leaves), else None (a path through the cells is needed)."""
+    stretches at once, plan_straight), else None (a path through the cells is needed)."""
     period = periods(model)
     out: list[np.ndarray | None] = [None] * len(stretches)
     p0 = np.asarray([a.pose for _, a, _ in stretches]).reshape(len(stretches), -1)
@@ -205,18 +203,8 @@ def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list
         else:
             todo.append(i)
     if todo:
-        asp = [model.aspects[stretches[i][0]] for i in todo]
-        ok = certify_segments_by_mode(model.mechanism, model.modes, np.array([a.sheet for a in asp]),
-                                      np.array([a.sign for a in asp]), p0[todo], p1[todo])
+        ok = prove_straight(model, [stretches[i][0] for i in todo], p0[todo], p1[todo])
         for i, good in zip(todo, ok.tolist(), strict=True):
-            if good:
-                out[i] = np.stack([p0[i], p1[i]])
-    rest = [i for i in todo if out[i] is None]
-    for aspect in sorted({stretches[i][0] for i in rest}):
-        mine = [i for i in rest if stretches[i][0] == aspect]
-        cells = aspect_cells(model, aspect)
-        ok = walk_segments(model.trees[cells.sheet], cells.accept, p0[mine], p1[mine], leaf_finder(model, cells.sheet))
-        for i, good in zip(mine, ok.tolist(), strict=True):
             if good:
                 out[i] = np.stack([p0[i], p1[i]])
     return out

@@ -169,3 +169,87 @@ def discrete_timing(
         begin = times[i1]
         i0 = i1
     return times, vel, acc
+
+
+@kernel
+def walk_pieces(
+    p0: np.ndarray, p1: np.ndarray, cells: np.ndarray, blocks: np.ndarray, side: int, shift: int, first: int,
+    offset: int, index: np.ndarray, level: np.ndarray, depth: int, box_lo: np.ndarray, box_hi: np.ndarray,
+    periodic: np.ndarray, accept: np.ndarray, ahead_cells: float, gap: float, max_steps: int, max_pieces: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """paving.walk's walk of each segment p0[i] -> p1[i] through one sheet's leaves, read from the
+    lookup table (`lookup.Table`: raster cells from `first`, global ids less `offset`), that also
+    hands back what it crossed outside accepted leaves: status per segment (1 covered by accepted
+    leaves, 0 covered once its pieces are proven, -1 not: no leaf, a step the walk cannot make,
+    too many steps or pieces) and per segment up to max_pieces parameter intervals [t0, t1] (the
+    runs of other leaves it crossed, merged where they touch), the rest of each row NaN."""
+    k, dim = p0.shape
+    n = 1 << depth
+    fine, block = (1 << shift) - 1, 1 << shift
+    status = np.ones(k, dtype=np.int8)
+    t0s, t1s = np.full((k, max_pieces), np.nan), np.full((k, max_pieces), np.nan)
+    width = box_hi - box_lo
+    probe, wrapped = np.empty(dim), np.empty(dim)
+    for i in range(k):
+        d = p1[i] - p0[i]
+        ahead = np.inf
+        for a in range(dim):
+            if d[a] != 0.0:
+                ahead = min(ahead, ahead_cells * width[a] / n / abs(d[a]))
+        if not ahead < np.inf:
+            ahead = 0.0
+        t, pieces = 0.0, 0
+        for _ in range(max_steps):
+            s = min(t + ahead, 1.0)
+            inside = True
+            for a in range(dim):
+                probe[a] = p0[i, a] + s * d[a]
+                w = probe[a]
+                if periodic[a]:
+                    w = box_lo[a] + (probe[a] - box_lo[a]) % width[a]
+                wrapped[a] = w
+                inside = inside and box_lo[a] <= w <= box_hi[a]
+            if not inside:
+                status[i] = -1
+                break
+            flat_c = flat_f = 0
+            for a in range(dim):
+                c = min(max(math.floor((wrapped[a] - box_lo[a]) / width[a] * n), 0), n - 1)
+                flat_c, flat_f = flat_c * side + (c >> shift), flat_f * block + (c & fine)
+            leaf = cells[first + flat_c]
+            if leaf < -1:
+                leaf = blocks[(-2 - leaf) * block**dim + flat_f]
+            if leaf < 0:
+                status[i] = -1
+                break
+            leaf -= offset
+            size = 1.0 / (1 << level[leaf])
+            enter, leave, held = -np.inf, np.inf, True
+            for a in range(dim):
+                slop = gap * (1.0 + max(abs(p0[i, a]), abs(p1[i, a])))
+                lo = box_lo[a] + index[leaf, a] * size * width[a] + (probe[a] - wrapped[a]) - slop
+                hi = lo + size * width[a] + 2.0 * slop
+                if d[a] == 0.0:
+                    held = held and lo <= p0[i, a] <= hi
+                else:
+                    ta, tb = (lo - p0[i, a]) / d[a], (hi - p0[i, a]) / d[a]
+                    enter, leave = max(enter, min(ta, tb)), min(leave, max(ta, tb))
+            if not (held and enter <= t and leave > t):
+                status[i] = -1
+                break
+            if not accept[leaf]:
+                if pieces > 0 and t1s[i, pieces - 1] == t:
+                    t1s[i, pieces - 1] = min(leave, 1.0)
+                elif pieces == max_pieces:
+                    status[i] = -1
+                    break
+                else:
+                    t0s[i, pieces], t1s[i, pieces] = t, min(leave, 1.0)
+                    pieces += 1
+                status[i] = 0
+            t = leave
+            if t >= 1.0:
+                break
+        if t < 1.0 and status[i] >= 0:
+            status[i] = -1  # too many steps
+    return status, t0s, t1s
