@@ -317,6 +317,7 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
         q[:, angular] = np.unwrap(q[:, angular], axis=0)
     times, vel, acc = time_plan(q, stops, limits.velocity, limits.acceleration)
     sheets, signs, tasks = np.concatenate(sheet).tolist(), np.concatenate(sign).tolist(), np.concatenate(task).tolist()
+    sign_names = {g: sign_name(g) for g in set(signs)}
     points = [
         {
             "time_from_start": t,
@@ -325,7 +326,7 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
             "velocities": v,
             "accelerations": a,
             "working_mode": names[s],
-            "det_a_sign": sign_name(g),
+            "det_a_sign": sign_names[g],
             "task_point": None if k < 0 else k,
         }
         for t, x, y, v, a, s, g, k in zip(

@@ -28,13 +28,9 @@ def joint_steps(q0: np.ndarray, q1: np.ndarray, angular: np.ndarray) -> np.ndarr
     return np.abs(np.where(angular, np.angle(np.exp(1j * d)), d))
 
 
-def configurations(
-    mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray, given: dict[int, np.ndarray] | None = None
-) -> np.ndarray:
-    """Joints of each pose in `mode`; PlanError unless each is valid with det A of `sign` (a pose
-    on a serial singularity, within SNAP of it, counts: a transition configuration). `given`:
-    row -> joints taken as they are (a transition configuration where the IK has no answer, a leg
-    folded onto its base)."""
+def _solve(mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(joints, valid with det A of `sign`) of each pose in `mode`, within SNAP of a serial
+    singularity counting as reached."""
     ik = mech.inverse_kinematics(poses, mode, tol=SNAP)
     joints = ik.joints
     ok = np.isfinite(joints).all(axis=1) & ik.in_limits.all(axis=1)
@@ -42,6 +38,39 @@ def configurations(
         ok &= ik.violated < 0
     det = mech.det_a(poses, np.nan_to_num(joints))
     ok &= (np.sign(det) == sign) & (np.abs(det) > mech.det_tolerance)
+    return joints, ok
+
+
+def _solve_compiled(
+    mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """_solve by the mechanism's compiled IK of every mode (`all_modes_small`, bit for bit its
+    all_modes), where it has one: a pose it does not find valid with a clear det A of `sign`
+    (strictly within reach: not one within SNAP of a singularity) is left to _solve."""
+    few = getattr(mech, "all_modes_small", None)
+    got = few(np.ascontiguousarray(poses, dtype=float)) if few is not None else None
+    if got is None:
+        return None
+    valid, joints, det = got
+    w = [tuple(m) for m in mech.modes].index(tuple(mode))
+    ok = valid[:, w] & (np.sign(det[:, w]) == sign) & (np.abs(det[:, w]) > mech.det_tolerance)
+    out = joints[:, w].copy()
+    if not ok.all():
+        rest = np.flatnonzero(~ok)
+        out[rest], ok[rest] = _solve(mech, mode, sign, poses[rest])
+    return out, ok
+
+
+def configurations(
+    mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray, given: dict[int, np.ndarray] | None = None
+) -> np.ndarray:
+    """Joints of each pose in `mode`; PlanError unless each is valid with det A of `sign` (a pose
+    on a serial singularity, within SNAP of it, counts: a transition configuration). `given`:
+    row -> joints taken as they are (a transition configuration where the IK has no answer, a leg
+    folded onto its base)."""
+    poses = np.asarray(poses, dtype=float).reshape(-1, mech.dim)
+    solved = _solve_compiled(mech, mode, sign, poses) if len(poses) else None
+    joints, ok = solved if solved is not None else _solve(mech, mode, sign, poses)
     if given:
         rows = list(given)
         joints = joints.copy()
@@ -103,6 +132,12 @@ def densify(
     return out
 
 
+def _local(counts: np.ndarray) -> np.ndarray:
+    """0 .. c - 1 for each count c, concatenated."""
+    total = int(counts.sum())
+    return np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+
+
 def densify_along(
     mech: Mechanism,
     mode: WorkingMode,
@@ -122,36 +157,43 @@ def densify_along(
     fixed = fixed or {}
     segments = len(starts)
     seg_ids = np.arange(segments)
-    q0 = configurations(mech, mode, sign, at(seg_ids, np.zeros(segments)),
-                        {s: j for (s, t), j in fixed.items() if t == 0.0} or None)
-    q1 = configurations(mech, mode, sign, at(seg_ids, np.ones(segments)),
-                        {s: j for (s, t), j in fixed.items() if t == 1.0} or None)
+    # the segments' ends in one IK call (t = 0 rows, then t = 1 rows), the fixed ones as given
+    given_ends = {(s if t == 0.0 else segments + s): j for (s, t), j in fixed.items()}
+    ends = configurations(mech, mode, sign, at(np.concatenate([seg_ids, seg_ids]),
+                                               np.concatenate([np.zeros(segments), np.ones(segments)])),
+                          given_ends or None)  # fmt: skip
+    q0, q1 = ends[:segments], ends[segments:]
     n = np.maximum(1, np.ceil(joint_steps(q0, q1, angular).max(axis=1) / STEP)).astype(np.int64)
     n = n + starts  # a path's first segment also holds its (s, 0)
     seg = np.repeat(seg_ids, n)
-    pairs = zip(n.tolist(), starts.astype(int).tolist(), strict=True)
-    t = np.concatenate([np.arange(1 - b, k + 1 - b) / (k - b) for k, b in pairs])
+    b = np.repeat(starts.astype(np.int64), n)
+    t = (_local(n) + 1 - b) / (np.repeat(n, n) - b)  # per segment (1 - b .. n - b) / (n - b)
+    q = np.empty((len(t), q0.shape[1]))
+    new = np.ones(len(t), dtype=bool)  # rows whose joints are still to solve
+    for where, value in ((t == 0.0, q0), (t == 1.0, q1)):
+        q[where] = value[seg[where]]
+        new &= ~where
     for _ in range(MAX_ROUNDS):
         if len(t) > budget:
             raise PlanError(f"the plan would need more than {budget} points")
-        poses = at(seg, t)
-        given = {i: fixed[(int(seg[i]), float(t[i]))] for i in np.flatnonzero((t == 0.0) | (t == 1.0))
-                 if (int(seg[i]), float(t[i])) in fixed}
-        q = configurations(mech, mode, sign, poses, given or None)
+        if new.any():  # only the points added since the last round (the others are known)
+            q[new] = configurations(mech, mode, sign, at(seg[new], t[new]))
         step = joint_steps(q[:-1], q[1:], angular).max(axis=1)
         step[(t[1:] == 0.0) & starts[seg[1:]]] = 0.0  # no step across two paths
         far = np.flatnonzero(step > STEP)
         if len(far) == 0:
-            return poses, q, seg, t
+            return at(seg, t), q, seg, t
         same = seg[far] == seg[far + 1]
         lo_t = np.where(same, t[far], 0.0)
         hi_t = t[far + 1]
         m = np.clip(np.ceil(step[far] / STEP).astype(np.int64) - 1, 1, 64)
-        frac = np.concatenate([np.arange(1, k + 1) / (k + 1) for k in m.tolist()])
+        frac = (_local(m) + 1) / (np.repeat(m, m) + 1)  # per step (1 .. m) / (m + 1)
         new_t = np.repeat(lo_t, m) + frac * np.repeat(hi_t - lo_t, m)
         if (new_t <= np.repeat(lo_t, m)).any() or (new_t >= np.repeat(hi_t, m)).any():
             raise PlanError("internal: the joints jump along a proven segment")  # no float between
         at_pos = np.repeat(far + 1, m)
         seg = np.insert(seg, at_pos, np.repeat(seg[far + 1], m))
         t = np.insert(t, at_pos, new_t)
+        q = np.insert(q, at_pos, np.nan, axis=0)
+        new = np.insert(np.zeros(len(new), dtype=bool), at_pos, True)
     raise PlanError("the joint steps along a segment did not get small enough")
