@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..paving.certify import certify_segments
 from ..paving.labels import transition_sign
 from ..regions.model import RegionModel
 from ..regions.transitions import SNAP, Transition
@@ -81,19 +82,50 @@ def _crossing_or_reason(model: RegionModel, t: Transition) -> Crossing | str:
         return str(e)
 
 
-def _ends(model: RegionModel, t: Transition, before: np.ndarray, after: np.ndarray) -> tuple[End, End] | None:
+def _ends(model: RegionModel, t: Transition, before: np.ndarray, after: np.ndarray) -> tuple[End | None, End | None]:
     """How the poses next to T, `before` (valid in t.a's sheet) and `after` (in t.b's), reach the
-    cells of aspects t.a and t.b (locate.anchor); None where either reaches another aspect."""
+    cells of aspects t.a and t.b (locate.anchor); None for a side that reaches another aspect."""
     sheets = np.array([model.aspects[t.a].sheet, model.aspects[t.b].sheet])
     sign = model.aspects[t.a].sign
     aspect, leaf, end = anchor(model, np.stack([before, after]), sheets, np.array([sign, sign]))
-    if aspect[0] != t.a or aspect[1] != t.b:
-        return None
-    out = []
+    out: list[End | None] = []
     for k, (asp, pose) in enumerate(((t.a, before), (t.b, after))):
+        if aspect[k] != asp:
+            out.append(None)
+            continue
         node = int(aspect_cells(model, asp).node(leaf[k : k + 1])[0])
         out.append(End(pose, node, None if np.array_equal(end[k], pose) else end[k]))
     return out[0], out[1]
+
+
+def _face_end(model: RegionModel, t: Transition, side: int, pose: np.ndarray) -> End | None:
+    """How E (`pose`, valid in that side's sheet) reaches its aspect's cells where locate's local
+    check found no link (E in a transition cell that the aspect's inside leaves only touch): a
+    certified segment (paving.certify) from E to F, the centre of what E's leaf shares with such a
+    leaf L (a face, an edge or a corner), nearest first; F lies in L's closed box, so the plan goes
+    on from L's cells."""
+    a = t.a if side == 0 else t.b
+    asp = model.aspects[a]
+    tree, mode, sign = model.trees[asp.sheet], model.modes[asp.sheet], asp.sign
+    cell = int(tree.locate(pose[None])[0])
+    if cell < 0:
+        return None
+    cells = aspect_cells(model, a)
+    near = np.unique(tree.around(int(tree.level[cell]), tree.index[[cell]], diagonal=True)[:, 1])
+    near = near[(cells.node(near) >= 0) & cells.accept[near]]
+    if len(near) == 0:
+        return None
+    lo, hi = tree.bounds(np.array([cell]))
+    llo, lhi = tree.bounds(near)
+    flo, fhi = np.maximum(llo, lo), np.minimum(lhi, hi)  # the closed boxes' common part
+    near, face = near[np.all(flo <= fhi, axis=1)], 0.5 * (flo + fhi)[np.all(flo <= fhi, axis=1)]
+    order = np.argsort(np.linalg.norm(face - pose, axis=1))  # (across a periodic seam: left out)
+    near, face = near[order], face[order]
+    ok = certify_segments(model.mechanism, mode, sign, np.repeat(pose[None], len(face), axis=0), face)
+    if not ok.any():
+        return None
+    i = int(np.argmax(ok))
+    return End(pose, int(cells.node(near[i : i + 1])[0]), face[i])
 
 
 def _crossing(model: RegionModel, t: Transition) -> Crossing:
@@ -119,9 +151,12 @@ def _crossing(model: RegionModel, t: Transition) -> Crossing:
             if not (mech.reach_on_segment(near[None], point[None], t.leg)[0] and _valid(mech, near, w, sign)
                     and _valid(mech, near, v, sign)):
                 continue
-            ends = _ends(model, t, near, near)
-            if ends is not None:
-                return Crossing(point, joints, *ends)
+            ends = list(_ends(model, t, near, near))
+            for side in (0, 1):  # a side whose E reaches no cell of its aspect: to a face of its leaf
+                if ends[side] is None:
+                    ends[side] = _face_end(model, t, side, near)
+            if ends[0] is not None and ends[1] is not None:
+                return Crossing(point, joints, ends[0], ends[1])
     found = _through_fold(model, t)
     if found is not None:
         return found
@@ -160,7 +195,7 @@ def _through_fold(model: RegionModel, t: Transition) -> Crossing | None:
             continue
         if not (_valid(mech, near_w, w, sign) and _valid(mech, near_v, v, sign)):
             continue
-        ends = _ends(model, t, near_w, near_v)
-        if ends is not None:
-            return Crossing(point, joints, *ends)
+        before_end, after_end = _ends(model, t, near_w, near_v)
+        if before_end is not None and after_end is not None:
+            return Crossing(point, joints, before_end, after_end)
     return None
