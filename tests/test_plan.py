@@ -199,3 +199,29 @@ def test_three_rrr_plans_wrap_the_turn(rrr) -> None:
             q = np.array([p["positions"] for p in ans["plan"]["points"]])
             beyond += int(((q < -np.pi) | (q >= np.pi)).any())
     assert beyond >= 1
+
+
+def test_part_face_poses_are_valid_and_shared(innocenti) -> None:
+    """The valid pose on the face two connected parts share (a part's corner K where it lies on
+    the face, else one evaluated): valid with the aspect's sign by the reference, in both boxes."""
+    from plan_checker import Design, configuration_report, solve
+
+    from region_engine.tasks.plan_cells import aspect_cells, nearest_copy, periods
+
+    d = Design(INNOCENTI_3RPR)
+    for a in range(len(innocenti.aspects)):
+        cells = aspect_cells(innocenti, a)
+        g = cells.graph
+        if len(g.face_key) == 0:
+            continue
+        u, v, pose = g.face_key // g.n, g.face_key % g.n, g.face_pose
+        assert cells.part[u].all() and cells.part[v].all()
+        shift = nearest_copy(cells.centre[u], cells.centre[v], periods(innocenti)) - cells.centre[v]
+        for lo, hi in ((cells.lo[u], cells.hi[u]), (cells.lo[v] + shift, cells.hi[v] + shift)):  # v in u's frame
+            slop = 1e-12 * (1 + np.abs(pose))  # a shared face's bounds, as two leaves round them
+            assert np.all((lo - slop <= pose) & (pose <= hi + slop))
+        name = "".join("+" if s > 0 else "-" for s in innocenti.modes[cells.sheet])
+        joints, valid = solve(d, pose, name)
+        assert valid.all() and (configuration_report(d, pose, joints)["det"] == cells.sign).all()
+        return
+    raise AssertionError("no aspect with joined parts")

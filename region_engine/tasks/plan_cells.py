@@ -194,8 +194,9 @@ FACE_CHUNK = 1 << 17  # poses evaluated at once (a 3-D aspect at depth 7 has ~10
 
 def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """A valid pose (exactly evaluated) of the aspect's sign on the face parts u[i] and v[i] share
-    (NaN where none is found), found as regions/parts.py found their join: a corner of the face
-    (a part's corner K on the face is one), else a pose of a FACE_GRID grid. The
+    (NaN where none is found), found as regions/parts.py found their join: either part's corner K
+    where it lies on the face (its retraction proved it valid: no evaluation), else a corner of
+    the face, else a pose of a FACE_GRID grid. The
     pose is in u's frame (v's box taken as its copy nearest u's across a periodic seam)."""
     mech, mode, sign = model.mechanism, model.modes[cells.sheet], cells.sign
     dim = cells.lo.shape[1]
@@ -205,6 +206,10 @@ def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.nda
     shift = nearest_copy(cells.centre[u], cells.centre[v], periods(model)) - cells.centre[v]
     a, b = np.maximum(cells.lo[u], cells.lo[v] + shift), np.minimum(cells.hi[u], cells.hi[v] + shift)
     lo, hi = np.minimum(a, b), np.maximum(a, b)  # rounding may swap a face's equal bounds
+    for k, at in ((cells.point[u], 0.0), (cells.point[v], shift)):  # a part's corner K on the face:
+        k = k + at  # valid (exactly, as its retraction proved it), nothing to evaluate
+        on = ~np.isfinite(out).all(axis=1) & np.all((lo <= k) & (k <= hi), axis=1)
+        out[on] = k[on]
     for n in (2, FACE_GRID):  # (the face's own certificate adds nothing: its K is a corner of the face)
         todo = np.flatnonzero(~np.isfinite(out).all(axis=1))
         if len(todo) == 0:
