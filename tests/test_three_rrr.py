@@ -242,3 +242,41 @@ def test_plan_through_a_leg_folded_onto_its_base(model):
     assert figures["mode_changes"] == 1
     at = next(p for p in ans["plan"]["points"] if p["working_mode"] != ans["plan"]["points"][0]["working_mode"])
     assert np.allclose(at["pose"], via) and np.allclose(at["positions"], change["via"]["joints"])
+
+
+def test_plan_graph_takes_the_necks_only_between_pieces(model):
+    """An aspect whose cells are in pieces that only its necks' refined boxes join: a path within
+    one piece is searched without those boxes, one between pieces with them (the same leaf nodes),
+    and that path's steps are valid with the aspect's sign by the tests' own kinematics."""
+    import time
+
+    from plan_checker import Design, configuration_report, solve
+
+    from region_engine.tasks.plan_cells import aspect_cells, graph_for
+    from region_engine.tasks.plan_path import End, path_in_aspect
+
+    for a in range(len(model.aspects)):
+        cells = aspect_cells(model, a)
+        count, piece = cells.graph.components()
+        if count < 2:
+            continue
+        necked = aspect_cells(model, a, necks=True)
+        if necked.graph.components()[0] == count:
+            continue
+        assert necked.necks and np.array_equal(necked.leaf, cells.leaf)
+        inside = np.flatnonzero(~cells.part)
+        u = int(inside[0])
+        other = inside[piece[inside] != piece[u]]
+        joined = necked.graph.components()[1]
+        v = int(other[joined[other] == joined[u]][0])
+        same = int(inside[(piece[inside] == piece[u]) & (inside != u)][0])
+        assert not graph_for(model, a, u, same).necks and graph_for(model, a, u, v).necks
+        ends = [End(cells.centre[n], n, None) for n in (u, v)]
+        way = path_in_aspect(model, necked, *ends, time.monotonic() + 60)
+        t = np.linspace(0, 1, 21)
+        poses = (way[:-1, None] + t[None, :, None] * np.diff(way, axis=0)[:, None]).reshape(-1, 3)
+        d, asp = Design(DESIGN), model.aspects[a]
+        joints, valid = solve(d, poses, mode_name(model.modes[asp.sheet]))
+        assert valid.all() and (configuration_report(d, poses, joints)["det"] == asp.sign).all()
+        return
+    raise AssertionError("no aspect whose pieces only necks join")

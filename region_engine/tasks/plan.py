@@ -32,7 +32,7 @@ from ..mechanisms.mechanism import angular_joints, mode_name, sign_name
 from ..regions.model import RegionModel
 from .curves import Curve
 from .locate import anchor
-from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, nearest_copy, periods, prepare
+from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, graph_for, nearest_copy, periods, prepare
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
 from .plan_straight import prove_straight
@@ -173,8 +173,7 @@ def _plan_point_to_point(
     last = poses[0]  # where the plan is, in its unwrapped frame
     for (aspect, a, b, root, first_q, to, first_task, last_task, crossed), line in zip(jobs, straight, strict=True):
         check_budget()
-        cells = aspect_cells(model, aspect)
-        way = line if line is not None else path_in_aspect(model, cells, a, b, deadline, root, straight=False)
+        way = line if line is not None else _path(model, aspect, a, b, deadline, root)
         way = _follow(last, way, period)
         if crossed:  # from the transition configuration T, where the plan is, to E first
             way = np.concatenate([last[None], way])
@@ -187,6 +186,20 @@ def _plan_point_to_point(
     if not legs:  # one task point: the plan is its configuration
         legs.append(_Leg(aspects[0], poses[:1], joints[0], joints[0], 0, 0))
     return _assemble(model, legs, limits)
+
+
+def _path(model: RegionModel, aspect: int, a: End, b: End, deadline: float, root: str | None) -> np.ndarray:
+    """path_in_aspect in the aspect's graph without its necks' boxes where a and b are in one piece
+    of it (plan_cells.graph_for), else, or where no proven path is found there, with them."""
+    cells = graph_for(model, aspect, a.node, b.node)
+    try:
+        return path_in_aspect(model, cells, a, b, deadline, root, straight=False)
+    except PlanBudget:
+        raise
+    except PlanError:
+        if cells.necks:
+            raise
+    return path_in_aspect(model, aspect_cells(model, aspect, necks=True), a, b, deadline, root, straight=False)
 
 
 def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list[np.ndarray | None]:

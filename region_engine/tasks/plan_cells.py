@@ -83,6 +83,7 @@ class AspectCells:
     accept: np.ndarray  # (sheet's leaves,) bool: the aspect's inside leaves (paving.walk's proofs)
     graph: CellGraph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
     # face, a valid pose on the face two parts share (parts are joined through it)
+    necks: bool = False  # the refined boxes of necks added as nodes after the leaves (_through_necks)
 
     def node(self, leaf: np.ndarray) -> np.ndarray:
         """Node of each sheet-local leaf, -1 for a leaf not in the aspect."""
@@ -140,10 +141,7 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     cost *= np.where(part[u] | part[v], PART_COST, 1.0)  # a part is crossed by a detour to its corner
     graph = CellGraph.build(len(leaf), u, v, cost)
     cells = replace(cells, graph=replace(graph, face_key=face_key, face_pose=faces[found]))
-    cells = _join_pieces(model, cells)
-    if cells.graph.components()[0] > 1:
-        cells = _through_necks(model, cells)
-    return cells
+    return _join_pieces(model, cells)
 
 
 def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
@@ -153,11 +151,13 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
     leaves (they are inside(sign) boxes of the sheet)."""
     tree = model.trees[cells.sheet]
     inside = np.flatnonzero(~cells.part)
-    piece = cells.graph.components()[1].astype(np.int64)
+    count, piece = cells.graph.components()
     found: list[tuple[np.ndarray, np.ndarray]] = []
-    neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside], piece[inside], found)
+    if count > 1:
+        neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside],
+                   piece[inside].astype(np.int64), found)  # fmt: skip
     if not found:
-        return cells
+        return replace(cells, necks=True)
     kid_level = np.concatenate([lv for lv, _ in found])
     kid_index = np.concatenate([ix for _, ix in found])
     kid_index, keep = np.unique(np.concatenate([kid_level[:, None], kid_index], axis=1), axis=0, return_index=True)
@@ -177,6 +177,7 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
         centre=np.concatenate([cells.centre, lo + 0.5 * size]),
         point=np.concatenate([cells.point, lo + 0.5 * size]),
     )
+    grown = replace(grown, necks=True)
     w, period = metric(model), periods(model)
     u, v = pairs[:, 0], pairs[:, 1]
     keep = (v < n) & cells.part[np.minimum(v, n - 1)]  # parts join no refined box here
@@ -301,7 +302,7 @@ class PlanBudget(PlanError):
 _DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("plan_deadline", default=None)
 # entries kept per model and kind, least recently used evicted past it (an aspect's graph of a
 # 3-DOF model at depth 7 holds ~10^5-10^6 nodes; a shortest-path tree a dict per node)
-KEEP = {"cells": 24, "landmarks": 24, "paths": 32, "crossing": 512}
+KEEP = {"cells": 24, "cells+necks": 24, "landmarks": 24, "paths": 32, "crossing": 512}
 
 
 @contextlib.contextmanager
@@ -380,15 +381,29 @@ def cached(model: RegionModel, key: Any, build: Callable[[], Any]) -> Any:
     return slot.value
 
 
-def aspect_cells(model: RegionModel, aspect: int) -> AspectCells:
-    """The aspect's graph (built on first use)."""
+def aspect_cells(model: RegionModel, aspect: int, necks: bool = False) -> AspectCells:
+    """The aspect's graph (built on first use); `necks`: with the refined boxes of its necks as
+    nodes after the leaves (_through_necks, the same leaf nodes), built only for a plan whose two
+    ends the graph without them leaves in different pieces (or that finds no path without them):
+    re-proving the necks is most of the build where an aspect has them (a 3-RRR aspect at depth 7:
+    ~4 s of ~5.5 s)."""
+    if necks:
+        return cached(model, ("cells+necks", aspect), lambda: _through_necks(model, aspect_cells(model, aspect)))
     return cached(model, ("cells", aspect), lambda: _cells_of(model, aspect))
+
+
+def graph_for(model: RegionModel, aspect: int, a: int, b: int) -> AspectCells:
+    """The aspect's graph a path between nodes a and b is searched in: without the necks' boxes
+    where a and b are in one piece of it, else with them."""
+    cells = aspect_cells(model, aspect)
+    count, piece = cells.graph.components()
+    return cells if count == 1 or piece[a] == piece[b] else aspect_cells(model, aspect, necks=True)
 
 
 LANDMARKS = 6  # landmarks of an aspect's A* heuristic
 
 
-def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
+def landmarks(model: RegionModel, aspect: int, necks: bool = False) -> np.ndarray:
     """(LANDMARKS, nodes) shortest distances in the aspect's graph from a few landmark nodes
     (farthest-point picks), for A*'s ALT heuristic: |d(L, goal) - d(L, u)| is a lower bound of the
     distance u -> goal by the triangle inequality (blocking edges only lengthens paths), far
@@ -398,7 +413,7 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
     def build() -> np.ndarray:
         from scipy.sparse.csgraph import dijkstra
 
-        csr = aspect_cells(model, aspect).graph.csr()
+        csr = aspect_cells(model, aspect, necks).graph.csr()
         rows = [dijkstra(csr, directed=False, indices=0)]
         picks = [int(np.argmax(np.where(np.isfinite(rows[0]), rows[0], -1.0)))]
         rows = []
@@ -410,7 +425,7 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
         out[~np.isfinite(out)] = np.nan  # another piece: that landmark says nothing
         return out
 
-    return cached(model, ("landmarks", aspect), build)
+    return cached(model, ("landmarks", aspect, necks), build)
 
 
 def prepare(model: RegionModel, aspect: int) -> None:
@@ -420,7 +435,7 @@ def prepare(model: RegionModel, aspect: int) -> None:
     landmarks(model, aspect)
 
 
-def paths_to(model: RegionModel, aspect: int, node: int) -> np.ndarray:
+def paths_to(model: RegionModel, aspect: int, node: int, necks: bool = False) -> np.ndarray:
     """Shortest paths in the aspect's graph to `node`, from every node: the next node of each (< 0:
     none; `node` itself: -9999; scipy's Dijkstra, built on first use): a branch change's end is
     the goal of many plans."""
@@ -428,8 +443,8 @@ def paths_to(model: RegionModel, aspect: int, node: int) -> np.ndarray:
     def build() -> np.ndarray:
         from scipy.sparse.csgraph import dijkstra
 
-        _, pred = dijkstra(aspect_cells(model, aspect).graph.csr(), directed=False, indices=node,
+        _, pred = dijkstra(aspect_cells(model, aspect, necks).graph.csr(), directed=False, indices=node,
                            return_predecessors=True)  # fmt: skip
         return pred.astype(np.int32)
 
-    return cached(model, ("paths", aspect, node), build)
+    return cached(model, ("paths", aspect, node, necks), build)

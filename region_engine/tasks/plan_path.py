@@ -54,7 +54,7 @@ def _astar(model: RegionModel, cells: AspectCells, src: int, dst: int, blocked: 
     w, period = metric(model), periods(model)
     goal = cells.centre[dst]
     line = np.linalg.norm((nearest_copy(goal, cells.centre, period) - goal) * w, axis=1)
-    marks = landmarks(model, cells.aspect)
+    marks = landmarks(model, cells.aspect, cells.necks)
     with np.errstate(invalid="ignore"):
         bound = np.nan_to_num(np.abs(marks[:, [dst]] - marks), nan=0.0).max(axis=0)
     h = (GREED * np.maximum(line, bound)).tolist()
@@ -248,7 +248,7 @@ def _route(
     else by A*."""
     if root is None or blocked:
         return _astar(model, cells, src, dst, blocked)
-    nxt = paths_to(model, cells.aspect, root)
+    nxt = paths_to(model, cells.aspect, root, cells.necks)
     path = [dst if root == src else src]
     while path[-1] != root:
         if nxt[path[-1]] < 0:
