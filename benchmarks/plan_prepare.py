@@ -3,7 +3,8 @@
     python benchmarks/plan_prepare.py [--design examples/3rrr.json] [--depth 6] [--aspects 4] [--cache DIR]
 
 Per aspect (the largest ones, by inside leaves): wall time of `plan_cells.aspect_cells` and
-`plan_cells.landmarks` (one process), and the Python memory they keep (tracemalloc, what stays
+`plan_cells.landmarks` (one process), then of the graph with its necks' boxes (built apart, on
+demand, where a version has it), and the Python memory they keep (tracemalloc, what stays
 allocated once built) and peak during the build (another process: tracing slows allocation). It
 reads only names main had before the plan fixes, so the same script measures the version before
 (PYTHONPATH=<old checkout>) and after; each aspect is built in fresh processes, nothing shared.
@@ -12,6 +13,7 @@ reads only names main had before the plan fixes, so the same script measures the
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import subprocess
@@ -41,8 +43,13 @@ def one(design: str, depth: int, cache: str | None, aspect: int, trace: bool) ->
     t_marks = time.perf_counter() - t
     kept, peak = tracemalloc.get_traced_memory() if trace else (0, 0)
     edges = cells.graph.number_of_edges()
+    t_necks = float("nan")  # the necks' boxes, built apart on demand (not in versions before)
+    if "necks" in inspect.signature(plan_cells.aspect_cells).parameters and not trace:
+        t = time.perf_counter()
+        plan_cells.aspect_cells(model, aspect, necks=True)
+        t_necks = time.perf_counter() - t
     return {"aspect": model.aspects[aspect].id, "nodes": len(cells.leaf), "edges": edges, "cells_s": t_cells,
-            "landmarks_s": t_marks, "kept_mb": kept / 1e6, "peak_mb": peak / 1e6}  # fmt: skip
+            "landmarks_s": t_marks, "necks_s": t_necks, "kept_mb": kept / 1e6, "peak_mb": peak / 1e6}  # fmt: skip
 
 
 def main() -> None:
@@ -74,7 +81,8 @@ def main() -> None:
         mem = json.loads(traced.stdout.strip().splitlines()[-1])
         r["kept_mb"], r["peak_mb"] = mem["kept_mb"], mem["peak_mb"]
         print(f"  {r['aspect']}: {r['nodes']} nodes, {r['edges']} edges; graph {r['cells_s']:.2f} s, landmarks"
-              f" {r['landmarks_s']:.2f} s; kept {r['kept_mb']:.0f} MB, peak {r['peak_mb']:.0f} MB")  # fmt: skip
+              f" {r['landmarks_s']:.2f} s, then its necks' boxes {r.get('necks_s', float('nan')):.2f} s;"
+              f" kept {r['kept_mb']:.0f} MB, peak {r['peak_mb']:.0f} MB")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@ One uvicorn worker serving the paper's five-bar (the default design, depth 11; i
 first and not timed); the task is benchmarks/plan.py's (the seeded 5-point task with one branch
 change). After one planned request (a first plan's builds, reported), `wrk -t1 -c1` alternates
 the request without `plan` (the fast lane) and with it, `rounds` times: the mean latency of each
-(one connection: 1 / rate) and the ratio per round, the median ratio printed. Only 127.0.0.1 is
+(one connection: 1 / rate) and the ratio per round, the median ratio printed; beside it the
+server's CPU time per request (/proc, user + system), which the machine's other load sways less. Only 127.0.0.1 is
 contacted. Needs /usr/bin/wrk (Debian package `wrk`).
 """
 
@@ -27,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from load import lua, wrk  # noqa: E402
+from load import _cpu, lua, wrk  # noqa: E402
 from plan import pick_task  # noqa: E402
 from server import free_port, start, stop, wait_ready  # noqa: E402
 
@@ -65,16 +66,22 @@ def main() -> None:
                   f" first planned request {1e3 * cold:.0f} ms")  # fmt: skip
             rows = []
             for _ in range(args.rounds):
-                a = wrk(url, lua("POST", plain, {}), 1, args.seconds)
-                b = wrk(url, lua("POST", planned, {}), 1, args.seconds)
-                assert a["errors"] == 0 and b["errors"] == 0, (a, b)
-                rows.append((1e3 / a["rate"], 1e3 / b["rate"], b["p50"] / a["p50"]))
+                got = []
+                for body in (plain, planned):
+                    c0 = _cpu(proc.pid)
+                    r = wrk(url, lua("POST", body, {}), 1, args.seconds)
+                    assert r["errors"] == 0, r
+                    served = r["rate"] * max(1, round(args.seconds))
+                    got.append((1e3 / r["rate"], 1e3 * (_cpu(proc.pid) - c0) / served))
+                (a, ca), (b, cb) = got
+                rows.append((a, b, ca, cb))
         finally:
             stop(proc)
-    print(f"\n{'round':>5} {'without ms':>11} {'with ms':>9} {'ratio':>6} {'p50 ratio':>9}")
-    for k, (a, b, p) in enumerate(rows):
-        print(f"{k:5d} {a:11.2f} {b:9.2f} {b / a:6.1f} {p:9.1f}")
-    ratios = [b / a for a, b, _ in rows]
+    print(f"\n{'round':>5} {'without ms':>11} {'with ms':>9} {'ratio':>6}   server cpu per request")
+    for k, (a, b, ca, cb) in enumerate(rows):
+        print(f"{k:5d} {a:11.2f} {b:9.2f} {b / a:6.1f}   {ca:6.2f} ms {cb:6.2f} ms x{cb / ca:.1f}")
+    ratios = [b / a for a, b, _, _ in rows]
+    print(f"median server cpu ratio: x{np.median([cb / ca for _, _, ca, cb in rows]):.1f}")
     print(f"median ratio (mean latency, with / without plan): x{np.median(ratios):.1f}"
           f"  {json.dumps(np.round(ratios, 2).tolist())}")
 
