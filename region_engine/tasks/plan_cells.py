@@ -302,7 +302,7 @@ class PlanBudget(PlanError):
 _DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("plan_deadline", default=None)
 # entries kept per model and kind, least recently used evicted past it (an aspect's graph of a
 # 3-DOF model at depth 7 holds ~10^5-10^6 nodes; a shortest-path tree a dict per node)
-KEEP = {"cells": 24, "cells+necks": 24, "landmarks": 24, "paths": 32, "crossing": 512}
+KEEP = {"cells": 24, "cells+necks": 24, "pieces": 24, "landmarks": 24, "paths": 32, "crossing": 512}
 
 
 @contextlib.contextmanager
@@ -396,7 +396,7 @@ def graph_for(model: RegionModel, aspect: int, a: int, b: int) -> AspectCells:
     """The aspect's graph a path between nodes a and b is searched in: without the necks' boxes
     where a and b are in one piece of it, else with them."""
     cells = aspect_cells(model, aspect)
-    count, piece = cells.graph.components()
+    count, piece = cached(model, ("pieces", aspect), cells.graph.components)  # once per aspect
     return cells if count == 1 or piece[a] == piece[b] else aspect_cells(model, aspect, necks=True)
 
 
