@@ -13,7 +13,7 @@ sign, task point) such that (issue 25):
 5. task point k appears, in order, with the answer's witness k as its joints; a continuous plan
    follows the curve, in the tracking mode;
 6. velocities, accelerations and the mean velocity between points are within the limits
-   (plan_timing.py, toppra).
+   (plan_timing.py: a discrete timing that meets them by construction, compiled).
 Angles (joints and a periodic phi) are unwrapped along the plan: continuous, equal modulo 2 pi
 to the configurations they stand for.
 """
@@ -29,14 +29,13 @@ import numpy as np
 
 from ..errors import QueryError
 from ..mechanisms.mechanism import angular_joints, mode_name, sign_name
-from ..paving.certify import certify_segments_by_mode
-from ..paving.walk import walk_segments
 from ..regions.model import RegionModel
 from .curves import Curve
-from .locate import anchor, leaf_finder
-from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, nearest_copy, periods, prepare
+from .locate import anchor
+from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, graph_for, nearest_copy, periods, prepare
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
+from .plan_straight import prove_straight
 from .plan_timing import time_plan
 from .plan_transition import Crossing, crossing
 
@@ -174,8 +173,7 @@ def _plan_point_to_point(
     last = poses[0]  # where the plan is, in its unwrapped frame
     for (aspect, a, b, root, first_q, to, first_task, last_task, crossed), line in zip(jobs, straight, strict=True):
         check_budget()
-        cells = aspect_cells(model, aspect)
-        way = line if line is not None else path_in_aspect(model, cells, a, b, deadline, root, straight=False)
+        way = line if line is not None else _path(model, aspect, a, b, deadline, root)
         way = _follow(last, way, period)
         if crossed:  # from the transition configuration T, where the plan is, to E first
             way = np.concatenate([last[None], way])
@@ -190,10 +188,23 @@ def _plan_point_to_point(
     return _assemble(model, legs, limits)
 
 
+def _path(model: RegionModel, aspect: int, a: End, b: End, deadline: float, root: str | None) -> np.ndarray:
+    """path_in_aspect in the aspect's graph without its necks' boxes where a and b are in one piece
+    of it (plan_cells.graph_for), else, or where no proven path is found there, with them."""
+    cells = graph_for(model, aspect, a.node, b.node)
+    try:
+        return path_in_aspect(model, cells, a, b, deadline, root, straight=False)
+    except PlanBudget:
+        raise
+    except PlanError:
+        if cells.necks:
+            raise
+    return path_in_aspect(model, aspect_cells(model, aspect, necks=True), a, b, deadline, root, straight=False)
+
+
 def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list[np.ndarray | None]:
     """Per stretch (aspect, from, to): the straight segment's waypoints where it is proven (all
-    stretches at once: one certification by the cell enclosures, then, for what that leaves, a
-    walk per aspect through its inside leaves), else None (a path through the cells is needed)."""
+    stretches at once, plan_straight), else None (a path through the cells is needed)."""
     period = periods(model)
     out: list[np.ndarray | None] = [None] * len(stretches)
     p0 = np.asarray([a.pose for _, a, _ in stretches]).reshape(len(stretches), -1)
@@ -205,18 +216,8 @@ def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list
         else:
             todo.append(i)
     if todo:
-        asp = [model.aspects[stretches[i][0]] for i in todo]
-        ok = certify_segments_by_mode(model.mechanism, model.modes, np.array([a.sheet for a in asp]),
-                                      np.array([a.sign for a in asp]), p0[todo], p1[todo])
+        ok = prove_straight(model, [stretches[i][0] for i in todo], p0[todo], p1[todo])
         for i, good in zip(todo, ok.tolist(), strict=True):
-            if good:
-                out[i] = np.stack([p0[i], p1[i]])
-    rest = [i for i in todo if out[i] is None]
-    for aspect in sorted({stretches[i][0] for i in rest}):
-        mine = [i for i in rest if stretches[i][0] == aspect]
-        cells = aspect_cells(model, aspect)
-        ok = walk_segments(model.trees[cells.sheet], cells.accept, p0[mine], p1[mine], leaf_finder(model, cells.sheet))
-        for i, good in zip(mine, ok.tolist(), strict=True):
             if good:
                 out[i] = np.stack([p0[i], p1[i]])
     return out
@@ -329,6 +330,7 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
         q[:, angular] = np.unwrap(q[:, angular], axis=0)
     times, vel, acc = time_plan(q, stops, limits.velocity, limits.acceleration)
     sheets, signs, tasks = np.concatenate(sheet).tolist(), np.concatenate(sign).tolist(), np.concatenate(task).tolist()
+    sign_names = {g: sign_name(g) for g in set(signs)}
     points = [
         {
             "time_from_start": t,
@@ -337,7 +339,7 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
             "velocities": v,
             "accelerations": a,
             "working_mode": names[s],
-            "det_a_sign": sign_name(g),
+            "det_a_sign": sign_names[g],
             "task_point": None if k < 0 else k,
         }
         for t, x, y, v, a, s, g, k in zip(

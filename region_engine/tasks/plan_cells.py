@@ -83,6 +83,7 @@ class AspectCells:
     accept: np.ndarray  # (sheet's leaves,) bool: the aspect's inside leaves (paving.walk's proofs)
     graph: CellGraph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
     # face, a valid pose on the face two parts share (parts are joined through it)
+    necks: bool = False  # the refined boxes of necks added as nodes after the leaves (_through_necks)
 
     def node(self, leaf: np.ndarray) -> np.ndarray:
         """Node of each sheet-local leaf, -1 for a leaf not in the aspect."""
@@ -140,10 +141,7 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     cost *= np.where(part[u] | part[v], PART_COST, 1.0)  # a part is crossed by a detour to its corner
     graph = CellGraph.build(len(leaf), u, v, cost)
     cells = replace(cells, graph=replace(graph, face_key=face_key, face_pose=faces[found]))
-    cells = _join_pieces(model, cells)
-    if cells.graph.components()[0] > 1:
-        cells = _through_necks(model, cells)
-    return cells
+    return _join_pieces(model, cells)
 
 
 def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
@@ -153,11 +151,13 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
     leaves (they are inside(sign) boxes of the sheet)."""
     tree = model.trees[cells.sheet]
     inside = np.flatnonzero(~cells.part)
-    piece = cells.graph.components()[1].astype(np.int64)
+    count, piece = cells.graph.components()
     found: list[tuple[np.ndarray, np.ndarray]] = []
-    neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside], piece[inside], found)
+    if count > 1:
+        neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside],
+                   piece[inside].astype(np.int64), found)  # fmt: skip
     if not found:
-        return cells
+        return replace(cells, necks=True)
     kid_level = np.concatenate([lv for lv, _ in found])
     kid_index = np.concatenate([ix for _, ix in found])
     kid_index, keep = np.unique(np.concatenate([kid_level[:, None], kid_index], axis=1), axis=0, return_index=True)
@@ -177,6 +177,7 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
         centre=np.concatenate([cells.centre, lo + 0.5 * size]),
         point=np.concatenate([cells.point, lo + 0.5 * size]),
     )
+    grown = replace(grown, necks=True)
     w, period = metric(model), periods(model)
     u, v = pairs[:, 0], pairs[:, 1]
     keep = (v < n) & cells.part[np.minimum(v, n - 1)]  # parts join no refined box here
@@ -194,8 +195,9 @@ FACE_CHUNK = 1 << 17  # poses evaluated at once (a 3-D aspect at depth 7 has ~10
 
 def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """A valid pose (exactly evaluated) of the aspect's sign on the face parts u[i] and v[i] share
-    (NaN where none is found), found as regions/parts.py found their join: a corner of the face
-    (a part's corner K on the face is one), else a pose of a FACE_GRID grid. The
+    (NaN where none is found), found as regions/parts.py found their join: either part's corner K
+    where it lies on the face (its retraction proved it valid: no evaluation), else a corner of
+    the face, else a pose of a FACE_GRID grid. The
     pose is in u's frame (v's box taken as its copy nearest u's across a periodic seam)."""
     mech, mode, sign = model.mechanism, model.modes[cells.sheet], cells.sign
     dim = cells.lo.shape[1]
@@ -205,6 +207,10 @@ def _face_poses(model: RegionModel, cells: AspectCells, u: np.ndarray, v: np.nda
     shift = nearest_copy(cells.centre[u], cells.centre[v], periods(model)) - cells.centre[v]
     a, b = np.maximum(cells.lo[u], cells.lo[v] + shift), np.minimum(cells.hi[u], cells.hi[v] + shift)
     lo, hi = np.minimum(a, b), np.maximum(a, b)  # rounding may swap a face's equal bounds
+    for k, at in ((cells.point[u], 0.0), (cells.point[v], shift)):  # a part's corner K on the face:
+        k = k + at  # valid (exactly, as its retraction proved it), nothing to evaluate
+        on = ~np.isfinite(out).all(axis=1) & np.all((lo <= k) & (k <= hi), axis=1)
+        out[on] = k[on]
     for n in (2, FACE_GRID):  # (the face's own certificate adds nothing: its K is a corner of the face)
         todo = np.flatnonzero(~np.isfinite(out).all(axis=1))
         if len(todo) == 0:
@@ -296,7 +302,7 @@ class PlanBudget(PlanError):
 _DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("plan_deadline", default=None)
 # entries kept per model and kind, least recently used evicted past it (an aspect's graph of a
 # 3-DOF model at depth 7 holds ~10^5-10^6 nodes; a shortest-path tree a dict per node)
-KEEP = {"cells": 24, "landmarks": 24, "paths": 32, "crossing": 512}
+KEEP = {"cells": 24, "cells+necks": 24, "pieces": 24, "landmarks": 24, "paths": 32, "crossing": 512}
 
 
 @contextlib.contextmanager
@@ -375,15 +381,29 @@ def cached(model: RegionModel, key: Any, build: Callable[[], Any]) -> Any:
     return slot.value
 
 
-def aspect_cells(model: RegionModel, aspect: int) -> AspectCells:
-    """The aspect's graph (built on first use)."""
+def aspect_cells(model: RegionModel, aspect: int, necks: bool = False) -> AspectCells:
+    """The aspect's graph (built on first use); `necks`: with the refined boxes of its necks as
+    nodes after the leaves (_through_necks, the same leaf nodes), built only for a plan whose two
+    ends the graph without them leaves in different pieces (or that finds no path without them):
+    re-proving the necks is most of the build where an aspect has them (a 3-RRR aspect at depth 7:
+    ~4 s of ~5.5 s)."""
+    if necks:
+        return cached(model, ("cells+necks", aspect), lambda: _through_necks(model, aspect_cells(model, aspect)))
     return cached(model, ("cells", aspect), lambda: _cells_of(model, aspect))
+
+
+def graph_for(model: RegionModel, aspect: int, a: int, b: int) -> AspectCells:
+    """The aspect's graph a path between nodes a and b is searched in: without the necks' boxes
+    where a and b are in one piece of it, else with them."""
+    cells = aspect_cells(model, aspect)
+    count, piece = cached(model, ("pieces", aspect), cells.graph.components)  # once per aspect
+    return cells if count == 1 or piece[a] == piece[b] else aspect_cells(model, aspect, necks=True)
 
 
 LANDMARKS = 6  # landmarks of an aspect's A* heuristic
 
 
-def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
+def landmarks(model: RegionModel, aspect: int, necks: bool = False) -> np.ndarray:
     """(LANDMARKS, nodes) shortest distances in the aspect's graph from a few landmark nodes
     (farthest-point picks), for A*'s ALT heuristic: |d(L, goal) - d(L, u)| is a lower bound of the
     distance u -> goal by the triangle inequality (blocking edges only lengthens paths), far
@@ -393,7 +413,7 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
     def build() -> np.ndarray:
         from scipy.sparse.csgraph import dijkstra
 
-        csr = aspect_cells(model, aspect).graph.csr()
+        csr = aspect_cells(model, aspect, necks).graph.csr()
         rows = [dijkstra(csr, directed=False, indices=0)]
         picks = [int(np.argmax(np.where(np.isfinite(rows[0]), rows[0], -1.0)))]
         rows = []
@@ -405,7 +425,7 @@ def landmarks(model: RegionModel, aspect: int) -> np.ndarray:
         out[~np.isfinite(out)] = np.nan  # another piece: that landmark says nothing
         return out
 
-    return cached(model, ("landmarks", aspect), build)
+    return cached(model, ("landmarks", aspect, necks), build)
 
 
 def prepare(model: RegionModel, aspect: int) -> None:
@@ -415,7 +435,7 @@ def prepare(model: RegionModel, aspect: int) -> None:
     landmarks(model, aspect)
 
 
-def paths_to(model: RegionModel, aspect: int, node: int) -> np.ndarray:
+def paths_to(model: RegionModel, aspect: int, node: int, necks: bool = False) -> np.ndarray:
     """Shortest paths in the aspect's graph to `node`, from every node: the next node of each (< 0:
     none; `node` itself: -9999; scipy's Dijkstra, built on first use): a branch change's end is
     the goal of many plans."""
@@ -423,8 +443,8 @@ def paths_to(model: RegionModel, aspect: int, node: int) -> np.ndarray:
     def build() -> np.ndarray:
         from scipy.sparse.csgraph import dijkstra
 
-        _, pred = dijkstra(aspect_cells(model, aspect).graph.csr(), directed=False, indices=node,
+        _, pred = dijkstra(aspect_cells(model, aspect, necks).graph.csr(), directed=False, indices=node,
                            return_predecessors=True)  # fmt: skip
         return pred.astype(np.int32)
 
-    return cached(model, ("paths", aspect, node), build)
+    return cached(model, ("paths", aspect, node, necks), build)
