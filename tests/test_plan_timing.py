@@ -61,3 +61,37 @@ def test_two_knots_rest_to_rest() -> None:
     t, v, a = time_plan(q, _stops(2, []), np.array([1.0, 1.0]), np.array([2.0, 2.0]))
     _rule6(q, t, v, a, np.array([1.0, 1.0]), np.array([2.0, 2.0]))
     assert t[-1] == pytest.approx(2 * np.sqrt(0.01 / 2.0)) and (v == 0).all()
+
+
+def _toppra_duration(q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> float:
+    """toppra's (TOPP-RA) time-optimal duration, rest to rest, along a cubic spline through q."""
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    path = toppra.SplineInterpolator(s / s[-1], q)
+    limits = [
+        toppra.constraint.JointVelocityConstraint(np.stack([-vmax, vmax], axis=1)),
+        toppra.constraint.JointAccelerationConstraint(np.stack([-amax, amax], axis=1)),
+    ]
+    algo = toppra.algorithm.TOPPRA(limits, path, gridpoints=np.linspace(0, 1, 801), solver_wrapper="seidel")
+    return float(algo.compute_trajectory(0.0, 0.0).duration)
+
+
+@pytest.mark.parametrize("shape", ["arc", "wave"])
+def test_a_curved_path_takes_about_toppras_time(shape: str) -> None:
+    """A maintained time-optimal parameterisation (toppra) as the independent reference on curved
+    joint paths, points 0.01 apart as a plan's are: the discrete timing keeps rule 6 and is within
+    2% of toppra's least time (slower than the continuous optimum only by its
+    stricter mean bounds between points; far faster would mean a limit broken between them)."""
+    u = np.linspace(0.0, 1.0, 600)
+    if shape == "arc":
+        q = np.stack([1.5 * np.cos(3 * u), 1.5 * np.sin(3 * u), 0.5 * u], axis=1)
+    else:
+        q = np.stack([2.0 * u, 0.4 * np.sin(8 * u), 0.3 * np.cos(5 * u)], axis=1)
+    vmax, amax = np.array([1.0, 0.8, 1.2]), np.array([2.0, 1.5, 2.5])
+    t, v, a = time_plan(q, _stops(len(q), []), vmax, amax)
+    _rule6(q, t, v, a, vmax, amax)
+    reference = _toppra_duration(q, vmax, amax)
+    assert 0.98 * reference <= t[-1] <= 1.02 * reference, (t[-1], reference)
