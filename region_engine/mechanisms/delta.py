@@ -14,6 +14,7 @@ enclosed by a centred form over the box of P and the arm angles' intervals (delt
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -22,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 from ..errors import DesignError
 from .delta_constraints import DELTA_CLOSED, delta_boxes, delta_margins, det_enclosure, leg_gradients
 from .fields import Finite, Positive, check_joint_limits
-from .intervals import LIMIT_TOL, TWO_PI, interval_in_limits, joint_in_limits
+from .intervals import LIMIT_TOL, TWO_PI, interval_in_limits, is_full_turn, joint_in_limits
 from .mechanism import ALL, NONE, PARTIAL, CellEnclosure, ConstraintBoxes, IKResult, WorkingMode, working_modes
 from .planar3 import NOTHING_REACHABLE, Limits, chunked, direction_range, distance_range, g_sign, sampled_reachable
 from .rr_leg import PAD, angle_range, arm_angle_range, arm_solution, arm_status, cos_range, lifted_k, lifted_k_range
@@ -133,6 +134,23 @@ class Delta:
             iks.append(IKResult(np.where(usable, joints, np.nan), reach, usable & within))
             dets.append(det)
         return iks, np.stack(dets)
+
+    def all_modes_small(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """`all_modes` of a few points as arrays (valid, joints, det A), each [point, mode]:
+        compiled (delta_small.py), bit for bit the same values. None with free-configuration
+        constraints (the compiled form has none)."""
+        if getattr(self, "free_constraints", None) is not None:
+            return None
+        from .delta_small import all_modes_small  # numba, loaded on first use
+
+        return all_modes_small(points, *self._small_args)
+
+    @cached_property
+    def _small_args(self) -> tuple[Any, ...]:
+        full = np.array([is_full_turn(lo, hi) for lo, hi in self.joint_limits.tolist()])
+        modes = np.asarray(self.modes, dtype=np.int64)
+        plat = self.plat
+        return plat.offset, plat.e, plat.w, self.proximal, self.distal, self.joint_limits, full, modes
 
     def valid_sign(self, points: np.ndarray, mode: WorkingMode) -> np.ndarray:
         """+1 / -1 where `mode` has a configuration within limits with det A of that strict sign

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ..compiled import kernel
-from .intervals import LIMIT_TOL, TWO_PI
+from .small_limits import in_limits
 
 
 @kernel
@@ -52,22 +52,15 @@ def _triangles(r: np.ndarray, proximal: np.ndarray, distal: np.ndarray) -> tuple
 def _branches(
     phi: np.ndarray, ang: np.ndarray, reach: np.ndarray, limits: np.ndarray, full: np.ndarray, modes: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(valid, joints, psi2 - psi1) per point and mode: the limit logic of `joint_in_limits`."""
+    """(valid, joints, psi2 - psi1) per point and mode: the limit logic of `joint_in_limits` (small_limits.py)."""
     n = phi.shape[0]
     k, w = n // 2, modes.shape[0]
     theta, within, psi = np.empty((2, n)), np.empty((2, n), dtype=np.bool_), np.empty((2, n))
     for c in range(2):  # branch sign +1, then -1
         sign = 1.0 - 2.0 * c
         for m in range(n):
-            lo, hi = limits[m // k, 0], limits[m // k, 1]
-            raw = phi[m] - sign * ang[m]
-            if full[m // k]:
-                off = (raw - lo) % TWO_PI
-                theta[c, m], within[c, m] = lo + (0.0 if off >= TWO_PI else off), math.isfinite(raw)
-            else:
-                off = (raw - lo + LIMIT_TOL) % TWO_PI - LIMIT_TOL
-                off = -LIMIT_TOL if off >= TWO_PI - LIMIT_TOL else off
-                theta[c, m], within[c, m] = lo + off, off <= (hi - lo) + LIMIT_TOL
+            theta[c, m], within[c, m] = in_limits(phi[m] - sign * ang[m], limits[m // k, 0], limits[m // k, 1],
+                                                  full[m // k])  # fmt: skip
             if not reach[m]:
                 theta[c, m] = math.nan
             within[c, m] = reach[m] and within[c, m]

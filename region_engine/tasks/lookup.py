@@ -90,6 +90,7 @@ class FewLocation:
     certified: list[list[bool]]
     legs: int
     aspect_array: np.ndarray  # `aspect` as an int64 array
+    valid_array: np.ndarray  # `valid` as a bool array
 
     def location(self) -> Location:
         k, w = len(self.valid), len(self.valid[0]) if self.valid else 0
@@ -131,7 +132,8 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
     if todo:  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
         rows, cols = np.nonzero(ok & (aspect < 0))
         aspect[rows, cols] = _resolve(model, _sheets(model), rows, cols, p, sign[rows, cols])
-    return FewLocation(ok.tolist(), joints.tolist(), sign.tolist(), aspect.tolist(), certified, mech.n_legs, aspect)
+    return FewLocation(ok.tolist(), joints.tolist(), sign.tolist(), aspect.tolist(), certified, mech.n_legs, aspect,
+                       ok)  # fmt: skip
 
 
 def locate_few(model: RegionModel, points: np.ndarray, tab: Table | None = None) -> Location:

@@ -231,7 +231,7 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     """`_point_to_point` for a few points: the same steps, the same answer (tests/test_fast_paths.py
     compares the two), location and R_j by the compiled kernels, the answer built from lists."""
     loc = locate_lists(model, pts, tab)
-    aspect, valid = loc.aspect, loc.valid
+    aspect = loc.aspect
     asp = loc.aspect_array
     if start is not None:
         start_mode = match_start(model, loc.location(), start)
@@ -245,14 +245,11 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     from .few_kernels import few_task  # numba, loaded on first use
 
     reg_a, r, cost, choice_a, prefix = few_task(asp, tab.region_of, len(names), tab.distance)
+    ok = loc.valid_array
     diag = {
-        "outside_workspace": [i for i, row in enumerate(valid) if not any(row)],
+        "outside_workspace": np.flatnonzero(~ok.any(axis=1)).tolist(),
         "regions_per_point": [sorted({names[g] for g in row if g >= 0}) for row in reg_a.tolist()],
-        "unresolved_configurations": [
-            i
-            for i, (ok, a) in enumerate(zip(valid, aspect, strict=True))
-            if -1 in a and any(v and x < 0 for v, x in zip(ok, a, strict=True))
-        ],
+        "unresolved_configurations": np.flatnonzero((ok & (loc.aspect_array < 0)).any(axis=1)).tolist(),
         "longest_feasible_prefix": None,
         "reason": None,
     }
