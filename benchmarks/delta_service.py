@@ -6,7 +6,7 @@ ratio to /health beside the five-bar's, in one run:
 For each depth: one uvicorn worker on an empty cache with examples/delta.json as its design
 (FEASIBILITY_WAIT_FOR_MODEL=0): time to the first answer (/health) and to /ready 200; then, on the
 last depth's server, `wrk -t1 -c16` alternating GET /health and a 10-point point-to-point request
-(poses the model locates in an aspect, so the answer is a real one), the median ratio over the
+(a feasible task: ten poses in one N-region, so the answer is a real one), the median ratio over the
 rounds; the same on the paper's five-bar (the default design, its cache built first and not
 timed). Only 127.0.0.1 is contacted. Needs /usr/bin/wrk (Debian package `wrk`).
 """
@@ -49,12 +49,13 @@ def serve_from_empty(env: dict[str, str]) -> tuple[object, str, float, float]:
 
 
 def ten_located(base: str, dim: int, lo: np.ndarray, hi: np.ndarray) -> list[list[float]]:
-    """Ten poses of the box that the server places in an aspect (point-to-point of each alone)."""
+    """Ten poses of the box that make a feasible task together (each pose kept if the task of the
+    poses so far and it is feasible), so the answer is a real one, witnesses and all."""
     rng = np.random.default_rng(0)
     out: list[list[float]] = []
     while len(out) < 10:
         p = np.round(lo + (hi - lo) * rng.random(dim), 6).tolist()
-        r = httpx.post(base + "/feasible/point-to-point", json={"points": [p]}, timeout=30).json()
+        r = httpx.post(base + "/feasible/point-to-point", json={"points": [*out, p]}, timeout=30).json()
         if r.get("feasible"):
             out.append(p)
     return out

@@ -12,7 +12,7 @@ import pytest
 import reference_delta as ref
 
 from region_engine import build_model, design_from_dict, locate
-from region_engine.tasks import lookup
+from region_engine.tasks import few_kernels, lookup
 from region_engine.tasks.warm import warm
 
 p2p = importlib.import_module("region_engine.tasks.point_to_point")  # the package re-exports the function
@@ -85,9 +85,11 @@ def delta_model():
     return build_model(design_from_dict({**ref.DELTA, "joint_limits": [[-1.0, 2.5]] * 3}), 5)
 
 
-def test_few_point_location_and_answers_on_a_delta(delta_model):
+def test_few_point_location_and_answers_on_a_delta(delta_model, monkeypatch):
     """Location by the table and the compiled IK equals `locate`; the task's answer is the
-    vectorised path's, byte for byte (feasible, infeasible, outside the workspace)."""
+    vectorised path's, byte for byte (feasible, infeasible, outside the workspace), with each
+    point's N-regions read from bits and, as for models with more N-regions than an int64 has
+    bits, from the candidates' regions."""
     model = delta_model
     tab = lookup.table(model)
     assert tab is not None
@@ -104,6 +106,7 @@ def test_few_point_location_and_answers_on_a_delta(delta_model):
         few, full = lookup.locate_few(model, pts, tab), locate(model, pts)
         for name in ("valid", "joints", "det_sign", "aspect", "certified"):
             assert _same(getattr(few, name), getattr(full, name)), name
+        monkeypatch.setattr(few_kernels, "MASK_REGIONS", 62 if trial % 3 else 0)
         fast = orjson.dumps(p2p._point_to_point_few(model, tab, pts, None))
         assert fast == orjson.dumps(p2p._point_to_point(model, pts, None))
         feasible += fast.startswith(b'{"feasible":true')

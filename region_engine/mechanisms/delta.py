@@ -149,8 +149,8 @@ class Delta:
     def _small_args(self) -> tuple[Any, ...]:
         full = np.array([is_full_turn(lo, hi) for lo, hi in self.joint_limits.tolist()])
         modes = np.asarray(self.modes, dtype=np.int64)
-        plat = self.plat
-        return plat.offset, plat.e, plat.w, self.proximal, self.distal, self.joint_limits, full, modes
+        frames = np.stack([self.plat.offset, self.plat.e, self.plat.w])
+        return frames, self.proximal, self.distal, self.joint_limits, full, modes
 
     def valid_sign(self, points: np.ndarray, mode: WorkingMode) -> np.ndarray:
         """+1 / -1 where `mode` has a configuration within limits with det A of that strict sign

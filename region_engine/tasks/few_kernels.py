@@ -12,6 +12,8 @@ import numpy as np
 
 from ..compiled import kernel
 
+MASK_REGIONS = 62  # N-regions up to which few_task gives each point's as the bits of one int64
+
 
 @kernel
 def read_table(
@@ -106,18 +108,22 @@ def shortest_path(dist: np.ndarray, layer: np.ndarray) -> tuple[float, np.ndarra
 @kernel
 def few_task(
     aspect: np.ndarray, region_of: np.ndarray, n_regions: int, dist: np.ndarray
-) -> tuple[np.ndarray, int, float, np.ndarray, int]:
+) -> tuple[np.ndarray, int, float, np.ndarray, int, np.ndarray]:
     """A few-point task's regions and path: (R_j per candidate (-1: none), the R_j of the
     fewest branch changes (ties: the first; -1 when none holds every point), their number,
-    the column chosen per point, the longest prefix some R_j holds)."""
+    the column chosen per point, the longest prefix some R_j holds, the R_j of each point as
+    bits (bit g: R_j g holds a candidate; only when there are at most MASK_REGIONS, else 0))."""
     k, w = aspect.shape
     reg = np.full((k, w), -1, dtype=np.int64)
     has = np.zeros((n_regions, k), dtype=np.bool_)
+    mask = np.zeros(k, dtype=np.int64)
     for i in range(k):
         for s in range(w):
             if aspect[i, s] >= 0 and region_of[aspect[i, s]] >= 0:
                 reg[i, s] = region_of[aspect[i, s]]
                 has[reg[i, s], i] = True
+                if n_regions <= MASK_REGIONS:
+                    mask[i] |= np.int64(1) << reg[i, s]
     best, least, choice, prefix = -1, np.inf, np.zeros(k, dtype=np.int64), 0
     for g in range(n_regions):
         missing = k
@@ -131,4 +137,4 @@ def few_task(
         cost, path = shortest_path(dist, np.where(reg == g, aspect, -1))
         if best < 0 or cost < least:
             best, least, choice = g, cost, path
-    return reg, best, least, choice, prefix
+    return reg, best, least, choice, prefix, mask

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import threading
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..mechanisms.mechanism import mode_name
 from ..regions.model import RegionModel
 from .locate import Location, _resolve, _sheets, locate
 
@@ -35,6 +36,16 @@ class Table:
     distance: np.ndarray  # aspect-graph distance (number of branch changes), C-contiguous float
     flat: tuple[np.ndarray, np.ndarray, np.ndarray]  # the three arrays above, flat (views)
     box: np.ndarray  # (3, dim): the trees' low corner, high corner and width
+    modes: tuple[str, ...]  # the working modes' names, e.g. "+-+"
+    regions: tuple[str, ...]  # the N-regions' ids
+    named: dict[int, tuple[str, ...]] = field(default_factory=dict)  # N-regions as bits -> their ids, sorted
+
+    def region_names(self, bits: int) -> list[str]:
+        """The sorted ids of the N-regions whose bits are set (few_kernels.few_task's mask)."""
+        found = self.named.get(bits)
+        if found is None:  # a new combination: kept (a dict write is atomic; a race computes it twice)
+            found = self.named[bits] = tuple(sorted(n for g, n in enumerate(self.regions) if bits >> g & 1))
+        return list(found)
 
 
 _TABLES: weakref.WeakKeyDictionary[RegionModel, Table | None] = weakref.WeakKeyDictionary()
@@ -64,6 +75,8 @@ def _build(model: RegionModel) -> Table | None:
         distance=np.ascontiguousarray(model.distance, dtype=float),
         flat=(cells.reshape(-1), blocks.reshape(-1), certified.reshape(-1)),
         box=np.stack([tree0.box_lo, tree0.box_hi, tree0.box_hi - tree0.box_lo]).astype(float),
+        modes=tuple(mode_name(m) for m in model.modes),
+        regions=tuple(r.id for r in model.regions),
     )
 
 
@@ -90,7 +103,7 @@ class FewLocation:
     certified: list[list[bool]]
     legs: int
     aspect_array: np.ndarray  # `aspect` as an int64 array
-    valid_array: np.ndarray  # `valid` as a bool array
+    unresolved: list[int]  # the points with a valid configuration of no aspect (locate's local check failed)
 
     def location(self) -> Location:
         k, w = len(self.valid), len(self.valid[0]) if self.valid else 0
@@ -129,11 +142,13 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
     ok, sign, aspect, todo = read_table(q, valid, det, joints, mech.det_tolerance, tab.box, 2**tree0.depth, *tab.flat,
                              tab.cells.shape[1], tab.shift)  # fmt: skip
     certified = (aspect >= 0).tolist()
+    unresolved = []
     if todo:  # near a boundary: locate's local exact check, every sheet in one call as locate makes it
         rows, cols = np.nonzero(ok & (aspect < 0))
         aspect[rows, cols] = _resolve(model, _sheets(model), rows, cols, p, sign[rows, cols])
+        unresolved = np.flatnonzero((ok & (aspect < 0)).any(axis=1)).tolist()
     return FewLocation(ok.tolist(), joints.tolist(), sign.tolist(), aspect.tolist(), certified, mech.n_legs, aspect,
-                       ok)  # fmt: skip
+                       unresolved)  # fmt: skip
 
 
 def locate_few(model: RegionModel, points: np.ndarray, tab: Table | None = None) -> Location:

@@ -241,22 +241,24 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
-    names = [r.id for r in model.regions]
-    from .few_kernels import few_task  # numba, loaded on first use
+    from .few_kernels import MASK_REGIONS, few_task  # numba, loaded on first use
 
-    reg_a, r, cost, choice_a, prefix = few_task(asp, tab.region_of, len(names), tab.distance)
-    ok = loc.valid_array
+    reg_a, r, cost, choice_a, prefix, bits = few_task(asp, tab.region_of, len(tab.regions), tab.distance)
+    if len(tab.regions) <= MASK_REGIONS:
+        per_point = [tab.region_names(b) for b in bits.tolist()]
+    else:
+        per_point = [sorted({tab.regions[g] for g in row if g >= 0}) for row in reg_a.tolist()]
     diag = {
-        "outside_workspace": np.flatnonzero(~ok.any(axis=1)).tolist(),
-        "regions_per_point": [sorted({names[g] for g in row if g >= 0}) for row in reg_a.tolist()],
-        "unresolved_configurations": np.flatnonzero((ok & (loc.aspect_array < 0)).any(axis=1)).tolist(),
+        "outside_workspace": [i for i, row in enumerate(loc.valid) if True not in row],
+        "regions_per_point": per_point,
+        "unresolved_configurations": loc.unresolved,
         "longest_feasible_prefix": None,
         "reason": None,
     }
     if r < 0:
         return _not_feasible(model, diag, prefix)
     choice = choice_a.tolist()
-    modes = [mode_name(m) for m in model.modes]
+    modes = tab.modes
     joints, signs, certified = loc.joints, loc.det_sign, loc.certified
     witnesses = [
         {
