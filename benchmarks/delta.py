@@ -8,7 +8,8 @@ One build per process, from an empty cache: `load_or_build` (the trees, aspects,
 regions, volumes, geometry and the save: what the service does before /ready), its wall and CPU
 time, the cells it evaluated (each box once per working mode asking) against the uniform grid at
 the same depth (2^depth cells per axis, every cell in every one of the eight modes), the peak
-memory (ru_maxrss, before the reference grid), locating 10,000 random poses of the box, and
+memory (ru_maxrss, before the reference grid), locating 10,000 random poses of the box (before and
+after `warm`, which the service runs on every model it loads: then locate's IK is compiled), and
 counts and volumes against tests/reference_delta.py's grid at the same resolution (its
 classification timed in the same run: the simplest honest baseline). Absolute times depend on the
 machine's load (shared: `load average` is printed first).
@@ -35,6 +36,7 @@ from region_engine.mechanisms.mechanism import mode_name
 from region_engine.paving.labels import label_sign
 from region_engine.persistence import load_or_build
 from region_engine.tasks.locate import locate
+from region_engine.tasks.warm import warm
 
 DESIGNS = {"limited": ref.DELTA, "full-turn": ref.DELTA_FULL_TURN}
 
@@ -45,6 +47,7 @@ def main() -> None:
     ap.add_argument("--depth", type=int, default=7)
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--samples", type=int, default=1_000_000, help="poses sampled in inside cells")
+    ap.add_argument("--repeat", type=int, default=5, help="timed runs of locating 10,000 poses")
     args = ap.parse_args()
     design = DESIGNS[args.design]
     print(f"# delta {args.design}, depth {args.depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
@@ -63,13 +66,17 @@ def main() -> None:
     print(f"peak memory {peak:.0f} MB")
     lo, hi = model.box
     pts = lo + np.random.default_rng(0).random((10_000, 3)) * (hi - lo)
-    locate(model, pts[:100])
-    times = []
-    for _ in range(5):
-        t = time.perf_counter()
-        locate(model, pts)
-        times.append(time.perf_counter() - t)
-    print(f"locate 10,000 poses: min {1e3 * min(times):.0f} ms, median {1e3 * sorted(times)[2]:.0f} ms")
+    for warm_first in (False, True):  # numpy's IK; once warm (as a served model), the compiled one
+        if warm_first:
+            warm(model)
+        locate(model, pts[:100])
+        times = []
+        for _ in range(args.repeat):
+            t = time.perf_counter()
+            locate(model, pts)
+            times.append(time.perf_counter() - t)
+        print(f"locate 10,000 poses{', warm' if warm_first else ''}: min {1e3 * min(times):.0f} ms, median "
+              f"{1e3 * float(np.median(times)):.0f} ms")  # fmt: skip
     vols = model.volumes
     total = vols["workspace"]["estimate"]
     big = [(mode_name(a.mode), "+" if a.sign > 0 else "-", v["estimate"])

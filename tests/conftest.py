@@ -33,3 +33,11 @@ def paper_model():
 @pytest.fixture(scope="session")
 def split_model():
     return build_model(design_from_dict(SPLIT_DESIGN), depth=10)
+
+
+@pytest.fixture(scope="session")
+def wide_delta():
+    """A Delta whose limits ([-1, 2.5]) leave transitions and boundaries in the workspace, depth 5."""
+    import reference_delta
+
+    return build_model(design_from_dict({**reference_delta.DELTA, "joint_limits": [[-1.0, 2.5]] * 3}), 5)

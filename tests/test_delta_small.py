@@ -11,7 +11,7 @@ import orjson
 import pytest
 import reference_delta as ref
 
-from region_engine import build_model, design_from_dict, locate
+from region_engine import design_from_dict, locate
 from region_engine.tasks import few_kernels, lookup
 from region_engine.tasks.warm import warm
 
@@ -80,17 +80,12 @@ def test_compiled_all_modes_is_all_modes_bit_for_bit(design):
     assert reached > 100  # the comparison saw configurations within limits, not only NaNs
 
 
-@pytest.fixture(scope="module")
-def delta_model():
-    return build_model(design_from_dict({**ref.DELTA, "joint_limits": [[-1.0, 2.5]] * 3}), 5)
-
-
-def test_few_point_location_and_answers_on_a_delta(delta_model, monkeypatch):
+def test_few_point_location_and_answers_on_a_delta(wide_delta, monkeypatch):
     """Location by the table and the compiled IK equals `locate`; the task's answer is the
     vectorised path's, byte for byte (feasible, infeasible, outside the workspace), with each
     point's N-regions read from bits and, as for models with more N-regions than an int64 has
     bits, from the candidates' regions."""
-    model = delta_model
+    model = wide_delta
     tab = lookup.table(model)
     assert tab is not None
     warm(model)

@@ -44,10 +44,14 @@ def certify_segments_by_mode(
     sign: np.ndarray | int,
     p0: np.ndarray,
     p1: np.ndarray,
+    lookahead: int | None = None,
 ) -> np.ndarray:
     """certify_segments for segments of several sheets: segment i in sheet modes[which[i]].
 
-    The answer of each segment is the one certify_segments gives in a call per mode."""
+    The answer of each segment is the one certify_segments gives in a call per mode.
+    `lookahead`: boxes per mode per call up to which halvings are enclosed ahead (default
+    LOOKAHEAD_PIECES; a caller with a few segments may spend more boxes to save calls)."""
+    budget = LOOKAHEAD_PIECES if lookahead is None else lookahead
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
     k = len(p0)
@@ -61,7 +65,7 @@ def certify_segments_by_mode(
     while len(seg) and level <= MAX_HALVINGS:
         widest = int(np.bincount(which[seg], minlength=w).max())
         ahead = 0
-        while ahead < MAX_HALVINGS - level and widest * (2 ** (ahead + 2) - 1) <= LOOKAHEAD_PIECES:
+        while ahead < MAX_HALVINGS - level and widest * (2 ** (ahead + 2) - 1) <= budget:
             ahead += 1
         # depth j <= ahead below the open pieces: len(seg) * 2^j pieces, ordered (open piece, descendant)
         segs = [np.repeat(seg, 2**j) for j in range(ahead + 1)]

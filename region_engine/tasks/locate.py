@@ -29,12 +29,17 @@ from ..paving.certify import certify_segments_by_mode
 from ..paving.labels import label_sign
 from ..paving.tree import CellTree
 from ..regions.model import RegionModel
+from .warmth import warmed
 
 REACH = 3  # cells around a point searched for a cell to link to (nearest first: farther
 # rings are searched only for the configurations the nearer ones leave without one)
 CANDIDATES = 3  # nearest such cells tried
 GROUP_LOOKUPS = 32_768  # neighbour lookups per call of the candidates' search, when rings are merged
 INSET = 0.05  # a segment ends this far (in widths of its cell) inside the cell it links to
+AT_ONCE = 32  # configurations up to which all their candidates are certified in one call, with
+AT_ONCE_LOOKAHEAD = 512  # this look-ahead budget (paving/certify.py): an enclosure call costs as much
+# as some 500 boxes (the Delta's and the five-bar's alike), so for a few segments fewer calls win;
+# past AT_ONCE the rounds below certify only where the nearer candidates failed, a call each
 CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
 
 
@@ -261,6 +266,16 @@ def _links(
     n = 2**tree.depth
     rel = (points[rows] - tree.box_lo) / (tree.box_hi - tree.box_lo)
     idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
+    if len(rows) <= AT_ONCE:  # few: every candidate in one certification, the nearest proven one kept
+        row, leaf, _, turns = _candidates(tree, sheets, cols, idx, sign, CANDIDATES)  # by row, nearest first
+        sheet = cols[row]
+        end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
+        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row],
+                                                       points[rows[row]], end, AT_ONCE_LOOKAHEAD))  # fmt: skip
+        good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
+        out[row[good]] = sheets.target(leaf[good], sign[row[good]])
+        leaves[row[good]], ends[row[good]] = leaf[good], end[good]
+        return out, leaves, ends
     todo = np.arange(len(rows))
     for r in range(CANDIDATES):  # the r-th nearest candidate, where the nearer ones all failed
         if len(todo) == 0:
@@ -336,14 +351,27 @@ def leaf_finder(model: RegionModel, sheet: int) -> Callable[[np.ndarray], np.nda
     return find
 
 
+def inverse_kinematics(model: RegionModel, p: np.ndarray, compiled: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(valid, joints, det A) arrays [point, mode] of the mechanism's `all_modes`; `compiled`: by its
+    compiled form where it has one (`all_modes_small`: the same values bit for bit, about 3x faster
+    for 10,000 points; only once the model is warm, so that no call waits for numba)."""
+    mech = model.mechanism
+    few = getattr(mech, "all_modes_small", None) if compiled else None
+    out = few(p) if few is not None else None
+    if out is not None:
+        return out
+    iks, dets = mech.all_modes(p)
+    valid = np.stack([ik.valid for ik in iks], axis=1)
+    return valid, np.stack([ik.joints for ik in iks], axis=1), np.ascontiguousarray(np.asarray(dets).T)
+
+
 def locate(model: RegionModel, points: np.ndarray) -> Location:
     mech = model.mechanism
     p = model.trees[0].wrap(np.asarray(points, dtype=float).reshape(-1, mech.dim))  # periodic axes: modulo
     k, w = len(p), len(model.modes)
     sheets = _sheets(model)
-    iks, dets = mech.all_modes(p)
-    det = np.asarray(dets).T  # (k, W)
-    ok = np.stack([ik.valid for ik in iks], axis=1) & (np.abs(det) > mech.det_tolerance)  # NaN compares False
+    valid, joints, det = inverse_kinematics(model, p, compiled=warmed(model))
+    ok = valid & (np.abs(det) > mech.det_tolerance)  # NaN compares False
     sign = np.where(ok, np.sign(det), 0).astype(np.int8)
     # every sheet's tree spans the same box and depth: one cell index, one lookup for all sheets
     inside, idx = model.trees[0].cell_index(p)
@@ -355,7 +383,6 @@ def locate(model: RegionModel, points: np.ndarray) -> Location:
     todo = ok & ~certified
     rows, cols = np.nonzero(todo)
     aspect[rows, cols] = _resolve(model, sheets, rows, cols, p, sign[rows, cols])
-    joints = np.stack([ik.joints for ik in iks], axis=1)  # (k, W, legs)
     joints[~ok] = np.nan
     return Location(valid=ok, joints=joints, det_sign=sign, aspect=aspect, certified=certified)
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..mechanisms.mechanism import mode_name
 from ..regions.model import RegionModel
-from .locate import Location, _resolve, _sheets, locate
+from .locate import Location, _resolve, _sheets, inverse_kinematics, locate
 
 
 @dataclass(frozen=True)
@@ -116,18 +116,6 @@ class FewLocation:
         )
 
 
-def _inverse_kinematics(model: RegionModel, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(valid, joints, det A) arrays [point, mode]: the mechanism's compiled form when it has one."""
-    mech = model.mechanism
-    few = getattr(mech, "all_modes_small", None)
-    out = few(p) if few is not None else None
-    if out is not None:
-        return out
-    iks, dets = mech.all_modes(p)
-    valid = np.stack([ik.valid for ik in iks], axis=1)
-    return valid, np.stack([ik.joints for ik in iks], axis=1), np.ascontiguousarray(np.asarray(dets).T)
-
-
 def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocation:
     """`locate(model, points)` for a few points, as lists: the same values, step for step."""
     mech, tree0 = model.mechanism, model.trees[0]
@@ -136,7 +124,7 @@ def locate_lists(model: RegionModel, points: np.ndarray, tab: Table) -> FewLocat
     if any(tree0.periodic):  # as locate (periodic axes modulo), then as tree.cell_index (once more)
         p = tree0.wrap(p)
         q = tree0.wrap(p)
-    valid, joints, det = _inverse_kinematics(model, p)
+    valid, joints, det = inverse_kinematics(model, p, compiled=True)
     from .few_kernels import read_table  # numba, loaded on first use
 
     ok, sign, aspect, todo = read_table(q, valid, det, joints, mech.det_tolerance, tab.box, 2**tree0.depth, *tab.flat,

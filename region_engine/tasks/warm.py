@@ -12,23 +12,18 @@ import logging
 import queue
 import threading
 import weakref
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..regions.model import RegionModel
 from .lookup import locate_lists, table
+from .warmth import WARM as _WARM
+from .warmth import Warmth as _Warmth
+from .warmth import warmed
 
+__all__ = ["warm", "warmed"]  # warmed: warmth.py's, where locate reads it
 LOG = logging.getLogger(__name__)
 
-
-@dataclass
-class _Warmth:
-    done: threading.Event = field(default_factory=threading.Event)
-    ok: bool = False
-
-
-_WARM: weakref.WeakKeyDictionary[RegionModel, _Warmth] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
 _QUEUE: queue.SimpleQueue[tuple[weakref.ref[RegionModel], _Warmth]] = queue.SimpleQueue()
 _worker: threading.Thread | None = None
@@ -53,12 +48,6 @@ def warm(model: RegionModel, background: bool = False) -> None:
         _warm(model, state)
     elif not background:
         state.done.wait()
-
-
-def warmed(model: RegionModel) -> bool:
-    """Whether small tasks on `model` take the compiled path."""
-    state = _WARM.get(model)
-    return state is not None and state.ok
 
 
 def _serve_queue() -> None:
