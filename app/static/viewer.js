@@ -158,18 +158,75 @@ function platformPoints(pose, joints) {
 
 const xy = (p) => p[0] + "," + p[1];
 
-/** Legs (polyline.leg: A_i, [E_i,] B_i) and the platform triangle B_1B_2B_3, in one group. */
+/** Legs (polyline.leg: A_i, [E_i,] B_i) and the platform triangle B_1B_2B_3, in one group; a
+ * Delta's also in the side view (the same group's twin there). */
 function drawPlatform(pose, joints, cls, parent) {
   if (!joints) return null;
-  const p = platformPoints(pose, joints);
+  const g = drawLegs(platformPoints(pose, joints), pose, joints, cls, parent, state.layer);
+  if (state.design.kind === "delta" && state.side) drawLegs(sidePoints(pose, joints), pose, joints, cls, sideOf(parent), state.side.layer);
+  return g;
+}
+
+function drawLegs(p, pose, joints, cls, parent, layer) {
   const g = el("g", { class: "mech3 " + (cls || ""), "data-pose": JSON.stringify(pose), "data-joints": JSON.stringify(joints) }, parent);
   el("polygon", { points: p.B.map(xy).join(" "), class: "platform" }, g);
   p.A.forEach((a, i) => {
     const leg = p.E ? [a, p.E[i], p.B[i]] : [a, p.B[i]];
     el("polyline", { points: leg.map(xy).join(" "), class: "link leg", "data-leg": i + 1 }, g);
-    for (const q of leg.slice(1)) el("circle", { cx: q[0], cy: q[1], r: px(3.5), class: "joint" }, g);
+    for (const q of leg.slice(1)) el("circle", { cx: q[0], cy: q[1], r: px(3.5, layer), class: "joint" }, g);
   });
   return g;
+}
+
+// --- the Delta's side view (xz): the top view's groups have twins there ---------------------
+/** The Delta seen from the side (x, z): A_i = R e_i at z = 0, E_i = A_i + a (cos theta_i e_i - sin theta_i z),
+ * B_i = P + r e_i (y dropped; the platform, horizontal, is seen edge-on). */
+function sidePoints(pose, joints) {
+  const d = state.design;
+  const e = legDirections(d);
+  const A = e.map(([c]) => [d.base_radius * c, 0]);
+  const E = e.map(([c], i) => [A[i][0] + d.proximal * Math.cos(joints[i]) * c, -d.proximal * Math.sin(joints[i])]);
+  return { A, E, B: e.map(([c]) => [pose[0] + d.platform_radius * c, pose[2]]) };
+}
+
+/** The side view's twin of a top-view group (made on first use, inside its parent's twin). */
+function sideOf(g) {
+  if (g === state.layer) return state.side.layer;
+  if (!g.sideTwin || !g.sideTwin.isConnected) g.sideTwin = el("g", { class: g.getAttribute("class") || "" }, sideOf(g.parentNode));
+  return g.sideTwin;
+}
+
+/** Empty a group of the top view, and its side-view twin. */
+function clearGroup(g) {
+  g.innerHTML = "";
+  if (g.sideTwin) g.sideTwin.innerHTML = "";
+}
+
+/** The side view's extent: the top view's x range; z from the workspace box's and the elbows' (|z| <= a) to the base. */
+function sideBox(m, lo, hi) {
+  const a = m.design.proximal;
+  return [[lo[0], Math.min(m.workspace_box[0][2], -a)], [hi[0], Math.max(m.workspace_box[1][2], a, 0)]];
+}
+
+function setupSide(m, lo, hi) {
+  const svg = document.getElementById("side");
+  svg.innerHTML = "";
+  state.side = null;
+  document.body.classList.toggle("delta", m.design.kind === "delta");
+  if (m.design.kind !== "delta") return;
+  const [slo, shi] = sideBox(m, lo, hi);
+  const pad = 0.15 * Math.max(shi[0] - slo[0], shi[1] - slo[1]); // a narrow view: room for the z labels
+  svg.setAttribute("viewBox", `${slo[0] - pad} ${-shi[1] - pad} ${shi[0] - slo[0] + 2 * pad} ${shi[1] - slo[1] + 2 * pad}`);
+  const layer = el("g", { transform: "scale(1,-1)" }, svg);
+  state.side = { svg, layer, labels: el("g", { class: "labels" }, svg), tickPixels: 50 }; // a narrow view
+  el("line", { x1: slo[0], y1: 0, x2: shi[0], y2: 0, class: "base-plane" }, layer);
+  state.side.level = el("line", { x1: slo[0], y1: state.phi, x2: shi[0], y2: state.phi, class: "slice-level" }, layer);
+  drawAxes(slo, shi, state.side);
+  const h = px(5, layer);
+  for (const [c] of legDirections(m.design)) {
+    el("rect", { x: m.design.base_radius * c - h, y: -h, width: 2 * h, height: 2 * h, class: "base" }, layer);
+  }
+  label2d(slo[0], shi[1], "side view (x, z)", "view-label", 4, -14, state.side.labels, layer);
 }
 
 function drawMechanism(point, joints, cls, parent) {
@@ -210,23 +267,24 @@ function arcSpec() {
   return { type: "arc", center: c, radius, start_angle: a0, end_angle: a1 };
 }
 
-/** World length of `n` screen pixels (the canvas scales the workspace to fit). */
-function px(n) {
-  const ctm = state.layer.getScreenCTM();
+/** World length of `n` screen pixels in a view's layer (the canvas scales the workspace to fit). */
+function px(n, layer) {
+  const ctm = (layer || state.layer).getScreenCTM();
   return ctm && ctm.a ? n / ctm.a : n * state.unit * 0.02;
 }
 
 /** Text at world (x, y), upright (the world layer is flipped), offset by (dx, dy) screen pixels. */
-function label2d(x, y, text, cls, dx, dy, parent) {
-  const t = el("text", { x: x + px(dx), y: -y - px(dy), class: cls, "font-size": px(13), "stroke-width": px(3) },
+function label2d(x, y, text, cls, dx, dy, parent, layer) {
+  const u = (n) => px(n, layer);
+  const t = el("text", { x: x + u(dx), y: -y - u(dy), class: cls, "font-size": u(13), "stroke-width": u(3) },
     parent || state.labels); // sizes in world units: text ignores non-scaling strokes
   t.textContent = text;
   return t;
 }
 
-/** Ticks at a round step (1, 2 or 5 times a power of ten) about every 80 px. */
-function ticks(lo, hi) {
-  const raw = px(80);
+/** Ticks at a round step (1, 2 or 5 times a power of ten) about every `every` px (default 80). */
+function ticks(lo, hi, layer, every) {
+  const raw = px(every || 80, layer);
   const p = 10 ** Math.floor(Math.log10(raw));
   const step = [1, 2, 5, 10].map((k) => k * p).find((s) => s >= raw);
   const out = [];
@@ -234,29 +292,32 @@ function ticks(lo, hi) {
   return { step, values: out };
 }
 
-/** x and y axes along the bottom and left of the view, ticks labelled in the design's units. */
-function drawAxes(lo, hi) {
-  const g = el("g", { class: "axes" }, state.layer);
+/** x and y axes along the bottom and left of a view (the top view's, or the Delta's side view:
+ * x and z), ticks labelled in the design's units. */
+function drawAxes(lo, hi, view) {
+  const layer = view ? view.layer : state.layer;
+  const labels = view ? view.labels : state.labels;
+  const g = el("g", { class: "axes" }, layer);
   const x0 = lo[0];
   const y0 = lo[1];
   el("line", { x1: lo[0], y1: y0, x2: hi[0], y2: y0, class: "axis" }, g);
   el("line", { x1: x0, y1: lo[1], x2: x0, y2: hi[1], class: "axis" }, g);
-  const tx = ticks(lo[0], hi[0]);
+  const tx = ticks(lo[0], hi[0], layer, view && view.tickPixels);
   for (const v of tx.values) {
-    el("line", { x1: v, y1: y0, x2: v, y2: y0 + px(5), class: "tick" }, g);
-    label2d(v, y0, String(+v.toPrecision(6)), "tick-label x", 0, -16).dataset.value = v;
+    el("line", { x1: v, y1: y0, x2: v, y2: y0 + px(5, layer), class: "tick" }, g);
+    label2d(v, y0, String(+v.toPrecision(6)), "tick-label x", 0, -16, labels, layer).dataset.value = v;
   }
-  const ty = ticks(lo[1], hi[1]);
+  const ty = ticks(lo[1], hi[1], layer, view && view.tickPixels);
   for (const v of ty.values) {
-    el("line", { x1: x0, y1: v, x2: x0 + px(5), y2: v, class: "tick" }, g);
-    label2d(x0, v, String(+v.toPrecision(6)), "tick-label y", -8, -4).dataset.value = v;
+    el("line", { x1: x0, y1: v, x2: x0 + px(5, layer), y2: v, class: "tick" }, g);
+    label2d(x0, v, String(+v.toPrecision(6)), "tick-label y", -8, -4, labels, layer).dataset.value = v;
   }
   return g;
 }
 
 function drawTask() {
   state.overlay.innerHTML = "";
-  state.answers.innerHTML = "";
+  clearGroup(state.answers);
   state.labels.querySelectorAll(".task-label").forEach((t) => t.remove());
   const m = mode();
   if (m === "polyline" && state.task.length > 1) {
@@ -485,7 +546,7 @@ async function pointConfigurations(a) {
 }
 
 function drawAnswer(url, a) {
-  state.home.innerHTML = "";
+  clearGroup(state.home);
   state.frames = framesOf(url, a);
   const g = el("g", { class: "answer" }, state.answers);
   // a 3-DOF platform hides what is under it: along a curve, ghosts at about 9 of its samples (Play shows all)
@@ -604,7 +665,7 @@ async function play() {
   state.played = [];
   document.body.dataset.playing = "true";
   state.timer = setInterval(() => {
-    g.innerHTML = "";
+    clearGroup(g);
     if (i >= frames.length) {
       clearInterval(state.timer);
       state.timer = null;
@@ -618,6 +679,11 @@ async function play() {
     if (drawn && state.dim === 3) {
       frame.legs = [...drawn.querySelectorAll("polyline.leg")].map((l) => l.getAttribute("points"));
       frame.platform = drawn.querySelector("polygon.platform").getAttribute("points");
+    }
+    const side = state.side && g.sideTwin && g.sideTwin.querySelector("g.mech3");
+    if (side) {
+      frame.side = { legs: [...side.querySelectorAll("polyline.leg")].map((l) => l.getAttribute("points")),
+        platform: side.querySelector("polygon.platform").getAttribute("points") };
     }
     const link = g.querySelector("polyline.link");
     if (link && state.dim === 2) frame.linkage = link.getAttribute("points");
@@ -643,6 +709,7 @@ function setPhi(phi) {
   document.getElementById("phi-value").textContent = state.axis === "phi"
     ? `${state.phi.toFixed(4)} rad (${((state.phi * 180) / Math.PI).toFixed(2)} deg)` + (state.periodic ? ", periodic" : "")
     : `${state.phi.toFixed(4)}`; // the Delta's height z
+  if (state.side) for (const k of ["y1", "y2"]) state.side.level.setAttribute(k, state.phi);
   if (!document.getElementById("projection").checked) loadRegions();
 }
 
@@ -760,7 +827,7 @@ async function load() {
   const d = m.design;
   const legs = d.kind === "3-RPR" ? `platform ${JSON.stringify(d.platform)}, leg limits ${JSON.stringify(d.leg_limits)}`
     : d.kind === "3-RRR" ? `platform ${JSON.stringify(d.platform)}, proximal ${d.proximal}, distal ${d.distal}`
-      : d.kind === "delta" ? `platform radius ${d.platform_radius}, proximal ${d.proximal}, distal ${d.distal} (top view)`
+      : d.kind === "delta" ? `platform radius ${d.platform_radius}, proximal ${d.proximal}, distal ${d.distal} (top and side views)`
         : `proximal ${d.proximal}, distal ${d.distal}`;
   const header = document.getElementById("design");
   const bases = d.kind === "delta" ? `base radius ${d.base_radius}` : `bases ${JSON.stringify(d.bases)}`;
@@ -770,6 +837,7 @@ async function load() {
   state.regions = el("g", { class: "regions" }, state.layer);
   state.labels = el("g", { class: "labels" }, state.svg); // upright text, outside the flipped layer
   setupOrientation(m);
+  setupSide(m, lo, hi);
   drawRegions(regions.features);
   drawAxes(lo, hi);
   document.body.dataset.regions = state.regionsUrl;
