@@ -70,13 +70,15 @@ def main() -> None:
         if warm_first:
             warm(model)
         locate(model, pts[:100])
-        times = []
+        times, cpu = [], []
         for _ in range(args.repeat):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             locate(model, pts)
             times.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
         print(f"locate 10,000 poses{', warm' if warm_first else ''}: min {1e3 * min(times):.0f} ms, median "
-              f"{1e3 * float(np.median(times)):.0f} ms")  # fmt: skip
+              f"{1e3 * float(np.median(times)):.0f} ms (CPU min {1e3 * min(cpu):.0f}, median "
+              f"{1e3 * float(np.median(cpu)):.0f} ms: on a shared machine, about the idle wall time)")  # fmt: skip
     vols = model.volumes
     total = vols["workspace"]["estimate"]
     big = [(mode_name(a.mode), "+" if a.sign > 0 else "-", v["estimate"])
