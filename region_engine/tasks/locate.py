@@ -248,7 +248,9 @@ def _resolve(
 
     All sheets at once: neighbours looked up in the sheets' common leaf numbering, candidates
     certified nearest first (the nearest success wins, so the next candidate is tried only
-    where the nearer ones failed), every sheet's segments in one bisection."""
+    where the nearer ones failed; up to AT_ONCE configurations, all candidates in one call and
+    the nearest success kept: the same answer in fewer enclosure calls), every sheet's segments
+    in one bisection."""
     return _links(model, sheets, rows, cols, points, sign)[0]
 
 
