@@ -123,6 +123,9 @@ def test_side_view_and_play(browser, served):
     page.wait_for_function("/feasible|not accepted/.test(document.getElementById('result').textContent)")
     answer = httpx.post(base + "/feasible/point-to-point", json={"points": poses}).json()
     assert answer["feasible"] and page.inner_text("#result").startswith(f"feasible in {answer['region']}")
+    marks = page.eval_on_selector_all("#side circle.task-point", "(cs) => cs.map((c) => [c.getAttribute('cx'), "
+                                      "c.getAttribute('cy'), c.dataset.index])")  # fmt: skip
+    assert [(float(x), float(zz), int(i)) for x, zz, i in marks] == [(p[0], p[2], i) for i, p in enumerate(poses)]
     tops = page.eval_on_selector_all("#canvas g.answer g.mech3", f"(gs) => gs.map({MECH})")
     sides = page.eval_on_selector_all("#side g.answer g.mech3", f"(gs) => gs.map({SIDE})")
     assert len(tops) == len(sides) == len(answer["witnesses"])

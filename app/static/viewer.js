@@ -341,6 +341,12 @@ function drawTask() {
     el("circle", { cx: p[0], cy: p[1], r: px(6), class: "task-point", "data-index": i }, state.overlay);
     label2d(p[0], p[1], String(i), "task-label", 8, 8).dataset.index = i; // "point i" of the answer
   });
+  if (state.side) { // a Delta's task poses seen from the side too: (x, z)
+    const g = sideOf(state.overlay);
+    g.innerHTML = "";
+    state.task.forEach((p, i) => el("circle", { cx: p[0], cy: p[2], r: px(5, state.side.layer), class: "task-point",
+      "data-index": i }, g));
+  }
   const info = document.getElementById("task-info");
   const drawn = m === "obstacle" && state.task.length === 2;
   document.getElementById("export").disabled = !drawn;
