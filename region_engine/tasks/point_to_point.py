@@ -231,7 +231,7 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
     """`_point_to_point` for a few points: the same steps, the same answer (tests/test_fast_paths.py
     compares the two), location and R_j by the compiled kernels, the answer built from lists."""
     loc = locate_lists(model, pts, tab)
-    aspect, valid = loc.aspect, loc.valid
+    aspect = loc.aspect
     asp = loc.aspect_array
     if start is not None:
         start_mode = match_start(model, loc.location(), start)
@@ -241,25 +241,24 @@ def _point_to_point_few(model: RegionModel, tab: Table, pts: np.ndarray, start: 
             raise QueryError(
                 "start.joints", "the start configuration is too close to a singularity to place in an aspect"
             )
-    names = [r.id for r in model.regions]
-    from .few_kernels import few_task  # numba, loaded on first use
+    from .few_kernels import MASK_REGIONS, few_task  # numba, loaded on first use
 
-    reg_a, r, cost, choice_a, prefix = few_task(asp, tab.region_of, len(names), tab.distance)
+    reg_a, r, cost, choice_a, prefix, bits = few_task(asp, tab.region_of, len(tab.regions), tab.distance)
+    if len(tab.regions) <= MASK_REGIONS:
+        per_point = [tab.region_names(b) for b in bits.tolist()]
+    else:
+        per_point = [sorted({tab.regions[g] for g in row if g >= 0}) for row in reg_a.tolist()]
     diag = {
-        "outside_workspace": [i for i, row in enumerate(valid) if not any(row)],
-        "regions_per_point": [sorted({names[g] for g in row if g >= 0}) for row in reg_a.tolist()],
-        "unresolved_configurations": [
-            i
-            for i, (ok, a) in enumerate(zip(valid, aspect, strict=True))
-            if -1 in a and any(v and x < 0 for v, x in zip(ok, a, strict=True))
-        ],
+        "outside_workspace": [i for i, row in enumerate(loc.valid) if True not in row],
+        "regions_per_point": per_point,
+        "unresolved_configurations": loc.unresolved,
         "longest_feasible_prefix": None,
         "reason": None,
     }
     if r < 0:
         return _not_feasible(model, diag, prefix)
     choice = choice_a.tolist()
-    modes = [mode_name(m) for m in model.modes]
+    modes = tab.modes
     joints, signs, certified = loc.joints, loc.det_sign, loc.certified
     witnesses = [
         {
