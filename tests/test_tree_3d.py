@@ -87,6 +87,24 @@ def test_neighbours_from_the_dense_raster_are_containings():
     assert len(tree.touching(np.arange(len(tree.label)), diagonal=True)) > 0
 
 
+def test_containing_below_the_coarse_raster_matches_the_dense_one():
+    """Below the coarse raster's level (6 for an octree), `containing` descends the levels that
+    have leaves: the leaf holding cell (L, i) is the deepest raster's leaf over the cell's first
+    deepest sub-cell when that leaf is at level L or coarser, else none."""
+    tree = build_tree(balls, np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]), depth=8)
+    assert tree.level.max() == 8 and (tree.level == 7).any()
+    dense = tree.deepest_raster()
+    rng = np.random.default_rng(1)
+    finer = 0
+    for lev in (6, 7, 8):
+        cells = rng.integers(0, 2**lev, (20_000, 3))
+        want = dense[tuple((cells << (8 - lev)).T)].astype(np.int64)
+        want[tree.level[want] > lev] = -1
+        assert np.array_equal(tree.containing(lev, cells), want)
+        finer += int((want < 0).sum())
+    assert finer > 0  # some cells hold finer leaves
+
+
 def test_trees_built_together_are_the_trees_built_one_by_one():
     """build_trees classifies every sheet's cells of a level in one call: each sheet's tree is the
     one build_tree gives alone, and the distinct boxes are counted once (here two sheets: the two

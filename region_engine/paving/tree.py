@@ -122,11 +122,18 @@ class CellTree:
         if level >= lev0 and len(index):  # leaves at the raster's level or coarser: one lookup
             out = raster[tuple((np.asarray(index, dtype=np.int64) >> (level - lev0)).T)].copy()
             stop = lev0
-        for lev in range(level, stop, -1):
-            todo = out < 0
-            if not todo.any():
+        levels = [lev for lev in range(level, stop, -1) if lev in self._lookup]
+        if not levels:
+            return out
+        todo = np.flatnonzero(out < 0)  # the cells still unplaced, shrinking level by level
+        sub = np.asarray(index, dtype=np.int64)[todo]
+        for lev in levels:
+            if len(todo) == 0:
                 break
-            out[todo] = self.find(lev, index[todo] >> (level - lev))
+            found = self.find(lev, sub >> (level - lev))
+            hit = found >= 0
+            out[todo[hit]] = found[hit]
+            todo, sub = todo[~hit], sub[~hit]
         return out
 
     def wrap(self, points: np.ndarray) -> np.ndarray:
