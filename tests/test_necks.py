@@ -86,3 +86,38 @@ def test_refined_pieces_are_valid_by_the_reference(sheet, monkeypatch):
     pts = (lo[:, None, :] + rng.random((len(lo), 10, 3)) * (hi - lo)[:, None, :]).reshape(-1, 3)
     signs = ref.exact_sign(DESIGN, pts, "++-")
     assert (signs == -1).all() or (signs == 1).all()
+
+
+def _same(a: corridors.Proof, b: corridors.Proof) -> bool:
+    inside = len(a.inside) == len(b.inside) and all(
+        np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1]) for x, y in zip(a.inside, b.inside, strict=True)
+    )
+    return a.links == b.links and a.spent == b.spent and a.totals == b.totals and inside
+
+
+def test_kept_proofs_give_what_proving_again_gives(sheet, monkeypatch):
+    """A build keeps its corridor proofs (corridors.Proofs): the sheet's components are the same
+    with them as with `prove` alone, a second run proves nothing again, and every kept proof
+    replayed with a smaller or larger budget equals a fresh `prove` with that budget (same links,
+    children spent and pieces)."""
+    mech, tree = sheet
+    calls = []
+    real = corridors.prove
+
+    def recorded(*args):
+        calls.append(args)
+        return real(*args)
+
+    monkeypatch.setattr(corridors, "prove", recorded)
+    plain = aspects.sheet_components(mech, MODE, tree, real)
+    kept = corridors.Proofs(mech)
+    first = aspects.sheet_components(mech, MODE, tree, kept)
+    n = len(calls)
+    again = aspects.sheet_components(mech, MODE, tree, kept)
+    assert n and len(calls) == n  # the second run replayed every proof
+    as_lists = [[(s, ids.tolist(), p.tolist()) for s, ids, p in x] for x in (plain, first, again)]
+    assert as_lists[1] == as_lists[0] and as_lists[2] == as_lists[0]
+    for _, sides, sign, budget, *_ in calls:
+        done = real(mech, sides, sign, budget)
+        for b in sorted({budget, done.spent, done.spent - 1, done.spent // 3, 2 * budget}):
+            assert _same(kept(mech, sides, sign, b), real(mech, sides, sign, b)), b

@@ -12,6 +12,7 @@ component of its inside(+) or inside(-) cells is an aspect (paper, section 4).
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, is_connected, label_cells, label_sign
 from ..paving.tree import CellTree, connected_components, unique_rows
+from .corridors import Proof, prove
 from .necks import neck_joins
 from .parts import part_edges, part_joins
 from .refine import _neighbourhood
@@ -193,9 +195,12 @@ def _refined_joins(
     return np.asarray(out, dtype=np.int64).reshape(-1, 2)
 
 
-def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list[tuple[int, np.ndarray, np.ndarray]]:
+def sheet_components(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Callable[..., Proof] = prove
+) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(sign, inside leaf ids, connected leaf ids) of each aspect of one sheet: components of
-    its inside leaves and of its connected leaves' parts of that sign (parts.py)."""
+    its inside leaves and of its connected leaves' parts of that sign (parts.py); `proofs`: the
+    neck joins' corridor proof (a build's corridors.Proofs keeps them)."""
     inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
     conn = np.flatnonzero(is_connected(tree.label))
     if len(inside) == 0 and len(conn) == 0:
@@ -222,7 +227,7 @@ def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list
     if tree.dim == 2:
         joins = _refined_joins(mech, mode, tree, inside, comp[: len(inside)])
     else:
-        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)])
+        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)], None, proofs)
     if len(joins):
         comp = connected_components(n, np.concatenate([edges, joins]))
     sign = np.concatenate([label_sign(tree.label[inside]), part_sign])

@@ -16,6 +16,7 @@ from ..paving.labels import connected_label, label_cells
 from ..paving.retraction import connected_parts, corner_codes, has_certificate
 from ..paving.tree import CellTree, build_trees, split_leaves
 from .aspects import Aspect, order_key, sheet_components
+from .corridors import Proofs
 from .crossings import crossing_transitions
 from .graph import aspect_graph
 from .model import NRegion, RegionModel, connected_aspect_array
@@ -122,14 +123,15 @@ def assemble(
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
     trees = list(trees)
+    proofs = Proofs(mech)  # the neck corridors' proofs, kept for the sheets' components found again
     for s, tree in enumerate(trees):
-        comps = sheet_components(mech, modes[s], tree)
+        comps = sheet_components(mech, modes[s], tree, proofs)
         for _ in range(ORPHAN_ROUNDS):  # parts linked to no inside leaf: their leaves split finer
             orphans = [part_ids for _, ids, part_ids in comps if len(ids) == 0]
             if not orphans:
                 break
             tree = trees[s] = split_leaves(tree, np.concatenate(orphans), _classifier(mech, modes[s]))
-            comps = sheet_components(mech, modes[s], tree)
+            comps = sheet_components(mech, modes[s], tree, proofs)
         for sign, ids, part_ids in comps:
             area = float(tree.volume(ids).sum())
             first = int(min(ids)) if len(ids) else len(tree.label) + int(min(part_ids))  # inside leaves first

@@ -90,6 +90,12 @@ class Proof:
     witness: list[tuple[np.ndarray, np.ndarray]]
     spent: int
     inside: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    # how the refinement went, for a replay (Proofs): children labelled per level, and why it
+    # stopped without links: "dead" (LEVELS reached, or nothing left to refine: no budget would
+    # link more), else the children of the level the budget refused (`cut`)
+    totals: tuple[int, ...] = ()
+    dead: bool = True
+    cut: int = 0
 
 
 def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
@@ -114,12 +120,16 @@ def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int |
     edges = [np.zeros((0, 2), dtype=np.int64)]
     cur = [s.tree.index[s.cells].astype(np.int64) for s in sides]
     spent = 0
+    totals: list[int] = []
     for k in range(1, LEVELS + 1):
         kids = [(2 * c[:, None, :] + kids_of[None]).reshape(-1, n) for c in cur]
         total = sum(map(len, kids))
-        if total == 0 or spent + total > budget:
+        if total == 0:
             break
+        if spent + total > budget:
+            return Proof([], [], spent, totals=tuple(totals), dead=False, cut=total)
         spent += total
+        totals.append(total)
         size = (tree0.box_hi - tree0.box_lo) / 2 ** (depth + k)
         encs = []
         for kd, s in zip(kids, sides, strict=True):
@@ -174,8 +184,9 @@ def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int |
                 keep = kd[glob] == 0
                 keep[: len(sides[j].terminals)] = False
                 inside.append((np.concatenate(lev[j])[keep], np.concatenate(idx[j])[keep]))
-            return Proof(links, _witnesses(sides, links, root, kd, idx, lev, node, tree0), spent, inside)
-    return Proof([], [], spent)
+            witness = _witnesses(sides, links, root, kd, idx, lev, node, tree0)
+            return Proof(links, witness, spent, inside, tuple(totals), dead=False)
+    return Proof([], [], spent, totals=tuple(totals))
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -222,3 +233,57 @@ def _witnesses(sides, links, root, kind, idx, lev, node, tree0) -> list[tuple[np
                 box = (lo, lo + size)
         out.append(box)
     return out
+
+
+class Proofs:
+    """`prove` with its proofs kept for one build: the same corridor is asked for again (a pair of
+    components in both orders, a sheet's components found again after its orphan parts are split,
+    which leaves the corridor's cells as they were), and a proof depends only on the mechanism, the
+    sides' modes, cells and terminals (their cells, group partition, part flags), the sign, the leg
+    and the budget. A kept proof is replayed for a budget: the same levels while their children fit
+    in it, so the same links and the same children counted as spent, as `prove` would give; a
+    budget that would let a budget-cut proof go further proves it again."""
+
+    def __init__(self, mech: Mechanism) -> None:
+        self.mech = mech
+        self._kept: dict[tuple, Proof] = {}
+
+    def __call__(self, mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
+        if mech is not self.mech:
+            return prove(mech, sides, sign, budget, leg)
+        key = (sign, leg, *(_side_key(s) for s in sides))
+        kept = self._kept.get(key)
+        if kept is not None:
+            replayed = _replay(kept, budget)
+            if replayed is not None:
+                return replayed
+        proof = prove(mech, sides, sign, budget, leg)
+        self._kept[key] = proof
+        return proof
+
+
+def _side_key(s: Side) -> tuple:
+    t = s.tree
+    _, groups = np.unique(s.group, return_inverse=True)
+    first = {}
+    canon = np.asarray([first.setdefault(int(g), len(first)) for g in groups.ravel()], dtype=np.int64)
+    return (
+        s.mode, t.depth, t.box_lo.tobytes(), t.box_hi.tobytes(), tuple(t.periodic),
+        t.level[s.cells].tobytes(), np.ascontiguousarray(t.index[s.cells]).tobytes(),
+        t.level[s.terminals].tobytes(), np.ascontiguousarray(t.index[s.terminals]).tobytes(),
+        canon.tobytes(), np.asarray(s.part, dtype=bool).tobytes(),
+    )  # fmt: skip
+
+
+def _replay(kept: Proof, budget: int) -> Proof | None:
+    """The proof `prove` would give with `budget` (see Proofs), or None where it cannot be told."""
+    spent = 0
+    for i, total in enumerate(kept.totals):
+        if spent + total > budget:
+            return Proof([], [], spent, totals=kept.totals[:i], dead=False, cut=total)
+        spent += total
+    if kept.links or kept.dead:
+        return kept
+    if spent + kept.cut > budget:
+        return Proof([], [], spent, totals=kept.totals, dead=False, cut=kept.cut)
+    return None

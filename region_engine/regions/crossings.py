@@ -150,6 +150,7 @@ def _pair(
     adj = adjacency(base + len(aspects), edges)
     group = connected_components(base + len(aspects), edges)
     out, spent, tried = [], 0, 0
+    hops: dict[int, np.ndarray] = {}  # per aspect node of v: hop counts from it
     for a in np.unique(nodes[0][nodes[0] >= 0]):
         na = base + int(np.searchsorted(aspects, a))
         d_a = None
@@ -160,7 +161,9 @@ def _pair(
             if _root(joined, a) == _root(joined, b) or group[na] != group[nb]:
                 continue
             d_a = distances(adj, np.array([na])) if d_a is None else d_a
-            d_b = distances(adj, np.array([nb]))
+            if nb not in hops:
+                hops[nb] = distances(adj, np.array([nb]))
+            d_b = hops[nb]
             both = (d_a[:base] >= 0) & (d_b[:base] >= 0)
             if not both.any():
                 continue

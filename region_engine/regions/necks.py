@@ -16,12 +16,14 @@ connected). Adjacency wraps across periodic axes (the tree's own `touching`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS
 from ..paving.tree import CellTree, connected_components
-from .corridors import Side, adjacency, distances, hot, prove
+from .corridors import Proof, Side, adjacency, distances, hot, prove
 
 BUDGET = 250_000  # children labelled per corridor at most ...
 SHEET_BUDGET = 600_000  # ... and per sheet
@@ -49,6 +51,15 @@ def _across_walls(
     return out
 
 
+def _hops(
+    hops: dict[int, np.ndarray], adj: tuple[np.ndarray, np.ndarray], touches: list[np.ndarray], c: int
+) -> np.ndarray:
+    """Hop counts from the hot cells component c touches, found once per component."""
+    if c not in hops:
+        hops[c] = distances(adj, touches[c])
+    return hops[c]
+
+
 def _root(parent: np.ndarray, c: int) -> int:
     while parent[c] != c:
         c = parent[c]
@@ -62,10 +73,11 @@ def neck_joins(
     inside: np.ndarray,
     comp: np.ndarray,
     children: list[tuple[np.ndarray, np.ndarray]] | None = None,
+    proofs: Callable[..., Proof] = prove,
 ) -> np.ndarray:
     """Pairs of local indices (into `inside`) whose components a refined corridor joins;
     `children`, if given, gets the (level, index) of each join's inside children (corridors.Proof:
-    a plan routes through them)."""
+    a plan routes through them); `proofs`: corridors.prove, or a build's corridors.Proofs."""
     bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
     out = []
     left = SHEET_BUDGET
@@ -93,14 +105,15 @@ def neck_joins(
         tried = 0
 
         sizes = np.bincount(comp_node)
+        hops: dict[int, np.ndarray] = {}  # per component: hop counts from the hot cells it touches
         for a in np.argsort(-sizes, kind="stable"):
             if tried >= MAX_PAIRS or len(touches[a]) == 0:
                 continue
-            d_a = distances(adj, touches[a])
+            d_a = _hops(hops, adj, touches, int(a))
             for b in np.flatnonzero(group == group[a]):
                 if b == a or _root(joined, a) == _root(joined, b) or len(touches[b]) == 0 or tried >= MAX_PAIRS:
                     continue
-                d_b = distances(adj, touches[b])
+                d_b = _hops(hops, adj, touches, int(b))
                 both = (d_a >= 0) & (d_b >= 0)
                 if not both.any():
                     continue
@@ -112,7 +125,7 @@ def neck_joins(
                 near = tree.around(tree.depth, tree.index[corridor], diagonal=True)[:, 1]
                 leaves = np.unique(near[tree.label[near] == want])
                 side = Side(mode, tree, corridor, leaves, node[leaves] - len(hot_))
-                proof = prove(mech, [side], sign, min(BUDGET, left))
+                proof = proofs(mech, [side], sign, min(BUDGET, left))
                 left -= proof.spent
                 if proof.links and children is not None:
                     children.append(proof.inside[0])
