@@ -29,8 +29,15 @@ RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
 INDEX = np.int32  # per-axis cell index: enough for any depth below 31
 TOUCH_CHUNK = 32_768  # cells whose neighbours are looked up together
 DENSE_BITS = 24  # touching() looks neighbours up in a transient raster of the deepest cells up to 2^24 entries
-_LAST_PADDED: list = [None, None]  # (weak reference to a tree, its padded deepest raster): the last one built
+# (weak reference to a tree, its padded deepest raster): the last PADDED_KEPT built, newest last (the
+# crossings alternate between two sheets)
+_LAST_PADDED: list = []
+PADDED_KEPT = 2
 _LAST_LOCK = threading.Lock()
+# touching() of fewer than TOUCH_CHUNK leaves builds the raster when the deepest leaves asked for are
+# at least its size / RASTER_PER_LEAF (measured on 3-RRR sheets at depth 7: 49,710 deepest leaves'
+# neighbours 0.22 s level by level, 0.04 s with a raster of 2^21 cells built for them)
+RASTER_PER_LEAF = 512
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -227,17 +234,18 @@ class CellTree:
         return out
 
     def _padded_raster(self) -> np.ndarray | None:
-        """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last one
-        built is kept for the next call on the same tree (a build asks for one sheet's several times
-        in a row; one at a time, 64 MB at 2^24 cells)."""
+        """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last
+        PADDED_KEPT built are kept for the next calls on the same trees (a build asks for one sheet's
+        several times in a row, the crossings for two sheets' in turn; 68 MB each at 2^24 cells)."""
         with _LAST_LOCK:
-            tree, padded = _LAST_PADDED
-            if tree is not None and tree() is self:
-                return padded
+            for tree, padded in _LAST_PADDED:
+                if tree() is self:
+                    return padded
         dense = self.deepest_raster()
         padded = None if dense is None else self._padded(dense)
         with _LAST_LOCK:
-            _LAST_PADDED[:] = [weakref.ref(self), padded]
+            _LAST_PADDED[:] = [e for e in _LAST_PADDED if e[0]() is not None][-(PADDED_KEPT - 1) :]
+            _LAST_PADDED.append((weakref.ref(self), padded))
         return padded
 
     def _around_deepest(self, index: np.ndarray, diagonal: bool, padded: np.ndarray) -> np.ndarray:
@@ -255,11 +263,16 @@ class CellTree:
 
         A pair is found from its finer (or equal) side, so asking for all leaves of
         interest finds every touching pair among them. `raster`: look neighbours up in the
-        transient deepest raster (default: for more than TOUCH_CHUNK leaves; where it fits).
+        transient deepest raster (default: for more than TOUCH_CHUNK leaves, or enough deepest ones
+        to pay for it: RASTER_PER_LEAF; where it fits).
         """
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
-        want = len(ids) > TOUCH_CHUNK if raster is None else raster
+        if raster is None:
+            deepest = int(np.count_nonzero(self.level[ids] == self.depth))
+            fits = self.dim * self.depth <= DENSE_BITS
+            raster = fits and (len(ids) > TOUCH_CHUNK or deepest * RASTER_PER_LEAF >= 2 ** (self.dim * self.depth))
+        want = raster
         padded = self._padded_raster() if want else None
         for lev in np.unique(self.level[ids]):
             level_ids = ids[self.level[ids] == lev]

@@ -54,8 +54,8 @@ def distances(adj: tuple[np.ndarray, np.ndarray], start: np.ndarray) -> np.ndarr
         step += 1
         counts = first[front + 1] - first[front]
         at = np.repeat(first[front], counts) + np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-        nxt = np.unique(dst[at])
-        nxt = nxt[dist[nxt] < 0]
+        nxt = dst[at]
+        nxt = np.unique(nxt[dist[nxt] < 0])
         dist[nxt] = step
         front = nxt
     return dist

@@ -109,11 +109,10 @@ def neck_joins(
         for a in np.argsort(-sizes, kind="stable"):
             if tried >= MAX_PAIRS or len(touches[a]) == 0:
                 continue
-            d_a = _hops(hops, adj, touches, int(a))
             for b in np.flatnonzero(group == group[a]):
                 if b == a or _root(joined, a) == _root(joined, b) or len(touches[b]) == 0 or tried >= MAX_PAIRS:
                     continue
-                d_b = _hops(hops, adj, touches, int(b))
+                d_a, d_b = _hops(hops, adj, touches, int(a)), _hops(hops, adj, touches, int(b))
                 both = (d_a >= 0) & (d_b >= 0)
                 if not both.any():
                     continue
