@@ -97,7 +97,8 @@ def _same(a: corridors.Proof, b: corridors.Proof) -> bool:
 
 def test_kept_proofs_give_what_proving_again_gives(sheet, monkeypatch):
     """A build keeps its corridor proofs (corridors.Proofs): the sheet's components are the same
-    with them as with `prove` alone, a second run proves nothing again, and every kept proof
+    with them as with every corridor proven afresh, a second run proves nothing again (and finds
+    the centre signs it has, the same as exact_sign's), and every kept proof
     replayed with a smaller or larger budget equals a fresh `prove` with that budget (same links,
     children spent and pieces)."""
     mech, tree = sheet
@@ -108,8 +109,12 @@ def test_kept_proofs_give_what_proving_again_gives(sheet, monkeypatch):
         calls.append(args)
         return real(*args)
 
+    class Plain(corridors.Proofs):  # every corridor proven afresh
+        def __call__(self, mech, sides, sign, budget, leg=None):
+            return real(mech, sides, sign, budget, leg)
+
     monkeypatch.setattr(corridors, "prove", recorded)
-    plain = aspects.sheet_components(mech, MODE, tree, real)
+    plain = aspects.sheet_components(mech, MODE, tree, Plain(mech))
     kept = corridors.Proofs(mech)
     first = aspects.sheet_components(mech, MODE, tree, kept)
     n = len(calls)
@@ -117,6 +122,9 @@ def test_kept_proofs_give_what_proving_again_gives(sheet, monkeypatch):
     assert n and len(calls) == n  # the second run replayed every proof
     as_lists = [[(s, ids.tolist(), p.tolist()) for s, ids, p in x] for x in (plain, first, again)]
     assert as_lists[1] == as_lists[0] and as_lists[2] == as_lists[0]
+    bd = np.flatnonzero(tree.level == tree.depth)
+    lo, hi = tree.bounds(bd)
+    assert np.array_equal(kept.centre_signs(MODE, tree, bd), ref.exact_sign(DESIGN, 0.5 * (lo + hi), "++-"))
     for _, sides, sign, budget, *_ in calls:
         done = real(mech, sides, sign, budget)
         for b in sorted({budget, done.spent, done.spent - 1, done.spent // 3, 2 * budget}):

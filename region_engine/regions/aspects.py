@@ -12,7 +12,6 @@ component of its inside(+) or inside(-) cells is an aspect (paper, section 4).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +20,7 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, is_connected, label_cells, label_sign
 from ..paving.tree import CellTree, connected_components, unique_rows
-from .corridors import Proof, prove
+from .corridors import Proofs
 from .necks import neck_joins
 from .parts import part_edges, part_joins
 from .refine import _neighbourhood
@@ -196,11 +195,11 @@ def _refined_joins(
 
 
 def sheet_components(
-    mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Callable[..., Proof] = prove
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs | None = None
 ) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(sign, inside leaf ids, connected leaf ids) of each aspect of one sheet: components of
-    its inside leaves and of its connected leaves' parts of that sign (parts.py); `proofs`: the
-    neck joins' corridor proof (a build's corridors.Proofs keeps them)."""
+    its inside leaves and of its connected leaves' parts of that sign (parts.py); `proofs`: what a
+    build's corridor searches keep (corridors.Proofs), for the neck joins."""
     inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
     conn = np.flatnonzero(is_connected(tree.label))
     if len(inside) == 0 and len(conn) == 0:

@@ -123,7 +123,7 @@ def assemble(
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
     trees = list(trees)
-    proofs = Proofs(mech)  # the neck corridors' proofs, kept for the sheets' components found again
+    proofs = Proofs(mech)  # what the corridor searches work out once (corridors.Proofs)
     for s, tree in enumerate(trees):
         comps = sheet_components(mech, modes[s], tree, proofs)
         for _ in range(ORPHAN_ROUNDS):  # parts linked to no inside leaf: their leaves split finer
@@ -154,7 +154,7 @@ def assemble(
     refine = REFINE_DIMS.get(mech.dim, False) if refine is None else refine
     if refine and any(len(set(joined[sign == s])) > 1 for s in (1, -1)):
         have = {(t.a, t.b) for t in transitions}
-        below = refined_transitions if mech.dim == 2 else _crossings(part_of)
+        below = refined_transitions if mech.dim == 2 else _crossings(part_of, proofs)
         extra = [t for t in below(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
         g = aspect_graph(len(found), transitions)
@@ -194,10 +194,10 @@ def assemble(
     )
 
 
-def _crossings(part_of: list[np.ndarray]) -> Callable[..., list]:
+def _crossings(part_of: list[np.ndarray], proofs: Proofs) -> Callable[..., list]:
     """crossings.crossing_transitions in refined_transitions' signature (3-D: refined corridors)."""
     return lambda mech, trees, modes, aspect_of, sign, joined: crossing_transitions(
-        mech, trees, modes, aspect_of, part_of, sign, joined
+        mech, trees, modes, aspect_of, part_of, sign, joined, proofs
     )
 
 

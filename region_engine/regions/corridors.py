@@ -30,12 +30,6 @@ from .parts import exact_sign
 LEVELS = 6  # levels below the deepest cells a corridor is refined at most
 
 
-def hot(mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, sign: int) -> np.ndarray:
-    """Cells whose centre has a configuration of sheet `mode` with det A strictly of `sign`."""
-    lo, hi = tree.bounds(cells)
-    return exact_sign(mech, 0.5 * (lo + hi), mode) == sign
-
-
 def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(first, dst): the neighbours of node i are dst[first[i]:first[i + 1]] (edges both ways)."""
     both = np.concatenate([edges, edges[:, ::-1]])
@@ -236,17 +230,20 @@ def _witnesses(sides, links, root, kind, idx, lev, node, tree0) -> list[tuple[np
 
 
 class Proofs:
-    """`prove` with its proofs kept for one build: the same corridor is asked for again (a pair of
-    components in both orders, a sheet's components found again after its orphan parts are split,
-    which leaves the corridor's cells as they were), and a proof depends only on the mechanism, the
-    sides' modes, cells and terminals (their cells, group partition, part flags), the sign, the leg
-    and the budget. A kept proof is replayed for a budget: the same levels while their children fit
-    in it, so the same links and the same children counted as spent, as `prove` would give; a
-    budget that would let a budget-cut proof go further proves it again."""
+    """What the corridor searches of one build work out once: proofs, and the centre signs and wall
+    features of the sheets' finest boundary cells (the neck joins and the crossings both read them,
+    each sign, and a sheet's components found again after its orphan parts are split keep nearly
+    all of its cells). A proof depends only on the mechanism, the sides' modes, cells and terminals
+    (their cells, group partition, part flags), the sign, the leg and the budget: the same corridor
+    is asked for again (a pair of components in both orders, a sheet's components found again) and
+    is replayed for its budget, the same levels while their children fit in it, so the same links
+    and the same children counted as spent as `prove` would give; a budget that would let a
+    budget-cut proof go further proves it again. A cell's values depend on its mode and centre."""
 
     def __init__(self, mech: Mechanism) -> None:
         self.mech = mech
         self._kept: dict[tuple, Proof] = {}
+        self._cells: dict[tuple, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
 
     def __call__(self, mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
         if mech is not self.mech:
@@ -260,6 +257,46 @@ class Proofs:
         proof = prove(mech, sides, sign, budget, leg)
         self._kept[key] = proof
         return proof
+
+    def centre_signs(self, mode: WorkingMode, tree: CellTree, cells: np.ndarray) -> np.ndarray:
+        """exact_sign at the centres of deepest cells of a sheet ("hot" cells: those of the sign)."""
+        if len(cells) == 0:
+            return np.zeros(0, dtype=np.int8)
+        return self._per_cell("sign", mode, tree, cells, lambda c: (exact_sign(self.mech, c, mode),))[0]
+
+    def walls(self, mode: WorkingMode, tree: CellTree, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """constraints.Constraints.wall_features of the centre configurations of deepest cells."""
+        free = self.mech.free_constraints  # type: ignore[attr-defined]
+        def features(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return free.wall_features(self.mech.link_boxes(c, c, mode))
+
+        o, lam = self._per_cell("walls", mode, tree, cells, features)
+        return o, lam
+
+    def _per_cell(self, what: str, mode: WorkingMode, tree: CellTree, cells: np.ndarray, compute) -> tuple:
+        key = (what, mode, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes())
+        keys = _keys(tree.index[cells].astype(np.int64), tree.depth + 1)
+        have, values = self._cells.get(key, (np.zeros(0, dtype=np.int64), ()))
+        pos = np.minimum(np.searchsorted(have, keys), max(len(have) - 1, 0))
+        hit = have[pos] == keys if len(have) else np.zeros(len(keys), dtype=bool)
+        if values and hit.all():
+            return tuple(v[pos] for v in values)
+        miss = np.flatnonzero(~hit)
+        lo, hi = tree.bounds(cells[miss])
+        new = compute(0.5 * (lo + hi))
+        if not values:
+            values = tuple(col[:0] for col in new)
+        out = []
+        for col, kept in zip(new, values, strict=True):
+            full = np.empty((len(cells), *col.shape[1:]), dtype=col.dtype)
+            full[hit] = kept[pos[hit]]
+            full[miss] = col
+            out.append(full)
+        merged = np.concatenate([have, keys[miss]])
+        order = np.argsort(merged, kind="stable")
+        cols = tuple(np.concatenate([v, c])[order] for v, c in zip(values, new, strict=True))
+        self._cells[key] = (merged[order], cols)
+        return tuple(out)
 
 
 def _side_key(s: Side) -> tuple:

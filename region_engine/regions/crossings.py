@@ -20,7 +20,7 @@ import numpy as np
 from ..mechanisms.mechanism import PARTIAL, Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, connected_signs, is_connected
 from ..paving.tree import CellTree, connected_components
-from .corridors import Side, adjacency, distances, hot, prove
+from .corridors import Proofs, Side, adjacency, distances
 from .part_transitions import margins_hold
 from .transitions import Transition, transition_configurations
 
@@ -44,15 +44,15 @@ def _nodes(tree: CellTree, sign: int, aspect_of: np.ndarray, part_of: np.ndarray
 class _Sheet:
     """One sheet's finest boundary leaves, their hot subset per sign and enclosure (cached)."""
 
-    def __init__(self, mech: Mechanism, mode: WorkingMode, tree: CellTree) -> None:
-        self.mech, self.mode, self.tree = mech, mode, tree
+    def __init__(self, mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs) -> None:
+        self.mech, self.mode, self.tree, self.proofs = mech, mode, tree, proofs
         self.bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
         self._hot: dict[int, np.ndarray] = {}
         self._enc = None
 
     def hot(self, sign: int) -> np.ndarray:
         if sign not in self._hot:
-            self._hot[sign] = self.bd[hot(self.mech, self.mode, self.tree, self.bd, sign)] if len(self.bd) else self.bd
+            self._hot[sign] = self.bd[self.proofs.centre_signs(self.mode, self.tree, self.bd) == sign]
         return self._hot[sign]
 
     @property
@@ -70,10 +70,12 @@ def crossing_transitions(
     part_of: list[np.ndarray],
     aspect_sign: np.ndarray,
     joined: np.ndarray,
+    proofs: Proofs | None = None,
 ) -> list[Transition]:
     """Transitions proven by refined corridors between aspects whose components (`joined`, a
-    component label per aspect) differ."""
-    sheets = [_Sheet(mech, m, t) for m, t in zip(modes, trees, strict=True)]
+    component label per aspect) differ; `proofs`: what the build's corridor searches keep."""
+    proofs = Proofs(mech) if proofs is None else proofs
+    sheets = [_Sheet(mech, m, t, proofs) for m, t in zip(modes, trees, strict=True)]
     first = {}
     joined = np.asarray([first.setdefault(int(c), a) for a, c in enumerate(joined)], dtype=np.int64)  # union-find
     out: list[Transition] = []
@@ -176,7 +178,7 @@ def _pair(
             w_cells = np.concatenate([hw[path[path < n_w]], cand[cross]])
             v_cells = np.concatenate([hv[path[(path >= n_w) & (path < n_w + n_v)] - n_w], in_v[cross]])
             sides = [_side(sw, w_cells, nodes[0], joined, sign), _side(sv, v_cells, nodes[1], joined, sign)]
-            proof = prove(mech, sides, sign, budget - spent, leg)
+            proof = sw.proofs(mech, sides, sign, budget - spent, leg)
             spent += proof.spent
             for (ja, ta, jb, tb), (b_lo, b_hi) in zip(proof.links, proof.witness, strict=True):
                 if ja == jb or not np.isfinite(b_lo).all():  # within one sheet: a neck, not a transition

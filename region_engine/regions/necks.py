@@ -16,14 +16,12 @@ connected). Adjacency wraps across periodic axes (the tree's own `touching`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS
 from ..paving.tree import CellTree, connected_components
-from .corridors import Proof, Side, adjacency, distances, hot, prove
+from .corridors import Proofs, Side, adjacency, distances
 
 BUDGET = 250_000  # children labelled per corridor at most ...
 SHEET_BUDGET = 600_000  # ... and per sheet
@@ -32,7 +30,7 @@ MAX_PAIRS = 24  # component pairs tried per sheet and sign
 
 
 def _across_walls(
-    mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, pairs: np.ndarray
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, pairs: np.ndarray, proofs: Proofs
 ) -> np.ndarray:
     """(k,) node pairs (indices into `cells` where both are below len(cells)) whose cells' centre
     configurations lie either side of a wall of touching links (constraints.Constraints.crosses_wall):
@@ -43,9 +41,7 @@ def _across_walls(
     rows = np.flatnonzero((pairs < len(cells)).all(axis=1))
     if free is None or not free.pairs or len(rows) == 0:
         return out
-    lo, hi = tree.bounds(cells)
-    c = 0.5 * (lo + hi)
-    o, lam = free.wall_features(mech.link_boxes(c, c, mode))
+    o, lam = proofs.walls(mode, tree, cells)
     u, v = pairs[rows, 0], pairs[rows, 1]
     out[rows] = free.crosses_wall((o[u], lam[u]), (o[v], lam[v]))
     return out
@@ -73,11 +69,13 @@ def neck_joins(
     inside: np.ndarray,
     comp: np.ndarray,
     children: list[tuple[np.ndarray, np.ndarray]] | None = None,
-    proofs: Callable[..., Proof] = prove,
+    proofs: Proofs | None = None,
 ) -> np.ndarray:
     """Pairs of local indices (into `inside`) whose components a refined corridor joins;
     `children`, if given, gets the (level, index) of each join's inside children (corridors.Proof:
-    a plan routes through them); `proofs`: corridors.prove, or a build's corridors.Proofs."""
+    a plan routes through them); `proofs`: what the build's corridor searches keep (corridors.Proofs;
+    a new one if None)."""
+    proofs = Proofs(mech) if proofs is None else proofs
     bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
     out = []
     left = SHEET_BUDGET
@@ -85,7 +83,7 @@ def neck_joins(
         mine = np.flatnonzero(tree.label[inside] == want)
         if len(np.unique(comp[mine])) < 2 or len(bd) == 0:
             continue
-        hot_ = bd[hot(mech, mode, tree, bd, sign)]
+        hot_ = bd[proofs.centre_signs(mode, tree, bd) == sign]
         # nodes: hot_ cells, then one node per component of this sign
         roots, comp_node = np.unique(comp[mine], return_inverse=True)
         node = np.full(len(tree.label), -1, dtype=np.int64)
@@ -93,7 +91,7 @@ def neck_joins(
         node[inside[mine]] = len(hot_) + comp_node
         pairs = node[tree.touching(hot_, diagonal=True)]
         pairs = pairs[(pairs >= 0).all(axis=1)]
-        pairs = pairs[~_across_walls(mech, mode, tree, hot_, pairs)]
+        pairs = pairs[~_across_walls(mech, mode, tree, hot_, pairs, proofs)]
         n_nodes = len(hot_) + len(roots)
         group = connected_components(n_nodes, pairs)[len(hot_) :]
         adj = adjacency(len(hot_), pairs[(pairs < len(hot_)).all(axis=1)])
