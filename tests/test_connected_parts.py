@@ -14,7 +14,7 @@ from scipy import ndimage
 from three_dof_checks import engine_classes, false_connected, reference_classes
 
 from region_engine import build_model, design_from_dict
-from region_engine.paving.labels import connected_signs, is_connected
+from region_engine.paving.labels import connected_signs, is_connected, label_sign
 from region_engine.paving.retraction import connected_parts
 from region_engine.regions import aspects, build
 from region_engine.tasks.locate import locate
@@ -248,3 +248,30 @@ def test_the_tree_keeps_each_parts_corner_and_the_joins_do_not_depend_on_it(mech
         assert with_corners.mean() > 0.5
         bare = CellTree(tree.box_lo, tree.box_hi, tree.depth, tree.level, tree.index, tree.label, 0, tree.periodic)
         assert np.array_equal(with_corners, face_joins(mech, (), bare, a, b, sign))
+
+
+def test_face_joins_kept_for_a_build_are_the_face_joins(mech, model):
+    """parts.part_edges with a build's kept answers (corridors.Proofs.faces): the same edges as
+    without, the second time too, with a fifth of the pairs asked first (the rest then worked out); a
+    bare tree (no corners kept) is not answered from the first tree's answers (the key holds the
+    corners), and gives the same edges still."""
+    from region_engine.paving.tree import CellTree
+    from region_engine.regions.parts import part_edges
+
+    tree = model.trees[0]
+    inside = np.flatnonzero(label_sign(tree.label) != 0)
+    ids = np.concatenate([inside, np.flatnonzero(is_connected(tree.label))])
+    pairs = tree.touching(ids, diagonal=True)
+    want = part_edges(mech, (), tree, inside, pairs)
+    kept: dict = {}
+    part_edges(mech, (), tree, inside, pairs[::5], kept)
+    n = sum(map(len, kept.values()))
+    for _ in range(2):
+        got = part_edges(mech, (), tree, inside, pairs, kept)
+        assert all(np.array_equal(x, y) for x, y in zip(got, want, strict=True))
+    assert 0 < n < sum(map(len, kept.values()))
+    bare = CellTree(tree.box_lo, tree.box_hi, tree.depth, tree.level, tree.index, tree.label, 0, tree.periodic)
+    before = sum(map(len, kept.values()))
+    got = part_edges(mech, (), bare, inside, pairs, kept)
+    assert all(np.array_equal(x, y) for x, y in zip(got, want, strict=True))
+    assert sum(map(len, kept.values())) > before

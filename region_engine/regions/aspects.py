@@ -211,7 +211,8 @@ def sheet_components(
     edges = local[same]
     part_leaf, part_sign = np.zeros(0, np.int64), np.zeros(0, np.int64)
     if len(conn):
-        part_leaf, part_sign, extra = part_edges(mech, mode, tree, inside, pairs)
+        faces = None if proofs is None else proofs.faces
+        part_leaf, part_sign, extra = part_edges(mech, mode, tree, inside, pairs, faces)
         edges = np.concatenate([edges, extra])
     n = len(inside) + len(part_leaf)
     comp = connected_components(n, edges)

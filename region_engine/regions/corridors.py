@@ -244,6 +244,7 @@ class Proofs:
         self.mech = mech
         self._kept: dict[tuple, Proof] = {}
         self._cells: dict[tuple, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
+        self.faces: dict = {}  # parts.part_edges' face joins, kept the same way
 
     def __call__(self, mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
         if mech is not self.mech:

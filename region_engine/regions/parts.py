@@ -104,8 +104,10 @@ def _lattice_sampled(
     flat = f_lo == f_hi
     period = (np.int64(1) << tree.depth) * scale
     wrap = np.asarray(tree.periodic)
-    for axes in np.unique(flat, axis=0):
-        rows = np.flatnonzero((flat == axes).all(axis=1))
+    code = flat @ (np.int64(1) << np.arange(tree.dim, dtype=np.int64))  # which axes are flat, as bits
+    for c in np.unique(code):  # (np.unique(flat, axis=0) sorts rows as records: seconds at depth 8)
+        rows = np.flatnonzero(code == c)
+        axes = flat[rows[0]]
         frac = np.asarray(list(itertools.product(*[[0] if f else range(n) for f in axes])), dtype=np.int64)
         pts = f_lo[rows, None, :] * scale + frac[None] * (f_hi - f_lo)[rows, None, :]
         pts = np.where(wrap, np.mod(pts, period), pts).reshape(-1, tree.dim)
@@ -128,11 +130,18 @@ def leaf_corners(tree: CellTree, leaf: np.ndarray, col: np.ndarray) -> np.ndarra
 
 
 def part_edges(
-    mech: Mechanism, mode: WorkingMode, tree: CellTree, inside: np.ndarray, pairs: np.ndarray
+    mech: Mechanism,
+    mode: WorkingMode,
+    tree: CellTree,
+    inside: np.ndarray,
+    pairs: np.ndarray,
+    kept: dict | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(leaf, sign, edges) of the sheet's connected parts: nodes numbered after the inside
     leaves (node len(inside) + p is part p), edges between nodes (inside-part and part-part)
-    from `pairs`, touching leaf pairs holding every pair among inside and connected leaves."""
+    from `pairs`, touching leaf pairs holding every pair among inside and connected leaves.
+    `kept`: face_joins' answers of a build so far (a sheet's components found again after its
+    orphan parts are split ask again for nearly every pair)."""
     leaf, sign = part_nodes(tree)
     node = _node_of(tree, inside, leaf, sign)
     edges = [np.zeros((0, 2), dtype=np.int64)]
@@ -144,9 +153,34 @@ def part_edges(
         edges.append(np.stack([i[mixed], j[mixed]], axis=1))
         twin = pairs[both & conn[pairs[:, 0]] & conn[pairs[:, 1]]]
         twin = unique_rows(np.sort(twin, axis=1))
-        ok = face_joins(mech, mode, tree, twin[:, 0], twin[:, 1], np.full(len(twin), s))
+        ok = _kept_face_joins(mech, mode, tree, twin[:, 0], twin[:, 1], s, kept)
         edges.append(node[twin[ok], col].reshape(-1, 2))
     return leaf, sign, np.concatenate(edges)
+
+
+def _kept_face_joins(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, a: np.ndarray, b: np.ndarray, sign: int, kept: dict | None
+) -> np.ndarray:
+    """face_joins of pairs of one sign, each pair's answer kept in `kept` (None: none kept): it
+    depends only on the two leaves' cells and the corners their parts of the sign retract to."""
+    if kept is None:
+        return face_joins(mech, mode, tree, a, b, np.full(len(a), sign))
+    col = 0 if sign > 0 else 1
+    corner = tree.corner[:, col] if tree.corner is not None else np.full(len(tree.label), -1, dtype=np.int8)
+    rows = np.concatenate(
+        [np.stack([tree.level[x], corner[x]], axis=1).astype(np.int64) for x in (a, b)]
+        + [tree.index[x].astype(np.int64) for x in (a, b)],
+        axis=1,
+    )
+    mine = kept.setdefault((mode, sign, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes()), {})
+    keys = [r.tobytes() for r in rows]
+    got = np.asarray([mine.get(k, -1) for k in keys], dtype=np.int8).reshape(len(keys))
+    todo = np.flatnonzero(got < 0)
+    if len(todo):
+        new = face_joins(mech, mode, tree, a[todo], b[todo], np.full(len(todo), sign))
+        got[todo] = new
+        mine.update(zip([keys[i] for i in todo], new.astype(np.int8).tolist(), strict=True))
+    return got > 0
 
 
 SMALL = 64  # components of at most this many inside leaves link their parts by segments ...
