@@ -29,10 +29,11 @@ RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
 INDEX = np.int32  # per-axis cell index: enough for any depth below 31
 TOUCH_CHUNK = 32_768  # cells whose neighbours are looked up together
 DENSE_BITS = 24  # touching() looks neighbours up in a transient raster of the deepest cells up to 2^24 entries
-# (weak reference to a tree, its padded deepest raster): the last PADDED_KEPT built, newest last (the
-# crossings alternate between two sheets)
+# (weak reference to a tree, its padded deepest raster): the last PADDED_KEPT built, newest last; one,
+# since a kept raster lives as long as its tree (68 MB at 2^24 cells: a model's trees live on in the
+# service; with two, the full-turn 3-RRR's peak at depth 8 rose from 2311 to 2390 MB)
 _LAST_PADDED: list = []
-PADDED_KEPT = 2
+PADDED_KEPT = 1
 _LAST_LOCK = threading.Lock()
 # touching() of fewer than TOUCH_CHUNK leaves builds the raster when the deepest leaves asked for are
 # at least its size / RASTER_PER_LEAF (measured on 3-RRR sheets at depth 7: 49,710 deepest leaves'
@@ -236,7 +237,7 @@ class CellTree:
     def _padded_raster(self) -> np.ndarray | None:
         """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last
         PADDED_KEPT built are kept for the next calls on the same trees (a build asks for one sheet's
-        several times in a row, the crossings for two sheets' in turn; 68 MB each at 2^24 cells)."""
+        several times in a row; 68 MB each at 2^24 cells)."""
         with _LAST_LOCK:
             for tree, padded in _LAST_PADDED:
                 if tree() is self:
@@ -244,7 +245,8 @@ class CellTree:
         dense = self.deepest_raster()
         padded = None if dense is None else self._padded(dense)
         with _LAST_LOCK:
-            _LAST_PADDED[:] = [e for e in _LAST_PADDED if e[0]() is not None][-(PADDED_KEPT - 1) :]
+            live = [e for e in _LAST_PADDED if e[0]() is not None]
+            _LAST_PADDED[:] = live[max(0, len(live) - PADDED_KEPT + 1) :]
             _LAST_PADDED.append((weakref.ref(self), padded))
         return padded
 
