@@ -90,7 +90,8 @@ def test_neighbours_from_the_dense_raster_are_containings():
 def test_containing_below_the_coarse_raster_matches_the_dense_one():
     """Below the coarse raster's level (6 for an octree), `containing` descends the levels that
     have leaves: the leaf holding cell (L, i) is the deepest raster's leaf over the cell's first
-    deepest sub-cell when that leaf is at level L or coarser, else none."""
+    deepest sub-cell when that leaf is at level L or coarser, else none; `deepest_leaves` (from
+    the padded raster for many cells) gives containing's leaves of deepest cells."""
     tree = build_tree(balls, np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]), depth=8)
     assert tree.level.max() == 8 and (tree.level == 7).any()
     dense = tree.deepest_raster()
@@ -103,6 +104,9 @@ def test_containing_below_the_coarse_raster_matches_the_dense_one():
         assert np.array_equal(tree.containing(lev, cells), want)
         finer += int((want < 0).sum())
     assert finer > 0  # some cells hold finer leaves
+    cells = rng.integers(0, 256, (200_000, 3))  # enough to read them from the padded raster
+    assert np.array_equal(tree.deepest_leaves(cells), tree.containing(8, cells))
+    assert np.array_equal(tree.deepest_leaves(cells[:100]), tree.containing(8, cells[:100]))
 
 
 def test_trees_built_together_are_the_trees_built_one_by_one():

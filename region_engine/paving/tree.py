@@ -144,6 +144,15 @@ class CellTree:
             todo, sub = todo[~hit], sub[~hit]
         return out
 
+    def deepest_leaves(self, index: np.ndarray) -> np.ndarray:
+        """`containing(self.depth, index)` for cells inside the box, from the padded deepest
+        raster where it fits and enough cells are asked to pay for it (RASTER_PER_LEAF)."""
+        big = len(index) * RASTER_PER_LEAF >= 2 ** (self.dim * self.depth)
+        padded = self._padded_raster() if big and self.dim * self.depth <= DENSE_BITS else None
+        if padded is None:
+            return self.containing(self.depth, index)
+        return padded[tuple((np.asarray(index, dtype=np.int64) + 1).T)].astype(np.int64)
+
     def wrap(self, points: np.ndarray) -> np.ndarray:
         """Points with their periodic coordinates taken into [box_lo, box_hi)."""
         p = np.array(points, dtype=float).reshape(-1, self.dim)

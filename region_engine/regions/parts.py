@@ -242,7 +242,7 @@ def part_joins(
     row = np.repeat(np.arange(len(small)), len(offs))
     tree.wrap_cells(nb, tree.depth)
     ok = np.all((nb >= 0) & (nb < n), axis=1)
-    leaf, row = tree.containing(tree.depth, nb[ok]), row[ok]
+    leaf, row = tree.deepest_leaves(nb[ok]), row[ok]
     col = np.where(part_sign[small[row]] > 0, 0, 1)
     other = np.where(leaf >= 0, node[np.maximum(leaf, 0), col], -1)
     hit = other >= 0
