@@ -29,8 +29,16 @@ RASTER_BITS = 18  # ... capped at 2^18 entries (level 6 for an octree)
 INDEX = np.int32  # per-axis cell index: enough for any depth below 31
 TOUCH_CHUNK = 32_768  # cells whose neighbours are looked up together
 DENSE_BITS = 24  # touching() looks neighbours up in a transient raster of the deepest cells up to 2^24 entries
-_LAST_PADDED: list = [None, None]  # (weak reference to a tree, its padded deepest raster): the last one built
+# (weak reference to a tree, its padded deepest raster): the last PADDED_KEPT built, newest last; one,
+# since a kept raster lives as long as its tree (68 MB at 2^24 cells: a model's trees live on in the
+# service; with two, the full-turn 3-RRR's peak at depth 8 rose from 2311 to 2390 MB)
+_LAST_PADDED: list = []
+PADDED_KEPT = 1
 _LAST_LOCK = threading.Lock()
+# touching() of fewer than TOUCH_CHUNK leaves builds the raster when the deepest leaves asked for are
+# at least its size / RASTER_PER_LEAF (measured on 3-RRR sheets at depth 7: 49,710 deepest leaves'
+# neighbours 0.22 s level by level, 0.04 s with a raster of 2^21 cells built for them)
+RASTER_PER_LEAF = 512
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -122,12 +130,28 @@ class CellTree:
         if level >= lev0 and len(index):  # leaves at the raster's level or coarser: one lookup
             out = raster[tuple((np.asarray(index, dtype=np.int64) >> (level - lev0)).T)].copy()
             stop = lev0
-        for lev in range(level, stop, -1):
-            todo = out < 0
-            if not todo.any():
+        levels = [lev for lev in range(level, stop, -1) if lev in self._lookup]
+        if not levels:
+            return out
+        todo = np.flatnonzero(out < 0)  # the cells still unplaced, shrinking level by level
+        sub = np.asarray(index, dtype=np.int64)[todo]
+        for lev in levels:
+            if len(todo) == 0:
                 break
-            out[todo] = self.find(lev, index[todo] >> (level - lev))
+            found = self.find(lev, sub >> (level - lev))
+            hit = found >= 0
+            out[todo[hit]] = found[hit]
+            todo, sub = todo[~hit], sub[~hit]
         return out
+
+    def deepest_leaves(self, index: np.ndarray) -> np.ndarray:
+        """`containing(self.depth, index)` for cells inside the box, from the padded deepest
+        raster where it fits and enough cells are asked to pay for it (RASTER_PER_LEAF)."""
+        big = len(index) * RASTER_PER_LEAF >= 2 ** (self.dim * self.depth)
+        padded = self._padded_raster() if big and self.dim * self.depth <= DENSE_BITS else None
+        if padded is None:
+            return self.containing(self.depth, index)
+        return padded[tuple((np.asarray(index, dtype=np.int64) + 1).T)].astype(np.int64)
 
     def wrap(self, points: np.ndarray) -> np.ndarray:
         """Points with their periodic coordinates taken into [box_lo, box_hi)."""
@@ -220,17 +244,19 @@ class CellTree:
         return out
 
     def _padded_raster(self) -> np.ndarray | None:
-        """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last one
-        built is kept for the next call on the same tree (a build asks for one sheet's several times
-        in a row; one at a time, 64 MB at 2^24 cells)."""
+        """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last
+        PADDED_KEPT built are kept for the next calls on the same trees (a build asks for one sheet's
+        several times in a row; 68 MB each at 2^24 cells)."""
         with _LAST_LOCK:
-            tree, padded = _LAST_PADDED
-            if tree is not None and tree() is self:
-                return padded
+            for tree, padded in _LAST_PADDED:
+                if tree() is self:
+                    return padded
         dense = self.deepest_raster()
         padded = None if dense is None else self._padded(dense)
         with _LAST_LOCK:
-            _LAST_PADDED[:] = [weakref.ref(self), padded]
+            live = [e for e in _LAST_PADDED if e[0]() is not None]
+            _LAST_PADDED[:] = live[max(0, len(live) - PADDED_KEPT + 1) :]
+            _LAST_PADDED.append((weakref.ref(self), padded))
         return padded
 
     def _around_deepest(self, index: np.ndarray, diagonal: bool, padded: np.ndarray) -> np.ndarray:
@@ -248,11 +274,16 @@ class CellTree:
 
         A pair is found from its finer (or equal) side, so asking for all leaves of
         interest finds every touching pair among them. `raster`: look neighbours up in the
-        transient deepest raster (default: for more than TOUCH_CHUNK leaves; where it fits).
+        transient deepest raster (default: for more than TOUCH_CHUNK leaves, or enough deepest ones
+        to pay for it: RASTER_PER_LEAF; where it fits).
         """
         ids = np.asarray(ids, dtype=np.int64)
         pairs = [np.zeros((0, 2), dtype=np.int64)]
-        want = len(ids) > TOUCH_CHUNK if raster is None else raster
+        if raster is None:
+            deepest = int(np.count_nonzero(self.level[ids] == self.depth))
+            fits = self.dim * self.depth <= DENSE_BITS
+            raster = fits and (len(ids) > TOUCH_CHUNK or deepest * RASTER_PER_LEAF >= 2 ** (self.dim * self.depth))
+        want = raster
         padded = self._padded_raster() if want else None
         for lev in np.unique(self.level[ids]):
             level_ids = ids[self.level[ids] == lev]

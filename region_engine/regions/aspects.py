@@ -20,6 +20,7 @@ from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.certify import certify_segments
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, is_connected, label_cells, label_sign
 from ..paving.tree import CellTree, connected_components, unique_rows
+from .corridors import Proofs
 from .necks import neck_joins
 from .parts import part_edges, part_joins
 from .refine import _neighbourhood
@@ -170,9 +171,12 @@ def _judge_inside(mech: Mechanism, mode: WorkingMode, want: int) -> Judge:
     return judge
 
 
-def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list[tuple[int, np.ndarray, np.ndarray]]:
+def sheet_components(
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs | None = None
+) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(sign, inside leaf ids, connected leaf ids) of each aspect of one sheet: components of
-    its inside leaves and of its connected leaves' parts of that sign (parts.py)."""
+    its inside leaves and of its connected leaves' parts of that sign (parts.py); `proofs`: what a
+    build's corridor searches keep (corridors.Proofs), for the neck joins."""
     inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
     conn = np.flatnonzero(is_connected(tree.label))
     if len(inside) == 0 and len(conn) == 0:
@@ -184,7 +188,8 @@ def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list
     edges = local[same]
     part_leaf, part_sign = np.zeros(0, np.int64), np.zeros(0, np.int64)
     if len(conn):
-        part_leaf, part_sign, extra = part_edges(mech, mode, tree, inside, pairs)
+        faces = None if proofs is None else proofs.faces
+        part_leaf, part_sign, extra = part_edges(mech, mode, tree, inside, pairs, faces)
         edges = np.concatenate([edges, extra])
     n = len(inside) + len(part_leaf)
     comp = connected_components(n, edges)
@@ -199,7 +204,7 @@ def sheet_components(mech: Mechanism, mode: WorkingMode, tree: CellTree) -> list
     if tree.dim == 2:
         joins = _refined_joins(mech, mode, tree, inside, comp[: len(inside)])
     else:
-        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)])
+        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)], None, proofs)
     if len(joins):
         comp = connected_components(n, np.concatenate([edges, joins]))
     sign = np.concatenate([label_sign(tree.label[inside]), part_sign])

@@ -16,6 +16,7 @@ from ..paving.labels import connected_label, label_cells
 from ..paving.retraction import connected_parts, corner_codes, has_certificate
 from ..paving.tree import CellTree, build_trees, split_leaves
 from .aspects import Aspect, order_key, sheet_components
+from .corridors import Proofs
 from .crossings import crossing_transitions
 from .graph import aspect_graph
 from .model import NRegion, RegionModel, connected_aspect_array
@@ -122,14 +123,15 @@ def assemble(
     modes = mech.modes
     found = []  # (key, sheet, sign, leaf ids)
     trees = list(trees)
+    proofs = Proofs(mech)  # what the corridor searches work out once (corridors.Proofs)
     for s, tree in enumerate(trees):
-        comps = sheet_components(mech, modes[s], tree)
+        comps = sheet_components(mech, modes[s], tree, proofs)
         for _ in range(ORPHAN_ROUNDS):  # parts linked to no inside leaf: their leaves split finer
             orphans = [part_ids for _, ids, part_ids in comps if len(ids) == 0]
             if not orphans:
                 break
             tree = trees[s] = split_leaves(tree, np.concatenate(orphans), _classifier(mech, modes[s]))
-            comps = sheet_components(mech, modes[s], tree)
+            comps = sheet_components(mech, modes[s], tree, proofs)
         for sign, ids, part_ids in comps:
             area = float(tree.volume(ids).sum())
             first = int(min(ids)) if len(ids) else len(tree.label) + int(min(part_ids))  # inside leaves first
@@ -152,7 +154,7 @@ def assemble(
     refine = REFINE_DIMS.get(mech.dim, False) if refine is None else refine
     if refine and any(len(set(joined[sign == s])) > 1 for s in (1, -1)):
         have = {(t.a, t.b) for t in transitions}
-        below = refined_transitions if mech.dim == 2 else _crossings(part_of)
+        below = refined_transitions if mech.dim == 2 else _crossings(part_of, proofs)
         extra = [t for t in below(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
         g = aspect_graph(len(found), transitions)
@@ -192,10 +194,10 @@ def assemble(
     )
 
 
-def _crossings(part_of: list[np.ndarray]) -> Callable[..., list]:
+def _crossings(part_of: list[np.ndarray], proofs: Proofs) -> Callable[..., list]:
     """crossings.crossing_transitions in refined_transitions' signature (3-D: refined corridors)."""
     return lambda mech, trees, modes, aspect_of, sign, joined: crossing_transitions(
-        mech, trees, modes, aspect_of, part_of, sign, joined
+        mech, trees, modes, aspect_of, part_of, sign, joined, proofs
     )
 
 

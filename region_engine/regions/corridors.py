@@ -30,12 +30,6 @@ from .parts import exact_sign
 LEVELS = 6  # levels below the deepest cells a corridor is refined at most
 
 
-def hot(mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, sign: int) -> np.ndarray:
-    """Cells whose centre has a configuration of sheet `mode` with det A strictly of `sign`."""
-    lo, hi = tree.bounds(cells)
-    return exact_sign(mech, 0.5 * (lo + hi), mode) == sign
-
-
 def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(first, dst): the neighbours of node i are dst[first[i]:first[i + 1]] (edges both ways)."""
     both = np.concatenate([edges, edges[:, ::-1]])
@@ -54,8 +48,8 @@ def distances(adj: tuple[np.ndarray, np.ndarray], start: np.ndarray) -> np.ndarr
         step += 1
         counts = first[front + 1] - first[front]
         at = np.repeat(first[front], counts) + np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-        nxt = np.unique(dst[at])
-        nxt = nxt[dist[nxt] < 0]
+        nxt = dst[at]
+        nxt = np.unique(nxt[dist[nxt] < 0])
         dist[nxt] = step
         front = nxt
     return dist
@@ -90,6 +84,12 @@ class Proof:
     witness: list[tuple[np.ndarray, np.ndarray]]
     spent: int
     inside: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    # how the refinement went, for a replay (Proofs): children labelled per level, and why it
+    # stopped without links: "dead" (LEVELS reached, or nothing left to refine: no budget would
+    # link more), else the children of the level the budget refused (`cut`)
+    totals: tuple[int, ...] = ()
+    dead: bool = True
+    cut: int = 0
 
 
 def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
@@ -114,12 +114,16 @@ def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int |
     edges = [np.zeros((0, 2), dtype=np.int64)]
     cur = [s.tree.index[s.cells].astype(np.int64) for s in sides]
     spent = 0
+    totals: list[int] = []
     for k in range(1, LEVELS + 1):
         kids = [(2 * c[:, None, :] + kids_of[None]).reshape(-1, n) for c in cur]
         total = sum(map(len, kids))
-        if total == 0 or spent + total > budget:
+        if total == 0:
             break
+        if spent + total > budget:
+            return Proof([], [], spent, totals=tuple(totals), dead=False, cut=total)
         spent += total
+        totals.append(total)
         size = (tree0.box_hi - tree0.box_lo) / 2 ** (depth + k)
         encs = []
         for kd, s in zip(kids, sides, strict=True):
@@ -174,8 +178,9 @@ def prove(mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int |
                 keep = kd[glob] == 0
                 keep[: len(sides[j].terminals)] = False
                 inside.append((np.concatenate(lev[j])[keep], np.concatenate(idx[j])[keep]))
-            return Proof(links, _witnesses(sides, links, root, kd, idx, lev, node, tree0), spent, inside)
-    return Proof([], [], spent)
+            witness = _witnesses(sides, links, root, kd, idx, lev, node, tree0)
+            return Proof(links, witness, spent, inside, tuple(totals), dead=False)
+    return Proof([], [], spent, totals=tuple(totals))
 
 
 def _keys(index: np.ndarray, bits: int) -> np.ndarray:
@@ -222,3 +227,101 @@ def _witnesses(sides, links, root, kind, idx, lev, node, tree0) -> list[tuple[np
                 box = (lo, lo + size)
         out.append(box)
     return out
+
+
+class Proofs:
+    """What the corridor searches of one build work out once: proofs, and the centre signs and wall
+    features of the sheets' finest boundary cells (the neck joins and the crossings both read them,
+    each sign, and a sheet's components found again after its orphan parts are split keep nearly
+    all of its cells). A proof depends only on the mechanism, the sides' modes, cells and terminals
+    (their cells, group partition, part flags), the sign, the leg and the budget: the same corridor
+    is asked for again (a pair of components in both orders, a sheet's components found again) and
+    is replayed for its budget, the same levels while their children fit in it, so the same links
+    and the same children counted as spent as `prove` would give; a budget that would let a
+    budget-cut proof go further proves it again. A cell's values depend on its mode and centre."""
+
+    def __init__(self, mech: Mechanism) -> None:
+        self.mech = mech
+        self._kept: dict[tuple, Proof] = {}
+        self._cells: dict[tuple, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
+        self.faces: dict = {}  # parts.part_edges' face joins, kept the same way
+
+    def __call__(self, mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
+        if mech is not self.mech:
+            return prove(mech, sides, sign, budget, leg)
+        key = (sign, leg, *(_side_key(s) for s in sides))
+        kept = self._kept.get(key)
+        if kept is not None:
+            replayed = _replay(kept, budget)
+            if replayed is not None:
+                return replayed
+        proof = prove(mech, sides, sign, budget, leg)
+        self._kept[key] = proof
+        return proof
+
+    def centre_signs(self, mode: WorkingMode, tree: CellTree, cells: np.ndarray) -> np.ndarray:
+        """exact_sign at the centres of deepest cells of a sheet ("hot" cells: those of the sign)."""
+        if len(cells) == 0:
+            return np.zeros(0, dtype=np.int8)
+        return self._per_cell("sign", mode, tree, cells, lambda c: (exact_sign(self.mech, c, mode),))[0]
+
+    def walls(self, mode: WorkingMode, tree: CellTree, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """constraints.Constraints.wall_features of the centre configurations of deepest cells."""
+        free = self.mech.free_constraints  # type: ignore[attr-defined]
+        def features(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return free.wall_features(self.mech.link_boxes(c, c, mode))
+
+        o, lam = self._per_cell("walls", mode, tree, cells, features)
+        return o, lam
+
+    def _per_cell(self, what: str, mode: WorkingMode, tree: CellTree, cells: np.ndarray, compute) -> tuple:
+        key = (what, mode, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes())
+        keys = _keys(tree.index[cells].astype(np.int64), tree.depth + 1)
+        have, values = self._cells.get(key, (np.zeros(0, dtype=np.int64), ()))
+        pos = np.minimum(np.searchsorted(have, keys), max(len(have) - 1, 0))
+        hit = have[pos] == keys if len(have) else np.zeros(len(keys), dtype=bool)
+        if values and hit.all():
+            return tuple(v[pos] for v in values)
+        miss = np.flatnonzero(~hit)
+        lo, hi = tree.bounds(cells[miss])
+        new = compute(0.5 * (lo + hi))
+        if not values:
+            values = tuple(col[:0] for col in new)
+        out = []
+        for col, kept in zip(new, values, strict=True):
+            full = np.empty((len(cells), *col.shape[1:]), dtype=col.dtype)
+            full[hit] = kept[pos[hit]]
+            full[miss] = col
+            out.append(full)
+        merged = np.concatenate([have, keys[miss]])
+        order = np.argsort(merged, kind="stable")
+        cols = tuple(np.concatenate([v, c])[order] for v, c in zip(values, new, strict=True))
+        self._cells[key] = (merged[order], cols)
+        return tuple(out)
+
+
+def _side_key(s: Side) -> tuple:
+    t = s.tree
+    _, groups = np.unique(s.group, return_inverse=True)
+    first = {}
+    canon = np.asarray([first.setdefault(int(g), len(first)) for g in groups.ravel()], dtype=np.int64)
+    return (
+        s.mode, t.depth, t.box_lo.tobytes(), t.box_hi.tobytes(), tuple(t.periodic),
+        t.level[s.cells].tobytes(), np.ascontiguousarray(t.index[s.cells]).tobytes(),
+        t.level[s.terminals].tobytes(), np.ascontiguousarray(t.index[s.terminals]).tobytes(),
+        canon.tobytes(), np.asarray(s.part, dtype=bool).tobytes(),
+    )  # fmt: skip
+
+
+def _replay(kept: Proof, budget: int) -> Proof | None:
+    """The proof `prove` would give with `budget` (see Proofs), or None where it cannot be told."""
+    spent = 0
+    for i, total in enumerate(kept.totals):
+        if spent + total > budget:
+            return Proof([], [], spent, totals=kept.totals[:i], dead=False, cut=total)
+        spent += total
+    if kept.links or kept.dead:
+        return kept
+    if spent + kept.cut > budget:
+        return Proof([], [], spent, totals=kept.totals, dead=False, cut=kept.cut)
+    return None

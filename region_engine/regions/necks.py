@@ -21,7 +21,7 @@ import numpy as np
 from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS
 from ..paving.tree import CellTree, connected_components
-from .corridors import Side, adjacency, distances, hot, prove
+from .corridors import Proofs, Side, adjacency, distances
 
 BUDGET = 250_000  # children labelled per corridor at most ...
 SHEET_BUDGET = 600_000  # ... and per sheet
@@ -30,7 +30,7 @@ MAX_PAIRS = 24  # component pairs tried per sheet and sign
 
 
 def _across_walls(
-    mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, pairs: np.ndarray
+    mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, pairs: np.ndarray, proofs: Proofs
 ) -> np.ndarray:
     """(k,) node pairs (indices into `cells` where both are below len(cells)) whose cells' centre
     configurations lie either side of a wall of touching links (constraints.Constraints.crosses_wall):
@@ -41,12 +41,19 @@ def _across_walls(
     rows = np.flatnonzero((pairs < len(cells)).all(axis=1))
     if free is None or not free.pairs or len(rows) == 0:
         return out
-    lo, hi = tree.bounds(cells)
-    c = 0.5 * (lo + hi)
-    o, lam = free.wall_features(mech.link_boxes(c, c, mode))
+    o, lam = proofs.walls(mode, tree, cells)
     u, v = pairs[rows, 0], pairs[rows, 1]
     out[rows] = free.crosses_wall((o[u], lam[u]), (o[v], lam[v]))
     return out
+
+
+def _hops(
+    hops: dict[int, np.ndarray], adj: tuple[np.ndarray, np.ndarray], touches: list[np.ndarray], c: int
+) -> np.ndarray:
+    """Hop counts from the hot cells component c touches, found once per component."""
+    if c not in hops:
+        hops[c] = distances(adj, touches[c])
+    return hops[c]
 
 
 def _root(parent: np.ndarray, c: int) -> int:
@@ -62,10 +69,13 @@ def neck_joins(
     inside: np.ndarray,
     comp: np.ndarray,
     children: list[tuple[np.ndarray, np.ndarray]] | None = None,
+    proofs: Proofs | None = None,
 ) -> np.ndarray:
     """Pairs of local indices (into `inside`) whose components a refined corridor joins;
     `children`, if given, gets the (level, index) of each join's inside children (corridors.Proof:
-    a plan routes through them)."""
+    a plan routes through them); `proofs`: what the build's corridor searches keep (corridors.Proofs;
+    a new one if None)."""
+    proofs = Proofs(mech) if proofs is None else proofs
     bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
     out = []
     left = SHEET_BUDGET
@@ -73,7 +83,7 @@ def neck_joins(
         mine = np.flatnonzero(tree.label[inside] == want)
         if len(np.unique(comp[mine])) < 2 or len(bd) == 0:
             continue
-        hot_ = bd[hot(mech, mode, tree, bd, sign)]
+        hot_ = bd[proofs.centre_signs(mode, tree, bd) == sign]
         # nodes: hot_ cells, then one node per component of this sign
         roots, comp_node = np.unique(comp[mine], return_inverse=True)
         node = np.full(len(tree.label), -1, dtype=np.int64)
@@ -81,7 +91,7 @@ def neck_joins(
         node[inside[mine]] = len(hot_) + comp_node
         pairs = node[tree.touching(hot_, diagonal=True)]
         pairs = pairs[(pairs >= 0).all(axis=1)]
-        pairs = pairs[~_across_walls(mech, mode, tree, hot_, pairs)]
+        pairs = pairs[~_across_walls(mech, mode, tree, hot_, pairs, proofs)]
         n_nodes = len(hot_) + len(roots)
         group = connected_components(n_nodes, pairs)[len(hot_) :]
         adj = adjacency(len(hot_), pairs[(pairs < len(hot_)).all(axis=1)])
@@ -93,14 +103,14 @@ def neck_joins(
         tried = 0
 
         sizes = np.bincount(comp_node)
+        hops: dict[int, np.ndarray] = {}  # per component: hop counts from the hot cells it touches
         for a in np.argsort(-sizes, kind="stable"):
             if tried >= MAX_PAIRS or len(touches[a]) == 0:
                 continue
-            d_a = distances(adj, touches[a])
             for b in np.flatnonzero(group == group[a]):
                 if b == a or _root(joined, a) == _root(joined, b) or len(touches[b]) == 0 or tried >= MAX_PAIRS:
                     continue
-                d_b = distances(adj, touches[b])
+                d_a, d_b = _hops(hops, adj, touches, int(a)), _hops(hops, adj, touches, int(b))
                 both = (d_a >= 0) & (d_b >= 0)
                 if not both.any():
                     continue
@@ -112,7 +122,7 @@ def neck_joins(
                 near = tree.around(tree.depth, tree.index[corridor], diagonal=True)[:, 1]
                 leaves = np.unique(near[tree.label[near] == want])
                 side = Side(mode, tree, corridor, leaves, node[leaves] - len(hot_))
-                proof = prove(mech, [side], sign, min(BUDGET, left))
+                proof = proofs(mech, [side], sign, min(BUDGET, left))
                 left -= proof.spent
                 if proof.links and children is not None:
                     children.append(proof.inside[0])
