@@ -4,6 +4,8 @@ scipy.ndimage.label), and every join proven by refined cells that touch as close
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import reference3 as ref
@@ -129,3 +131,61 @@ def test_kept_proofs_give_what_proving_again_gives(sheet, monkeypatch):
         done = real(mech, sides, sign, budget)
         for b in sorted({budget, done.spent, done.spent - 1, done.spent // 3, 2 * budget}):
             assert _same(kept(mech, sides, sign, b), real(mech, sides, sign, b)), b
+
+
+def test_a_wide_tube_of_shortest_paths_is_thinned_to_one_path_and_its_neighbours():
+    """A 3 x 40 ladder of hot cells from side A (column 0) to side B (column 39): every cell lies on
+    a shortest path. The thinned corridor is one path of consecutive hop counts from A to B and
+    only cells next to it, all of them on shortest paths."""
+    from region_engine.regions.corridors import adjacency, distances
+    from region_engine.regions.necks import _thin
+
+    rows, cols = 3, 40
+    cell = np.arange(rows * cols).reshape(rows, cols)
+    edges = [(cell[r, c], cell[r2, c2]) for r in range(rows) for c in range(cols)
+             for r2, c2 in ((r + 1, c), (r, c + 1), (r + 1, c + 1), (r + 1, c - 1))
+             if r2 < rows and 0 <= c2 < cols]  # fmt: skip
+    adj = adjacency(rows * cols, np.asarray(edges))
+    d_a, d_b = distances(adj, cell[:, 0]), distances(adj, cell[:, -1])
+    total = d_a + d_b
+    on = total == total.min()
+    assert on.all()
+    thin = _thin(adj, d_a, on)
+    assert thin.sum() < on.sum() and not (thin & ~on).any()
+    hops = sorted(d_a[thin].tolist())
+    assert set(hops) == set(range(cols))  # every hop count from A to B is on it
+
+
+@pytest.mark.slow
+def test_a_long_neck_past_an_obstacle_is_joined():
+    """The symmetric 3-RRR with a circle and link collisions (benchmarks/free_three_dof.py's
+    rrr-symmetric-circle-collisions) at depth 6: the reference goes from P to Q in ++- through 18
+    face-neighbour grid centres, valid with det A < 0, free, and across no wall; every cell along it
+    is boundary (leg 3's distal link passes within 0.008 of the circle) and the shortest hot paths
+    fill a tube over MAX_CORRIDOR cells. One aspect holds both ends, as one grid component does."""
+    import reference3_free as rf
+
+    from region_engine import build_model
+    from region_engine.tasks.locate import locate
+
+    design = {**ref.RRR_SYMMETRIC, "obstacles": [{"type": "circle", "center": [0.0, -6.0], "radius": 1.5}],
+              "link_collisions": True}  # fmt: skip
+    xs = [-0.891526775928134 + 0.19811706131733 * k for k in range(11)]  # the grid's x centres
+    path = [(x, 1.2109375, 0) for x in xs] + [
+        (xs[10], 0.9765625, 0), (xs[10] + 0.19811706131733, 0.9765625, 0), (xs[10] + 0.19811706131733, 0.7421875, 0),
+        (xs[10] + 2 * 0.19811706131733, 0.7421875, 0), (xs[10] + 2 * 0.19811706131733, 0.5078125, 0),
+        (xs[10] + 2 * 0.19811706131733, 0.2734375, 0), (1.6839950211975836, 0.2734375, 0),
+    ]  # fmt: skip
+    pts = np.asarray(path, dtype=float)
+    pts[:, 2] = -1.423534171157875
+    dense = np.concatenate([a + np.linspace(0, 1, 401)[:, None] * (b - a) for a, b in itertools.pairwise(pts)])
+    assert (ref.exact_signs(design, dense, ("++-",))["++-"] == -1).all()
+    assert rf.free(design, dense, "++-").all()
+    segs = rf.links(design, pts, "++-")[0]
+    ends = np.arange(len(pts) - 1)
+    assert not rf._crosses(rf._take(segs, ends), rf._take(segs, ends + 1), rf._endpoint_pairs(design, segs)).any()
+    model = build_model(design_from_dict(design), DEPTH)
+    s = model.modes.index((1, 1, -1))
+    loc = locate(model, pts[[0, -1]])
+    assert (loc.det_sign[:, s] == -1).all() and (loc.aspect[:, s] >= 0).all()
+    assert loc.aspect[0, s] == loc.aspect[1, s]

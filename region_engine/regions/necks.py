@@ -56,6 +56,27 @@ def _hops(
     return hops[c]
 
 
+def _thin(adj: tuple[np.ndarray, np.ndarray], d_a: np.ndarray, on: np.ndarray) -> np.ndarray:
+    """Of the hot cells `on` shortest paths, one path (walked from the first side by hop count)
+    and its neighbours among them: a corridor along a long thin neck, where the shortest paths
+    fill a tube too wide to refine (where to look only; the refinement is the proof)."""
+    first, dst = adj
+    at = int(np.flatnonzero(on & (d_a == 0))[0])
+    path = [at]
+    for k in range(1, int(d_a[on].max()) + 1):
+        nb = dst[first[at] : first[at + 1]]
+        nb = nb[on[nb] & (d_a[nb] == k)]
+        if len(nb) == 0:
+            break
+        at = int(nb[0])
+        path.append(at)
+    path = np.asarray(path)
+    near = np.concatenate([path, *(dst[first[i] : first[i + 1]] for i in path)])
+    out = np.zeros_like(on)
+    out[near[on[near]]] = True
+    return out
+
+
 def _root(parent: np.ndarray, c: int) -> int:
     while parent[c] != c:
         c = parent[c]
@@ -115,7 +136,10 @@ def neck_joins(
                 if not both.any():
                     continue
                 total = d_a + d_b
-                corridor = hot_[both & (total == total[both].min())]
+                on = both & (total == total[both].min())
+                if on.sum() > MAX_CORRIDOR:  # a wide tube of shortest paths: one of them and its neighbours
+                    on = _thin(adj, d_a, on)
+                corridor = hot_[on]
                 if len(corridor) > MAX_CORRIDOR:
                     continue
                 tried += 1
