@@ -88,6 +88,25 @@ def test_part_retractions_stay_valid() -> None:
     assert checked >= 10
 
 
+def _proven_fold_pair(mech, fold, joints, leg, t, s, mode, flipped):
+    """With the folded leg's joint at t: (det A sign, step, the two ends fold +- step across the
+    fold in the leg's direction of motion) when det A is away from 0 there and both segments from
+    the fold (one per branch of the leg) are proven, else None."""
+    q = joints.copy()
+    q[leg] = t
+    det = mech.det_a(fold[None], q[None])[0]
+    if abs(det) < 1e-6:
+        return None
+    sign = int(np.sign(det))
+    delta = t + s * np.pi / 2
+    step = 0.05 * np.r_[np.cos(delta), np.sin(delta), np.zeros(len(fold) - 2)]
+    ends = np.stack([fold + step, fold - step])
+    if not (mech.fold_segments(fold, ends[:1], mode, leg, sign)[0]
+            and mech.fold_segments(fold, ends[1:], flipped, leg, sign)[0]):  # fmt: skip
+        return None
+    return sign, step, ends
+
+
 def test_segments_through_a_folded_leg() -> None:
     """rrr-limited's leg 3 (a = b) folded onto its base: the segments a plan takes through the fold
     (B_3 on one line through A_3, the leg's joint continuous) are proven, and valid by the
@@ -107,19 +126,10 @@ def test_segments_through_a_folded_leg() -> None:
                 if not (ik.reach[0, :2].all() and ik.in_limits[0, :2].all()):
                     continue
                 for t in np.linspace(*mech.joint_limits[leg], 6)[1:-1]:
-                    q = ik.joints[0].copy()
-                    q[leg] = t
-                    det = mech.det_a(fold[None], q[None])[0]
-                    if abs(det) < 1e-6:
+                    pair = _proven_fold_pair(mech, fold, ik.joints[0], leg, t, s, mode, flipped)
+                    if pair is None:
                         continue
-                    sign = int(np.sign(det))
-                    delta = t + s * np.pi / 2
-                    step = 0.05 * np.r_[np.cos(delta), np.sin(delta), 0.0]
-                    ends = np.stack([fold + step, fold - step])
-                    got = mech.fold_segments(fold, ends[:1], mode, leg, sign)[0]
-                    got &= mech.fold_segments(fold, ends[1:], flipped, leg, sign)[0]
-                    if not got:
-                        continue
+                    sign, step, ends = pair
                     proven_pairs += 1
                     u = np.linspace(0.02, 1, 30)[:, None]
                     for end, m in ((ends[0], mode), (ends[1], flipped)):
@@ -161,18 +171,10 @@ def test_five_bar_segments_through_a_folded_leg() -> None:
                 if not (ik.reach[0, k] and ik.in_limits[0, k]):
                     continue
                 for t in np.linspace(*mech.joint_limits[leg], 7)[1:-1]:
-                    q = ik.joints[0].copy()
-                    q[leg] = t
-                    det = mech.det_a(fold[None], q[None])[0]
-                    if abs(det) < 1e-6:
+                    pair = _proven_fold_pair(mech, fold, ik.joints[0], leg, t, s, tuple(mode), tuple(flipped))
+                    if pair is None:
                         continue
-                    sign = int(np.sign(det))
-                    delta = t + s * np.pi / 2
-                    step = 0.05 * np.array([np.cos(delta), np.sin(delta)])
-                    ends = np.stack([fold + step, fold - step])
-                    if not (mech.fold_segments(fold, ends[:1], tuple(mode), leg, sign)[0]
-                            and mech.fold_segments(fold, ends[1:], tuple(flipped), leg, sign)[0]):  # fmt: skip
-                        continue
+                    sign, step, ends = pair
                     proven_pairs += 1
                     for end, m in ((ends[0], mode), (ends[1], flipped)):
                         assert (exact_sign2(ref, fold + u * (end - fold), tuple(m)) == sign).all()

@@ -27,19 +27,6 @@ MAX_CLUSTER = 400  # finest cells refined together at most
 GROW = {2: 3, 3: 1}  # by dimension: boundary cells this many cells around a seed join its cluster
 
 
-def _touch(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
-    """Closed integer boxes a[i] and b[i] share at least a point."""
-    return np.all((np.maximum(lo_a, lo_b) <= np.minimum(hi_a, hi_b)), axis=-1)
-
-
-def _children(tree: CellTree, cells: np.ndarray) -> np.ndarray:
-    """Integer index at depth + EXTRA of every child of the given deepest cells."""
-    n = tree.dim
-    off = np.asarray(list(itertools.product(range(2**EXTRA), repeat=n)))
-    base = tree.index[cells] * 2**EXTRA
-    return (base[:, None, :] + off[None]).reshape(-1, n)
-
-
 def refined_transitions(
     mech: Mechanism,
     trees: list[CellTree],
@@ -215,16 +202,10 @@ def _cluster_joins(
 
 def _all_joined(joined: np.ndarray, seen: set[int], joins: dict[tuple[int, int], list[int]]) -> bool:
     """The aspects `seen` are one component of `joined` with the new joins added."""
-    parent = {int(joined[a]): int(joined[a]) for a in seen}
-
-    def find(x: int) -> int:
-        while parent.setdefault(x, x) != x:
-            x = parent[x]
-        return x
-
-    for a, b in joins:
-        parent[find(int(joined[a]))] = find(int(joined[b]))
-    return len({find(int(joined[a])) for a in seen}) == 1
+    ids, inv = np.unique([joined[a] for a in (*seen, *(x for pair in joins for x in pair))], return_inverse=True)
+    edges = inv[len(seen) :].reshape(-1, 2)
+    root = connected_components(len(ids), edges)
+    return len(np.unique(root[inv[: len(seen)]])) == 1
 
 
 IN_W, IN_V, TRANSITION = 1, 2, 4  # a child's flags

@@ -12,6 +12,7 @@ from the pixels along their borders.
 
 from __future__ import annotations
 
+import collections
 import itertools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -51,28 +52,26 @@ def refinements(tree: CellTree, cells: np.ndarray, extra: int, judge: Judge) -> 
     size = (tree.box_hi - tree.box_lo) / 2**level
     child = np.asarray(list(itertools.product((0, 1), repeat=dim)), dtype=np.int64)
     idx = tree.index[np.asarray(cells, dtype=np.int64)].astype(np.int64)
-    kept = (np.zeros((0, dim), np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8))
+    kept: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [
+        (np.zeros((0, dim), np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8))
+    ]
+
+    def boxes(parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> Subdivision:
+        lo, span, flags = (np.concatenate(x) for x in zip(*parts, strict=True))
+        return Subdivision(lo, span, flags, level, tree.box_lo, size)
+
+    if len(idx) == 0:  # no cells: the judge is not asked about an empty level
+        yield boxes(kept)
+        return
     for e in range(1, extra + 1):
         idx = (idx[:, None, :] * 2 + child[None]).reshape(-1, dim)
         span = 2 ** (extra - e)
         lo = idx * span
         flags, open_ = judge(tree.box_lo + lo * size, tree.box_lo + (lo + span) * size)
         open_ = open_ & (e < extra)
-        closed = (flags != 0) & ~open_
-        kept = (
-            np.concatenate([kept[0], lo[closed]]),
-            np.concatenate([kept[1], np.full(int(closed.sum()), span)]),
-            np.concatenate([kept[2], flags[closed]]),
-        )
-        shown = open_ & (flags != 0)
-        yield Subdivision(
-            np.concatenate([kept[0], lo[shown]]),
-            np.concatenate([kept[1], np.full(int(shown.sum()), span)]),
-            np.concatenate([kept[2], flags[shown]]),
-            level,
-            tree.box_lo,
-            size,
-        )
+        closed, shown = (flags != 0) & ~open_, (flags != 0) & open_
+        kept.append((lo[closed], np.full(int(closed.sum()), span), flags[closed]))
+        yield boxes([*kept, (lo[shown], np.full(int(shown.sum()), span), flags[shown])])
         idx = idx[open_]
         if len(idx) == 0:
             return
@@ -80,18 +79,7 @@ def refinements(tree: CellTree, cells: np.ndarray, extra: int, judge: Judge) -> 
 
 def subdivide(tree: CellTree, cells: np.ndarray, extra: int, judge: Judge) -> Subdivision:
     """The boxes `refinements` keeps, all levels down."""
-    level = tree.depth + extra
-    last = Subdivision(
-        np.zeros((0, tree.dim), np.int64),
-        np.zeros(0, np.int64),
-        np.zeros(0, np.int8),
-        level,
-        tree.box_lo,
-        (tree.box_hi - tree.box_lo) / 2**level,
-    )
-    for sub in refinements(tree, cells, extra, judge):
-        last = sub
-    return last
+    return collections.deque(refinements(tree, cells, extra, judge), maxlen=1)[0]
 
 
 def _border(lo: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
