@@ -37,10 +37,13 @@ def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.searchsorted(both[order, 0], np.arange(n + 1)), both[order, 1]
 
 
-def distances(adj: tuple[np.ndarray, np.ndarray], start: np.ndarray) -> np.ndarray:
-    """Breadth-first hop counts from the `start` nodes (-1: unreached)."""
+def distances(adj: tuple[np.ndarray, np.ndarray], start: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
+    """Breadth-first hop counts from the `start` nodes (-1: unreached), through `allowed` nodes only
+    (default: all)."""
     first, dst = adj
     dist = np.full(len(first) - 1, -1, dtype=np.int64)
+    if allowed is not None:
+        dist[~allowed] = -2  # never entered
     dist[start] = 0
     front = np.unique(start)
     step = 0
@@ -49,9 +52,10 @@ def distances(adj: tuple[np.ndarray, np.ndarray], start: np.ndarray) -> np.ndarr
         counts = first[front + 1] - first[front]
         at = np.repeat(first[front], counts) + np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
         nxt = dst[at]
-        nxt = np.unique(nxt[dist[nxt] < 0])
+        nxt = np.unique(nxt[dist[nxt] == -1])
         dist[nxt] = step
         front = nxt
+    dist[dist < 0] = -1
     return dist
 
 

@@ -18,15 +18,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..mechanisms.mechanism import Mechanism, WorkingMode, exact_sign
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS
 from ..paving.tree import CellTree, connected_components
-from .corridors import Proofs, Side, adjacency, distances
+from .corridors import Proof, Proofs, Side, adjacency, distances
 
 BUDGET = 250_000  # children labelled per corridor at most ...
 SHEET_BUDGET = 600_000  # ... and per sheet
 MAX_CORRIDOR = 256  # corridor cells at most (a longer one is left alone: conservative)
-MAX_PAIRS = 24  # component pairs tried per sheet and sign
+MAX_PAIRS = 24  # corridors tried per sheet and sign
+ROUTES = 3  # routes tried per pair: a route refined in vain is avoided by the next
+SAMPLED = 2  # levels below the deepest cells at which a route is sampled before it is refined
 
 
 def _across_walls(
@@ -75,6 +77,38 @@ def _thin(adj: tuple[np.ndarray, np.ndarray], d_a: np.ndarray, on: np.ndarray) -
     out = np.zeros_like(on)
     out[near[on[near]]] = True
     return out
+
+
+def _sampled(mech: Mechanism, mode: WorkingMode, sign: int, tree: CellTree, corridor: np.ndarray,
+             leaves: np.ndarray, group: np.ndarray) -> bool:
+    """Whether the corridor's cells, sampled at the centres of their descendants SAMPLED levels
+    down, hold a chain of configurations of the sign (touching as boxes, no wall of touching links
+    between neighbours) from terminals of one group to another's. Where to look only, like the hot
+    cells: a route that fails it is not refined (a neck thinner than the samples is left unjoined,
+    the conservative answer), one that passes is still proven by refinement."""
+    n, m = tree.dim, 2**SAMPLED
+    level = tree.depth + SAMPLED
+    offsets = np.indices((m,) * n).reshape(n, -1).T
+    index = (tree.index[corridor].astype(np.int64)[:, None, :] * m + offsets[None]).reshape(-1, n)
+    poses = tree.box_lo + (index + 0.5) * ((tree.box_hi - tree.box_lo) / 2**level)
+    ok = exact_sign(mech, poses, mode) == sign
+    index, poses = index[ok], poses[ok]
+    t = len(leaves)
+    lv = np.concatenate([tree.level[leaves].astype(np.int64), np.full(len(index), level)])
+    ix = np.concatenate([tree.index[leaves].astype(np.int64), index])
+    pt = CellTree(tree.box_lo, tree.box_hi, level, lv, ix, np.zeros(len(lv), np.int8), 0, tree.periodic)
+    pairs = pt.touching(np.arange(t, len(lv)), diagonal=True, raster=False)
+    free = getattr(mech, "free_constraints", None)
+    if free is not None and free.pairs and len(pairs):
+        o, lam = free.wall_features(mech.link_boxes(poses, poses, mode))
+        both = (pairs >= t).all(axis=1)
+        u, v = pairs[both, 0] - t, pairs[both, 1] - t
+        cut = np.zeros(len(pairs), dtype=bool)
+        cut[both] = free.crosses_wall((o[u], lam[u]), (o[v], lam[v]))
+        pairs = pairs[~cut]
+    root = connected_components(len(lv), pairs)[:t]
+    held = np.unique(np.stack([root, np.asarray(group, dtype=np.int64)], axis=1), axis=0)
+    return bool((np.unique(held[:, 0], return_counts=True)[1] >= 2).any())
 
 
 def _root(parent: np.ndarray, c: int) -> int:
@@ -132,28 +166,41 @@ def neck_joins(
                 if b == a or _root(joined, a) == _root(joined, b) or len(touches[b]) == 0 or tried >= MAX_PAIRS:
                     continue
                 d_a, d_b = _hops(hops, adj, touches, int(a)), _hops(hops, adj, touches, int(b))
-                both = (d_a >= 0) & (d_b >= 0)
-                if not both.any():
-                    continue
-                total = d_a + d_b
-                on = both & (total == total[both].min())
-                if on.sum() > MAX_CORRIDOR:  # a wide tube of shortest paths: one of them and its neighbours
-                    on = _thin(adj, d_a, on)
-                corridor = hot_[on]
-                if len(corridor) > MAX_CORRIDOR:
-                    continue
-                tried += 1
-                near = tree.around(tree.depth, tree.index[corridor], diagonal=True)[:, 1]
-                leaves = np.unique(near[tree.label[near] == want])
-                side = Side(mode, tree, corridor, leaves, node[leaves] - len(hot_))
-                proof = proofs(mech, [side], sign, min(BUDGET, left))
-                left -= proof.spent
-                if proof.links and children is not None:
-                    children.append(proof.inside[0])
-                for _, ta, _, tb in proof.links:
-                    u, v = leaves[ta], leaves[tb]
-                    joined[_root(joined, node[u] - len(hot_))] = _root(joined, node[v] - len(hot_))
-                    out.append((u, v))
+                avoid = np.zeros(len(hot_), dtype=bool)
+                for _ in range(ROUTES):
+                    both = (d_a >= 0) & (d_b >= 0)
+                    if not both.any() or tried >= MAX_PAIRS:
+                        break
+                    total = d_a + d_b
+                    on = both & (total == total[both].min())
+                    if on.sum() > MAX_CORRIDOR:  # a wide tube of shortest paths: one of them and its neighbours
+                        on = _thin(adj, d_a, on)
+                    corridor = hot_[on]
+                    if len(corridor) > MAX_CORRIDOR:
+                        break
+                    tried += 1
+                    near = tree.around(tree.depth, tree.index[corridor], diagonal=True)[:, 1]
+                    leaves = np.unique(near[tree.label[near] == want])
+                    side = Side(mode, tree, corridor, leaves, node[leaves] - len(hot_))
+                    if _sampled(mech, mode, sign, tree, corridor, leaves, side.group):
+                        proof = proofs(mech, [side], sign, min(BUDGET, left))
+                    else:
+                        proof = Proof([], [], 0)
+                    left -= proof.spent
+                    if proof.links and children is not None:
+                        children.append(proof.inside[0])
+                    for _, ta, _, tb in proof.links:
+                        u, v = leaves[ta], leaves[tb]
+                        joined[_root(joined, node[u] - len(hot_))] = _root(joined, node[v] - len(hot_))
+                        out.append((u, v))
+                    if proof.links:
+                        break
+                    # refined in vain: the next route avoids this one's inner cells
+                    inner = on & (d_a > 0) & (d_b > 0)
+                    if not inner.any():
+                        break
+                    avoid |= inner
+                    d_a, d_b = distances(adj, touches[a], ~avoid), distances(adj, touches[b], ~avoid)
     if not out:
         return np.zeros((0, 2), dtype=np.int64)
     local = np.full(len(tree.label), -1, dtype=np.int64)
