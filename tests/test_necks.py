@@ -189,3 +189,58 @@ def test_a_long_neck_past_an_obstacle_is_joined():
     loc = locate(model, pts[[0, -1]])
     assert (loc.det_sign[:, s] == -1).all() and (loc.aspect[:, s] >= 0).all()
     assert loc.aspect[0, s] == loc.aspect[1, s]
+
+
+def test_hop_counts_go_around_nodes_not_allowed():
+    """A ring of 8 nodes: from node 0, node 4 is 4 hops either way; with nodes 1-3 not allowed, the
+    count goes the other way round and nodes 1-3 are unreached."""
+    from region_engine.regions.corridors import adjacency, distances
+
+    ring = np.asarray([(k, (k + 1) % 8) for k in range(8)])
+    adj = adjacency(8, ring)
+    assert distances(adj, np.array([0])).tolist() == [0, 1, 2, 3, 4, 3, 2, 1]
+    allowed = np.ones(8, dtype=bool)
+    allowed[1:4] = False
+    assert distances(adj, np.array([0]), allowed).tolist() == [0, -1, -1, -1, 4, 3, 2, 1]
+
+
+@pytest.mark.slow
+def test_a_neck_off_the_shortest_hot_route_is_joined_by_the_next_route():
+    """The symmetric 3-RRR with a circle and link collisions at depth 7, its ++- sheet built as the
+    model builds it (connected leaves proven): the reference goes from an inside leaf to another
+    through 39 face-neighbour centres of the 128^3 grid, valid with det A < 0, free, across no wall.
+    The shortest hot route between their components is refined in vain (main before this test: two
+    components); the next route, avoiding it, proves the join."""
+    import reference3_free as rf
+
+    from region_engine.paving.labels import connected_label
+    from region_engine.paving.retraction import connected_parts, corner_codes
+
+    design = {**ref.RRR_SYMMETRIC, "obstacles": [{"type": "circle", "center": [0.0, -6.0], "radius": 1.5}],
+              "link_collisions": True}  # fmt: skip
+    cells = [(x, 53, 37) for x in range(52, 70)] + [
+        (69, 52), (70, 52), (71, 52), (71, 51), (72, 51), (72, 50), (73, 50), (73, 49), (74, 49), (74, 48),
+        (75, 48), (76, 48), (77, 48), (78, 48), (79, 48), (79, 47), (80, 47), (80, 46), (81, 46), (81, 45),
+    ]  # fmt: skip
+    cells = [c if len(c) == 3 else (*c, 37) for c in cells] + [(81, 45, 36)]
+    lo, hi = ref.default_box(design)
+    pts = lo + (np.asarray(cells, dtype=float) + 0.5) * (hi - lo) / 128
+    dense = np.concatenate([a + np.linspace(0, 1, 401)[:, None] * (b - a) for a, b in itertools.pairwise(pts)])
+    assert (ref.exact_signs(design, dense, ("++-",))["++-"] == -1).all()
+    assert rf.free(design, dense, "++-").all()
+    segs = rf.links(design, pts, "++-")[0]
+    ends = np.arange(len(pts) - 1)
+    assert not rf._crosses(rf._take(segs, ends), rf._take(segs, ends + 1), rf._endpoint_pairs(design, segs)).any()
+    mech = design_from_dict(design)
+
+    def settle(a, b):
+        status, corner = connected_parts(mech, a, b, MODE, corners=True)
+        return connected_label(status), corner_codes(a, b, corner)
+
+    box = mech.workspace_box()
+    tree = build_tree(lambda a, b: label_cells(mech.enclose(a, b, MODE)), *box, 7, mech.periodic, None, settle)
+    at = tree.locate(pts[[0, -1]])
+    assert (tree.label[at] == INSIDE_NEG).all()
+    comps = aspects.sheet_components(mech, MODE, tree)
+    holds = [[k for k, (_, ids, _) in enumerate(comps) if leaf in ids] for leaf in at]
+    assert holds[0] == holds[1] and len(holds[0]) == 1
