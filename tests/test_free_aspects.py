@@ -367,3 +367,18 @@ def test_link_boxes_enclose_every_configuration_of_the_cell():
             ang = ang - 2 * np.pi * k
             ok = (ang >= b.passive_lo - 1e-9) & (ang <= b.passive_hi + 1e-9)
             assert ok[have].all(), (w, size)
+
+
+def test_a_wall_is_crossed_where_an_endpoint_passes_over_a_link():
+    """Constraints.crosses_wall on features of the link (0, 0)-(1, 0) and one endpoint q (orientation
+    q.y, projection q.x): q going from (0.5, 1) to (0.5, -1) or from (0.2, 1) to (0.9, 0) passes over
+    the link; going from (2, 1) to (2, -1) passes beyond its end, from (0.5, 1) to (0.7, 2) stays
+    above, from (-1, 1) to (3, -1) meets the link's line at x = 1 (the end: touching counts)."""
+    from region_engine.mechanisms.constraints import Constraints
+
+    moves = [((0.5, 1), (0.5, -1), True), ((0.2, 1), (0.9, 0), True), ((2, 1), (2, -1), False),
+             ((0.5, 1), (0.7, 2), False), ((-1, 1), (3, -1), True), ((-1, 1), (3.5, -1), False)]  # fmt: skip
+    q = np.asarray([p for a, b, _ in moves for p in (a, b)], dtype=float)
+    features = (q[:, 1:2], q[:, 0:1])
+    pairs = np.arange(len(q)).reshape(-1, 2)
+    assert Constraints.crosses_wall(features, pairs).tolist() == [want for *_, want in moves]

@@ -440,17 +440,26 @@ class Constraints:
         return (np.stack(o, axis=1), np.stack(lam, axis=1)) if o else (np.zeros((k, 0)), np.zeros((k, 0)))
 
     @staticmethod
-    def crosses_wall(u: tuple[np.ndarray, np.ndarray], v: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """(k,) between configurations with wall_features u[i] and v[i] a link endpoint crosses a
-        link of another leg (its orientation changes sign while its projection, interpolated, lies
-        on the link): the straight way from one to the other touches there. A heuristic for where to
-        look for joins (walls of touching configurations have no volume, so the cells next to them
-        may all be boundary), never a proof."""
-        (o_u, l_u), (o_v, l_v) = u, v
+    def crosses_wall(features: tuple[np.ndarray, np.ndarray], pairs: np.ndarray) -> np.ndarray:
+        """(k,) between the configurations of each pair (rows of wall_features `features`) a link
+        endpoint crosses a link of another leg (its orientation changes sign while its projection,
+        interpolated, lies on the link): the straight way from one to the other touches there. A
+        heuristic for where to look for joins (walls of touching configurations have no volume, so
+        the cells next to them may all be boundary), never a proof. Only the (pair, feature) entries
+        whose orientation changes sign are interpolated: neighbours rarely straddle a wall."""
+        o, lam = features
+        u, v = pairs[:, 0], pairs[:, 1]
+        pos, neg = o > 0, o < 0
+        row, col = np.nonzero(~((pos[u] & pos[v]) | (neg[u] & neg[v])))  # o_u * o_v <= 0 (or NaN)
+        o_u, o_v = o[u[row], col], o[v[row], col]
+        l_u, l_v = lam[u[row], col], lam[v[row], col]
         with np.errstate(invalid="ignore", divide="ignore"):
             f = np.where(o_u != o_v, o_u / (o_u - o_v), 0.0)
         at = l_u + f * (l_v - l_u)
-        return ((o_u * o_v <= 0) & (at >= 0) & (at <= 1)).any(axis=1)
+        hit = (o_u * o_v <= 0) & (at >= 0) & (at <= 1)
+        out = np.zeros(len(pairs), dtype=bool)
+        out[row[hit]] = True
+        return out
 
     def explain(self, index: int) -> dict[str, Any]:
         """The reason of a violated constraint, with the obstacle and link, the link pair, or the angle."""

@@ -43,9 +43,7 @@ def _across_walls(
     rows = np.flatnonzero((pairs < len(cells)).all(axis=1))
     if free is None or not free.pairs or len(rows) == 0:
         return out
-    o, lam = proofs.walls(mode, tree, cells)
-    u, v = pairs[rows, 0], pairs[rows, 1]
-    out[rows] = free.crosses_wall((o[u], lam[u]), (o[v], lam[v]))
+    out[rows] = free.crosses_wall(proofs.walls(mode, tree, cells), pairs[rows])
     return out
 
 
@@ -102,9 +100,8 @@ def _sampled(mech: Mechanism, mode: WorkingMode, sign: int, tree: CellTree, corr
     if free is not None and free.pairs and len(pairs):
         o, lam = free.wall_features(mech.link_boxes(poses, poses, mode))
         both = (pairs >= t).all(axis=1)
-        u, v = pairs[both, 0] - t, pairs[both, 1] - t
         cut = np.zeros(len(pairs), dtype=bool)
-        cut[both] = free.crosses_wall((o[u], lam[u]), (o[v], lam[v]))
+        cut[both] = free.crosses_wall((o, lam), pairs[both] - t)
         pairs = pairs[~cut]
     root = connected_components(len(lv), pairs)[:t]
     held = np.unique(np.stack([root, np.asarray(group, dtype=np.int64)], axis=1), axis=0)
