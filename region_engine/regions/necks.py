@@ -6,7 +6,10 @@ level costs 2^(n EXTRA) children per cell (4096 in 3-D at 4 levels), so only a c
 refined. The corridor is FOUND by sampling (a heuristic, never a proof): the finest boundary
 cells whose centre has a configuration of this sheet with det A of the sign ("hot" cells) link
 the components where a neck may be, and the hot cells on the shortest hot paths between two
-components are the corridor. The join is PROVEN by refinement (corridors.prove): the corridor
+components are the corridor. A corridor is first sampled below its cells (`_sampled`) and refined
+only if the samples chain across; one refined in vain, or not refined, is avoided by the next
+route between the same two components (up to ROUTES: the shortest hot route may run beside a wall
+while the neck lies a few cells off it). The join is PROVEN by refinement (corridors.prove): the corridor
 cells are split level by level, only their boundary children split again (a budget bounds the
 count), each child labelled by the sheet's enclosures; inside(sign) children that touch each
 other and the two components' inside leaves as closed boxes join them, as certain as any cell
