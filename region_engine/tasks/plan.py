@@ -35,6 +35,7 @@ from .locate import anchor
 from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, graph_for, nearest_copy, periods, prepare
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
+from .plan_points import point_dicts
 from .plan_straight import prove_straight
 from .plan_timing import time_plan
 from .plan_transition import Crossing, crossing
@@ -329,23 +330,9 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
     if angular.any():
         q[:, angular] = np.unwrap(q[:, angular], axis=0)
     times, vel, acc = time_plan(q, stops, limits.velocity, limits.acceleration)
-    sheets, signs, tasks = np.concatenate(sheet).tolist(), np.concatenate(sign).tolist(), np.concatenate(task).tolist()
-    sign_names = {g: sign_name(g) for g in set(signs)}
-    points = [
-        {
-            "time_from_start": t,
-            "pose": x,
-            "positions": y,
-            "velocities": v,
-            "accelerations": a,
-            "working_mode": names[s],
-            "det_a_sign": sign_names[g],
-            "task_point": None if k < 0 else k,
-        }
-        for t, x, y, v, a, s, g, k in zip(
-            times.tolist(), pose.tolist(), q.tolist(), vel.tolist(), acc.tolist(), sheets, signs, tasks, strict=True
-        )
-    ]
+    sign_names = np.array([sign_name(-1), "", sign_name(1)], dtype=object)  # by det A sign + 1
+    points = point_dicts(times, pose, q, vel, acc, np.array(names, dtype=object)[np.concatenate(sheet)].tolist(),
+                         sign_names[np.concatenate(sign) + 1].tolist(), np.concatenate(task))  # fmt: skip
     return {"joint_names": list(mech.joint_names), "duration": float(times[-1]), "points": points}
 
 
