@@ -121,7 +121,8 @@ def test_a_five_bar_plan_crosses_a_folded_leg() -> None:
 def test_the_cell_graph_agrees_with_networkx() -> None:
     """plan_graph.CellGraph (compressed rows) against networkx on random graphs: components, A*
     with a zero heuristic = Dijkstra's distance, blocked edges and nodes left out, attributes
-    kept through grown graphs."""
+    kept through grown graphs; the compiled A* finds the Python one's path (random heuristics,
+    weights with ties)."""
     from dataclasses import replace
 
     import networkx as nx
@@ -155,6 +156,12 @@ def test_the_cell_graph_agrees_with_networkx() -> None:
                 assert path[0] == src and path[-1] == dst
                 length = sum(graph.edges[a, b]["weight"] for a, b in itertools.pairwise(path))
                 assert length == pytest.approx(nx.shortest_path_length(graph, src, dst, weight="weight"))
+        for src, dst in rng.choice(n + 1, (20, 2)).tolist():  # compiled A* = the Python one, ties included
+            h = rng.integers(0, 3, n + 1) / 4.0
+            assert g.astar(src, dst, h, set()) == g.astar_python(src, dst, h, set())
+        tied = CellGraph.build(n, u, v, rng.integers(1, 4, len(u)) / 4.0)  # many equal f and g
+        for src, dst in rng.choice(n, (20, 2)).tolist():
+            assert tied.astar(src, dst, np.zeros(n), set()) == tied.astar_python(src, dst, np.zeros(n), set())
         assert g.edge(n, n - 1) == {"via": "x"} and g.edge(int(u[7]), int(v[7])) == {}
         assert all((g.edge(int(v[k]), int(u[k]))["face"] == faces[k]).all() for k in range(5))
         assert g.number_of_edges() == ref.number_of_edges()

@@ -5,7 +5,8 @@ million edges, took ~0.5 GB and most of a first plan's 37 s. Here an edge costs 
 and two float64 weights (both directions), ~24 bytes; the few edges with more than a weight (a
 certified segment `via` between pieces) keep it in a dict, and the `face` two parts share in
 sorted arrays. The
-searches are scipy's (components, Dijkstra) and one A* in Python over the rows.
+searches are scipy's (components, Dijkstra) and one A* over the rows (compiled, plan_kernels.py; in
+Python where edges are blocked, a retry's rare case).
 """
 
 from __future__ import annotations
@@ -89,6 +90,16 @@ class CellGraph:
         of dst, as networkx's astar_path does."""
         if (src, src) in blocked or (dst, dst) in blocked:
             return None
+        if not blocked:
+            from .plan_kernels import astar_rows
+
+            got = astar_rows(self.indptr, self.indices, self.weight, int(src), int(dst), np.asarray(h, dtype=float))
+            return got.tolist() if len(got) else None
+        return self.astar_python(src, dst, h, blocked)
+
+    def astar_python(self, src: int, dst: int, h: Any, blocked: set[tuple[int, int]]) -> list[int] | None:
+        """`astar` in Python: any `blocked`, and the compiled one's reference (tests/test_plan_edges.py)."""
+        h = h.tolist() if isinstance(h, np.ndarray) else h
         indptr, indices, weight = self.indptr, self.indices, self.weight
         best = {src: 0.0}
         parent: dict[int, int] = {}

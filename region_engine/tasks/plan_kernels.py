@@ -1,5 +1,7 @@
 """Compiled kernels of motion plans (numba): the discrete timing of a joint path
-(`plan_timing.time_plan`). Imported on first use.
+(`plan_timing.time_plan`), the walk of straight segments through the lookup table
+(`plan_straight`), A* over an aspect's cell graph (`plan_graph.CellGraph.astar`). Imported on
+first use.
 
 The timing is chosen on the plan's points themselves, so its bounds are the checker's rules,
 proven term by term rather than checked after. Within a section (between two stops, at rest at
@@ -23,6 +25,7 @@ met in whichever direction it goes. A section of two knots is rest to rest in cl
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numpy as np
@@ -253,3 +256,41 @@ def walk_pieces(
         if t < 1.0 and status[i] >= 0:
             status[i] = -1  # too many steps
     return status, t0s, t1s
+
+
+@kernel
+def astar_rows(
+    indptr: np.ndarray, indices: np.ndarray, weight: np.ndarray, src: int, dst: int, h: np.ndarray
+) -> np.ndarray:
+    """plan_graph.CellGraph.astar with nothing blocked, compiled: the same heap of (f, g, node)
+    with the same float sums, so the same pops in the same order and the same path (an empty
+    array when there is none)."""
+    n = indptr.shape[0] - 1
+    best = np.full(n, np.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    best[src] = 0.0
+    heap = [(h[src], 0.0, np.int64(src))]
+    while len(heap) > 0:
+        _, g, u = heapq.heappop(heap)
+        if u == dst:
+            path = [u]
+            while path[-1] != src:
+                path.append(parent[path[-1]])
+            out = np.empty(len(path), dtype=np.int64)
+            for k in range(len(path)):
+                out[k] = path[len(path) - 1 - k]
+            return out
+        if done[u]:
+            continue
+        done[u] = True
+        for e in range(indptr[u], indptr[u + 1]):
+            v = np.int64(indices[e])
+            if done[v]:
+                continue
+            cost = g + weight[e]
+            if cost < best[v]:
+                best[v] = cost
+                parent[v] = u
+                heapq.heappush(heap, (cost + h[v], cost, v))
+    return np.zeros(0, dtype=np.int64)

@@ -57,7 +57,7 @@ def _astar(model: RegionModel, cells: AspectCells, src: int, dst: int, blocked: 
     marks = landmarks(model, cells.aspect, cells.necks)
     with np.errstate(invalid="ignore"):
         bound = np.nan_to_num(np.abs(marks[:, [dst]] - marks), nan=0.0).max(axis=0)
-    h = (GREED * np.maximum(line, bound)).tolist()
+    h = GREED * np.maximum(line, bound)
     path = cells.graph.astar(src, dst, h, blocked)
     if path is None:
         raise PlanError("no path through the aspect's cells joins the two configurations")
