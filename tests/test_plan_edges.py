@@ -13,6 +13,7 @@ from plan_checker import check_plan
 
 from region_engine.errors import QueryError
 from region_engine.mechanisms.five_bar import PAPER_DESIGN
+from region_engine.paving.walk import GAP
 from region_engine.tasks import point_to_point
 from region_engine.tasks.plan import MAX_LIMIT, MIN_LIMIT
 
@@ -165,3 +166,60 @@ def test_the_cell_graph_agrees_with_networkx() -> None:
         assert g.edge(n, n - 1) == {"via": "x"} and g.edge(int(u[7]), int(v[7])) == {}
         assert all((g.edge(int(v[k]), int(u[k]))["face"] == faces[k]).all() for k in range(5))
         assert g.number_of_edges() == ref.number_of_edges()
+
+
+def _covered_numpy(ch, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """plan_path._covered as it was in numpy (before plan_kernels.covered_pairs): the reference."""
+    if len(i) == 0:
+        return np.zeros(0, dtype=bool)
+    start = np.minimum(ch.first[i], ch.first[j])
+    stop = np.maximum(ch.last[i], ch.last[j])
+    width = int(max((stop - start).max() + 1, 1))
+    at = np.clip(start[:, None] + np.arange(width)[None], 0, len(ch.lo) - 1)
+    real = (start[:, None] + np.arange(width)[None] <= stop[:, None]) & np.isfinite(ch.lo[at]).all(axis=2)
+    p, q = ch.points[i], ch.points[j]
+    slop = GAP * (1.0 + np.maximum(np.abs(p), np.abs(q)))[:, None]
+    lo, hi = ch.lo[at] - slop, ch.hi[at] + slop  # (m, width, dim)
+    d = (q - p)[:, None]
+    moving = d != 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (lo - p[:, None]) / d, (hi - p[:, None]) / d
+    still_ok = (lo <= p[:, None]) & (p[:, None] <= hi)
+    enter = np.where(moving, np.minimum(ta, tb), np.where(still_ok, -np.inf, np.inf)).max(axis=2)
+    leave = np.where(moving, np.maximum(ta, tb), np.where(still_ok, np.inf, -np.inf)).min(axis=2)
+    enter, leave = np.maximum(enter, 0.0), np.minimum(leave, 1.0)
+    usable = real & (enter <= leave)
+    enter, leave = np.where(usable, enter, np.inf), np.where(usable, leave, -np.inf)
+    order = np.argsort(enter, axis=1)
+    enter, leave = np.take_along_axis(enter, order, 1), np.take_along_axis(leave, order, 1)
+    reach = np.maximum.accumulate(leave, axis=1)
+    gaps = (enter[:, 1:] > reach[:, :-1]) & np.isfinite(enter[:, 1:])
+    return (enter[:, 0] <= 0.0) & (reach[:, -1] >= 1.0) & ~gaps.any(axis=1)
+
+
+def test_the_compiled_channel_cover_is_the_numpy_one() -> None:
+    """plan_path._covered (compiled) against its numpy version on random channels: a chain of
+    boxes that touch exactly (the slop decides), some of them parts (infinite bounds), waypoints
+    in and near them, every pair i < j, in 2-D and 3-D."""
+    from region_engine.tasks.plan_path import _Channel, _covered
+
+    rng = np.random.default_rng(7)
+    for dim in (2, 3):
+        for _ in range(20):
+            n = int(rng.integers(2, 12))
+            size = rng.uniform(0.05, 1.0, (n, dim))
+            lo = np.zeros((n, dim))
+            for k in range(1, n):  # box k touches box k - 1 on one face, overlapping on the others
+                axis = int(rng.integers(dim))
+                lo[k] = lo[k - 1] + rng.uniform(-0.3, 0.3, dim) * size[k - 1]
+                lo[k, axis] = lo[k - 1, axis] + size[k - 1, axis]
+            hi = lo + size
+            part = rng.random(n) < 0.2
+            lo[part], hi[part] = np.inf, -np.inf
+            first = np.sort(rng.integers(0, n, 3 * n))
+            last = np.minimum(first + rng.integers(-1, 2, 3 * n), n - 1)
+            centre = 0.5 * (np.where(part[:, None], 0.0, lo) + np.where(part[:, None], 0.0, hi))
+            pts = centre[first] + rng.normal(0, 0.3, (3 * n, dim)) * size[first]
+            ch = _Channel(lo, hi, pts, first, last, np.zeros(3 * n - 1, dtype=bool), [])
+            i, j = np.triu_indices(3 * n, 1)
+            assert (_covered(ch, i, j) == _covered_numpy(ch, i, j)).all()

@@ -25,7 +25,9 @@ MAX_POINTS = 200_000  # points of one plan at most
 def joint_steps(q0: np.ndarray, q1: np.ndarray, angular: np.ndarray) -> np.ndarray:
     """|q1 - q0| per joint, angles the short way round (modulo 2 pi)."""
     d = q1 - q0
-    return np.abs(np.where(angular, np.angle(np.exp(1j * d)), d))
+    if angular.any():  # the complex exponential only where it is needed (not for the 3-RPR's legs)
+        d[:, angular] = np.angle(np.exp(1j * d[:, angular]))
+    return np.abs(d)
 
 
 def _solve(mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,7 @@
 """Compiled kernels of motion plans (numba): the discrete timing of a joint path
 (`plan_timing.time_plan`), the walk of straight segments through the lookup table
-(`plan_straight`), A* over an aspect's cell graph (`plan_graph.CellGraph.astar`). Imported on
-first use.
+(`plan_straight`), A* over an aspect's cell graph (`plan_graph.CellGraph.astar`), the channel
+cover test of a taut path (`plan_path._covered`). Imported on first use.
 
 The timing is chosen on the plan's points themselves, so its bounds are the checker's rules,
 proven term by term rather than checked after. Within a section (between two stops, at rest at
@@ -294,3 +294,61 @@ def astar_rows(
                 parent[v] = u
                 heapq.heappush(heap, (cost + h[v], cost, v))
     return np.zeros(0, dtype=np.int64)
+
+
+@kernel
+def covered_pairs(
+    lo: np.ndarray, hi: np.ndarray, first: np.ndarray, last: np.ndarray, points: np.ndarray, i: np.ndarray,
+    j: np.ndarray, gap: float,
+) -> np.ndarray:  # fmt: skip
+    """Whether segment points[i[m]] -> points[j[m]] lies in the union of the channel's boxes
+    min(first) .. max(last) of its ends (those with finite bounds: inside leaves), each widened by
+    gap (1 + max |coordinate|): the boxes' parameter intervals [enter, leave], clipped to [0, 1],
+    sorted by enter, cover [0, 1] with no gap. The same float operations as plan_path's numpy
+    version of it (tests/test_plan_edges.py), so the same answers."""
+    k, dim = i.shape[0], points.shape[1]
+    out = np.zeros(k, dtype=np.bool_)
+    for m in range(k):
+        a, b = i[m], j[m]
+        start, stop = min(first[a], first[b]), max(last[a], last[b])
+        width = max(stop - start + 1, 1)
+        enters, leaves = np.empty(width), np.empty(width)
+        count = 0
+        for c_at in range(start, stop + 1):
+            c = min(max(c_at, 0), lo.shape[0] - 1)
+            finite = True
+            for x in range(dim):
+                finite = finite and math.isfinite(lo[c, x])
+            if not finite:
+                continue
+            enter, leave = -np.inf, np.inf
+            for x in range(dim):
+                p, q = points[a, x], points[b, x]
+                slop = gap * (1.0 + max(abs(p), abs(q)))
+                blo, bhi = lo[c, x] - slop, hi[c, x] + slop
+                d = q - p
+                if d != 0.0:
+                    ta, tb = (blo - p) / d, (bhi - p) / d
+                    e, f = min(ta, tb), max(ta, tb)
+                elif blo <= p <= bhi:
+                    e, f = -np.inf, np.inf
+                else:
+                    e, f = np.inf, -np.inf
+                enter, leave = max(enter, e), min(leave, f)
+            enter, leave = max(enter, 0.0), min(leave, 1.0)
+            if enter <= leave:
+                enters[count], leaves[count] = enter, leave
+                count += 1
+        if count == 0:
+            continue
+        order = np.argsort(enters[:count])
+        if enters[order[0]] > 0.0:
+            continue
+        reach, ok = leaves[order[0]], True
+        for r in range(1, count):
+            if enters[order[r]] > reach:
+                ok = False
+                break
+            reach = max(reach, leaves[order[r]])
+        out[m] = ok and reach >= 1.0
+    return out

@@ -200,32 +200,14 @@ def _slides(x: np.ndarray, corner: np.ndarray, order: np.ndarray) -> list[np.nda
 
 def _covered(ch: _Channel, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Segments from waypoint i[m] to j[m] (i < j) lie in the union of the channel's inside boxes
-    between them (first[i] .. last[j]): their parameter intervals cover [0, 1], no gap."""
+    between them (first[i] .. last[j]): their parameter intervals cover [0, 1], no gap (exact slab
+    arithmetic, compiled: plan_kernels.covered_pairs)."""
+    from .plan_kernels import covered_pairs
+
     if len(i) == 0:
         return np.zeros(0, dtype=bool)
-    start = np.minimum(ch.first[i], ch.first[j])
-    stop = np.maximum(ch.last[i], ch.last[j])
-    width = int(max((stop - start).max() + 1, 1))
-    at = np.clip(start[:, None] + np.arange(width)[None], 0, len(ch.lo) - 1)
-    real = (start[:, None] + np.arange(width)[None] <= stop[:, None]) & np.isfinite(ch.lo[at]).all(axis=2)
-    p, q = ch.points[i], ch.points[j]
-    slop = GAP * (1.0 + np.maximum(np.abs(p), np.abs(q)))[:, None]
-    lo, hi = ch.lo[at] - slop, ch.hi[at] + slop  # (m, width, dim)
-    d = (q - p)[:, None]
-    moving = d != 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ta, tb = (lo - p[:, None]) / d, (hi - p[:, None]) / d
-    still_ok = (lo <= p[:, None]) & (p[:, None] <= hi)
-    enter = np.where(moving, np.minimum(ta, tb), np.where(still_ok, -np.inf, np.inf)).max(axis=2)
-    leave = np.where(moving, np.maximum(ta, tb), np.where(still_ok, np.inf, -np.inf)).min(axis=2)
-    enter, leave = np.maximum(enter, 0.0), np.minimum(leave, 1.0)
-    usable = real & (enter <= leave)
-    enter, leave = np.where(usable, enter, np.inf), np.where(usable, leave, -np.inf)
-    order = np.argsort(enter, axis=1)
-    enter, leave = np.take_along_axis(enter, order, 1), np.take_along_axis(leave, order, 1)
-    reach = np.maximum.accumulate(leave, axis=1)
-    gaps = (enter[:, 1:] > reach[:, :-1]) & np.isfinite(enter[:, 1:])
-    return (enter[:, 0] <= 0.0) & (reach[:, -1] >= 1.0) & ~gaps.any(axis=1)
+    return covered_pairs(ch.lo, ch.hi, ch.first.astype(np.int64), ch.last.astype(np.int64), ch.points,
+                         np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64), GAP)  # fmt: skip
 
 
 def proven(model: RegionModel, cells: AspectCells, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
