@@ -48,3 +48,28 @@ def test_straight_segments_by_walk_and_pieces(paper_model) -> None:
         joints, valid = solve(d, poses, name)
         assert (valid & (configuration_report(d, poses, joints)["det"] == asp.sign)).all(), asp.id
     assert pieces > 0  # some proven through pieces outside the inside leaves
+
+
+def test_five_bar_enclose_modes_is_enclose_of_each_box_in_its_mode() -> None:
+    """The five-bar's one call over boxes of all four modes (certify bisects both modes' pieces of a
+    plan together; the build encloses a level at once) equals `enclose` per mode, field for field,
+    with and without free constraints (an obstacle, link collisions, passive limits)."""
+    from region_engine import design_from_dict
+
+    circle = {"obstacles": [{"type": "circle", "center": [3.5, 4.0], "radius": 1.0}]}
+    rng = np.random.default_rng(5)
+    for extra in ({}, {**circle, "link_collisions": True, "passive_limits": [-1.5, 1.5]}):
+        mech = design_from_dict({**PAPER_DESIGN, **extra})
+        assert (mech.free_constraints is None) == (not extra)
+        lo0, hi0 = mech.workspace_box()
+        centre = rng.uniform(lo0, hi0, (3000, 2))
+        half = rng.uniform(0, 0.05, (3000, 2)) * (hi0 - lo0)
+        lo, hi = centre - half, centre + half
+        which = rng.integers(0, len(mech.modes), len(lo))
+        together = mech.enclose_modes(lo, hi, np.asarray(mech.modes)[which])
+        for m, mode in enumerate(mech.modes):
+            mine = which == m
+            alone = mech.enclose(lo[mine], hi[mine], mode)
+            for field in ("reach", "limits", "det_sign", "free", "culprit"):
+                a, b = getattr(together, field), getattr(alone, field)
+                assert (a is None and b is None) or np.array_equal(a[mine], b), (extra, mode, field)

@@ -245,8 +245,8 @@ class FiveBar:
         passive_hi = (psi[1][1] - psi[0][0])[:, None]
         return free.LinkBoxes(pts_lo, pts_hi, passive_lo, passive_hi)
 
-    def _leg_intervals(self, lo: np.ndarray, hi: np.ndarray, j: int, s: int) -> tuple[np.ndarray, ...]:
-        """Leg j over each cell, branch sign s: reach status (ALL/PARTIAL/NONE), the lower
+    def _leg_intervals(self, lo: np.ndarray, hi: np.ndarray, j: int, s: np.ndarray | int) -> tuple[np.ndarray, ...]:
+        """Leg j over each cell, branch sign s (one, or one per cell): reach status (ALL/PARTIAL/NONE), the lower
         bound of r = |P - A_j|, and theta_j's and psi_j's intervals over the reachable part."""
         a, b = self.proximal[j], self.distal[j]
         base = self.bases[j]
@@ -373,16 +373,23 @@ class FiveBar:
                                           ends, fold, ends, sign, enclosure, scale)  # fmt: skip
 
     # ------------------------------------------------------------- enclosures
-    def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode) -> CellEnclosure:
+    def enclose_modes(self, lo: np.ndarray, hi: np.ndarray, modes: np.ndarray) -> CellEnclosure:
+        """`enclose` with a working mode per box (modes: (k, 2) branch signs): one call for the
+        boxes of every mode (a plan's straight segments are bisected in both modes together), the
+        same arithmetic elementwise."""
+        return self.enclose(lo, hi, np.asarray(modes).reshape(-1, 2))
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray, mode: WorkingMode | np.ndarray) -> CellEnclosure:
         lo = np.asarray(lo, dtype=float).reshape(-1, 2)
         hi = np.asarray(hi, dtype=float).reshape(-1, 2)
         k = len(lo)
+        signs = np.broadcast_to(np.asarray(mode), (k, 2))  # one mode, or one per box
         reach = np.empty((k, 2), dtype=np.int8)
         limits = np.empty((k, 2), dtype=np.int8)
         psi, theta = [], []
         for j in range(2):
             a, b = self.proximal[j], self.distal[j]
-            reach[:, j], r_lo, t_lo, t_hi, p_lo, p_hi = self._leg_intervals(lo, hi, j, mode[j])
+            reach[:, j], r_lo, t_lo, t_hi, p_lo, p_hi = self._leg_intervals(lo, hi, j, signs[:, j])
             psi.append((p_lo, p_hi))
             theta.append((t_lo, t_hi))
             limits[:, j] = interval_in_limits(t_lo, t_hi, *self.joint_limits[j])
