@@ -40,3 +40,35 @@ def test_densified_points_are_configurations(paper_model) -> None:
         ref, valid = solve(d, p, mode_name(mode))
         assert valid.all() and np.abs(np.angle(np.exp(1j * (ref - j)))).max() < 1e-9
     assert np.abs(np.diff(q, axis=0)).max() <= STEP + 1e-12 and len(poses) > 5
+
+
+def test_paths_of_several_modes_densify_as_each_alone(paper_model) -> None:
+    """Paths of different working modes and signs densified in one call (a mode per path, one IK
+    call a round) are each path densified alone in its mode, array for array; per-row modes in
+    the compiled IK are _solve's per mode."""
+    mech, angular = paper_model.mechanism, angular_joints(paper_model.mechanism)
+    ways, modes, signs = [], [], []
+    assert [tuple(m) for m in paper_model.modes] == [tuple(m) for m in mech.modes]  # a sheet indexes mech.modes
+    for points in ([[3.5, 8.0], [3.8, 8.3], [4.1, 8.1]], [[8.0, 3.0], [7.5, 3.5]], [[0.5, 4.3], [0.3, 9.0]]):
+        way = np.array(points)
+        ans = point_to_point(paper_model, way.tolist())
+        if not (ans["feasible"] and ans["total_branch_changes"] == 0):
+            continue
+        asp = next(a for a in paper_model.aspects if a.id == ans["witnesses"][0]["aspect"])
+        ways.append(way)
+        modes.append(asp.sheet)
+        signs.append(asp.sign)
+    assert len(set(modes)) >= 2  # the test mixes modes
+    together = densify(mech, np.array(modes), np.array(signs), ways, angular)
+    for way, m, s, (poses, q) in zip(ways, modes, signs, together, strict=True):
+        ((alone_p, alone_q),) = densify(mech, paper_model.modes[m], s, [way], angular)
+        assert np.array_equal(poses, alone_p) and np.array_equal(q, alone_q)
+    lo, hi = paper_model.box
+    p = lo + (hi - lo) * np.random.default_rng(6).random((3000, 2))
+    w, sign = np.arange(3000) % len(mech.modes), np.where(np.arange(3000) % 3 == 0, 1, -1)
+    fast, ok = _solve_compiled(mech, w, sign, p)
+    for m, mode in enumerate(mech.modes):
+        for s in (-1, 1):
+            rows = (w == m) & (sign == s)
+            slow, ok_slow = _solve(mech, mode, s, p[rows])
+            assert np.array_equal(ok[rows], ok_slow) and np.array_equal(fast[rows][ok_slow], slow[ok_slow])

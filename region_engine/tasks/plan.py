@@ -286,12 +286,15 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
     angular = angular_joints(mech)
     names = [mode_name(m) for m in model.modes]
     dense: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    for sheet_of in sorted({model.aspects[leg.aspect].sheet for leg in legs if leg.poses is None}):
-        mine = [i for i, leg in enumerate(legs) if leg.poses is None and model.aspects[leg.aspect].sheet == sheet_of]
+    mine = [i for i, leg in enumerate(legs) if leg.poses is None]
+    if mine:  # every mode's legs densified together (one IK call a round: the compiled IK gives all modes)
+        index = {tuple(m): k for k, m in enumerate(mech.modes)}
+        asp = [model.aspects[legs[i].aspect] for i in mine]
         fixed = [(legs[i].first_joints if legs[i].first_task is None else None,  # a transition configuration
                   legs[i].last_joints if legs[i].last_task is None else None) for i in mine]
-        asp = model.aspects[legs[mine[0]].aspect]
-        got = densify(mech, model.modes[sheet_of], asp.sign, [legs[i].way for i in mine], angular, MAX_POINTS, fixed)
+        which = np.array([index[tuple(model.modes[a.sheet])] for a in asp])
+        got = densify(mech, which, np.array([a.sign for a in asp]), [legs[i].way for i in mine], angular, MAX_POINTS,
+                      fixed)  # fmt: skip
         dense.update(zip(mine, got, strict=True))
     check_budget()
     if sum(len(p) for p, _ in dense.values()) > MAX_POINTS:

@@ -30,6 +30,19 @@ def joint_steps(q0: np.ndarray, q1: np.ndarray, angular: np.ndarray) -> np.ndarr
     return np.abs(d)
 
 
+Modes = WorkingMode | np.ndarray  # one working mode, or per row (pose, segment, path) an index into mech.modes
+Signs = int | np.ndarray  # one det A sign, or one per row
+
+
+def _rows(mech: Mechanism, mode: Modes, sign: Signs, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(index into mech.modes, det A sign) of each of k rows."""
+    if isinstance(mode, np.ndarray):
+        w = mode.astype(np.int64).reshape(k)
+    else:
+        w = np.full(k, [tuple(m) for m in mech.modes].index(tuple(mode)), dtype=np.int64)
+    return w, np.broadcast_to(np.asarray(sign, dtype=np.int64), (k,))
+
+
 def _solve(mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(joints, valid with det A of `sign`) of each pose in `mode`, within SNAP of a serial
     singularity counting as reached."""
@@ -43,36 +56,53 @@ def _solve(mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray) -> 
     return joints, ok
 
 
+def _solve_rows(mech: Mechanism, w: np.ndarray, sign: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """_solve of each pose in mode mech.modes[w[i]] with sign[i], a call per mode and sign."""
+    groups = sorted(set(zip(w.tolist(), sign.tolist(), strict=True)))
+    if not groups:
+        return _solve(mech, mech.modes[0], 1, poses)
+    joints, ok = None, np.zeros(len(poses), dtype=bool)
+    for m, g in groups:
+        rows = np.flatnonzero((w == m) & (sign == g))
+        q, good = _solve(mech, mech.modes[m], g, poses[rows])
+        joints = np.full((len(poses), q.shape[1]), np.nan) if joints is None else joints
+        joints[rows], ok[rows] = q, good
+    return joints, ok
+
+
 def _solve_compiled(
-    mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray
+    mech: Mechanism, mode: Modes, sign: Signs, poses: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """_solve by the mechanism's compiled IK of every mode (`all_modes_small`, bit for bit its
     all_modes), where it has one: a pose it does not find valid with a clear det A of `sign`
-    (strictly within reach: not one within SNAP of a singularity) is left to _solve."""
+    (strictly within reach: not one within SNAP of a singularity) is left to _solve. Every mode's
+    rows in one call (the compiled IK gives all modes anyway)."""
     few = getattr(mech, "all_modes_small", None)
     got = few(np.ascontiguousarray(poses, dtype=float)) if few is not None else None
     if got is None:
         return None
     valid, joints, det = got
-    w = [tuple(m) for m in mech.modes].index(tuple(mode))
-    ok = valid[:, w] & (np.sign(det[:, w]) == sign) & (np.abs(det[:, w]) > mech.det_tolerance)
-    out = joints[:, w].copy()
+    w, s = _rows(mech, mode, sign, len(poses))
+    r = np.arange(len(poses))
+    d = det[r, w]
+    ok = valid[r, w] & (np.sign(d) == s) & (np.abs(d) > mech.det_tolerance)
+    out = joints[r, w]
     if not ok.all():
         rest = np.flatnonzero(~ok)
-        out[rest], ok[rest] = _solve(mech, mode, sign, poses[rest])
+        out[rest], ok[rest] = _solve_rows(mech, w[rest], s[rest], poses[rest])
     return out, ok
 
 
 def configurations(
-    mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray, given: dict[int, np.ndarray] | None = None
+    mech: Mechanism, mode: Modes, sign: Signs, poses: np.ndarray, given: dict[int, np.ndarray] | None = None
 ) -> np.ndarray:
-    """Joints of each pose in `mode`; PlanError unless each is valid with det A of `sign` (a pose
-    on a serial singularity, within SNAP of it, counts: a transition configuration). `given`:
-    row -> joints taken as they are (a transition configuration where the IK has no answer, a leg
-    folded onto its base)."""
+    """Joints of each pose in `mode` (or per pose its own); PlanError unless each is valid with det A
+    of `sign` (a pose on a serial singularity, within SNAP of it, counts: a transition
+    configuration). `given`: row -> joints taken as they are (a transition configuration where the
+    IK has no answer, a leg folded onto its base)."""
     poses = np.asarray(poses, dtype=float).reshape(-1, mech.dim)
     solved = _solve_compiled(mech, mode, sign, poses) if len(poses) else None
-    joints, ok = solved if solved is not None else _solve(mech, mode, sign, poses)
+    joints, ok = solved if solved is not None else _solve_rows(mech, *_rows(mech, mode, sign, len(poses)), poses)
     if given:
         rows = list(given)
         joints = joints.copy()
@@ -86,17 +116,17 @@ def configurations(
 
 def densify(
     mech: Mechanism,
-    mode: WorkingMode,
-    sign: int,
+    mode: Modes,
+    sign: Signs,
     ways: list[np.ndarray],
     angular: np.ndarray,
     budget: int = MAX_POINTS,
     ends: list[tuple[np.ndarray | None, np.ndarray | None]] | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per path of waypoints (all in one working mode, densified together: the IK of a round is one
-    call), (poses, joints) along its straight segments, waypoints included, with joint steps of at
-    most STEP; `ends[k]`: the joints of path k's first and last waypoint where given (a transition
-    configuration), else by IK."""
+    """Per path of waypoints (in one working mode, or path k in mech.modes[mode[k]] with sign[k];
+    all densified together: the IK of a round is one call), (poses, joints) along its straight
+    segments, waypoints included, with joint steps of at most STEP; `ends[k]`: the joints of path
+    k's first and last waypoint where given (a transition configuration), else by IK."""
     p0 = np.concatenate([w[:-1] for w in ways]) if ways else np.zeros((0, mech.dim))
     p1 = np.concatenate([w[1:] for w in ways]) if ways else np.zeros((0, mech.dim))
     lone = [k for k, w in enumerate(ways) if len(w) == 1]  # a path of one point: no segment
@@ -119,9 +149,11 @@ def densify(
         out[t == 1.0] = p1[seg[t == 1.0]]
         return out
 
+    w, s = _rows(mech, mode, sign, len(ways))  # per path
     out: list[tuple[np.ndarray, np.ndarray]] = [None] * len(ways)  # type: ignore[list-item]
     if len(p0):
-        poses, q, seg, _ = densify_along(mech, mode, sign, at, starts, angular, budget, fixed)
+        poses, q, seg, _ = densify_along(mech, np.repeat(w, count), np.repeat(s, count), at, starts, angular,
+                                         budget, fixed)  # fmt: skip
         path_of = np.searchsorted(first_seg[count > 0], seg, side="right") - 1
         for k, path in zip(np.flatnonzero(count > 0), range(int((count > 0).sum())), strict=True):
             rows = path_of == path
@@ -129,7 +161,7 @@ def densify(
     for k in lone:
         first, last = (ends or [(None, None)] * len(ways))[k]
         given = first if first is not None else last
-        joints = configurations(mech, mode, sign, ways[k], None if given is None else {0: given})
+        joints = configurations(mech, w[k : k + 1], s[k], ways[k], None if given is None else {0: given})
         out[k] = (ways[k].copy(), joints)
     return out
 
@@ -142,8 +174,8 @@ def _local(counts: np.ndarray) -> np.ndarray:
 
 def densify_along(
     mech: Mechanism,
-    mode: WorkingMode,
-    sign: int,
+    mode: Modes,
+    sign: Signs,
     at: Callable[[np.ndarray, np.ndarray], np.ndarray],
     starts: np.ndarray,
     angular: np.ndarray,
@@ -153,17 +185,22 @@ def densify_along(
     """Points along paths made of len(starts) segments, `at(segment, t)` their poses (t in [0, 1]):
     segment s starts a new path where starts[s] (its (s, 0) is a point), else (s, 0) is (s - 1, 1).
     (poses, joints, segment, t) of each point, in order, with joint steps of at most STEP within
-    a path; `fixed`: {(segment, 0.0 or 1.0): joints} taken as they are there. A step too large
+    a path; `mode`, `sign`: one, or per segment; `fixed`: {(segment, 0.0 or 1.0): joints} taken as
+    they are there. A step too large
     gets as many points as it is too large, spread evenly (one round for a smooth stretch; the
     sqrt-like motion near a serial singularity takes a few)."""
     fixed = fixed or {}
     segments = len(starts)
     seg_ids = np.arange(segments)
+    w, s = _rows(mech, mode, sign, segments)  # per segment
+
+    def solve(rows: np.ndarray, poses: np.ndarray, given: dict[int, np.ndarray] | None = None) -> np.ndarray:
+        return configurations(mech, w[rows], s[rows], poses, given)
+
     # the segments' ends in one IK call (t = 0 rows, then t = 1 rows), the fixed ones as given
     given_ends = {(s if t == 0.0 else segments + s): j for (s, t), j in fixed.items()}
-    ends = configurations(mech, mode, sign, at(np.concatenate([seg_ids, seg_ids]),
-                                               np.concatenate([np.zeros(segments), np.ones(segments)])),
-                          given_ends or None)  # fmt: skip
+    both = np.concatenate([seg_ids, seg_ids])
+    ends = solve(both, at(both, np.concatenate([np.zeros(segments), np.ones(segments)])), given_ends or None)
     q0, q1 = ends[:segments], ends[segments:]
     n = np.maximum(1, np.ceil(joint_steps(q0, q1, angular).max(axis=1) / STEP)).astype(np.int64)
     n = n + starts  # a path's first segment also holds its (s, 0)
@@ -179,7 +216,7 @@ def densify_along(
         if len(t) > budget:
             raise PlanError(f"the plan would need more than {budget} points")
         if new.any():  # only the points added since the last round (the others are known)
-            q[new] = configurations(mech, mode, sign, at(seg[new], t[new]))
+            q[new] = solve(seg[new], at(seg[new], t[new]))
         step = joint_steps(q[:-1], q[1:], angular).max(axis=1)
         step[(t[1:] == 0.0) & starts[seg[1:]]] = 0.0  # no step across two paths
         far = np.flatnonzero(step > STEP)
