@@ -10,6 +10,7 @@ The names below are the public API (the service imports the engine through them 
 tests/test_layout.py checks it).
 """
 
+from .collector import paused as collector_paused
 from .errors import QueryError
 from .mechanisms.design import DESIGNS, DesignError, design_from_dict, load_design, paper_design
 from .mechanisms.five_bar import PAPER_DESIGN
@@ -42,6 +43,7 @@ __all__ = [
     "RegionModel",
     "angular_joints",
     "build_model",
+    "collector_paused",
     "continuous",
     "default_depth",
     "design_from_dict",

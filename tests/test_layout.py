@@ -19,6 +19,7 @@ PUBLIC_ENGINE = {"region_engine", "region_engine.studies"}
 LAYER = {
     "errors": 0,
     "compiled": 0,
+    "collector": 0,
     "mechanisms": 1,
     "paving": 2,
     "regions": 3,

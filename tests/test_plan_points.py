@@ -1,5 +1,6 @@
-"""The plan's points built from its columns (tasks/plan_points.py): the collector paused while they
-are built and restored after, in one thread or several; every dict holds its row's values."""
+"""The plan's points built from its columns (tasks/plan_points.py) with the collector paused
+(region_engine/collector.py): restored after, in one thread or several, and collected when
+pauses overlap too long; every dict holds its row's values."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import threading
 
 import numpy as np
 
-from region_engine.tasks.plan_points import paused, point_dicts
+from region_engine.collector import paused
+from region_engine.tasks.plan_points import point_dicts
 
 
 def test_paused_restores_the_collector() -> None:
@@ -47,6 +49,27 @@ def test_paused_in_two_threads_is_on_only_after_both() -> None:
         leave.set()
         t.join(5)
         assert seen == [True] and gc.isenabled()
+    finally:
+        (gc.enable if was else gc.disable)()
+
+
+def test_overlapping_pauses_collect_past_max_pause(monkeypatch) -> None:
+    """A thread coming in while the collector has been off for more than MAX_PAUSE runs a full
+    collection (a cycle made meanwhile is freed) before it goes on."""
+    from region_engine import collector
+
+    was = gc.isenabled()
+    gc.enable()
+    monkeypatch.setattr(collector, "MAX_PAUSE", 0.0)
+    try:
+        with paused():
+            cycle: list = []
+            cycle.append(cycle)
+            before = gc.get_stats()[2]["collections"]
+            del cycle
+            with paused():  # the second one in: the pause has lasted more than MAX_PAUSE
+                assert gc.get_stats()[2]["collections"] == before + 1 and not gc.isenabled()
+        assert gc.isenabled()
     finally:
         (gc.enable if was else gc.disable)()
 

@@ -39,7 +39,7 @@ def test_plans_on_both_routes_and_their_twins(client, model):
     for prefix in ("", f"/manipulators/{mid}"):
         r = client.post(prefix + "/feasible/point-to-point", json={**TASK, "plan": limits})
         assert r.status_code == 200
-        assert r.json() == orjson.loads(orjson.dumps(point_to_point(model, TASK["points"], plan=limits)))
+        assert r.content == orjson.dumps(point_to_point(model, TASK["points"], plan=limits))  # byte for byte
         assert check_plan(PAPER_DESIGN, r.json(), limits)["mode_changes"] == 1
         r = client.post(prefix + "/feasible/continuous", json={"curve": CURVE, "plan": {}})
         assert r.status_code == 200

@@ -17,7 +17,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 from starlette.datastructures import State
 
-from region_engine import continuous, make_curve, point_to_point, pose_axes
+from region_engine import collector_paused, continuous, make_curve, point_to_point, pose_axes
 
 from ..problems import ProblemError, responses
 from ..registry.service import Service
@@ -63,6 +63,14 @@ def lane(state: State, manipulator_id: str | None, raw: bytes) -> bytes | None:
     return orjson.dumps(_point_to_point(service, body)())
 
 
+def _written(call: Callable[[], dict[str, Any]]) -> bytes:
+    """The engine's answer as JSON, the garbage collector paused until it is written and freed: a
+    plan's points are thousands of small containers without cycles (region_engine.collector), whose
+    collections were ~1 ms of a five-bar plan's ~10 ms of server CPU."""
+    with collector_paused():
+        return orjson.dumps(call())
+
+
 def _continuous(service: Service, body: ContinuousRequest) -> dict[str, Any]:
     spec = body.curve.model_dump(exclude_none=True)
     dim, settings = service.model.mechanism.dim, service.settings
@@ -94,8 +102,8 @@ def router(mount: Mount) -> APIRouter:
         call = _point_to_point(design.service, body)
         # a small task costs less than a hop to the thread pool; a large one (or a plan) must not block the loop
         inline = len(body.points) <= INLINE_POINTS and body.plan is None
-        result = call() if inline else await run_in_threadpool(call)
-        return Response(orjson.dumps(result), media_type="application/json")
+        written = orjson.dumps(call()) if inline else await run_in_threadpool(_written, call)
+        return Response(written, media_type="application/json")
 
     @router.post(
         "/feasible/continuous",
