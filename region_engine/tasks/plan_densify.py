@@ -58,13 +58,15 @@ def _solve(mech: Mechanism, mode: WorkingMode, sign: int, poses: np.ndarray) -> 
 
 def _solve_rows(mech: Mechanism, w: np.ndarray, sign: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """_solve of each pose in mode mech.modes[w[i]] with sign[i], a call per mode and sign."""
-    groups = sorted(set(zip(w.tolist(), sign.tolist(), strict=True)))
-    if not groups:
-        return _solve(mech, mech.modes[0], 1, poses)
+    key = 3 * w + sign + 1  # one per (mode, sign)
+    groups = np.unique(key).tolist()
+    if len(groups) <= 1:  # one mode and sign (or no pose): one call on the poses as they are
+        m, g = divmod(groups[0], 3) if groups else (0, 2)
+        return _solve(mech, mech.modes[m], g - 1, poses)
     joints, ok = None, np.zeros(len(poses), dtype=bool)
-    for m, g in groups:
-        rows = np.flatnonzero((w == m) & (sign == g))
-        q, good = _solve(mech, mech.modes[m], g, poses[rows])
+    for m, g in (divmod(k, 3) for k in groups):
+        rows = np.flatnonzero(key == 3 * m + g)
+        q, good = _solve(mech, mech.modes[m], g - 1, poses[rows])
         joints = np.full((len(poses), q.shape[1]), np.nan) if joints is None else joints
         joints[rows], ok[rows] = q, good
     return joints, ok
