@@ -118,6 +118,17 @@ class ThreeRPR:
     def all_modes(self, points: np.ndarray) -> tuple[list[IKResult], np.ndarray]:
         return ik_all_modes(self, points)
 
+    def all_modes_small(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """`all_modes` as arrays (valid, joints, det A), each [point, mode]: compiled
+        (three_rpr_small.py), bit for bit the same values. None with free-configuration constraints."""
+        if self.free_constraints is not None:
+            return None
+        from .three_rpr_small import all_modes_small  # numba, loaded on first use
+
+        plat = self.plat
+        return all_modes_small(points, plat.platform, self.bases, self.joint_limits, LIMIT_TOL,
+                               plat.orientation_periodic, plat.orientation)  # fmt: skip
+
     def valid_sign(self, points: np.ndarray, mode: WorkingMode = ()) -> np.ndarray:
         """+1 / -1 where the pose is reachable within the leg limits with det A of that strict sign
         (beyond det_tolerance), else 0: inverse_kinematics and det_a with the legs worked out once."""
