@@ -9,7 +9,10 @@ written, a five-bar plan's 856 points still cost ~1 ms of deferred collection un
 lasts until they are freed (app/routes/feasibility.py). Pauses are process-wide (the collector
 has one switch): the collector comes back on when the last thread inside leaves, and a thread
 coming in while pauses have overlapped for more than MAX_PAUSE runs a full collection first,
-so that overlapping pauses under load cannot keep it off for long.
+so that overlapping pauses under load cannot keep it off for long. One long pause still keeps it
+off while it lasts: in the service, a request whose plan builds an aspect's graph first (seconds,
+within the request's budget) runs with the collector off, cyclic garbage made meanwhile freed
+after it (reference counting frees the rest at once).
 """
 
 from __future__ import annotations
@@ -37,10 +40,12 @@ def paused() -> Iterator[None]:
         if _pausers == 0:
             _resume, _since = gc.isenabled(), time.monotonic()
             gc.disable()
-        elif _resume and time.monotonic() - _since > MAX_PAUSE:
-            gc.collect()
+        overdue = _resume and time.monotonic() - _since > MAX_PAUSE
+        if overdue:
             _since = time.monotonic()
         _pausers += 1
+    if overdue:  # outside the lock: a finalizer the collection runs may itself pause
+        gc.collect()
     try:
         yield
     finally:
