@@ -35,6 +35,7 @@ from .locate import anchor
 from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, graph_for, nearest_copy, periods, prepare
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
+from .plan_points import point_dicts
 from .plan_straight import prove_straight
 from .plan_timing import time_plan
 from .plan_transition import Crossing, crossing
@@ -285,12 +286,15 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
     angular = angular_joints(mech)
     names = [mode_name(m) for m in model.modes]
     dense: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    for sheet_of in sorted({model.aspects[leg.aspect].sheet for leg in legs if leg.poses is None}):
-        mine = [i for i, leg in enumerate(legs) if leg.poses is None and model.aspects[leg.aspect].sheet == sheet_of]
+    mine = [i for i, leg in enumerate(legs) if leg.poses is None]
+    if mine:  # every mode's legs densified together (one IK call a round: the compiled IK gives all modes)
+        index = {tuple(m): k for k, m in enumerate(mech.modes)}
+        asp = [model.aspects[legs[i].aspect] for i in mine]
         fixed = [(legs[i].first_joints if legs[i].first_task is None else None,  # a transition configuration
                   legs[i].last_joints if legs[i].last_task is None else None) for i in mine]
-        asp = model.aspects[legs[mine[0]].aspect]
-        got = densify(mech, model.modes[sheet_of], asp.sign, [legs[i].way for i in mine], angular, MAX_POINTS, fixed)
+        which = np.array([index[tuple(model.modes[a.sheet])] for a in asp])
+        got = densify(mech, which, np.array([a.sign for a in asp]), [legs[i].way for i in mine], angular, MAX_POINTS,
+                      fixed)  # fmt: skip
         dense.update(zip(mine, got, strict=True))
     check_budget()
     if sum(len(p) for p, _ in dense.values()) > MAX_POINTS:
@@ -329,23 +333,9 @@ def _assemble(model: RegionModel, legs: list[_Leg], limits: PlanLimits) -> dict[
     if angular.any():
         q[:, angular] = np.unwrap(q[:, angular], axis=0)
     times, vel, acc = time_plan(q, stops, limits.velocity, limits.acceleration)
-    sheets, signs, tasks = np.concatenate(sheet).tolist(), np.concatenate(sign).tolist(), np.concatenate(task).tolist()
-    sign_names = {g: sign_name(g) for g in set(signs)}
-    points = [
-        {
-            "time_from_start": t,
-            "pose": x,
-            "positions": y,
-            "velocities": v,
-            "accelerations": a,
-            "working_mode": names[s],
-            "det_a_sign": sign_names[g],
-            "task_point": None if k < 0 else k,
-        }
-        for t, x, y, v, a, s, g, k in zip(
-            times.tolist(), pose.tolist(), q.tolist(), vel.tolist(), acc.tolist(), sheets, signs, tasks, strict=True
-        )
-    ]
+    sign_names = np.array([sign_name(-1), "", sign_name(1)], dtype=object)  # by det A sign + 1
+    points = point_dicts(times, pose, q, vel, acc, np.array(names, dtype=object)[np.concatenate(sheet)].tolist(),
+                         sign_names[np.concatenate(sign) + 1].tolist(), np.concatenate(task))  # fmt: skip
     return {"joint_names": list(mech.joint_names), "duration": float(times[-1]), "points": points}
 
 

@@ -1,5 +1,7 @@
 """Compiled kernels of motion plans (numba): the discrete timing of a joint path
-(`plan_timing.time_plan`). Imported on first use.
+(`plan_timing.time_plan`), the walk of straight segments through the lookup table
+(`plan_straight`), A* over an aspect's cell graph (`plan_graph.CellGraph.astar`), the channel
+cover test of a taut path (`plan_path._covered`). Imported on first use.
 
 The timing is chosen on the plan's points themselves, so its bounds are the checker's rules,
 proven term by term rather than checked after. Within a section (between two stops, at rest at
@@ -23,6 +25,7 @@ met in whichever direction it goes. A section of two knots is rest to rest in cl
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numpy as np
@@ -253,3 +256,99 @@ def walk_pieces(
         if t < 1.0 and status[i] >= 0:
             status[i] = -1  # too many steps
     return status, t0s, t1s
+
+
+@kernel
+def astar_rows(
+    indptr: np.ndarray, indices: np.ndarray, weight: np.ndarray, src: int, dst: int, h: np.ndarray
+) -> np.ndarray:
+    """plan_graph.CellGraph.astar with nothing blocked, compiled: the same heap of (f, g, node)
+    with the same float sums, so the same pops in the same order and the same path (an empty
+    array when there is none)."""
+    n = indptr.shape[0] - 1
+    best = np.full(n, np.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    best[src] = 0.0
+    heap = [(h[src], 0.0, np.int64(src))]
+    while len(heap) > 0:
+        _, g, u = heapq.heappop(heap)
+        if u == dst:
+            path = [u]
+            while path[-1] != src:
+                path.append(parent[path[-1]])
+            out = np.empty(len(path), dtype=np.int64)
+            for k in range(len(path)):
+                out[k] = path[len(path) - 1 - k]
+            return out
+        if done[u]:
+            continue
+        done[u] = True
+        for e in range(indptr[u], indptr[u + 1]):
+            v = np.int64(indices[e])
+            if done[v]:
+                continue
+            cost = g + weight[e]
+            if cost < best[v]:
+                best[v] = cost
+                parent[v] = u
+                heapq.heappush(heap, (cost + h[v], cost, v))
+    return np.zeros(0, dtype=np.int64)
+
+
+@kernel
+def covered_pairs(
+    lo: np.ndarray, hi: np.ndarray, first: np.ndarray, last: np.ndarray, points: np.ndarray, i: np.ndarray,
+    j: np.ndarray, gap: float,
+) -> np.ndarray:  # fmt: skip
+    """Whether segment points[i[m]] -> points[j[m]] lies in the union of the channel's boxes
+    min(first) .. max(last) of its ends (those with finite bounds: inside leaves), each widened by
+    gap (1 + max |coordinate|): the boxes' parameter intervals [enter, leave], clipped to [0, 1],
+    sorted by enter, cover [0, 1] with no gap. The same float operations as plan_path's numpy
+    version of it (tests/test_plan_edges.py), so the same answers."""
+    k, dim = i.shape[0], points.shape[1]
+    out = np.zeros(k, dtype=np.bool_)
+    for m in range(k):
+        a, b = i[m], j[m]
+        start, stop = min(first[a], first[b]), max(last[a], last[b])
+        width = max(stop - start + 1, 1)
+        enters, leaves = np.empty(width), np.empty(width)
+        count = 0
+        for c_at in range(start, stop + 1):
+            c = min(max(c_at, 0), lo.shape[0] - 1)
+            finite = True
+            for x in range(dim):
+                finite = finite and math.isfinite(lo[c, x])
+            if not finite:
+                continue
+            enter, leave = -np.inf, np.inf
+            for x in range(dim):
+                p, q = points[a, x], points[b, x]
+                slop = gap * (1.0 + max(abs(p), abs(q)))
+                blo, bhi = lo[c, x] - slop, hi[c, x] + slop
+                d = q - p
+                if d != 0.0:
+                    ta, tb = (blo - p) / d, (bhi - p) / d
+                    e, f = min(ta, tb), max(ta, tb)
+                elif blo <= p <= bhi:
+                    e, f = -np.inf, np.inf
+                else:
+                    e, f = np.inf, -np.inf
+                enter, leave = max(enter, e), min(leave, f)
+            enter, leave = max(enter, 0.0), min(leave, 1.0)
+            if enter <= leave:
+                enters[count], leaves[count] = enter, leave
+                count += 1
+        if count == 0:
+            continue
+        order = np.argsort(enters[:count])
+        if enters[order[0]] > 0.0:
+            continue
+        reach, ok = leaves[order[0]], True
+        for r in range(1, count):
+            if enters[order[r]] > reach:
+                ok = False
+                break
+            reach = max(reach, leaves[order[r]])
+        out[m] = ok and reach >= 1.0
+    return out
