@@ -296,3 +296,41 @@ def test_regions_show_the_obstacles_on_slices_and_projection(split_model):
         ring = np.asarray(got[0]["geometry"]["coordinates"][0])
         assert np.allclose(np.hypot(*(ring - SPLIT["center"]).T), SPLIT["radius"], atol=1e-3)
     assert render_png(split_model)[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("design", "depth"), [(RPR_ALL, 6), pytest.param(RRR_ALL, 5, marks=pytest.mark.slow)], ids=["3-RPR", "3-RRR"]
+)
+def test_trees_skip_the_connectedness_proof_only_where_it_cannot_hold(design, depth):
+    """The build asks for the connectedness proof only over boxes whose every configuration is free
+    (regions/build.py: the proof covers no other, constraints.free_extra): its trees are those of
+    asking it over every boundary box, connected leaves included (the first depths that have some)."""
+    from region_engine.paving.labels import CONNECTED_BOTH, CONNECTED_NEG, CONNECTED_POS, connected_label, label_cells
+    from region_engine.paving.retraction import connected_parts, corner_codes
+    from region_engine.paving.tree import build_trees
+    from region_engine.regions.build import _build_sheets
+
+    mech = design_from_dict(design)
+    modes = mech.modes
+
+    def classify(a, b, sheet):
+        out = np.empty(len(a), dtype=np.int8)
+        for s in np.unique(sheet):
+            rows = np.flatnonzero(sheet == s)
+            out[rows] = label_cells(mech.enclose(a[rows], b[rows], modes[s]))
+        return out
+
+    def settle(a, b, sheet):
+        status, corner = np.empty((len(a), 2), dtype=np.int8), np.empty((len(a), 2, 3))
+        for s in np.unique(sheet):
+            rows = np.flatnonzero(sheet == s)
+            status[rows], corner[rows] = connected_parts(mech, a[rows], b[rows], modes[s], corners=True)
+        return connected_label(status), corner_codes(a, b, corner)
+
+    lo, hi = mech.workspace_box()
+    every, _ = build_trees(classify, lo, hi, depth, len(modes), tuple(mech.periodic), None, settle)
+    built, _ = _build_sheets(mech, depth)
+    assert sum(np.isin(t.label, [CONNECTED_POS, CONNECTED_NEG, CONNECTED_BOTH]).sum() for t in every)
+    for a, b in zip(every, built, strict=True):
+        for field in ("level", "index", "label", "corner"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field

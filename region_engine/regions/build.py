@@ -11,8 +11,8 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from ..mechanisms.mechanism import Mechanism, WorkingMode
-from ..paving.labels import connected_label, label_cells
+from ..mechanisms.mechanism import ALL, Mechanism, WorkingMode
+from ..paving.labels import BOUNDARY, connected_label, label_cells
 from ..paving.retraction import connected_parts, corner_codes, has_certificate
 from ..paving.tree import CellTree, build_trees, split_leaves
 from .aspects import Aspect, order_key, sheet_components
@@ -225,19 +225,43 @@ def _build_sheets(
     modes = np.asarray(mech.modes, dtype=np.int64).reshape(len(mech.modes), -1)
     shared = len(mech.modes) > 1 and hasattr(mech, "enclose_modes")
 
+    constrained = getattr(mech, "free_constraints", None) is not None
+    level_free: list[np.ndarray] = []  # the free status of the level's boundary boxes, for `settle`
+
     def classify(a: np.ndarray, b: np.ndarray, sheet: np.ndarray) -> np.ndarray:
+        out = np.empty(len(a), dtype=np.int8)
+        free = np.empty(len(a), dtype=np.int8)
         if shared:  # the modes of one box next to each other: one chunk of the enclosure holds them
             order = np.lexsort(a.T[::-1])
-            out = np.empty(len(a), dtype=np.int8)
-            out[order] = label_cells(mech.enclose_modes(a[order], b[order], modes[sheet[order]]))
-            return out
-        out = np.empty(len(a), dtype=np.int8)
-        for s in np.unique(sheet):
-            rows = np.flatnonzero(sheet == s)
-            out[rows] = label_cells(mech.enclose(a[rows], b[rows], mech.modes[s]))
+            enc = mech.enclose_modes(a[order], b[order], modes[sheet[order]])
+            out[order] = label_cells(enc)
+            if constrained:
+                free[order] = enc.free
+        else:
+            for s in np.unique(sheet):
+                rows = np.flatnonzero(sheet == s)
+                enc = mech.enclose(a[rows], b[rows], mech.modes[s])
+                out[rows] = label_cells(enc)
+                if constrained:
+                    free[rows] = enc.free
+        if constrained:  # build_trees settles this level's boundary boxes next, in this order
+            level_free[:] = [free[out == BOUNDARY]]
         return out
 
     def settle(a: np.ndarray, b: np.ndarray, sheet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """connected_parts of the boxes, only where every configuration is free: the proof covers
+        no other box (constraints.free_extra), so those stay boundary without being enclosed again."""
+        free = level_free.pop() if level_free else None
+        if free is None or len(free) != len(a):
+            return _settle(a, b, sheet)
+        rows = np.flatnonzero(free == ALL)
+        label = np.full(len(a), BOUNDARY, dtype=np.int8)
+        code = np.full((len(a), 2), -1, dtype=np.int8)
+        if len(rows):
+            label[rows], code[rows] = _settle(a[rows], b[rows], sheet[rows])
+        return label, code
+
+    def _settle(a: np.ndarray, b: np.ndarray, sheet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         mode = modes[sheet] if shared else mech.modes[0] if len(mech.modes) == 1 else None
         if mode is None:  # one call per mode
             status = np.empty((len(a), 2), dtype=np.int8)
