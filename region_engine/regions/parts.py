@@ -158,6 +158,56 @@ def part_edges(
     return leaf, sign, np.concatenate(edges)
 
 
+class KeptJoins:
+    """face_joins' answers of one sheet's pairs of one sign (`_kept_face_joins`): per pair one key
+    for each leaf (its cell and the corner its part retracts to, `_leaf_keys`) and the answer."""
+
+    __slots__ = ("keys", "values")
+
+    def __init__(self) -> None:
+        self.keys = np.zeros((0, 2), dtype=np.int64)
+        self.values = np.zeros(0, dtype=bool)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        """The kept answer of each pair key (k, 2): 1 / 0, or -1 where none is kept. Vectorised:
+        the two columns ranked over kept and asked keys together, so that a pair is one int64."""
+        got = np.full(len(keys), -1, dtype=np.int8)
+        if len(self.values) == 0 or len(keys) == 0:
+            return got
+        both = np.concatenate([self.keys, keys])
+        _, ra = np.unique(both[:, 0], return_inverse=True)
+        ub, rb = np.unique(both[:, 1], return_inverse=True)
+        pair = ra.ravel() * np.int64(len(ub)) + rb.ravel()
+        have, asked = pair[: len(self.keys)], pair[len(self.keys) :]
+        order = np.argsort(have)
+        pos = np.minimum(np.searchsorted(have[order], asked), len(have) - 1)
+        hit = have[order][pos] == asked
+        got[hit] = self.values[order][pos[hit]]
+        return got
+
+    def add(self, keys: np.ndarray, values: np.ndarray) -> None:
+        self.keys = np.concatenate([self.keys, keys])
+        self.values = np.concatenate([self.values, values.astype(bool)])
+
+
+def _leaf_keys(tree: CellTree, leaf: np.ndarray, corner: np.ndarray) -> np.ndarray:
+    """One int64 per leaf: its level, the corner code + 1 (0: none) and its cell index, packed
+    (depth bits per axis: 3-D trees up to depth 17)."""
+    bits = tree.depth
+    corner_bits = tree.dim + 1
+    level_bits = int(tree.depth).bit_length()
+    if bits * tree.dim + corner_bits + level_bits > 63:
+        raise ValueError(f"a depth-{tree.depth} tree's leaves do not fit one int64 key")
+    key = tree.level[leaf].astype(np.int64)
+    key = (key << corner_bits) | (corner[leaf].astype(np.int64) + 1)
+    for d in range(tree.dim):
+        key = (key << bits) | tree.index[leaf, d].astype(np.int64)
+    return key
+
+
 def _kept_face_joins(
     mech: Mechanism, mode: WorkingMode, tree: CellTree, a: np.ndarray, b: np.ndarray, sign: int, kept: dict | None
 ) -> np.ndarray:
@@ -167,19 +217,14 @@ def _kept_face_joins(
         return face_joins(mech, mode, tree, a, b, np.full(len(a), sign))
     col = 0 if sign > 0 else 1
     corner = tree.corner[:, col] if tree.corner is not None else np.full(len(tree.label), -1, dtype=np.int8)
-    rows = np.concatenate(
-        [np.stack([tree.level[x], corner[x]], axis=1).astype(np.int64) for x in (a, b)]
-        + [tree.index[x].astype(np.int64) for x in (a, b)],
-        axis=1,
-    )
-    mine = kept.setdefault((mode, sign, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes()), {})
-    keys = [r.tobytes() for r in rows]
-    got = np.asarray([mine.get(k, -1) for k in keys], dtype=np.int8).reshape(len(keys))
+    keys = np.stack([_leaf_keys(tree, a, corner), _leaf_keys(tree, b, corner)], axis=1)
+    mine = kept.setdefault((mode, sign, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes()), KeptJoins())
+    got = mine.lookup(keys)
     todo = np.flatnonzero(got < 0)
     if len(todo):
         new = face_joins(mech, mode, tree, a[todo], b[todo], np.full(len(todo), sign))
         got[todo] = new
-        mine.update(zip([keys[i] for i in todo], new.astype(np.int8).tolist(), strict=True))
+        mine.add(keys[todo], new)
     return got > 0
 
 
