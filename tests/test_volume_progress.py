@@ -65,3 +65,19 @@ def test_a_planar_build_reports_within_the_geometry_phase():
     plain = build_model(mech, depth=7).geometry  # another model, no callback
     assert [s.areas for s in model.geometry.aspects] == [s.areas for s in plain.aspects]
     assert [s.areas for s in model.geometry.regions] == [s.areas for s in plain.regions]
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_one_sheet_unions_counted_on_leaves_equal_the_raster(name):
+    """volumes.sheet_union (counts on the leaves) against raster_union (a dense raster of the
+    deepest cells) for each aspect alone and for all the aspects of each sheet together."""
+    from region_engine.regions.volumes import aspect_parts, raster_union, sheet_union
+
+    make, depth = DESIGNS[name]
+    model = build_model(make(), depth=depth)
+    parts = aspect_parts(model)
+    groups = [[a] for a in range(len(parts))]
+    groups += [[a for a in range(len(parts)) if parts[a].sheet == s] for s in range(len(model.trees))]
+    for members in groups:
+        assert sheet_union(model, parts, members) == raster_union(model, parts, members), members
+    assert any(len(m) > 1 for m in groups)

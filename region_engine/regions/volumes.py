@@ -256,7 +256,37 @@ def _raster(tree: CellTree, ids_by_sheet: list[tuple[CellTree, np.ndarray]]) -> 
 
 
 def union_volumes(model: RegionModel, parts: list[AspectParts], members: list[int]) -> dict[str, float]:
-    """Volumes of the union of some aspects' (inner, estimate, outer) sets."""
+    """Volumes of the union of some aspects' (inner, estimate, outer) sets: counted on the
+    leaves when the aspects are of one sheet (`sheet_union`), else on a raster (`raster_union`)."""
+    if len({parts[a].sheet for a in members}) <= 1:
+        return sheet_union(model, parts, members)
+    return raster_union(model, parts, members)
+
+
+def sheet_union(model: RegionModel, parts: list[AspectParts], members: list[int]) -> dict[str, float]:
+    """union_volumes of aspects of one sheet, without a raster: a sheet's leaves are disjoint, and
+    so are its aspects' inside leaves (one aspect a leaf) and their sub-cells (each in a boundary
+    or connected leaf, never an inside one, and given to one aspect by its centre's sign), so the
+    counts are sums; only the outer leaves (a boundary leaf in several aspects' bands) are
+    counted once each. The same deepest-cell counts as the raster's, times the same cell."""
+    tree = model.trees[parts[members[0]].sheet] if members else model.trees[0]
+    n, depth = tree.dim, tree.depth
+    cell = float(np.prod((tree.box_hi - tree.box_lo) / 2**depth))
+    sub = sub_factor(n)
+
+    def count(ids: np.ndarray) -> int:  # deepest cells covered by distinct leaves
+        return int((np.int64(1) << (n * (depth - tree.level[ids].astype(np.int64)))).sum()) if len(ids) else 0
+
+    empty = np.zeros(0, np.int64)
+    inner = np.concatenate([empty, *(parts[a].inner for a in members)])
+    outer = np.unique(np.concatenate([inner, *(parts[a].outer for a in members)]))
+    n_in = float(count(inner))
+    fine = sum(len(parts[a].sub) for a in members)
+    return {"inner": n_in * cell, "estimate": n_in * cell + fine * cell / sub**n, "outer": float(count(outer)) * cell}
+
+
+def raster_union(model: RegionModel, parts: list[AspectParts], members: list[int]) -> dict[str, float]:
+    """union_volumes of aspects of any sheets, on a dense raster of the deepest cells."""
     tree = model.trees[0]
     n, depth = tree.dim, tree.depth
     if depth * n > MAX_RASTER_BITS:
