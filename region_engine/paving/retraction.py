@@ -27,7 +27,11 @@ import numpy as np
 
 from ..mechanisms.mechanism import ALL, NONE, PARTIAL, ConstraintBoxes, WorkingMode, exact_sign
 
-CHUNK = 4000  # cells per certificate call (bounded temporaries)
+CHUNK = 4000  # cells of the first certificate call (bounded temporaries) ...
+CHUNK_VALUES = 112_000  # ... then this many cell-constraints per call: fewer, larger calls where a
+# mechanism has few constraints (the 3-RPR's 7: 16,000 cells, its trees 15% less CPU than at 4,000;
+# the 3-RRR's 13: 8,600 cells, the full-turn design's depth-7 trees 23.2 -> 18.6 s CPU, their peak
+# memory 392 -> 538 MB)
 SIGNS = (1, -1)  # columns of the result: det A > 0, det A < 0
 
 
@@ -64,9 +68,11 @@ def connected_parts(
     hi = np.asarray(hi, dtype=float).reshape(lo.shape)
     out = np.full((len(lo), 2), -1, dtype=np.int8)
     at = np.full((len(lo), 2, lo.shape[1]), np.nan)
-    for start in range(0, len(lo), CHUNK):
-        rows = slice(start, start + CHUNK)
-        out[rows], at[rows] = _chunk(mech, lo[rows], hi[rows], _take(mode, rows))
+    start, size = 0, CHUNK
+    while start < len(lo):
+        rows = slice(start, start + size)
+        out[rows], at[rows], columns = _chunk(mech, lo[rows], hi[rows], _take(mode, rows))
+        start, size = start + size, max(CHUNK, CHUNK_VALUES // max(columns, 1))
     return (out, at) if corners else out
 
 
@@ -139,7 +145,9 @@ def _by_mode(fn: Any, points: np.ndarray, mode: Any) -> list[tuple[np.ndarray, A
     return out
 
 
-def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray]:
+def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.ndarray, np.ndarray, int]:
+    """connected_parts' (status, corners) of one chunk of cells, and the mechanism's number of
+    constraint columns."""
     k, n = lo.shape
     enc = mech.constraint_boxes(lo, hi, mode, gradients=True)
     out = np.full((k, 2), -1, dtype=np.int8)
@@ -163,7 +171,7 @@ def _chunk(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any) -> tuple[np.nda
         out[cells[todo], col[todo]] = res
         got = res == 1
         at[cells[todo[got]], col[todo[got]]] = corner[got]
-    return out, at
+    return out, at, enc.value.shape[1]
 
 
 def _retract(
