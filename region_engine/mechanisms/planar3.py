@@ -70,15 +70,24 @@ def imul(a_lo: Any, a_hi: Any, b_lo: Any, b_hi: Any) -> tuple[np.ndarray, np.nda
 
 def direction_range(lo: np.ndarray, hi: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Range of the direction of (p - base) over boxes [lo, hi] (k, 2), and whether a box
-    holds the base (then the range is a full turn). Attained at the corners otherwise."""
-    centre = 0.5 * (lo + hi)
-    corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
-    phi_c = np.arctan2(centre[:, 1] - base[1], centre[:, 0] - base[0])
-    ang = np.arctan2(corners[..., 1] - base[1], corners[..., 0] - base[0]) - phi_c[:, None]
-    ang = np.mod(ang + np.pi, TWO_PI) - np.pi
-    holds = np.all((lo <= base + 1e-12) & (hi >= base - 1e-12), axis=1)
-    d_lo = np.where(holds, phi_c - np.pi, phi_c + ang.min(axis=1)) - PAD
-    d_hi = np.where(holds, phi_c + np.pi, phi_c + ang.max(axis=1)) + PAD
+    holds the base (then the range is a full turn). Attained at the corners otherwise (each
+    corner's angle from the centre's, one array per corner: no stacked temporaries)."""
+    x0, x1 = lo[:, 0] - base[0], hi[:, 0] - base[0]
+    y0, y1 = lo[:, 1] - base[1], hi[:, 1] - base[1]
+    phi_c = np.arctan2(0.5 * (lo[:, 1] + hi[:, 1]) - base[1], 0.5 * (lo[:, 0] + hi[:, 0]) - base[0])
+    a_min = a_max = None
+    for y, x in ((y0, x0), (y0, x1), (y1, x1), (y1, x0)):
+        a = np.arctan2(y, x)
+        a -= phi_c
+        a += np.pi
+        a = np.mod(a, TWO_PI, out=a)
+        a -= np.pi
+        a_min = a if a_min is None else np.minimum(a_min, a)
+        a_max = a if a_max is None else np.maximum(a_max, a)
+    holds = (lo[:, 0] <= base[0] + 1e-12) & (hi[:, 0] >= base[0] - 1e-12)
+    holds &= (lo[:, 1] <= base[1] + 1e-12) & (hi[:, 1] >= base[1] - 1e-12)
+    d_lo = np.where(holds, phi_c - np.pi, phi_c + a_min) - PAD
+    d_hi = np.where(holds, phi_c + np.pi, phi_c + a_max) + PAD
     return d_lo, d_hi, holds
 
 
@@ -165,6 +174,11 @@ class Platform:
         which take their argument modulo 2 pi, and differences psi_i - phi), and a full-turn
         orientation_status claims nothing from phi: so a box whose phi lies outside the pose box
         (a certified segment across the seam to a cell's near copy) is enclosed as its image."""
+        return [(b_lo, b_hi) for b_lo, b_hi, _, _ in self.attachment_ranges(lo, hi)]
+
+    def attachment_ranges(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+        """Per leg (b_lo, b_hi, cos, sin): attachment_boxes' box and the ranges (lo, hi) of cos and
+        sin of phi + alpha_i it is made of (the constraint columns read them too)."""
         out = []
         for i in range(3):
             a_lo, a_hi = lo[:, 2] + self.c_angle[i], hi[:, 2] + self.c_angle[i]
@@ -173,7 +187,7 @@ class Platform:
             n = self.c_norm[i]
             b_lo = np.stack([lo[:, 0] + n * cx[0], lo[:, 1] + n * sy[0]], axis=1) - PAD
             b_hi = np.stack([hi[:, 0] + n * cx[1], hi[:, 1] + n * sy[1]], axis=1) + PAD
-            out.append((b_lo, b_hi))
+            out.append((b_lo, b_hi, cx, sy))
         return out
 
     def box_xy(self, leg_boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:

@@ -40,7 +40,7 @@ from .leg_constraints import (
 )
 from .leg_constraints import revolute_margins as leg_margins
 from .mechanism import ALL, NONE, PARTIAL
-from .planar3 import cos_range, det_rows, direction_range, distance_range, g_enclosure, imul, sin_range
+from .planar3 import det_rows, direction_range, distance_range, g_enclosure, imul
 
 PRISMATIC_CLOSED = np.array([True] * 6 + [False])  # leg lengths within closed limits; det A != 0
 REVOLUTE_CLOSED = np.array([False, False, True, True] * 3 + [False])  # strict reach, closed angle limits
@@ -52,13 +52,13 @@ def leg_boxes(plat: Any, lo: np.ndarray, hi: np.ndarray, signed_phi: bool = Fals
     ([1, 1], [-1, -1], [-1, 1] unproven, [0, 0] for c_i = 0), else the interval product
     intersected with that sign (the revolute leg's chain rule needs the magnitude)."""
     out = []
-    for i, (b_lo, b_hi) in enumerate(plat.attachment_boxes(lo, hi)):
+    for i, (b_lo, b_hi, cos, sin) in enumerate(plat.attachment_ranges(lo, hi)):
         base = plat.bases[i]
         u_lo, u_hi = b_lo - base, b_hi - base
         a_lo, a_hi = lo[:, 2] + plat.c_angle[i], hi[:, 2] + plat.c_angle[i]
         n = plat.c_norm[i]
-        rx = [n * v for v in cos_range(a_lo, a_hi)]  # R(phi) c_i
-        ry = [n * v for v in sin_range(a_lo, a_hi)]
+        rx = [n * v for v in cos]  # R(phi) c_i
+        ry = [n * v for v in sin]
         t_lo, t_hi, o_holds = direction_range(lo[:, :2], hi[:, :2], base)
         s = sine_sign(t_lo - a_hi, t_hi - a_lo)  # sign of (R c_i) x (O - A_i)
         s[o_holds] = 0
