@@ -91,3 +91,22 @@ def test_points_are_taken_modulo_the_period():
 def test_leaves_are_compact():
     tree = build_tree(balls([(0.0, 0.0, 0.0)]), np.array([-1.0, -1, -np.pi]), np.array([1.0, 1, np.pi]), 6)
     assert tree.index.dtype.itemsize <= 4 and tree.level.dtype.itemsize == 1 and tree.label.dtype.itemsize == 1
+
+
+def test_pad_raster_is_numpys_pad_axis_by_axis():
+    """tree.pad_raster (one buffer) against np.pad one axis after the other (wrap on periodic
+    axes, -1 elsewhere), for every choice of periodic axes in 2-D and 3-D."""
+    import itertools
+
+    from region_engine.paving.tree import pad_raster
+
+    rng = np.random.default_rng(3)
+    for dim in (2, 3):
+        dense = rng.integers(0, 1000, size=(4, 5, 6)[:dim]).astype(np.int32)
+        for periodic in itertools.product((False, True), repeat=dim):
+            want = dense
+            for ax in range(dim):
+                pad = [(0, 0)] * dim
+                pad[ax] = (1, 1)
+                want = np.pad(want, pad, mode="wrap") if periodic[ax] else np.pad(want, pad, constant_values=-1)
+            assert np.array_equal(pad_raster(dense, periodic), want), periodic

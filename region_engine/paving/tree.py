@@ -236,12 +236,7 @@ class CellTree:
     def _padded(self, dense: np.ndarray) -> np.ndarray:
         """deepest_raster with one more cell on each side: the wrapped cells along a periodic
         axis, -1 (no leaf) elsewhere, so a deepest cell's neighbours are one flat gather."""
-        out = dense
-        for ax in range(self.dim):
-            pad = [(0, 0)] * self.dim
-            pad[ax] = (1, 1)
-            out = np.pad(out, pad, mode="wrap") if self.periodic[ax] else np.pad(out, pad, constant_values=-1)
-        return out
+        return pad_raster(dense, self.periodic)
 
     def _padded_raster(self) -> np.ndarray | None:
         """The padded deepest raster (`_padded`), or None above 2^DENSE_BITS cells; the last
@@ -442,6 +437,22 @@ def split_leaves(tree: CellTree, ids: np.ndarray, classify: Classifier) -> CellT
         periodic=tree.periodic,
         corner=np.concatenate(corners) if tree.corner is not None else None,
     )
+
+
+def pad_raster(dense: np.ndarray, periodic: tuple[bool, ...]) -> np.ndarray:
+    """np.pad of `dense` by one cell per side, mode "wrap" along the periodic axes and -1 along
+    the others, one axis after the other; in one buffer (one copy of the raster, not one per axis)."""
+    n = dense.ndim
+    out = np.full(tuple(s + 2 for s in dense.shape), -1, dtype=dense.dtype)
+    out[(slice(1, -1),) * n] = dense
+    for ax in range(n):
+        if ax < len(periodic) and periodic[ax]:
+            m = dense.shape[ax]
+            to, at = [slice(None)] * n, [slice(None)] * n
+            for dst, src in ((0, m), (m + 1, 1)):
+                to[ax], at[ax] = dst, src
+                out[tuple(to)] = out[tuple(at)]
+    return out
 
 
 def unique_rows(rows: np.ndarray, return_index: bool = False, return_inverse: bool = False) -> Any:
