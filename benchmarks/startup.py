@@ -47,21 +47,23 @@ def first_answer(proc, base: str, path: str) -> tuple[float, httpx.Response]:
 TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 
-def tree_cpu(pid: int, last: dict[int, float]) -> tuple[float, int]:
+def tree_cpu(pid: int, last: dict[int, float]) -> tuple[float, bool]:
     """(CPU seconds, user + system, of `pid` and its descendants, each the last value read while
-    it lived (`last` keeps them: a finished build's figure stays); descendants alive)."""
-    todo, alive = [pid], -1
+    it lived (`last` keeps them: a finished build's figure stays); whether the busiest descendant,
+    the build, has ended)."""
+    todo, alive = [pid], set()
     while todo:
         p = todo.pop()
         try:
             fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
             last[p] = (int(fields[11]) + int(fields[12])) / TICK
-            alive += 1
+            alive.add(p)
             for task in Path(f"/proc/{p}/task").iterdir():
                 todo += [int(k) for k in (task / "children").read_text().split()]
         except OSError:  # a process that just ended
             continue
-    return sum(last.values()), alive
+    kids = {k: v for k, v in last.items() if k != pid}
+    return sum(last.values()), bool(kids) and max(kids, key=kids.__getitem__) not in alive
 
 
 def phase_table(seen: list[tuple[float, str, float]], ready: float, cpu_end: float) -> str:
@@ -106,12 +108,13 @@ def run(name: str, design: dict | None, depth: int, phases: bool = False, priori
                 now = time.perf_counter() - t0
                 seen.append((now, body["progress"], body["phase"]))
                 if phases:
-                    used, alive = tree_cpu(proc.pid, cpu)
-                    built = built or (alive == 0 and body["phase"] is not None)
+                    used, ended = tree_cpu(proc.pid, cpu)
+                    built = built or ended
                     stages.append((now, "served" if built else body["phase"] or "start-up", used))
                 time.sleep(0.05)
             ready = time.perf_counter() - t0
             cpu_end = tree_cpu(proc.pid, cpu)[0] if phases else 0.0
+            server_cpu = cpu.get(proc.pid, 0.0)
             served = r.json()
         finally:
             stop(proc)
@@ -130,7 +133,8 @@ def run(name: str, design: dict | None, depth: int, phases: bool = False, priori
           f"(ready) {again:.2f} s")  # fmt: skip
     if phases:
         print(phase_table(stages, ready, cpu_end))
-        print(f"  CPU (server and build) {cpu_end:.2f} s in all; /ready: geometry_ready {served['geometry_ready']}, "
+        print(f"  CPU (server and build) {cpu_end:.2f} s in all, the server's {server_cpu:.2f} s (its imports and "
+              f"{len(seen)} /ready answers included); /ready: geometry_ready {served['geometry_ready']}, "
               f"aspects {served['aspects']}, regions {served['regions']}, leaves {served['leaves']}")  # fmt: skip
 
 
