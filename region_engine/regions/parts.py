@@ -51,17 +51,10 @@ def _integer_boxes(tree: CellTree, ids: np.ndarray) -> tuple[np.ndarray, np.ndar
     return lo, lo + span
 
 
-def _integer_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    lo_a, hi_a = _integer_boxes(tree, a)
-    lo_b, hi_b = _integer_boxes(tree, b)
-    shift = _seam_shift(tree, a, b)
-    return np.maximum(lo_a, lo_b + shift), np.minimum(hi_a, hi_b + shift)
-
-
-def _seam_shift(tree: CellTree, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(k, n) integer shift taking leaf b to its copy touching leaf a (whole periods on periodic axes)."""
-    lo_a, hi_a = _integer_boxes(tree, a)
-    lo_b, hi_b = _integer_boxes(tree, b)
+def _seam_shift(tree: CellTree, boxes_a: tuple, boxes_b: tuple) -> np.ndarray:
+    """(k, n) integer shift taking leaf b (its `_integer_boxes`) to its copy touching leaf a (whole
+    periods on periodic axes)."""
+    (lo_a, hi_a), (lo_b, hi_b) = boxes_a, boxes_b
     out = np.zeros_like(lo_a)
     n = np.int64(1) << tree.depth
     for d in np.flatnonzero(tree.periodic):
@@ -75,14 +68,15 @@ def face_joins(
     """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: the
     corner K a part retracts to on the shared face, else a corner of the face valid, else a pose
     of a FACE_SAMPLES grid on it (cheapest first)."""
-    f_lo, f_hi = _integer_faces(tree, a, b)
+    boxes_a, boxes_b = _integer_boxes(tree, a), _integer_boxes(tree, b)  # once: the faces and corners read them
+    shift = _seam_shift(tree, boxes_a, boxes_b)
+    f_lo, f_hi = np.maximum(boxes_a[0], boxes_b[0] + shift), np.minimum(boxes_a[1], boxes_b[1] + shift)
     out = np.zeros(len(a), dtype=bool)
     if tree.corner is not None:  # a part's own corner K (a valid pose) on the face: no more to do
         col = np.where(sign > 0, 0, 1)
-        for leaf, shift in ((a, 0), (b, _seam_shift(tree, a, b))):  # the face is in a's frame
+        for leaf, (l_lo, l_hi), off in ((a, boxes_a, 0), (b, boxes_b, shift)):  # the face is in a's frame
             code = tree.corner[leaf, col]
-            l_lo, l_hi = _integer_boxes(tree, leaf)
-            k = np.where((code[:, None] >> np.arange(tree.dim)) & 1, l_hi, l_lo) + shift
+            k = np.where((code[:, None] >> np.arange(tree.dim)) & 1, l_hi, l_lo) + off
             out |= (code >= 0) & np.all((k >= f_lo) & (k <= f_hi), axis=1)
     for n in (2, FACE_SAMPLES):  # (the face's own certificate would add nothing: its K is a corner)
         todo = np.flatnonzero(~out)
