@@ -187,14 +187,13 @@ class KeptJoins:
         self.values = np.concatenate([self.values, values.astype(bool)])
 
 
-def _leaf_keys(tree: CellTree, leaf: np.ndarray, corner: np.ndarray) -> np.ndarray:
+def _leaf_keys(tree: CellTree, leaf: np.ndarray, corner: np.ndarray) -> np.ndarray | None:
     """One int64 per leaf: its level, the corner code + 1 (0: none) and its cell index, packed
-    (depth bits per axis: 3-D trees up to depth 17)."""
+    (depth bits per axis: 3-D trees up to depth 17); None where a tree's leaves do not fit."""
     bits = tree.depth
     corner_bits = tree.dim + 1
-    level_bits = int(tree.depth).bit_length()
-    if bits * tree.dim + corner_bits + level_bits > 63:
-        raise ValueError(f"a depth-{tree.depth} tree's leaves do not fit one int64 key")
+    if bits * tree.dim + corner_bits + int(tree.depth).bit_length() > 63:
+        return None
     key = tree.level[leaf].astype(np.int64)
     key = (key << corner_bits) | (corner[leaf].astype(np.int64) + 1)
     for d in range(tree.dim):
@@ -205,13 +204,15 @@ def _leaf_keys(tree: CellTree, leaf: np.ndarray, corner: np.ndarray) -> np.ndarr
 def _kept_face_joins(
     mech: Mechanism, mode: WorkingMode, tree: CellTree, a: np.ndarray, b: np.ndarray, sign: int, kept: dict | None
 ) -> np.ndarray:
-    """face_joins of pairs of one sign, each pair's answer kept in `kept` (None: none kept): it
-    depends only on the two leaves' cells and the corners their parts of the sign retract to."""
-    if kept is None:
-        return face_joins(mech, mode, tree, a, b, np.full(len(a), sign))
+    """face_joins of pairs of one sign, each pair's answer kept in `kept` (None: none kept; nor for
+    a tree too deep for `_leaf_keys`): it depends only on the two leaves' cells and the corners their
+    parts of the sign retract to."""
     col = 0 if sign > 0 else 1
     corner = tree.corner[:, col] if tree.corner is not None else np.full(len(tree.label), -1, dtype=np.int8)
-    keys = np.stack([_leaf_keys(tree, a, corner), _leaf_keys(tree, b, corner)], axis=1)
+    key_a = None if kept is None else _leaf_keys(tree, a, corner)
+    if kept is None or key_a is None:  # (None for one leaf of a tree: for all of them)
+        return face_joins(mech, mode, tree, a, b, np.full(len(a), sign))
+    keys = np.stack([key_a, _leaf_keys(tree, b, corner)], axis=1)
     mine = kept.setdefault((mode, sign, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes()), KeptJoins())
     got = mine.lookup(keys)
     todo = np.flatnonzero(got < 0)
