@@ -51,17 +51,10 @@ def _integer_boxes(tree: CellTree, ids: np.ndarray) -> tuple[np.ndarray, np.ndar
     return lo, lo + span
 
 
-def _integer_faces(tree: CellTree, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    lo_a, hi_a = _integer_boxes(tree, a)
-    lo_b, hi_b = _integer_boxes(tree, b)
-    shift = _seam_shift(tree, a, b)
-    return np.maximum(lo_a, lo_b + shift), np.minimum(hi_a, hi_b + shift)
-
-
-def _seam_shift(tree: CellTree, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(k, n) integer shift taking leaf b to its copy touching leaf a (whole periods on periodic axes)."""
-    lo_a, hi_a = _integer_boxes(tree, a)
-    lo_b, hi_b = _integer_boxes(tree, b)
+def _seam_shift(tree: CellTree, boxes_a: tuple, boxes_b: tuple) -> np.ndarray:
+    """(k, n) integer shift taking leaf b (its `_integer_boxes`) to its copy touching leaf a (whole
+    periods on periodic axes)."""
+    (lo_a, hi_a), (lo_b, hi_b) = boxes_a, boxes_b
     out = np.zeros_like(lo_a)
     n = np.int64(1) << tree.depth
     for d in np.flatnonzero(tree.periodic):
@@ -75,14 +68,15 @@ def face_joins(
     """Which touching pairs of connected leaves (a[i], b[i]) share a valid pose of sign[i]: the
     corner K a part retracts to on the shared face, else a corner of the face valid, else a pose
     of a FACE_SAMPLES grid on it (cheapest first)."""
-    f_lo, f_hi = _integer_faces(tree, a, b)
+    boxes_a, boxes_b = _integer_boxes(tree, a), _integer_boxes(tree, b)  # once: the faces and corners read them
+    shift = _seam_shift(tree, boxes_a, boxes_b)
+    f_lo, f_hi = np.maximum(boxes_a[0], boxes_b[0] + shift), np.minimum(boxes_a[1], boxes_b[1] + shift)
     out = np.zeros(len(a), dtype=bool)
     if tree.corner is not None:  # a part's own corner K (a valid pose) on the face: no more to do
         col = np.where(sign > 0, 0, 1)
-        for leaf, shift in ((a, 0), (b, _seam_shift(tree, a, b))):  # the face is in a's frame
+        for leaf, (l_lo, l_hi), off in ((a, boxes_a, 0), (b, boxes_b, shift)):  # the face is in a's frame
             code = tree.corner[leaf, col]
-            l_lo, l_hi = _integer_boxes(tree, leaf)
-            k = np.where((code[:, None] >> np.arange(tree.dim)) & 1, l_hi, l_lo) + shift
+            k = np.where((code[:, None] >> np.arange(tree.dim)) & 1, l_hi, l_lo) + off
             out |= (code >= 0) & np.all((k >= f_lo) & (k <= f_hi), axis=1)
     for n in (2, FACE_SAMPLES):  # (the face's own certificate would add nothing: its K is a corner)
         todo = np.flatnonzero(~out)
@@ -158,28 +152,74 @@ def part_edges(
     return leaf, sign, np.concatenate(edges)
 
 
+class KeptJoins:
+    """face_joins' answers of one sheet's pairs of one sign (`_kept_face_joins`): per pair one key
+    for each leaf (its cell and the corner its part retracts to, `_leaf_keys`) and the answer."""
+
+    __slots__ = ("keys", "values")
+
+    def __init__(self) -> None:
+        self.keys = np.zeros((0, 2), dtype=np.int64)
+        self.values = np.zeros(0, dtype=bool)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        """The kept answer of each pair key (k, 2): 1 / 0, or -1 where none is kept. Vectorised:
+        the two columns ranked over kept and asked keys together, so that a pair is one int64."""
+        got = np.full(len(keys), -1, dtype=np.int8)
+        if len(self.values) == 0 or len(keys) == 0:
+            return got
+        both = np.concatenate([self.keys, keys])
+        _, ra = np.unique(both[:, 0], return_inverse=True)
+        ub, rb = np.unique(both[:, 1], return_inverse=True)
+        pair = ra.ravel() * np.int64(len(ub)) + rb.ravel()
+        have, asked = pair[: len(self.keys)], pair[len(self.keys) :]
+        order = np.argsort(have)
+        pos = np.minimum(np.searchsorted(have[order], asked), len(have) - 1)
+        hit = have[order][pos] == asked
+        got[hit] = self.values[order][pos[hit]]
+        return got
+
+    def add(self, keys: np.ndarray, values: np.ndarray) -> None:
+        self.keys = np.concatenate([self.keys, keys])
+        self.values = np.concatenate([self.values, values.astype(bool)])
+
+
+def _leaf_keys(tree: CellTree, leaf: np.ndarray, corner: np.ndarray) -> np.ndarray | None:
+    """One int64 per leaf: its level, the corner code + 1 (0: none) and its cell index, packed
+    (depth bits per axis: 3-D trees up to depth 17); None where a tree's leaves do not fit."""
+    bits = tree.depth
+    corner_bits = tree.dim + 1
+    if bits * tree.dim + corner_bits + int(tree.depth).bit_length() > 63:
+        return None
+    key = tree.level[leaf].astype(np.int64)
+    key = (key << corner_bits) | (corner[leaf].astype(np.int64) + 1)
+    for d in range(tree.dim):
+        key = (key << bits) | tree.index[leaf, d].astype(np.int64)
+    return key
+
+
 def _kept_face_joins(
     mech: Mechanism, mode: WorkingMode, tree: CellTree, a: np.ndarray, b: np.ndarray, sign: int, kept: dict | None
 ) -> np.ndarray:
-    """face_joins of pairs of one sign, each pair's answer kept in `kept` (None: none kept): it
-    depends only on the two leaves' cells and the corners their parts of the sign retract to."""
-    if kept is None:
-        return face_joins(mech, mode, tree, a, b, np.full(len(a), sign))
+    """face_joins of pairs of one sign, each pair's answer kept in `kept` (None: none kept; nor for
+    a tree too deep for `_leaf_keys`): it depends only on the two leaves' cells and the corners their
+    parts of the sign retract to."""
     col = 0 if sign > 0 else 1
     corner = tree.corner[:, col] if tree.corner is not None else np.full(len(tree.label), -1, dtype=np.int8)
-    rows = np.concatenate(
-        [np.stack([tree.level[x], corner[x]], axis=1).astype(np.int64) for x in (a, b)]
-        + [tree.index[x].astype(np.int64) for x in (a, b)],
-        axis=1,
-    )
-    mine = kept.setdefault((mode, sign, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes()), {})
-    keys = [r.tobytes() for r in rows]
-    got = np.asarray([mine.get(k, -1) for k in keys], dtype=np.int8).reshape(len(keys))
+    key_a = None if kept is None else _leaf_keys(tree, a, corner)
+    if kept is None or key_a is None:  # (None for one leaf of a tree: for all of them)
+        return face_joins(mech, mode, tree, a, b, np.full(len(a), sign))
+    keys = np.stack([key_a, _leaf_keys(tree, b, corner)], axis=1)
+    mine = kept.setdefault((mode, sign, tree.depth, tree.box_lo.tobytes(), tree.box_hi.tobytes()), KeptJoins())
+    got = mine.lookup(keys)
     todo = np.flatnonzero(got < 0)
     if len(todo):
         new = face_joins(mech, mode, tree, a[todo], b[todo], np.full(len(todo), sign))
         got[todo] = new
-        mine.update(zip([keys[i] for i in todo], new.astype(np.int8).tolist(), strict=True))
+        mine.add(keys[todo], new)
     return got > 0
 
 
