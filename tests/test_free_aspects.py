@@ -382,3 +382,24 @@ def test_a_wall_is_crossed_where_an_endpoint_passes_over_a_link():
     features = (q[:, 1:2], q[:, 0:1])
     pairs = np.arange(len(q)).reshape(-1, 2)
     assert Constraints.crosses_wall(features, pairs).tolist() == [want for *_, want in moves]
+
+
+@pytest.mark.parametrize("features", [1, 48, 70])
+def test_wall_crossings_equal_the_rule_on_every_feature(features):
+    """Constraints.crosses_wall (packed sign words, then only the pairs with a sign change) against
+    the rule written out densely: some feature whose orientation product is <= 0 and whose
+    interpolated projection lies in [0, 1]; orientations with zeros and NaNs."""
+    from region_engine.mechanisms.constraints import Constraints
+
+    rng = np.random.default_rng(features)
+    o = rng.normal(size=(400, features))
+    o[rng.random(o.shape) < 0.05] = 0.0
+    o[rng.random(o.shape) < 0.02] = np.nan
+    lam = rng.normal(0.5, 0.7, size=o.shape)
+    pairs = rng.integers(0, len(o), size=(5000, 2))
+    o_u, o_v, l_u, l_v = o[pairs[:, 0]], o[pairs[:, 1]], lam[pairs[:, 0]], lam[pairs[:, 1]]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        at = l_u + np.where(o_u != o_v, o_u / (o_u - o_v), 0.0) * (l_v - l_u)
+    want = ((o_u * o_v <= 0) & (at >= 0) & (at <= 1)).any(axis=1)
+    assert 0 < want.sum() < len(want)
+    assert np.array_equal(Constraints.crosses_wall((o, lam), pairs), want)

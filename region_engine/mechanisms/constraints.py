@@ -448,17 +448,22 @@ class Constraints:
         the cells next to them may all be boundary), never a proof. Only the (pair, feature) entries
         whose orientation changes sign are interpolated: neighbours rarely straddle a wall."""
         o, lam = features
+        out = np.zeros(len(pairs), dtype=bool)
+        if o.shape[1] == 0 or len(pairs) == 0:
+            return out
+        pos, neg, used = _words(o > 0), _words(o < 0), _words(np.ones((1, o.shape[1]), dtype=bool))
         u, v = pairs[:, 0], pairs[:, 1]
-        pos, neg = o > 0, o < 0
-        row, col = np.nonzero(~((pos[u] & pos[v]) | (neg[u] & neg[v])))  # o_u * o_v <= 0 (or NaN)
+        same = (pos[u] & pos[v]) | (neg[u] & neg[v])  # one bit per feature: orientations of one strict sign
+        some = np.flatnonzero((same != used).any(axis=1))  # pairs with some o_u * o_v <= 0 (or NaN)
+        u, v = u[some], v[some]
+        row, col = np.nonzero(~(((o[u] > 0) & (o[v] > 0)) | ((o[u] < 0) & (o[v] < 0))))
         o_u, o_v = o[u[row], col], o[v[row], col]
         l_u, l_v = lam[u[row], col], lam[v[row], col]
         with np.errstate(invalid="ignore", divide="ignore"):
             f = np.where(o_u != o_v, o_u / (o_u - o_v), 0.0)
         at = l_u + f * (l_v - l_u)
         hit = (o_u * o_v <= 0) & (at >= 0) & (at <= 1)
-        out = np.zeros(len(pairs), dtype=bool)
-        out[row[hit]] = True
+        out[some[row[hit]]] = True
         return out
 
     def explain(self, index: int) -> dict[str, Any]:
@@ -512,6 +517,15 @@ def from_fields(layout: LinkLayout, fields: dict[str, Any] | None, passive: bool
         None if limits is None else np.asarray([limits], dtype=float),
     )
     return out if out.active else None
+
+
+def _words(bits: np.ndarray) -> np.ndarray:
+    """(k, j) booleans packed into (k, ceil(j / 64)) uint64 words (zero padding bits)."""
+    packed = np.packbits(bits, axis=1, bitorder="little")
+    pad = -packed.shape[1] % 8
+    if pad:
+        packed = np.concatenate([packed, np.zeros((len(packed), pad), dtype=np.uint8)], axis=1)
+    return np.ascontiguousarray(packed).view(np.uint64)
 
 
 def free_extra(mech: Any, lo: np.ndarray, hi: np.ndarray, mode: Any, extra: np.ndarray) -> np.ndarray:
