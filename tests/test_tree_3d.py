@@ -136,3 +136,22 @@ def test_trees_built_together_are_the_trees_built_one_by_one():
     assert len(calls) == 6  # one call per level for both sheets
     # every box the one ball asks is one the two balls ask too (its boundary is part of theirs)
     assert boxes == trees[0].evaluations < sum(t.evaluations for t in trees)
+
+
+def test_components_are_labelled_by_their_smallest_member():
+    """paving.tree.connected_components against networkx on random graphs (isolated nodes,
+    repeated and reversed pairs, self-loops): each node's label is the smallest node of its
+    networkx component."""
+    import networkx as nx
+
+    rng = np.random.default_rng(7)
+    for n, m in ((1, 0), (5, 0), (50, 30), (2000, 1500), (2000, 4000)):
+        pairs = rng.integers(0, n, size=(m, 2))
+        pairs = np.concatenate([pairs, pairs[::3, ::-1], pairs[:5]]) if m else pairs.reshape(0, 2)
+        g = nx.Graph()
+        g.add_nodes_from(range(n))
+        g.add_edges_from(pairs.tolist())
+        want = np.empty(n, dtype=np.int64)
+        for comp in nx.connected_components(g):
+            want[list(comp)] = min(comp)
+        assert np.array_equal(connected_components(n, pairs), want)

@@ -476,24 +476,16 @@ def unique_rows(rows: np.ndarray, return_index: bool = False, return_inverse: bo
 
 
 def connected_components(n: int, pairs: np.ndarray) -> np.ndarray:
-    """Component label (smallest member id) of n nodes joined by `pairs`, vectorised.
+    """Component label (smallest member id) of n nodes joined by `pairs`: scipy's components of
+    the undirected graph (C, linear in nodes and pairs; the vectorised pointer jumping it replaced
+    took seconds on a depth-8 sheet's millions of cells), each labelled by its first member."""
+    if len(pairs) == 0 or n == 0:
+        return np.arange(n, dtype=np.int64)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components as components
 
-    Hook every root onto the smaller root it meets, then jump pointers to the root;
-    repeat until no pair joins two roots.
-    """
-    parent = np.arange(n, dtype=np.int64)
-    if len(pairs) == 0:
-        return parent
-    i, j = pairs[:, 0], pairs[:, 1]
-    while True:
-        pi, pj = parent[i], parent[j]
-        differ = pi != pj
-        if not differ.any():
-            return parent
-        lo, hi = np.minimum(pi[differ], pj[differ]), np.maximum(pi[differ], pj[differ])
-        np.minimum.at(parent, hi, lo)
-        while True:
-            nxt = parent[parent]
-            if np.array_equal(nxt, parent):
-                break
-            parent = nxt
+    pairs = np.asarray(pairs)
+    graph = coo_matrix((np.ones(len(pairs), dtype=np.int32), (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
+    _, label = components(graph, directed=False)
+    first = np.unique(label, return_index=True)[1]  # labels are numbered in order of their first member
+    return first[label].astype(np.int64)
