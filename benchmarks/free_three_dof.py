@@ -3,7 +3,7 @@ against the plain build at the same depth, and the model against the tests' inde
 (tests/reference3_free.py) at the same resolution.
 
     python benchmarks/free_three_dof.py [--design NAME ...] [--depth 7] [--grid 128] [--samples 1000000]
-        [--curves 0]
+        [--curves 0] [--builds 1]
 
 Per design: build times (wall and CPU) of the plain design and of the constrained one, in one run;
 free-aspect classes over 0.5% of the workspace, engine estimate against the grid's cell counts
@@ -17,6 +17,7 @@ whose first failure is that constraint: the engine's `fails_at` against the refe
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -108,13 +109,19 @@ def first_contacts(model, design: dict, curves: int) -> None:
                   f"tracking median {np.median(secs):.1f} s")  # fmt: skip
 
 
-def report(name: str, design: dict, depth: int, n: int, samples: int, curves: int = 0) -> None:
+def report(name: str, design: dict, depth: int, n: int, samples: int, curves: int = 0, builds: int = 1) -> None:
     plain = {k: v for k, v in design.items() if k not in PLAIN_KEYS}
-    _, w_plain, c_plain = timed(plain, depth)
-    model, w_free, c_free = timed(design, depth)
-    print(f"# {name}, depth {depth}")
+    runs = []
+    for _ in range(builds):  # interleaved: the machine's load falls on both alike
+        _, w_plain, c_plain = timed(plain, depth)
+        model, w_free, c_free = timed(design, depth)
+        runs.append((w_plain, c_plain, w_free, c_free))
+    w_plain, c_plain, w_free, c_free = np.median(np.asarray(runs), axis=0)
+    print(f"# {name}, depth {depth}; load average {os.getloadavg()[0]:.1f}")
     print(f"build plain {w_plain:.1f} s wall / {c_plain:.1f} s CPU; constrained {w_free:.1f} s / {c_free:.1f} s; "
-          f"ratio {w_free / w_plain:.2f}x wall, {c_free / c_plain:.2f}x CPU")  # fmt: skip
+          f"ratio {w_free / w_plain:.2f}x wall, {c_free / c_plain:.2f}x CPU (median of {builds})")  # fmt: skip
+    if n == 0:
+        return
     lo, hi = ref.default_box(design)
     t0 = time.perf_counter()
     grid = rf.free_grid(design, tuple((hi - lo) / n))
@@ -145,12 +152,13 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--design", nargs="+", choices=sorted(DESIGNS), default=sorted(DESIGNS))
     ap.add_argument("--depth", type=int, default=7)
-    ap.add_argument("--grid", type=int, default=128)
+    ap.add_argument("--grid", type=int, default=128, help="0: the builds only")
+    ap.add_argument("--builds", type=int, default=1, help="plain and constrained builds, interleaved (median)")
     ap.add_argument("--samples", type=int, default=1_000_000)
     ap.add_argument("--curves", type=int, default=0)
     a = ap.parse_args()
     for name in a.design:
-        report(name, DESIGNS[name], a.depth, a.grid, a.samples, a.curves)
+        report(name, DESIGNS[name], a.depth, a.grid, a.samples, a.curves, a.builds)
 
 
 if __name__ == "__main__":
