@@ -63,3 +63,74 @@ def test_five_bar_locate_of_a_few_points_answers_as_the_reference(paper_model):
         _same(loc, reference_locate(paper_model, pts))
         checked += int((resolution(loc) == "local-check").sum())
     assert checked > 20
+
+
+@pytest.fixture(scope="module")
+def full_turn_delta():
+    """The full-turn Delta at depth 4: its arms reach cos theta = (r - R) / a, where the three rods
+    are parallel on a sphere (det A of rank 1 there, >= 0 on both sides: a double zero)."""
+    import reference_delta
+
+    from region_engine import build_model, design_from_dict
+
+    return build_model(design_from_dict(reference_delta.DELTA_FULL_TURN), 4)
+
+
+def _parallel_rod_poses(mech, rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Poses on the spheres where all three arms sit at cos theta = (r - R) / a (the rods'
+    common foot C = (0, 0, -a sin theta), |P - C| = b), and the outward normals there."""
+    r, big, a, b = mech.plat.platform_radius, mech.plat.base_radius, mech.proximal, mech.distal
+    theta = np.arccos((r - big) / a) * rng.choice([-1.0, 1.0], k)
+    n = rng.normal(size=(k, 3))
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    return np.column_stack([np.zeros(k), np.zeros(k), -a * np.sin(theta)]) + b * n, n
+
+
+def test_segments_through_parallel_rods_fail_as_without_the_pose_search(full_turn_delta):
+    """Segments across the parallel-rods sphere, in the mode whose configuration is singular there
+    (|det A| at the crossing within rounding, tested): never proven, with the pose search (which
+    fails them early) or without (bisection to MAX_HALVINGS); segments beside them answer alike."""
+    from region_engine.paving import certify
+
+    mech = full_turn_delta.mechanism
+    rng = np.random.default_rng(33)
+    on, normal = _parallel_rod_poses(mech, rng, 40)
+    dets = mech.all_modes(on)[1]
+    singular = np.abs(dets) <= mech.det_tolerance  # (modes, k)
+    mode, pose = np.nonzero(singular)
+    assert len(pose) >= 20
+    side = np.where(np.nan_to_num(dets[mode, pose]) >= 0, 1, -1)
+    p0, p1 = on[pose] - 0.02 * normal[pose], on[pose] + 0.02 * normal[pose]
+    both = certify.certify_segments_by_mode
+    with_search = both(mech, mech.modes, mode, side, p0, p1, witness=True)
+    without = both(mech, mech.modes, mode, side, p0, p1)
+    assert not with_search.any() and not without.any()
+    q0 = on[pose] + 0.1 * rng.normal(size=p0.shape)  # segments elsewhere, some proven
+    q1 = q0 + 0.02 * rng.normal(size=q0.shape)
+    q_sign = np.where(np.nan_to_num(mech.all_modes(q0)[1][mode, np.arange(len(q0))]) >= 0, 1, -1)
+    near = both(mech, mech.modes, mode, q_sign, q0, q1, witness=True)
+    assert np.array_equal(near, both(mech, mech.modes, mode, q_sign, q0, q1))
+    assert near.any()
+
+
+def test_full_turn_locate_answers_as_the_reference(full_turn_delta, monkeypatch):
+    """Poses beside the parallel-rods sphere and in boundary leaves of every sheet: every array as
+    the reference's (plain bisection, no pose search), and the search refuted segments."""
+    from region_engine.paving import certify
+
+    refuted = []
+    search = certify._invalid_pose
+
+    def counted(*args):
+        out = search(*args)
+        refuted.append(int(out.sum()))
+        return out
+
+    monkeypatch.setattr(certify, "_invalid_pose", counted)
+    rng = np.random.default_rng(34)
+    on, normal = _parallel_rod_poses(full_turn_delta.mechanism, rng, 30)
+    pts = np.concatenate([on + 0.03 * rng.uniform(-1, 1, (30, 1)) * normal, _near_boundaries(full_turn_delta, rng, 2)])
+    for batch in (pts[:20], pts):  # all candidates at once (AT_ONCE), then in rounds
+        loc = loc_module.locate(full_turn_delta, batch)
+        _same(loc, reference_locate(full_turn_delta, batch))
+    assert sum(refuted) > 0

@@ -12,6 +12,14 @@ the start p0 further still (in locate, p0 is the pose being located, where a clo
 keeps the pieces undecided); the labels are then read level by level, only below pieces the
 one-halving-at-a-time loop would have split. Pieces are dyadic (index i at level l is
 [i, i + 1] / 2^l, exact in floating point), so every box, label and answer is that loop's.
+
+Refuted by a pose (`witness=True`, locate's local check): a segment through a pose whose
+configuration is not valid of its sign (|det A| <= det_tolerance: the pose a point query reports
+singular) lies in no inside set, yet near a double zero of det A (the Delta's full-turn arms at
+cos theta = (r - R) / a: all three rods parallel, det A >= 0 on both sides of that sphere) no
+enclosure refutes it and its pieces stay open to MAX_HALVINGS, doubling. So from WITNESS_LEVEL
+on, each open piece's |det A| is sampled at its ends and middle and at the vertex of the parabola
+through them (twice, the second time closer in): an invalid pose found fails the segment.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ MAX_HALVINGS = 24
 MAX_PIECES = 200_000  # open pieces of one working mode at one level: beyond, its open segments fail
 LOOKAHEAD_PIECES = 64  # boxes per mode per call up to which further halvings are enclosed ahead
 CHAIN_PIECES = 16  # ... and up to which the start's piece is halved further ahead
+WITNESS_LEVEL = 3  # pieces open at this level or deeper are searched for an invalid pose
 
 
 def certify_segments(
@@ -45,12 +54,15 @@ def certify_segments_by_mode(
     p0: np.ndarray,
     p1: np.ndarray,
     lookahead: int | None = None,
+    witness: bool = False,
 ) -> np.ndarray:
     """certify_segments for segments of several sheets: segment i in sheet modes[which[i]].
 
     The answer of each segment is the one certify_segments gives in a call per mode.
     `lookahead`: boxes per mode per call up to which halvings are enclosed ahead (default
-    LOOKAHEAD_PIECES; a caller with a few segments may spend more boxes to save calls)."""
+    LOOKAHEAD_PIECES; a caller with a few segments may spend more boxes to save calls).
+    `witness`: open pieces searched for a pose that is not valid of the segment's sign (module
+    docstring): such a segment fails at once rather than after MAX_HALVINGS."""
     budget = LOOKAHEAD_PIECES if lookahead is None else lookahead
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
@@ -121,8 +133,57 @@ def certify_segments_by_mode(
                 visited[2 * q] = visited[2 * q + 1] = True
             else:
                 break
-        seg, idx = s_j[open_], i_j[open_]
+        seg, idx = s_j[open_], i_j[open_]  # at level + depth
+        if witness and len(seg) and level + depth >= WITNESS_LEVEL:
+            ok[seg[_invalid_pose(mech, modes, which, sign, p0, p1, seg, idx, level + depth)]] = False
+            keep = ok[seg]
+            seg, idx = seg[keep], idx[keep]
         level += depth + 1
         seg, idx = np.repeat(seg, 2), (2 * idx[:, None] + np.arange(2)).ravel()
     ok[seg] = False  # still undecided at the smallest piece
     return ok
+
+
+def _invalid_pose(
+    mech: Mechanism, modes: Sequence[WorkingMode], which: np.ndarray, sign: np.ndarray, p0: np.ndarray,
+    p1: np.ndarray, seg: np.ndarray, idx: np.ndarray, level: int,
+) -> np.ndarray:  # fmt: skip
+    """Per open piece idx[i] / 2^level of segment seg[i]: a pose found on it whose configuration
+    in the segment's mode is not valid of the segment's sign (the refutation: exact IK and det A
+    at that pose). The search (det A near a double zero is about a parabola in t): the piece's
+    ends and middle; the parabola's vertex through them and two poses h / 32 either side; the
+    vertex of the parabola through those three."""
+    h = np.power(2.0, -level)
+    lo, hi = idx * h, (idx + 1) * h
+    bad = np.zeros(len(seg), dtype=bool)
+    centre, spread = lo + 0.5 * h, 0.5 * h
+    for last in (False, False, True):
+        ts = [centre] if last else [np.clip(centre - spread, lo, hi), centre, np.clip(centre + spread, lo, hi)]
+        d = _signed_dets(mech, modes, which[seg], sign[seg], p0[seg], p1[seg], np.concatenate(ts))
+        d = d.reshape(len(ts), len(seg))
+        bad |= ~(d > mech.det_tolerance).all(axis=0)  # NaN (no valid configuration) included
+        if last:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):  # the vertex, where the parabola is convex
+            curve = d[0] - 2 * d[1] + d[2]
+            shift = np.where(curve > 0, 0.5 * spread * (d[0] - d[2]) / curve, 0.0)
+        centre, spread = np.clip(centre + np.nan_to_num(shift), lo, hi), h / 32
+    return bad
+
+
+def _signed_dets(
+    mech: Mechanism, modes: Sequence[WorkingMode], which: np.ndarray, sign: np.ndarray, p0: np.ndarray,
+    p1: np.ndarray, t: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """sign * det A of the configuration at p0 + t (p1 - p0) in mode modes[which] (t may hold
+    several poses per segment, in blocks of len(p0)); NaN where it is not valid (out of reach or
+    limits, constrained)."""
+    reps = len(t) // len(p0)
+    order = {tuple(m): i for i, m in enumerate(mech.modes)}  # all_modes answers in mech.modes' order
+    column = np.asarray([order[tuple(m)] for m in modes], dtype=np.int64)
+    w, s = np.tile(column[which], reps), np.tile(sign, reps)
+    pose = np.tile(p0, (reps, 1)) + t[:, None] * np.tile(p1 - p0, (reps, 1))
+    iks, dets = mech.all_modes(pose)
+    rows = np.arange(len(pose))
+    valid = np.stack([ik.valid for ik in iks], axis=1)[rows, w]
+    return np.where(valid, s * np.asarray(dets)[w, rows], np.nan)

@@ -272,8 +272,9 @@ def _links(
         row, leaf, _, turns = _candidates(tree, sheets, cols, idx, sign, CANDIDATES)  # by row, nearest first
         sheet = cols[row]
         end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
-        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row],
-                                                       points[rows[row]], end, AT_ONCE_LOOKAHEAD))  # fmt: skip
+        p0 = points[rows[row]]
+        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
+                                                       AT_ONCE_LOOKAHEAD, witness=True))  # fmt: skip
         good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
@@ -288,7 +289,9 @@ def _links(
             break
         sheet = cols[row]
         end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
-        good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], end)
+        good = certify_segments_by_mode(
+            model.mechanism, model.modes, sheet, sign[row], points[rows[row]], end, witness=True
+        )
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
         todo = row[~good]
