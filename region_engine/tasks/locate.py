@@ -39,7 +39,8 @@ INSET = 0.05  # a segment ends this far (in widths of its cell) inside the cell 
 AT_ONCE = 32  # configurations up to which all their candidates are certified in one call, with
 AT_ONCE_LOOKAHEAD = 512  # this look-ahead budget (paving/certify.py): an enclosure call costs as much
 # as some 500 boxes (the Delta's and the five-bar's alike), so for a few segments fewer calls win;
-# past AT_ONCE the rounds below certify only where the nearer candidates failed, a call each
+# past AT_ONCE every configuration's nearest candidate first, then where it failed all the others at
+ROUNDS_LOOKAHEAD = 256  # once (most of those fail: one call instead of one per rank), this look-ahead
 CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
 
 
@@ -247,10 +248,10 @@ def _resolve(
     where none is proven.
 
     All sheets at once: neighbours looked up in the sheets' common leaf numbering, candidates
-    certified nearest first (the nearest success wins, so the next candidate is tried only
-    where the nearer ones failed; up to AT_ONCE configurations, all candidates in one call and
-    the nearest success kept: the same answer in fewer enclosure calls), every sheet's segments
-    in one bisection."""
+    certified nearest first (the nearest success wins: each configuration's nearest candidate,
+    then where it failed all the others in one call, the nearest success kept; up to AT_ONCE
+    configurations, all candidates in one call: the same answer in fewer enclosure calls), every
+    sheet's segments in one bisection."""
     return _links(model, sheets, rows, cols, points, sign)[0]
 
 
@@ -280,21 +281,23 @@ def _links(
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
         return out, leaves, ends
     todo = np.arange(len(rows))
-    for r in range(CANDIDATES):  # the r-th nearest candidate, where the nearer ones all failed
+    for first, last in ((0, 1), (1, CANDIDATES)):  # the nearest candidate; where it failed, all the others
         if len(todo) == 0:
             break
-        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1)
-        row, leaf, turns = todo[row[rank == r]], leaf[rank == r], turns[rank == r]
+        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], last)
+        take = (rank >= first) & (rank < last)
+        row, leaf, turns = todo[row[take]], leaf[take], turns[take]  # by row, nearest first
         if len(row) == 0:
             break
         sheet = cols[row]
-        end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
-        good = certify_segments_by_mode(
-            model.mechanism, model.modes, sheet, sign[row], points[rows[row]], end, witness=True
-        )
+        p0 = points[rows[row]]
+        end = _near_ends(model, sheets, sheet, leaf, turns, p0)
+        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
+                                                       ROUNDS_LOOKAHEAD, witness=True))  # fmt: skip
+        good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
-        todo = row[~good]
+        todo = np.setdiff1d(row, row[good])
     return out, leaves, ends
 
 
