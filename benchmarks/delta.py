@@ -3,6 +3,7 @@
     python benchmarks/delta.py --design limited --depth 7
     python benchmarks/delta.py --design limited --depth 8 --no-reference
     python benchmarks/delta.py --design full-turn --depth 6
+    python benchmarks/delta.py --design full-turn --depth 7 --cache /tmp/delta7 --no-reference --compare-search
 
 One build per process, from an empty cache: `load_or_build` (the trees, aspects, transitions,
 regions, volumes, geometry and the save: what the service does before /ready), its wall and CPU
@@ -12,7 +13,10 @@ memory (ru_maxrss, before the reference grid), locating 10,000 random poses of t
 after `warm`, which the service runs on every model it loads: then locate's IK is compiled), and
 counts and volumes against tests/reference_delta.py's grid at the same resolution (its
 classification timed in the same run: the simplest honest baseline). Absolute times depend on the
-machine's load (shared: `load average` is printed first).
+machine's load (shared: `load average` is printed first). `--cache DIR`: the model loaded from (or
+built once into) DIR rather than an empty cache; `--compare-search`: locate also timed with the local
+check's search for a singular pose on open pieces turned off (paving/certify.py, `witness`), the two
+alternated in one process, and their answers compared.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import reference_delta as ref
 
 from region_engine import design_from_dict
 from region_engine.mechanisms.mechanism import mode_name
+from region_engine.paving import certify
 from region_engine.paving.labels import label_sign
 from region_engine.persistence import load_or_build
 from region_engine.tasks.locate import locate
@@ -48,18 +53,21 @@ def main() -> None:
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--samples", type=int, default=1_000_000, help="poses sampled in inside cells")
     ap.add_argument("--repeat", type=int, default=5, help="timed runs of locating 10,000 poses")
+    ap.add_argument("--cache", help="a cache directory to load the model from (built into it once)")
+    ap.add_argument("--compare-search", action="store_true", help="locate also without the singular-pose search")
     args = ap.parse_args()
     design = DESIGNS[args.design]
     print(f"# delta {args.design}, depth {args.depth}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     mech = design_from_dict(design)
-    with tempfile.TemporaryDirectory() as cache:
+    with tempfile.TemporaryDirectory() as empty:
         w0, c0 = time.perf_counter(), time.process_time()
-        model, how, _ = load_or_build(mech, args.depth, cache)
+        model, how, _ = load_or_build(mech, args.depth, args.cache or empty)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     s = model.stats
     grid_cells = 8**args.depth
-    print(f"build from an empty cache ({how}): {wall:.1f} s wall, {cpu:.1f} s CPU (trees {s['tree_seconds']:.1f} s)")
+    source = f"from --cache ({how})" if args.cache else f"from an empty cache ({how})"
+    print(f"build {source}: {wall:.1f} s wall, {cpu:.1f} s CPU (trees when built {s['tree_seconds']:.1f} s)")
     print(f"cells evaluated {s['cells_evaluated']:,} vs the grid's {8 * grid_cells:,} (8 modes x {grid_cells:,}): "
           f"{8 * grid_cells / s['cells_evaluated']:.1f}x fewer; distinct boxes {s['boxes_enclosed']:,} "
           f"vs {grid_cells:,}: {grid_cells / s['boxes_enclosed']:.1f}x; leaves {s['leaves']:,}")  # fmt: skip
@@ -79,6 +87,8 @@ def main() -> None:
         print(f"locate 10,000 poses{', warm' if warm_first else ''}: min {1e3 * min(times):.0f} ms, median "
               f"{1e3 * float(np.median(times)):.0f} ms (CPU min {1e3 * min(cpu):.0f}, median "
               f"{1e3 * float(np.median(cpu)):.0f} ms: on a shared machine, about the idle wall time)")  # fmt: skip
+    if args.compare_search:
+        compare_search(model, pts, args.repeat)
     vols = model.volumes
     total = vols["workspace"]["estimate"]
     big = [(mode_name(a.mode), "+" if a.sign > 0 else "-", v["estimate"])
@@ -122,6 +132,29 @@ def main() -> None:
         print(f"aspects: same (mode, sign) classes; worst volume difference {100 * worst:.2f}%")
     else:
         print(f"aspects differ: engine {[m[:2] for m in mine]}, grid {[t[:2] for t in theirs]}")
+
+
+def compare_search(model, pts: np.ndarray, repeat: int) -> None:
+    """locate with and without the singular-pose search (WITNESS_LEVEL past MAX_HALVINGS: never),
+    alternated, CPU times; the answers compared array by array."""
+    level, cpu, answers = certify.WITNESS_LEVEL, {True: [], False: []}, {}
+    try:
+        for _ in range(repeat):
+            for search in (False, True):
+                certify.WITNESS_LEVEL = level if search else certify.MAX_HALVINGS + 1
+                c = time.process_time()
+                answers[search] = locate(model, pts)
+                cpu[search].append(time.process_time() - c)
+    finally:
+        certify.WITNESS_LEVEL = level
+    a, b = answers[False], answers[True]
+    same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("valid", "det_sign", "aspect", "certified"))
+    same &= np.array_equal(a.joints, b.joints, equal_nan=True)
+    for search in (False, True):
+        print(f"locate 10,000 poses, {'with' if search else 'without'} the singular-pose search: CPU min "
+              f"{1e3 * min(cpu[search]):.0f} ms, median {1e3 * float(np.median(cpu[search])):.0f} ms")  # fmt: skip
+    print(f"  ratio of medians {np.median(cpu[False]) / np.median(cpu[True]):.1f}x; every answer the same: {same}; "
+          f"load average {os.getloadavg()[0]:.1f}")  # fmt: skip
 
 
 if __name__ == "__main__":
