@@ -134,3 +134,23 @@ def test_full_turn_locate_answers_as_the_reference(full_turn_delta, monkeypatch)
         loc = loc_module.locate(full_turn_delta, batch)
         _same(loc, reference_locate(full_turn_delta, batch))
     assert sum(refuted) > 0
+
+
+@pytest.mark.parametrize("name", ["full_turn_delta", "wide_delta", "paper_model"])
+def test_candidates_skipped_only_where_none_is_near(name, request, monkeypatch):
+    """The coarse mask (_Sheets.may_find) leaves out of the candidates' search only
+    configurations around which the full search finds no target leaf: the same candidates."""
+    model = request.getfixturevalue(name)
+    sheets, tree = loc_module._sheets(model), model.trees[0]
+    rng = np.random.default_rng(35)
+    k = 3000
+    idx = rng.integers(0, 2**tree.depth, size=(k, tree.dim))
+    idx[:4] = [[0] * tree.dim, [2**tree.depth - 1] * tree.dim, [1] * tree.dim, [2**tree.depth - 2] * tree.dim]
+    cols, sign = rng.integers(0, len(model.trees), k), rng.choice([-1, 1], k)
+    skipped = ~sheets.may_find(cols, idx, sign)
+    masked = loc_module._candidates(tree, sheets, cols, idx, sign, loc_module.CANDIDATES)
+    monkeypatch.setattr(type(sheets), "may_find", lambda self, c, i, s: np.ones(len(i), dtype=bool))
+    full = loc_module._candidates(tree, sheets, cols, idx, sign, loc_module.CANDIDATES)
+    for a, b in zip(masked, full, strict=True):
+        assert np.array_equal(a, b)
+    assert skipped.any() and not np.isin(np.flatnonzero(skipped), full[0]).any()

@@ -14,6 +14,7 @@ on the other side of the seam is reached by a segment to its copy shifted by the
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import threading
@@ -73,6 +74,22 @@ class _Sheets:
     blocks: np.ndarray  # (blocks or 1, 2^(dim (lev1 - lev0))) global leaf id at level lev1, -1 finer
     trees: tuple[CellTree, ...]  # the sheets' trees: their per-level lookups below lev1
     lev1: int
+    near: np.ndarray  # (W, 2, C, ..., C) at level depth - NEAR_SHIFT: a target leaf of sign +, - meets the cell
+
+    def may_find(self, sheet: np.ndarray, index: np.ndarray, sign: np.ndarray) -> np.ndarray:
+        """False where no target leaf of sheet[i] for sign[i] meets the cells within REACH of
+        deepest-level cell index[i] (read from `near`: the coarse cells of index +- REACH and
+        index itself on each axis hold them all, as a coarse cell is at least REACH wide)."""
+        tree = self.trees[0]
+        n, shift = 2**tree.depth, tree.depth - _near_level(tree.depth)
+        out = np.zeros(len(index), dtype=bool)
+        half = np.where(sign > 0, 0, 1)
+        for step in itertools.product((-REACH, 0, REACH), repeat=tree.dim):
+            cell = index + np.asarray(step)
+            cell = tree.wrap_cells(cell, tree.depth)
+            cell = np.clip(cell, 0, n - 1) >> shift
+            out |= self.near[(sheet, half, *cell.T)]
+        return out
 
     def target(self, leaf: np.ndarray, sign: np.ndarray) -> np.ndarray:
         """The aspect global leaf leaf[i] proves for a valid pose of det A sign sign[i] in it (the
@@ -110,6 +127,33 @@ class _Sheets:
 
 
 MAX_BLOCK_CELLS = 1 << 22  # cells in all blocks of a model at most (int32: 16 MB)
+NEAR_SHIFT = max(REACH - 1, 0).bit_length()  # `near` cells are 2^NEAR_SHIFT >= REACH deepest cells wide
+
+
+def _near_level(depth: int) -> int:
+    return max(depth - NEAR_SHIFT, 0)
+
+
+def _near_mask(trees: list[CellTree], target: Callable[[np.ndarray, np.ndarray], np.ndarray],
+               offset: np.ndarray) -> np.ndarray:  # fmt: skip
+    """_Sheets.near: per sheet and sign, the cells of level depth - NEAR_SHIFT that a target leaf
+    meets (a leaf at that level or deeper marks its ancestor, a coarser one every cell under it)."""
+    depth, dim = trees[0].depth, trees[0].dim
+    lev = _near_level(depth)
+    near = np.zeros((len(trees), 2) + (2**lev,) * dim, dtype=bool)
+    for s, tree in enumerate(trees):
+        ids = np.arange(len(tree.label)) + offset[s]
+        for half, sign in enumerate((1, -1)):
+            mine = np.flatnonzero(target(ids, np.full(len(ids), sign)) >= 0)
+            level, index = tree.level[mine], tree.index[mine].astype(np.int64)
+            deep = level >= lev
+            cells = [index[deep] >> (level[deep] - lev)[:, None]]
+            for up in np.unique(level[~deep]):
+                at = index[level == up] << (lev - up)
+                off = np.asarray(list(itertools.product(range(2 ** (lev - up)), repeat=dim)), dtype=np.int64)
+                cells.append((at[:, None, :] + off[None]).reshape(-1, dim))
+            near[s, half][tuple(np.concatenate(cells).T)] = True
+    return near
 
 
 def _flat(cell: np.ndarray, levels: int, lead: np.ndarray | None = None) -> np.ndarray:
@@ -150,7 +194,7 @@ def _sheets_of(model: RegionModel) -> _Sheets:
         part = np.concatenate(
             [p if len(p) else np.full((len(t.label), 2), -1) for p, t in zip(model.part_of, trees, strict=True)]
         )
-    return _Sheets(
+    sheets = _Sheets(
         offset=offset,
         part=part,
         aspect=np.concatenate(model.aspect_of),
@@ -159,7 +203,9 @@ def _sheets_of(model: RegionModel) -> _Sheets:
         blocks=blocks,
         trees=tuple(trees),
         lev1=lev1,
+        near=np.zeros(0, dtype=bool),
     )
+    return dataclasses.replace(sheets, near=_near_mask(trees, sheets.target, offset))
 
 
 _SHEETS: weakref.WeakKeyDictionary[RegionModel, _Sheets] = weakref.WeakKeyDictionary()
@@ -195,16 +241,18 @@ def _candidates(
     of it) of the configuration's sheet among the cells around deepest-level
     cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a few rings
     (squared lengths) at a time, up to GROUP_LOOKUPS lookups a call, only for the configurations
-    with fewer than `need` so far: the same leaves as one search of all."""
+    with fewer than `need` so far, and not at all where no target leaf meets the coarse cells
+    about the configuration (`_Sheets.may_find`): the same leaves as one search of all."""
     n = 2**tree.depth
     offs = _offsets(tree.dim, REACH)
     ring = (offs**2).sum(axis=1)  # ascending
     ends = np.flatnonzero(np.diff(np.append(ring, -1)))  # last offset of each ring
-    active = np.arange(len(idx))
-    found_row, found_leaf, found_at, found_turns = [], [], [], []
+    active = np.flatnonzero(sheets.may_find(cols, idx, sign))  # the others would find none
+    none = np.zeros(0, dtype=np.int64)
+    found_row, found_leaf, found_at, found_turns = [none], [none], [none], [np.zeros((0, tree.dim), dtype=np.int64)]
     seen, count = np.zeros(0, dtype=np.int64), np.zeros(len(idx), dtype=np.int64)
     start = 0
-    while start < len(offs):
+    while start < len(offs) and len(active):
         fits = ends[(ends + 1 - start) * len(active) <= GROUP_LOOKUPS]
         stop = int(fits[-1]) + 1 if len(fits) and fits[-1] >= start else int(ends[ends >= start][0]) + 1
         at, start = np.arange(start, stop), stop
