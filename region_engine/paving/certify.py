@@ -24,7 +24,7 @@ through them (twice, the second time closer in): an invalid pose found fails the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -36,6 +36,7 @@ MAX_PIECES = 200_000  # open pieces of one working mode at one level: beyond, it
 LOOKAHEAD_PIECES = 64  # boxes per mode per call up to which further halvings are enclosed ahead
 CHAIN_PIECES = 16  # ... and up to which the start's piece is halved further ahead
 WITNESS_LEVEL = 3  # pieces open at this level or deeper are searched for an invalid pose
+PoseCheck = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  # poses -> (valid, det A), each [pose, mode]
 
 
 def certify_segments(
@@ -54,7 +55,7 @@ def certify_segments_by_mode(
     p0: np.ndarray,
     p1: np.ndarray,
     lookahead: int | None = None,
-    witness: bool = False,
+    witness: bool | PoseCheck = False,
 ) -> np.ndarray:
     """certify_segments for segments of several sheets: segment i in sheet modes[which[i]].
 
@@ -62,7 +63,8 @@ def certify_segments_by_mode(
     `lookahead`: boxes per mode per call up to which halvings are enclosed ahead (default
     LOOKAHEAD_PIECES; a caller with a few segments may spend more boxes to save calls).
     `witness`: open pieces searched for a pose that is not valid of the segment's sign (module
-    docstring): such a segment fails at once rather than after MAX_HALVINGS."""
+    docstring): such a segment fails at once rather than after MAX_HALVINGS. True: the poses'
+    configurations by mech.all_modes; or a PoseCheck giving them in `modes`' order."""
     budget = LOOKAHEAD_PIECES if lookahead is None else lookahead
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
@@ -135,7 +137,8 @@ def certify_segments_by_mode(
                 break
         seg, idx = s_j[open_], i_j[open_]  # at level + depth
         if witness and len(seg) and level + depth >= WITNESS_LEVEL:
-            ok[seg[_invalid_pose(mech, modes, which, sign, p0, p1, seg, idx, level + depth)]] = False
+            check = witness if callable(witness) else modes
+            ok[seg[_invalid_pose(mech, check, which, sign, p0, p1, seg, idx, level + depth)]] = False
             keep = ok[seg]
             seg, idx = seg[keep], idx[keep]
         level += depth + 1
@@ -145,7 +148,7 @@ def certify_segments_by_mode(
 
 
 def _invalid_pose(
-    mech: Mechanism, modes: Sequence[WorkingMode], which: np.ndarray, sign: np.ndarray, p0: np.ndarray,
+    mech: Mechanism, modes: Sequence[WorkingMode] | PoseCheck, which: np.ndarray, sign: np.ndarray, p0: np.ndarray,
     p1: np.ndarray, seg: np.ndarray, idx: np.ndarray, level: int,
 ) -> np.ndarray:  # fmt: skip
     """Per open piece idx[i] / 2^level of segment seg[i]: a pose found on it whose configuration
@@ -172,18 +175,22 @@ def _invalid_pose(
 
 
 def _signed_dets(
-    mech: Mechanism, modes: Sequence[WorkingMode], which: np.ndarray, sign: np.ndarray, p0: np.ndarray,
+    mech: Mechanism, modes: Sequence[WorkingMode] | PoseCheck, which: np.ndarray, sign: np.ndarray, p0: np.ndarray,
     p1: np.ndarray, t: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
     """sign * det A of the configuration at p0 + t (p1 - p0) in mode modes[which] (t may hold
     several poses per segment, in blocks of len(p0)); NaN where it is not valid (out of reach or
-    limits, constrained)."""
+    limits, constrained). `modes` may be a PoseCheck: its columns are then the modes."""
     reps = len(t) // len(p0)
-    order = {tuple(m): i for i, m in enumerate(mech.modes)}  # all_modes answers in mech.modes' order
-    column = np.asarray([order[tuple(m)] for m in modes], dtype=np.int64)
-    w, s = np.tile(column[which], reps), np.tile(sign, reps)
     pose = np.tile(p0, (reps, 1)) + t[:, None] * np.tile(p1 - p0, (reps, 1))
-    iks, dets = mech.all_modes(pose)
     rows = np.arange(len(pose))
-    valid = np.stack([ik.valid for ik in iks], axis=1)[rows, w]
-    return np.where(valid, s * np.asarray(dets)[w, rows], np.nan)
+    if callable(modes):
+        valid, det = modes(pose)
+        w = np.tile(which, reps)
+    else:
+        order = {tuple(m): i for i, m in enumerate(mech.modes)}  # all_modes answers in mech.modes' order
+        column = np.asarray([order[tuple(m)] for m in modes], dtype=np.int64)
+        w = np.tile(column[which], reps)
+        iks, dets = mech.all_modes(pose)
+        valid, det = np.stack([ik.valid for ik in iks], axis=1), np.asarray(dets).T
+    return np.where(valid[rows, w], np.tile(sign, reps) * det[rows, w], np.nan)

@@ -323,7 +323,7 @@ def _links(
         end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
         p0 = points[rows[row]]
         good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
-                                                       AT_ONCE_LOOKAHEAD, witness=True))  # fmt: skip
+                                                       AT_ONCE_LOOKAHEAD, witness=_pose_check(model)))  # fmt: skip
         good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
@@ -341,7 +341,7 @@ def _links(
         p0 = points[rows[row]]
         end = _near_ends(model, sheets, sheet, leaf, turns, p0)
         good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
-                                                       ROUNDS_LOOKAHEAD, witness=True))  # fmt: skip
+                                                       ROUNDS_LOOKAHEAD, witness=_pose_check(model)))  # fmt: skip
         good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
@@ -405,6 +405,18 @@ def leaf_finder(model: RegionModel, sheet: int) -> Callable[[np.ndarray], np.nda
         return out
 
     return find
+
+
+def _pose_check(model: RegionModel) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """The local check's test of single poses (paving/certify.py, `witness`): locate's IK, compiled
+    once the model is warm, (valid, det A) per pose and working mode in the model's order."""
+    compiled = warmed(model)
+
+    def check(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        valid, _, det = inverse_kinematics(model, poses, compiled)
+        return valid, det
+
+    return check
 
 
 def inverse_kinematics(model: RegionModel, p: np.ndarray, compiled: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
