@@ -13,7 +13,7 @@ keeps the pieces undecided); the labels are then read level by level, only below
 one-halving-at-a-time loop would have split. Pieces are dyadic (index i at level l is
 [i, i + 1] / 2^l, exact in floating point), so every box, label and answer is that loop's.
 
-Refuted by a pose (`witness=True`, locate's local check): a segment through a pose whose
+Refuted by a pose (`witness`, locate's local check): a segment through a pose whose
 configuration is not valid of its sign (|det A| <= det_tolerance: the pose a point query reports
 singular) lies in no inside set, yet near a double zero of det A (the Delta's full-turn arms at
 cos theta = (r - R) / a: all three rods parallel, det A >= 0 on both sides of that sphere) no
