@@ -14,6 +14,7 @@ on the other side of the seam is reached by a segment to its copy shifted by the
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import threading
@@ -39,7 +40,8 @@ INSET = 0.05  # a segment ends this far (in widths of its cell) inside the cell 
 AT_ONCE = 32  # configurations up to which all their candidates are certified in one call, with
 AT_ONCE_LOOKAHEAD = 512  # this look-ahead budget (paving/certify.py): an enclosure call costs as much
 # as some 500 boxes (the Delta's and the five-bar's alike), so for a few segments fewer calls win;
-# past AT_ONCE the rounds below certify only where the nearer candidates failed, a call each
+# past AT_ONCE every configuration's nearest candidate first, then where it failed all the others at
+ROUNDS_LOOKAHEAD = 256  # once (most of those fail: one call instead of one per rank), this look-ahead
 CERTIFIED, LOCAL_CHECK, UNRESOLVED = "cell", "local-check", "unresolved"
 
 
@@ -72,6 +74,22 @@ class _Sheets:
     blocks: np.ndarray  # (blocks or 1, 2^(dim (lev1 - lev0))) global leaf id at level lev1, -1 finer
     trees: tuple[CellTree, ...]  # the sheets' trees: their per-level lookups below lev1
     lev1: int
+    near: np.ndarray  # (W, 2, C, ..., C) at level depth - NEAR_SHIFT: a target leaf of sign +, - meets the cell
+
+    def may_find(self, sheet: np.ndarray, index: np.ndarray, sign: np.ndarray) -> np.ndarray:
+        """False where no target leaf of sheet[i] for sign[i] meets the cells within REACH of
+        deepest-level cell index[i] (read from `near`: the coarse cells of index +- REACH and
+        index itself on each axis hold them all, as a coarse cell is at least REACH wide)."""
+        tree = self.trees[0]
+        n, shift = 2**tree.depth, tree.depth - _near_level(tree.depth)
+        out = np.zeros(len(index), dtype=bool)
+        half = np.where(sign > 0, 0, 1)
+        for step in itertools.product((-REACH, 0, REACH), repeat=tree.dim):
+            cell = index + np.asarray(step)
+            cell = tree.wrap_cells(cell, tree.depth)
+            cell = np.clip(cell, 0, n - 1) >> shift
+            out |= self.near[(sheet, half, *cell.T)]
+        return out
 
     def target(self, leaf: np.ndarray, sign: np.ndarray) -> np.ndarray:
         """The aspect global leaf leaf[i] proves for a valid pose of det A sign sign[i] in it (the
@@ -109,6 +127,33 @@ class _Sheets:
 
 
 MAX_BLOCK_CELLS = 1 << 22  # cells in all blocks of a model at most (int32: 16 MB)
+NEAR_SHIFT = max(REACH - 1, 0).bit_length()  # `near` cells are 2^NEAR_SHIFT >= REACH deepest cells wide
+
+
+def _near_level(depth: int) -> int:
+    return max(depth - NEAR_SHIFT, 0)
+
+
+def _near_mask(trees: list[CellTree], target: Callable[[np.ndarray, np.ndarray], np.ndarray],
+               offset: np.ndarray) -> np.ndarray:  # fmt: skip
+    """_Sheets.near: per sheet and sign, the cells of level depth - NEAR_SHIFT that a target leaf
+    meets (a leaf at that level or deeper marks its ancestor, a coarser one every cell under it)."""
+    depth, dim = trees[0].depth, trees[0].dim
+    lev = _near_level(depth)
+    near = np.zeros((len(trees), 2) + (2**lev,) * dim, dtype=bool)
+    for s, tree in enumerate(trees):
+        ids = np.arange(len(tree.label)) + offset[s]
+        for half, sign in enumerate((1, -1)):
+            mine = np.flatnonzero(target(ids, np.full(len(ids), sign)) >= 0)
+            level, index = tree.level[mine], tree.index[mine].astype(np.int64)
+            deep = level >= lev
+            cells = [index[deep] >> (level[deep] - lev)[:, None]]
+            for up in np.unique(level[~deep]):
+                at = index[level == up] << (lev - up)
+                off = np.asarray(list(itertools.product(range(2 ** (lev - up)), repeat=dim)), dtype=np.int64)
+                cells.append((at[:, None, :] + off[None]).reshape(-1, dim))
+            near[s, half][tuple(np.concatenate(cells).T)] = True
+    return near
 
 
 def _flat(cell: np.ndarray, levels: int, lead: np.ndarray | None = None) -> np.ndarray:
@@ -149,7 +194,7 @@ def _sheets_of(model: RegionModel) -> _Sheets:
         part = np.concatenate(
             [p if len(p) else np.full((len(t.label), 2), -1) for p, t in zip(model.part_of, trees, strict=True)]
         )
-    return _Sheets(
+    sheets = _Sheets(
         offset=offset,
         part=part,
         aspect=np.concatenate(model.aspect_of),
@@ -158,7 +203,9 @@ def _sheets_of(model: RegionModel) -> _Sheets:
         blocks=blocks,
         trees=tuple(trees),
         lev1=lev1,
+        near=np.zeros(0, dtype=bool),
     )
+    return dataclasses.replace(sheets, near=_near_mask(trees, sheets.target, offset))
 
 
 _SHEETS: weakref.WeakKeyDictionary[RegionModel, _Sheets] = weakref.WeakKeyDictionary()
@@ -194,16 +241,18 @@ def _candidates(
     of it) of the configuration's sheet among the cells around deepest-level
     cell idx[i], nearest offset first; a periodic axis wraps. Offsets are searched a few rings
     (squared lengths) at a time, up to GROUP_LOOKUPS lookups a call, only for the configurations
-    with fewer than `need` so far: the same leaves as one search of all."""
+    with fewer than `need` so far, and not at all where no target leaf meets the coarse cells
+    about the configuration (`_Sheets.may_find`): the same leaves as one search of all."""
     n = 2**tree.depth
     offs = _offsets(tree.dim, REACH)
     ring = (offs**2).sum(axis=1)  # ascending
     ends = np.flatnonzero(np.diff(np.append(ring, -1)))  # last offset of each ring
-    active = np.arange(len(idx))
-    found_row, found_leaf, found_at, found_turns = [], [], [], []
+    active = np.flatnonzero(sheets.may_find(cols, idx, sign))  # the others would find none
+    none = np.zeros(0, dtype=np.int64)
+    found_row, found_leaf, found_at, found_turns = [none], [none], [none], [np.zeros((0, tree.dim), dtype=np.int64)]
     seen, count = np.zeros(0, dtype=np.int64), np.zeros(len(idx), dtype=np.int64)
     start = 0
-    while start < len(offs):
+    while start < len(offs) and len(active):
         fits = ends[(ends + 1 - start) * len(active) <= GROUP_LOOKUPS]
         stop = int(fits[-1]) + 1 if len(fits) and fits[-1] >= start else int(ends[ends >= start][0]) + 1
         at, start = np.arange(start, stop), stop
@@ -247,10 +296,10 @@ def _resolve(
     where none is proven.
 
     All sheets at once: neighbours looked up in the sheets' common leaf numbering, candidates
-    certified nearest first (the nearest success wins, so the next candidate is tried only
-    where the nearer ones failed; up to AT_ONCE configurations, all candidates in one call and
-    the nearest success kept: the same answer in fewer enclosure calls), every sheet's segments
-    in one bisection."""
+    certified nearest first (the nearest success wins: each configuration's nearest candidate,
+    then where it failed all the others in one call, the nearest success kept; up to AT_ONCE
+    configurations, all candidates in one call: the same answer in fewer enclosure calls), every
+    sheet's segments in one bisection."""
     return _links(model, sheets, rows, cols, points, sign)[0]
 
 
@@ -272,26 +321,31 @@ def _links(
         row, leaf, _, turns = _candidates(tree, sheets, cols, idx, sign, CANDIDATES)  # by row, nearest first
         sheet = cols[row]
         end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
-        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row],
-                                                       points[rows[row]], end, AT_ONCE_LOOKAHEAD))  # fmt: skip
+        p0 = points[rows[row]]
+        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
+                                                       AT_ONCE_LOOKAHEAD, witness=_pose_check(model)))  # fmt: skip
         good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
         return out, leaves, ends
     todo = np.arange(len(rows))
-    for r in range(CANDIDATES):  # the r-th nearest candidate, where the nearer ones all failed
+    for first, last in ((0, 1), (1, CANDIDATES)):  # the nearest candidate; where it failed, all the others
         if len(todo) == 0:
             break
-        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], r + 1)
-        row, leaf, turns = todo[row[rank == r]], leaf[rank == r], turns[rank == r]
+        row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], last)
+        take = (rank >= first) & (rank < last)
+        row, leaf, turns = todo[row[take]], leaf[take], turns[take]  # by row, nearest first
         if len(row) == 0:
             break
         sheet = cols[row]
-        end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
-        good = certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], points[rows[row]], end)
+        p0 = points[rows[row]]
+        end = _near_ends(model, sheets, sheet, leaf, turns, p0)
+        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
+                                                       ROUNDS_LOOKAHEAD, witness=_pose_check(model)))  # fmt: skip
+        good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
-        todo = row[~good]
+        todo = np.setdiff1d(row, row[good])
     return out, leaves, ends
 
 
@@ -351,6 +405,18 @@ def leaf_finder(model: RegionModel, sheet: int) -> Callable[[np.ndarray], np.nda
         return out
 
     return find
+
+
+def _pose_check(model: RegionModel) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """The local check's test of single poses (paving/certify.py, `witness`): locate's IK, compiled
+    once the model is warm, (valid, det A) per pose and working mode in the model's order."""
+    compiled = warmed(model)
+
+    def check(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        valid, _, det = inverse_kinematics(model, poses, compiled)
+        return valid, det
+
+    return check
 
 
 def inverse_kinematics(model: RegionModel, p: np.ndarray, compiled: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
