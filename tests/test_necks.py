@@ -156,6 +156,19 @@ def test_a_wide_tube_of_shortest_paths_is_thinned_to_one_path_and_its_neighbours
     assert set(hops) == set(range(cols))  # every hop count from A to B is on it
 
 
+def _assert_a_free_path(design: dict, pts: np.ndarray) -> None:
+    """By the reference: the polyline through `pts` is valid in ++- with det A < 0 (401 samples a
+    step), free, and no link endpoint crosses another leg's link between consecutive points."""
+    import reference3_free as rf
+
+    dense = np.concatenate([a + np.linspace(0, 1, 401)[:, None] * (b - a) for a, b in itertools.pairwise(pts)])
+    assert (ref.exact_signs(design, dense, ("++-",))["++-"] == -1).all()
+    assert rf.free(design, dense, "++-").all()
+    segs = rf.links(design, pts, "++-")[0]
+    ends = np.arange(len(pts) - 1)
+    assert not rf._crosses(rf._take(segs, ends), rf._take(segs, ends + 1), rf._endpoint_pairs(design, segs)).any()
+
+
 @pytest.mark.slow
 def test_a_long_neck_past_an_obstacle_is_joined():
     """The symmetric 3-RRR with a circle and link collisions (benchmarks/free_three_dof.py's
@@ -163,7 +176,6 @@ def test_a_long_neck_past_an_obstacle_is_joined():
     face-neighbour grid centres, valid with det A < 0, free, and across no wall; every cell along it
     is boundary (leg 3's distal link passes within 0.008 of the circle) and the shortest hot paths
     fill a tube over MAX_CORRIDOR cells. One aspect holds both ends, as one grid component does."""
-    import reference3_free as rf
 
     from region_engine import build_model
     from region_engine.tasks.locate import locate
@@ -178,12 +190,7 @@ def test_a_long_neck_past_an_obstacle_is_joined():
     ]  # fmt: skip
     pts = np.asarray(path, dtype=float)
     pts[:, 2] = -1.423534171157875
-    dense = np.concatenate([a + np.linspace(0, 1, 401)[:, None] * (b - a) for a, b in itertools.pairwise(pts)])
-    assert (ref.exact_signs(design, dense, ("++-",))["++-"] == -1).all()
-    assert rf.free(design, dense, "++-").all()
-    segs = rf.links(design, pts, "++-")[0]
-    ends = np.arange(len(pts) - 1)
-    assert not rf._crosses(rf._take(segs, ends), rf._take(segs, ends + 1), rf._endpoint_pairs(design, segs)).any()
+    _assert_a_free_path(design, pts)
     model = build_model(design_from_dict(design), DEPTH)
     s = model.modes.index((1, 1, -1))
     loc = locate(model, pts[[0, -1]])
@@ -211,7 +218,6 @@ def test_a_neck_off_the_shortest_hot_route_is_joined_by_the_next_route():
     through 39 face-neighbour centres of the 128^3 grid, valid with det A < 0, free, across no wall.
     The shortest hot route between their components is refined in vain (main before this test: two
     components); the next route, avoiding it, proves the join."""
-    import reference3_free as rf
 
     from region_engine.paving.labels import connected_label
     from region_engine.paving.retraction import connected_parts, corner_codes
@@ -225,12 +231,7 @@ def test_a_neck_off_the_shortest_hot_route_is_joined_by_the_next_route():
     cells = [c if len(c) == 3 else (*c, 37) for c in cells] + [(81, 45, 36)]
     lo, hi = ref.default_box(design)
     pts = lo + (np.asarray(cells, dtype=float) + 0.5) * (hi - lo) / 128
-    dense = np.concatenate([a + np.linspace(0, 1, 401)[:, None] * (b - a) for a, b in itertools.pairwise(pts)])
-    assert (ref.exact_signs(design, dense, ("++-",))["++-"] == -1).all()
-    assert rf.free(design, dense, "++-").all()
-    segs = rf.links(design, pts, "++-")[0]
-    ends = np.arange(len(pts) - 1)
-    assert not rf._crosses(rf._take(segs, ends), rf._take(segs, ends + 1), rf._endpoint_pairs(design, segs)).any()
+    _assert_a_free_path(design, pts)
     mech = design_from_dict(design)
 
     def settle(a, b):
