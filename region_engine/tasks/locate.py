@@ -318,18 +318,12 @@ def _links(
     rel = (points[rows] - tree.box_lo) / (tree.box_hi - tree.box_lo)
     idx = np.clip(np.floor(rel * n).astype(np.int64), 0, n - 1)
     if len(rows) <= AT_ONCE:  # few: every candidate in one certification, the nearest proven one kept
-        row, leaf, _, turns = _candidates(tree, sheets, cols, idx, sign, CANDIDATES)  # by row, nearest first
-        sheet = cols[row]
-        end = _near_ends(model, sheets, sheet, leaf, turns, points[rows[row]])
-        p0 = points[rows[row]]
-        good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
-                                                       AT_ONCE_LOOKAHEAD, witness=_pose_check(model)))  # fmt: skip
-        good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
-        out[row[good]] = sheets.target(leaf[good], sign[row[good]])
-        leaves[row[good]], ends[row[good]] = leaf[good], end[good]
-        return out, leaves, ends
+        rounds, lookahead = ((0, CANDIDATES),), AT_ONCE_LOOKAHEAD
+    else:  # the nearest candidate; where it failed, all the others
+        rounds, lookahead = ((0, 1), (1, CANDIDATES)), ROUNDS_LOOKAHEAD
+    check = _pose_check(model)
     todo = np.arange(len(rows))
-    for first, last in ((0, 1), (1, CANDIDATES)):  # the nearest candidate; where it failed, all the others
+    for first, last in rounds:
         if len(todo) == 0:
             break
         row, leaf, rank, turns = _candidates(tree, sheets, cols[todo], idx[todo], sign[todo], last)
@@ -341,7 +335,7 @@ def _links(
         p0 = points[rows[row]]
         end = _near_ends(model, sheets, sheet, leaf, turns, p0)
         good = np.flatnonzero(certify_segments_by_mode(model.mechanism, model.modes, sheet, sign[row], p0, end,
-                                                       ROUNDS_LOOKAHEAD, witness=_pose_check(model)))  # fmt: skip
+                                                       lookahead, witness=check))  # fmt: skip
         good = good[np.unique(row[good], return_index=True)[1]]  # each configuration's nearest
         out[row[good]] = sheets.target(leaf[good], sign[row[good]])
         leaves[row[good]], ends[row[good]] = leaf[good], end[good]
