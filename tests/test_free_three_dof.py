@@ -106,6 +106,23 @@ def test_configurations_are_checked_exactly(design):
     assert named["obstacle"] > 50 and named["link-collision"] > 50  # both are exercised
 
 
+def test_link_points_are_the_configurations_joint_points():
+    """The 3-RRR's link_points (read by the neck search's wall test) are the reference IK's A_i,
+    E_i, B_i at every valid pose, and lie in the point-box enclosures link_boxes(p, p)."""
+    mech = design_from_dict(RRR_ALL)
+    pts = _sample_poses(mech, np.random.default_rng(3), 4000)
+    for mode in mech.modes:
+        valid = mech.valid_sign(pts, mode) != 0
+        mine = mech.link_points(pts[valid], mode).lo
+        boxes = mech.link_boxes(pts[valid], pts[valid], mode)
+        assert ((boxes.lo <= mine) & (mine <= boxes.hi)).all()
+        segs, _ = rf.links(RRR_ALL, pts[valid], mode_name(mode))
+        for i in range(3):  # leg i: proximal A_i E_i, distal E_i B_i; points A_i, E_i, B_i at 3 i ...
+            (_, _, a, e), (_, _, _, b) = segs[2 * i], segs[2 * i + 1]
+            assert np.allclose(mine[:, 3 * i : 3 * i + 3], np.stack([a, e, b], axis=1), atol=1e-9)
+        assert valid.sum() > 100
+
+
 @pytest.mark.parametrize("design", [RPR_ALL, RRR_ALL], ids=["3-RPR", "3-RRR"])
 def test_free_statuses_over_boxes_are_proofs(design):
     """ALL: every sampled reachable configuration of the box is free; NONE: none is (the reference)."""

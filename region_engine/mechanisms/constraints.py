@@ -425,19 +425,16 @@ class Constraints:
         orientation of the endpoint against the link and its projection's parameter on it, (k, j)
         each: what `crosses_wall` compares between two configurations."""
         ends = self.layout.ends
-        o, lam = [], []
-        pts = boxes.lo
-        for a, b in self.pairs:
-            for link, other in ((a, b), (b, a)):
-                p0, p1 = ends[link]
-                d = pts[:, p1] - pts[:, p0]
-                for e in ends[other]:
-                    w = pts[:, e] - pts[:, p0]
-                    o.append(_cross(d, w))
-                    with np.errstate(invalid="ignore", divide="ignore"):
-                        lam.append((w * d).sum(-1) / (d * d).sum(-1))
-        k = len(pts)
-        return (np.stack(o, axis=1), np.stack(lam, axis=1)) if o else (np.zeros((k, 0)), np.zeros((k, 0)))
+        feats = [(*ends[link], e) for a, b in self.pairs for link, other in ((a, b), (b, a)) for e in ends[other]]
+        k = len(boxes.lo)
+        if not feats:
+            return np.zeros((k, 0)), np.zeros((k, 0))
+        p0, p1, e = np.asarray(feats).T
+        x, y = np.ascontiguousarray(boxes.lo[..., 0].T), np.ascontiguousarray(boxes.lo[..., 1].T)  # (points, k)
+        dx, dy, wx, wy = x[p1] - x[p0], y[p1] - y[p0], x[e] - x[p0], y[e] - y[p0]  # (j, k)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            o, lam = dx * wy - dy * wx, (wx * dx + wy * dy) / (dx * dx + dy * dy)
+        return np.ascontiguousarray(o.T), np.ascontiguousarray(lam.T)
 
     @staticmethod
     def crosses_wall(features: tuple[np.ndarray, np.ndarray], pairs: np.ndarray) -> np.ndarray:
@@ -446,17 +443,24 @@ class Constraints:
         interpolated, lies on the link): the straight way from one to the other touches there. A
         heuristic for where to look for joins (walls of touching configurations have no volume, so
         the cells next to them may all be boundary), never a proof. Only the (pair, feature) entries
-        whose orientation changes sign are interpolated: neighbours rarely straddle a wall."""
+        whose orientation changes sign, and whose projection is not beyond one end of the link at both
+        configurations (then so is the interpolated one), are interpolated: neighbours rarely
+        straddle a wall."""
         o, lam = features
         out = np.zeros(len(pairs), dtype=bool)
         if o.shape[1] == 0 or len(pairs) == 0:
             return out
-        pos, neg, used = _words(o > 0), _words(o < 0), _words(np.ones((1, o.shape[1]), dtype=bool))
+        pos, neg, before, after = (_words(b) for b in (o > 0, o < 0, lam < 0, lam > 1))
         u, v = pairs[:, 0], pairs[:, 1]
-        same = (pos[u] & pos[v]) | (neg[u] & neg[v])  # one bit per feature: orientations of one strict sign
-        some = np.flatnonzero((same != used).any(axis=1))  # pairs with some o_u * o_v <= 0 (or NaN)
+        # one bit per feature: orientations of one strict sign, or projections beyond one end
+        skip = (pos[u] & pos[v]) | (neg[u] & neg[v]) | (before[u] & before[v]) | (after[u] & after[v])
+        used = _words(np.ones((1, o.shape[1]), dtype=bool))
+        some = np.flatnonzero((skip != used).any(axis=1))  # pairs with a feature to interpolate
         u, v = u[some], v[some]
-        row, col = np.nonzero(~(((o[u] > 0) & (o[v] > 0)) | ((o[u] < 0) & (o[v] < 0))))
+        row, col = np.nonzero(
+            ~(((o[u] > 0) & (o[v] > 0)) | ((o[u] < 0) & (o[v] < 0)) | ((lam[u] < 0) & (lam[v] < 0))
+              | ((lam[u] > 1) & (lam[v] > 1)))
+        )  # fmt: skip
         o_u, o_v = o[u[row], col], o[v[row], col]
         l_u, l_v = lam[u[row], col], lam[v[row], col]
         with np.errstate(invalid="ignore", divide="ignore"):

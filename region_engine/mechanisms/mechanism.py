@@ -219,6 +219,14 @@ class ConstrainedMechanism(Mechanism, Protocol):
         ...
 
 
+def link_points(mech: ConstrainedMechanism, points: np.ndarray, mode: WorkingMode) -> Any:
+    """The point boxes of each pose's configuration in `mode`: the mechanism's own `link_points`
+    where it has one (from its IK, the same points without the enclosures' padding), else
+    link_boxes(points, points, mode)."""
+    fast = getattr(mech, "link_points", None)
+    return fast(points, mode) if fast is not None else mech.link_boxes(points, points, mode)
+
+
 def pose_axes(mech: Mechanism) -> tuple[str, ...]:
     """Names of the pose coordinates: the mechanism's `pose_axes` (the Delta's x, y, z), else
     x, y and, for a planar 3-DOF design, phi."""

@@ -202,12 +202,14 @@ class ThreeRRR:
         s = np.asarray(mode, dtype=float)[None]
         theta = self._theta(delta, np.arccos(np.clip(cg, -1.0, 1.0)), s)
         ok = (reach & self._in_limits(theta)).all(axis=1) & self.plat.orientation_ok(p[:, 2])
-        if self.free_constraints is not None:
-            ok &= self._violated(p, np.where(reach, theta, np.nan)) < 0
         psi = delta + s * np.arccos(np.clip(ce, -1.0, 1.0))
         u = self.distal[None, :, None] * np.stack([np.cos(psi), np.sin(psi)], axis=-1)
         det = det_rows(u, r)
-        return np.where(ok & (np.abs(det) > self.det_tolerance), np.sign(det), 0).astype(np.int8)
+        ok &= np.abs(det) > self.det_tolerance
+        if self.free_constraints is not None:  # the constraints only where all else holds
+            rows = np.flatnonzero(ok)
+            ok[rows] = self._violated(p[rows], theta[rows]) < 0
+        return np.where(ok, np.sign(det), 0).astype(np.int8)
 
     # ------------------------------------------------------- free configurations
     def _violated(self, poses: np.ndarray, joints: np.ndarray) -> np.ndarray | None:
@@ -217,12 +219,21 @@ class ThreeRRR:
         out = np.full(len(poses), -1, dtype=np.int64)
         rows = np.flatnonzero(np.isfinite(joints).all(axis=1))
         if len(rows):
-            b, _ = self.plat.attachment(poses[rows])
-            pts = np.stack([np.broadcast_to(self.bases, b.shape), self.elbows(joints[rows]), b], axis=2)
-            pts = pts.reshape(-1, 9, 2)  # A_1, E_1, B_1, A_2, ...
-            none = np.zeros((len(rows), 0))
-            out[rows] = self.free_constraints.violated(free.LinkBoxes(pts, pts, none, none))
+            out[rows] = self.free_constraints.violated(self._points(poses[rows], joints[rows]))
         return out
+
+    def _points(self, poses: np.ndarray, joints: np.ndarray) -> free.LinkBoxes:
+        """Point boxes of A_i, E_i, B_i of each configuration (A_1, E_1, B_1, A_2, ...)."""
+        b, _ = self.plat.attachment(poses)
+        pts = np.stack([np.broadcast_to(self.bases, b.shape), self.elbows(joints), b], axis=2).reshape(-1, 9, 2)
+        none = np.zeros((len(pts), 0))
+        return free.LinkBoxes(pts, pts, none, none)
+
+    def link_points(self, points: np.ndarray, mode: WorkingMode) -> free.LinkBoxes:
+        """link_boxes(points, points, mode), from the IK itself (NaN where a leg does not reach)."""
+        p, _, _, dist, delta, cg, _ = self._triangles(points)
+        theta = self._theta(delta, np.arccos(np.clip(cg, -1.0, 1.0)), np.asarray(mode, dtype=float)[None])
+        return self._points(p, np.where((dist > 0) & (np.abs(cg) < 1), theta, np.nan))
 
     def link_boxes(self, lo: np.ndarray, hi: np.ndarray, mode: Any) -> free.LinkBoxes:
         """Boxes of A_i, E_i, B_i over each pose box in `mode` (one, or one per box)."""

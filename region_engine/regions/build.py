@@ -143,7 +143,7 @@ def assemble(
         aspect_of[s][ids] = i
         part_of[s][part_ids, 0 if sign > 0 else 1] = i
     report("transitions")
-    transitions = find_transitions(mech, trees, modes, aspect_of, part_of)
+    transitions = find_transitions(mech, trees, modes, aspect_of, part_of, proofs.enclose)
     g = aspect_graph(len(found), transitions)
     sign = np.asarray([f[2] for f in found])
     joined = np.empty(len(found), dtype=np.int64)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..mechanisms.mechanism import CellEnclosure, Mechanism, WorkingMode, link_points
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, label_cells, transition_sign
 from ..paving.tree import CellTree, connected_components
 from .parts import exact_sign
@@ -249,6 +249,17 @@ class Proofs:
         self._kept: dict[tuple, Proof] = {}
         self._cells: dict[tuple, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
         self.faces: dict = {}  # parts.part_edges' face joins, kept the same way
+        self._enclosed: dict[WorkingMode, tuple[CellTree, np.ndarray, CellEnclosure]] = {}
+
+    def enclose(self, mode: WorkingMode, tree: CellTree, cells: np.ndarray) -> CellEnclosure:
+        """mech.enclose of the cells of a sheet's tree in its mode: the transition search and the
+        crossings both enclose all of a sheet's finest boundary cells, the last asked kept per mode."""
+        kept = self._enclosed.get(mode)
+        if kept is not None and kept[0] is tree and np.array_equal(kept[1], cells):
+            return kept[2]
+        enc = self.mech.enclose(*tree.bounds(cells), mode)
+        self._enclosed[mode] = (tree, cells.copy(), enc)
+        return enc
 
     def __call__(self, mech: Mechanism, sides: list[Side], sign: int, budget: int, leg: int | None = None) -> Proof:
         if mech is not self.mech:
@@ -273,7 +284,7 @@ class Proofs:
         """constraints.Constraints.wall_features of the centre configurations of deepest cells."""
         free = self.mech.free_constraints  # type: ignore[attr-defined]
         def features(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return free.wall_features(self.mech.link_boxes(c, c, mode))
+            return free.wall_features(link_points(self.mech, c, mode))
 
         o, lam = self._per_cell("walls", mode, tree, cells, features)
         return o, lam

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mechanisms.mechanism import Mechanism, WorkingMode, exact_sign
+from ..mechanisms.mechanism import Mechanism, WorkingMode, exact_sign, link_points
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS
 from ..paving.tree import CellTree, connected_components
 from .corridors import Proof, Proofs, Side, adjacency, distances
@@ -101,7 +101,7 @@ def _sampled(mech: Mechanism, mode: WorkingMode, sign: int, tree: CellTree, corr
     pairs = pt.touching(np.arange(t, len(lv)), diagonal=True, raster=False)
     free = getattr(mech, "free_constraints", None)
     if free is not None and free.pairs and len(pairs):
-        o, lam = free.wall_features(mech.link_boxes(poses, poses, mode))
+        o, lam = free.wall_features(link_points(mech, poses, mode))
         both = (pairs >= t).all(axis=1)
         cut = np.zeros(len(pairs), dtype=bool)
         cut[both] = free.crosses_wall((o, lam), pairs[both] - t)

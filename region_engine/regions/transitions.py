@@ -10,11 +10,12 @@ and verified exactly: the other legs reach, joints in limits, det A of the join'
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..mechanisms.mechanism import Mechanism, WorkingMode
+from ..mechanisms.mechanism import CellEnclosure, Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_candidates, transition_sign
 from ..paving.tree import CellTree, unique_rows
 from .folds import fold_transitions
@@ -110,10 +111,15 @@ def find_transitions(
     modes: tuple[WorkingMode, ...],
     aspect_of: list[np.ndarray],
     part_of: list[np.ndarray] | None = None,
+    enclose: Callable[[WorkingMode, CellTree, np.ndarray], CellEnclosure] | None = None,
 ) -> list[Transition]:
     """All aspect pairs joined by some transition cell, connected part crossed by a serial
     singularity (part_transitions.py, with `part_of`) or fold bridge, each with one verified
-    witness."""
+    witness; `enclose(mode, tree, cells)`: how a sheet's finest boundary cells are enclosed
+    (corridors.Proofs.enclose keeps them for the crossings), default mech.enclose."""
+    if enclose is None:
+        def enclose(mode: WorkingMode, tree: CellTree, cells: np.ndarray) -> CellEnclosure:
+            return mech.enclose(*tree.bounds(cells), mode)
     best: dict[tuple[int, int], tuple[float, Transition]] = {}
     for w, mode in enumerate(modes):
         tw = trees[w]
@@ -125,7 +131,7 @@ def find_transitions(
             if v <= w or len(finest) == 0:  # v == w: a leg with one branch only (no singularity)
                 continue
             tv = trees[v]
-            enc_w = mech.enclose(*tw.bounds(finest), mode) if enc_w is None else enc_w
+            enc_w = enclose(mode, tw, finest) if enc_w is None else enc_w
             cand = transition_candidates(enc_w, leg)
             if not cand.any():
                 continue
