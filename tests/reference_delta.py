@@ -10,10 +10,26 @@ det A: the rows B_i - E_i. Valid: every leg reachable (|K| < rho), theta_i withi
 modulo 2 pi (a 2 pi wide interval is a full turn), det A != 0.
 
 Grid: a cell counts for (mode, sign) when its centre is valid in that mode with that det A sign;
-aspects are the face-connected components of those cells; two components of modes that differ in
-one leg's branch are one R_j where a cell of one and the same cell or a face neighbour of the
-other have the same det A sign and joints within `tau` (next to each other across that leg's
-serial singularity, where the branches meet).
+aspects are the components of those cells joined across faces, except across a face whose
+centres' segment crosses a parallel-rods wall of the mode (`walls`); two components of modes that
+differ in one leg's branch are one R_j where a cell of one and the same cell or a face neighbour of
+the other have the same det A sign and joints within `tau` (next to each other across that leg's
+serial singularity, where the branches meet), the neighbour's segment crossing no wall of either
+mode.
+
+Why the walls: a sign test sees det A = 0 only where det A changes sign. Where det A has rank 2
+its gradient along the poses is, but for lower-dimensional sets, not zero (d det A = tr(adj A dA),
+adj A of rank 1), so det A changes sign there. Where det A has rank 1 (all three rods parallel),
+adj A = 0: det A vanishes to second order and touches zero without changing sign, and a grid joins
+across it although every motion through it crosses a parallel singularity. Rank 1: the rods
+B_i - E_i = P - C_i with C_i = E_i - r e_i = (R - r + a cos theta_i) e_i - a sin theta_i z, all
+of length b, are parallel when C_1 = C_2 = C_3 (rods of opposite directions would need points C_i
+2b apart, farther than the circles C_i(theta) reach: |C_i - C_j| <= 2 (|R - r| + a) < 2b here);
+that is cos theta_i = (r - R) / a for every leg with one sign s of sin theta_i, C = (0, 0, -a s
+sqrt(1 - ((r - R) / a)^2)), and the pose P on the sphere |P - C| = b (each leg then closes at
+theta*, whatever the base angles). It is a wall of the mode whose three branch signs, evaluated
+at theta* on that sphere, are the mode's (`walls`): there the mode's configuration is the
+parallel-rods one, exactly.
 """
 
 from __future__ import annotations
@@ -24,10 +40,10 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
 
 TWO_PI = 2 * math.pi
-FACE = ndimage.generate_binary_structure(3, 1)
 MODES = tuple("".join(s) for s in itertools.product("+-", repeat=3))  # +++, ++-, ..., ---
 HALF_PI = math.pi / 2
 
@@ -129,6 +145,7 @@ class Grid:
     n: int
     sign: dict[str, np.ndarray]  # mode -> (n, n, n) int8
     theta: dict[str, np.ndarray]  # mode -> (n, n, n, 3)
+    walls: dict[str, np.ndarray]  # mode -> (3, n, n, n): the face from c to c + e_k crosses a wall
 
     @property
     def cell_volume(self) -> float:
@@ -139,9 +156,56 @@ class Grid:
         return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
 
+def parallel_spheres(design: dict) -> list[tuple[float, np.ndarray]]:
+    """(theta*, C) of each sphere |P - C| = b where the three rods can be parallel (module
+    docstring): cos theta* = (r - R) / a, one per sign of sin theta*; none when |r - R| > a."""
+    a, big_r, r = design["proximal"], design["base_radius"], design["platform_radius"]
+    if abs(big_r - r) + a >= design["distal"]:
+        raise NotImplementedError("rods of opposite directions could be parallel: not covered")
+    c = (r - big_r) / a
+    if abs(c) > 1:
+        return []
+    out = []
+    for s in (1.0, -1.0):
+        theta = s * math.acos(c)
+        out.append((theta, np.array([0.0, 0.0, -a * math.sin(theta)])))
+    return out
+
+
+def walls(design: dict, p: np.ndarray, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Per mode, (n,) bool: the segment p -> q (points (n, 3)) crosses a sphere of
+    `parallel_spheres` where that mode's configuration is the parallel-rods one (every leg's branch
+    sign at theta* the mode's), so det A = 0 on it with rank 1. Exact up to rounding: at a pose on
+    the sphere each leg closes at theta* (|B_i - E_i| = |P - C| = b), so the mode's configuration
+    there is theta* for every leg iff each leg's branch sign at theta* is the mode's; a segment
+    that crosses no such point is left alone."""
+    e, w = frames(design)
+    a, b = design["proximal"], design["distal"]
+    z = np.array([0.0, 0.0, 1.0])
+    cut = {mode: np.zeros(len(p), bool) for mode in MODES}
+    d = q - p
+    for theta, c in parallel_spheres(design):
+        # |p + t d - c|^2 = b^2: t^2 |d|^2 + 2 t d.(p - c) + |p - c|^2 - b^2 = 0, roots in [0, 1]
+        pc = p - c
+        qa, qb, qc = (d * d).sum(1), 2 * (d * pc).sum(1), (pc * pc).sum(1) - b * b
+        disc = qb * qb - 4 * qa * qc
+        for root in (-1.0, 1.0):
+            t = (-qb + root * np.sqrt(np.maximum(disc, 0))) / (2 * np.where(qa > 0, qa, 1.0))
+            hit = np.flatnonzero((disc >= 0) & (qa > 0) & (t >= 0) & (t <= 1))
+            if not len(hit):
+                continue
+            rod = p[hit] + t[hit, None] * d[hit] - c
+            signs = np.stack([np.sign(np.cross(a * (math.cos(theta) * e[i] - math.sin(theta) * z), rod) @ w[i])
+                              for i in range(3)], -1)  # fmt: skip
+            for mode in MODES:
+                want = np.array([1.0 if s == "+" else -1.0 for s in mode])
+                cut[mode][hit[(signs == want).all(1)]] = True
+    return cut
+
+
 def grid(design: dict, n: int) -> Grid:
     lo, hi = box(design)
-    g = Grid(design, lo, hi, n, {}, {})
+    g = Grid(design, lo, hi, n, {}, {}, {})
     p = g.centres()
     for mode in MODES:
         theta, ok = inverse_kinematics(design, p, mode)
@@ -149,7 +213,34 @@ def grid(design: dict, n: int) -> Grid:
         valid = ok & in_limits(design, theta) & (np.abs(det) > 0)
         g.sign[mode] = np.where(valid, np.sign(det), 0).astype(np.int8).reshape(n, n, n)
         g.theta[mode] = theta.reshape(n, n, n, 3)
+    step = (hi - lo) / n
+    g.walls = {mode: np.zeros((3, n, n, n), bool) for mode in MODES}
+    for k in range(3):  # the face between centre c and c + step_k e_k, stored at c
+        cut = walls(design, p, p + step[k] * np.eye(3)[k])
+        for mode in MODES:
+            g.walls[mode][k] = cut[mode].reshape(n, n, n)
     return g
+
+
+def face_components(mask: np.ndarray, cut: np.ndarray) -> tuple[np.ndarray, int]:
+    """ndimage.label's face components of `mask`, without the faces `cut` (3, n, n, n) marks
+    (a face between index c and c + e_k stored at c)."""
+    ids = np.full(mask.shape, -1, np.int64)
+    ids[mask] = np.arange(int(mask.sum()))
+    rows, cols = [], []
+    for k in range(3):
+        src = tuple(slice(0, -1) if j == k else slice(None) for j in range(3))
+        dst = tuple(slice(1, None) if j == k else slice(None) for j in range(3))
+        join = mask[src] & mask[dst] & ~cut[k][src]
+        rows.append(ids[src][join])
+        cols.append(ids[dst][join])
+    m = int(mask.sum())
+    rows_a, cols_a = np.concatenate(rows), np.concatenate(cols)
+    graph = sparse.coo_matrix((np.ones(len(rows_a)), (rows_a, cols_a)), shape=(m, m))
+    k, lab = csgraph.connected_components(graph, directed=False)
+    out = np.zeros(mask.shape, np.int64)
+    out[mask] = lab + 1
+    return out, k
 
 
 def components(g: Grid) -> tuple[dict[str, np.ndarray], list[dict]]:
@@ -160,7 +251,7 @@ def components(g: Grid) -> tuple[dict[str, np.ndarray], list[dict]]:
         lab_all = np.zeros((g.n,) * 3, np.int64)
         for s in (1, -1):
             mask = g.sign[mode] == s
-            lab, k = ndimage.label(mask, structure=FACE)
+            lab, k = face_components(mask, g.walls[mode])
             depth = ndimage.distance_transform_cdt(np.pad(mask, 1), metric="taxicab")[1:-1, 1:-1, 1:-1]
             for j in range(1, k + 1):
                 cells = lab == j
@@ -195,6 +286,10 @@ def n_regions(g: Grid, maps: dict[str, np.ndarray], comps: list[dict], tau: floa
             dst = tuple(slice(max(0, d), n - max(0, -d)) for d, n in zip(o, shape, strict=True))
             a, b = maps[w][src], maps[v][dst]
             hit = (a > 0) & (b > 0) & (g.sign[w][src] == g.sign[v][dst])
+            if any(o):  # the face between the two cells, stored at the lower one
+                k = int(np.flatnonzero(o)[0])
+                face = src if o[k] > 0 else dst
+                hit &= ~(g.walls[w][k][face] | g.walls[v][k][face])
             if not hit.any():
                 continue
             diff = np.abs(np.mod(g.theta[w][src][hit] - g.theta[v][dst][hit] + np.pi, TWO_PI) - np.pi).max(-1)
