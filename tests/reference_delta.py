@@ -11,25 +11,31 @@ modulo 2 pi (a 2 pi wide interval is a full turn), det A != 0.
 
 Grid: a cell counts for (mode, sign) when its centre is valid in that mode with that det A sign;
 aspects are the components of those cells joined across faces, except across a face whose
-centres' segment crosses a parallel-rods wall of the mode (`walls`); two components of modes that
-differ in one leg's branch are one R_j where a cell of one and the same cell or a face neighbour of
-the other have the same det A sign and joints within `tau` (next to each other across that leg's
-serial singularity, where the branches meet), the neighbour's segment crossing no wall of either
-mode.
+centres' segment passes a pose where two or three rods of the mode coincide (`walls`: det A = 0
+there); two components of modes that differ in one leg's branch are one R_j where a cell of one
+and the same cell or a face neighbour of the other have the same det A sign and joints within
+`tau` (next to each other across that leg's serial singularity, where the branches meet), the
+neighbour's segment passing no such pose of either mode.
 
-Why the walls: a sign test sees det A = 0 only where det A changes sign. Where det A has rank 2
-its gradient along the poses is, but for lower-dimensional sets, not zero (d det A = tr(adj A dA),
-adj A of rank 1), so det A changes sign there. Where det A has rank 1 (all three rods parallel),
-adj A = 0: det A vanishes to second order and touches zero without changing sign, and a grid joins
-across it although every motion through it crosses a parallel singularity. Rank 1: the rods
-B_i - E_i = P - C_i with C_i = E_i - r e_i = (R - r + a cos theta_i) e_i - a sin theta_i z, all
-of length b, are parallel when C_1 = C_2 = C_3 (rods of opposite directions would need points C_i
-2b apart, farther than the circles C_i(theta) reach: |C_i - C_j| <= 2 (|R - r| + a) < 2b here);
-that is cos theta_i = (r - R) / a for every leg with one sign s of sin theta_i, C = (0, 0, -a s
-sqrt(1 - ((r - R) / a)^2)), and the pose P on the sphere |P - C| = b (each leg then closes at
-theta*, whatever the base angles). It is a wall of the mode whose three branch signs, evaluated
-at theta* on that sphere, are the mode's (`walls`): there the mode's configuration is the
-parallel-rods one, exactly.
+Why the walls: a sign test sees det A = 0 between two centres only where det A changes sign once.
+Rods can coincide: B_i - E_i = P - C_i with C_i = E_i - r e_i = (R - r + a cos theta_i) e_i -
+a sin theta_i z, and C_i is one point C = (0, 0, -a s sqrt(1 - ((r - R) / a)^2)) for every leg
+at theta* (cos theta* = (r - R) / a, s the sign of sin theta*; whatever the base angles), where a
+leg closes iff |P - C| = b. On such a sphere, where all three legs of the mode close at theta*
+(their branch signs there the mode's), the rods are parallel: rank 1, adj A = 0, det A vanishes
+to second order and touches zero without changing sign, so a grid joins across it although every
+motion through it crosses a parallel singularity. Where two legs do, two rows of A are equal:
+det A = 0 with rank 2 and changes sign across the sphere, but near the rank-1 patches (rods nearly
+parallel) its zero set hugs the sphere, and a sliver of the other sign lies between centres of one
+sign (at 64^3 the full-turn design's large aspects of the six mixed modes were joined across z = 0
+only through such faces). So a face is refused where its segment crosses a sphere at a pose where
+two or three legs of the mode close at theta*: det A = 0 there, exactly. Rods of opposite
+directions would need points C_i 2b apart, farther than the circles C_i(theta) reach (|C_i| <=
+|R - r| + a < b here). Elsewhere det A = 0 has rank 2 and its gradient (d det A = tr(adj A dA),
+adj A of rank 1) vanishes only on lower-dimensional sets, so det A changes sign through it and the
+sign test sees it unless two zeros fall between neighbouring centres: sampling every face's segment
+at 7 inner points (63 within a cell of a sphere) refused 44 more faces at 48^3 and 104 at 64^3
+and changed no count, so the reference does not sample.
 """
 
 from __future__ import annotations
@@ -145,7 +151,7 @@ class Grid:
     n: int
     sign: dict[str, np.ndarray]  # mode -> (n, n, n) int8
     theta: dict[str, np.ndarray]  # mode -> (n, n, n, 3)
-    walls: dict[str, np.ndarray]  # mode -> (3, n, n, n): the face from c to c + e_k crosses a wall
+    walls: dict[str, np.ndarray]  # mode -> (3, n, n, n): the face from c to c + e_k has det A = 0
 
     @property
     def cell_volume(self) -> float:
@@ -157,8 +163,8 @@ class Grid:
 
 
 def parallel_spheres(design: dict) -> list[tuple[float, np.ndarray]]:
-    """(theta*, C) of each sphere |P - C| = b where the three rods can be parallel (module
-    docstring): cos theta* = (r - R) / a, one per sign of sin theta*; none when |r - R| > a."""
+    """(theta*, C) of each sphere |P - C| = b where rods can coincide (module docstring):
+    cos theta* = (r - R) / a, one per sign of sin theta*; none when |r - R| > a."""
     a, big_r, r = design["proximal"], design["base_radius"], design["platform_radius"]
     if abs(big_r - r) + a >= design["distal"]:
         raise NotImplementedError("rods of opposite directions could be parallel: not covered")
@@ -174,11 +180,11 @@ def parallel_spheres(design: dict) -> list[tuple[float, np.ndarray]]:
 
 def walls(design: dict, p: np.ndarray, q: np.ndarray) -> dict[str, np.ndarray]:
     """Per mode, (n,) bool: the segment p -> q (points (n, 3)) crosses a sphere of
-    `parallel_spheres` where that mode's configuration is the parallel-rods one (every leg's branch
-    sign at theta* the mode's), so det A = 0 on it with rank 1. Exact up to rounding: at a pose on
-    the sphere each leg closes at theta* (|B_i - E_i| = |P - C| = b), so the mode's configuration
-    there is theta* for every leg iff each leg's branch sign at theta* is the mode's; a segment
-    that crosses no such point is left alone."""
+    `parallel_spheres` at a pose where two or three legs of the mode are at theta* (their rods
+    both P - C: det A = 0, of rank 1 where all three are). Exact up to rounding: at a pose on the
+    sphere each leg closes at theta* (|B_i - E_i| = |P - C| = b), so the mode's leg i is at theta*
+    iff leg i's branch sign at theta* is the mode's; a segment crossing no such pose is left
+    alone."""
     e, w = frames(design)
     a, b = design["proximal"], design["distal"]
     z = np.array([0.0, 0.0, 1.0])
@@ -199,7 +205,7 @@ def walls(design: dict, p: np.ndarray, q: np.ndarray) -> dict[str, np.ndarray]:
                               for i in range(3)], -1)  # fmt: skip
             for mode in MODES:
                 want = np.array([1.0 if s == "+" else -1.0 for s in mode])
-                cut[mode][hit[(signs == want).all(1)]] = True
+                cut[mode][hit[(signs == want).sum(1) >= 2]] = True
     return cut
 
 

@@ -1,7 +1,7 @@
 """tests/reference_delta.py's parallel-rods walls (issue 24, the full-turn Delta): on the spheres
 `parallel_spheres` gives, det A vanishes with rank 1 and keeps its sign on both sides (a sign test
-cannot see it); `walls` cuts a segment only where det A vanishes on it, and every segment along
-which det A dips to zero without a sign change is one it cuts."""
+cannot see it); `walls` cuts a segment only where two rods coincide on it (det A = 0), and every
+segment near the spheres along which det A vanishes unseen by a sign test is one it cuts."""
 
 from __future__ import annotations
 
@@ -55,12 +55,35 @@ def _samples(p: np.ndarray, q: np.ndarray, mode: str, m: int) -> tuple[np.ndarra
     return ref.exact_sign(FULL, x, mode).reshape(len(p), m + 1), det
 
 
-def test_walls_cut_exactly_the_segments_where_det_a_touches_zero():
-    """Short segments through the spheres and random ones, 64 steps each. A cut segment valid at
-    every sample has a sample where |det A| is 1e-3 of its larger end's (a double zero c (t - t0)^2
-    is at most c / 128^2 at the nearest sample, its larger end c / 4 or more); a segment valid at
-    every sample with one det A sign whose |det A| dips that far at an inner sample is cut (walls
-    are the only places det A vanishes without changing sign)."""
+def _coinciding_rods(p: np.ndarray, q: np.ndarray, mode: str) -> np.ndarray:
+    """(n,) bool: where the segment crosses a sphere (257 samples of |x - C| - b, bisected), the
+    reference's IK of the mode has two rods equal."""
+    out = np.zeros(len(p), bool)
+    t = np.linspace(0.0, 1.0, 257)
+    for _, c in ref.parallel_spheres(FULL):
+        f = np.linalg.norm(p[:, None] + t[None, :, None] * (q - p)[:, None] - c, axis=-1) - FULL["distal"]
+        seg, j = np.nonzero(np.sign(f[:, :-1]) != np.sign(f[:, 1:]))
+        lo, hi, side0 = t[j], t[j + 1], np.sign(f[seg, j])
+        for _ in range(50):
+            mid = (lo + hi) / 2
+            side = np.linalg.norm(p[seg] + mid[:, None] * (q - p)[seg] - c, axis=1) - FULL["distal"]
+            keep = np.sign(side) == side0
+            lo, hi = np.where(keep, mid, lo), np.where(keep, hi, mid)
+        x = p[seg] + lo[:, None] * (q - p)[seg]
+        th, ok = ref.inverse_kinematics(FULL, x, mode)
+        rods = _rods(x, th)
+        gap = np.min([np.linalg.norm(rods[:, k] - rods[:, m], axis=1) for k, m in ((0, 1), (0, 2), (1, 2))], 0)
+        np.logical_or.at(out, seg, ok & (gap < 1e-6))
+    return out
+
+
+def test_walls_cut_exactly_the_segments_where_rods_coincide():
+    """Short segments through the spheres and random ones. A cut segment crosses a sphere where
+    two rods of the mode's configuration (the reference's IK) are equal, so det A = 0 there; a
+    segment valid at 65 samples with one det A sign at its ends is cut where det A shows the other
+    sign at a sample (a sliver) or dips to 1e-3 of its larger end's at an inner sample (a double
+    zero c (t - t0)^2 is at most c / 128^2 at the nearest sample, its larger end c / 4 or more):
+    near the spheres, these are the zeros a sign test misses."""
     rng = np.random.default_rng(3)
     lo, hi = ref.box(FULL)
     through = [p - 0.02 * rng.random((len(p), 1)) * u for _, p, u in _sphere_poses(300, 1)]
@@ -68,14 +91,16 @@ def test_walls_cut_exactly_the_segments_where_det_a_touches_zero():
     d = rng.normal(size=p.shape)
     q = p + 0.03 * d / np.linalg.norm(d, axis=1)[:, None]
     cuts = ref.walls(FULL, p, q)
-    seen = seen_inner = 0
+    seen = seen_hidden = 0
     for mode in ref.MODES:
+        cut = cuts[mode]
+        assert _coinciding_rods(p[cut], q[cut], mode).all()
         sign, det = _samples(p, q, mode, 64)
+        valid = (sign != 0).all(1) & (sign[:, 0] == sign[:, -1])
         dip = det.min(1) < 1e-3 * np.maximum(det[:, 0], det[:, -1])
         inner = dip & (det.argmin(1) > 0) & (det.argmin(1) < det.shape[1] - 1)
-        same = (sign == sign[:, :1]).all(1) & (sign[:, 0] != 0)
-        assert dip[cuts[mode] & same].all()
-        assert cuts[mode][same & inner].all()
-        seen += int((cuts[mode] & same).sum())
-        seen_inner += int((same & inner).sum())
-    assert seen > 50 and seen_inner > 50
+        hidden = valid & (inner | (sign != sign[:, :1]).any(1))
+        assert cut[hidden].all()
+        seen += int(cut.sum())
+        seen_hidden += int(hidden.sum())
+    assert seen > 100 and seen_hidden > 50
