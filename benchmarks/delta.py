@@ -53,6 +53,7 @@ def main() -> None:
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--samples", type=int, default=1_000_000, help="poses sampled in inside cells")
     ap.add_argument("--repeat", type=int, default=5, help="timed runs of locating 10,000 poses")
+    ap.add_argument("--grid", type=int, default=0, help="the reference grid's cells per axis (default 2^depth)")
     ap.add_argument("--cache", help="a cache directory to load the model from (built into it once)")
     ap.add_argument("--compare-search", action="store_true", help="locate also without the singular-pose search")
     args = ap.parse_args()
@@ -114,7 +115,7 @@ def main() -> None:
     print(f"false inside: {bad} of {checked:,} poses sampled in inside cells")
     if args.no_reference:
         return
-    n = 2**args.depth
+    n = args.grid or 2**args.depth
     w0 = time.perf_counter()
     g = ref.grid(design, n)
     t_grid = time.perf_counter() - w0
@@ -132,6 +133,47 @@ def main() -> None:
         print(f"aspects: same (mode, sign) classes; worst volume difference {100 * worst:.2f}%")
     else:
         print(f"aspects differ: engine {[m[:2] for m in mine]}, grid {[t[:2] for t in theirs]}")
+    match_aspects(model, g, maps, comps, ref_total)
+
+
+def match_aspects(model, g, maps: dict, comps: list[dict], ref_total: float, per: int = 400) -> None:
+    """Engine aspects against the grid's components, by where `per` random poses of each aspect's
+    inside leaves fall (a grid cell of a component of the aspect's mode and sign): an aspect whose
+    poses fall in two components joins what the grid keeps apart; a component over 0.5% holding
+    no aspect, or two, is one the engine misses or splits; volumes (shares of the workspace) of
+    one-to-one pairs compared."""
+    rng = np.random.default_rng(0)
+    names = [mode_name(m) for m in model.modes]
+    held: dict[int, list[int]] = {}
+    spanning = 0
+    for i, a in enumerate(model.aspects):
+        s = names.index(mode_name(a.mode))
+        ids = np.flatnonzero(model.aspect_of[s] == i)
+        if not len(ids):
+            continue
+        lo, hi = model.trees[s].bounds(rng.choice(ids, per))
+        cell = np.clip(((lo + rng.random(lo.shape) * (hi - lo) - g.lo) / (g.hi - g.lo) * g.n).astype(int), 0, g.n - 1)
+        found = set(maps[mode_name(a.mode)][tuple(cell.T)].tolist()) - {0}
+        spanning += len(found) > 1
+        for c in found:
+            held.setdefault(c, []).append(i)
+    est = model.volumes["workspace"]["estimate"]
+    one, none, split, errors = 0, 0, [], []
+    for c in ref.significant(comps, ref_total):
+        mine = held.get(c["id"], [])
+        share = c["volume"] / ref_total
+        if len(mine) == 1:
+            one += 1
+            errors.append((abs(model.volumes["aspects"][mine[0]]["estimate"] / est / share - 1), share))
+        elif not mine:
+            none += 1
+        else:
+            split.append((c["mode"], c["sign"], round(100 * share, 2), len(mine)))
+    worst = max((e for e, _ in errors), default=0.0)
+    worst_big = max((e for e, share in errors if share > 0.05), default=0.0)
+    print(f"matched: engine aspects in two or more grid components {spanning}; grid components over 0.5% "
+          f"holding one engine aspect {one}, none {none}, several {len(split)} {split}; worst volume "
+          f"difference of one-to-one pairs {100 * worst:.1f}%, of those over 5% {100 * worst_big:.2f}%")  # fmt: skip
 
 
 def compare_search(model, pts: np.ndarray, repeat: int) -> None:
