@@ -10,10 +10,32 @@ det A: the rows B_i - E_i. Valid: every leg reachable (|K| < rho), theta_i withi
 modulo 2 pi (a 2 pi wide interval is a full turn), det A != 0.
 
 Grid: a cell counts for (mode, sign) when its centre is valid in that mode with that det A sign;
-aspects are the face-connected components of those cells; two components of modes that differ in
-one leg's branch are one R_j where a cell of one and the same cell or a face neighbour of the
-other have the same det A sign and joints within `tau` (next to each other across that leg's
-serial singularity, where the branches meet).
+aspects are the components of those cells joined across faces, except across a face whose
+centres' segment passes a pose where two or three rods of the mode coincide (`walls`: det A = 0
+there); two components of modes that differ in one leg's branch are one R_j where a cell of one
+and the same cell or a face neighbour of the other have the same det A sign and joints within
+`tau` (next to each other across that leg's serial singularity, where the branches meet), the
+neighbour's segment passing no such pose of either mode.
+
+Why the walls: a sign test sees det A = 0 between two centres only where det A changes sign once.
+Rods can coincide: B_i - E_i = P - C_i with C_i = E_i - r e_i = (R - r + a cos theta_i) e_i -
+a sin theta_i z, and C_i is one point C = (0, 0, -a s sqrt(1 - ((r - R) / a)^2)) for every leg
+at theta* (cos theta* = (r - R) / a, s the sign of sin theta*; whatever the base angles), where a
+leg closes iff |P - C| = b. On such a sphere, where all three legs of the mode close at theta*
+(their branch signs there the mode's), the rods are parallel: rank 1, adj A = 0, det A vanishes
+to second order and touches zero without changing sign, so a grid joins across it although every
+motion through it crosses a parallel singularity. Where two legs do, two rows of A are equal:
+det A = 0 with rank 2 and changes sign across the sphere, but near the rank-1 patches (rods nearly
+parallel) its zero set hugs the sphere, and a sliver of the other sign lies between centres of one
+sign (at 64^3 the full-turn design's large aspects of the six mixed modes were joined across z = 0
+only through such faces). So a face is refused where its segment crosses a sphere at a pose where
+two or three legs of the mode close at theta*: det A = 0 there, exactly. Rods of opposite
+directions would need points C_i 2b apart, farther than the circles C_i(theta) reach (|C_i| <=
+|R - r| + a < b here). Elsewhere det A = 0 has rank 2 and its gradient (d det A = tr(adj A dA),
+adj A of rank 1) vanishes only on lower-dimensional sets, so det A changes sign through it and the
+sign test sees it unless two zeros fall between neighbouring centres: sampling every face's segment
+at 7 inner points (63 within a cell of a sphere) refused 44 more faces at 48^3 and 104 at 64^3
+and changed no count, so the reference does not sample.
 """
 
 from __future__ import annotations
@@ -24,10 +46,10 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
 
 TWO_PI = 2 * math.pi
-FACE = ndimage.generate_binary_structure(3, 1)
 MODES = tuple("".join(s) for s in itertools.product("+-", repeat=3))  # +++, ++-, ..., ---
 HALF_PI = math.pi / 2
 
@@ -129,6 +151,7 @@ class Grid:
     n: int
     sign: dict[str, np.ndarray]  # mode -> (n, n, n) int8
     theta: dict[str, np.ndarray]  # mode -> (n, n, n, 3)
+    walls: dict[str, np.ndarray]  # mode -> (3, n, n, n): the face from c to c + e_k has det A = 0
 
     @property
     def cell_volume(self) -> float:
@@ -139,9 +162,56 @@ class Grid:
         return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
 
+def parallel_spheres(design: dict) -> list[tuple[float, np.ndarray]]:
+    """(theta*, C) of each sphere |P - C| = b where rods can coincide (module docstring):
+    cos theta* = (r - R) / a, one per sign of sin theta*; none when |r - R| > a."""
+    a, big_r, r = design["proximal"], design["base_radius"], design["platform_radius"]
+    if abs(big_r - r) + a >= design["distal"]:
+        raise NotImplementedError("rods of opposite directions could be parallel: not covered")
+    c = (r - big_r) / a
+    if abs(c) > 1:
+        return []
+    out = []
+    for s in (1.0, -1.0):
+        theta = s * math.acos(c)
+        out.append((theta, np.array([0.0, 0.0, -a * math.sin(theta)])))
+    return out
+
+
+def walls(design: dict, p: np.ndarray, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Per mode, (n,) bool: the segment p -> q (points (n, 3)) crosses a sphere of
+    `parallel_spheres` at a pose where two or three legs of the mode are at theta* (their rods
+    both P - C: det A = 0, of rank 1 where all three are). Exact up to rounding: at a pose on the
+    sphere each leg closes at theta* (|B_i - E_i| = |P - C| = b), so the mode's leg i is at theta*
+    iff leg i's branch sign at theta* is the mode's; a segment crossing no such pose is left
+    alone."""
+    e, w = frames(design)
+    a, b = design["proximal"], design["distal"]
+    z = np.array([0.0, 0.0, 1.0])
+    cut = {mode: np.zeros(len(p), bool) for mode in MODES}
+    d = q - p
+    for theta, c in parallel_spheres(design):
+        # |p + t d - c|^2 = b^2: t^2 |d|^2 + 2 t d.(p - c) + |p - c|^2 - b^2 = 0, roots in [0, 1]
+        pc = p - c
+        qa, qb, qc = (d * d).sum(1), 2 * (d * pc).sum(1), (pc * pc).sum(1) - b * b
+        disc = qb * qb - 4 * qa * qc
+        for root in (-1.0, 1.0):
+            t = (-qb + root * np.sqrt(np.maximum(disc, 0))) / (2 * np.where(qa > 0, qa, 1.0))
+            hit = np.flatnonzero((disc >= 0) & (qa > 0) & (t >= 0) & (t <= 1))
+            if not len(hit):
+                continue
+            rod = p[hit] + t[hit, None] * d[hit] - c
+            signs = np.stack([np.sign(np.cross(a * (math.cos(theta) * e[i] - math.sin(theta) * z), rod) @ w[i])
+                              for i in range(3)], -1)  # fmt: skip
+            for mode in MODES:
+                want = np.array([1.0 if s == "+" else -1.0 for s in mode])
+                cut[mode][hit[(signs == want).sum(1) >= 2]] = True
+    return cut
+
+
 def grid(design: dict, n: int) -> Grid:
     lo, hi = box(design)
-    g = Grid(design, lo, hi, n, {}, {})
+    g = Grid(design, lo, hi, n, {}, {}, {})
     p = g.centres()
     for mode in MODES:
         theta, ok = inverse_kinematics(design, p, mode)
@@ -149,7 +219,34 @@ def grid(design: dict, n: int) -> Grid:
         valid = ok & in_limits(design, theta) & (np.abs(det) > 0)
         g.sign[mode] = np.where(valid, np.sign(det), 0).astype(np.int8).reshape(n, n, n)
         g.theta[mode] = theta.reshape(n, n, n, 3)
+    step = (hi - lo) / n
+    g.walls = {mode: np.zeros((3, n, n, n), bool) for mode in MODES}
+    for k in range(3):  # the face between centre c and c + step_k e_k, stored at c
+        cut = walls(design, p, p + step[k] * np.eye(3)[k])
+        for mode in MODES:
+            g.walls[mode][k] = cut[mode].reshape(n, n, n)
     return g
+
+
+def face_components(mask: np.ndarray, cut: np.ndarray) -> tuple[np.ndarray, int]:
+    """ndimage.label's face components of `mask`, without the faces `cut` (3, n, n, n) marks
+    (a face between index c and c + e_k stored at c)."""
+    ids = np.full(mask.shape, -1, np.int64)
+    ids[mask] = np.arange(int(mask.sum()))
+    rows, cols = [], []
+    for k in range(3):
+        src = tuple(slice(0, -1) if j == k else slice(None) for j in range(3))
+        dst = tuple(slice(1, None) if j == k else slice(None) for j in range(3))
+        join = mask[src] & mask[dst] & ~cut[k][src]
+        rows.append(ids[src][join])
+        cols.append(ids[dst][join])
+    m = int(mask.sum())
+    rows_a, cols_a = np.concatenate(rows), np.concatenate(cols)
+    graph = sparse.coo_matrix((np.ones(len(rows_a)), (rows_a, cols_a)), shape=(m, m))
+    k, lab = csgraph.connected_components(graph, directed=False)
+    out = np.zeros(mask.shape, np.int64)
+    out[mask] = lab + 1
+    return out, k
 
 
 def components(g: Grid) -> tuple[dict[str, np.ndarray], list[dict]]:
@@ -160,7 +257,7 @@ def components(g: Grid) -> tuple[dict[str, np.ndarray], list[dict]]:
         lab_all = np.zeros((g.n,) * 3, np.int64)
         for s in (1, -1):
             mask = g.sign[mode] == s
-            lab, k = ndimage.label(mask, structure=FACE)
+            lab, k = face_components(mask, g.walls[mode])
             depth = ndimage.distance_transform_cdt(np.pad(mask, 1), metric="taxicab")[1:-1, 1:-1, 1:-1]
             for j in range(1, k + 1):
                 cells = lab == j
@@ -195,6 +292,10 @@ def n_regions(g: Grid, maps: dict[str, np.ndarray], comps: list[dict], tau: floa
             dst = tuple(slice(max(0, d), n - max(0, -d)) for d, n in zip(o, shape, strict=True))
             a, b = maps[w][src], maps[v][dst]
             hit = (a > 0) & (b > 0) & (g.sign[w][src] == g.sign[v][dst])
+            if any(o):  # the face between the two cells, stored at the lower one
+                k = int(np.flatnonzero(o)[0])
+                face = src if o[k] > 0 else dst
+                hit &= ~(g.walls[w][k][face] | g.walls[v][k][face])
             if not hit.any():
                 continue
             diff = np.abs(np.mod(g.theta[w][src][hit] - g.theta[v][dst][hit] + np.pi, TWO_PI) - np.pi).max(-1)
