@@ -1,6 +1,6 @@
 """Motion plans (issue 25): planning time and path length, in process.
 
-    python benchmarks/plan.py [--repeat 10] [--cache DIR] [--only NAME] [--depth D] [--local-only]
+    python benchmarks/plan.py [--repeat 10] [--cache DIR] [--only NAME] [--depth D] [--local-only] [--necks]
 
 Per design: a 5-point task drawn at random (seeded) among points of one N-region, the first with
 the wanted number of branch changes (five-bar: exactly one; 3-DOF: at least one where the model
@@ -186,6 +186,7 @@ def run_curves(model, design: dict, repeat: int) -> None:
 # a first plan's builds within its budget whatever they take (main before the plan fixes has no
 # plan_seconds: its builds were outside the budget; so this script also measures that version)
 CACHE: str | None = None
+NECKS = False  # --necks: the first request with the necks' boxes kept against proving them again
 CHECK = True  # every plan checked by the six rules (--no-check: to time a version whose plans break one)
 WHOLE = {"plan_seconds": 600.0} if "plan_seconds" in inspect.signature(point_to_point).parameters else {}
 
@@ -219,6 +220,8 @@ def run_task(model, design: dict, task: list, repeat: int) -> None:
         early = point_to_point(fresh, task, plan={}, plan_seconds=1.0)
         print(f"  first request under a 1 s budget: {time.perf_counter() - w:.2f} s, plan"
               f" {'null: ' + early['diagnostics'].get('plan_unavailable', '') if early['plan'] is None else 'found'}")
+    if NECKS and model.mechanism.dim == 3:
+        compare_necks(model, design, task, ans)
     print(f"  with plan ({repeat} runs): wall min {ms(min(wall)):.1f} ms, median {ms(np.median(wall)):.1f} ms;"
           f" cpu min {ms(min(cpu)):.1f} ms, median {ms(np.median(cpu)):.1f} ms")  # fmt: skip
     print(f"  without plan: wall min {ms(min(wall0)):.2f} ms, median {ms(np.median(wall0)):.2f} ms;"
@@ -231,6 +234,42 @@ def run_task(model, design: dict, task: list, repeat: int) -> None:
         grid = grid_length(model, aspect, poses[0], poses[-1], level)
         print(f"  stretch in {model.aspects[aspect].id}: plan {plan_len:.4f}, straight {straight:.4f}, grid path"
               f" (level {level}) {grid:.4f}: plan / grid {plan_len / grid:.3f}")  # fmt: skip
+
+
+def compare_necks(model, design: dict, task: list, ans: dict, rounds: int = 2) -> None:
+    """The first request on fresh copies of the model (nothing of the plans cached), alternately one
+    that reads the necks' refined boxes the build kept (RegionModel.neck_boxes) and one that proves
+    them again between its graph's pieces (neck_boxes=(), the version before): wall and CPU of each,
+    and whether their plans are the same JSON (both checked by the six rules)."""
+    from dataclasses import replace
+
+    from region_engine.tasks.plan_cells import aspect_cells
+
+    kept = sum(len(lv) for lv, _ in model.neck_boxes)
+    size = sum(lv.nbytes + ix.nbytes for lv, ix in model.neck_boxes)
+    print(f"  necks: {kept} refined boxes kept with the model ({size / 1e3:.0f} kB)")
+    same = json.dumps(ans, sort_keys=True)
+    for r in range(rounds):
+        for name, boxes in (("kept", model.neck_boxes), ("proved again", ())):
+            fresh = replace(model, neck_boxes=boxes)
+            warm(fresh)
+            w, c = time.perf_counter(), time.process_time()
+            got = point_to_point(fresh, task, plan={}, **WHOLE)
+            wall, cpu = time.perf_counter() - w, time.process_time() - c
+            if got["plan"] is not None and CHECK:
+                check_plan(design, got)
+            necked = [k[1] for k in _plan_keys(fresh) if k[0] == "cells+necks"]
+            nodes = [len(aspect_cells(fresh, a, necks=True).leaf) for a in necked]
+            grown = [aspect_cells(fresh, a, necks=True).graph.n - n for a, n in zip(necked, nodes, strict=True)]
+            print(f"  round {r}, necks {name}: first request wall {1e3 * wall:.0f} ms, cpu {1e3 * cpu:.0f} ms;"
+                  f" through necks of {[fresh.aspects[a].id for a in necked]} (+{grown} boxes);"
+                  f" plan {'the same JSON' if json.dumps(got, sort_keys=True) == same else 'DIFFERENT'}")  # fmt: skip
+
+
+def _plan_keys(model) -> list:
+    from region_engine.tasks import plan_cells
+
+    return list(plan_cells._CACHE.get(model, {}))
 
 
 def run_long(model, design: dict, n: int) -> None:
@@ -261,9 +300,11 @@ def main() -> None:
     ap.add_argument("--local-only", action="store_true", help="3-DOF: only the local task")
     ap.add_argument("--long", type=int, help="five-bar: also a task of this many points (e.g. 1000)")
     ap.add_argument("--no-check", action="store_true", help="plans not checked (a version before the fixes)")
+    ap.add_argument("--necks", action="store_true", help="3-DOF: the first request with the necks' boxes kept"
+                    " against proving them again (fresh model copies, alternately)")  # fmt: skip
     args = ap.parse_args()
-    global CACHE, CHECK
-    CACHE, CHECK = args.cache, not args.no_check
+    global CACHE, CHECK, NECKS
+    CACHE, CHECK, NECKS = args.cache, not args.no_check, args.necks
     load = os.getloadavg()
     print(f"# plans; machine: {os.cpu_count()} cores, load average {load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f}")
     for case in CASES:

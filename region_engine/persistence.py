@@ -30,13 +30,16 @@ from .mechanisms.mechanism import Mechanism
 from .paving.labels import is_connected
 from .paving.tree import CellTree
 from .regions.aspects import Aspect
+from .regions.corridors import LEVELS
 from .regions.geometry import BOUNDS, RegionGeometry, Shape
 from .regions.model import NRegion, RegionModel
 from .regions.pictures import model_geometry
 from .regions.transitions import Transition
 from .regions.volumes import aspect_parts, compute_volumes, seed_parts
 
-FORMAT = 5  # 5: connected leaves and the aspects of their parts (4: aspects joined across the phi seam)
+# 6: the neck proofs' inside children (5: connected leaves and the aspects of their parts; 4: aspects
+# joined across the phi seam)
+FORMAT = 6
 META = "meta.json"
 
 
@@ -78,6 +81,8 @@ def _arrays(model: RegionModel) -> dict[str, np.ndarray]:
         arrays[f"s{s}_level"], arrays[f"s{s}_index"], arrays[f"s{s}_label"] = t.level, t.index, t.label
         arrays[f"s{s}_aspect"] = model.aspect_of[s]
         arrays[f"s{s}_part"] = model.part_of[s]
+    for s, (level, index) in enumerate(model.neck_boxes):  # a plan's way through necks (plan_cells.py)
+        arrays[f"s{s}_neck_level"], arrays[f"s{s}_neck_index"] = level, index
     wkb = [shapely.to_wkb(sh.get(b)) for sh in _shapes(model.geometry) for b in BOUNDS]
     arrays["wkb"] = np.frombuffer(b"".join(wkb), dtype=np.uint8)
     arrays["wkb_len"] = np.asarray([len(w) for w in wkb], dtype=np.int64)
@@ -204,6 +209,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         if part.shape != (rows, 2) or aspect_of[-1].shape != (len(trees[-1].label),):
             raise ValueError(f"sheet {s}: aspects or connected parts do not match its leaves")
         part_of.append(part)
+    necks = tuple(_neck_boxes(z, s, depth, mech.dim) for s in range(len(mech.modes))) if "s0_neck_level" in z else ()
     aspects = tuple(
         Aspect(a["id"], tuple(a["mode"]), a["sign"], a["sheet"], a["area"], a["region"]) for a in meta["aspects"]
     )
@@ -232,6 +238,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         trees=tuple(trees),
         aspect_of=tuple(aspect_of),
         part_of=tuple(part_of),
+        neck_boxes=necks,
         aspects=aspects,
         transitions=transitions,
         regions=regions,
@@ -252,6 +259,18 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
                 raise ValueError("aspect parts out of range")
         seed_parts(model, outer, sub)
     return model
+
+
+def _neck_boxes(z: dict[str, np.ndarray], s: int, depth: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sheet s's neck children (level, index), checked: below the deepest cells, within the box."""
+    level, index = z[f"s{s}_neck_level"], z[f"s{s}_neck_index"]
+    if level.ndim != 1 or index.shape != (len(level), dim):
+        raise ValueError(f"sheet {s}: neck children do not match")
+    if len(level) and not (depth < int(level.min()) and int(level.max()) <= depth + LEVELS):
+        raise ValueError(f"sheet {s}: neck children out of range")
+    if len(level) and ((index < 0).any() or (index >= (1 << level.astype(np.int64))[:, None]).any()):
+        raise ValueError(f"sheet {s}: neck children out of range")
+    return level, index
 
 
 def _pieces(flat: np.ndarray, lengths: np.ndarray, n: int) -> list[np.ndarray]:

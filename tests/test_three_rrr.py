@@ -280,3 +280,40 @@ def test_plan_graph_takes_the_necks_only_between_pieces(model):
         assert valid.all() and (configuration_report(d, poses, joints)["det"] == asp.sign).all()
         return
     raise AssertionError("no aspect whose pieces only necks join")
+
+
+def test_kept_neck_boxes_join_what_proving_them_again_joins(model):
+    """The build keeps its neck proofs' inside children (RegionModel.neck_boxes): for every aspect
+    whose graph is in pieces, the graph with the kept boxes and those proven again joins every
+    pair of leaves that proving them again alone (the version before: neck_boxes=()) joins, and
+    the graph with the kept boxes alone joins a subset of those with them all; every kept box the
+    graph takes holds, at 5 random poses, a configuration of the sheet with the aspect's sign by
+    the reference."""
+    from dataclasses import replace
+
+    from region_engine.tasks.plan_cells import NECKS_AGAIN, aspect_cells
+
+    assert len(model.neck_boxes) == len(model.trees) and sum(len(lv) for lv, _ in model.neck_boxes)
+    again = replace(model, neck_boxes=())
+    rng = np.random.default_rng(3)
+    took = 0
+    for a, asp in enumerate(model.aspects):
+        cells = aspect_cells(model, a)
+        if cells.graph.components()[0] < 2:
+            continue
+        n = len(cells.leaf)
+        kept, full = aspect_cells(model, a, necks=True), aspect_cells(model, a, necks=NECKS_AGAIN)
+        before = aspect_cells(again, a, necks=True)
+        assert kept.necks is True and full.necks == NECKS_AGAIN and before.necks is True
+        labels = [g.graph.components()[1][:n] for g in (kept, full, before)]
+        for finer, coarser in ((labels[2], labels[1]), (labels[0], labels[1])):
+            pairs = np.unique(np.stack([finer, coarser], axis=1), axis=0)
+            assert len(np.unique(pairs[:, 0])) == len(pairs)  # each finer piece within one coarser one
+        lo, hi = kept.lo[n:], kept.hi[n:]
+        if len(lo) == 0:
+            continue
+        took += len(lo)
+        pick = rng.choice(len(lo), min(len(lo), 200), replace=False)
+        poses = (lo[pick, None] + rng.random((len(pick), 5, 3)) * (hi - lo)[pick, None]).reshape(-1, 3)
+        assert (ref.exact_sign(DESIGN, poses, mode_name(asp.mode)) == asp.sign).all()
+    assert took

@@ -172,11 +172,17 @@ def _judge_inside(mech: Mechanism, mode: WorkingMode, want: int) -> Judge:
 
 
 def sheet_components(
-    mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs | None = None
+    mech: Mechanism,
+    mode: WorkingMode,
+    tree: CellTree,
+    proofs: Proofs | None = None,
+    necks: list[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(sign, inside leaf ids, connected leaf ids) of each aspect of one sheet: components of
     its inside leaves and of its connected leaves' parts of that sign (parts.py); `proofs`: what a
-    build's corridor searches keep (corridors.Proofs), for the neck joins."""
+    build's corridor searches keep (corridors.Proofs), for the neck joins; `necks`, if given (3-D),
+    gets the (level, index) of the inside children of each neck proof that joined (the model keeps
+    them: a plan routes through them, tasks/plan_cells.py)."""
     inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
     conn = np.flatnonzero(is_connected(tree.label))
     if len(inside) == 0 and len(conn) == 0:
@@ -204,7 +210,7 @@ def sheet_components(
     if tree.dim == 2:
         joins = _refined_joins(mech, mode, tree, inside, comp[: len(inside)])
     else:
-        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)], None, proofs)
+        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)], necks, proofs)
     if len(joins):
         comp = connected_components(n, np.concatenate([edges, joins]))
     sign = np.concatenate([label_sign(tree.label[inside]), part_sign])
@@ -213,6 +219,19 @@ def sheet_components(
         members = np.flatnonzero(comp == r)
         mine, theirs = members[members < len(inside)], members[members >= len(inside)] - len(inside)
         out.append((int(sign[r]), inside[mine], part_leaf[theirs]))
+    return out
+
+
+def neck_boxes(found: list[tuple[np.ndarray, np.ndarray]], dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (level, index) boxes of neck proofs' inside children (sheet_components' `necks`), each
+    once, sorted by level then index, read-only (int8 levels, int32 indices: a child is at most
+    corridors.LEVELS below the deepest cells)."""
+    level = np.concatenate([np.zeros(0, np.int64), *(np.asarray(lv, np.int64) for lv, _ in found)])
+    index = np.concatenate([np.zeros((0, dim), np.int64), *(np.asarray(ix, np.int64) for _, ix in found)])
+    rows = np.unique(np.concatenate([level[:, None], index], axis=1), axis=0)
+    out = rows[:, 0].astype(np.int8), np.ascontiguousarray(rows[:, 1:], dtype=np.int32)
+    for a in out:
+        a.setflags(write=False)
     return out
 
 

@@ -15,7 +15,7 @@ from ..mechanisms.mechanism import ALL, Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, connected_label, label_cells
 from ..paving.retraction import connected_parts, corner_codes, has_certificate
 from ..paving.tree import CellTree, build_trees, split_leaves
-from .aspects import Aspect, order_key, sheet_components
+from .aspects import Aspect, neck_boxes, order_key, sheet_components
 from .corridors import Proofs
 from .crossings import crossing_transitions
 from .graph import aspect_graph
@@ -124,14 +124,18 @@ def assemble(
     found = []  # (key, sheet, sign, leaf ids)
     trees = list(trees)
     proofs = Proofs(mech)  # what the corridor searches work out once (corridors.Proofs)
+    necks = []  # per sheet: the inside children of its neck proofs (the last components' own)
     for s, tree in enumerate(trees):
-        comps = sheet_components(mech, modes[s], tree, proofs)
+        kids: list[tuple[np.ndarray, np.ndarray]] = []
+        comps = sheet_components(mech, modes[s], tree, proofs, kids)
         for _ in range(ORPHAN_ROUNDS):  # parts linked to no inside leaf: their leaves split finer
             orphans = [part_ids for _, ids, part_ids in comps if len(ids) == 0]
             if not orphans:
                 break
             tree = trees[s] = split_leaves(tree, np.concatenate(orphans), _classifier(mech, modes[s]))
-            comps = sheet_components(mech, modes[s], tree, proofs)
+            kids = []
+            comps = sheet_components(mech, modes[s], tree, proofs, kids)
+        necks.append(neck_boxes(kids, mech.dim))
         for sign, ids, part_ids in comps:
             area = float(tree.volume(ids).sum())
             first = int(min(ids)) if len(ids) else len(tree.label) + int(min(part_ids))  # inside leaves first
@@ -185,6 +189,7 @@ def assemble(
         trees=tuple(trees),
         aspect_of=tuple(aspect_of),
         part_of=tuple(part_of),
+        neck_boxes=tuple(necks) if mech.dim >= 3 else (),  # the plane proves none (refine.py's joins)
         aspects=aspects,
         transitions=tuple(transitions),
         regions=tuple(regions),

@@ -32,7 +32,17 @@ from ..mechanisms.mechanism import angular_joints, mode_name, sign_name
 from ..regions.model import RegionModel
 from .curves import Curve
 from .locate import anchor
-from .plan_cells import PlanBudget, aspect_cells, budget, check_budget, graph_for, nearest_copy, periods, prepare
+from .plan_cells import (
+    PlanBudget,
+    aspect_cells,
+    budget,
+    check_budget,
+    full_necks,
+    graph_for,
+    nearest_copy,
+    periods,
+    prepare,
+)
 from .plan_densify import MAX_POINTS, densify, densify_along
 from .plan_path import End, PlanError, path_in_aspect
 from .plan_points import point_dicts
@@ -191,16 +201,17 @@ def _plan_point_to_point(
 
 def _path(model: RegionModel, aspect: int, a: End, b: End, deadline: float, root: str | None) -> np.ndarray:
     """path_in_aspect in the aspect's graph without its necks' boxes where a and b are in one piece
-    of it (plan_cells.graph_for), else, or where no proven path is found there, with them."""
+    of it (plan_cells.graph_for), else, or where no proven path is found there, with all of them
+    (full_necks)."""
     cells = graph_for(model, aspect, a.node, b.node)
     try:
         return path_in_aspect(model, cells, a, b, deadline, root, straight=False)
     except PlanBudget:
         raise
     except PlanError:
-        if cells.necks:
+        if cells.necks == full_necks(model):
             raise
-    return path_in_aspect(model, aspect_cells(model, aspect, necks=True), a, b, deadline, root, straight=False)
+    return path_in_aspect(model, aspect_cells(model, aspect, full_necks(model)), a, b, deadline, root, straight=False)
 
 
 def _straight(model: RegionModel, stretches: list[tuple[int, End, End]]) -> list[np.ndarray | None]:

@@ -28,12 +28,14 @@ import numpy as np
 
 from ..paving.certify import certify_segments
 from ..paving.retraction import has_certificate, retractions
-from ..paving.tree import DENSE_BITS, CellTree
+from ..paving.tree import DENSE_BITS, CellTree, connected_components
+from ..regions.aspects import neck_boxes
 from ..regions.model import RegionModel
 from ..regions.necks import neck_joins
 from ..regions.parts import exact_sign
 from .plan_graph import CellGraph
 
+NECKS_AGAIN = "again"  # aspect_cells' necks: the boxes kept and those proven again (_through_necks)
 PART_COST = 2.0  # cost factor of an edge into a connected leaf's part (crossed by its retraction)
 CROWDING = 1.0  # extra cost per unit length through a deepest leaf (less for larger ones)
 JOIN_REACH = 12  # finest cells (plan metric) within which a node of another piece is tried
@@ -83,7 +85,9 @@ class AspectCells:
     accept: np.ndarray  # (sheet's leaves,) bool: the aspect's inside leaves (paving.walk's proofs)
     graph: CellGraph  # edge attributes: weight; via (origin node, p, q), a certified segment p -> q;
     # face, a valid pose on the face two parts share (parts are joined through it)
-    necks: bool = False  # the refined boxes of necks added as nodes after the leaves (_through_necks)
+    # the refined boxes of necks added as nodes after the leaves (_through_necks): True, or
+    # NECKS_AGAIN (the build's and those proven again between this graph's pieces)
+    necks: bool | str = False
 
     def node(self, leaf: np.ndarray) -> np.ndarray:
         """Node of each sheet-local leaf, -1 for a leaf not in the aspect."""
@@ -144,29 +148,53 @@ def _cells_of(model: RegionModel, aspect: int) -> AspectCells:
     return _join_pieces(model, cells)
 
 
-def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
+def _through_necks(model: RegionModel, cells: AspectCells, again: bool = False) -> AspectCells:
     """The aspect's graph with the inside children of refined corridors (regions/necks.py: the
-    proof that joined pieces through necks thinner than a cell) as extra nodes after the leaves,
+    proofs that joined pieces through necks thinner than a cell) as extra nodes after the leaves,
     each joined to the boxes it touches as a closed box: a plan routes through them as through
-    leaves (they are inside(sign) boxes of the sheet)."""
+    leaves (they are inside(sign) boxes of the sheet). The children are the build's, kept with the
+    model (`RegionModel.neck_boxes`: every neck proof of the sheet, whatever pieces it joined);
+    those of the aspect are the ones linked to its inside leaves by touching boxes (a box touching
+    an inside leaf of the aspect shares a valid pose with it, so it has the aspect's sign and is in
+    it). A model that kept none (the plane), or `again`, proves the necks between the graph's pieces
+    again (as a plan did before the build kept them: the build's pieces are the sheet's components
+    before its necks, which a plan's graph, built otherwise, may split elsewhere); with `again` the
+    boxes kept and those proven again are added."""
     tree = model.trees[cells.sheet]
-    inside = np.flatnonzero(~cells.part)
+    necks = NECKS_AGAIN if again and model.neck_boxes else True
     count, piece = cells.graph.components()
-    found: list[tuple[np.ndarray, np.ndarray]] = []
-    if count > 1:
+    if count < 2:
+        return replace(cells, necks=necks)
+    found: list[tuple[np.ndarray, np.ndarray]] = [model.neck_boxes[cells.sheet]] if model.neck_boxes else []
+    if again or not model.neck_boxes:
+        inside = np.flatnonzero(~cells.part)
         neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside],
                    piece[inside].astype(np.int64), found)  # fmt: skip
-    if not found:
-        return replace(cells, necks=True)
-    kid_level = np.concatenate([lv for lv, _ in found])
-    kid_index = np.concatenate([ix for _, ix in found])
-    kid_index, keep = np.unique(np.concatenate([kid_level[:, None], kid_index], axis=1), axis=0, return_index=True)
-    kid_level, kid_index = kid_level[keep], kid_index[:, 1:]
-    n, depth = len(cells.leaf), int(kid_level.max())
+    kid_level, kid_index = (np.asarray(a, np.int64) for a in neck_boxes(found, tree.dim))
+    if len(kid_level) == 0:
+        return replace(cells, necks=necks)
+    n = len(cells.leaf)
     level = np.concatenate([tree.level[cells.leaf].astype(np.int64), kid_level])
     index = np.concatenate([tree.index[cells.leaf].astype(np.int64), kid_index])
+    depth = int(kid_level.max())
     pieces = CellTree(tree.box_lo, tree.box_hi, depth, level, index, np.zeros(len(level), np.int8), 0, tree.periodic)
     pairs = pieces.touching(np.arange(n, len(level)), diagonal=True)
+    u, v = pairs[:, 0], pairs[:, 1]
+    keep = ~((v < n) & cells.part[np.minimum(v, n - 1)]) & (u != v)  # parts join no refined box here
+    u, v = u[keep], v[keep]
+    # the children linked to the aspect's inside leaves (through each other), renumbered after them
+    root = connected_components(len(level), np.stack([u, v], axis=1))
+    mine = np.isin(root[n:], root[:n][~cells.part])
+    if not mine.any():
+        return replace(cells, necks=necks)
+    new = np.full(len(level), -1, dtype=np.int64)
+    new[:n] = np.arange(n)
+    new[n:][mine] = n + np.arange(int(mine.sum()))
+    u, v = new[u], new[v]
+    keep = (u >= 0) & (v >= 0)
+    u, v = u[keep], v[keep]
+    kid_level, kid_index = kid_level[mine], kid_index[mine]
+    total = n + len(kid_level)
     size = (tree.box_hi - tree.box_lo) / 2.0 ** kid_level[:, None]
     lo = tree.box_lo + kid_index * size
     grown = replace(
@@ -177,16 +205,13 @@ def _through_necks(model: RegionModel, cells: AspectCells) -> AspectCells:
         centre=np.concatenate([cells.centre, lo + 0.5 * size]),
         point=np.concatenate([cells.point, lo + 0.5 * size]),
     )
-    grown = replace(grown, necks=True)
+    grown = replace(grown, necks=necks)
     w, period = metric(model), periods(model)
-    u, v = pairs[:, 0], pairs[:, 1]
-    keep = (v < n) & cells.part[np.minimum(v, n - 1)]  # parts join no refined box here
-    u, v = u[~keep & (u != v)], v[~keep & (u != v)]
     u, v = np.minimum(u, v), np.maximum(u, v)
-    key = np.unique(u.astype(np.int64) * len(level) + v)  # one edge per pair, none already in the graph
-    u, v = key // len(level), key % len(level)
+    key = np.unique(u.astype(np.int64) * total + v)  # one edge per pair, none already in the graph
+    u, v = key // total, key % total
     d = np.linalg.norm((nearest_copy(grown.centre[u], grown.centre[v], period) - grown.centre[u]) * w, axis=1)
-    return replace(grown, graph=cells.graph.with_edges(len(level), u, v, d * (1.0 + CROWDING)))
+    return replace(grown, graph=cells.graph.with_edges(total, u, v, d * (1.0 + CROWDING)))
 
 
 FACE_GRID = 5  # poses per axis of a shared face tried when its own proof fails (as regions/parts.py)
@@ -302,7 +327,7 @@ class PlanBudget(PlanError):
 _DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("plan_deadline", default=None)
 # entries kept per model and kind, least recently used evicted past it (an aspect's graph of a
 # 3-DOF model at depth 7 holds ~10^5-10^6 nodes; a shortest-path tree a dict per node)
-KEEP = {"cells": 24, "cells+necks": 24, "pieces": 24, "landmarks": 24, "paths": 32, "crossing": 512}
+KEEP = {"cells": 24, "cells+necks": 24, "pieces": 24, "pieces+necks": 24, "landmarks": 24, "paths": 32, "crossing": 512}
 
 
 @contextlib.contextmanager
@@ -381,23 +406,39 @@ def cached(model: RegionModel, key: Any, build: Callable[[], Any]) -> Any:
     return slot.value
 
 
-def aspect_cells(model: RegionModel, aspect: int, necks: bool = False) -> AspectCells:
+def aspect_cells(model: RegionModel, aspect: int, necks: bool | str = False) -> AspectCells:
     """The aspect's graph (built on first use); `necks`: with the refined boxes of its necks as
     nodes after the leaves (_through_necks, the same leaf nodes), built only for a plan whose two
     ends the graph without them leaves in different pieces (or that finds no path without them):
-    re-proving the necks is most of the build where an aspect has them (a 3-RRR aspect at depth 7:
-    ~4 s of ~5.5 s)."""
+    True, the boxes the build kept (RegionModel.neck_boxes; where it kept none, proven again);
+    NECKS_AGAIN, those and the necks proven again between the graph's pieces (~4 s of a 3-RRR
+    aspect at depth 7: only where the kept boxes do not join the plan's ends, full_necks)."""
     if necks:
-        return cached(model, ("cells+necks", aspect), lambda: _through_necks(model, aspect_cells(model, aspect)))
+        again = necks == NECKS_AGAIN and bool(model.neck_boxes)
+        return cached(model, ("cells+necks", aspect, again),
+                      lambda: _through_necks(model, aspect_cells(model, aspect), again))  # fmt: skip
     return cached(model, ("cells", aspect), lambda: _cells_of(model, aspect))
+
+
+def full_necks(model: RegionModel) -> bool | str:
+    """The `necks` of aspect_cells with every neck box a plan may find: NECKS_AGAIN where the model
+    kept its necks' boxes, else True (proven on first use)."""
+    return NECKS_AGAIN if model.neck_boxes else True
 
 
 def graph_for(model: RegionModel, aspect: int, a: int, b: int) -> AspectCells:
     """The aspect's graph a path between nodes a and b is searched in: without the necks' boxes
-    where a and b are in one piece of it, else with them."""
+    where a and b are in one piece of it, else with the boxes the build kept where they join a and
+    b, else with those proven again too (full_necks)."""
     cells = aspect_cells(model, aspect)
     count, piece = cached(model, ("pieces", aspect), cells.graph.components)  # once per aspect
-    return cells if count == 1 or piece[a] == piece[b] else aspect_cells(model, aspect, necks=True)
+    if count == 1 or piece[a] == piece[b]:
+        return cells
+    necked = aspect_cells(model, aspect, necks=True)
+    if not model.neck_boxes:
+        return necked
+    _, piece = cached(model, ("pieces+necks", aspect), necked.graph.components)
+    return necked if piece[a] == piece[b] else aspect_cells(model, aspect, necks=NECKS_AGAIN)
 
 
 LANDMARKS = 6  # landmarks of an aspect's A* heuristic
