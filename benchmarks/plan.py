@@ -245,9 +245,10 @@ def compare_necks(model, design: dict, task: list, ans: dict, rounds: int = 2) -
 
     from region_engine.tasks.plan_cells import aspect_cells
 
-    kept = sum(len(lv) for lv, _ in model.neck_boxes)
-    size = sum(lv.nbytes + ix.nbytes for lv, ix in model.neck_boxes)
-    print(f"  necks: {kept} refined boxes kept with the model ({size / 1e3:.0f} kB)")
+    kept = sum(len(k.level) for k in model.neck_boxes)
+    links = sum(len(k.to) for k in model.neck_boxes)
+    size = sum(k.level.nbytes + k.index.nbytes + k.start.nbytes + k.to.nbytes for k in model.neck_boxes)
+    print(f"  necks: {kept} refined boxes kept with the model, {links} links ({size / 1e6:.1f} MB)")
     same = json.dumps(ans, sort_keys=True)
     for r in range(rounds):
         for name, boxes in (("kept", model.neck_boxes), ("proved again", ())):

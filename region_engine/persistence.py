@@ -32,6 +32,7 @@ from .paving.tree import CellTree
 from .regions.aspects import Aspect
 from .regions.corridors import LEVELS
 from .regions.geometry import BOUNDS, RegionGeometry, Shape
+from .regions.kept_necks import NeckBoxes
 from .regions.model import NRegion, RegionModel
 from .regions.pictures import model_geometry
 from .regions.transitions import Transition
@@ -41,6 +42,7 @@ from .regions.volumes import aspect_parts, compute_volumes, seed_parts
 # joined across the phi seam)
 FORMAT = 6
 META = "meta.json"
+NECK_ARRAYS = ("level", "index", "start", "to")  # a sheet's kept neck children (regions/kept_necks.py)
 
 
 class CacheError(Exception):
@@ -81,8 +83,9 @@ def _arrays(model: RegionModel) -> dict[str, np.ndarray]:
         arrays[f"s{s}_level"], arrays[f"s{s}_index"], arrays[f"s{s}_label"] = t.level, t.index, t.label
         arrays[f"s{s}_aspect"] = model.aspect_of[s]
         arrays[f"s{s}_part"] = model.part_of[s]
-    for s, (level, index) in enumerate(model.neck_boxes):  # a plan's way through necks (plan_cells.py)
-        arrays[f"s{s}_neck_level"], arrays[f"s{s}_neck_index"] = level, index
+    for s, kept in enumerate(model.neck_boxes):  # a plan's way through necks (plan_cells.py)
+        for name in NECK_ARRAYS:
+            arrays[f"s{s}_neck_{name}"] = getattr(kept, name)
     wkb = [shapely.to_wkb(sh.get(b)) for sh in _shapes(model.geometry) for b in BOUNDS]
     arrays["wkb"] = np.frombuffer(b"".join(wkb), dtype=np.uint8)
     arrays["wkb_len"] = np.asarray([len(w) for w in wkb], dtype=np.int64)
@@ -209,7 +212,7 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
         if part.shape != (rows, 2) or aspect_of[-1].shape != (len(trees[-1].label),):
             raise ValueError(f"sheet {s}: aspects or connected parts do not match its leaves")
         part_of.append(part)
-    necks = tuple(_neck_boxes(z, s, depth, mech.dim) for s in range(len(mech.modes))) if "s0_neck_level" in z else ()
+    necks = tuple(_neck_boxes(z, s, t) for s, t in enumerate(trees)) if "s0_neck_level" in z else ()
     aspects = tuple(
         Aspect(a["id"], tuple(a["mode"]), a["sign"], a["sheet"], a["area"], a["region"]) for a in meta["aspects"]
     )
@@ -261,16 +264,25 @@ def _from_arrays(mech: Mechanism, depth: int, meta: dict[str, Any], z: dict[str,
     return model
 
 
-def _neck_boxes(z: dict[str, np.ndarray], s: int, depth: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
-    """Sheet s's neck children (level, index), checked: below the deepest cells, within the box."""
-    level, index = z[f"s{s}_neck_level"], z[f"s{s}_neck_index"]
-    if level.ndim != 1 or index.shape != (len(level), dim):
+def _neck_boxes(z: dict[str, np.ndarray], s: int, tree: CellTree) -> NeckBoxes:
+    """Sheet s's kept neck children and their links, checked: below the deepest cells, within the
+    box, links to children after them or to the sheet's inside leaves."""
+    kept = NeckBoxes(*(z[f"s{s}_neck_{name}"] for name in NECK_ARRAYS))
+    level, index, start, to = kept.level, kept.index, kept.start, kept.to
+    k = len(level)
+    if level.ndim != 1 or index.shape != (k, tree.dim) or start.shape != (k + 1,) or to.ndim != 1:
         raise ValueError(f"sheet {s}: neck children do not match")
-    if len(level) and not (depth < int(level.min()) and int(level.max()) <= depth + LEVELS):
+    if k and not (tree.depth < int(level.min()) and int(level.max()) <= tree.depth + LEVELS):
         raise ValueError(f"sheet {s}: neck children out of range")
-    if len(level) and ((index < 0).any() or (index >= (1 << level.astype(np.int64))[:, None]).any()):
+    if k and ((index < 0).any() or (index >= (1 << level.astype(np.int64))[:, None]).any()):
         raise ValueError(f"sheet {s}: neck children out of range")
-    return level, index
+    if int(start[0]) != 0 or int(start[-1]) != len(to) or (np.diff(start) < 0).any():
+        raise ValueError(f"sheet {s}: neck links do not match")
+    child, other = kept.links()
+    leaf = -1 - other[other < 0]
+    if (other >= k).any() or ((other >= 0) & (other <= child)).any() or (leaf >= len(tree.label)).any():
+        raise ValueError(f"sheet {s}: neck links out of range")
+    return kept
 
 
 def _pieces(flat: np.ndarray, lengths: np.ndarray, n: int) -> list[np.ndarray]:

@@ -159,37 +159,47 @@ def test_aspect_parts_out_of_range_are_a_cache_error(split_model, tmp_path):
 
 
 def test_neck_boxes_round_trip_and_a_bad_one_is_a_cache_error(tmp_path):
-    """A 3-D model's neck proofs' inside children (RegionModel.neck_boxes, what a plan routes
-    through) are saved and loaded as they were built, read-only; a child outside the box (a file
-    that passes its checksum) is refused like any untrustworthy cache; a cache of the format before
-    them is another format: rebuilt, not read without them."""
+    """A 3-D model's neck proofs' inside children and their links (RegionModel.neck_boxes, what a
+    plan routes through) are saved and loaded as they were built, read-only; a child outside the
+    box or a link out of range (files that pass their checksums) are refused like any
+    untrustworthy cache; a cache of the format before them is another format: rebuilt, not read."""
     from dataclasses import replace
 
     import reference3 as ref
 
     from region_engine import build_model
-    from region_engine.persistence import FORMAT, _sha256
+    from region_engine.persistence import FORMAT, NECK_ARRAYS, _sha256
+    from region_engine.regions.kept_necks import keep_necks
 
     model = build_model(design_from_dict(ref.RRR_SYMMETRIC), 4)
     assert len(model.neck_boxes) == len(model.trees)
     rng = np.random.default_rng(0)
-    level = np.sort(rng.integers(5, 8, 40)).astype(np.int8)  # boxes below the deepest cells (depth 4)
-    index = (rng.random((40, 3)) * (1 << level.astype(np.int64))[:, None]).astype(np.int32)
-    model = replace(model, neck_boxes=((level, index), *model.neck_boxes[1:]))
+    level = rng.integers(5, 8, 60)  # boxes below the deepest cells (depth 4), some touching leaves
+    index = (rng.random((60, 3)) * (1 << level)[:, None]).astype(np.int64)
+    made = keep_necks(model.trees[0], [(level, index)])
+    assert len(made.to) and (made.to < 0).any()
+    model = replace(model, neck_boxes=(made, *model.neck_boxes[1:]))
     save(model, tmp_path)
     loaded = load(tmp_path, model.mechanism, model.depth)
-    for (a, b), (c, d) in zip(loaded.neck_boxes, model.neck_boxes, strict=True):
-        assert np.array_equal(a, c) and np.array_equal(b, d) and a.dtype == c.dtype and b.dtype == d.dtype
-        assert not a.flags.writeable and not b.flags.writeable
+    for got, want in zip(loaded.neck_boxes, model.neck_boxes, strict=True):
+        for name in NECK_ARRAYS:
+            a, b = getattr(got, name), getattr(want, name)
+            assert np.array_equal(a, b) and a.dtype == b.dtype and not a.flags.writeable, name
     folder, meta_path = paths(tmp_path, model.mechanism, model.depth)
     meta = json.loads(meta_path.read_text())
-    bad = index.copy()
-    bad[0, 1] = 1 << int(level[0])
-    np.save(folder / "s0_neck_index.npy", bad)
-    meta["files"]["s0_neck_index.npy"] = _sha256(folder / "s0_neck_index.npy")
-    meta_path.write_text(json.dumps(meta))
-    with pytest.raises(CacheError, match="neck children out of range"):
-        load(tmp_path, model.mechanism, model.depth)
+    for name, value, words in (("index", 1 << int(made.level[0]), "neck children out of range"),
+                               ("to", len(made.level), "neck links out of range")):  # fmt: skip
+        good = np.load(folder / f"s0_neck_{name}.npy")
+        bad = good.copy()
+        bad.flat[1] = value
+        for arr in (bad, good):
+            np.save(folder / f"s0_neck_{name}.npy", arr)
+            meta["files"][f"s0_neck_{name}.npy"] = _sha256(folder / f"s0_neck_{name}.npy")
+            meta_path.write_text(json.dumps(meta))
+            if arr is bad:
+                with pytest.raises(CacheError, match=words):
+                    load(tmp_path, model.mechanism, model.depth)
+    assert load(tmp_path, model.mechanism, model.depth) is not None
     meta["format"] = FORMAT - 1
     meta_path.write_text(json.dumps(meta))
     with pytest.raises(CacheError, match="another design, depth or format"):

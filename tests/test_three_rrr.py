@@ -282,18 +282,21 @@ def test_plan_graph_takes_the_necks_only_between_pieces(model):
     raise AssertionError("no aspect whose pieces only necks join")
 
 
+@pytest.mark.slow
 def test_kept_neck_boxes_join_what_proving_them_again_joins(model):
     """The build keeps its neck proofs' inside children (RegionModel.neck_boxes): for every aspect
     whose graph is in pieces, the graph with the kept boxes and those proven again joins every
     pair of leaves that proving them again alone (the version before: neck_boxes=()) joins, and
-    the graph with the kept boxes alone joins a subset of those with them all; every kept box the
-    graph takes holds, at 5 random poses, a configuration of the sheet with the aspect's sign by
-    the reference."""
+    the graph with the kept boxes alone joins a subset of those with them all; its edges through
+    the boxes are those of their touching closed boxes looked up again (the kept links); every kept
+    box the graph takes holds, at 5 random poses, a configuration of the sheet with the aspect's
+    sign by the reference."""
     from dataclasses import replace
 
+    from region_engine.regions.kept_necks import touching_boxes
     from region_engine.tasks.plan_cells import NECKS_AGAIN, aspect_cells
 
-    assert len(model.neck_boxes) == len(model.trees) and sum(len(lv) for lv, _ in model.neck_boxes)
+    assert len(model.neck_boxes) == len(model.trees) and sum(len(k.level) for k in model.neck_boxes)
     again = replace(model, neck_boxes=())
     rng = np.random.default_rng(3)
     took = 0
@@ -312,6 +315,14 @@ def test_kept_neck_boxes_join_what_proving_them_again_joins(model):
         lo, hi = kept.lo[n:], kept.hi[n:]
         if len(lo) == 0:
             continue
+        tree = model.trees[asp.sheet]
+        level = np.rint(np.log2((tree.box_hi - tree.box_lo)[0] / (hi - lo)[:, 0])).astype(np.int64)
+        index = np.rint((lo - tree.box_lo) / (hi - lo)).astype(np.int64)
+        kid, other = touching_boxes(tree, cells.leaf, level, index)
+        ok = ~((other < n) & cells.part[np.minimum(other, n - 1)]) & (other != n + kid)
+        want = {(min(a, b), max(a, b)) for a, b in zip((n + kid)[ok].tolist(), other[ok].tolist(), strict=True)}
+        u, v, _ = kept.graph.edges()
+        assert {(a, b) for a, b in zip(u.tolist(), v.tolist(), strict=True) if b >= n} == want
         took += len(lo)
         pick = rng.choice(len(lo), min(len(lo), 200), replace=False)
         poses = (lo[pick, None] + rng.random((len(pick), 5, 3)) * (hi - lo)[pick, None]).reshape(-1, 3)

@@ -222,19 +222,6 @@ def sheet_components(
     return out
 
 
-def neck_boxes(found: list[tuple[np.ndarray, np.ndarray]], dim: int) -> tuple[np.ndarray, np.ndarray]:
-    """The (level, index) boxes of neck proofs' inside children (sheet_components' `necks`), each
-    once, sorted by level then index, read-only (int8 levels, int32 indices: a child is at most
-    corridors.LEVELS below the deepest cells)."""
-    level = np.concatenate([np.zeros(0, np.int64), *(np.asarray(lv, np.int64) for lv, _ in found)])
-    index = np.concatenate([np.zeros((0, dim), np.int64), *(np.asarray(ix, np.int64) for _, ix in found)])
-    rows = np.unique(np.concatenate([level[:, None], index], axis=1), axis=0)
-    out = rows[:, 0].astype(np.int8), np.ascontiguousarray(rows[:, 1:], dtype=np.int32)
-    for a in out:
-        a.setflags(write=False)
-    return out
-
-
 def order_key(sign: int, sheet: int, area: float, first_leaf_key: int) -> tuple:
     """det A sign (+ first), working mode order, decreasing area; ties by position."""
     return (0 if sign > 0 else 1, sheet, -round(area, 9), first_leaf_key)

@@ -15,10 +15,11 @@ from ..mechanisms.mechanism import ALL, Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, connected_label, label_cells
 from ..paving.retraction import connected_parts, corner_codes, has_certificate
 from ..paving.tree import CellTree, build_trees, split_leaves
-from .aspects import Aspect, neck_boxes, order_key, sheet_components
+from .aspects import Aspect, order_key, sheet_components
 from .corridors import Proofs
 from .crossings import crossing_transitions
 from .graph import aspect_graph
+from .kept_necks import keep_necks
 from .model import NRegion, RegionModel, connected_aspect_array
 from .pictures import model_geometry
 from .refine import refined_transitions
@@ -135,7 +136,7 @@ def assemble(
             tree = trees[s] = split_leaves(tree, np.concatenate(orphans), _classifier(mech, modes[s]))
             kids = []
             comps = sheet_components(mech, modes[s], tree, proofs, kids)
-        necks.append(neck_boxes(kids, mech.dim))
+        necks.append(keep_necks(tree, kids))
         for sign, ids, part_ids in comps:
             area = float(tree.volume(ids).sum())
             first = int(min(ids)) if len(ids) else len(tree.label) + int(min(part_ids))  # inside leaves first

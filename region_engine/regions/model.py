@@ -24,6 +24,7 @@ from ..paving.labels import is_connected
 from ..paving.tree import CellTree
 from .aspects import Aspect
 from .graph import aspect_graph
+from .kept_necks import NeckBoxes
 from .transitions import Transition
 
 __all__ = ["NRegion", "RegionModel"]
@@ -60,10 +61,10 @@ class RegionModel:
     # per sheet: connected leaf -> aspect of its + part (column 0) and - part (1), -1 if none;
     # (leaves, 2) when the tree has connected leaves, else (0, 2) (connected_aspect_array)
     part_of: tuple[np.ndarray, ...] = ()
-    # per sheet: (level, index) of the inside children of the neck proofs that joined its aspects
-    # (regions/necks.py, corridors.Proof.inside), read-only; () when the build kept none (the plane,
-    # where plans prove their necks again: tasks/plan_cells.py `_through_necks`)
-    neck_boxes: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
+    # per sheet: the inside children of the neck proofs that joined its aspects and their links
+    # (kept_necks.py); () when the build kept none (the plane, where plans prove their necks
+    # again: tasks/plan_cells.py `_through_necks`)
+    neck_boxes: tuple[NeckBoxes, ...] = ()
     precomputed_geometry: Any = field(default=None, repr=False)
     # geometry_fn(model) or geometry_fn(model, progress): see compute_geometry
     geometry_fn: Callable[..., Any] | None = field(default=None, repr=False, compare=False)

@@ -28,8 +28,8 @@ import numpy as np
 
 from ..paving.certify import certify_segments
 from ..paving.retraction import has_certificate, retractions
-from ..paving.tree import DENSE_BITS, CellTree, connected_components
-from ..regions.aspects import neck_boxes
+from ..paving.tree import DENSE_BITS, connected_components
+from ..regions.kept_necks import touching_boxes, unique_boxes
 from ..regions.model import RegionModel
 from ..regions.necks import neck_joins
 from ..regions.parts import exact_sign
@@ -165,29 +165,34 @@ def _through_necks(model: RegionModel, cells: AspectCells, again: bool = False) 
     count, piece = cells.graph.components()
     if count < 2:
         return replace(cells, necks=necks)
-    found: list[tuple[np.ndarray, np.ndarray]] = [model.neck_boxes[cells.sheet]] if model.neck_boxes else []
-    if again or not model.neck_boxes:
+    n = len(cells.leaf)
+    if model.neck_boxes and not again:  # the build's boxes and links: nothing to prove or look up
+        kept = model.neck_boxes[cells.sheet]
+        kid_level, kid_index = np.asarray(kept.level, np.int64), np.asarray(kept.index, np.int64)
+        kid, to = kept.links()
+        node = np.where(to < 0, cells.node(-1 - np.minimum(to, -1)), n + to)  # a leaf's node, -1: not here
+        u, v = n + kid, node
+    else:
+        found: list[tuple[np.ndarray, np.ndarray]] = []
+        if model.neck_boxes:
+            found.append((model.neck_boxes[cells.sheet].level, model.neck_boxes[cells.sheet].index))
         inside = np.flatnonzero(~cells.part)
         neck_joins(model.mechanism, model.modes[cells.sheet], tree, cells.leaf[inside],
                    piece[inside].astype(np.int64), found)  # fmt: skip
-    kid_level, kid_index = (np.asarray(a, np.int64) for a in neck_boxes(found, tree.dim))
+        kid_level, kid_index = (np.asarray(a, np.int64) for a in unique_boxes(found, tree.dim))
+        kid, other = touching_boxes(tree, cells.leaf, kid_level, kid_index)
+        u, v = n + kid, other  # the nodes: the leaves, then the children
     if len(kid_level) == 0:
         return replace(cells, necks=necks)
-    n = len(cells.leaf)
-    level = np.concatenate([tree.level[cells.leaf].astype(np.int64), kid_level])
-    index = np.concatenate([tree.index[cells.leaf].astype(np.int64), kid_index])
-    depth = int(kid_level.max())
-    pieces = CellTree(tree.box_lo, tree.box_hi, depth, level, index, np.zeros(len(level), np.int8), 0, tree.periodic)
-    pairs = pieces.touching(np.arange(n, len(level)), diagonal=True)
-    u, v = pairs[:, 0], pairs[:, 1]
-    keep = ~((v < n) & cells.part[np.minimum(v, n - 1)]) & (u != v)  # parts join no refined box here
+    keep = (v >= 0) & (u != v)
+    keep[keep] &= ~((v[keep] < n) & cells.part[np.minimum(v[keep], n - 1)])  # parts join no refined box here
     u, v = u[keep], v[keep]
     # the children linked to the aspect's inside leaves (through each other), renumbered after them
-    root = connected_components(len(level), np.stack([u, v], axis=1))
+    root = connected_components(n + len(kid_level), np.stack([u, v], axis=1))
     mine = np.isin(root[n:], root[:n][~cells.part])
     if not mine.any():
         return replace(cells, necks=necks)
-    new = np.full(len(level), -1, dtype=np.int64)
+    new = np.full(n + len(kid_level), -1, dtype=np.int64)
     new[:n] = np.arange(n)
     new[n:][mine] = n + np.arange(int(mine.sum()))
     u, v = new[u], new[v]
