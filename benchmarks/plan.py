@@ -236,11 +236,12 @@ def run_task(model, design: dict, task: list, repeat: int) -> None:
               f" (level {level}) {grid:.4f}: plan / grid {plan_len / grid:.3f}")  # fmt: skip
 
 
-def compare_necks(model, design: dict, task: list, ans: dict, rounds: int = 2) -> None:
+def compare_necks(model, design: dict, task: list, ans: dict, rounds: int = 3) -> None:
     """The first request on fresh copies of the model (nothing of the plans cached), alternately one
     that reads the necks' refined boxes the build kept (RegionModel.neck_boxes) and one that proves
     them again between its graph's pieces (neck_boxes=(), the version before): wall and CPU of each,
-    and whether their plans are the same JSON (both checked by the six rules)."""
+    the CPU of the graph with the necks' boxes alone (on another fresh copy, after the aspect's own
+    graph), and whether their plans are the same JSON (both checked by the six rules)."""
     from dataclasses import replace
 
     from region_engine.tasks.plan_cells import aspect_cells
@@ -262,8 +263,16 @@ def compare_necks(model, design: dict, task: list, ans: dict, rounds: int = 2) -
             necked = [k[1] for k in _plan_keys(fresh) if k[0] == "cells+necks"]
             nodes = [len(aspect_cells(fresh, a, necks=True).leaf) for a in necked]
             grown = [aspect_cells(fresh, a, necks=True).graph.n - n for a, n in zip(necked, nodes, strict=True)]
+            alone = replace(model, neck_boxes=boxes)  # the necks' graph alone, its aspect's graph built first
+            for a in necked:
+                aspect_cells(alone, a)
+            c = time.process_time()
+            for a in necked:
+                aspect_cells(alone, a, necks=True)
+            graph_cpu = time.process_time() - c
             print(f"  round {r}, necks {name}: first request wall {1e3 * wall:.0f} ms, cpu {1e3 * cpu:.0f} ms;"
-                  f" through necks of {[fresh.aspects[a].id for a in necked]} (+{grown} boxes);"
+                  f" through necks of {[fresh.aspects[a].id for a in necked]} (+{grown} boxes), that graph alone"
+                  f" cpu {1e3 * graph_cpu:.0f} ms;"
                   f" plan {'the same JSON' if json.dumps(got, sort_keys=True) == same else 'DIFFERENT'}")  # fmt: skip
 
 

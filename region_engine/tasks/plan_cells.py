@@ -172,6 +172,7 @@ def _through_necks(model: RegionModel, cells: AspectCells, again: bool = False) 
         kid, to = kept.links()
         node = np.where(to < 0, cells.node(-1 - np.minimum(to, -1)), n + to)  # a leaf's node, -1: not here
         u, v = n + kid, node
+        distinct = True  # each link once, none between two leaves
     else:
         found: list[tuple[np.ndarray, np.ndarray]] = []
         if model.neck_boxes:
@@ -182,6 +183,7 @@ def _through_necks(model: RegionModel, cells: AspectCells, again: bool = False) 
         kid_level, kid_index = (np.asarray(a, np.int64) for a in unique_boxes(found, tree.dim))
         kid, other = touching_boxes(tree, cells.leaf, kid_level, kid_index)
         u, v = n + kid, other  # the nodes: the leaves, then the children
+        distinct = False
     if len(kid_level) == 0:
         return replace(cells, necks=necks)
     keep = (v >= 0) & (u != v)
@@ -189,7 +191,9 @@ def _through_necks(model: RegionModel, cells: AspectCells, again: bool = False) 
     u, v = u[keep], v[keep]
     # the children linked to the aspect's inside leaves (through each other), renumbered after them
     root = connected_components(n + len(kid_level), np.stack([u, v], axis=1))
-    mine = np.isin(root[n:], root[:n][~cells.part])
+    held = np.zeros(len(root), dtype=bool)
+    held[root[:n][~cells.part]] = True
+    mine = held[root[n:]]
     if not mine.any():
         return replace(cells, necks=necks)
     new = np.full(n + len(kid_level), -1, dtype=np.int64)
@@ -213,8 +217,9 @@ def _through_necks(model: RegionModel, cells: AspectCells, again: bool = False) 
     grown = replace(grown, necks=necks)
     w, period = metric(model), periods(model)
     u, v = np.minimum(u, v), np.maximum(u, v)
-    key = np.unique(u.astype(np.int64) * total + v)  # one edge per pair, none already in the graph
-    u, v = key // total, key % total
+    if not distinct:
+        key = np.unique(u.astype(np.int64) * total + v)  # one edge per pair, none already in the graph
+        u, v = key // total, key % total
     d = np.linalg.norm((nearest_copy(grown.centre[u], grown.centre[v], period) - grown.centre[u]) * w, axis=1)
     return replace(grown, graph=cells.graph.with_edges(total, u, v, d * (1.0 + CROWDING)))
 
