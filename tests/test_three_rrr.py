@@ -248,12 +248,7 @@ def test_plan_graph_takes_the_necks_only_between_pieces(model):
     """An aspect whose cells are in pieces that only its necks' refined boxes join: a path within
     one piece is searched without those boxes, one between pieces with them (the same leaf nodes),
     and that path's steps are valid with the aspect's sign by the tests' own kinematics."""
-    import time
-
-    from plan_checker import Design, configuration_report, solve
-
     from region_engine.tasks.plan_cells import aspect_cells, graph_for
-    from region_engine.tasks.plan_path import End, path_in_aspect
 
     for a in range(len(model.aspects)):
         cells = aspect_cells(model, a)
@@ -271,15 +266,54 @@ def test_plan_graph_takes_the_necks_only_between_pieces(model):
         v = int(other[joined[other] == joined[u]][0])
         same = int(inside[(piece[inside] == piece[u]) & (inside != u)][0])
         assert not graph_for(model, a, u, same).necks and graph_for(model, a, u, v).necks
-        ends = [End(cells.centre[n], n, None) for n in (u, v)]
-        way = path_in_aspect(model, necked, *ends, time.monotonic() + 60)
-        t = np.linspace(0, 1, 21)
-        poses = (way[:-1, None] + t[None, :, None] * np.diff(way, axis=0)[:, None]).reshape(-1, 3)
-        d, asp = Design(DESIGN), model.aspects[a]
-        joints, valid = solve(d, poses, mode_name(model.modes[asp.sheet]))
-        assert valid.all() and (configuration_report(d, poses, joints)["det"] == asp.sign).all()
+        _assert_valid_path(model, necked, a, u, v)
         return
     raise AssertionError("no aspect whose pieces only necks join")
+
+
+def _assert_valid_path(model, graph, a: int, u: int, v: int) -> None:
+    """A path in the aspect's graph between nodes u and v is found, and its steps are valid with
+    the aspect's sign by the tests' own kinematics."""
+    import time
+
+    from plan_checker import Design, configuration_report, solve
+
+    from region_engine.tasks.plan_path import End, path_in_aspect
+
+    ends = [End(graph.centre[n], n, None) for n in (u, v)]
+    way = path_in_aspect(model, graph, *ends, time.monotonic() + 60)
+    t = np.linspace(0, 1, 21)
+    poses = (way[:-1, None] + t[None, :, None] * np.diff(way, axis=0)[:, None]).reshape(-1, 3)
+    d, asp = Design(DESIGN), model.aspects[a]
+    joints, valid = solve(d, poses, mode_name(model.modes[asp.sheet]))
+    assert valid.all() and (configuration_report(d, poses, joints)["det"] == asp.sign).all()
+
+
+@pytest.mark.slow
+def test_plan_graph_proves_the_necks_again_where_the_kept_ones_leave_its_ends_apart(model):
+    """An aspect whose graph's pieces the build's kept neck boxes do not join (the build's
+    components before its necks are not the plan graph's pieces): between those pieces the graph
+    with the necks proven again too is taken (NECKS_AGAIN), and its path is valid."""
+    from region_engine.tasks.plan_cells import NECKS_AGAIN, aspect_cells, graph_for
+
+    for a in range(len(model.aspects)):
+        cells = aspect_cells(model, a)
+        if cells.graph.components()[0] < 2:
+            continue
+        kept = aspect_cells(model, a, necks=True).graph.components()[1]
+        if len(np.unique(kept[: len(cells.leaf)])) < 2:
+            continue  # the kept boxes join its pieces
+        full = aspect_cells(model, a, necks=NECKS_AGAIN)
+        joined = full.graph.components()[1]
+        inside = np.flatnonzero(~cells.part)
+        for u in inside:
+            other = inside[(kept[inside] != kept[u]) & (joined[inside] == joined[u])]
+            if len(other):
+                v = int(other[0])
+                assert graph_for(model, a, int(u), v).necks == NECKS_AGAIN
+                _assert_valid_path(model, full, a, int(u), v)
+                return
+    raise AssertionError("no aspect whose kept necks leave pieces apart that proving them again joins")
 
 
 @pytest.mark.slow
