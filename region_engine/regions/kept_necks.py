@@ -40,8 +40,19 @@ def unique_boxes(found: list[tuple[np.ndarray, np.ndarray]], dim: int) -> tuple[
     corridors.LEVELS below the deepest cells)."""
     level = np.concatenate([np.zeros(0, np.int64), *(np.asarray(lv, np.int64) for lv, _ in found)])
     index = np.concatenate([np.zeros((0, dim), np.int64), *(np.asarray(ix, np.int64) for _, ix in found)])
-    rows = np.unique(np.concatenate([level[:, None], index], axis=1), axis=0)
+    rows = _unique_rows(np.concatenate([level[:, None], index], axis=1))
     return rows[:, 0].astype(np.int8), np.ascontiguousarray(rows[:, 1:], dtype=np.int32)
+
+
+def _unique_rows(rows: np.ndarray) -> np.ndarray:
+    """np.unique(rows, axis=0) by a lexsort of the columns (np.unique's structured sort of rows
+    is several times slower)."""
+    if len(rows) == 0:
+        return rows
+    rows = rows[np.lexsort(rows.T[::-1])]
+    new = np.ones(len(rows), dtype=bool)
+    new[1:] = (rows[1:] != rows[:-1]).any(axis=1)
+    return rows[new]
 
 
 def touching_boxes(
@@ -70,9 +81,11 @@ def keep_necks(tree: CellTree, found: list[tuple[np.ndarray, np.ndarray]]) -> Ne
     a, b = a[a != b], b[a != b]
     src = np.concatenate([a, kid[~to_kid]])
     dst = np.concatenate([b, -1 - inside[other[~to_kid]]])
-    key = np.unique(np.stack([src, dst], axis=1), axis=0)
-    start = np.searchsorted(key[:, 0], np.arange(len(level) + 1)).astype(np.int64)
-    out = NeckBoxes(level, index, start, np.ascontiguousarray(key[:, 1], dtype=np.int32))
+    span = len(tree.label) + len(level)  # dst + len(tree.label) in [0, span): one 1-D key per link
+    key = np.unique(src * span + (dst + len(tree.label)))
+    src, dst = key // span, key % span - len(tree.label)
+    start = np.searchsorted(src, np.arange(len(level) + 1)).astype(np.int64)
+    out = NeckBoxes(level, index, start, np.ascontiguousarray(dst, dtype=np.int32))
     for arr in (out.level, out.index, out.start, out.to):
         arr.setflags(write=False)
     return out
