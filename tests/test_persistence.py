@@ -156,3 +156,51 @@ def test_aspect_parts_out_of_range_are_a_cache_error(split_model, tmp_path):
     meta_path.write_text(json.dumps(meta))
     with pytest.raises(CacheError, match="out of range"):
         load(tmp_path, split_model.mechanism, split_model.depth)
+
+
+def test_neck_boxes_round_trip_and_a_bad_one_is_a_cache_error(tmp_path):
+    """A 3-D model's neck proofs' inside children and their links (RegionModel.neck_boxes, what a
+    plan routes through) are saved and loaded as they were built, read-only; a child outside the
+    box or a link out of range (files that pass their checksums) are refused like any
+    untrustworthy cache; a cache of the format before them is another format: rebuilt, not read."""
+    from dataclasses import replace
+
+    import reference3 as ref
+
+    from region_engine import build_model
+    from region_engine.persistence import FORMAT, NECK_ARRAYS, _sha256
+    from region_engine.regions.kept_necks import keep_necks
+
+    model = build_model(design_from_dict(ref.RRR_SYMMETRIC), 4)
+    assert len(model.neck_boxes) == len(model.trees)
+    rng = np.random.default_rng(0)
+    level = rng.integers(5, 8, 60)  # boxes below the deepest cells (depth 4), some touching leaves
+    index = (rng.random((60, 3)) * (1 << level)[:, None]).astype(np.int64)
+    made = keep_necks(model.trees[0], [(level, index)])
+    assert len(made.to) and (made.to < 0).any()
+    model = replace(model, neck_boxes=(made, *model.neck_boxes[1:]))
+    save(model, tmp_path)
+    loaded = load(tmp_path, model.mechanism, model.depth)
+    for got, want in zip(loaded.neck_boxes, model.neck_boxes, strict=True):
+        for name in NECK_ARRAYS:
+            a, b = getattr(got, name), getattr(want, name)
+            assert np.array_equal(a, b) and a.dtype == b.dtype and not a.flags.writeable, name
+    folder, meta_path = paths(tmp_path, model.mechanism, model.depth)
+    meta = json.loads(meta_path.read_text())
+    for name, value, words in (("index", 1 << int(made.level[0]), "neck children out of range"),
+                               ("to", len(made.level), "neck links out of range")):  # fmt: skip
+        good = np.load(folder / f"s0_neck_{name}.npy")
+        bad = good.copy()
+        bad.flat[1] = value
+        for arr in (bad, good):
+            np.save(folder / f"s0_neck_{name}.npy", arr)
+            meta["files"][f"s0_neck_{name}.npy"] = _sha256(folder / f"s0_neck_{name}.npy")
+            meta_path.write_text(json.dumps(meta))
+            if arr is bad:
+                with pytest.raises(CacheError, match=words):
+                    load(tmp_path, model.mechanism, model.depth)
+    assert load(tmp_path, model.mechanism, model.depth) is not None
+    meta["format"] = FORMAT - 1
+    meta_path.write_text(json.dumps(meta))
+    with pytest.raises(CacheError, match="another design, depth or format"):
+        load(tmp_path, model.mechanism, model.depth)

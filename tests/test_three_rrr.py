@@ -248,12 +248,7 @@ def test_plan_graph_takes_the_necks_only_between_pieces(model):
     """An aspect whose cells are in pieces that only its necks' refined boxes join: a path within
     one piece is searched without those boxes, one between pieces with them (the same leaf nodes),
     and that path's steps are valid with the aspect's sign by the tests' own kinematics."""
-    import time
-
-    from plan_checker import Design, configuration_report, solve
-
     from region_engine.tasks.plan_cells import aspect_cells, graph_for
-    from region_engine.tasks.plan_path import End, path_in_aspect
 
     for a in range(len(model.aspects)):
         cells = aspect_cells(model, a)
@@ -271,12 +266,99 @@ def test_plan_graph_takes_the_necks_only_between_pieces(model):
         v = int(other[joined[other] == joined[u]][0])
         same = int(inside[(piece[inside] == piece[u]) & (inside != u)][0])
         assert not graph_for(model, a, u, same).necks and graph_for(model, a, u, v).necks
-        ends = [End(cells.centre[n], n, None) for n in (u, v)]
-        way = path_in_aspect(model, necked, *ends, time.monotonic() + 60)
-        t = np.linspace(0, 1, 21)
-        poses = (way[:-1, None] + t[None, :, None] * np.diff(way, axis=0)[:, None]).reshape(-1, 3)
-        d, asp = Design(DESIGN), model.aspects[a]
-        joints, valid = solve(d, poses, mode_name(model.modes[asp.sheet]))
-        assert valid.all() and (configuration_report(d, poses, joints)["det"] == asp.sign).all()
+        _assert_valid_path(model, necked, a, u, v)
         return
     raise AssertionError("no aspect whose pieces only necks join")
+
+
+def _assert_valid_path(model, graph, a: int, u: int, v: int) -> None:
+    """A path in the aspect's graph between nodes u and v is found, and its steps are valid with
+    the aspect's sign by the tests' own kinematics."""
+    import time
+
+    from plan_checker import Design, configuration_report, solve
+
+    from region_engine.tasks.plan_path import End, path_in_aspect
+
+    ends = [End(graph.centre[n], n, None) for n in (u, v)]
+    way = path_in_aspect(model, graph, *ends, time.monotonic() + 60)
+    t = np.linspace(0, 1, 21)
+    poses = (way[:-1, None] + t[None, :, None] * np.diff(way, axis=0)[:, None]).reshape(-1, 3)
+    d, asp = Design(DESIGN), model.aspects[a]
+    joints, valid = solve(d, poses, mode_name(model.modes[asp.sheet]))
+    assert valid.all() and (configuration_report(d, poses, joints)["det"] == asp.sign).all()
+
+
+@pytest.mark.slow
+def test_plan_graph_proves_the_necks_again_where_the_kept_ones_leave_its_ends_apart(model):
+    """An aspect whose graph's pieces the build's kept neck boxes do not join (the build's
+    components before its necks are not the plan graph's pieces): between those pieces the graph
+    with the necks proven again too is taken (NECKS_AGAIN), and its path is valid."""
+    from region_engine.tasks.plan_cells import NECKS_AGAIN, aspect_cells, graph_for
+
+    for a in range(len(model.aspects)):
+        cells = aspect_cells(model, a)
+        if cells.graph.components()[0] < 2:
+            continue
+        kept = aspect_cells(model, a, necks=True).graph.components()[1]
+        if len(np.unique(kept[: len(cells.leaf)])) < 2:
+            continue  # the kept boxes join its pieces
+        full = aspect_cells(model, a, necks=NECKS_AGAIN)
+        joined = full.graph.components()[1]
+        inside = np.flatnonzero(~cells.part)
+        for u in inside:
+            other = inside[(kept[inside] != kept[u]) & (joined[inside] == joined[u])]
+            if len(other):
+                v = int(other[0])
+                assert graph_for(model, a, int(u), v).necks == NECKS_AGAIN
+                _assert_valid_path(model, full, a, int(u), v)
+                return
+    raise AssertionError("no aspect whose kept necks leave pieces apart that proving them again joins")
+
+
+@pytest.mark.slow
+def test_kept_neck_boxes_join_what_proving_them_again_joins(model):
+    """The build keeps its neck proofs' inside children (RegionModel.neck_boxes): for every aspect
+    whose graph is in pieces, the graph with the kept boxes and those proven again joins every
+    pair of leaves that proving them again alone (the version before: neck_boxes=()) joins, and
+    the graph with the kept boxes alone joins a subset of those with them all; its edges through
+    the boxes are those of their touching closed boxes looked up again (the kept links); every kept
+    box the graph takes holds, at 5 random poses, a configuration of the sheet with the aspect's
+    sign by the reference."""
+    from dataclasses import replace
+
+    from region_engine.regions.kept_necks import touching_boxes
+    from region_engine.tasks.plan_cells import NECKS_AGAIN, aspect_cells
+
+    assert len(model.neck_boxes) == len(model.trees) and sum(len(k.level) for k in model.neck_boxes)
+    again = replace(model, neck_boxes=())
+    rng = np.random.default_rng(3)
+    took = 0
+    for a, asp in enumerate(model.aspects):
+        cells = aspect_cells(model, a)
+        if cells.graph.components()[0] < 2:
+            continue
+        n = len(cells.leaf)
+        kept, full = aspect_cells(model, a, necks=True), aspect_cells(model, a, necks=NECKS_AGAIN)
+        before = aspect_cells(again, a, necks=True)
+        assert kept.necks is True and full.necks == NECKS_AGAIN and before.necks is True
+        labels = [g.graph.components()[1][:n] for g in (kept, full, before)]
+        for finer, coarser in ((labels[2], labels[1]), (labels[0], labels[1])):
+            pairs = np.unique(np.stack([finer, coarser], axis=1), axis=0)
+            assert len(np.unique(pairs[:, 0])) == len(pairs)  # each finer piece within one coarser one
+        lo, hi = kept.lo[n:], kept.hi[n:]
+        if len(lo) == 0:
+            continue
+        tree = model.trees[asp.sheet]
+        level = np.rint(np.log2((tree.box_hi - tree.box_lo)[0] / (hi - lo)[:, 0])).astype(np.int64)
+        index = np.rint((lo - tree.box_lo) / (hi - lo)).astype(np.int64)
+        kid, other = touching_boxes(tree, cells.leaf, level, index)
+        ok = ~((other < n) & cells.part[np.minimum(other, n - 1)]) & (other != n + kid)
+        want = {(min(a, b), max(a, b)) for a, b in zip((n + kid)[ok].tolist(), other[ok].tolist(), strict=True)}
+        u, v, _ = kept.graph.edges()
+        assert {(a, b) for a, b in zip(u.tolist(), v.tolist(), strict=True) if b >= n} == want
+        took += len(lo)
+        pick = rng.choice(len(lo), min(len(lo), 200), replace=False)
+        poses = (lo[pick, None] + rng.random((len(pick), 5, 3)) * (hi - lo)[pick, None]).reshape(-1, 3)
+        assert (ref.exact_sign(DESIGN, poses, mode_name(asp.mode)) == asp.sign).all()
+    assert took

@@ -172,11 +172,17 @@ def _judge_inside(mech: Mechanism, mode: WorkingMode, want: int) -> Judge:
 
 
 def sheet_components(
-    mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs | None = None
+    mech: Mechanism,
+    mode: WorkingMode,
+    tree: CellTree,
+    proofs: Proofs | None = None,
+    necks: list[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(sign, inside leaf ids, connected leaf ids) of each aspect of one sheet: components of
     its inside leaves and of its connected leaves' parts of that sign (parts.py); `proofs`: what a
-    build's corridor searches keep (corridors.Proofs), for the neck joins."""
+    build's corridor searches keep (corridors.Proofs), for the neck joins; `necks`, if given (3-D),
+    gets the (level, index) of the inside children of each neck proof that joined (the model keeps
+    them: a plan routes through them, tasks/plan_cells.py)."""
     inside = np.flatnonzero((tree.label == INSIDE_POS) | (tree.label == INSIDE_NEG))
     conn = np.flatnonzero(is_connected(tree.label))
     if len(inside) == 0 and len(conn) == 0:
@@ -204,7 +210,7 @@ def sheet_components(
     if tree.dim == 2:
         joins = _refined_joins(mech, mode, tree, inside, comp[: len(inside)])
     else:
-        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)], None, proofs)
+        joins = neck_joins(mech, mode, tree, inside, comp[: len(inside)], necks, proofs)
     if len(joins):
         comp = connected_components(n, np.concatenate([edges, joins]))
     sign = np.concatenate([label_sign(tree.label[inside]), part_sign])
