@@ -181,6 +181,7 @@ def neck_joins(
                     tried += 1
                     near = tree.around(tree.depth, tree.index[corridor], diagonal=True)[:, 1]
                     leaves = np.unique(near[tree.label[near] == want])
+                    leaves = leaves[node[leaves] >= len(hot_)]  # of the components asked about only
                     side = Side(mode, tree, corridor, leaves, node[leaves] - len(hot_))
                     if _sampled(mech, mode, sign, tree, corridor, leaves, side.group):
                         proof = proofs(mech, [side], sign, min(BUDGET, left))
