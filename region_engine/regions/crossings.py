@@ -42,18 +42,60 @@ def _nodes(tree: CellTree, sign: int, aspect_of: np.ndarray, part_of: np.ndarray
 
 
 class _Sheet:
-    """One sheet's finest boundary leaves, their hot subset per sign and enclosure (cached)."""
+    """One sheet's finest boundary leaves, their enclosure and, per sign, what every leg pair the
+    sheet takes part in (up to one per leg) reads the same: hot cells, nodes, the touching pairs
+    from hot cells, which cells touch hot cells or nodes (each cached, found once)."""
 
-    def __init__(self, mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs) -> None:
+    def __init__(
+        self, mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs, aspect_of: np.ndarray,
+        part_of: np.ndarray,
+    ) -> None:  # fmt: skip
         self.mech, self.mode, self.tree, self.proofs = mech, mode, tree, proofs
+        self.aspect_of, self.part_of = aspect_of, part_of
         self.bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
         self._hot: dict[int, np.ndarray] = {}
+        self._nodes: dict[int, np.ndarray] = {}
+        self._is_hot: dict[int, np.ndarray] = {}
+        self._links: dict[int, np.ndarray] = {}
+        self._near: dict[int, np.ndarray] = {}
         self._enc = None
 
     def hot(self, sign: int) -> np.ndarray:
         if sign not in self._hot:
             self._hot[sign] = self.bd[self.proofs.centre_signs(self.mode, self.tree, self.bd) == sign]
         return self._hot[sign]
+
+    def nodes(self, sign: int) -> np.ndarray:
+        if sign not in self._nodes:
+            self._nodes[sign] = _nodes(self.tree, sign, self.aspect_of, self.part_of)
+        return self._nodes[sign]
+
+    def is_hot(self, sign: int) -> np.ndarray:
+        """Per leaf: hot for the sign."""
+        if sign not in self._is_hot:
+            self._is_hot[sign] = np.zeros(len(self.tree.label), dtype=bool)
+            self._is_hot[sign][self.hot(sign)] = True
+        return self._is_hot[sign]
+
+    def links(self, sign: int) -> np.ndarray:
+        """Touching pairs (hot cell, leaf), diagonals included, whose leaf may be a corridor's node:
+        a finest boundary cell (hot or crossing) or a node of the sign; a pair of hot cells once."""
+        if sign not in self._links:
+            pairs = self.tree.touching(self.hot(sign), diagonal=True)
+            i, j = pairs[:, 0], pairs[:, 1]
+            finest = np.zeros(len(self.tree.label), dtype=bool)
+            finest[self.bd] = True
+            hot = self.is_hot(sign)
+            self._links[sign] = pairs[(finest[j] | (self.nodes(sign)[j] >= 0)) & ~(hot[j] & (j < i))]
+        return self._links[sign]
+
+    def near(self, sign: int, cells: np.ndarray) -> np.ndarray:
+        """Per finest cell: hot, or touching a hot cell or a node of the sign (diagonals included)."""
+        seen = self._near.setdefault(sign, np.full(len(self.tree.label), -1, dtype=np.int8))
+        todo = cells[seen[cells] < 0]
+        if len(todo):
+            seen[todo] = _touches(self.tree, todo, self.hot(sign), self.nodes(sign))
+        return seen[cells] == 1
 
     @property
     def enc(self):
@@ -75,7 +117,7 @@ def crossing_transitions(
     """Transitions proven by refined corridors between aspects whose components (`joined`, a
     component label per aspect) differ; `proofs`: what the build's corridor searches keep."""
     proofs = Proofs(mech) if proofs is None else proofs
-    sheets = [_Sheet(mech, m, t, proofs) for m, t in zip(modes, trees, strict=True)]
+    sheets = [_Sheet(mech, m, t, proofs, a, p) for m, t, a, p in zip(modes, trees, aspect_of, part_of, strict=True)]
     first = {}
     joined = np.asarray([first.setdefault(int(c), a) for a, c in enumerate(joined)], dtype=np.int64)  # union-find
     out: list[Transition] = []
@@ -89,7 +131,7 @@ def crossing_transitions(
             for sign in (1, -1):
                 if left <= 0:
                     return out
-                nodes = [_nodes(trees[s], sign, aspect_of[s], part_of[s]) for s in (w, v)]
+                nodes = [sheets[s].nodes(sign) for s in (w, v)]
                 a_set = np.unique(nodes[0][nodes[0] >= 0])
                 b_set = np.unique(nodes[1][nodes[1] >= 0])
                 if not any(_root(joined, a) != _root(joined, b) for a in a_set for b in b_set):
@@ -121,8 +163,7 @@ def _pair(
     ok[ok] = tv.label[in_v[ok]] == BOUNDARY
     cand, in_v = cand[ok], in_v[ok]
     hw, hv = sw.hot(sign), sv.hot(sign)
-    near = [_touches(t, cells, hot_, nd) for t, cells, hot_, nd in ((tw, cand, hw, nodes[0]), (tv, in_v, hv, nodes[1]))]
-    keep = near[0] & near[1]
+    keep = sw.near(sign, cand) & sv.near(sign, in_v)
     cand, in_v = cand[keep], in_v[keep]
     if len(cand) == 0:
         return [], 0
@@ -139,13 +180,15 @@ def _pair(
     aspects = np.unique(np.concatenate([nodes[0][nodes[0] >= 0], nodes[1][nodes[1] >= 0]]))
     base = n_w + n_v + n_x
     edges = []
-    for t, cells, cross, nd, off in ((tw, hw, cand, nodes[0], 0), (tv, hv, in_v, nodes[1], n_w)):
+    for sh, cells, cross, nd, off in ((sw, hw, cand, nodes[0], 0), (sv, hv, in_v, nodes[1], n_w)):
+        t = sh.tree
         local = np.full(len(t.label), -1, dtype=np.int64)
         local[cells] = off + np.arange(len(cells))
         local[cross] = n_w + n_v + np.arange(n_x)
         has = nd >= 0
         local[has] = base + np.searchsorted(aspects, nd[has])
-        pairs = local[t.touching(np.concatenate([cells, cross]), diagonal=True)]
+        alone = cross[~sh.is_hot(sign)[cross]]  # (a hot crossing's pairs are among the hot cells')
+        pairs = local[np.concatenate([sh.links(sign), t.touching(alone, diagonal=True)])]
         edges.append(pairs[(pairs >= 0).all(axis=1)])
     edges = np.concatenate(edges)
     edges = edges[~((edges >= base).all(axis=1))]  # aspect to aspect: not a corridor
