@@ -143,7 +143,8 @@ def assemble(
         aspect_of[s][ids] = i
         part_of[s][part_ids, 0 if sign > 0 else 1] = i
     report("transitions")
-    transitions = find_transitions(mech, trees, modes, aspect_of, part_of)
+    reach: dict = {}  # per sheet, its finest boundary leaves' reach enclosure (crossings read it again)
+    transitions = find_transitions(mech, trees, modes, aspect_of, part_of, reach)
     g = aspect_graph(len(found), transitions)
     sign = np.asarray([f[2] for f in found])
     joined = np.empty(len(found), dtype=np.int64)
@@ -154,7 +155,7 @@ def assemble(
     refine = REFINE_DIMS.get(mech.dim, False) if refine is None else refine
     if refine and any(len(set(joined[sign == s])) > 1 for s in (1, -1)):
         have = {(t.a, t.b) for t in transitions}
-        below = refined_transitions if mech.dim == 2 else _crossings(part_of, proofs)
+        below = refined_transitions if mech.dim == 2 else _crossings(part_of, proofs, reach)
         extra = [t for t in below(mech, trees, modes, aspect_of, sign, joined) if (t.a, t.b) not in have]
         transitions = sorted([*transitions, *extra], key=lambda t: (t.a, t.b))
         g = aspect_graph(len(found), transitions)
@@ -194,10 +195,10 @@ def assemble(
     )
 
 
-def _crossings(part_of: list[np.ndarray], proofs: Proofs) -> Callable[..., list]:
+def _crossings(part_of: list[np.ndarray], proofs: Proofs, reach: dict) -> Callable[..., list]:
     """crossings.crossing_transitions in refined_transitions' signature (3-D: refined corridors)."""
     return lambda mech, trees, modes, aspect_of, sign, joined: crossing_transitions(
-        mech, trees, modes, aspect_of, part_of, sign, joined, proofs
+        mech, trees, modes, aspect_of, part_of, sign, joined, proofs, reach
     )
 
 

@@ -42,13 +42,13 @@ def _nodes(tree: CellTree, sign: int, aspect_of: np.ndarray, part_of: np.ndarray
 
 
 class _Sheet:
-    """One sheet's finest boundary leaves, their enclosure and, per sign, what every leg pair the
+    """One sheet's finest boundary leaves, their reach enclosure and, per sign, what every leg pair the
     sheet takes part in (up to one per leg) reads the same: hot cells, nodes, the touching pairs
     from hot cells, which cells touch hot cells or nodes (each cached, found once)."""
 
     def __init__(
         self, mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs, aspect_of: np.ndarray,
-        part_of: np.ndarray,
+        part_of: np.ndarray, kept: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:  # fmt: skip
         self.mech, self.mode, self.tree, self.proofs = mech, mode, tree, proofs
         self.aspect_of, self.part_of = aspect_of, part_of
@@ -58,7 +58,7 @@ class _Sheet:
         self._is_hot: dict[int, np.ndarray] = {}
         self._links: dict[int, np.ndarray] = {}
         self._near: dict[int, np.ndarray] = {}
-        self._enc = None
+        self._reach = kept[1] if kept is not None and np.array_equal(kept[0], self.bd) else None
 
     def hot(self, sign: int) -> np.ndarray:
         if sign not in self._hot:
@@ -94,14 +94,15 @@ class _Sheet:
         seen = self._near.setdefault(sign, np.full(len(self.tree.label), -1, dtype=np.int8))
         todo = cells[seen[cells] < 0]
         if len(todo):
-            seen[todo] = _touches(self.tree, todo, self.hot(sign), self.nodes(sign))
+            seen[todo] = _touches(self.tree, todo, self.is_hot(sign), self.nodes(sign))
         return seen[cells] == 1
 
     @property
-    def enc(self):
-        if self._enc is None:
-            self._enc = self.mech.enclose(*self.tree.bounds(self.bd), self.mode)
-        return self._enc
+    def reach(self) -> np.ndarray:
+        """The finest boundary leaves' reach enclosure (as find_transitions kept it, else enclosed)."""
+        if self._reach is None:
+            self._reach = self.mech.enclose(*self.tree.bounds(self.bd), self.mode).reach
+        return self._reach
 
 
 def crossing_transitions(
@@ -113,11 +114,16 @@ def crossing_transitions(
     aspect_sign: np.ndarray,
     joined: np.ndarray,
     proofs: Proofs | None = None,
+    reach: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[Transition]:
     """Transitions proven by refined corridors between aspects whose components (`joined`, a
-    component label per aspect) differ; `proofs`: what the build's corridor searches keep."""
+    component label per aspect) differ; `proofs`: what the build's corridor searches keep; `reach`:
+    find_transitions' (finest boundary leaves, their reach enclosure) per sheet."""
     proofs = Proofs(mech) if proofs is None else proofs
-    sheets = [_Sheet(mech, m, t, proofs, a, p) for m, t, a, p in zip(modes, trees, aspect_of, part_of, strict=True)]
+    reach = {} if reach is None else reach
+    sheets = [
+        _Sheet(mech, modes[s], trees[s], proofs, aspect_of[s], part_of[s], reach.get(s)) for s in range(len(trees))
+    ]
     first = {}
     joined = np.asarray([first.setdefault(int(c), a) for a, c in enumerate(joined)], dtype=np.int64)  # union-find
     out: list[Transition] = []
@@ -157,7 +163,7 @@ def _pair(
     if len(sw.bd) == 0 or len(sv.bd) == 0:
         return [], 0
     # crossing cells: finest boundary in both sheets, the leg's reach undecided
-    cand = sw.bd[sw.enc.reach[:, leg] == PARTIAL]
+    cand = sw.bd[sw.reach[:, leg] == PARTIAL]
     in_v = tv.find(depth, tw.index[cand])
     ok = in_v >= 0
     ok[ok] = tv.label[in_v[ok]] == BOUNDARY
@@ -192,8 +198,8 @@ def _pair(
         edges.append(pairs[(pairs >= 0).all(axis=1)])
     edges = np.concatenate(edges)
     edges = edges[~((edges >= base).all(axis=1))]  # aspect to aspect: not a corridor
-    adj = adjacency(base + len(aspects), edges)
     group = connected_components(base + len(aspects), edges)
+    adj = None  # built for the first pair of aspects that needs hop counts
     out, spent, tried = [], 0, 0
     hops: dict[int, np.ndarray] = {}  # per aspect node of v: hop counts from it
     for a in np.unique(nodes[0][nodes[0] >= 0]):
@@ -205,6 +211,7 @@ def _pair(
             nb = base + int(np.searchsorted(aspects, b))
             if _root(joined, a) == _root(joined, b) or group[na] != group[nb]:
                 continue
+            adj = adjacency(base + len(aspects), edges) if adj is None else adj
             d_a = distances(adj, np.array([na])) if d_a is None else d_a
             if nb not in hops:
                 hops[nb] = distances(adj, np.array([nb]))
@@ -236,13 +243,13 @@ def _pair(
     return out, spent
 
 
-def _touches(tree: CellTree, cells: np.ndarray, hot_: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """Cells that are hot, or touch a hot cell or a node of the sign (diagonals included)."""
-    out = np.isin(cells, hot_)
-    near = tree.around(tree.depth, tree.index[cells], diagonal=True)
-    good = np.isin(near[:, 1], hot_) | (nodes[near[:, 1]] >= 0)
-    out[np.unique(near[good, 0])] = True
-    return out
+def _touches(tree: CellTree, cells: np.ndarray, hot: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Finest cells that are hot, or touch a hot cell or a node of the sign (diagonals included);
+    `hot`: per leaf."""
+    near = tree.touching(cells, diagonal=True)  # (finest cells: every leaf touching them)
+    flag = np.zeros(len(tree.label), dtype=bool)
+    flag[near[hot[near[:, 1]] | (nodes[near[:, 1]] >= 0), 0]] = True
+    return hot[cells] | flag[cells]
 
 
 def _side(sheet: _Sheet, cells: np.ndarray, nodes: np.ndarray, joined: np.ndarray, sign: int) -> Side:

@@ -110,10 +110,12 @@ def find_transitions(
     modes: tuple[WorkingMode, ...],
     aspect_of: list[np.ndarray],
     part_of: list[np.ndarray] | None = None,
+    reach: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[Transition]:
     """All aspect pairs joined by some transition cell, connected part crossed by a serial
     singularity (part_transitions.py, with `part_of`) or fold bridge, each with one verified
-    witness."""
+    witness. `reach`, if given, receives per sheet enclosed its finest boundary leaves and their
+    reach enclosure (crossings.py reads them again)."""
     best: dict[tuple[int, int], tuple[float, Transition]] = {}
     for w, mode in enumerate(modes):
         tw = trees[w]
@@ -125,7 +127,10 @@ def find_transitions(
             if v <= w or len(finest) == 0:  # v == w: a leg with one branch only (no singularity)
                 continue
             tv = trees[v]
-            enc_w = mech.enclose(*tw.bounds(finest), mode) if enc_w is None else enc_w
+            if enc_w is None:
+                enc_w = mech.enclose(*tw.bounds(finest), mode)
+                if reach is not None:
+                    reach[w] = (finest, enc_w.reach)
             cand = transition_candidates(enc_w, leg)
             if not cand.any():
                 continue
