@@ -120,3 +120,43 @@ def test_refined_corridors_join_the_aspect_at_s_across_leg_3(model):
     assert a in big.aspects
     apart = _groups(len(model.aspects), cells)
     assert not any(a in grp and set(big.aspects) <= grp for grp in apart)
+
+
+@pytest.mark.slow
+def test_crossings_kept_per_sheet_give_the_full_graphs_answers(model, monkeypatch):
+    """The crossings' shortcuts change nothing: each leg pair's aspect groups, found from the sheets'
+    kept components joined through the crossing cells, are the components of that pair's whole
+    graph (scipy's, over every edge); the reach find_transitions keeps gives the joins enclosing the
+    cells again gives, and they are the model's joins below the cells."""
+    from region_engine.paving.tree import connected_components
+    from region_engine.regions import crossings
+
+    mech, trees, modes = model.mechanism, list(model.trees), model.modes
+    reach: dict = {}
+    cells = find_transitions(mech, trees, modes, list(model.aspect_of), list(model.part_of), reach)
+    assert reach and all(len(ids) == len(r) for ids, r in reach.values())
+    joined = np.empty(len(model.aspects), dtype=np.int64)
+    for c, grp in enumerate(_groups(len(model.aspects), cells)):
+        joined[list(grp)] = c
+    sign = np.asarray([a.sign for a in model.aspects])
+    checked = []
+    kept_groups = crossings._aspect_groups
+
+    def compared(sw, sv, s, cand, in_v, nodes, aspects):
+        got = kept_groups(sw, sv, s, cand, in_v, nodes, aspects)
+        base = len(sw.hot(s)) + len(sv.hot(s)) + len(cand)
+        edges = crossings._edges(sw, sv, s, cand, in_v, nodes, aspects)
+        full = connected_components(base + len(aspects), edges)[base:]
+        assert np.array_equal(got[:, None] == got[None], full[:, None] == full[None])
+        checked.append(len(aspects))
+        return got
+
+    monkeypatch.setattr(crossings, "_aspect_groups", compared)
+    args = (mech, trees, modes, list(model.aspect_of), list(model.part_of), sign, joined)
+    kept = crossings.crossing_transitions(*args, reach=reach)
+    again = crossings.crossing_transitions(*args)
+    assert checked and kept == again
+    have = {(t.a, t.b) for t in cells}
+    assert {(t.a, t.b, t.leg) for t in kept if (t.a, t.b) not in have} == {
+        (t.a, t.b, t.leg) for t in model.transitions if (t.a, t.b) not in have
+    }

@@ -58,6 +58,7 @@ class _Sheet:
         self._is_hot: dict[int, np.ndarray] = {}
         self._links: dict[int, np.ndarray] = {}
         self._near: dict[int, np.ndarray] = {}
+        self._groups: dict[int, tuple[np.ndarray, int]] = {}
         self._reach = kept[1] if kept is not None and np.array_equal(kept[0], self.bd) else None
 
     def hot(self, sign: int) -> np.ndarray:
@@ -96,6 +97,24 @@ class _Sheet:
         if len(todo):
             seen[todo] = _touches(self.tree, todo, self.is_hot(sign), self.nodes(sign))
         return seen[cells] == 1
+
+    def groups(self, sign: int) -> tuple[np.ndarray, int]:
+        """Per leaf, its component in the sheet's graph of hot cells and aspect nodes of the sign
+        (`links`; an aspect's leaves are one node), else -1; and that graph's node count."""
+        if sign not in self._groups:
+            hot, nodes = self.hot(sign), self.nodes(sign)
+            has = nodes >= 0
+            aspects, of = np.unique(nodes[has], return_inverse=True)
+            vertex = np.full(len(self.tree.label), -1, dtype=np.int64)
+            vertex[hot] = np.arange(len(hot))
+            vertex[has] = len(hot) + of
+            pairs = vertex[self.links(sign)]
+            n = len(hot) + len(aspects)
+            comp = connected_components(n, pairs[(pairs >= 0).all(axis=1)])
+            label = np.full(len(vertex), -1, dtype=np.int64)
+            label[vertex >= 0] = comp[vertex[vertex >= 0]]
+            self._groups[sign] = (label, n)
+        return self._groups[sign]
 
     @property
     def reach(self) -> np.ndarray:
@@ -181,25 +200,11 @@ def _pair(
     cand, in_v = cand[good], in_v[good]
     if len(cand) == 0:
         return [], 0
-    # graph: hot cells of w, hot cells of v, crossings, then one node per aspect
-    n_w, n_v, n_x = len(hw), len(hv), len(cand)
+    n_w, n_v = len(hw), len(hv)
     aspects = np.unique(np.concatenate([nodes[0][nodes[0] >= 0], nodes[1][nodes[1] >= 0]]))
-    base = n_w + n_v + n_x
-    edges = []
-    for sh, cells, cross, nd, off in ((sw, hw, cand, nodes[0], 0), (sv, hv, in_v, nodes[1], n_w)):
-        t = sh.tree
-        local = np.full(len(t.label), -1, dtype=np.int64)
-        local[cells] = off + np.arange(len(cells))
-        local[cross] = n_w + n_v + np.arange(n_x)
-        has = nd >= 0
-        local[has] = base + np.searchsorted(aspects, nd[has])
-        alone = cross[~sh.is_hot(sign)[cross]]  # (a hot crossing's pairs are among the hot cells')
-        pairs = local[np.concatenate([sh.links(sign), t.touching(alone, diagonal=True)])]
-        edges.append(pairs[(pairs >= 0).all(axis=1)])
-    edges = np.concatenate(edges)
-    edges = edges[~((edges >= base).all(axis=1))]  # aspect to aspect: not a corridor
-    group = connected_components(base + len(aspects), edges)
-    adj = None  # built for the first pair of aspects that needs hop counts
+    base = n_w + n_v + len(cand)
+    group = _aspect_groups(sw, sv, sign, cand, in_v, nodes, aspects)
+    adj = None  # the pair's graph, built for the first pair of aspects that needs hop counts
     out, spent, tried = [], 0, 0
     hops: dict[int, np.ndarray] = {}  # per aspect node of v: hop counts from it
     for a in np.unique(nodes[0][nodes[0] >= 0]):
@@ -209,9 +214,10 @@ def _pair(
             if tried >= MAX_PAIRS or spent >= budget:
                 return out, spent
             nb = base + int(np.searchsorted(aspects, b))
-            if _root(joined, a) == _root(joined, b) or group[na] != group[nb]:
+            if _root(joined, a) == _root(joined, b) or group[na - base] != group[nb - base]:
                 continue
-            adj = adjacency(base + len(aspects), edges) if adj is None else adj
+            if adj is None:
+                adj = adjacency(base + len(aspects), _edges(sw, sv, sign, cand, in_v, nodes, aspects))
             d_a = distances(adj, np.array([na])) if d_a is None else d_a
             if nb not in hops:
                 hops[nb] = distances(adj, np.array([nb]))
@@ -241,6 +247,54 @@ def _pair(
                 out.append(Transition(key[0], key[1], leg, tuple(pts[0].tolist()), tuple(jts[0].tolist())))
                 joined[_root(joined, int(x))] = _root(joined, int(y))
     return out, spent
+
+
+def _edges(
+    sw: _Sheet, sv: _Sheet, sign: int, cand: np.ndarray, in_v: np.ndarray, nodes: list[np.ndarray], aspects: np.ndarray
+) -> np.ndarray:
+    """The pair's graph: hot cells of w, hot cells of v, crossings (cand in w, in_v in v), then one
+    node per aspect, joined where their leaves touch (diagonals included)."""
+    n_w, n_v, n_x = len(sw.hot(sign)), len(sv.hot(sign)), len(cand)
+    base = n_w + n_v + n_x
+    edges = []
+    for sh, cross, nd, off in ((sw, cand, nodes[0], 0), (sv, in_v, nodes[1], n_w)):
+        t = sh.tree
+        local = np.full(len(t.label), -1, dtype=np.int64)
+        local[sh.hot(sign)] = off + np.arange(len(sh.hot(sign)))
+        local[cross] = n_w + n_v + np.arange(n_x)
+        has = nd >= 0
+        local[has] = base + np.searchsorted(aspects, nd[has])
+        alone = cross[~sh.is_hot(sign)[cross]]  # (a hot crossing's pairs are among the hot cells')
+        pairs = local[np.concatenate([sh.links(sign), t.touching(alone, diagonal=True)])]
+        edges.append(pairs[(pairs >= 0).all(axis=1)])
+    edges = np.concatenate(edges)
+    return edges[~((edges >= base).all(axis=1))]  # aspect to aspect: not a corridor
+
+
+def _aspect_groups(
+    sw: _Sheet, sv: _Sheet, sign: int, cand: np.ndarray, in_v: np.ndarray, nodes: list[np.ndarray], aspects: np.ndarray
+) -> np.ndarray:
+    """A component label per aspect node of the pair's graph (`_edges`), two aspects in one
+    component iff they are there: each sheet's kept components (`_Sheet.groups`) joined through
+    the crossing cells, a crossing being one node of both sheets."""
+    (lab_w, n_w), (lab_v, n_v) = sw.groups(sign), sv.groups(sign)
+    x0, n_x = n_w + n_v, len(cand)
+    edges = []
+    for sh, lab, cross, off in ((sw, lab_w, cand, 0), (sv, lab_v, in_v, n_w)):
+        hot = sh.is_hot(sign)[cross]
+        edges.append(np.stack([x0 + np.flatnonzero(hot), off + lab[cross[hot]]], axis=1))  # a hot crossing
+        xid = np.full(len(sh.tree.label), -1, dtype=np.int64)
+        xid[cross] = x0 + np.arange(n_x)
+        pairs = sh.tree.touching(cross[~hot], diagonal=True)
+        j = lab[pairs[:, 1]]
+        to = np.where(j >= 0, off + j, xid[pairs[:, 1]])
+        edges.append(np.stack([xid[pairs[:, 0]], to], axis=1)[to >= 0])
+    group = connected_components(x0 + n_x, np.concatenate(edges))
+    out = np.full(len(aspects), -1, dtype=np.int64)
+    for lab, nd, off in ((lab_w, nodes[0], 0), (lab_v, nodes[1], n_w)):
+        has = nd >= 0
+        out[np.searchsorted(aspects, nd[has])] = group[off + lab[has]]
+    return out
 
 
 def _touches(tree: CellTree, cells: np.ndarray, hot: np.ndarray, nodes: np.ndarray) -> np.ndarray:
