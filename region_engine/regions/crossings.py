@@ -43,8 +43,9 @@ def _nodes(tree: CellTree, sign: int, aspect_of: np.ndarray, part_of: np.ndarray
 
 class _Sheet:
     """One sheet's finest boundary leaves, their reach enclosure and, per sign, what every leg pair the
-    sheet takes part in (up to one per leg) reads the same: hot cells, nodes, the touching pairs
-    from hot cells, which cells touch hot cells or nodes (each cached, found once)."""
+    sheet takes part in (up to one per leg) reads the same: hot cells, nodes, which finest cells
+    touch hot cells or nodes, the components of hot cells and aspects (both signs from one touching()
+    of the finest boundary cells, when a pair first asks)."""
 
     def __init__(
         self, mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs, aspect_of: np.ndarray,
@@ -56,7 +57,6 @@ class _Sheet:
         self._hot: dict[int, np.ndarray] = {}
         self._nodes: dict[int, np.ndarray] = {}
         self._is_hot: dict[int, np.ndarray] = {}
-        self._links: dict[int, np.ndarray] = {}
         self._near: dict[int, np.ndarray] = {}
         self._groups: dict[int, tuple[np.ndarray, int]] = {}
         self._reach = kept[1] if kept is not None and np.array_equal(kept[0], self.bd) else None
@@ -81,40 +81,46 @@ class _Sheet:
     def links(self, sign: int) -> np.ndarray:
         """Touching pairs (hot cell, leaf), diagonals included, whose leaf may be a corridor's node:
         a finest boundary cell (hot or crossing) or a node of the sign; a pair of hot cells once."""
-        if sign not in self._links:
-            pairs = self.tree.touching(self.hot(sign), diagonal=True)
-            i, j = pairs[:, 0], pairs[:, 1]
-            finest = np.zeros(len(self.tree.label), dtype=bool)
-            finest[self.bd] = True
-            hot = self.is_hot(sign)
-            self._links[sign] = pairs[(finest[j] | (self.nodes(sign)[j] >= 0)) & ~(hot[j] & (j < i))]
-        return self._links[sign]
+        pairs = self.tree.touching(self.hot(sign), diagonal=True)
+        i, j = pairs[:, 0], pairs[:, 1]
+        finest = np.zeros(len(self.tree.label), dtype=bool)
+        finest[self.bd] = True
+        return pairs[(finest[j] | (self.nodes(sign)[j] >= 0)) & ~(self.is_hot(sign)[j] & (j < i))]
 
     def near(self, sign: int, cells: np.ndarray) -> np.ndarray:
         """Per finest cell: hot, or touching a hot cell or a node of the sign (diagonals included)."""
-        seen = self._near.setdefault(sign, np.full(len(self.tree.label), -1, dtype=np.int8))
-        todo = cells[seen[cells] < 0]
-        if len(todo):
-            seen[todo] = _touches(self.tree, todo, self.is_hot(sign), self.nodes(sign))
-        return seen[cells] == 1
+        self._prepare()
+        return self._near[sign][cells]
 
     def groups(self, sign: int) -> tuple[np.ndarray, int]:
         """Per leaf, its component in the sheet's graph of hot cells and aspect nodes of the sign
-        (`links`; an aspect's leaves are one node), else -1; and that graph's node count."""
-        if sign not in self._groups:
-            hot, nodes = self.hot(sign), self.nodes(sign)
+        (joined where they touch, diagonals included; an aspect's leaves are one node), else -1; and
+        that graph's node count."""
+        self._prepare()
+        return self._groups[sign]
+
+    def _prepare(self) -> None:
+        if self._near:
+            return
+        pairs = self.tree.touching(self.bd, diagonal=True)  # (finest cells: every leaf touching them)
+        i, j = pairs[:, 0], pairs[:, 1]
+        for sign in (1, -1):
+            hot, nodes = self.is_hot(sign), self.nodes(sign)
+            good = hot[j] | (nodes[j] >= 0)
+            near = hot.copy()
+            near[i[good]] = True
+            self._near[sign] = near
             has = nodes >= 0
             aspects, of = np.unique(nodes[has], return_inverse=True)
             vertex = np.full(len(self.tree.label), -1, dtype=np.int64)
-            vertex[hot] = np.arange(len(hot))
-            vertex[has] = len(hot) + of
-            pairs = vertex[self.links(sign)]
-            n = len(hot) + len(aspects)
-            comp = connected_components(n, pairs[(pairs >= 0).all(axis=1)])
+            vertex[self.hot(sign)] = np.arange(len(self.hot(sign)))
+            vertex[has] = len(self.hot(sign)) + of
+            n = len(self.hot(sign)) + len(aspects)
+            mine = good & hot[i] & ~(hot[j] & (j < i))  # a pair of hot cells once
+            comp = connected_components(n, vertex[pairs[mine]])
             label = np.full(len(vertex), -1, dtype=np.int64)
             label[vertex >= 0] = comp[vertex[vertex >= 0]]
             self._groups[sign] = (label, n)
-        return self._groups[sign]
 
     @property
     def reach(self) -> np.ndarray:
@@ -295,15 +301,6 @@ def _aspect_groups(
         has = nd >= 0
         out[np.searchsorted(aspects, nd[has])] = group[off + lab[has]]
     return out
-
-
-def _touches(tree: CellTree, cells: np.ndarray, hot: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """Finest cells that are hot, or touch a hot cell or a node of the sign (diagonals included);
-    `hot`: per leaf."""
-    near = tree.touching(cells, diagonal=True)  # (finest cells: every leaf touching them)
-    flag = np.zeros(len(tree.label), dtype=bool)
-    flag[near[hot[near[:, 1]] | (nodes[near[:, 1]] >= 0), 0]] = True
-    return hot[cells] | flag[cells]
 
 
 def _side(sheet: _Sheet, cells: np.ndarray, nodes: np.ndarray, joined: np.ndarray, sign: int) -> Side:
