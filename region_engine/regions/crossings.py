@@ -42,24 +42,92 @@ def _nodes(tree: CellTree, sign: int, aspect_of: np.ndarray, part_of: np.ndarray
 
 
 class _Sheet:
-    """One sheet's finest boundary leaves, their hot subset per sign and enclosure (cached)."""
+    """One sheet's finest boundary leaves, their reach enclosure and, per sign, what every leg pair the
+    sheet takes part in (up to one per leg) reads the same: hot cells, nodes, which finest cells
+    touch hot cells or nodes, the components of hot cells and aspects (both signs from one touching()
+    of the finest boundary cells, when a pair first asks)."""
 
-    def __init__(self, mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs) -> None:
+    def __init__(
+        self, mech: Mechanism, mode: WorkingMode, tree: CellTree, proofs: Proofs, aspect_of: np.ndarray,
+        part_of: np.ndarray, kept: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:  # fmt: skip
         self.mech, self.mode, self.tree, self.proofs = mech, mode, tree, proofs
+        self.aspect_of, self.part_of = aspect_of, part_of
         self.bd = np.flatnonzero((tree.label == BOUNDARY) & (tree.level == tree.depth))
         self._hot: dict[int, np.ndarray] = {}
-        self._enc = None
+        self._nodes: dict[int, np.ndarray] = {}
+        self._is_hot: dict[int, np.ndarray] = {}
+        self._near: dict[int, np.ndarray] = {}
+        self._groups: dict[int, tuple[np.ndarray, int]] = {}
+        self._reach = kept[1] if kept is not None and np.array_equal(kept[0], self.bd) else None
 
     def hot(self, sign: int) -> np.ndarray:
         if sign not in self._hot:
             self._hot[sign] = self.bd[self.proofs.centre_signs(self.mode, self.tree, self.bd) == sign]
         return self._hot[sign]
 
+    def nodes(self, sign: int) -> np.ndarray:
+        if sign not in self._nodes:
+            self._nodes[sign] = _nodes(self.tree, sign, self.aspect_of, self.part_of)
+        return self._nodes[sign]
+
+    def is_hot(self, sign: int) -> np.ndarray:
+        """Per leaf: hot for the sign."""
+        if sign not in self._is_hot:
+            self._is_hot[sign] = np.zeros(len(self.tree.label), dtype=bool)
+            self._is_hot[sign][self.hot(sign)] = True
+        return self._is_hot[sign]
+
+    def links(self, sign: int) -> np.ndarray:
+        """Touching pairs (hot cell, leaf), diagonals included, whose leaf may be a corridor's node:
+        a finest boundary cell (hot or crossing) or a node of the sign; a pair of hot cells once."""
+        pairs = self.tree.touching(self.hot(sign), diagonal=True)
+        i, j = pairs[:, 0], pairs[:, 1]
+        finest = np.zeros(len(self.tree.label), dtype=bool)
+        finest[self.bd] = True
+        return pairs[(finest[j] | (self.nodes(sign)[j] >= 0)) & ~(self.is_hot(sign)[j] & (j < i))]
+
+    def near(self, sign: int, cells: np.ndarray) -> np.ndarray:
+        """Per finest cell: hot, or touching a hot cell or a node of the sign (diagonals included)."""
+        self._prepare()
+        return self._near[sign][cells]
+
+    def groups(self, sign: int) -> tuple[np.ndarray, int]:
+        """Per leaf, its component in the sheet's graph of hot cells and aspect nodes of the sign
+        (joined where they touch, diagonals included; an aspect's leaves are one node), else -1; and
+        that graph's node count."""
+        self._prepare()
+        return self._groups[sign]
+
+    def _prepare(self) -> None:
+        if self._near:
+            return
+        pairs = self.tree.touching(self.bd, diagonal=True)  # (finest cells: every leaf touching them)
+        i, j = pairs[:, 0], pairs[:, 1]
+        for sign in (1, -1):
+            hot, nodes = self.is_hot(sign), self.nodes(sign)
+            good = hot[j] | (nodes[j] >= 0)
+            near = hot.copy()
+            near[i[good]] = True
+            self._near[sign] = near
+            has = nodes >= 0
+            aspects, of = np.unique(nodes[has], return_inverse=True)
+            vertex = np.full(len(self.tree.label), -1, dtype=np.int64)
+            vertex[self.hot(sign)] = np.arange(len(self.hot(sign)))
+            vertex[has] = len(self.hot(sign)) + of
+            n = len(self.hot(sign)) + len(aspects)
+            mine = good & hot[i] & ~(hot[j] & (j < i))  # a pair of hot cells once
+            comp = connected_components(n, vertex[pairs[mine]])
+            label = np.full(len(vertex), -1, dtype=np.int64)
+            label[vertex >= 0] = comp[vertex[vertex >= 0]]
+            self._groups[sign] = (label, n)
+
     @property
-    def enc(self):
-        if self._enc is None:
-            self._enc = self.mech.enclose(*self.tree.bounds(self.bd), self.mode)
-        return self._enc
+    def reach(self) -> np.ndarray:
+        """The finest boundary leaves' reach enclosure (as find_transitions kept it, else enclosed)."""
+        if self._reach is None:
+            self._reach = self.mech.enclose(*self.tree.bounds(self.bd), self.mode).reach
+        return self._reach
 
 
 def crossing_transitions(
@@ -71,11 +139,16 @@ def crossing_transitions(
     aspect_sign: np.ndarray,
     joined: np.ndarray,
     proofs: Proofs | None = None,
+    reach: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[Transition]:
     """Transitions proven by refined corridors between aspects whose components (`joined`, a
-    component label per aspect) differ; `proofs`: what the build's corridor searches keep."""
+    component label per aspect) differ; `proofs`: what the build's corridor searches keep; `reach`:
+    find_transitions' (finest boundary leaves, their reach enclosure) per sheet."""
     proofs = Proofs(mech) if proofs is None else proofs
-    sheets = [_Sheet(mech, m, t, proofs) for m, t in zip(modes, trees, strict=True)]
+    reach = {} if reach is None else reach
+    sheets = [
+        _Sheet(mech, modes[s], trees[s], proofs, aspect_of[s], part_of[s], reach.get(s)) for s in range(len(trees))
+    ]
     first = {}
     joined = np.asarray([first.setdefault(int(c), a) for a, c in enumerate(joined)], dtype=np.int64)  # union-find
     out: list[Transition] = []
@@ -89,7 +162,7 @@ def crossing_transitions(
             for sign in (1, -1):
                 if left <= 0:
                     return out
-                nodes = [_nodes(trees[s], sign, aspect_of[s], part_of[s]) for s in (w, v)]
+                nodes = [sheets[s].nodes(sign) for s in (w, v)]
                 a_set = np.unique(nodes[0][nodes[0] >= 0])
                 b_set = np.unique(nodes[1][nodes[1] >= 0])
                 if not any(_root(joined, a) != _root(joined, b) for a in a_set for b in b_set):
@@ -115,14 +188,13 @@ def _pair(
     if len(sw.bd) == 0 or len(sv.bd) == 0:
         return [], 0
     # crossing cells: finest boundary in both sheets, the leg's reach undecided
-    cand = sw.bd[sw.enc.reach[:, leg] == PARTIAL]
+    cand = sw.bd[sw.reach[:, leg] == PARTIAL]
     in_v = tv.find(depth, tw.index[cand])
     ok = in_v >= 0
     ok[ok] = tv.label[in_v[ok]] == BOUNDARY
     cand, in_v = cand[ok], in_v[ok]
     hw, hv = sw.hot(sign), sv.hot(sign)
-    near = [_touches(t, cells, hot_, nd) for t, cells, hot_, nd in ((tw, cand, hw, nodes[0]), (tv, in_v, hv, nodes[1]))]
-    keep = near[0] & near[1]
+    keep = sw.near(sign, cand) & sv.near(sign, in_v)
     cand, in_v = cand[keep], in_v[keep]
     if len(cand) == 0:
         return [], 0
@@ -134,23 +206,11 @@ def _pair(
     cand, in_v = cand[good], in_v[good]
     if len(cand) == 0:
         return [], 0
-    # graph: hot cells of w, hot cells of v, crossings, then one node per aspect
-    n_w, n_v, n_x = len(hw), len(hv), len(cand)
+    n_w, n_v = len(hw), len(hv)
     aspects = np.unique(np.concatenate([nodes[0][nodes[0] >= 0], nodes[1][nodes[1] >= 0]]))
-    base = n_w + n_v + n_x
-    edges = []
-    for t, cells, cross, nd, off in ((tw, hw, cand, nodes[0], 0), (tv, hv, in_v, nodes[1], n_w)):
-        local = np.full(len(t.label), -1, dtype=np.int64)
-        local[cells] = off + np.arange(len(cells))
-        local[cross] = n_w + n_v + np.arange(n_x)
-        has = nd >= 0
-        local[has] = base + np.searchsorted(aspects, nd[has])
-        pairs = local[t.touching(np.concatenate([cells, cross]), diagonal=True)]
-        edges.append(pairs[(pairs >= 0).all(axis=1)])
-    edges = np.concatenate(edges)
-    edges = edges[~((edges >= base).all(axis=1))]  # aspect to aspect: not a corridor
-    adj = adjacency(base + len(aspects), edges)
-    group = connected_components(base + len(aspects), edges)
+    base = n_w + n_v + len(cand)
+    group = _aspect_groups(sw, sv, sign, cand, in_v, nodes, aspects)
+    adj = None  # the pair's graph, built for the first pair of aspects that needs hop counts
     out, spent, tried = [], 0, 0
     hops: dict[int, np.ndarray] = {}  # per aspect node of v: hop counts from it
     for a in np.unique(nodes[0][nodes[0] >= 0]):
@@ -160,8 +220,10 @@ def _pair(
             if tried >= MAX_PAIRS or spent >= budget:
                 return out, spent
             nb = base + int(np.searchsorted(aspects, b))
-            if _root(joined, a) == _root(joined, b) or group[na] != group[nb]:
+            if _root(joined, a) == _root(joined, b) or group[na - base] != group[nb - base]:
                 continue
+            if adj is None:
+                adj = adjacency(base + len(aspects), _edges(sw, sv, sign, cand, in_v, nodes, aspects))
             d_a = distances(adj, np.array([na])) if d_a is None else d_a
             if nb not in hops:
                 hops[nb] = distances(adj, np.array([nb]))
@@ -193,12 +255,51 @@ def _pair(
     return out, spent
 
 
-def _touches(tree: CellTree, cells: np.ndarray, hot_: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """Cells that are hot, or touch a hot cell or a node of the sign (diagonals included)."""
-    out = np.isin(cells, hot_)
-    near = tree.around(tree.depth, tree.index[cells], diagonal=True)
-    good = np.isin(near[:, 1], hot_) | (nodes[near[:, 1]] >= 0)
-    out[np.unique(near[good, 0])] = True
+def _edges(
+    sw: _Sheet, sv: _Sheet, sign: int, cand: np.ndarray, in_v: np.ndarray, nodes: list[np.ndarray], aspects: np.ndarray
+) -> np.ndarray:
+    """The pair's graph: hot cells of w, hot cells of v, crossings (cand in w, in_v in v), then one
+    node per aspect, joined where their leaves touch (diagonals included)."""
+    n_w, n_v, n_x = len(sw.hot(sign)), len(sv.hot(sign)), len(cand)
+    base = n_w + n_v + n_x
+    edges = []
+    for sh, cross, nd, off in ((sw, cand, nodes[0], 0), (sv, in_v, nodes[1], n_w)):
+        t = sh.tree
+        local = np.full(len(t.label), -1, dtype=np.int64)
+        local[sh.hot(sign)] = off + np.arange(len(sh.hot(sign)))
+        local[cross] = n_w + n_v + np.arange(n_x)
+        has = nd >= 0
+        local[has] = base + np.searchsorted(aspects, nd[has])
+        alone = cross[~sh.is_hot(sign)[cross]]  # (a hot crossing's pairs are among the hot cells')
+        pairs = local[np.concatenate([sh.links(sign), t.touching(alone, diagonal=True)])]
+        edges.append(pairs[(pairs >= 0).all(axis=1)])
+    edges = np.concatenate(edges)
+    return edges[~((edges >= base).all(axis=1))]  # aspect to aspect: not a corridor
+
+
+def _aspect_groups(
+    sw: _Sheet, sv: _Sheet, sign: int, cand: np.ndarray, in_v: np.ndarray, nodes: list[np.ndarray], aspects: np.ndarray
+) -> np.ndarray:
+    """A component label per aspect node of the pair's graph (`_edges`), two aspects in one
+    component iff they are there: each sheet's kept components (`_Sheet.groups`) joined through
+    the crossing cells, a crossing being one node of both sheets."""
+    (lab_w, n_w), (lab_v, n_v) = sw.groups(sign), sv.groups(sign)
+    x0, n_x = n_w + n_v, len(cand)
+    edges = []
+    for sh, lab, cross, off in ((sw, lab_w, cand, 0), (sv, lab_v, in_v, n_w)):
+        hot = sh.is_hot(sign)[cross]
+        edges.append(np.stack([x0 + np.flatnonzero(hot), off + lab[cross[hot]]], axis=1))  # a hot crossing
+        xid = np.full(len(sh.tree.label), -1, dtype=np.int64)
+        xid[cross] = x0 + np.arange(n_x)
+        pairs = sh.tree.touching(cross[~hot], diagonal=True)
+        j = lab[pairs[:, 1]]
+        to = np.where(j >= 0, off + j, xid[pairs[:, 1]])
+        edges.append(np.stack([xid[pairs[:, 0]], to], axis=1)[to >= 0])
+    group = connected_components(x0 + n_x, np.concatenate(edges))
+    out = np.full(len(aspects), -1, dtype=np.int64)
+    for lab, nd, off in ((lab_w, nodes[0], 0), (lab_v, nodes[1], n_w)):
+        has = nd >= 0
+        out[np.searchsorted(aspects, nd[has])] = group[off + lab[has]]
     return out
 
 

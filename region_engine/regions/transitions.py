@@ -10,12 +10,11 @@ and verified exactly: the other legs reach, joints in limits, det A of the join'
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..mechanisms.mechanism import CellEnclosure, Mechanism, WorkingMode
+from ..mechanisms.mechanism import Mechanism, WorkingMode
 from ..paving.labels import BOUNDARY, INSIDE_NEG, INSIDE_POS, transition_candidates, transition_sign
 from ..paving.tree import CellTree, unique_rows
 from .folds import fold_transitions
@@ -111,15 +110,12 @@ def find_transitions(
     modes: tuple[WorkingMode, ...],
     aspect_of: list[np.ndarray],
     part_of: list[np.ndarray] | None = None,
-    enclose: Callable[[WorkingMode, CellTree, np.ndarray], CellEnclosure] | None = None,
+    reach: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[Transition]:
     """All aspect pairs joined by some transition cell, connected part crossed by a serial
     singularity (part_transitions.py, with `part_of`) or fold bridge, each with one verified
-    witness; `enclose(mode, tree, cells)`: how a sheet's finest boundary cells are enclosed
-    (corridors.Proofs.enclose keeps them for the crossings), default mech.enclose."""
-    if enclose is None:
-        def enclose(mode: WorkingMode, tree: CellTree, cells: np.ndarray) -> CellEnclosure:
-            return mech.enclose(*tree.bounds(cells), mode)
+    witness. `reach`, if given, receives per sheet enclosed its finest boundary leaves and their
+    reach enclosure (crossings.py reads them again)."""
     best: dict[tuple[int, int], tuple[float, Transition]] = {}
     for w, mode in enumerate(modes):
         tw = trees[w]
@@ -131,7 +127,10 @@ def find_transitions(
             if v <= w or len(finest) == 0:  # v == w: a leg with one branch only (no singularity)
                 continue
             tv = trees[v]
-            enc_w = enclose(mode, tw, finest) if enc_w is None else enc_w
+            if enc_w is None:
+                enc_w = mech.enclose(*tw.bounds(finest), mode)
+                if reach is not None:
+                    reach[w] = (finest, enc_w.reach)
             cand = transition_candidates(enc_w, leg)
             if not cand.any():
                 continue
