@@ -211,6 +211,20 @@ def test_hop_counts_go_around_nodes_not_allowed():
     assert distances(adj, np.array([0]), allowed).tolist() == [0, -1, -1, -1, 4, 3, 2, 1]
 
 
+def test_adjacency_lists_each_nodes_neighbours_in_edge_order():
+    """Each node's neighbours as a plain loop over the edges lists them (both ways, the forward
+    copies first): the order a corridor's one-path walk (necks._thin) reads."""
+    from region_engine.regions.corridors import adjacency
+
+    rng = np.random.default_rng(5)
+    edges = rng.integers(0, 50, (400, 2))
+    first, dst = adjacency(60, edges)
+    mine: dict[int, list[int]] = {v: [] for v in range(60)}
+    for u, v in [*edges.tolist(), *edges[:, ::-1].tolist()]:
+        mine[u].append(v)
+    assert all(dst[first[v] : first[v + 1]].tolist() == mine[v] for v in range(60))
+
+
 @pytest.mark.slow
 def test_a_neck_off_the_shortest_hot_route_is_joined_by_the_next_route():
     """The symmetric 3-RRR with a circle and link collisions at depth 7, its ++- sheet built as the

@@ -32,8 +32,12 @@ LEVELS = 6  # levels below the deepest cells a corridor is refined at most
 
 def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(first, dst): the neighbours of node i are dst[first[i]:first[i + 1]] (edges both ways)."""
-    both = np.concatenate([edges, edges[:, ::-1]])
-    order = np.argsort(both[:, 0], kind="stable")
+    both = np.concatenate([edges, edges[:, ::-1]]).astype(np.int64)
+    m = len(both)
+    if n * m < 2**62:  # the stable order by source, as one sort of distinct keys (numpy's is vectorised)
+        order = np.sort(both[:, 0] * m + np.arange(m)) % m
+    else:
+        order = np.argsort(both[:, 0], kind="stable")
     return np.searchsorted(both[order, 0], np.arange(n + 1)), both[order, 1]
 
 
