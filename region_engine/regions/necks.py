@@ -34,6 +34,12 @@ ROUTES = 3  # routes tried per pair: a route refined in vain is avoided by the n
 SAMPLED = 2  # levels below the deepest cells at which a route is sampled before it is refined
 
 
+def _has_walls(mech: Mechanism) -> bool:
+    """Whether the design has link pairs, hence walls of touching links (`_across_walls`)."""
+    free = getattr(mech, "free_constraints", None)
+    return bool(free is not None and free.pairs)
+
+
 def _across_walls(
     mech: Mechanism, mode: WorkingMode, tree: CellTree, cells: np.ndarray, pairs: np.ndarray, proofs: Proofs
 ) -> np.ndarray:
@@ -41,12 +47,11 @@ def _across_walls(
     configurations lie either side of a wall of touching links (constraints.Constraints.crosses_wall):
     left out of the corridor search, which then looks around the wall (a corridor through it is
     refined in vain)."""
-    free = getattr(mech, "free_constraints", None)
     out = np.zeros(len(pairs), dtype=bool)
     rows = np.flatnonzero((pairs < len(cells)).all(axis=1))
-    if free is None or not free.pairs or len(rows) == 0:
+    if not _has_walls(mech) or len(rows) == 0:
         return out
-    out[rows] = free.crosses_wall(proofs.walls(mode, tree, cells), pairs[rows])
+    out[rows] = mech.free_constraints.crosses_wall(proofs.walls(mode, tree, cells), pairs[rows])  # type: ignore[attr-defined]
     return out
 
 
@@ -146,8 +151,11 @@ def neck_joins(
         node[inside[mine]] = len(hot_) + comp_node
         pairs = node[tree.touching(hot_, diagonal=True)]
         pairs = pairs[(pairs >= 0).all(axis=1)]
-        pairs = pairs[~_across_walls(mech, mode, tree, hot_, pairs, proofs)]
         n_nodes = len(hot_) + len(roots)
+        if _has_walls(mech):  # the wall test only where hot cells link two components
+            if len(np.unique(connected_components(n_nodes, pairs)[len(hot_) :])) == len(roots):
+                continue
+            pairs = pairs[~_across_walls(mech, mode, tree, hot_, pairs, proofs)]
         group = connected_components(n_nodes, pairs)[len(hot_) :]
         adj = adjacency(len(hot_), pairs[(pairs < len(hot_)).all(axis=1)])
         to_comp = pairs[pairs[:, 1] >= len(hot_)]
