@@ -104,8 +104,8 @@ def _sampled(mech: Mechanism, mode: WorkingMode, sign: int, tree: CellTree, corr
     ix = np.concatenate([tree.index[leaves].astype(np.int64), index])
     pt = CellTree(tree.box_lo, tree.box_hi, level, lv, ix, np.zeros(len(lv), np.int8), 0, tree.periodic)
     pairs = pt.touching(np.arange(t, len(lv)), diagonal=True, raster=False)
-    free = getattr(mech, "free_constraints", None)
-    if free is not None and free.pairs and len(pairs):
+    if _has_walls(mech) and len(pairs):
+        free = mech.free_constraints  # type: ignore[attr-defined]
         o, lam = free.wall_features(link_points(mech, poses, mode))
         both = (pairs >= t).all(axis=1)
         cut = np.zeros(len(pairs), dtype=bool)
