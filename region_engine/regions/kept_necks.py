@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..paving.labels import INSIDE_NEG, INSIDE_POS
-from ..paving.tree import CellTree
+from ..paving.tree import CellTree, unique_rows
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,19 +40,8 @@ def unique_boxes(found: list[tuple[np.ndarray, np.ndarray]], dim: int) -> tuple[
     corridors.LEVELS below the deepest cells)."""
     level = np.concatenate([np.zeros(0, np.int64), *(np.asarray(lv, np.int64) for lv, _ in found)])
     index = np.concatenate([np.zeros((0, dim), np.int64), *(np.asarray(ix, np.int64) for _, ix in found)])
-    rows = _unique_rows(np.concatenate([level[:, None], index], axis=1))
+    rows = unique_rows(np.concatenate([level[:, None], index], axis=1))
     return rows[:, 0].astype(np.int8), np.ascontiguousarray(rows[:, 1:], dtype=np.int32)
-
-
-def _unique_rows(rows: np.ndarray) -> np.ndarray:
-    """np.unique(rows, axis=0) by a lexsort of the columns (np.unique's structured sort of rows
-    is several times slower)."""
-    if len(rows) == 0:
-        return rows
-    rows = rows[np.lexsort(rows.T[::-1])]
-    new = np.ones(len(rows), dtype=bool)
-    new[1:] = (rows[1:] != rows[:-1]).any(axis=1)
-    return rows[new]
 
 
 def touching_boxes(
